@@ -1,0 +1,200 @@
+//! Vehicle–track interaction in the frequency domain (MODEL.md §5, paper §3.3 and Eq. 2).
+//!
+//! Compatibility at each wheel j: wheel displacement = rail displacement + r(vt + s_j) + P_j/K_h.
+//! Each unevenness harmonic kₙ excites Ωₙ = kₙ v, and for all axles at once
+//!
+//! ```text
+//! (A_v(Ω) + A_r(Ω) + I/K_h) P̂(Ω) = −r̂(Ω),   A_r[j,l] = U(s_j − s_l; Ω, v),   r̂_j = cₙ e^{i kₙ s_j}
+//! ```
+//!
+//! with cₙ = aₙ e^{iφₙ} the complex amplitude of the harmonic, so P_j(t) = Q_j + Re Σ P̂_j e^{iΩₙt}.
+//! The solve is linear in cₙ: [`PassageSetup`] stores P̂ per unit cₙ for every harmonic, computed
+//! once per (track, vehicle, speed, wavenumbers) and shared by every profile of that spectrum.
+
+use num_complex::Complex64 as C;
+use rayon::prelude::*;
+
+use super::InvalidInput;
+use super::linalg::CMatrix;
+use super::track::{MovingReceptance, Quantity, SpectralGrid, Track, XiField};
+use super::unevenness::Profile;
+use super::vehicle::LoadedVehicle;
+
+/// Above this fraction of the critical speed a result carries a warning (MODEL.md §1).
+pub const CRITICAL_SPEED_WARNING_FRACTION: f64 = 0.7;
+
+/// Checks a passage speed against the track: > 0 and below the critical speed. Returns the
+/// warnings that go with an accepted speed.
+pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, InvalidInput> {
+    if !speed_mps.is_finite() || speed_mps <= 0.0 {
+        return Err(InvalidInput::new(
+            "speed_mps",
+            format!("must be a finite number greater than 0 (got {speed_mps})"),
+        ));
+    }
+    let v_cr = track.critical_speed();
+    if speed_mps >= v_cr {
+        return Err(InvalidInput::new(
+            "speed_mps",
+            format!("{speed_mps} m/s is at or above the track's critical speed of {v_cr:.1} m/s"),
+        ));
+    }
+    let mut warnings = Vec::new();
+    if speed_mps > CRITICAL_SPEED_WARNING_FRACTION * v_cr {
+        warnings.push(format!(
+            "speed {speed_mps} m/s is above {:.0} % of the track's critical speed ({v_cr:.1} m/s): \
+             the track response is strongly amplified",
+            CRITICAL_SPEED_WARNING_FRACTION * 100.0
+        ));
+    }
+    Ok(warnings)
+}
+
+/// The response of a passage to one unevenness harmonic, per unit complex amplitude cₙ = 1.
+#[derive(Debug, Clone)]
+pub struct HarmonicResponse {
+    /// kₙ (rad/m) and Ωₙ = kₙ v (rad/s).
+    pub wavenumber: f64,
+    pub omega: f64,
+    /// P̂_j: contact force of each axle (N per m of unevenness amplitude).
+    pub force: Vec<C>,
+    /// Rail inertia over a gauge gap centred at ξ = s_j − s_l behind load l, per unit load at
+    /// frequency Ωₙ: `gap_inertia_at_offsets[j * axles + l]` (MODEL.md §6, Eq. 6).
+    pub gap_inertia_at_offsets: Vec<C>,
+    /// The same on the whole ξ grid, kept when pair signals are to be synthesised.
+    pub gap_inertia: Option<XiField>,
+}
+
+/// Everything of a passage that does not depend on the profile's phases.
+#[derive(Debug, Clone)]
+pub struct PassageSetup {
+    pub speed_mps: f64,
+    pub axle_x_m: Vec<f64>,
+    pub static_loads_n: Vec<f64>,
+    pub gap_m: f64,
+    /// The Ω = 0 (static moving load) gap inertia at the axle offsets and on the ξ grid.
+    pub static_gap_inertia_at_offsets: Vec<C>,
+    pub static_gap_inertia: Option<XiField>,
+    pub harmonics: Vec<HarmonicResponse>,
+    pub warnings: Vec<String>,
+}
+
+impl PassageSetup {
+    /// Computes the receptances and the contact-force responses for `vehicle` at `speed_mps` on
+    /// `track`, for unevenness harmonics at `wavenumbers`, with gauge gaps of `gap_m`.
+    /// `keep_fields` keeps the gap-inertia fields on the ξ grid (needed for pair signals).
+    pub fn new(
+        track: &Track,
+        vehicle: &LoadedVehicle,
+        speed_mps: f64,
+        wavenumbers: &[f64],
+        gap_m: f64,
+        keep_fields: bool,
+    ) -> Result<Self, InvalidInput> {
+        let warnings = check_speed(track, speed_mps)?;
+        let model = vehicle.def.model()?;
+        let axle_x = vehicle.def.axle_positions();
+        let na = axle_x.len();
+        let k_h = vehicle.contact_stiffness();
+        let k_max = wavenumbers.iter().copied().fold(0.0, f64::max);
+        let grid = SpectralGrid::PASSAGE;
+        let receptance = MovingReceptance::new(track, speed_mps, grid, 0.0, k_max * speed_mps);
+        let offsets: Vec<f64> = (0..na * na)
+            .map(|i| axle_x[i / na] - axle_x[i % na])
+            .collect();
+
+        let static_field = receptance.field(Quantity::GapInertia(gap_m), 0.0);
+        let static_gap_inertia_at_offsets = offsets.iter().map(|&x| static_field.at(x)).collect();
+
+        let harmonics: Result<Vec<HarmonicResponse>, InvalidInput> = wavenumbers
+            .par_iter()
+            .map(|&k| {
+                let omega = k * speed_mps;
+                let u = receptance.field(Quantity::Displacement, omega);
+                let inertia = receptance.field(Quantity::GapInertia(gap_m), omega);
+                let a_v = model.receptance(omega).ok_or_else(|| {
+                    InvalidInput::new(
+                        "vehicle",
+                        format!("the vehicle is singular at {omega:.3} rad/s"),
+                    )
+                })?;
+                // MODEL.md §5: M = A_v + A_r + I/K_h, M P̂ = −r̂, r̂_j = e^{i k s_j} per unit cₙ.
+                let mut m = CMatrix::zeros(na);
+                for j in 0..na {
+                    for l in 0..na {
+                        m.set(j, l, a_v.get(j, l) + u.at(offsets[j * na + l]));
+                    }
+                    m.add(j, j, C::new(1.0 / k_h[j], 0.0));
+                }
+                let mut rhs = vec![
+                    axle_x
+                        .iter()
+                        .map(|&s| -C::from_polar(1.0, k * s))
+                        .collect::<Vec<C>>(),
+                ];
+                m.solve_columns(&mut rhs).ok_or_else(|| {
+                    InvalidInput::new(
+                        "vehicle",
+                        format!("the interaction is singular at {omega:.3} rad/s"),
+                    )
+                })?;
+                let force = rhs.pop().unwrap_or_default();
+                Ok(HarmonicResponse {
+                    wavenumber: k,
+                    omega,
+                    force,
+                    gap_inertia_at_offsets: offsets.iter().map(|&x| inertia.at(x)).collect(),
+                    gap_inertia: keep_fields.then_some(inertia),
+                })
+            })
+            .collect();
+        Ok(Self {
+            speed_mps,
+            axle_x_m: axle_x,
+            static_loads_n: vehicle.axle_loads(),
+            gap_m,
+            static_gap_inertia_at_offsets,
+            static_gap_inertia: keep_fields.then_some(static_field),
+            harmonics: harmonics?,
+            warnings,
+        })
+    }
+
+    pub fn axles(&self) -> usize {
+        self.axle_x_m.len()
+    }
+
+    /// The complex amplitudes cₙ = aₙ e^{iφₙ} of a profile whose wavenumbers are this set-up's.
+    pub fn phasors(&self, profile: &Profile) -> Result<Vec<C>, InvalidInput> {
+        if profile.harmonics.len() != self.harmonics.len()
+            || profile
+                .harmonics
+                .iter()
+                .zip(&self.harmonics)
+                .any(|(p, h)| p.wavenumber_rad_m != h.wavenumber)
+        {
+            return Err(InvalidInput::new(
+                "profile",
+                "does not match the passage's wavenumbers",
+            ));
+        }
+        Ok(profile
+            .harmonics
+            .iter()
+            .map(|h| C::from_polar(h.amplitude_m, h.phase_rad))
+            .collect())
+    }
+
+    /// P_j when axle j stands at track position x: Q_j + Re Σ cₙ P̂_j e^{i kₙ (x − s_j)}
+    /// (Ωₙ t = kₙ v t and v t = x − s_j).
+    pub fn contact_force(&self, phasors: &[C], axle: usize, x: f64) -> f64 {
+        let s = self.axle_x_m[axle];
+        let dynamic: f64 = self
+            .harmonics
+            .iter()
+            .zip(phasors)
+            .map(|(h, c)| (c * h.force[axle] * C::from_polar(1.0, h.wavenumber * (x - s))).re)
+            .sum();
+        self.static_loads_n[axle] + dynamic
+    }
+}

@@ -1,0 +1,336 @@
+//! The measuring site: gauge pairs, their signals and the wheels' readings (MODEL.md §6, paper
+//! §2, Eq. 1, 5, 6).
+//!
+//! Six gauge pairs, one in each crib of seven sleepers; the two shear sections of a pair lie g
+//! apart inside the crib. In the continuous model the support between the sections is added back
+//! (Eq. 6), so a pair's signal is V(x_a) − V(x_b) + ∫q dx = the load between the sections − the
+//! rail inertia over the gap. A wheel's reading at a pair is that signal at the instant the wheel
+//! stands at the pair's centre.
+
+use num_complex::Complex64 as C;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::interaction::PassageSetup;
+use super::unevenness::UniformStream;
+use super::{InvalidInput, require_finite, require_non_negative, require_positive};
+
+/// The site layout (INTERFACE.md "Site"; defaults as shown there).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct SiteInput {
+    /// Position of the site's first sleeper along the line (m).
+    #[schema(example = 25.0)]
+    pub start_m: f64,
+    #[schema(example = 0.6)]
+    pub sleeper_spacing_m: f64,
+    /// Number of gauge pairs, one per crib.
+    #[schema(example = 6)]
+    pub pairs: u32,
+    /// Distance between the two shear sections of a pair (m), inside the crib.
+    #[schema(example = 0.25)]
+    pub gap_m: f64,
+}
+
+impl Default for SiteInput {
+    fn default() -> Self {
+        Self {
+            start_m: 25.0,
+            sleeper_spacing_m: 0.6,
+            pairs: 6,
+            gap_m: 0.25,
+        }
+    }
+}
+
+/// A validated site: the pair centres (crib centres) and the gap.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Site {
+    pub pair_x_m: Vec<f64>,
+    pub gap_m: f64,
+    pub start_m: f64,
+    pub end_m: f64,
+}
+
+impl Site {
+    pub fn from_input(s: &SiteInput) -> Result<Self, InvalidInput> {
+        let start = require_finite("site.start_m", s.start_m)?;
+        if start.abs() > 1e6 {
+            return Err(InvalidInput::new("site.start_m", "must be within ±1e6 m"));
+        }
+        let d = require_positive("site.sleeper_spacing_m", s.sleeper_spacing_m)?;
+        if d > 5.0 {
+            return Err(InvalidInput::new(
+                "site.sleeper_spacing_m",
+                "must be at most 5 m",
+            ));
+        }
+        if s.pairs == 0 || s.pairs > 64 {
+            return Err(InvalidInput::new("site.pairs", "must be 1 to 64"));
+        }
+        let g = require_positive("site.gap_m", s.gap_m)?;
+        if g >= d {
+            return Err(InvalidInput::new(
+                "site.gap_m",
+                "must be smaller than the sleeper spacing: both sections lie inside one crib",
+            ));
+        }
+        // Crib centres 0.3, 0.9, … from the first sleeper (MODEL.md §6).
+        let pair_x_m = (0..s.pairs)
+            .map(|p| start + (f64::from(p) + 0.5) * d)
+            .collect();
+        Ok(Self {
+            pair_x_m,
+            gap_m: g,
+            start_m: start,
+            end_m: start + f64::from(s.pairs) * d,
+        })
+    }
+
+    pub fn pairs(&self) -> usize {
+        self.pair_x_m.len()
+    }
+}
+
+/// The readings of every wheel at every pair, as a linear function of the profile's complex
+/// amplitudes: reading[j][p] = static[j][p] + Re Σₙ cₙ R_n[j][p]. Built once per passage set-up;
+/// evaluating it for a profile costs one complex multiply–add per harmonic and reading.
+#[derive(Debug, Clone)]
+pub struct ReadingModel {
+    pub axles: usize,
+    pub pairs: usize,
+    /// static[j * pairs + p] (N).
+    pub static_part: Vec<f64>,
+    /// per harmonic, [j * pairs + p] (N per m of unevenness amplitude).
+    pub per_harmonic: Vec<Vec<C>>,
+}
+
+impl ReadingModel {
+    pub fn new(setup: &PassageSetup, site: &Site) -> Self {
+        let na = setup.axles();
+        let np = site.pairs();
+        let s = &setup.axle_x_m;
+        let half_gap = 0.5 * site.gap_m;
+        // When wheel j stands at a pair's centre, wheel l is s_l − s_j from it: inside the gap
+        // only if that is less than half the gap (l = j always).
+        let in_gap = |j: usize, l: usize| (s[l] - s[j]).abs() < half_gap;
+        let mut static_part = vec![0.0; na * np];
+        for j in 0..na {
+            let mut v = 0.0;
+            for l in 0..na {
+                if in_gap(j, l) {
+                    v += setup.static_loads_n[l];
+                }
+                v -= setup.static_loads_n[l] * setup.static_gap_inertia_at_offsets[j * na + l].re;
+            }
+            for p in 0..np {
+                static_part[j * np + p] = v;
+            }
+        }
+        let per_harmonic = setup
+            .harmonics
+            .iter()
+            .map(|h| {
+                let mut r = vec![C::new(0.0, 0.0); na * np];
+                for j in 0..na {
+                    // Σ_l P̂_l [l in gap] − Σ_l P̂_l I(s_j − s_l; Ω): the same at every pair but for
+                    // the phase e^{iΩ t_jp} = e^{i k (x_p − s_j)}.
+                    let mut amp = C::new(0.0, 0.0);
+                    for l in 0..na {
+                        if in_gap(j, l) {
+                            amp += h.force[l];
+                        }
+                        amp -= h.force[l] * h.gap_inertia_at_offsets[j * na + l];
+                    }
+                    for (p, &xp) in site.pair_x_m.iter().enumerate() {
+                        r[j * np + p] = amp * C::from_polar(1.0, h.wavenumber * (xp - s[j]));
+                    }
+                }
+                r
+            })
+            .collect();
+        Self {
+            axles: na,
+            pairs: np,
+            static_part,
+            per_harmonic,
+        }
+    }
+
+    /// reading[j][p] for a profile's complex amplitudes.
+    pub fn readings(&self, phasors: &[C]) -> Vec<Vec<f64>> {
+        let mut flat: Vec<f64> = self.static_part.clone();
+        for (r, c) in self.per_harmonic.iter().zip(phasors) {
+            for (out, v) in flat.iter_mut().zip(r) {
+                *out += (c * v).re;
+            }
+        }
+        flat.chunks(self.pairs).map(|c| c.to_vec()).collect()
+    }
+
+    /// P_dyn of each wheelset: the mean of its readings over the pairs (MODEL.md §6).
+    pub fn p_dyn(&self, phasors: &[C]) -> Vec<f64> {
+        self.readings(phasors)
+            .iter()
+            .map(|r| r.iter().sum::<f64>() / r.len() as f64)
+            .collect()
+    }
+}
+
+/// Beyond this distance from a load its rail-inertia contribution to a pair is below 1e-9 of
+/// the load on the default track; the signal synthesis neglects it (docs/numerics.md).
+pub const INERTIA_REACH_M: f64 = 20.0;
+
+/// Options of a synthetic pair-signal record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignalOptions {
+    pub sample_rate_hz: f64,
+    /// Standard deviation of Gaussian noise added to every sample (N).
+    pub noise_n: f64,
+    pub noise_seed: u64,
+}
+
+impl SignalOptions {
+    pub fn validate(&self) -> Result<(), InvalidInput> {
+        let r = require_positive("sample_rate_hz", self.sample_rate_hz)?;
+        if !(100.0..=100_000.0).contains(&r) {
+            return Err(InvalidInput::new(
+                "sample_rate_hz",
+                "must be 100 to 100,000 Hz",
+            ));
+        }
+        let n = require_non_negative("noise_n", self.noise_n)?;
+        if n > 1e6 {
+            return Err(InvalidInput::new("noise_n", "must be at most 1e6 N"));
+        }
+        Ok(())
+    }
+}
+
+/// A record of every pair's signal over a passage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairSignals {
+    pub sample_rate_hz: f64,
+    /// Time of the first sample; t = 0 is when the leading axle is at x = 0.
+    pub t0_s: f64,
+    /// load[p][i] (N).
+    pub load_n: Vec<Vec<f64>>,
+}
+
+/// The most samples per pair a synthetic record may hold.
+pub const MAX_SAMPLES_PER_PAIR: usize = 2_000_000;
+
+/// Synthesises the pair signals of a passage (MODEL.md §6): each sample is the load of the wheels
+/// inside the pair's gap minus the rail inertia over the gap, plus optional Gaussian noise. The
+/// record runs from 1 m before the leading wheel reaches the first pair's gap until 1 m after the
+/// last wheel has left the last one.
+pub fn pair_signals(
+    setup: &PassageSetup,
+    site: &Site,
+    phasors: &[C],
+    opts: SignalOptions,
+) -> Result<PairSignals, InvalidInput> {
+    opts.validate()?;
+    let (static_field, fields) = match (
+        &setup.static_gap_inertia,
+        setup
+            .harmonics
+            .iter()
+            .map(|h| h.gap_inertia.as_ref())
+            .collect::<Option<Vec<_>>>(),
+    ) {
+        (Some(s), Some(f)) => (s, f),
+        _ => {
+            return Err(InvalidInput::new(
+                "signals",
+                "the passage was set up without signal fields",
+            ));
+        }
+    };
+    let v = setup.speed_mps;
+    let s = &setup.axle_x_m;
+    let na = s.len();
+    let half_gap = 0.5 * site.gap_m;
+    let s_last = s.last().copied().unwrap_or(0.0);
+    let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
+    let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
+    let t0 = (x_first - half_gap - 1.0) / v;
+    let t1 = (x_last + half_gap + 1.0 - s_last) / v;
+    let dt = 1.0 / opts.sample_rate_hz;
+    let n = ((t1 - t0) / dt).ceil() as usize + 1;
+    if n > MAX_SAMPLES_PER_PAIR {
+        return Err(InvalidInput::new(
+            "sample_rate_hz",
+            format!(
+                "the record would hold {n} samples per pair (at most {MAX_SAMPLES_PER_PAIR}): lower the rate"
+            ),
+        ));
+    }
+
+    // The inertia term on the ξ-grid nodes within reach (ξ = x_p − v t − s_l):
+    // g(ξ_j) = Q_l I₀(ξ_j) + Re Σₙ [cₙ P̂ₙ,l e^{i kₙ (x_p − s_l)}] [Iₙ(ξ_j) e^{−i kₙ ξ_j}].
+    let dxi = static_field.dxi;
+    let reach = (INERTIA_REACH_M / dxi).ceil() as i64;
+    let nodes: Vec<i64> = (-reach..=reach).collect();
+    let basis: Vec<Vec<C>> = setup
+        .harmonics
+        .iter()
+        .zip(&fields)
+        .map(|(h, f)| {
+            nodes
+                .iter()
+                .map(|&j| f.at_node(j) * C::from_polar(1.0, -h.wavenumber * j as f64 * dxi))
+                .collect()
+        })
+        .collect();
+
+    let mut load_n = Vec::with_capacity(site.pairs());
+    let mut noise = UniformStream::new(opts.noise_seed, u64::MAX);
+    for &xp in &site.pair_x_m {
+        let mut sig = vec![0.0; n];
+        for l in 0..na {
+            let mut g: Vec<f64> = nodes
+                .iter()
+                .map(|&j| setup.static_loads_n[l] * static_field.at_node(j).re)
+                .collect();
+            for ((h, c), b) in setup.harmonics.iter().zip(phasors).zip(&basis) {
+                let d = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (xp - s[l]));
+                for (gi, bi) in g.iter_mut().zip(b) {
+                    *gi += (d * bi).re;
+                }
+            }
+            for (i, out) in sig.iter_mut().enumerate() {
+                let t = t0 + i as f64 * dt;
+                let x_l = v * t + s[l];
+                let xi = xp - x_l;
+                // Load in the gap.
+                if xi.abs() < half_gap {
+                    *out += setup.contact_force(phasors, l, x_l);
+                }
+                // Rail inertia, cubic interpolation between nodes.
+                let u = xi / dxi + reach as f64;
+                if u >= 1.0 && u < (nodes.len() - 2) as f64 {
+                    let i0 = u.floor() as usize;
+                    let t = u - i0 as f64;
+                    let (p0, p1, p2, p3) = (g[i0 - 1], g[i0], g[i0 + 1], g[i0 + 2]);
+                    let w0 = -t * (t - 1.0) * (t - 2.0) / 6.0;
+                    let w1 = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0;
+                    let w2 = -(t + 1.0) * t * (t - 2.0) / 2.0;
+                    let w3 = (t + 1.0) * t * (t - 1.0) / 6.0;
+                    *out -= p0 * w0 + p1 * w1 + p2 * w2 + p3 * w3;
+                }
+            }
+        }
+        if opts.noise_n > 0.0 {
+            for out in sig.iter_mut() {
+                *out += opts.noise_n * noise.next_normal();
+            }
+        }
+        load_n.push(sig);
+    }
+    Ok(PairSignals {
+        sample_rate_hz: opts.sample_rate_hz,
+        t0_s: t0,
+        load_n,
+    })
+}
