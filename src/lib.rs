@@ -5,3 +5,5 @@
 //! floors below it.
 
 pub mod model;
+pub mod service;
+pub mod wim;

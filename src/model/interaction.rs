@@ -50,6 +50,18 @@ pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, Invalid
     Ok(warnings)
 }
 
+/// MODEL.md §5: (A_v + A_r + I/K_h) P̂ = −r̂ with r̂_j = e^{i k s_j} per unit complex amplitude.
+fn solve_contact_forces(coupling: &CMatrix, k_h: &[f64], axle_x: &[f64], k: f64) -> Result<Vec<C>, InvalidInput> {
+    let mut m = coupling.clone();
+    for (j, kh) in k_h.iter().enumerate() {
+        m.add(j, j, C::new(1.0 / kh, 0.0));
+    }
+    let mut rhs = vec![axle_x.iter().map(|&s| -C::from_polar(1.0, k * s)).collect::<Vec<C>>()];
+    m.solve_columns(&mut rhs)
+        .ok_or_else(|| InvalidInput::new("vehicle", format!("the interaction is singular at k = {k:.4} rad/m")))?;
+    Ok(rhs.pop().unwrap_or_default())
+}
+
 /// The response of a passage to one unevenness harmonic, per unit complex amplitude cₙ = 1.
 #[derive(Debug, Clone)]
 pub struct HarmonicResponse {
@@ -58,6 +70,9 @@ pub struct HarmonicResponse {
     pub omega: f64,
     /// P̂_j: contact force of each axle (N per m of unevenness amplitude).
     pub force: Vec<C>,
+    /// A_v(Ω) + A_r(Ω): the load-independent part of the compatibility matrix, kept so that other
+    /// static loads (which change only K_h) re-solve without recomputing receptances.
+    pub coupling: CMatrix,
     /// Rail inertia over a gauge gap centred at ξ = s_j − s_l behind load l, per unit load at
     /// frequency Ωₙ: `gap_inertia_at_offsets[j * axles + l]` (MODEL.md §6, Eq. 6).
     pub gap_inertia_at_offsets: Vec<C>,
@@ -118,31 +133,18 @@ impl PassageSetup {
                         format!("the vehicle is singular at {omega:.3} rad/s"),
                     )
                 })?;
-                // MODEL.md §5: M = A_v + A_r + I/K_h, M P̂ = −r̂, r̂_j = e^{i k s_j} per unit cₙ.
-                let mut m = CMatrix::zeros(na);
+                let mut coupling = CMatrix::zeros(na);
                 for j in 0..na {
                     for l in 0..na {
-                        m.set(j, l, a_v.get(j, l) + u.at(offsets[j * na + l]));
+                        coupling.set(j, l, a_v.get(j, l) + u.at(offsets[j * na + l]));
                     }
-                    m.add(j, j, C::new(1.0 / k_h[j], 0.0));
                 }
-                let mut rhs = vec![
-                    axle_x
-                        .iter()
-                        .map(|&s| -C::from_polar(1.0, k * s))
-                        .collect::<Vec<C>>(),
-                ];
-                m.solve_columns(&mut rhs).ok_or_else(|| {
-                    InvalidInput::new(
-                        "vehicle",
-                        format!("the interaction is singular at {omega:.3} rad/s"),
-                    )
-                })?;
-                let force = rhs.pop().unwrap_or_default();
+                let force = solve_contact_forces(&coupling, &k_h, &axle_x, k)?;
                 Ok(HarmonicResponse {
                     wavenumber: k,
                     omega,
                     force,
+                    coupling,
                     gap_inertia_at_offsets: offsets.iter().map(|&x| inertia.at(x)).collect(),
                     gap_inertia: keep_fields.then_some(inertia),
                 })
@@ -162,6 +164,30 @@ impl PassageSetup {
 
     pub fn axles(&self) -> usize {
         self.axle_x_m.len()
+    }
+
+    /// The same passage with other static loads (same vehicle geometry and speed): only the
+    /// contact stiffness changes, so the stored receptances are re-used (MODEL.md §5).
+    pub fn with_loads(&self, vehicle: &LoadedVehicle) -> Result<Self, InvalidInput> {
+        if vehicle.def.axle_positions() != self.axle_x_m {
+            return Err(InvalidInput::new("vehicle", "has another axle layout than the set-up"));
+        }
+        let k_h = vehicle.contact_stiffness();
+        let harmonics = self
+            .harmonics
+            .iter()
+            .map(|h| {
+                Ok(HarmonicResponse {
+                    force: solve_contact_forces(&h.coupling, &k_h, &self.axle_x_m, h.wavenumber)?,
+                    ..h.clone()
+                })
+            })
+            .collect::<Result<Vec<_>, InvalidInput>>()?;
+        Ok(Self {
+            static_loads_n: vehicle.axle_loads(),
+            harmonics,
+            ..self.clone()
+        })
     }
 
     /// The complex amplitudes cₙ = aₙ e^{iφₙ} of a profile whose wavenumbers are this set-up's.

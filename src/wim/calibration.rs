@@ -1,0 +1,232 @@
+//! Phase 2, the Monte Carlo calibration (MODEL.md §7.2, paper §5.1–5.2 and Eq. 8).
+//!
+//! N profiles of the track class at the measured speed; for each, the calibration vehicle's
+//! P_dyn at the site (the mean of its pair readings). The receptances depend on the speed and the
+//! spectrum, never on the phases, so they are computed once ([`PassageSetup`], [`ReadingModel`])
+//! and each profile costs one complex multiply–add per harmonic and reading. Profiles run in
+//! parallel (rayon) and each is a pure function of (seed, index), so the result is bit-identical
+//! whatever the thread count.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::{Progress, WimError};
+use crate::model::InvalidInput;
+use crate::model::interaction::PassageSetup;
+use crate::model::site::{ReadingModel, Site, SiteInput};
+use crate::model::track::{Track, TrackInput};
+use crate::model::unevenness::Spectrum;
+use crate::model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, VehicleDef, moving_mass};
+
+/// The largest calibration accepted.
+pub const MAX_PROFILES: u32 = 10_000;
+pub const DEFAULT_PROFILES: u32 = 50;
+
+/// Which vehicle the calibration runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CalibrationMethod {
+    /// The paper's single wheelset, M_s = 2003 kg, Q = 195 kN; estimates scale by M_r/M_s.
+    #[default]
+    MovingMass,
+    /// The train type's own multibody model, axle by axle (M_r/M_s = 1).
+    Vehicle,
+}
+
+impl CalibrationMethod {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::MovingMass => "moving-mass",
+            Self::Vehicle => "vehicle",
+        }
+    }
+}
+
+/// A calibration to run; the train type's vehicle is already resolved.
+#[derive(Debug, Clone)]
+pub struct CalibrationSpec {
+    /// The train type (its name goes into the result; `vehicle` method runs it).
+    pub vehicle: VehicleDef,
+    pub axle_loads_n: Option<Vec<f64>>,
+    pub track_class: u8,
+    pub speed_mps: f64,
+    pub profiles: u32,
+    pub seed: u64,
+    pub method: CalibrationMethod,
+    pub site: SiteInput,
+    pub track: TrackInput,
+}
+
+/// A calibration (INTERFACE.md `calibrate`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Calibration {
+    pub method: CalibrationMethod,
+    /// The train type the calibration is for.
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: String,
+    #[schema(example = 40.0)]
+    pub speed_mps: f64,
+    #[schema(example = 7)]
+    pub track_class: u8,
+    #[schema(example = 50)]
+    pub profiles: u32,
+    #[serde(default)]
+    pub seed: u64,
+    /// M_s per axle of the calibration vehicle (kg).
+    pub unsprung_mass_kg: Vec<f64>,
+    /// Q per axle of the calibration vehicle (N).
+    pub static_n: Vec<f64>,
+    /// Q_i,mean per axle (N).
+    pub mean_n: Vec<f64>,
+    /// Std_Qi per axle, n − 1 divisor (N).
+    pub std_n: Vec<f64>,
+    /// P_dyn,s = Q_i,mean − Q per axle (N), Eq. 8.
+    pub p_dyn_n: Vec<f64>,
+    /// P_dyn of every profile: samples_n[axle][profile] (N).
+    pub samples_n: Vec<Vec<f64>>,
+    /// M_r per axle of the train type (kg), used when a passage does not carry its own.
+    #[serde(default)]
+    pub train_unsprung_mass_kg: Vec<f64>,
+    #[serde(default)]
+    pub site: SiteInput,
+    #[serde(default)]
+    pub critical_speed_mps: f64,
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// The wavenumbers, amplitudes and receptances of a calibration, shared by all its profiles.
+pub struct CalibrationModel {
+    pub spectrum: Spectrum,
+    pub setup: PassageSetup,
+    pub readings: ReadingModel,
+    pub vehicle: LoadedVehicle,
+    pub track: Track,
+    pub site: Site,
+}
+
+impl CalibrationModel {
+    /// Builds the calibration vehicle's passage set-up (the expensive, phase-free part).
+    pub fn new(spec: &CalibrationSpec) -> Result<Self, InvalidInput> {
+        validate(spec)?;
+        let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
+        let site = Site::from_input(&spec.site)?;
+        let vehicle = match spec.method {
+            CalibrationMethod::MovingMass => LoadedVehicle::new(moving_mass(MOVING_MASS_KG, MOVING_MASS_LOAD_N))?,
+            CalibrationMethod::Vehicle => {
+                LoadedVehicle::with_loads(spec.vehicle.clone(), spec.axle_loads_n.as_deref(), None)?
+            }
+        };
+        let spectrum = Spectrum::fra(spec.track_class)?;
+        let setup = PassageSetup::new(&track, &vehicle, spec.speed_mps, &spectrum.wavenumbers, site.gap_m, false)?;
+        let readings = ReadingModel::new(&setup, &site);
+        Ok(Self {
+            spectrum,
+            setup,
+            readings,
+            vehicle,
+            track,
+            site,
+        })
+    }
+
+    /// P_dyn per axle of the calibration vehicle on profile `index` of `seed`.
+    pub fn p_dyn(&self, seed: u64, index: u64) -> Vec<f64> {
+        let profile = self.spectrum.profile(seed, index);
+        let phasors: Vec<_> = profile
+            .harmonics
+            .iter()
+            .map(|h| num_complex::Complex64::from_polar(h.amplitude_m, h.phase_rad))
+            .collect();
+        self.readings.p_dyn(&phasors)
+    }
+}
+
+fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
+    if !(1..=8).contains(&spec.track_class) {
+        return Err(InvalidInput::new("track_class", format!("must be 1 to 8 (got {})", spec.track_class)));
+    }
+    if spec.profiles < 2 || spec.profiles > MAX_PROFILES {
+        return Err(InvalidInput::new(
+            "profiles",
+            format!("must be 2 to {MAX_PROFILES} (a standard deviation needs two)"),
+        ));
+    }
+    spec.vehicle.validate().map_err(|e| e.within("vehicle"))
+}
+
+/// Runs a calibration. `progress(done, total)` is called as profiles finish (total = profiles);
+/// returning `false` cancels at the next profile.
+pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calibration, WimError> {
+    let model = CalibrationModel::new(spec)?;
+    let n = spec.profiles as usize;
+    let done = AtomicUsize::new(0);
+    let cancelled = AtomicBool::new(false);
+    if !progress(0, n) {
+        return Err(WimError::Cancelled);
+    }
+    let per_profile: Vec<Option<Vec<f64>>> = (0..n as u64)
+        .into_par_iter()
+        .map(|i| {
+            if cancelled.load(Ordering::Relaxed) {
+                return None;
+            }
+            let p = model.p_dyn(spec.seed, i);
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if !progress(d, n) {
+                cancelled.store(true, Ordering::Relaxed);
+            }
+            Some(p)
+        })
+        .collect();
+    if cancelled.load(Ordering::Relaxed) || per_profile.iter().any(Option::is_none) {
+        return Err(WimError::Cancelled);
+    }
+    let per_profile: Vec<Vec<f64>> = per_profile.into_iter().flatten().collect();
+    let na = model.setup.axles();
+    let samples_n: Vec<Vec<f64>> = (0..na).map(|j| per_profile.iter().map(|p| p[j]).collect()).collect();
+    let static_n = model.setup.static_loads_n.clone();
+    let mean_n: Vec<f64> = samples_n.iter().map(|s| mean(s)).collect();
+    let std_n: Vec<f64> = samples_n.iter().map(|s| sample_std(s)).collect();
+    let p_dyn_n = mean_n.iter().zip(&static_n).map(|(m, q)| m - q).collect();
+    Ok(Calibration {
+        method: spec.method,
+        vehicle: spec.vehicle.name.clone(),
+        speed_mps: spec.speed_mps,
+        track_class: spec.track_class,
+        profiles: spec.profiles,
+        seed: spec.seed,
+        unsprung_mass_kg: model.vehicle.def.unsprung_masses(),
+        static_n,
+        mean_n,
+        std_n,
+        p_dyn_n,
+        samples_n,
+        train_unsprung_mass_kg: spec.vehicle.unsprung_masses(),
+        site: spec.site.clone(),
+        critical_speed_mps: model.track.critical_speed(),
+        warnings: model.setup.warnings.clone(),
+    })
+}
+
+pub fn mean(x: &[f64]) -> f64 {
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+/// Standard deviation with the n − 1 divisor (MODEL.md §7.2).
+pub fn sample_std(x: &[f64]) -> f64 {
+    sample_covariance(x, x).sqrt()
+}
+
+/// Covariance with the n − 1 divisor.
+pub fn sample_covariance(x: &[f64], y: &[f64]) -> f64 {
+    let (mx, my) = (mean(x), mean(y));
+    let n = x.len().min(y.len());
+    if n < 2 {
+        return 0.0;
+    }
+    x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum::<f64>() / (n - 1) as f64
+}
