@@ -667,7 +667,8 @@ pub struct MovingReceptance<'t> {
     track: &'t Track,
     speed: f64,
     grid: SpectralGrid,
-    /// Z(ω_m) at ω_m = m v Δk for m = m_lo.. (v > 0); unused for v = 0.
+    /// Z(ω_m) at ω_m = m v Δk for m = m_lo.. (v > 0, anchored grid); empty when the grid is not
+    /// anchored (v = 0, or k* beyond the window).
     z_table: Vec<C>,
     m_lo: i64,
     /// Z(0⁻) and Z(0⁺): the two sides of the hysteresis jump.
@@ -688,8 +689,16 @@ impl<'t> MovingReceptance<'t> {
     ) -> Self {
         let dk = grid.dk();
         let half = (grid.points / 2) as i64;
-        let (z_table, m_lo) = if speed > 0.0 {
-            let step = speed * dk;
+        // Anchor the grid at k* only while the table of Z(m v Δk) stays small: for a slow load at a
+        // high frequency k* = −Ω/v lies far out in the k⁻⁴ tail, the jump is outside the window,
+        // and Z(Ω + kv) is evaluated node by node instead (its hysteresis sign is that of Ω there).
+        let step = speed * dk;
+        let span = if speed > 0.0 {
+            (omega_max.max(0.0) - omega_min.min(0.0)) / step
+        } else {
+            f64::INFINITY
+        };
+        let (z_table, m_lo) = if span <= (4 * grid.points) as f64 {
             let m_lo = (omega_min.min(0.0) / step).floor() as i64 - half - 1;
             let m_hi = (omega_max.max(0.0) / step).ceil() as i64 + half + 1;
             let table = (m_lo..=m_hi)
@@ -748,32 +757,45 @@ impl<'t> MovingReceptance<'t> {
         let dk = self.grid.dk();
         let half = (n / 2) as i64;
         let mut out = vec![C::new(0.0, 0.0); n];
-        if self.speed > 0.0 {
+        if !self.z_table.is_empty() {
             // k* = −Ω/v: the fixed-point frequency Ω + kv is m v Δk at node m.
             let k_star = -omega_load / self.speed;
-            let m_c = (omega_load / (self.speed * dk)).round() as i64;
-            let step = self.speed * dk;
+            let m_c = self.anchor(omega_load);
             for m in (m_c - half)..(m_c + half) {
                 let k = k_star + m as f64 * dk;
-                let omega = m as f64 * step;
                 let v = if m == 0 {
                     // The hysteresis jumps here: the trapezoidal node takes the mean of both sides.
-                    0.5 * (self.integrand(q, k, 0.0, self.z_zero[0])
-                        + self.integrand(q, k, 0.0, self.z_zero[1]))
+                    0.5 * (self.integrand(q, k, 0.0, self.z_zero[0]) + self.integrand(q, k, 0.0, self.z_zero[1]))
                 } else {
-                    let z = self.z_table[(m - self.m_lo) as usize];
+                    let omega = m as f64 * self.speed * dk;
+                    // Outside the prepared frequency range the table has no entry: compute it.
+                    let z = usize::try_from(m - self.m_lo)
+                        .ok()
+                        .and_then(|i| self.z_table.get(i).copied())
+                        .unwrap_or_else(|| self.track.support_stiffness(omega));
                     self.integrand(q, k, omega, z)
                 };
                 out[m.rem_euclid(n as i64) as usize] = v;
             }
             (out, k_star)
         } else {
-            let z = self.track.support_stiffness(omega_load);
+            let z_static = self.track.support_stiffness(omega_load);
             for m in -half..half {
                 let k = m as f64 * dk;
-                out[m.rem_euclid(n as i64) as usize] = self.integrand(q, k, omega_load, z);
+                let omega = omega_load + k * self.speed;
+                let z = if self.speed > 0.0 { self.track.support_stiffness(omega) } else { z_static };
+                out[m.rem_euclid(n as i64) as usize] = self.integrand(q, k, omega, z);
             }
             (out, 0.0)
+        }
+    }
+
+    /// Node index m_c nearest to k = 0 on the anchored grid (0 when not anchored).
+    fn anchor(&self, omega_load: f64) -> i64 {
+        if self.z_table.is_empty() {
+            0
+        } else {
+            (omega_load / (self.speed * self.grid.dk())).round() as i64
         }
     }
 
@@ -806,11 +828,7 @@ impl<'t> MovingReceptance<'t> {
         let n = self.grid.points as i64;
         let dk = self.grid.dk();
         let half = n / 2;
-        let m_c = if self.speed > 0.0 {
-            (omega_load / (self.speed * dk)).round() as i64
-        } else {
-            0
-        };
+        let m_c = self.anchor(omega_load);
         xi.iter()
             .map(|&x| {
                 // Σ_m f_m e^{−i m Δk ξ}, by rotation (the recurrence's error stays ~n ε).

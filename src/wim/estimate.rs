@@ -454,6 +454,13 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
         }
         var += noise * noise / axles[i].readings as f64;
     }
+    if opts.estimator == Estimator::PaperEq7 && axles.iter().any(|a| a.min_n > a.max_n) {
+        warnings.push(
+            "paper-eq7: the interval is inverted (its width is 2 (M_r/M_s) P_dyn,s and P_dyn,s < 0 here): \
+             Eq. 7 as printed does not widen with Std"
+                .into(),
+        );
+    }
     let sd = var.max(0.0).sqrt();
     let total: f64 = axles.iter().map(|a| a.estimate_n).sum();
     let vehicle = match opts.estimator {

@@ -1,0 +1,341 @@
+//! The WIM method (MODEL.md §7) against the paper's figures, closed forms, scaling laws and
+//! measured coverage.
+
+use railwim::model::site::SiteInput;
+use railwim::model::track::TrackInput;
+use railwim::model::unevenness::{CLASS_A, ProfileInput};
+use railwim::model::vehicle::VehicleDef;
+use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
+use railwim::wim::coverage::{CoverageSpec, coverage};
+use railwim::wim::estimate::{
+    EstimateOptions, Estimator, LimitStatus, LineCategory, PassageInput, RawPassage, ReadingsPassage, estimate,
+    normal_quantile,
+};
+use railwim::wim::simulation::{SimulationSpec, simulate};
+use railwim::wim::{WimError, no_progress};
+
+fn spec(vehicle: &str, class: u8, speed: f64, method: CalibrationMethod) -> CalibrationSpec {
+    CalibrationSpec {
+        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        axle_loads_n: None,
+        track_class: class,
+        speed_mps: speed,
+        profiles: 50,
+        seed: 7,
+        method,
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+    }
+}
+
+/// A calibration with the paper's §5.2 figures: P_dyn,s = 592 N, Std = 644.15 N, M_s = 2003 kg.
+fn paper_calibration() -> Calibration {
+    Calibration {
+        method: CalibrationMethod::MovingMass,
+        vehicle: "alfa-pendular".into(),
+        speed_mps: 40.0,
+        track_class: 7,
+        profiles: 50,
+        seed: 0,
+        unsprung_mass_kg: vec![2003.0],
+        static_n: vec![195_000.0],
+        mean_n: vec![195_592.0],
+        std_n: vec![644.15],
+        p_dyn_n: vec![592.0],
+        samples_n: vec![vec![195_000.0, 196_184.0]],
+        train_unsprung_mass_kg: vec![1711.0; 4],
+        site: SiteInput::default(),
+        critical_speed_mps: 161.4,
+        warnings: vec![],
+    }
+}
+
+fn paper_passage() -> PassageInput {
+    PassageInput::Readings(ReadingsPassage {
+        speed_mps: 40.0,
+        pair_readings_n: vec![vec![129_006.0; 6]],
+        unsprung_mass_kg: Some(vec![1711.0]),
+    })
+}
+
+#[test]
+fn normal_quantiles_match_the_tables() {
+    assert!((normal_quantile(0.975) - 1.959_963_985).abs() < 1e-8);
+    assert!((normal_quantile(0.995) - 2.575_829_304).abs() < 1e-8);
+    assert!((normal_quantile(0.95) - 1.644_853_627).abs() < 1e-8);
+    assert!(normal_quantile(0.5).abs() < 1e-12);
+    assert!((normal_quantile(0.001) + 3.090_232_306).abs() < 1e-7);
+}
+
+#[test]
+fn paper_eq7_reproduces_the_printed_interval() {
+    // MODEL.md §7.3: P_dyn,w = 129,006 N, P_dyn,s = 592 N, Std = 644.15 N, 1711/2003
+    // → [129,579; 130,590] N.
+    let opts = EstimateOptions {
+        estimator: Estimator::PaperEq7,
+        ..EstimateOptions::default()
+    };
+    let e = estimate(&paper_calibration(), &paper_passage(), opts).unwrap();
+    let a = &e.axles[0];
+    assert!((a.min_n - 129_579.0).abs() < 1.0, "{}", a.min_n);
+    assert!((a.max_n - 130_590.0).abs() < 1.0, "{}", a.max_n);
+    // Its Q_min lies above P_dyn,w − (M_r/M_s) P_dyn,s, as MODEL.md notes.
+    assert!(a.min_n > 129_006.0 - 1711.0 / 2003.0 * 592.0);
+}
+
+#[test]
+fn coherent_interval_is_the_model_formula() {
+    let r: f64 = 1711.0 / 2003.0;
+    for &(conf, z, noise) in &[(0.95, 1.959_963_985, 0.0), (0.99, 2.575_829_304, 300.0)] {
+        let opts = EstimateOptions {
+            confidence: conf,
+            noise_n: Some(noise),
+            ..EstimateOptions::default()
+        };
+        let e = estimate(&paper_calibration(), &paper_passage(), opts).unwrap();
+        let a = &e.axles[0];
+        let centre = 129_006.0 - r * 592.0;
+        let half = z * ((r * 644.15_f64).powi(2) + noise * noise / 6.0).sqrt();
+        assert!((a.estimate_n - centre).abs() < 1e-6);
+        assert!((a.min_n - (centre - half)).abs() < 1e-3 && (a.max_n - (centre + half)).abs() < 1e-3);
+    }
+}
+
+#[test]
+fn line_category_check_reads_the_interval() {
+    // 129 kN ≈ 13.2 t: within category A (16 t); against a limit inside the interval it
+    // straddles; a heavier axle is over.
+    let mut opts = EstimateOptions {
+        line_category: Some(LineCategory::A),
+        ..EstimateOptions::default()
+    };
+    let e = estimate(&paper_calibration(), &paper_passage(), opts).unwrap();
+    assert_eq!(e.axles[0].limit.as_ref().unwrap().status, LimitStatus::Within);
+    let heavy = PassageInput::Readings(ReadingsPassage {
+        speed_mps: 40.0,
+        pair_readings_n: vec![vec![16.5 * 9806.65; 6], vec![16.0 * 9806.65; 6]],
+        unsprung_mass_kg: Some(vec![1711.0; 2]),
+    });
+    opts.line_category = Some(LineCategory::A);
+    let e = estimate(&paper_calibration(), &heavy, opts).unwrap();
+    assert_eq!(e.axles[0].limit.as_ref().unwrap().status, LimitStatus::Over);
+    assert_eq!(e.axles[1].limit.as_ref().unwrap().status, LimitStatus::PossiblyOver);
+}
+
+#[test]
+fn moving_mass_on_class_7_at_40_mps_is_near_the_paper() {
+    // Paper §5.2: mean 195,592 N and Std 644.15 N over 50 class-7 profiles at 40 m/s. railwim's
+    // mean is within 0.5 % of 195 kN and its Std of the same order (docs/validation.md says why
+    // it differs).
+    let cal = calibrate(&spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    assert!((cal.mean_n[0] / 195_000.0 - 1.0).abs() < 0.005, "{}", cal.mean_n[0]);
+    assert!(cal.std_n[0] > 644.15 / 3.0 && cal.std_n[0] < 644.15 * 3.0, "{}", cal.std_n[0]);
+    // Std as printed has the n − 1 divisor over the stored samples.
+    let s = &cal.samples_n[0];
+    let m = s.iter().sum::<f64>() / s.len() as f64;
+    let std = (s.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (s.len() - 1) as f64).sqrt();
+    assert!((std - cal.std_n[0]).abs() < 1e-9);
+}
+
+#[test]
+fn calibration_spread_scales_with_the_root_of_the_track_class_parameter() {
+    // The model is linear in the unevenness and every class has the same PSD shape, so with the
+    // same phases the spread scales exactly as √A (MODEL.md §4).
+    let base = calibrate(&spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    for class in [1u8, 3, 6] {
+        let c = calibrate(&spec("alfa-pendular", class, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+        let expected = (CLASS_A[usize::from(class) - 1] / CLASS_A[6]).sqrt();
+        assert!((c.std_n[0] / base.std_n[0] / expected - 1.0).abs() < 1e-9, "class {class}");
+    }
+    let smooth = calibrate(&spec("alfa-pendular", 8, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    assert!(smooth.std_n[0] < 1e-6);
+}
+
+#[test]
+fn calibration_is_bit_identical_whatever_the_thread_count() {
+    let s = spec("alfa-pendular", 5, 30.0, CalibrationMethod::Vehicle);
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    let a = one.install(|| calibrate(&s, &no_progress)).unwrap();
+    let b = three.install(|| calibrate(&s, &no_progress)).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn calibration_reports_progress_and_can_be_cancelled() {
+    let s = spec("freight-wagon", 7, 20.0, CalibrationMethod::Vehicle);
+    let last = std::sync::atomic::AtomicUsize::new(0);
+    let cal = calibrate(&s, &|done, total| {
+        assert_eq!(total, 50);
+        last.fetch_max(done, std::sync::atomic::Ordering::Relaxed);
+        true
+    })
+    .unwrap();
+    assert_eq!(last.into_inner(), 50);
+    assert_eq!(cal.samples_n[0].len(), 50);
+    let r = calibrate(&s, &|done, _| done < 10);
+    assert_eq!(r, Err(WimError::Cancelled));
+}
+
+fn noisy_passage(vehicle: &str, speed: f64, noise: f64) -> railwim::wim::simulation::Passage {
+    simulate(&SimulationSpec {
+        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        axle_loads_n: None,
+        wheel_loads_n: None,
+        speed_mps: speed,
+        profile: ProfileInput::Synthetic { track_class: 6, seed: 3 },
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+        sample_rate_hz: 5000.0,
+        noise_n: noise,
+        noise_seed: 11,
+    })
+    .unwrap()
+}
+
+#[test]
+fn speed_axles_and_spacings_are_recovered_from_noisy_raw_signals() {
+    let cases = [
+        ("alfa-pendular", 40.0),
+        ("alfa-pendular", 12.0),
+        ("freight-wagon", 20.0),
+        ("moving-mass", 30.0),
+    ];
+    for (vehicle, speed) in cases {
+        let p = noisy_passage(vehicle, speed, 400.0);
+        let raw = PassageInput::Raw(RawPassage {
+            signals: p.signals.clone(),
+            unsprung_mass_kg: Some(p.unsprung_mass_kg.clone()),
+        });
+        let cal = calibrate(
+            &spec(vehicle, 6, speed, CalibrationMethod::MovingMass),
+            &no_progress,
+        )
+        .unwrap();
+        let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
+        assert_eq!(e.axles.len(), p.static_axle_loads_n.len(), "{vehicle}");
+        assert!((e.speed_mps / speed - 1.0).abs() < 0.01, "{vehicle}: {} vs {speed}", e.speed_mps);
+        for (got, want) in e.axle_positions_m.as_ref().unwrap().iter().zip(&p.axle_positions_m) {
+            assert!((got - want).abs() < 0.05, "{vehicle}: axle at {got} vs {want}");
+        }
+        // The readings from the pulses' central halves agree with the model's readings at the
+        // pair centres within the noise and the pulse's own variation over the central half.
+        for (a, want) in e.axles.iter().zip(&p.p_dyn_n) {
+            assert!((a.measured_n - want).abs() / want < 2e-3, "{vehicle}: {} vs {want}", a.measured_n);
+            assert_eq!(a.readings, 6);
+        }
+        // The gauge noise is found from the quiet parts of the record: 400 N per sample.
+        assert!(e.reading_noise_n > 0.0 && e.reading_noise_n < 400.0, "{}", e.reading_noise_n);
+    }
+}
+
+#[test]
+fn dead_saturated_and_noisy_pairs_are_left_out() {
+    let p = noisy_passage("alfa-pendular", 30.0, 50.0);
+    let mut signals = p.signals.clone();
+    signals.pairs[1].load_n.iter_mut().for_each(|v| *v *= 0.001); // dead
+    let clip = signals.pairs[3].load_n.iter().copied().fold(f64::MIN, f64::max) * 0.95;
+    signals.pairs[3].load_n.iter_mut().for_each(|v| *v = v.min(clip)); // saturated
+    let mut rng = railwim::model::unevenness::UniformStream::new(5, 5);
+    signals.pairs[4]
+        .load_n
+        .iter_mut()
+        .for_each(|v| *v += 20_000.0 * rng.next_normal()); // noisy
+    let raw = PassageInput::Raw(RawPassage {
+        signals,
+        unsprung_mass_kg: None,
+    });
+    let cal = calibrate(&spec("alfa-pendular", 6, 30.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
+    assert_eq!(e.axles.len(), 4);
+    assert!(e.axles.iter().all(|a| a.readings == 3), "{:?}", e.axles);
+    for what in ["pair 1 left out: dead", "pair 3 left out: saturated", "pair 4 left out: noisy"] {
+        assert!(e.warnings.iter().any(|w| w.starts_with(what)), "{what}: {:?}", e.warnings);
+    }
+    // M_r comes from the catalogue when the passage does not carry it.
+    assert!(e.axles.iter().all(|a| a.unsprung_mass_kg == 1711.0));
+}
+
+#[test]
+fn a_passage_far_from_the_calibration_speed_is_flagged() {
+    let cal = paper_calibration();
+    let p = PassageInput::Readings(ReadingsPassage {
+        speed_mps: 46.0,
+        pair_readings_n: vec![vec![129_006.0; 6]],
+        unsprung_mass_kg: Some(vec![1711.0]),
+    });
+    let e = estimate(&cal, &p, EstimateOptions::default()).unwrap();
+    assert!(e.warnings.iter().any(|w| w.contains("more than 10 %")));
+}
+
+#[test]
+fn vehicle_total_uses_the_calibration_covariance() {
+    // Per-axle calibration of the wagon: the vehicle's variance is Σ ρ_ij σ_i σ_j with ρ from the
+    // samples, which lies strictly between independence and full correlation here.
+    let cal = calibrate(&spec("freight-wagon", 6, 20.0, CalibrationMethod::Vehicle), &no_progress).unwrap();
+    let p = PassageInput::Readings(ReadingsPassage {
+        speed_mps: 20.0,
+        pair_readings_n: vec![vec![214_000.0; 6]; 2],
+        unsprung_mass_kg: None,
+    });
+    let e = estimate(&cal, &p, EstimateOptions::default()).unwrap();
+    let z = e.z;
+    let half = 0.5 * (e.vehicle.max_n - e.vehicle.min_n);
+    let (s0, s1) = (cal.std_n[0], cal.std_n[1]);
+    let independent = z * (s0 * s0 + s1 * s1).sqrt();
+    let full = z * (s0 + s1);
+    let x = &cal.samples_n;
+    let (m0, m1) = (x[0].iter().sum::<f64>() / 50.0, x[1].iter().sum::<f64>() / 50.0);
+    let cov = x[0].iter().zip(&x[1]).map(|(a, b)| (a - m0) * (b - m1)).sum::<f64>() / 49.0;
+    let expected = z * (s0 * s0 + s1 * s1 + 2.0 * cov).sqrt();
+    assert!((half - expected).abs() < 1e-6 * expected);
+    assert!(half != independent && half != full);
+}
+
+fn coverage_case(vehicle: &str, speed: f64, loads: Option<Vec<f64>>) -> railwim::wim::coverage::CoverageReport {
+    let mut calibration = spec(vehicle, 7, speed, CalibrationMethod::Vehicle);
+    calibration.axle_loads_n = loads;
+    // 400 calibration profiles: with the paper's 50 the Std estimate's own ±10 % error moves the
+    // conditional coverage between about 0.89 and 0.98 from one calibration to the next
+    // (docs/validation.md); the study is about the estimator, not about that draw.
+    calibration.profiles = 400;
+    calibration.seed = 1;
+    coverage(&CoverageSpec {
+        calibration,
+        trials: 400,
+        seed: 1,
+        load_range: (0.7, 1.1),
+        noise_n: 0.0,
+        confidence: 0.95,
+    })
+    .unwrap()
+}
+
+#[test]
+fn coherent_intervals_cover_at_least_93_percent() {
+    // The paper's §6 case (69.47 kN per wheel) for the wagon at 10 and 20 m/s on class 7, and the
+    // Alfa Pendular at 40 m/s: 400 synthetic passages each, fresh profiles, random loads.
+    let wagon = Some(vec![2.0 * 69_470.0; 2]);
+    for (vehicle, speed, loads) in [
+        ("freight-wagon", 10.0, wagon.clone()),
+        ("freight-wagon", 20.0, wagon),
+        ("alfa-pendular", 40.0, None),
+    ] {
+        let r = coverage_case(vehicle, speed, loads);
+        let coherent = &r.estimators[0];
+        let eq7 = &r.estimators[1];
+        assert_eq!(coherent.estimator, Estimator::Coherent);
+        eprintln!(
+            "{vehicle} {speed} m/s: coherent {:.3} (vehicle {:.3}, width {:.2} %), paper-eq7 {:.3} (width {:.2} %)",
+            coherent.axle_coverage,
+            coherent.vehicle_coverage,
+            coherent.mean_width_pct,
+            eq7.axle_coverage,
+            eq7.mean_width_pct
+        );
+        assert!(coherent.axle_coverage >= 0.93, "{vehicle} {speed}: {}", coherent.axle_coverage);
+        assert!(coherent.axle_intervals >= 400);
+        // Eq. 7's interval has width 2 r P_dyn,s whatever Std is: it cannot cover 95 %.
+        assert!(eq7.axle_coverage < 0.5, "{vehicle} {speed}: {}", eq7.axle_coverage);
+    }
+}
