@@ -1,5 +1,32 @@
 //! The REST service (DESIGN.md, top floor): axum routes, the SQLite job queue, problem+json
 //! errors and the OpenAPI document. The only async code of the crate.
+//!
+//! Choices where INTERFACE.md is silent (ids, paging, idempotency, cancellation, leases, limits)
+//! are written down in docs/service.md.
+
+pub mod api;
+pub mod db;
+pub mod error;
+pub mod extract;
+pub mod jobs;
+pub mod openapi;
+pub mod routes;
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::Request;
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use sqlx::SqlitePool;
+use tokio::sync::Semaphore;
+
+use crate::wim::calibration::Calibration;
+use error::ApiError;
+use jobs::{Queue, QueueConfig, Workers};
 
 /// How `railwim serve` runs.
 #[derive(Debug, Clone)]
@@ -12,12 +39,214 @@ pub struct ServeConfig {
     pub workers: usize,
 }
 
+/// A request that takes longer than this is answered 503 (its blocking work, if any, runs on).
+pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// What every handler shares.
+#[derive(Clone)]
+pub struct AppState {
+    pub pool: SqlitePool,
+    pub queue: Arc<Queue>,
+    pub workers: usize,
+    pub max_body_bytes: usize,
+    /// Bounds the simulations computed at once (they run inside the request).
+    pub simulation_permits: Arc<Semaphore>,
+    /// Parsed succeeded calibrations by id (immutable once stored), for fast estimates.
+    pub calibrations: Arc<Mutex<HashMap<String, Arc<Calibration>>>>,
+}
+
+/// A running service's background half: the workers and the store.
+pub struct ServiceHandle {
+    pub pool: SqlitePool,
+    pub queue: Arc<Queue>,
+    workers: Workers,
+}
+
+impl ServiceHandle {
+    /// Takes no new job; running ones get the grace period (see [`ServiceHandle::shutdown`]).
+    pub fn begin_shutdown(&self) {
+        self.workers.begin_shutdown();
+    }
+
+    /// Stops the workers (running calibrations finish within the grace period or go back to the
+    /// queue) and closes the store.
+    pub async fn shutdown(self) {
+        self.workers.shutdown().await;
+        self.pool.close().await;
+    }
+}
+
+fn env_usize(name: &str) -> Option<usize> {
+    std::env::var(name).ok()?.trim().parse().ok()
+}
+
+/// Opens the store at `db_url`, starts `workers` calibration workers and builds the router.
+/// Integration tests drive the router in-process (`tower::ServiceExt::oneshot`).
+pub async fn app(db_url: &str, workers: usize) -> Result<(Router, ServiceHandle), String> {
+    app_with(db_url, workers, QueueConfig::from_env()).await
+}
+
+/// [`app`] with explicit queue timings.
+pub async fn app_with(
+    db_url: &str,
+    workers: usize,
+    cfg: QueueConfig,
+) -> Result<(Router, ServiceHandle), String> {
+    let workers = workers.max(1);
+    let pool = db::open(db_url).await?;
+    let queue = Queue::new(pool.clone(), cfg);
+    let running = Workers::start(queue.clone(), workers)
+        .await
+        .map_err(|e| format!("starting the workers: {e}"))?;
+    let state = AppState {
+        pool: pool.clone(),
+        queue: queue.clone(),
+        workers,
+        max_body_bytes: env_usize("RAILWIM_MAX_BODY_BYTES")
+            .unwrap_or(extract::DEFAULT_MAX_BODY_BYTES),
+        simulation_permits: Arc::new(Semaphore::new(cores())),
+        calibrations: Arc::new(Mutex::new(HashMap::new())),
+    };
+    Ok((
+        router(state),
+        ServiceHandle {
+            pool,
+            queue,
+            workers: running,
+        },
+    ))
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(2)
+}
+
+async fn timeout(req: Request, next: Next) -> Response {
+    match tokio::time::timeout(REQUEST_TIMEOUT, next.run(req)).await {
+        Ok(res) => res,
+        Err(_) => ApiError::timeout().into_response(),
+    }
+}
+
+fn router(state: AppState) -> Router {
+    use axum::routing::{get as g, post};
+    let api = Router::new()
+        .route("/health", g(routes::health))
+        .route("/v1/track-classes", g(routes::track_classes))
+        .route(
+            "/v1/vehicles",
+            g(routes::list_vehicles).post(routes::create_vehicle),
+        )
+        .route("/v1/vehicles/{id}", g(routes::get_vehicle))
+        .route(
+            "/v1/calibrations",
+            g(routes::list_calibrations).post(routes::create_calibration),
+        )
+        .route(
+            "/v1/calibrations/{id}",
+            g(routes::get_calibration).delete(routes::cancel_calibration),
+        )
+        .route("/v1/simulations", post(routes::create_simulation))
+        .route("/v1/simulations/{id}", g(routes::get_simulation))
+        .route(
+            "/v1/estimates",
+            g(routes::list_estimates).post(routes::create_estimate),
+        )
+        .route("/v1/estimates/{id}", g(routes::get_estimate))
+        .route("/openapi.json", get(openapi_handler))
+        .fallback(|req: Request| async move { ApiError::route_not_found(req.uri().path()) })
+        .method_not_allowed_fallback(|| async { ApiError::method_not_allowed() })
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            extract::content_length_guard,
+        ))
+        .layer(middleware::from_fn(timeout))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
+        .with_state(state);
+    // Swagger UI from the vendored bundle: /docs works with no network. It reads /openapi.json,
+    // served above from the same document as `railwim openapi`.
+    let docs: Router = utoipa_swagger_ui::SwaggerUi::new("/docs")
+        .config(utoipa_swagger_ui::Config::from("/openapi.json"))
+        .into();
+    api.merge(docs)
+}
+
+async fn openapi_handler() -> Response {
+    static DOC: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    let mut res = DOC.get_or_init(openapi_json).clone().into_response();
+    res.headers_mut().insert(
+        axum::http::header::CONTENT_TYPE,
+        axum::http::HeaderValue::from_static("application/json"),
+    );
+    res
+}
+
+/// Resolves on SIGTERM (a container's stop; as PID 1 nothing else would handle it) or ctrl-c.
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {}
+        _ = term => {}
+    }
+}
+
 /// Runs the service until SIGTERM or ctrl-c (blocking; builds its own tokio runtime).
-pub fn run(_config: ServeConfig) -> Result<(), String> {
-    Err("the service is being built".into())
+pub fn run(config: ServeConfig) -> Result<(), String> {
+    // A subscriber may already be installed by the caller; then theirs is used.
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("info,sqlx=warn,tower_http=warn")
+            }),
+        )
+        .try_init();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("railwim")
+        .build()
+        .map_err(|e| format!("tokio runtime: {e}"))?;
+    rt.block_on(async move {
+        let (router, handle) = app(&config.db_url, config.workers).await?;
+        let listener = tokio::net::TcpListener::bind(&config.addr)
+            .await
+            .map_err(|e| format!("--addr {}: {e}", config.addr))?;
+        let local = listener.local_addr().map_err(|e| e.to_string())?;
+        tracing::info!(addr = %local, db = %config.db_url, workers = config.workers, "railwim serving");
+        let stopper = handle.workers.stopper();
+        let served = axum::serve(listener, router)
+            .with_graceful_shutdown(async move {
+                shutdown_signal().await;
+                tracing::info!("shutting down: no new connections; running calibrations finish or are re-queued");
+                // Workers stop claiming at once, while open requests drain.
+                let _ = stopper.send(true);
+            })
+            .await;
+        handle.shutdown().await;
+        tracing::info!("stopped");
+        served.map_err(|e| format!("server: {e}"))
+    })
 }
 
 /// The OpenAPI 3.1 document, pretty-printed (identical to the committed openapi/openapi.json).
 pub fn openapi_json() -> String {
-    "{}".into()
+    openapi::json()
 }

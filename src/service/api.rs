@@ -1,0 +1,328 @@
+//! The request and response bodies of the REST service (INTERFACE.md "REST service"). Requests
+//! deny unknown fields, so a misspelt optional field is a 422 naming it rather than a silently
+//! ignored default.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::model::site::SiteInput;
+use crate::model::track::TrackInput;
+use crate::model::unevenness::ProfileInput;
+use crate::model::vehicle::VehicleDef;
+use crate::wim::calibration::{Calibration, CalibrationMethod};
+use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
+use crate::wim::simulation::Passage;
+
+/// `GET /health`.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"status": "ok", "version": "0.1.0", "workers": 2, "queue": {"queued": 3, "running": 2}}))]
+pub struct Health {
+    /// `ok` while the store answers.
+    pub status: String,
+    pub version: String,
+    /// Concurrent calibrations this process runs.
+    pub workers: usize,
+    pub queue: QueueDepth,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct QueueDepth {
+    /// Calibrations waiting for a worker.
+    pub queued: i64,
+    /// Calibrations being computed.
+    pub running: i64,
+}
+
+/// One FRA track class (MODEL.md §4, paper Table 3).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"track_class": 7, "a_m3_per_rad": 1.02, "std_m": 0.00057}))]
+pub struct TrackClass {
+    #[schema(example = 7)]
+    pub track_class: u8,
+    /// A of the PSD, Eq. 4 (m³/rad).
+    pub a_m3_per_rad: f64,
+    /// σ of the unevenness over the 1–30 m band (m).
+    pub std_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct TrackClassList {
+    pub items: Vec<TrackClass>,
+}
+
+/// A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "moving-mass", "preset": true, "name": "moving-mass", "bodies": [], "suspensions": [],
+    "axles": [{"x_m": 0.0, "unsprung_mass_kg": 2003.0, "static_load_n": 195000.0}]}))]
+pub struct VehicleEntry {
+    /// What requests give as `vehicle`.
+    #[schema(example = "alfa-pendular")]
+    pub id: String,
+    /// Built in (true) or posted by a user (false).
+    pub preset: bool,
+    #[serde(flatten)]
+    pub definition: VehicleDef,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct VehicleList {
+    pub items: Vec<VehicleEntry>,
+    /// Give as `?cursor=` for the next page; absent on the last page.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "c12")]
+    pub next_cursor: Option<String>,
+}
+
+/// `POST /v1/calibrations`.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40.0, "profiles": 50, "seed": 1}))]
+pub struct CalibrationRequest {
+    /// The train type: a preset name or a catalogue id.
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: String,
+    /// FRA class 1..8.
+    #[schema(example = 7, minimum = 1, maximum = 8)]
+    pub track_class: u8,
+    /// > 0 and below the track's critical speed (m/s).
+    #[schema(example = 40.0)]
+    pub speed_mps: f64,
+    /// Monte Carlo profiles, 2 to 10,000 (default 50).
+    #[serde(default)]
+    #[schema(example = 50, minimum = 2, maximum = 10000)]
+    pub profiles: Option<u32>,
+    /// Seed of the profiles (default 0): a seed means the same profiles on every platform.
+    #[serde(default)]
+    #[schema(example = 1)]
+    pub seed: Option<u64>,
+    /// Default `moving-mass` (the paper's).
+    #[serde(default)]
+    pub method: Option<CalibrationMethod>,
+    /// Static axle loads of the train type, one per axle (N); used by the `vehicle` method.
+    #[serde(default)]
+    #[schema(example = json!([130000.0, 130000.0, 130000.0, 130000.0]))]
+    pub axle_loads_n: Option<Vec<f64>>,
+    /// Omitted: INTERFACE.md's default site.
+    #[serde(default)]
+    pub site: Option<SiteInput>,
+    /// Omitted: the paper's track.
+    #[serde(default)]
+    pub track: Option<TrackInput>,
+}
+
+/// A calibration request with every default filled in: what the job runs, what its idempotency
+/// key is computed from, and what `request` shows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct NormalizedCalibration {
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: String,
+    #[schema(example = 7)]
+    pub track_class: u8,
+    #[schema(example = 40.0)]
+    pub speed_mps: f64,
+    #[schema(example = 50)]
+    pub profiles: u32,
+    #[schema(example = 1)]
+    pub seed: u64,
+    pub method: CalibrationMethod,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axle_loads_n: Option<Vec<f64>>,
+    pub site: SiteInput,
+    pub track: TrackInput,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Running => "running",
+            Self::Succeeded => "succeeded",
+            Self::Failed => "failed",
+            Self::Cancelled => "cancelled",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "queued" => Self::Queued,
+            "running" => Self::Running,
+            "succeeded" => Self::Succeeded,
+            "failed" => Self::Failed,
+            "cancelled" => Self::Cancelled,
+            _ => return None,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"done": 20, "total": 50}))]
+pub struct JobProgress {
+    /// Profiles computed.
+    pub done: i64,
+    /// Profiles in the calibration.
+    pub total: i64,
+}
+
+/// Why a job failed.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"message": "must be 2 to 10000", "field": "profiles"}))]
+pub struct JobError {
+    pub message: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
+
+/// A calibration job (`GET /v1/calibrations/{id}`). Lists leave `result` out.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "cal_3f2a9c0d1b7e4a5f6c80", "status": "running", "progress": {"done": 20, "total": 50},
+    "request": {"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40.0, "profiles": 50, "seed": 1,
+        "method": "moving-mass", "site": {"start_m": 25.0, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25}, "track": {}},
+    "attempts": 1, "created_at": "2026-12-14T03:00:00.000Z", "updated_at": "2026-12-14T03:00:00.020Z",
+    "started_at": "2026-12-14T03:00:00.010Z"}))]
+pub struct CalibrationJob {
+    #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
+    pub id: String,
+    pub status: JobStatus,
+    pub progress: JobProgress,
+    pub request: NormalizedCalibration,
+    /// The calibration, once `succeeded`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub result: Option<Calibration>,
+    /// Why, once `failed`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<JobError>,
+    /// Times a worker has taken the job up (more than 1 after a restart).
+    pub attempts: i64,
+    /// RFC 3339, UTC.
+    pub created_at: String,
+    pub updated_at: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_at: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finished_at: Option<String>,
+}
+
+/// `202`/`200` answer to `POST /v1/calibrations`.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"id": "cal_3f2a9c0d1b7e4a5f6c80", "status": "queued"}))]
+pub struct JobAccepted {
+    pub id: String,
+    pub status: JobStatus,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CalibrationList {
+    pub items: Vec<CalibrationJob>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "c12")]
+    pub next_cursor: Option<String>,
+}
+
+/// `POST /v1/simulations`.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"vehicle": "alfa-pendular", "speed_mps": 40.0, "profile": {"track_class": 7, "seed": 3}, "noise_n": 200.0}))]
+pub struct SimulationRequest {
+    /// A preset name or a catalogue id.
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: String,
+    #[schema(example = 40.0)]
+    pub speed_mps: f64,
+    pub profile: ProfileInput,
+    /// Static axle loads, one per axle (N); at most one of this and `wheel_loads_n`.
+    #[serde(default)]
+    pub axle_loads_n: Option<Vec<f64>>,
+    /// Static wheel loads, left then right, axle by axle (N).
+    #[serde(default)]
+    pub wheel_loads_n: Option<Vec<f64>>,
+    #[serde(default)]
+    pub site: Option<SiteInput>,
+    #[serde(default)]
+    pub track: Option<TrackInput>,
+    /// Logger sample rate, 100 to 100,000 Hz (default 5000).
+    #[serde(default)]
+    #[schema(example = 5000.0)]
+    pub sample_rate_hz: Option<f64>,
+    /// σ of Gaussian noise added to each sample (N, default 0).
+    #[serde(default)]
+    #[schema(example = 200.0)]
+    pub noise_n: Option<f64>,
+    /// Seed of the noise (default 0).
+    #[serde(default)]
+    pub noise_seed: Option<u64>,
+}
+
+/// A stored synthetic passage: the `simulate` output plus `id`.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct StoredSimulation {
+    #[schema(example = "sim_0c1d2e3f4a5b6c7d8e9f")]
+    pub id: String,
+    #[serde(flatten)]
+    pub passage: Passage,
+}
+
+/// `POST /v1/estimates`. Give the passage inline (`passage`) or by the id of a stored simulation
+/// (`simulation_id`), not both.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"calibration_id": "cal_3f2a9c0d1b7e4a5f6c80",
+    "passage": {"speed_mps": 40.0, "pair_readings_n": [[131000.0, 129500.0, 130400.0, 128900.0, 130800.0, 129700.0]],
+        "unsprung_mass_kg": [1711.0]},
+    "estimator": "coherent", "confidence": 0.95}))]
+pub struct EstimateRequest {
+    #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
+    pub calibration_id: String,
+    /// A `simulate` output (readings) or raw signals `{sample_rate_hz, pairs}`.
+    #[serde(default)]
+    pub passage: Option<PassageInput>,
+    /// A stored simulation to use as the passage.
+    #[serde(default)]
+    #[schema(example = "sim_0c1d2e3f4a5b6c7d8e9f")]
+    pub simulation_id: Option<String>,
+    /// Default `coherent`.
+    #[serde(default)]
+    pub estimator: Option<Estimator>,
+    /// Strictly between 0 and 1 (default 0.95).
+    #[serde(default)]
+    #[schema(example = 0.95)]
+    pub confidence: Option<f64>,
+    /// σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
+    #[serde(default)]
+    pub noise_n: Option<f64>,
+    /// EN 15528 line category to check each axle against.
+    #[serde(default)]
+    pub line_category: Option<LineCategory>,
+}
+
+/// A stored estimate: the `estimate` output plus `id` and what it was computed from.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct StoredEstimate {
+    #[schema(example = "est_5e6f7a8b9c0d1e2f3a4b")]
+    pub id: String,
+    #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
+    pub calibration_id: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulation_id: Option<String>,
+    pub created_at: String,
+    #[serde(flatten)]
+    pub estimate: Estimate,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct EstimateList {
+    /// Each exactly as its `POST` returned it.
+    pub items: Vec<StoredEstimate>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "c12")]
+    pub next_cursor: Option<String>,
+}
