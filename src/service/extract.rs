@@ -101,6 +101,16 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
             path
         };
         let inner = e.into_inner();
+        // serde reports a missing field at its parent; name the field itself.
+        let msg = inner.to_string();
+        let field = match msg
+            .strip_prefix("missing field `")
+            .and_then(|r| r.split('`').next())
+        {
+            Some(name) if field.is_empty() => name.to_string(),
+            Some(name) => format!("{field}.{name}"),
+            None => field,
+        };
         match inner.classify() {
             serde_json::error::Category::Data => ApiError::invalid(&field, inner.to_string()),
             _ => ApiError::malformed_json(inner.to_string()).with_field(field),
