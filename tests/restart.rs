@@ -1,0 +1,293 @@
+//! The real `railwim serve` binary killed and restarted on the same SQLite file: a calibration
+//! running at SIGKILL finishes after the restart, no stored result is lost, and SIGTERM re-queues
+//! what runs and exits cleanly. A tiny HTTP/1.1 client over `std::net::TcpStream` talks to it.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+/// One request on a fresh connection (`Connection: close`); returns (status, body).
+fn http(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&Value>,
+) -> std::io::Result<(u16, Value)> {
+    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2))?;
+    s.set_read_timeout(Some(Duration::from_secs(30)))?;
+    let payload = body.map(Value::to_string).unwrap_or_default();
+    let mut req = format!("{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n");
+    if body.is_some() {
+        req.push_str(&format!(
+            "Content-Type: application/json\r\nContent-Length: {}\r\n",
+            payload.len()
+        ));
+    }
+    req.push_str("\r\n");
+    req.push_str(&payload);
+    s.write_all(req.as_bytes())?;
+    let mut r = BufReader::new(s);
+    let mut status_line = String::new();
+    r.read_line(&mut status_line)?;
+    let status: u16 = status_line
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .ok_or_else(|| std::io::Error::other(format!("bad status line {status_line:?}")))?;
+    let mut len = None;
+    loop {
+        let mut line = String::new();
+        r.read_line(&mut line)?;
+        let line = line.trim_end();
+        if line.is_empty() {
+            break;
+        }
+        if let Some((k, v)) = line.split_once(':')
+            && k.eq_ignore_ascii_case("content-length")
+        {
+            len = v.trim().parse::<usize>().ok();
+        }
+    }
+    let mut buf = Vec::new();
+    match len {
+        Some(n) => {
+            buf.resize(n, 0);
+            r.read_exact(&mut buf)?;
+        }
+        None => {
+            r.read_to_end(&mut buf)?;
+        }
+    }
+    let v = if buf.is_empty() {
+        Value::Null
+    } else {
+        serde_json::from_slice(&buf).map_err(std::io::Error::other)?
+    };
+    Ok((status, v))
+}
+
+fn free_addr() -> SocketAddr {
+    let l = TcpListener::bind("127.0.0.1:0").expect("bind");
+    l.local_addr().expect("addr")
+}
+
+struct Server {
+    child: Child,
+    addr: SocketAddr,
+}
+
+impl Server {
+    /// Starts the binary on `db` and waits until /health answers.
+    fn start(db: &Path, workers: usize, profile_delay_ms: u64, log: &Path) -> Server {
+        let addr = free_addr();
+        let log = std::fs::File::create(log).expect("log file");
+        let child = Command::new(env!("CARGO_BIN_EXE_railwim"))
+            .args(["serve", "--db", &format!("sqlite://{}", db.display())])
+            .args([
+                "--addr",
+                &addr.to_string(),
+                "--workers",
+                &workers.to_string(),
+            ])
+            .env(
+                "RAILWIM_TEST_PROFILE_DELAY_MS",
+                profile_delay_ms.to_string(),
+            )
+            // A short lease so that a killed server's job is re-queued quickly after the restart.
+            .env("RAILWIM_LEASE_MS", "1500")
+            .env("RAILWIM_SHUTDOWN_GRACE_MS", "300")
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .expect("spawn railwim serve");
+        let s = Server { child, addr };
+        let t0 = Instant::now();
+        while http(addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "the server did not come up"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        s
+    }
+
+    fn get(&self, path: &str) -> Value {
+        let (s, v) = http(self.addr, "GET", path, None).expect("GET");
+        assert_eq!(s, 200, "GET {path}: {v}");
+        v
+    }
+
+    fn post(&self, path: &str, body: Value) -> (u16, Value) {
+        http(self.addr, "POST", path, Some(&body)).expect("POST")
+    }
+
+    fn job(&self, id: &str) -> Value {
+        self.get(&format!("/v1/calibrations/{id}"))
+    }
+
+    fn wait_all_succeeded(&self, ids: &[String], timeout: Duration) {
+        let t0 = Instant::now();
+        for id in ids {
+            loop {
+                let j = self.job(id);
+                match j["status"].as_str() {
+                    Some("succeeded") => break,
+                    Some("failed") | Some("cancelled") => panic!("{id} ended {j}"),
+                    _ => {}
+                }
+                assert!(t0.elapsed() < timeout, "{id} never finished: {j}");
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+    }
+
+    fn kill(mut self) {
+        self.child.kill().expect("SIGKILL");
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn calibration(seed: u64, profiles: u32) -> Value {
+    json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 25.0, "profiles": profiles, "seed": seed})
+}
+
+#[test]
+fn sigkill_mid_run_then_restart_loses_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = dir.path().join("restart.db");
+    let log = dir.path().join("first.log");
+
+    // One worker, 30 ms per profile on two rayon threads: six 80-profile jobs of about a second
+    // each, so the kill lands mid-stream with jobs succeeded, one running, and the rest queued.
+    let first = Server::start(&db, 1, 30, &log);
+    let mut ids = Vec::new();
+    for seed in 0..6 {
+        let (s, v) = first.post("/v1/calibrations", calibration(seed, 80));
+        assert_eq!(s, 202, "{v}");
+        ids.push(v["id"].as_str().unwrap().to_string());
+    }
+    // As soon as the first job has succeeded: a stored simulation and an estimate with it.
+    let t0 = Instant::now();
+    while first.job(&ids[0])["status"] != "succeeded" {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "{}",
+            first.job(&ids[0])
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let (s, sim) = first.post(
+        "/v1/simulations",
+        json!({"vehicle": "freight-wagon", "speed_mps": 25.0, "profile": {"track_class": 6, "seed": 9}}),
+    );
+    assert_eq!(s, 201, "{sim}");
+    let (s, est) = first.post(
+        "/v1/estimates",
+        json!({"calibration_id": ids[0], "simulation_id": sim["id"]}),
+    );
+    assert_eq!(s, 201, "{est}");
+    // Then the kill, the moment a job is seen running with some profiles done.
+    let (done_before, running_id) = loop {
+        let jobs: Vec<Value> = ids.iter().map(|id| first.job(id)).collect();
+        let running = jobs
+            .iter()
+            .find(|j| j["status"] == "running" && j["progress"]["done"].as_i64().unwrap_or(0) > 0);
+        if let Some(r) = running {
+            let done: Vec<Value> = jobs
+                .iter()
+                .filter(|j| j["status"] == "succeeded")
+                .cloned()
+                .collect();
+            break (done, r["id"].as_str().unwrap().to_string());
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no job ran: {jobs:?}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(
+        ids.last() != Some(&running_id),
+        "the kill should leave queued jobs behind"
+    );
+    first.kill();
+
+    let second = Server::start(&db, 1, 5, &dir.path().join("second.log"));
+    // Every acknowledged job reaches succeeded; the one killed mid-run was taken up again.
+    second.wait_all_succeeded(&ids, Duration::from_secs(120));
+    let again = second.job(&running_id);
+    assert!(again["attempts"].as_i64().unwrap() >= 2, "{again}");
+    assert_eq!(again["progress"], json!({"done": 80, "total": 80}));
+    // What was stored before the kill is still there, unchanged.
+    for before in &done_before {
+        let after = second.job(before["id"].as_str().unwrap());
+        assert_eq!(after["result"], before["result"]);
+        assert_eq!(after["finished_at"], before["finished_at"]);
+    }
+    assert_eq!(
+        second.get(&format!("/v1/simulations/{}", sim["id"].as_str().unwrap())),
+        sim
+    );
+    assert_eq!(
+        second.get(&format!("/v1/estimates/{}", est["id"].as_str().unwrap())),
+        est
+    );
+    let health = second.get("/health");
+    assert_eq!(health["queue"], json!({"queued": 0, "running": 0}));
+    second.kill();
+}
+
+#[test]
+fn sigterm_requeues_the_running_job_and_exits_cleanly() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = dir.path().join("term.db");
+    let log = dir.path().join("term.log");
+    // 400 profiles at 20 ms each on two rayon threads: seconds, far beyond the 300 ms grace.
+    let mut server = Server::start(&db, 1, 20, &log);
+    let (s, v) = server.post("/v1/calibrations", calibration(42, 400));
+    assert_eq!(s, 202, "{v}");
+    let id = v["id"].as_str().unwrap().to_string();
+    let t0 = Instant::now();
+    while server.job(&id)["status"] != "running" {
+        assert!(t0.elapsed() < Duration::from_secs(30));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let pid = server.child.id().to_string();
+    let term = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill -TERM");
+    assert!(term.success());
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(st) = server.child.try_wait().expect("wait") {
+            break st;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "no exit after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "exit status {status}");
+    let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(log_text.contains("re-queued"), "{log_text}");
+
+    // Restarted without the slowdown, the job runs again and finishes.
+    let second = Server::start(&db, 1, 0, &dir.path().join("term2.log"));
+    second.wait_all_succeeded(std::slice::from_ref(&id), Duration::from_secs(120));
+    assert_eq!(second.job(&id)["attempts"], 2);
+    second.kill();
+}
