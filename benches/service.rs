@@ -1,0 +1,218 @@
+//! Estimate requests per second and latency (p50/p99) of the REST service over loopback, at rest
+//! and while two calibrations run. `cargo bench --bench service`; bounded in count and time.
+//!
+//! The server is the real router (`railwim::service::app`) on a temp SQLite file, served by axum
+//! on 127.0.0.1; the load comes from a few client threads, each on one keep-alive connection,
+//! posting the same small estimate request (a passage given by its readings) back to back.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+const CLIENTS: usize = 4;
+const MAX_REQUESTS: usize = 20_000;
+const MAX_TIME: Duration = Duration::from_secs(6);
+
+/// A keep-alive HTTP/1.1 connection.
+struct Conn {
+    w: TcpStream,
+    r: BufReader<TcpStream>,
+    addr: SocketAddr,
+}
+
+impl Conn {
+    fn open(addr: SocketAddr) -> Conn {
+        let w = TcpStream::connect(addr).expect("connect");
+        w.set_nodelay(true).expect("nodelay");
+        let r = BufReader::new(w.try_clone().expect("clone"));
+        Conn { w, r, addr }
+    }
+
+    fn call(&mut self, method: &str, path: &str, body: Option<&str>) -> (u16, Vec<u8>) {
+        let body = body.unwrap_or("");
+        let req = format!(
+            "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+            self.addr,
+            body.len()
+        );
+        self.w.write_all(req.as_bytes()).expect("write");
+        let mut line = String::new();
+        self.r.read_line(&mut line).expect("status line");
+        let status = line
+            .split_whitespace()
+            .nth(1)
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        let mut len = 0;
+        loop {
+            line.clear();
+            self.r.read_line(&mut line).expect("header");
+            let l = line.trim_end();
+            if l.is_empty() {
+                break;
+            }
+            if let Some((k, v)) = l.split_once(':')
+                && k.eq_ignore_ascii_case("content-length")
+            {
+                len = v.trim().parse().unwrap_or(0);
+            }
+        }
+        let mut buf = vec![0; len];
+        self.r.read_exact(&mut buf).expect("body");
+        (status, buf)
+    }
+
+    fn json(&mut self, method: &str, path: &str, body: Option<&Value>) -> (u16, Value) {
+        let b = body.map(Value::to_string);
+        let (s, bytes) = self.call(method, path, b.as_deref());
+        (s, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
+    }
+}
+
+struct Figures {
+    requests: usize,
+    rps: f64,
+    p50_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+}
+
+/// `CLIENTS` threads post `body` until `MAX_REQUESTS` in all or `MAX_TIME`.
+fn load(addr: SocketAddr, body: &str) -> Figures {
+    let t0 = Instant::now();
+    let per_client = MAX_REQUESTS / CLIENTS;
+    let threads: Vec<_> = (0..CLIENTS)
+        .map(|_| {
+            let body = body.to_string();
+            std::thread::spawn(move || {
+                let mut c = Conn::open(addr);
+                let mut lat = Vec::with_capacity(per_client);
+                while lat.len() < per_client && t0.elapsed() < MAX_TIME {
+                    let t = Instant::now();
+                    let (s, _) = c.call("POST", "/v1/estimates", Some(&body));
+                    assert_eq!(s, 201, "estimate failed");
+                    lat.push(t.elapsed());
+                }
+                lat
+            })
+        })
+        .collect();
+    let mut lat: Vec<Duration> = threads
+        .into_iter()
+        .flat_map(|t| t.join().expect("client"))
+        .collect();
+    let wall = t0.elapsed();
+    lat.sort();
+    let pct = |p: f64| lat[((lat.len() as f64 - 1.0) * p).round() as usize].as_secs_f64() * 1e3;
+    Figures {
+        requests: lat.len(),
+        rps: lat.len() as f64 / wall.as_secs_f64(),
+        p50_ms: pct(0.5),
+        p99_ms: pct(0.99),
+        max_ms: pct(1.0),
+    }
+}
+
+fn wait_succeeded(c: &mut Conn, id: &str) {
+    let t0 = Instant::now();
+    loop {
+        let (_, j) = c.json("GET", &format!("/v1/calibrations/{id}"), None);
+        if j["status"] == "succeeded" {
+            return;
+        }
+        assert!(
+            j["status"] != "failed" && t0.elapsed() < Duration::from_secs(120),
+            "{j}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` passes nothing we need: skip then.
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let url = format!("sqlite://{}", dir.path().join("bench.db").display());
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let (router, handle) = rt
+        .block_on(railwim::service::app(&url, 2))
+        .expect("service");
+    let listener = rt
+        .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
+        .expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    rt.spawn(async move { axum::serve(listener, router).await });
+
+    let mut c = Conn::open(addr);
+    let cal = json!({"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40.0, "profiles": 50, "seed": 1});
+    let (s, acc) = c.json("POST", "/v1/calibrations", Some(&cal));
+    assert_eq!(s, 202, "{acc}");
+    let cal_id = acc["id"].as_str().expect("id").to_string();
+    wait_succeeded(&mut c, &cal_id);
+    let (s, sim) = c.json(
+        "POST",
+        "/v1/simulations",
+        Some(&json!({"vehicle": "alfa-pendular", "speed_mps": 40.0, "profile": {"track_class": 7, "seed": 3}})),
+    );
+    assert_eq!(s, 201);
+    let body = json!({
+        "calibration_id": cal_id,
+        "passage": {"speed_mps": sim["speed_mps"], "pair_readings_n": sim["pair_readings_n"],
+                    "unsprung_mass_kg": sim["unsprung_mass_kg"]},
+    })
+    .to_string();
+
+    let rest = load(addr, &body);
+
+    // Keep both workers busy for the whole run: a queue of large calibrations (one of 10,000
+    // profiles takes a fraction of a second in release, so a hundred of them).
+    let mut big = Vec::new();
+    for seed in 100..200 {
+        let req = json!({"vehicle": "alfa-pendular", "track_class": 5, "speed_mps": 45.0, "profiles": 10000,
+                         "seed": seed, "method": "vehicle"});
+        let (s, acc) = c.json("POST", "/v1/calibrations", Some(&req));
+        assert_eq!(s, 202, "{acc}");
+        big.push(acc["id"].as_str().expect("id").to_string());
+    }
+    let t0 = Instant::now();
+    while c.json("GET", "/health", None).1["queue"]["running"] != 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the calibrations did not start"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let busy = load(addr, &body);
+    let (_, health) = c.json("GET", "/health", None);
+    let running_after = health["queue"]["running"].clone();
+    let (_, list) = c.json("GET", "/v1/calibrations?limit=500", None);
+    let finished_during = list["items"]
+        .as_array()
+        .map(|a| a.iter().filter(|j| j["status"] == "succeeded").count() - 1)
+        .unwrap_or(0);
+    for id in &big {
+        c.json("DELETE", &format!("/v1/calibrations/{id}"), None);
+    }
+
+    println!(
+        "estimate requests: POST /v1/estimates, {CLIENTS} keep-alive clients on loopback, 2 cores shared"
+    );
+    println!(
+        "{:<34} {:>8} {:>9} {:>9} {:>9} {:>9}",
+        "", "requests", "req/s", "p50 ms", "p99 ms", "max ms"
+    );
+    for (name, f) in [("at rest", &rest), ("two calibrations running", &busy)] {
+        println!(
+            "{name:<34} {:>8} {:>9.0} {:>9.2} {:>9.2} {:>9.2}",
+            f.requests, f.rps, f.p50_ms, f.p99_ms, f.max_ms
+        );
+    }
+    println!(
+        "(while loaded: 2 calibrations of 10,000 profiles running at start; {running_after} at end; {finished_during} finished during the run)"
+    );
+    rt.block_on(handle.shutdown());
+}
