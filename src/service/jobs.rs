@@ -162,13 +162,14 @@ pub fn job_from_row(row: JobRow, with_result: bool) -> Result<CalibrationJob, St
         ),
         _ => None,
     };
-    let error = match error {
-        Some(e) => Some(serde_json::from_str::<JobError>(&e).unwrap_or(JobError {
+    // An error that is not the JSON form (written by hand, or by an older version) is kept as
+    // its message.
+    let error = error.map(|e| {
+        serde_json::from_str::<JobError>(&e).unwrap_or(JobError {
             message: e,
             field: None,
-        })),
-        None => None,
-    };
+        })
+    });
     Ok(CalibrationJob {
         id,
         status,
