@@ -31,7 +31,8 @@ trap cleanup EXIT
 say "building a static binary (target $TARGET)"
 RUSTFLAGS="-C target-feature=+crt-static" cargo build --release --locked --target "$TARGET" --bin railwim
 bin="target/$TARGET/release/railwim"
-if ldd "$bin" >/dev/null 2>&1; then
+# ldd lists shared libraries as "lib => path"; a static binary (even static-pie) has none.
+if ldd "$bin" 2>&1 | grep -q '=>'; then
   say "$bin is dynamically linked: a FROM scratch image cannot run it"
   ldd "$bin" >&2
   exit 1
