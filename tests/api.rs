@@ -535,6 +535,18 @@ async fn bad_inputs_are_problem_json_4xx_never_500() {
         ),
         bad(
             c,
+            r#"{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "seed": 9007199254740992}"#,
+            422,
+            Some("seed"),
+        ),
+        bad(
+            c,
+            r#"{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "seed": -1}"#,
+            422,
+            Some("seed"),
+        ),
+        bad(
+            c,
             r#"{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "method": "magic"}"#,
             422,
             Some("method"),
@@ -829,7 +841,7 @@ async fn catalogue_and_paging() {
 
     // Pages of 2 walk the whole catalogue once: presets, then user vehicles in posting order.
     let mut seen = Vec::new();
-    let mut uri = "/v1/vehicles?limit=2".to_string();
+    let mut uri = "/v1/vehicles?limit=2&cursor=".to_string();
     loop {
         let (s, page) = svc.get(&uri).await;
         assert_eq!(s, StatusCode::OK, "{page}");

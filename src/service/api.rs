@@ -8,7 +8,7 @@ use utoipa::ToSchema;
 use crate::model::site::SiteInput;
 use crate::model::track::TrackInput;
 use crate::model::unevenness::ProfileInput;
-use crate::model::vehicle::VehicleDef;
+use crate::model::vehicle::{Axle, Body, Suspension, VehicleDef};
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
 use crate::wim::simulation::Passage;
@@ -50,7 +50,8 @@ pub struct TrackClassList {
     pub items: Vec<TrackClass>,
 }
 
-/// A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`).
+/// A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`), with its
+/// definition in MODEL.md §2's form.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"id": "moving-mass", "preset": true, "name": "moving-mass", "bodies": [], "suspensions": [],
     "axles": [{"x_m": 0.0, "unsprung_mass_kg": 2003.0, "static_load_n": 195000.0}]}))]
@@ -60,8 +61,24 @@ pub struct VehicleEntry {
     pub id: String,
     /// Built in (true) or posted by a user (false).
     pub preset: bool,
-    #[serde(flatten)]
-    pub definition: VehicleDef,
+    #[schema(example = "alfa-pendular")]
+    pub name: String,
+    pub bodies: Vec<Body>,
+    pub suspensions: Vec<Suspension>,
+    pub axles: Vec<Axle>,
+}
+
+impl VehicleEntry {
+    pub fn new(id: String, preset: bool, def: VehicleDef) -> Self {
+        Self {
+            id,
+            preset,
+            name: def.name,
+            bodies: def.bodies,
+            suspensions: def.suspensions,
+            axles: def.axles,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
@@ -85,15 +102,16 @@ pub struct CalibrationRequest {
     #[schema(example = 7, minimum = 1, maximum = 8)]
     pub track_class: u8,
     /// > 0 and below the track's critical speed (m/s).
-    #[schema(example = 40.0)]
+    #[schema(example = 40.0, exclusive_minimum = 0.0)]
     pub speed_mps: f64,
     /// Monte Carlo profiles, 2 to 10,000 (default 50).
     #[serde(default)]
     #[schema(example = 50, minimum = 2, maximum = 10000)]
     pub profiles: Option<u32>,
-    /// Seed of the profiles (default 0): a seed means the same profiles on every platform.
+    /// Seed of the profiles (default 0): a seed means the same profiles on every platform. At
+    /// most 2^53 − 1, so that JavaScript clients read it back exactly.
     #[serde(default)]
-    #[schema(example = 1)]
+    #[schema(example = 1, minimum = 0, maximum = 9007199254740991_u64)]
     pub seed: Option<u64>,
     /// Default `moving-mass` (the paper's).
     #[serde(default)]
@@ -236,7 +254,7 @@ pub struct SimulationRequest {
     /// A preset name or a catalogue id.
     #[schema(example = "alfa-pendular")]
     pub vehicle: String,
-    #[schema(example = 40.0)]
+    #[schema(example = 40.0, exclusive_minimum = 0.0)]
     pub speed_mps: f64,
     pub profile: ProfileInput,
     /// Static axle loads, one per axle (N); at most one of this and `wheel_loads_n`.
@@ -251,14 +269,15 @@ pub struct SimulationRequest {
     pub track: Option<TrackInput>,
     /// Logger sample rate, 100 to 100,000 Hz (default 5000).
     #[serde(default)]
-    #[schema(example = 5000.0)]
+    #[schema(example = 5000.0, minimum = 100.0, maximum = 100000.0)]
     pub sample_rate_hz: Option<f64>,
     /// σ of Gaussian noise added to each sample (N, default 0).
     #[serde(default)]
-    #[schema(example = 200.0)]
+    #[schema(example = 200.0, minimum = 0.0, maximum = 1000000.0)]
     pub noise_n: Option<f64>,
-    /// Seed of the noise (default 0).
+    /// Seed of the noise (default 0), at most 2^53 − 1.
     #[serde(default)]
+    #[schema(minimum = 0, maximum = 9007199254740991_u64)]
     pub noise_seed: Option<u64>,
 }
 
@@ -294,10 +313,11 @@ pub struct EstimateRequest {
     pub estimator: Option<Estimator>,
     /// Strictly between 0 and 1 (default 0.95).
     #[serde(default)]
-    #[schema(example = 0.95)]
+    #[schema(example = 0.95, exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
     pub confidence: Option<f64>,
     /// σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
     #[serde(default)]
+    #[schema(minimum = 0.0)]
     pub noise_n: Option<f64>,
     /// EN 15528 line category to check each axle against.
     #[serde(default)]

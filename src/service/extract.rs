@@ -156,6 +156,8 @@ impl<S: Send + Sync> FromRequestParts<S> for Page {
                             )
                         })?;
                 }
+                // An empty cursor is the first page, as an absent one.
+                "cursor" if value.is_empty() => page.after = None,
                 "cursor" => {
                     page.after = Some(decode_cursor(value).ok_or_else(|| {
                         ApiError::bad_parameter("cursor", "is not a cursor this service returned")

@@ -16,7 +16,7 @@ use super::jobs::{JobRow, SELECT_JOB, Submitted, job_from_row};
 use crate::model::interaction::check_speed;
 use crate::model::site::{Site, SiteInput};
 use crate::model::track::{Track, TrackInput};
-use crate::model::unevenness::{CLASS_A, class_a, class_std};
+use crate::model::unevenness::{CLASS_A, ProfileInput, class_a, class_std};
 use crate::model::vehicle::{LoadedVehicle, PRESETS, VehicleDef};
 use crate::wim::calibration::{Calibration, DEFAULT_PROFILES, MAX_PROFILES};
 use crate::wim::estimate::{EstimateOptions, PassageInput, ReadingsPassage, estimate};
@@ -111,14 +111,7 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
         if pos > after
             && let Some(def) = VehicleDef::preset(name)
         {
-            items.push((
-                pos,
-                VehicleEntry {
-                    id: (*name).to_string(),
-                    preset: true,
-                    definition: def,
-                },
-            ));
+            items.push((pos, VehicleEntry::new((*name).to_string(), true, def)));
         }
     }
     // One more than the page, to know whether there is a next page.
@@ -133,14 +126,7 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
         .await?;
         for (seq, id, definition) in rows {
             let definition = serde_json::from_str(&definition).map_err(ApiError::internal)?;
-            items.push((
-                seq,
-                VehicleEntry {
-                    id,
-                    preset: false,
-                    definition,
-                },
-            ));
+            items.push((seq, VehicleEntry::new(id, false, definition)));
         }
     }
     let next_cursor = (items.len() > limit).then(|| encode_cursor(items[limit - 1].0));
@@ -178,11 +164,7 @@ pub async fn create_vehicle(
     let location = format!("/v1/vehicles/{id}");
     json_body(
         StatusCode::CREATED,
-        &VehicleEntry {
-            id,
-            preset: false,
-            definition: def,
-        },
+        &VehicleEntry::new(id, false, def),
         Some(&location),
     )
 }
@@ -195,11 +177,7 @@ pub async fn get_vehicle(State(s): State<AppState>, Path(id): Path<String>) -> A
     match lookup_vehicle(&s, &id).await? {
         Some((preset, definition)) => json_body(
             StatusCode::OK,
-            &VehicleEntry {
-                id,
-                preset,
-                definition,
-            },
+            &VehicleEntry::new(id, preset, definition),
             None,
         ),
         None => Err(ApiError::not_found("vehicle", &id)),
@@ -246,6 +224,7 @@ async fn resolve_vehicle(s: &AppState, id: &str) -> ApiResult<VehicleDef> {
 /// speed against the track's critical speed.
 fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Result<(), ApiError> {
     class_a(req.track_class)?;
+    check_seed("seed", req.seed)?;
     if !(2..=MAX_PROFILES).contains(&req.profiles) {
         return Err(ApiError::invalid(
             "profiles",
@@ -263,6 +242,20 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Res
         }
     })?;
     check_track_site_speed(&req.track, &req.site, req.speed_mps)
+}
+
+/// The largest seed the API takes: 2^53 − 1, the largest integer a JavaScript client (a
+/// dashboard) reads back exactly from JSON.
+pub const MAX_SEED: u64 = (1 << 53) - 1;
+
+fn check_seed(field: &str, seed: u64) -> Result<(), ApiError> {
+    if seed > MAX_SEED {
+        return Err(ApiError::invalid(
+            field,
+            format!("must be at most 2^53 − 1 = {MAX_SEED} (got {seed})"),
+        ));
+    }
+    Ok(())
 }
 
 fn check_track_site_speed(
@@ -422,6 +415,10 @@ pub async fn create_simulation(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<SimulationRequest>,
 ) -> ApiResult<Response> {
+    check_seed("noise_seed", req.noise_seed.unwrap_or(0))?;
+    if let ProfileInput::Synthetic { seed, .. } = &req.profile {
+        check_seed("profile.seed", *seed)?;
+    }
     let vehicle = resolve_vehicle(&s, &req.vehicle).await?;
     let spec = SimulationSpec {
         vehicle,
@@ -658,7 +655,7 @@ pub struct PageParams {
     /// Items per page, 1 to 500 (default 50).
     #[param(minimum = 1, maximum = 500, example = 50)]
     limit: Option<u32>,
-    /// `next_cursor` of the previous page; omitted for the first page.
-    #[param(example = "c12")]
+    /// `next_cursor` of the previous page; omitted (or empty) for the first page.
+    #[param(example = "c12", pattern = "^(c-?[0-9]+)?$")]
     cursor: Option<String>,
 }
