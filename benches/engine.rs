@@ -1,1 +1,162 @@
-fn main() {}
+//! Criterion benchmarks of the engine and the method (issues 2 and 3). Run with
+//! `cargo bench --bench engine`; `RAYON_NUM_THREADS=1` gives the one-core figures.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use railwim::model::interaction::PassageSetup;
+use railwim::model::site::{Site, SiteInput};
+use railwim::model::track::{MovingReceptance, Quantity, SpectralGrid, Track, TrackInput};
+use railwim::model::unevenness::{ProfileInput, Spectrum};
+use railwim::model::vehicle::{LoadedVehicle, VehicleDef};
+use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
+use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate};
+use railwim::wim::no_progress;
+use railwim::wim::simulation::{SimulationSpec, simulate};
+
+fn alfa_spec(speed: f64) -> SimulationSpec {
+    SimulationSpec {
+        vehicle: VehicleDef::preset("alfa-pendular").unwrap(),
+        axle_loads_n: None,
+        wheel_loads_n: None,
+        speed_mps: speed,
+        profile: ProfileInput::Synthetic {
+            track_class: 7,
+            seed: 1,
+        },
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+        sample_rate_hz: 5000.0,
+        noise_n: 50.0,
+        noise_seed: 1,
+    }
+}
+
+fn calibration_spec(vehicle: &str, method: CalibrationMethod) -> CalibrationSpec {
+    CalibrationSpec {
+        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        axle_loads_n: None,
+        track_class: 7,
+        speed_mps: 40.0,
+        profiles: 50,
+        seed: 1,
+        method,
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+    }
+}
+
+fn engine(c: &mut Criterion) {
+    let track = Track::paper();
+    let spectrum = Spectrum::fra(7).unwrap();
+    let omega_max = spectrum.wavenumbers.last().copied().unwrap_or(0.0) * 40.0;
+
+    let mut g = c.benchmark_group("track");
+    g.bench_function("receptance_table_40mps", |b| {
+        b.iter(|| {
+            MovingReceptance::new(
+                black_box(&track),
+                40.0,
+                SpectralGrid::PASSAGE,
+                0.0,
+                omega_max,
+            )
+        })
+    });
+    let r = MovingReceptance::new(&track, 40.0, SpectralGrid::PASSAGE, 0.0, omega_max);
+    g.bench_function("displacement_field_one_harmonic", |b| {
+        b.iter(|| {
+            r.field(
+                Quantity::Displacement,
+                black_box(2.0 * std::f64::consts::PI * 20.0),
+            )
+        })
+    });
+    // Cached per undamped track after the first call; the bench varies the rail mass so that
+    // every iteration scans the dispersion afresh.
+    let mut bump = 0u32;
+    g.bench_function("critical_speed_uncached", |b| {
+        b.iter(|| {
+            bump += 1;
+            let mut input = TrackInput::default();
+            input.rail.density_kg_m3 += f64::from(bump) * 1e-9;
+            Track::from_input(&input).unwrap().critical_speed()
+        })
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("passage");
+    g.measurement_time(Duration::from_secs(4));
+    let vehicle = LoadedVehicle::new(VehicleDef::preset("alfa-pendular").unwrap()).unwrap();
+    let site = Site::from_input(&SiteInput::default()).unwrap();
+    g.bench_function("setup_alfa_40mps_232_harmonics", |b| {
+        b.iter(|| {
+            PassageSetup::new(
+                &track,
+                &vehicle,
+                40.0,
+                &spectrum.wavenumbers,
+                site.gap_m,
+                false,
+            )
+            .unwrap()
+        })
+    });
+    let spec = alfa_spec(40.0);
+    g.bench_function("simulate_alfa_40mps", |b| {
+        b.iter(|| simulate(black_box(&spec)).unwrap())
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("method");
+    g.measurement_time(Duration::from_secs(4));
+    let mm = calibration_spec("alfa-pendular", CalibrationMethod::MovingMass);
+    g.bench_function("calibrate_50_moving_mass_40mps", |b| {
+        b.iter(|| calibrate(&mm, &no_progress).unwrap())
+    });
+    let veh = calibration_spec("alfa-pendular", CalibrationMethod::Vehicle);
+    g.bench_function("calibrate_50_alfa_vehicle_40mps", |b| {
+        b.iter(|| calibrate(&veh, &no_progress).unwrap())
+    });
+    // What sharing the receptances saves: the same 50-profile moving-mass calibration with the
+    // passage set-up recomputed for every profile (measured on 5 profiles, ×10 for 50).
+    let moving = LoadedVehicle::new(VehicleDef::preset("moving-mass").unwrap()).unwrap();
+    g.bench_function("calibrate_unshared_5_profiles_moving_mass", |b| {
+        b.iter(|| {
+            (0..5u64)
+                .map(|i| {
+                    let setup = PassageSetup::new(
+                        &track,
+                        &moving,
+                        40.0,
+                        &spectrum.wavenumbers,
+                        site.gap_m,
+                        false,
+                    )
+                    .unwrap();
+                    let readings = railwim::model::site::ReadingModel::new(&setup, &site);
+                    let profile = spectrum.profile(1, i);
+                    readings.p_dyn(&setup.phasors(&profile).unwrap())[0]
+                })
+                .sum::<f64>()
+        })
+    });
+    let cal = calibrate(&mm, &no_progress).unwrap();
+    let passage = simulate(&spec).unwrap();
+    let raw = PassageInput::Raw(RawPassage {
+        signals: passage.signals.clone(),
+        unsprung_mass_kg: Some(passage.unsprung_mass_kg.clone()),
+    });
+    g.bench_function("estimate_from_raw_signals_alfa", |b| {
+        b.iter(|| estimate(&cal, black_box(&raw), EstimateOptions::default()).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).warm_up_time(Duration::from_millis(500));
+    targets = engine
+}
+criterion_main!(benches);

@@ -17,7 +17,9 @@ use railwim::model::site::SiteInput;
 use railwim::model::track::{MovingReceptance, Quantity, SpectralGrid, Track, TrackInput};
 use railwim::model::unevenness::{ProfileInput, Spectrum, class_std};
 use railwim::model::vehicle::{PRESETS, VehicleDef};
-use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate};
+use railwim::wim::calibration::{
+    Calibration, CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate,
+};
 use railwim::wim::coverage::{CoverageSpec, coverage};
 use railwim::wim::estimate::{EstimateOptions, Estimator, LineCategory, PassageInput, estimate};
 use railwim::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
@@ -94,9 +96,17 @@ enum Command {
         /// A profile JSON file (INTERFACE.md "Profile"), or - for stdin.
         #[arg(long, value_name = "FILE")]
         profile: Option<String>,
-        #[arg(long = "axle-loads-n", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long = "axle-loads-n",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         axle_loads_n: Option<Vec<f64>>,
-        #[arg(long = "wheel-loads-n", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long = "wheel-loads-n",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         wheel_loads_n: Option<Vec<f64>>,
         #[arg(long, value_name = "FILE")]
         site: Option<String>,
@@ -123,7 +133,11 @@ enum Command {
         seed: u64,
         #[arg(long, value_enum, default_value = "moving-mass")]
         method: MethodArg,
-        #[arg(long = "axle-loads-n", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long = "axle-loads-n",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         axle_loads_n: Option<Vec<f64>>,
         #[arg(long, value_name = "FILE")]
         site: Option<String>,
@@ -164,7 +178,11 @@ enum Command {
         profiles: i64,
         #[arg(long, value_enum, default_value = "vehicle")]
         method: MethodArg,
-        #[arg(long = "axle-loads-n", value_delimiter = ',', allow_hyphen_values = true)]
+        #[arg(
+            long = "axle-loads-n",
+            value_delimiter = ',',
+            allow_hyphen_values = true
+        )]
         axle_loads_n: Option<Vec<f64>>,
         /// Random static loads uniform in [lo, hi] × the nominal ones.
         #[arg(long = "load-range", value_delimiter = ',', num_args = 2, default_values_t = [0.7, 1.1], allow_hyphen_values = true)]
@@ -235,8 +253,11 @@ fn main() -> ExitCode {
 fn print<T: Serialize>(value: &T) -> Result<(), Failure> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    serde_json::to_writer(&mut out, value).map_err(|e| Failure(format!("cannot write output: {e}")))?;
-    writeln!(out).and_then(|_| out.flush()).map_err(|e| Failure(format!("cannot write output: {e}")))
+    serde_json::to_writer(&mut out, value)
+        .map_err(|e| Failure(format!("cannot write output: {e}")))?;
+    writeln!(out)
+        .and_then(|_| out.flush())
+        .map_err(|e| Failure(format!("cannot write output: {e}")))
 }
 
 /// Reads a JSON file (or stdin for `-`), naming the field on failure.
@@ -248,17 +269,20 @@ fn read_json<T: DeserializeOwned>(field: &str, path: &str) -> Result<T, Failure>
             .map_err(|e| Failure(format!("{field}: cannot read stdin: {e}")))?;
         s
     } else {
-        std::fs::read_to_string(path).map_err(|e| Failure(format!("{field}: cannot read {path}: {e}")))?
+        std::fs::read_to_string(path)
+            .map_err(|e| Failure(format!("{field}: cannot read {path}: {e}")))?
     };
     serde_json::from_str(&text).map_err(|e| Failure(format!("{field}: invalid {path}: {e}")))
 }
 
 fn track_input(path: &Option<String>) -> Result<TrackInput, Failure> {
-    path.as_deref().map_or_else(|| Ok(TrackInput::default()), |p| read_json("track", p))
+    path.as_deref()
+        .map_or_else(|| Ok(TrackInput::default()), |p| read_json("track", p))
 }
 
 fn site_input(path: &Option<String>) -> Result<SiteInput, Failure> {
-    path.as_deref().map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))
+    path.as_deref()
+        .map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))
 }
 
 /// A preset name, or a path to a vehicle JSON file (MODEL.md §2 form).
@@ -308,7 +332,9 @@ fn run(command: Command) -> Result<(), Failure> {
         } => {
             let track = Track::from_input(&track_input(&track)?).map_err(|e| e.within("track"))?;
             if !frequency_hz.is_finite() || frequency_hz.abs() > 5000.0 {
-                return Err(Failure("frequency_hz: must be a finite number within ±5000 Hz".into()));
+                return Err(Failure(
+                    "frequency_hz: must be a finite number within ±5000 Hz".into(),
+                ));
             }
             let mut warnings = Vec::new();
             if speed != 0.0 {
@@ -318,11 +344,14 @@ fn run(command: Command) -> Result<(), Failure> {
                 return Err(Failure("xi: at most 2000 points".into()));
             }
             if let Some(x) = xi.iter().find(|x| !x.is_finite() || x.abs() > 200.0) {
-                return Err(Failure(format!("xi: {x} is not a finite number within ±200 m")));
+                return Err(Failure(format!(
+                    "xi: {x} is not a finite number within ±200 m"
+                )));
             }
             let omega = 2.0 * std::f64::consts::PI * frequency_hz;
             let r = MovingReceptance::new(&track, speed, SpectralGrid::FINE, omega, omega);
-            let pairs = |v: Vec<num_complex::Complex64>| v.iter().map(|c| [c.re, c.im]).collect::<Vec<_>>();
+            let pairs =
+                |v: Vec<num_complex::Complex64>| v.iter().map(|c| [c.re, c.im]).collect::<Vec<_>>();
             print(&json!({
                 "speed_mps": speed,
                 "frequency_hz": frequency_hz,
@@ -347,7 +376,9 @@ fn run(command: Command) -> Result<(), Failure> {
             }
             let n = (length / dx).floor() as usize + 1;
             if n > 10_000_000 {
-                return Err(Failure("spacing_m: the profile would exceed 10,000,000 samples".into()));
+                return Err(Failure(
+                    "spacing_m: the profile would exceed 10,000,000 samples".into(),
+                ));
             }
             let profile = Spectrum::fra(c)?.profile(seed, 0);
             let x_m: Vec<f64> = (0..n).map(|i| i as f64 * dx).collect();
@@ -387,7 +418,11 @@ fn run(command: Command) -> Result<(), Failure> {
                     seed,
                 },
                 (None, Some(p)) => read_json("profile", &p)?,
-                _ => return Err(Failure("profile: give --class (with --seed) or --profile FILE".into())),
+                _ => {
+                    return Err(Failure(
+                        "profile: give --class (with --seed) or --profile FILE".into(),
+                    ));
+                }
             };
             let spec = SimulationSpec {
                 vehicle: vehicle(&v)?,
@@ -419,7 +454,11 @@ fn run(command: Command) -> Result<(), Failure> {
                 axle_loads_n,
                 track_class: class("track_class", c)?,
                 speed_mps: speed,
-                profiles: count("profiles", profiles, i64::from(railwim::wim::calibration::MAX_PROFILES))?,
+                profiles: count(
+                    "profiles",
+                    profiles,
+                    i64::from(railwim::wim::calibration::MAX_PROFILES),
+                )?,
                 seed,
                 method: method(m),
                 site: site_input(&site)?,
@@ -475,7 +514,11 @@ fn run(command: Command) -> Result<(), Failure> {
                     axle_loads_n,
                     track_class: class("track_class", c)?,
                     speed_mps: speed,
-                    profiles: count("profiles", profiles, i64::from(railwim::wim::calibration::MAX_PROFILES))?,
+                    profiles: count(
+                        "profiles",
+                        profiles,
+                        i64::from(railwim::wim::calibration::MAX_PROFILES),
+                    )?,
                     seed,
                     method: method(m),
                     site: site_input(&site)?,

@@ -8,8 +8,8 @@ use railwim::model::vehicle::VehicleDef;
 use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::coverage::{CoverageSpec, coverage};
 use railwim::wim::estimate::{
-    EstimateOptions, Estimator, LimitStatus, LineCategory, PassageInput, RawPassage, ReadingsPassage, estimate,
-    normal_quantile,
+    EstimateOptions, Estimator, LimitStatus, LineCategory, PassageInput, RawPassage,
+    ReadingsPassage, estimate, normal_quantile,
 };
 use railwim::wim::simulation::{SimulationSpec, simulate};
 use railwim::wim::{WimError, no_progress};
@@ -97,7 +97,9 @@ fn coherent_interval_is_the_model_formula() {
         let centre = 129_006.0 - r * 592.0;
         let half = z * ((r * 644.15_f64).powi(2) + noise * noise / 6.0).sqrt();
         assert!((a.estimate_n - centre).abs() < 1e-6);
-        assert!((a.min_n - (centre - half)).abs() < 1e-3 && (a.max_n - (centre + half)).abs() < 1e-3);
+        assert!(
+            (a.min_n - (centre - half)).abs() < 1e-3 && (a.max_n - (centre + half)).abs() < 1e-3
+        );
     }
 }
 
@@ -110,7 +112,10 @@ fn line_category_check_reads_the_interval() {
         ..EstimateOptions::default()
     };
     let e = estimate(&paper_calibration(), &paper_passage(), opts).unwrap();
-    assert_eq!(e.axles[0].limit.as_ref().unwrap().status, LimitStatus::Within);
+    assert_eq!(
+        e.axles[0].limit.as_ref().unwrap().status,
+        LimitStatus::Within
+    );
     let heavy = PassageInput::Readings(ReadingsPassage {
         speed_mps: 40.0,
         pair_readings_n: vec![vec![16.5 * 9806.65; 6], vec![16.0 * 9806.65; 6]],
@@ -119,7 +124,10 @@ fn line_category_check_reads_the_interval() {
     opts.line_category = Some(LineCategory::A);
     let e = estimate(&paper_calibration(), &heavy, opts).unwrap();
     assert_eq!(e.axles[0].limit.as_ref().unwrap().status, LimitStatus::Over);
-    assert_eq!(e.axles[1].limit.as_ref().unwrap().status, LimitStatus::PossiblyOver);
+    assert_eq!(
+        e.axles[1].limit.as_ref().unwrap().status,
+        LimitStatus::PossiblyOver
+    );
 }
 
 #[test]
@@ -127,9 +135,21 @@ fn moving_mass_on_class_7_at_40_mps_is_near_the_paper() {
     // Paper §5.2: mean 195,592 N and Std 644.15 N over 50 class-7 profiles at 40 m/s. railwim's
     // mean is within 0.5 % of 195 kN and its Std of the same order (docs/validation.md says why
     // it differs).
-    let cal = calibrate(&spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
-    assert!((cal.mean_n[0] / 195_000.0 - 1.0).abs() < 0.005, "{}", cal.mean_n[0]);
-    assert!(cal.std_n[0] > 644.15 / 3.0 && cal.std_n[0] < 644.15 * 3.0, "{}", cal.std_n[0]);
+    let cal = calibrate(
+        &spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass),
+        &no_progress,
+    )
+    .unwrap();
+    assert!(
+        (cal.mean_n[0] / 195_000.0 - 1.0).abs() < 0.005,
+        "{}",
+        cal.mean_n[0]
+    );
+    assert!(
+        cal.std_n[0] > 644.15 / 3.0 && cal.std_n[0] < 644.15 * 3.0,
+        "{}",
+        cal.std_n[0]
+    );
     // Std as printed has the n − 1 divisor over the stored samples.
     let s = &cal.samples_n[0];
     let m = s.iter().sum::<f64>() / s.len() as f64;
@@ -141,21 +161,42 @@ fn moving_mass_on_class_7_at_40_mps_is_near_the_paper() {
 fn calibration_spread_scales_with_the_root_of_the_track_class_parameter() {
     // The model is linear in the unevenness and every class has the same PSD shape, so with the
     // same phases the spread scales exactly as √A (MODEL.md §4).
-    let base = calibrate(&spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    let base = calibrate(
+        &spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass),
+        &no_progress,
+    )
+    .unwrap();
     for class in [1u8, 3, 6] {
-        let c = calibrate(&spec("alfa-pendular", class, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+        let c = calibrate(
+            &spec("alfa-pendular", class, 40.0, CalibrationMethod::MovingMass),
+            &no_progress,
+        )
+        .unwrap();
         let expected = (CLASS_A[usize::from(class) - 1] / CLASS_A[6]).sqrt();
-        assert!((c.std_n[0] / base.std_n[0] / expected - 1.0).abs() < 1e-9, "class {class}");
+        assert!(
+            (c.std_n[0] / base.std_n[0] / expected - 1.0).abs() < 1e-9,
+            "class {class}"
+        );
     }
-    let smooth = calibrate(&spec("alfa-pendular", 8, 40.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    let smooth = calibrate(
+        &spec("alfa-pendular", 8, 40.0, CalibrationMethod::MovingMass),
+        &no_progress,
+    )
+    .unwrap();
     assert!(smooth.std_n[0] < 1e-6);
 }
 
 #[test]
 fn calibration_is_bit_identical_whatever_the_thread_count() {
     let s = spec("alfa-pendular", 5, 30.0, CalibrationMethod::Vehicle);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
     let a = one.install(|| calibrate(&s, &no_progress)).unwrap();
     let b = three.install(|| calibrate(&s, &no_progress)).unwrap();
     assert_eq!(a, b);
@@ -183,7 +224,10 @@ fn noisy_passage(vehicle: &str, speed: f64, noise: f64) -> railwim::wim::simulat
         axle_loads_n: None,
         wheel_loads_n: None,
         speed_mps: speed,
-        profile: ProfileInput::Synthetic { track_class: 6, seed: 3 },
+        profile: ProfileInput::Synthetic {
+            track_class: 6,
+            seed: 3,
+        },
         site: SiteInput::default(),
         track: TrackInput::default(),
         sample_rate_hz: 5000.0,
@@ -214,18 +258,39 @@ fn speed_axles_and_spacings_are_recovered_from_noisy_raw_signals() {
         .unwrap();
         let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
         assert_eq!(e.axles.len(), p.static_axle_loads_n.len(), "{vehicle}");
-        assert!((e.speed_mps / speed - 1.0).abs() < 0.01, "{vehicle}: {} vs {speed}", e.speed_mps);
-        for (got, want) in e.axle_positions_m.as_ref().unwrap().iter().zip(&p.axle_positions_m) {
-            assert!((got - want).abs() < 0.05, "{vehicle}: axle at {got} vs {want}");
+        assert!(
+            (e.speed_mps / speed - 1.0).abs() < 0.01,
+            "{vehicle}: {} vs {speed}",
+            e.speed_mps
+        );
+        for (got, want) in e
+            .axle_positions_m
+            .as_ref()
+            .unwrap()
+            .iter()
+            .zip(&p.axle_positions_m)
+        {
+            assert!(
+                (got - want).abs() < 0.05,
+                "{vehicle}: axle at {got} vs {want}"
+            );
         }
         // The readings from the pulses' central halves agree with the model's readings at the
         // pair centres within the noise and the pulse's own variation over the central half.
         for (a, want) in e.axles.iter().zip(&p.p_dyn_n) {
-            assert!((a.measured_n - want).abs() / want < 2e-3, "{vehicle}: {} vs {want}", a.measured_n);
+            assert!(
+                (a.measured_n - want).abs() / want < 2e-3,
+                "{vehicle}: {} vs {want}",
+                a.measured_n
+            );
             assert_eq!(a.readings, 6);
         }
         // The gauge noise is found from the quiet parts of the record: 400 N per sample.
-        assert!(e.reading_noise_n > 0.0 && e.reading_noise_n < 400.0, "{}", e.reading_noise_n);
+        assert!(
+            e.reading_noise_n > 0.0 && e.reading_noise_n < 400.0,
+            "{}",
+            e.reading_noise_n
+        );
     }
 }
 
@@ -234,8 +299,16 @@ fn dead_saturated_and_noisy_pairs_are_left_out() {
     let p = noisy_passage("alfa-pendular", 30.0, 50.0);
     let mut signals = p.signals.clone();
     signals.pairs[1].load_n.iter_mut().for_each(|v| *v *= 0.001); // dead
-    let clip = signals.pairs[3].load_n.iter().copied().fold(f64::MIN, f64::max) * 0.95;
-    signals.pairs[3].load_n.iter_mut().for_each(|v| *v = v.min(clip)); // saturated
+    let clip = signals.pairs[3]
+        .load_n
+        .iter()
+        .copied()
+        .fold(f64::MIN, f64::max)
+        * 0.95;
+    signals.pairs[3]
+        .load_n
+        .iter_mut()
+        .for_each(|v| *v = v.min(clip)); // saturated
     let mut rng = railwim::model::unevenness::UniformStream::new(5, 5);
     signals.pairs[4]
         .load_n
@@ -245,12 +318,24 @@ fn dead_saturated_and_noisy_pairs_are_left_out() {
         signals,
         unsprung_mass_kg: None,
     });
-    let cal = calibrate(&spec("alfa-pendular", 6, 30.0, CalibrationMethod::MovingMass), &no_progress).unwrap();
+    let cal = calibrate(
+        &spec("alfa-pendular", 6, 30.0, CalibrationMethod::MovingMass),
+        &no_progress,
+    )
+    .unwrap();
     let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
     assert_eq!(e.axles.len(), 4);
     assert!(e.axles.iter().all(|a| a.readings == 3), "{:?}", e.axles);
-    for what in ["pair 1 left out: dead", "pair 3 left out: saturated", "pair 4 left out: noisy"] {
-        assert!(e.warnings.iter().any(|w| w.starts_with(what)), "{what}: {:?}", e.warnings);
+    for what in [
+        "pair 1 left out: dead",
+        "pair 3 left out: saturated",
+        "pair 4 left out: noisy",
+    ] {
+        assert!(
+            e.warnings.iter().any(|w| w.starts_with(what)),
+            "{what}: {:?}",
+            e.warnings
+        );
     }
     // M_r comes from the catalogue when the passage does not carry it.
     assert!(e.axles.iter().all(|a| a.unsprung_mass_kg == 1711.0));
@@ -272,7 +357,11 @@ fn a_passage_far_from_the_calibration_speed_is_flagged() {
 fn vehicle_total_uses_the_calibration_covariance() {
     // Per-axle calibration of the wagon: the vehicle's variance is Σ ρ_ij σ_i σ_j with ρ from the
     // samples, which lies strictly between independence and full correlation here.
-    let cal = calibrate(&spec("freight-wagon", 6, 20.0, CalibrationMethod::Vehicle), &no_progress).unwrap();
+    let cal = calibrate(
+        &spec("freight-wagon", 6, 20.0, CalibrationMethod::Vehicle),
+        &no_progress,
+    )
+    .unwrap();
     let p = PassageInput::Readings(ReadingsPassage {
         speed_mps: 20.0,
         pair_readings_n: vec![vec![214_000.0; 6]; 2],
@@ -285,14 +374,26 @@ fn vehicle_total_uses_the_calibration_covariance() {
     let independent = z * (s0 * s0 + s1 * s1).sqrt();
     let full = z * (s0 + s1);
     let x = &cal.samples_n;
-    let (m0, m1) = (x[0].iter().sum::<f64>() / 50.0, x[1].iter().sum::<f64>() / 50.0);
-    let cov = x[0].iter().zip(&x[1]).map(|(a, b)| (a - m0) * (b - m1)).sum::<f64>() / 49.0;
+    let (m0, m1) = (
+        x[0].iter().sum::<f64>() / 50.0,
+        x[1].iter().sum::<f64>() / 50.0,
+    );
+    let cov = x[0]
+        .iter()
+        .zip(&x[1])
+        .map(|(a, b)| (a - m0) * (b - m1))
+        .sum::<f64>()
+        / 49.0;
     let expected = z * (s0 * s0 + s1 * s1 + 2.0 * cov).sqrt();
     assert!((half - expected).abs() < 1e-6 * expected);
     assert!(half != independent && half != full);
 }
 
-fn coverage_case(vehicle: &str, speed: f64, loads: Option<Vec<f64>>) -> railwim::wim::coverage::CoverageReport {
+fn coverage_case(
+    vehicle: &str,
+    speed: f64,
+    loads: Option<Vec<f64>>,
+) -> railwim::wim::coverage::CoverageReport {
     let mut calibration = spec(vehicle, 7, speed, CalibrationMethod::Vehicle);
     calibration.axle_loads_n = loads;
     // 400 calibration profiles: with the paper's 50 the Std estimate's own ±10 % error moves the
@@ -333,9 +434,17 @@ fn coherent_intervals_cover_at_least_93_percent() {
             eq7.axle_coverage,
             eq7.mean_width_pct
         );
-        assert!(coherent.axle_coverage >= 0.93, "{vehicle} {speed}: {}", coherent.axle_coverage);
+        assert!(
+            coherent.axle_coverage >= 0.93,
+            "{vehicle} {speed}: {}",
+            coherent.axle_coverage
+        );
         assert!(coherent.axle_intervals >= 400);
         // Eq. 7's interval has width 2 r P_dyn,s whatever Std is: it cannot cover 95 %.
-        assert!(eq7.axle_coverage < 0.5, "{vehicle} {speed}: {}", eq7.axle_coverage);
+        assert!(
+            eq7.axle_coverage < 0.5,
+            "{vehicle} {speed}: {}",
+            eq7.axle_coverage
+        );
     }
 }

@@ -51,14 +51,28 @@ pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, Invalid
 }
 
 /// MODEL.md §5: (A_v + A_r + I/K_h) P̂ = −r̂ with r̂_j = e^{i k s_j} per unit complex amplitude.
-fn solve_contact_forces(coupling: &CMatrix, k_h: &[f64], axle_x: &[f64], k: f64) -> Result<Vec<C>, InvalidInput> {
+fn solve_contact_forces(
+    coupling: &CMatrix,
+    k_h: &[f64],
+    axle_x: &[f64],
+    k: f64,
+) -> Result<Vec<C>, InvalidInput> {
     let mut m = coupling.clone();
     for (j, kh) in k_h.iter().enumerate() {
         m.add(j, j, C::new(1.0 / kh, 0.0));
     }
-    let mut rhs = vec![axle_x.iter().map(|&s| -C::from_polar(1.0, k * s)).collect::<Vec<C>>()];
-    m.solve_columns(&mut rhs)
-        .ok_or_else(|| InvalidInput::new("vehicle", format!("the interaction is singular at k = {k:.4} rad/m")))?;
+    let mut rhs = vec![
+        axle_x
+            .iter()
+            .map(|&s| -C::from_polar(1.0, k * s))
+            .collect::<Vec<C>>(),
+    ];
+    m.solve_columns(&mut rhs).ok_or_else(|| {
+        InvalidInput::new(
+            "vehicle",
+            format!("the interaction is singular at k = {k:.4} rad/m"),
+        )
+    })?;
     Ok(rhs.pop().unwrap_or_default())
 }
 
@@ -170,7 +184,10 @@ impl PassageSetup {
     /// contact stiffness changes, so the stored receptances are re-used (MODEL.md §5).
     pub fn with_loads(&self, vehicle: &LoadedVehicle) -> Result<Self, InvalidInput> {
         if vehicle.def.axle_positions() != self.axle_x_m {
-            return Err(InvalidInput::new("vehicle", "has another axle layout than the set-up"));
+            return Err(InvalidInput::new(
+                "vehicle",
+                "has another axle layout than the set-up",
+            ));
         }
         let k_h = vehicle.contact_stiffness();
         let harmonics = self

@@ -177,9 +177,10 @@ impl ReadingModel {
     }
 }
 
-/// Beyond this distance from a load its rail-inertia contribution to a pair is below 1e-9 of
-/// the load on the default track; the signal synthesis neglects it (docs/numerics.md).
-pub const INERTIA_REACH_M: f64 = 20.0;
+/// Beyond this distance from a load its rail-inertia contribution to a pair is below 1.3e-6 N
+/// per N of load harmonic at 40 m/s (1e-5 at 100 m/s) on the default track; the signal synthesis
+/// neglects it (measured, docs/numerics.md).
+pub const INERTIA_REACH_M: f64 = 15.0;
 
 /// Options of a synthetic pair-signal record.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -277,9 +278,16 @@ pub fn pair_signals(
         .iter()
         .zip(&fields)
         .map(|(h, f)| {
+            // e^{−i kₙ ξ_j} by rotation from the first node.
+            let rot = C::from_polar(1.0, -h.wavenumber * dxi);
+            let mut ph = C::from_polar(1.0, h.wavenumber * reach as f64 * dxi);
             nodes
                 .iter()
-                .map(|&j| f.at_node(j) * C::from_polar(1.0, -h.wavenumber * j as f64 * dxi))
+                .map(|&j| {
+                    let v = f.at_node(j) * ph;
+                    ph *= rot;
+                    v
+                })
                 .collect()
         })
         .collect();
@@ -299,14 +307,36 @@ pub fn pair_signals(
                     *gi += (d * bi).re;
                 }
             }
+            // Load in the gap: the samples at which wheel l is inside it, its force by phase
+            // rotation from sample to sample (x_l advances v dt).
+            let first = ((xp - half_gap - s[l]) / v - t0) / dt;
+            let last = ((xp + half_gap - s[l]) / v - t0) / dt;
+            let (i0, i1) = (
+                first.max(0.0).ceil() as usize,
+                (last.floor().max(-1.0) + 1.0) as usize,
+            );
+            let i1 = i1.min(n);
+            if i0 < i1 {
+                let x0 = v * (t0 + i0 as f64 * dt) + s[l];
+                let mut force = vec![setup.static_loads_n[l]; i1 - i0];
+                for (h, c) in setup.harmonics.iter().zip(phasors) {
+                    let mut z = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (x0 - s[l]));
+                    let rot = C::from_polar(1.0, h.wavenumber * v * dt);
+                    for f in force.iter_mut() {
+                        *f += z.re;
+                        z *= rot;
+                    }
+                }
+                for (i, f) in (i0..i1).zip(force) {
+                    let xi = xp - (v * (t0 + i as f64 * dt) + s[l]);
+                    if xi.abs() < half_gap {
+                        sig[i] += f;
+                    }
+                }
+            }
             for (i, out) in sig.iter_mut().enumerate() {
                 let t = t0 + i as f64 * dt;
-                let x_l = v * t + s[l];
-                let xi = xp - x_l;
-                // Load in the gap.
-                if xi.abs() < half_gap {
-                    *out += setup.contact_force(phasors, l, x_l);
-                }
+                let xi = xp - (v * t + s[l]);
                 // Rail inertia, cubic interpolation between nodes.
                 let u = xi / dxi + reach as f64;
                 if u >= 1.0 && u < (nodes.len() - 2) as f64 {

@@ -20,8 +20,9 @@
 //! the substructure stiffness Z(ω) is tabulated once per (track, speed) and shared by all the
 //! harmonics of a passage and all the profiles of a calibration.
 
+use std::collections::HashMap;
 use std::f64::consts::PI;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use num_complex::Complex64 as C;
 use rustfft::{Fft, FftPlanner};
@@ -450,9 +451,42 @@ impl Track {
     /// The critical speed: the minimum phase velocity of the undamped track's free waves, i.e. the
     /// lowest v at which D(k, kv) = 0 has a real root k (MODEL.md §1). Computed once per track.
     pub fn critical_speed(&self) -> f64 {
-        *self
-            .critical_speed
-            .get_or_init(|| self.undamped().minimum_phase_velocity())
+        *self.critical_speed.get_or_init(|| {
+            // Shared across Track values with the same undamped properties: the service builds a
+            // Track per request, and the scan costs a few milliseconds.
+            static CACHE: OnceLock<Mutex<HashMap<Vec<u64>, f64>>> = OnceLock::new();
+            let key = self.undamped_key();
+            let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+            if let Some(v) = cache.lock().ok().and_then(|c| c.get(&key).copied()) {
+                return v;
+            }
+            let v = self.undamped().minimum_phase_velocity();
+            if let Ok(mut c) = cache.lock() {
+                if c.len() > 10_000 {
+                    c.clear();
+                }
+                c.insert(key, v);
+            }
+            v
+        })
+    }
+
+    /// The properties the free waves of the undamped track depend on, bit for bit.
+    fn undamped_key(&self) -> Vec<u64> {
+        let mut k = vec![
+            self.bending_stiffness.to_bits(),
+            self.rail_mass.to_bits(),
+            self.foundation.0.to_bits(),
+        ];
+        k.push(self.railpad.map_or(u64::MAX, |(s, _)| s.to_bits()));
+        k.push(self.sleeper_mass.map_or(u64::MAX, f64::to_bits));
+        match &self.ballast {
+            Some(b) => {
+                k.extend([b.modulus_pa, b.density_kg_m3, b.height_m, b.width_m].map(f64::to_bits))
+            }
+            None => k.push(u64::MAX),
+        }
+        k
     }
 
     /// Lowest free-wave frequency at wavenumber k of this (undamped) track, by scanning ω upward
@@ -564,11 +598,13 @@ pub struct SpectralGrid {
 }
 
 impl SpectralGrid {
-    /// The grid used for passages and calibrations: L = 256 m, 4096 points (|k| ≤ 50 rad/m,
-    /// ξ every 62.5 mm). See docs/numerics.md for the measurements behind the choice.
+    /// The grid used for passages and calibrations: L = 128 m, 2048 points (|k| ≤ 50 rad/m,
+    /// ξ every 62.5 mm). The fields that matter (axle offsets ≤ 22 m, rail inertia within 15 m)
+    /// are ≥ 40 m from their aliases at ξ ± 128 m, where they have decayed by over seven orders
+    /// of magnitude on the default track. See docs/numerics.md for the measurements.
     pub const PASSAGE: SpectralGrid = SpectralGrid {
-        length_m: 256.0,
-        points: 4096,
+        length_m: 128.0,
+        points: 2048,
     };
     /// The grid used for `track-response` (a few points, accuracy first): L = 1024 m,
     /// 2¹⁶ points (|k| ≤ 201 rad/m).
@@ -734,7 +770,7 @@ impl<'t> MovingReceptance<'t> {
 
     /// The integrand of `q` at one node, from H and Z there.
     #[inline]
-    fn integrand(&self, q: Quantity, k: f64, omega: f64, z: C) -> C {
+    fn integrand(&self, q: Quantity, k: f64, omega: f64, z: C, gap: f64) -> C {
         let t = self.track;
         let h = 1.0 / (t.bending_stiffness * k.powi(4) - t.rail_mass * omega * omega + z);
         match q {
@@ -744,8 +780,8 @@ impl<'t> MovingReceptance<'t> {
                 // −i (EI k³ H − k/(k² + a²)): decays as k⁻³ once the step is split off.
                 C::new(0.0, -1.0) * (t.bending_stiffness * k.powi(3) * h - k / (k * k + a2))
             }
-            Quantity::GapInertia(g) => -t.rail_mass * omega * omega * h * gap_factor(k, g),
-            Quantity::GapSupport(g) => z * h * gap_factor(k, g),
+            Quantity::GapInertia(_) => -t.rail_mass * omega * omega * h * gap,
+            Quantity::GapSupport(_) => z * h * gap,
             Quantity::SupportDensity => z * h,
         }
     }
@@ -757,37 +793,44 @@ impl<'t> MovingReceptance<'t> {
         let dk = self.grid.dk();
         let half = (n / 2) as i64;
         let mut out = vec![C::new(0.0, 0.0); n];
-        if !self.z_table.is_empty() {
-            // k* = −Ω/v: the fixed-point frequency Ω + kv is m v Δk at node m.
-            let k_star = -omega_load / self.speed;
-            let m_c = self.anchor(omega_load);
-            for m in (m_c - half)..(m_c + half) {
-                let k = k_star + m as f64 * dk;
-                let v = if m == 0 {
-                    // The hysteresis jumps here: the trapezoidal node takes the mean of both sides.
-                    0.5 * (self.integrand(q, k, 0.0, self.z_zero[0]) + self.integrand(q, k, 0.0, self.z_zero[1]))
-                } else {
-                    let omega = m as f64 * self.speed * dk;
-                    // Outside the prepared frequency range the table has no entry: compute it.
-                    let z = usize::try_from(m - self.m_lo)
-                        .ok()
-                        .and_then(|i| self.z_table.get(i).copied())
-                        .unwrap_or_else(|| self.track.support_stiffness(omega));
-                    self.integrand(q, k, omega, z)
-                };
-                out[m.rem_euclid(n as i64) as usize] = v;
-            }
-            (out, k_star)
+        let anchored = !self.z_table.is_empty();
+        // k* = −Ω/v on the anchored grid (the fixed-point frequency Ω + kv is m v Δk at node m).
+        let k_star = if anchored {
+            -omega_load / self.speed
         } else {
-            let z_static = self.track.support_stiffness(omega_load);
-            for m in -half..half {
-                let k = m as f64 * dk;
+            0.0
+        };
+        let m_c = self.anchor(omega_load);
+        let m0 = m_c - half;
+        let gap = Gap::new(q, k_star + m0 as f64 * dk, dk);
+        let z_static = self.track.support_stiffness(omega_load);
+        for (i, m) in (m0..m_c + half).enumerate() {
+            let k = k_star + m as f64 * dk;
+            let g = gap.factor(i, k);
+            let v = if !anchored {
                 let omega = omega_load + k * self.speed;
-                let z = if self.speed > 0.0 { self.track.support_stiffness(omega) } else { z_static };
-                out[m.rem_euclid(n as i64) as usize] = self.integrand(q, k, omega, z);
-            }
-            (out, 0.0)
+                let z = if self.speed > 0.0 {
+                    self.track.support_stiffness(omega)
+                } else {
+                    z_static
+                };
+                self.integrand(q, k, omega, z, g)
+            } else if m == 0 {
+                // The hysteresis jumps here: the trapezoidal node takes the mean of both sides.
+                0.5 * (self.integrand(q, k, 0.0, self.z_zero[0], g)
+                    + self.integrand(q, k, 0.0, self.z_zero[1], g))
+            } else {
+                let omega = m as f64 * self.speed * dk;
+                // Outside the prepared frequency range the table has no entry: compute it.
+                let z = usize::try_from(m - self.m_lo)
+                    .ok()
+                    .and_then(|i| self.z_table.get(i).copied())
+                    .unwrap_or_else(|| self.track.support_stiffness(omega));
+                self.integrand(q, k, omega, z, g)
+            };
+            out[m.rem_euclid(n as i64) as usize] = v;
         }
+        (out, k_star)
     }
 
     /// Node index m_c nearest to k = 0 on the anchored grid (0 when not anchored).
@@ -806,14 +849,18 @@ impl<'t> MovingReceptance<'t> {
         let n = self.grid.points;
         let dxi = self.grid.dxi();
         let scale = self.grid.dk() / (2.0 * PI);
-        for (j, v) in buf.iter_mut().enumerate() {
-            let jj = if j < n / 2 {
-                j as f64
-            } else {
-                j as f64 - n as f64
-            };
-            let xi = jj * dxi;
-            *v *= C::from_polar(scale, -k_star * xi);
+        // × (Δk/2π) e^{−i k* ξ_j}: by rotation along the grid (sin/cos per node would cost more
+        // than the FFT itself); the recurrence's rounding stays ~n ε.
+        let rot = C::from_polar(1.0, -k_star * dxi);
+        let mut ph = C::new(scale, 0.0);
+        for v in buf.iter_mut().take(n / 2) {
+            *v *= ph;
+            ph *= rot;
+        }
+        let mut ph = C::from_polar(scale, k_star * dxi * (n / 2) as f64);
+        for v in buf.iter_mut().skip(n / 2) {
+            *v *= ph;
+            ph *= rot;
         }
         XiField {
             values: buf,
@@ -849,11 +896,51 @@ impl<'t> MovingReceptance<'t> {
     }
 }
 
-/// ∫ over a gap of width g centred at 0 of e^{−ikξ} dξ = 2 sin(kg/2)/k (→ g at k = 0).
-#[inline]
-fn gap_factor(k: f64, g: f64) -> f64 {
-    let x = 0.5 * k * g;
-    if x.abs() < 1e-8 { g } else { 2.0 * x.sin() / k }
+/// ∫ over a gap of width g centred at 0 of e^{−ikξ} dξ = 2 sin(kg/2)/k (→ g at k = 0), along
+/// a grid k₀ + iΔk by rotating e^{ikg/2} (one complex multiply a node instead of a sine; the
+/// sine is recomputed every 256 nodes to keep the recurrence's rounding at the ε level).
+struct Gap {
+    width: f64,
+    start: f64,
+    dk: f64,
+    rot: C,
+    state: std::cell::Cell<C>,
+}
+
+impl Gap {
+    fn new(q: Quantity, k0: f64, dk: f64) -> Self {
+        let width = match q {
+            Quantity::GapInertia(g) | Quantity::GapSupport(g) => g,
+            _ => 0.0,
+        };
+        Self {
+            width,
+            start: k0,
+            dk,
+            rot: C::from_polar(1.0, 0.5 * dk * width),
+            state: std::cell::Cell::new(C::from_polar(1.0, 0.5 * k0 * width)),
+        }
+    }
+
+    /// The factor at node i (k = k₀ + iΔk); nodes are visited in order.
+    #[inline]
+    fn factor(&self, i: usize, k: f64) -> f64 {
+        if self.width == 0.0 {
+            return 0.0;
+        }
+        let e = if i % 256 == 0 {
+            C::from_polar(1.0, 0.5 * (self.start + i as f64 * self.dk) * self.width)
+        } else {
+            self.state.get() * self.rot
+        };
+        self.state.set(e);
+        let x = 0.5 * k * self.width;
+        if x.abs() < 1e-6 {
+            self.width * (1.0 - x * x / 6.0)
+        } else {
+            2.0 * e.im / k
+        }
+    }
 }
 
 #[cfg(test)]

@@ -19,7 +19,9 @@ use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, Site, SiteInput};
 use crate::model::track::{Track, TrackInput};
 use crate::model::unevenness::Spectrum;
-use crate::model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, VehicleDef, moving_mass};
+use crate::model::vehicle::{
+    LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, VehicleDef, moving_mass,
+};
 
 /// The largest calibration accepted.
 pub const MAX_PROFILES: u32 = 10_000;
@@ -115,13 +117,22 @@ impl CalibrationModel {
         let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
         let site = Site::from_input(&spec.site)?;
         let vehicle = match spec.method {
-            CalibrationMethod::MovingMass => LoadedVehicle::new(moving_mass(MOVING_MASS_KG, MOVING_MASS_LOAD_N))?,
+            CalibrationMethod::MovingMass => {
+                LoadedVehicle::new(moving_mass(MOVING_MASS_KG, MOVING_MASS_LOAD_N))?
+            }
             CalibrationMethod::Vehicle => {
                 LoadedVehicle::with_loads(spec.vehicle.clone(), spec.axle_loads_n.as_deref(), None)?
             }
         };
         let spectrum = Spectrum::fra(spec.track_class)?;
-        let setup = PassageSetup::new(&track, &vehicle, spec.speed_mps, &spectrum.wavenumbers, site.gap_m, false)?;
+        let setup = PassageSetup::new(
+            &track,
+            &vehicle,
+            spec.speed_mps,
+            &spectrum.wavenumbers,
+            site.gap_m,
+            false,
+        )?;
         let readings = ReadingModel::new(&setup, &site);
         Ok(Self {
             spectrum,
@@ -147,7 +158,10 @@ impl CalibrationModel {
 
 fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
     if !(1..=8).contains(&spec.track_class) {
-        return Err(InvalidInput::new("track_class", format!("must be 1 to 8 (got {})", spec.track_class)));
+        return Err(InvalidInput::new(
+            "track_class",
+            format!("must be 1 to 8 (got {})", spec.track_class),
+        ));
     }
     if spec.profiles < 2 || spec.profiles > MAX_PROFILES {
         return Err(InvalidInput::new(
@@ -187,7 +201,9 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
     }
     let per_profile: Vec<Vec<f64>> = per_profile.into_iter().flatten().collect();
     let na = model.setup.axles();
-    let samples_n: Vec<Vec<f64>> = (0..na).map(|j| per_profile.iter().map(|p| p[j]).collect()).collect();
+    let samples_n: Vec<Vec<f64>> = (0..na)
+        .map(|j| per_profile.iter().map(|p| p[j]).collect())
+        .collect();
     let static_n = model.setup.static_loads_n.clone();
     let mean_n: Vec<f64> = samples_n.iter().map(|s| mean(s)).collect();
     let std_n: Vec<f64> = samples_n.iter().map(|s| sample_std(s)).collect();
@@ -228,5 +244,9 @@ pub fn sample_covariance(x: &[f64], y: &[f64]) -> f64 {
     if n < 2 {
         return 0.0;
     }
-    x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum::<f64>() / (n - 1) as f64
+    x.iter()
+        .zip(y)
+        .map(|(a, b)| (a - mx) * (b - my))
+        .sum::<f64>()
+        / (n - 1) as f64
 }

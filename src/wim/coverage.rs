@@ -87,14 +87,24 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
     let site = Site::from_input(&cs.site)?;
     let nominal = LoadedVehicle::with_loads(cs.vehicle.clone(), cs.axle_loads_n.as_deref(), None)?;
     let spectrum = Spectrum::fra(cs.track_class)?;
-    let base = PassageSetup::new(&track, &nominal, cs.speed_mps, &spectrum.wavenumbers, site.gap_m, false)?;
+    let base = PassageSetup::new(
+        &track,
+        &nominal,
+        cs.speed_mps,
+        &spectrum.wavenumbers,
+        site.gap_m,
+        false,
+    )?;
     let nominal_loads = nominal.axle_loads();
 
     let trials: Result<Vec<Trial>, InvalidInput> = (0..u64::from(spec.trials))
         .into_par_iter()
         .map(|t| {
             let mut rng = UniformStream::new(spec.seed, LOAD_STREAM_OFFSET + t);
-            let truth: Vec<f64> = nominal_loads.iter().map(|q| q * (lo + (hi - lo) * rng.next_f64())).collect();
+            let truth: Vec<f64> = nominal_loads
+                .iter()
+                .map(|q| q * (lo + (hi - lo) * rng.next_f64()))
+                .collect();
             let vehicle = LoadedVehicle::with_loads(cs.vehicle.clone(), Some(&truth), None)?;
             let setup = base.with_loads(&vehicle)?;
             let profile = spectrum.profile(spec.seed, TRIAL_STREAM_OFFSET + t);
@@ -122,7 +132,8 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
             noise_n: Some(spec.noise_n),
             line_category: None,
         };
-        let (mut hit, mut n, mut vhit, mut width, mut vwidth, mut bias) = (0usize, 0usize, 0usize, 0.0, 0.0, 0.0);
+        let (mut hit, mut n, mut vhit, mut width, mut vwidth, mut bias) =
+            (0usize, 0usize, 0usize, 0.0, 0.0, 0.0);
         for t in &trials {
             let passage = PassageInput::Readings(ReadingsPassage {
                 speed_mps: cs.speed_mps,

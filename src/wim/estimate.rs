@@ -127,9 +127,13 @@ impl<'de> Deserialize<'de> for PassageInput {
         let v = serde_json::Value::deserialize(d)?;
         let has = |k: &str| v.get(k).is_some();
         if has("pair_readings_n") {
-            serde_json::from_value(v).map(Self::Readings).map_err(D::Error::custom)
+            serde_json::from_value(v)
+                .map(Self::Readings)
+                .map_err(D::Error::custom)
         } else if has("pairs") || has("sample_rate_hz") {
-            serde_json::from_value(v).map(Self::Raw).map_err(D::Error::custom)
+            serde_json::from_value(v)
+                .map(Self::Raw)
+                .map_err(D::Error::custom)
         } else {
             Err(D::Error::custom(
                 "a passage needs pair_readings_n (a simulate output) or sample_rate_hz and pairs (raw signals)",
@@ -247,10 +251,16 @@ fn measure(passage: &PassageInput) -> Result<Measured, InvalidInput> {
     match passage {
         PassageInput::Readings(p) => {
             if !p.speed_mps.is_finite() || p.speed_mps <= 0.0 {
-                return Err(InvalidInput::new("passage.speed_mps", "must be a finite number greater than 0"));
+                return Err(InvalidInput::new(
+                    "passage.speed_mps",
+                    "must be a finite number greater than 0",
+                ));
             }
             if p.pair_readings_n.is_empty() || p.pair_readings_n.len() > 64 {
-                return Err(InvalidInput::new("passage.pair_readings_n", "must list 1 to 64 axles"));
+                return Err(InvalidInput::new(
+                    "passage.pair_readings_n",
+                    "must list 1 to 64 axles",
+                ));
             }
             for (j, r) in p.pair_readings_n.iter().enumerate() {
                 if r.is_empty() || r.len() > 64 {
@@ -301,27 +311,48 @@ fn check_calibration(cal: &Calibration) -> Result<(), InvalidInput> {
         && cal.p_dyn_n.len() == na
         && cal.unsprung_mass_kg.len() == na
         && cal.samples_n.len() == na
-        && cal.samples_n.iter().all(|s| s.len() >= 2 && s.len() == cal.samples_n[0].len());
+        && cal
+            .samples_n
+            .iter()
+            .all(|s| s.len() >= 2 && s.len() == cal.samples_n[0].len());
     if !ok {
         return Err(InvalidInput::new(
             "calibration",
             "is inconsistent: static_n, mean_n, std_n, p_dyn_n, unsprung_mass_kg and samples_n need one entry per axle",
         ));
     }
-    let finite = cal.std_n.iter().chain(&cal.p_dyn_n).chain(&cal.unsprung_mass_kg).all(|v| v.is_finite())
+    let finite = cal
+        .std_n
+        .iter()
+        .chain(&cal.p_dyn_n)
+        .chain(&cal.unsprung_mass_kg)
+        .all(|v| v.is_finite())
         && cal.samples_n.iter().flatten().all(|v| v.is_finite());
-    if !finite || cal.unsprung_mass_kg.iter().any(|&m| m <= 0.0) || cal.std_n.iter().any(|&s| s < 0.0) {
-        return Err(InvalidInput::new("calibration", "holds a non-finite or negative value"));
+    if !finite
+        || cal.unsprung_mass_kg.iter().any(|&m| m <= 0.0)
+        || cal.std_n.iter().any(|&s| s < 0.0)
+    {
+        return Err(InvalidInput::new(
+            "calibration",
+            "holds a non-finite or negative value",
+        ));
     }
     Ok(())
 }
 
 /// Estimates the static loads of a passage from a calibration.
-pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions) -> Result<Estimate, InvalidInput> {
+pub fn estimate(
+    cal: &Calibration,
+    passage: &PassageInput,
+    opts: EstimateOptions,
+) -> Result<Estimate, InvalidInput> {
     check_calibration(cal)?;
     let c = opts.confidence;
     if !c.is_finite() || c <= 0.0 || c >= 1.0 {
-        return Err(InvalidInput::new("confidence", format!("must lie strictly between 0 and 1 (got {c})")));
+        return Err(InvalidInput::new(
+            "confidence",
+            format!("must lie strictly between 0 and 1 (got {c})"),
+        ));
     }
     if let Some(s) = opts.noise_n {
         require_non_negative("noise_n", s)?;
@@ -351,7 +382,10 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
     let m_r: Vec<f64> = match &m.unsprung_mass_kg {
         Some(v) if v.len() == na => {
             if let Some(i) = v.iter().position(|x| !x.is_finite() || *x <= 0.0) {
-                return Err(InvalidInput::new(format!("passage.unsprung_mass_kg[{i}]"), "must be greater than 0"));
+                return Err(InvalidInput::new(
+                    format!("passage.unsprung_mass_kg[{i}]"),
+                    "must be greater than 0",
+                ));
             }
             v.clone()
         }
@@ -374,7 +408,9 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
         }
     };
     let ratio: Vec<f64> = match cal.method {
-        CalibrationMethod::MovingMass => m_r.iter().map(|mr| mr / cal.unsprung_mass_kg[0]).collect(),
+        CalibrationMethod::MovingMass => {
+            m_r.iter().map(|mr| mr / cal.unsprung_mass_kg[0]).collect()
+        }
         CalibrationMethod::Vehicle => vec![1.0; na],
     };
     let noise = opts.noise_n.or(m.noise_from_signals).unwrap_or(0.0);
@@ -391,7 +427,10 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
         let r = &m.readings[j];
         let n = r.len();
         if n == 0 {
-            return Err(InvalidInput::new("passage", format!("axle {j} has no usable reading")));
+            return Err(InvalidInput::new(
+                "passage",
+                format!("axle {j} has no usable reading"),
+            ));
         }
         let measured = r.iter().sum::<f64>() / n as f64;
         let spread = if n > 1 {
@@ -407,7 +446,10 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
                 let half = z * ((k * std).powi(2) + noise * noise / n as f64).sqrt();
                 (estimate - half, estimate + half)
             }
-            Estimator::PaperEq7 => (measured - k * (p_s - z * std), measured + k * (p_s + z * std)),
+            Estimator::PaperEq7 => (
+                measured - k * (p_s - z * std),
+                measured + k * (p_s + z * std),
+            ),
         };
         let limit = opts.line_category.map(|category| {
             let limit_n = category.limit_n();
@@ -445,12 +487,20 @@ pub fn estimate(cal: &Calibration, passage: &PassageInput, opts: EstimateOptions
         }
         let (sa, sb) = (&cal.samples_n[a], &cal.samples_n[b]);
         let d = (sample_covariance(sa, sa) * sample_covariance(sb, sb)).sqrt();
-        if d > 0.0 { sample_covariance(sa, sb) / d } else { 0.0 }
+        if d > 0.0 {
+            sample_covariance(sa, sb) / d
+        } else {
+            0.0
+        }
     };
     let mut var = 0.0;
     for i in 0..na {
         for j in 0..na {
-            var += ratio[i] * ratio[j] * corr(rows[i], rows[j]) * cal.std_n[rows[i]] * cal.std_n[rows[j]];
+            var += ratio[i]
+                * ratio[j]
+                * corr(rows[i], rows[j])
+                * cal.std_n[rows[i]]
+                * cal.std_n[rows[j]];
         }
         var += noise * noise / axles[i].readings as f64;
     }

@@ -71,7 +71,10 @@ fn analyse_pair(load: &[f64], dt: f64, height: f64) -> PairAnalysis {
         let up = (start - 1) as f64 + (thr - load[start - 1]) / (load[start] - load[start - 1]);
         let down = (end - 1) as f64 + (load[end - 1] - thr) / (load[end - 1] - load[end]);
         let width = down - up;
-        let (a, b) = ((up + 0.25 * width).ceil() as usize, (down - 0.25 * width).floor() as usize);
+        let (a, b) = (
+            (up + 0.25 * width).ceil() as usize,
+            (down - 0.25 * width).floor() as usize,
+        );
         let (a, b) = (a.min(end - 1), b.max(a.min(end - 1)));
         let central = &load[a..=b];
         pulses.push(Pulse {
@@ -93,7 +96,11 @@ fn analyse_pair(load: &[f64], dt: f64, height: f64) -> PairAnalysis {
             count += 1;
         }
     }
-    let baseline_std_n = if count > 10 { (sum / count as f64 / 2.0).sqrt() } else { 0.0 };
+    let baseline_std_n = if count > 10 {
+        (sum / count as f64 / 2.0).sqrt()
+    } else {
+        0.0
+    };
     // Saturation: the record's maximum held for several consecutive samples, exactly.
     let max = load.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let mut run = 0;
@@ -119,15 +126,24 @@ fn analyse_pair(load: &[f64], dt: f64, height: f64) -> PairAnalysis {
 pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     let rate = require_positive("passage.sample_rate_hz", signals.sample_rate_hz)?;
     if !(100.0..=100_000.0).contains(&rate) {
-        return Err(InvalidInput::new("passage.sample_rate_hz", "must be 100 to 100,000 Hz"));
+        return Err(InvalidInput::new(
+            "passage.sample_rate_hz",
+            "must be 100 to 100,000 Hz",
+        ));
     }
     let dt = 1.0 / rate;
     if signals.pairs.len() < 2 || signals.pairs.len() > 64 {
-        return Err(InvalidInput::new("passage.pairs", "must hold 2 to 64 gauge pairs"));
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            "must hold 2 to 64 gauge pairs",
+        ));
     }
     for (p, pair) in signals.pairs.iter().enumerate() {
         if !pair.x_m.is_finite() {
-            return Err(InvalidInput::new(format!("passage.pairs[{p}].x_m"), "must be a finite number"));
+            return Err(InvalidInput::new(
+                format!("passage.pairs[{p}].x_m"),
+                "must be a finite number",
+            ));
         }
         if pair.load_n.len() < 16 || pair.load_n.len() > MAX_SAMPLES_PER_PAIR {
             return Err(InvalidInput::new(
@@ -136,7 +152,10 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             ));
         }
         if let Some(i) = pair.load_n.iter().position(|v| !v.is_finite()) {
-            return Err(InvalidInput::new(format!("passage.pairs[{p}].load_n[{i}]"), "must be a finite number"));
+            return Err(InvalidInput::new(
+                format!("passage.pairs[{p}].load_n[{i}]"),
+                "must be a finite number",
+            ));
         }
         if p > 0 && pair.x_m <= signals.pairs[p - 1].x_m {
             return Err(InvalidInput::new(
@@ -160,7 +179,10 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     sorted_h.sort_by(f64::total_cmp);
     let typical = percentile(&sorted_h, 0.5);
     if typical <= 0.0 {
-        return Err(InvalidInput::new("passage.pairs", "no wheel pulse found in the signals"));
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            "no wheel pulse found in the signals",
+        ));
     }
     let mut warnings = Vec::new();
     let mut analyses: Vec<Option<PairAnalysis>> = Vec::new();
@@ -172,7 +194,9 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         }
         let a = analyse_pair(&signals.pairs[p].load_n, dt, h);
         if a.saturated {
-            warnings.push(format!("pair {p} left out: saturated (its maximum is held flat)"));
+            warnings.push(format!(
+                "pair {p} left out: saturated (its maximum is held flat)"
+            ));
             analyses.push(None);
         } else if a.baseline_std_n > 0.05 * typical {
             warnings.push(format!(
@@ -193,7 +217,10 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         .max_by_key(|c| (counts.iter().filter(|x| *x == c).count(), *c))
         .unwrap_or(0);
     if axles == 0 {
-        return Err(InvalidInput::new("passage.pairs", "no wheel pulse found in the signals"));
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            "no wheel pulse found in the signals",
+        ));
     }
     for (p, a) in analyses.iter_mut().enumerate() {
         if let Some(x) = a
@@ -206,7 +233,9 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             *a = None;
         }
     }
-    let used: Vec<usize> = (0..analyses.len()).filter(|&p| analyses[p].is_some()).collect();
+    let used: Vec<usize> = (0..analyses.len())
+        .filter(|&p| analyses[p].is_some())
+        .collect();
     if used.len() < 2 {
         return Err(InvalidInput::new(
             "passage.pairs",
@@ -258,7 +287,8 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     // Per-reading noise from the baseline of the used pairs.
     let (mut var, mut m) = (0.0, 0usize);
     for a in analyses.iter().flatten() {
-        let avg = a.pulses.iter().map(|p| p.samples_averaged).sum::<usize>() as f64 / a.pulses.len() as f64;
+        let avg = a.pulses.iter().map(|p| p.samples_averaged).sum::<usize>() as f64
+            / a.pulses.len() as f64;
         var += a.baseline_std_n.powi(2) / avg.max(1.0);
         m += 1;
     }

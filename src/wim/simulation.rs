@@ -109,8 +109,19 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
     };
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
-    let wavenumbers: Vec<f64> = profile.harmonics.iter().map(|h| h.wavenumber_rad_m).collect();
-    let setup = PassageSetup::new(&track, &vehicle, spec.speed_mps, &wavenumbers, site.gap_m, true)?;
+    let wavenumbers: Vec<f64> = profile
+        .harmonics
+        .iter()
+        .map(|h| h.wavenumber_rad_m)
+        .collect();
+    let setup = PassageSetup::new(
+        &track,
+        &vehicle,
+        spec.speed_mps,
+        &wavenumbers,
+        site.gap_m,
+        true,
+    )?;
     let phasors = setup.phasors(&profile)?;
     let readings = ReadingModel::new(&setup, &site);
     let pair_readings_n = readings.readings(&phasors);
@@ -151,8 +162,12 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
 /// P_j(x) on a uniform grid over the site ± 10 m, by phase rotation along the grid.
 fn contact_force_over_site(setup: &PassageSetup, site: &Site, phasors: &[C]) -> ContactForce {
     let x0 = site.start_m - CONTACT_FORCE_MARGIN_M;
-    let n = ((site.end_m - site.start_m + 2.0 * CONTACT_FORCE_MARGIN_M) / CONTACT_FORCE_STEP_M).round() as usize + 1;
-    let x_m: Vec<f64> = (0..n).map(|i| x0 + i as f64 * CONTACT_FORCE_STEP_M).collect();
+    let n = ((site.end_m - site.start_m + 2.0 * CONTACT_FORCE_MARGIN_M) / CONTACT_FORCE_STEP_M)
+        .round() as usize
+        + 1;
+    let x_m: Vec<f64> = (0..n)
+        .map(|i| x0 + i as f64 * CONTACT_FORCE_STEP_M)
+        .collect();
     let force_n = (0..setup.axles())
         .map(|j| {
             let s = setup.axle_x_m[j];
