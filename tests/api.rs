@@ -533,6 +533,13 @@ async fn bad_inputs_are_problem_json_4xx_never_500() {
             422,
             Some("profiles"),
         ),
+        // Positive but so slow that the model is singular: refused now, not a failed job later.
+        bad(
+            c,
+            r#"{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 5e-324}"#,
+            422,
+            None,
+        ),
         bad(
             c,
             r#"{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "seed": 9007199254740992}"#,

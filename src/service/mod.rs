@@ -51,6 +51,10 @@ pub struct AppState {
     pub max_body_bytes: usize,
     /// Bounds the simulations computed at once (they run inside the request).
     pub simulation_permits: Arc<Semaphore>,
+    /// The rayon pool of work a client waits for (submission checks, simulations). Calibrations
+    /// run on rayon's global pool; the model's parallel loops inside a request would otherwise
+    /// queue behind a large calibration's work and a POST would wait for it.
+    pub interactive: Arc<rayon::ThreadPool>,
     /// Parsed succeeded calibrations by id (immutable once stored), for fast estimates.
     pub calibrations: Arc<Mutex<HashMap<String, Arc<Calibration>>>>,
 }
@@ -105,6 +109,13 @@ pub async fn app_with(
         max_body_bytes: env_usize("RAILWIM_MAX_BODY_BYTES")
             .unwrap_or(extract::DEFAULT_MAX_BODY_BYTES),
         simulation_permits: Arc::new(Semaphore::new(cores())),
+        interactive: Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(cores())
+                .thread_name(|i| format!("railwim-interactive-{i}"))
+                .build()
+                .map_err(|e| format!("rayon pool: {e}"))?,
+        ),
         calibrations: Arc::new(Mutex::new(HashMap::new())),
     };
     Ok((

@@ -12,13 +12,10 @@ use super::api::*;
 use super::db::{new_id, now_ms, rfc3339, sha256_hex};
 use super::error::{ApiError, ApiResult};
 use super::extract::{ApiJson, Page, encode_cursor};
-use super::jobs::{JobRow, SELECT_JOB, Submitted, job_from_row};
-use crate::model::interaction::check_speed;
-use crate::model::site::{Site, SiteInput};
-use crate::model::track::{Track, TrackInput};
+use super::jobs::{JobRow, SELECT_JOB, Submitted, job_from_row, spec_of};
 use crate::model::unevenness::{CLASS_A, ProfileInput, class_a, class_std};
 use crate::model::vehicle::{LoadedVehicle, PRESETS, VehicleDef};
-use crate::wim::calibration::{Calibration, DEFAULT_PROFILES, MAX_PROFILES};
+use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, MAX_PROFILES};
 use crate::wim::estimate::{EstimateOptions, PassageInput, ReadingsPassage, estimate};
 use crate::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
 
@@ -219,9 +216,11 @@ async fn resolve_vehicle(s: &AppState, id: &str) -> ApiResult<VehicleDef> {
 // Calibrations
 // ---------------------------------------------------------------------------------------------
 
-/// The cheap checks of a calibration, made before it is queued so that a job fails only for
-/// reasons nobody could foresee: ranges, the vehicle and its loads, the track, the site, and the
-/// speed against the track's critical speed.
+/// Every check of a calibration, made before it is queued so that bad input is a 422 now rather
+/// than a failed job later: ranges and loads first (cheap, precise messages), then the model's own
+/// set-up (track, site, speed against the critical speed, and the receptances, which also refuse
+/// speeds so low that the vehicle is singular). The set-up is a few milliseconds in release,
+/// paid once per new request; a repeated request is answered before this.
 fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Result<(), ApiError> {
     class_a(req.track_class)?;
     check_seed("seed", req.seed)?;
@@ -234,14 +233,15 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Res
             ),
         ));
     }
-    LoadedVehicle::with_loads(vehicle, req.axle_loads_n.as_deref(), None).map_err(|e| {
+    LoadedVehicle::with_loads(vehicle.clone(), req.axle_loads_n.as_deref(), None).map_err(|e| {
         if e.field.starts_with("axle_loads_n") || e.field.starts_with("wheel_loads_n") {
             e
         } else {
             e.within("vehicle")
         }
     })?;
-    check_track_site_speed(&req.track, &req.site, req.speed_mps)
+    CalibrationModel::new(&spec_of(req, vehicle))?;
+    Ok(())
 }
 
 /// The largest seed the API takes: 2^53 − 1, the largest integer a JavaScript client (a
@@ -255,17 +255,6 @@ fn check_seed(field: &str, seed: u64) -> Result<(), ApiError> {
             format!("must be at most 2^53 − 1 = {MAX_SEED} (got {seed})"),
         ));
     }
-    Ok(())
-}
-
-fn check_track_site_speed(
-    track: &TrackInput,
-    site: &SiteInput,
-    speed_mps: f64,
-) -> Result<(), ApiError> {
-    let track = Track::from_input(track).map_err(|e| e.within("track"))?;
-    Site::from_input(site)?;
-    check_speed(&track, speed_mps)?;
     Ok(())
 }
 
@@ -318,7 +307,8 @@ pub async fn create_calibration(
         return answer(StatusCode::OK, id, status);
     }
     let (n2, v2) = (norm.clone(), vehicle.clone());
-    blocking(move || validate_calibration(&n2, v2)).await??;
+    let pool = s.interactive.clone();
+    blocking(move || pool.install(|| validate_calibration(&n2, v2))).await??;
     match s.queue.submit(&hash, &norm, &vehicle).await? {
         Submitted::Created(id) => answer(StatusCode::ACCEPTED, id, JobStatus::Queued),
         Submitted::Existing(id, status) => answer(StatusCode::OK, id, status),
@@ -440,7 +430,8 @@ pub async fn create_simulation(
         .acquire_owned()
         .await
         .map_err(ApiError::internal)?;
-    let passage = blocking(move || simulate(&spec)).await??;
+    let pool = s.interactive.clone();
+    let passage = blocking(move || pool.install(|| simulate(&spec))).await??;
     let id = new_id("sim");
     let readings = ReadingsPassage {
         speed_mps: passage.speed_mps,
