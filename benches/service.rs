@@ -115,6 +115,42 @@ fn load(addr: SocketAddr, body: &str) -> Figures {
     }
 }
 
+/// Median and max of `n` sequential calls of `f` (ms).
+fn time_calls(n: usize, mut f: impl FnMut(usize)) -> (f64, f64) {
+    let mut lat: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = Instant::now();
+            f(i);
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    lat.sort_by(f64::total_cmp);
+    (lat[n / 2], lat[n - 1])
+}
+
+/// Latency of submitting new calibrations (validated with the model's set-up before queueing)
+/// and of synchronous simulations; `salt` keeps the requests new.
+fn interactive(c: &mut Conn, salt: u64) -> ((f64, f64), (f64, f64)) {
+    let mut submitted = Vec::new();
+    let submit = time_calls(10, |i| {
+        let req = json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 30.0, "profiles": 2,
+                         "seed": salt + i as u64});
+        let (s, acc) = c.json("POST", "/v1/calibrations", Some(&req));
+        assert_eq!(s, 202, "{acc}");
+        submitted.push(acc["id"].as_str().unwrap_or_default().to_string());
+    });
+    let simulate = time_calls(5, |i| {
+        let req = json!({"vehicle": "alfa-pendular", "speed_mps": 40.0,
+                         "profile": {"track_class": 7, "seed": salt + i as u64}});
+        let (s, _) = c.json("POST", "/v1/simulations", Some(&req));
+        assert_eq!(s, 201);
+    });
+    for id in submitted {
+        c.json("DELETE", &format!("/v1/calibrations/{id}"), None);
+    }
+    (submit, simulate)
+}
+
 fn wait_succeeded(c: &mut Conn, id: &str) {
     let t0 = Instant::now();
     loop {
@@ -167,6 +203,7 @@ fn main() {
     .to_string();
 
     let rest = load(addr, &body);
+    let rest_interactive = interactive(&mut c, 1_000);
 
     // Keep both workers busy for the whole run: a queue of large calibrations (one of 10,000
     // profiles takes a fraction of a second in release, so a hundred of them).
@@ -187,6 +224,7 @@ fn main() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let busy = load(addr, &body);
+    let busy_interactive = interactive(&mut c, 2_000);
     let (_, health) = c.json("GET", "/health", None);
     let running_after = health["queue"]["running"].clone();
     let (_, list) = c.json("GET", "/v1/calibrations?limit=500", None);
@@ -209,6 +247,19 @@ fn main() {
         println!(
             "{name:<34} {:>8} {:>9.0} {:>9.2} {:>9.2} {:>9.2}",
             f.requests, f.rps, f.p50_ms, f.p99_ms, f.max_ms
+        );
+    }
+    println!(
+        "\n{:<34} {:>22} {:>22}",
+        "", "POST calibration p50/max", "POST simulation p50/max"
+    );
+    for (name, (sub, sim)) in [
+        ("at rest", rest_interactive),
+        ("two calibrations running", busy_interactive),
+    ] {
+        println!(
+            "{name:<34} {:>13.1} / {:>6.1} {:>13.1} / {:>6.1}   ms",
+            sub.0, sub.1, sim.0, sim.1
         );
     }
     println!(
