@@ -154,11 +154,13 @@ fn quasi_static_layered_track_is_zimmermann_with_springs_in_series() {
         assert!((s[i].re - v).abs() < 1e-4, "V({x}) {} vs {v}", s[i]);
     }
     // A slowly moving load on the track without hysteresis tends to the same solution.
-    let mut input = TrackInput::default();
-    input.ballast = Some(BallastInput {
-        loss_factor: 0.0,
-        ..BallastInput::default()
-    });
+    let input = TrackInput {
+        ballast: Some(BallastInput {
+            loss_factor: 0.0,
+            ..BallastInput::default()
+        }),
+        ..TrackInput::default()
+    };
     let slow = Track::from_input(&input).unwrap();
     let r = MovingReceptance::new(&slow, 0.5, SpectralGrid::FINE, 0.0, 0.0);
     let u = r.at(Quantity::Displacement, 0.0, &xis);

@@ -250,7 +250,6 @@ pub fn pair_signals(
     };
     let v = setup.speed_mps;
     let s = &setup.axle_x_m;
-    let na = s.len();
     let half_gap = 0.5 * site.gap_m;
     let s_last = s.last().copied().unwrap_or(0.0);
     let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
@@ -296,31 +295,31 @@ pub fn pair_signals(
     let mut noise = UniformStream::new(opts.noise_seed, u64::MAX);
     for &xp in &site.pair_x_m {
         let mut sig = vec![0.0; n];
-        for l in 0..na {
+        for (l, &s_l) in s.iter().enumerate() {
             let mut g: Vec<f64> = nodes
                 .iter()
                 .map(|&j| setup.static_loads_n[l] * static_field.at_node(j).re)
                 .collect();
             for ((h, c), b) in setup.harmonics.iter().zip(phasors).zip(&basis) {
-                let d = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (xp - s[l]));
+                let d = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (xp - s_l));
                 for (gi, bi) in g.iter_mut().zip(b) {
                     *gi += (d * bi).re;
                 }
             }
             // Load in the gap: the samples at which wheel l is inside it, its force by phase
             // rotation from sample to sample (x_l advances v dt).
-            let first = ((xp - half_gap - s[l]) / v - t0) / dt;
-            let last = ((xp + half_gap - s[l]) / v - t0) / dt;
+            let first = ((xp - half_gap - s_l) / v - t0) / dt;
+            let last = ((xp + half_gap - s_l) / v - t0) / dt;
             let (i0, i1) = (
                 first.max(0.0).ceil() as usize,
                 (last.floor().max(-1.0) + 1.0) as usize,
             );
             let i1 = i1.min(n);
             if i0 < i1 {
-                let x0 = v * (t0 + i0 as f64 * dt) + s[l];
+                let x0 = v * (t0 + i0 as f64 * dt) + s_l;
                 let mut force = vec![setup.static_loads_n[l]; i1 - i0];
                 for (h, c) in setup.harmonics.iter().zip(phasors) {
-                    let mut z = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (x0 - s[l]));
+                    let mut z = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (x0 - s_l));
                     let rot = C::from_polar(1.0, h.wavenumber * v * dt);
                     for f in force.iter_mut() {
                         *f += z.re;
@@ -328,7 +327,7 @@ pub fn pair_signals(
                     }
                 }
                 for (i, f) in (i0..i1).zip(force) {
-                    let xi = xp - (v * (t0 + i as f64 * dt) + s[l]);
+                    let xi = xp - (v * (t0 + i as f64 * dt) + s_l);
                     if xi.abs() < half_gap {
                         sig[i] += f;
                     }
@@ -336,7 +335,7 @@ pub fn pair_signals(
             }
             for (i, out) in sig.iter_mut().enumerate() {
                 let t = t0 + i as f64 * dt;
-                let xi = xp - (v * t + s[l]);
+                let xi = xp - (v * t + s_l);
                 // Rail inertia, cubic interpolation between nodes.
                 let u = xi / dxi + reach as f64;
                 if u >= 1.0 && u < (nodes.len() - 2) as f64 {

@@ -928,7 +928,7 @@ impl Gap {
         if self.width == 0.0 {
             return 0.0;
         }
-        let e = if i % 256 == 0 {
+        let e = if i.is_multiple_of(256) {
             C::from_polar(1.0, 0.5 * (self.start + i as f64 * self.dk) * self.width)
         } else {
             self.state.get() * self.rot

@@ -163,10 +163,10 @@ fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
             format!("must be 1 to 8 (got {})", spec.track_class),
         ));
     }
-    if spec.profiles < 2 || spec.profiles > MAX_PROFILES {
+    if spec.profiles < 1 || spec.profiles > MAX_PROFILES {
         return Err(InvalidInput::new(
             "profiles",
-            format!("must be 2 to {MAX_PROFILES} (a standard deviation needs two)"),
+            format!("must be 1 to {MAX_PROFILES}"),
         ));
     }
     spec.vehicle.validate().map_err(|e| e.within("vehicle"))
@@ -224,7 +224,13 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
         train_unsprung_mass_kg: spec.vehicle.unsprung_masses(),
         site: spec.site.clone(),
         critical_speed_mps: model.track.critical_speed(),
-        warnings: model.setup.warnings.clone(),
+        warnings: {
+            let mut w = model.setup.warnings.clone();
+            if n < 2 {
+                w.push("one profile: Std is undefined and reported as 0, so intervals have no dynamic width".into());
+            }
+            w
+        },
     })
 }
 
