@@ -161,6 +161,17 @@ impl ApiError {
         )
     }
 
+    /// 503: the store does not answer (health checks tell "alive but not ready" from "dead").
+    pub fn unavailable(detail: impl std::fmt::Display) -> Self {
+        tracing::error!(error = %detail, "store unavailable");
+        Self::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "unavailable",
+            "Service unavailable",
+            "the service's store does not answer",
+        )
+    }
+
     /// 500: a fault of the service (storage, a bug). The detail is logged, not sent: it may name
     /// internals.
     pub fn internal(detail: impl std::fmt::Display) -> Self {

@@ -75,6 +75,7 @@ enum Fault {
     TooLarge,
     NotJson,
     Internal,
+    Unavailable,
 }
 
 impl Fault {
@@ -87,6 +88,7 @@ impl Fault {
             Self::TooLarge => 413,
             Self::NotJson => 415,
             Self::Internal => 500,
+            Self::Unavailable => 503,
         }
     }
 
@@ -189,6 +191,16 @@ impl Fault {
                     None,
                 ),
             ),
+            Self::Unavailable => (
+                "The store does not answer",
+                p(
+                    "unavailable",
+                    "Service unavailable",
+                    503,
+                    "the service's store does not answer",
+                    None,
+                ),
+            ),
             Self::Internal => (
                 "A fault of the service (its store failed); never the answer to bad input",
                 p(
@@ -208,7 +220,8 @@ fn errors_of(op: &str) -> &'static [Fault] {
     use Fault::*;
     const BODY: &[Fault] = &[Malformed, Invalid, TooLarge, NotJson, Internal];
     match op {
-        "health" | "list_track_classes" => &[Internal],
+        "health" => &[Unavailable],
+        "list_track_classes" => &[Internal],
         "list_vehicles" | "list_calibrations" | "list_estimates" => &[BadParam, Internal],
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
             &[NotFound, Internal]

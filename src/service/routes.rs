@@ -57,7 +57,7 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> 
 #[utoipa::path(get, path = "/health", tag = "service", operation_id = "health",
     responses((status = 200, description = "The service and its store answer", body = Health)))]
 pub async fn health(State(s): State<AppState>) -> ApiResult<Response> {
-    let (queued, running) = s.queue.depth().await?;
+    let (queued, running) = s.queue.depth().await.map_err(ApiError::unavailable)?;
     json_body(
         StatusCode::OK,
         &Health {
