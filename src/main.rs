@@ -233,10 +233,20 @@ fn main() -> ExitCode {
                 print!("{e}");
                 return ExitCode::SUCCESS;
             }
-            // clap's message on one line: its first line, without the usage block.
+            // clap's message on one line: everything before the usage block, lines joined.
             let text = e.to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments").trim();
-            eprintln!("{first} (see railwim --help)");
+            let message: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect();
+            let message = if message.is_empty() {
+                "error: invalid arguments".to_string()
+            } else {
+                message.join(" ")
+            };
+            eprintln!("{message} (see railwim --help)");
             return ExitCode::from(2);
         }
     };

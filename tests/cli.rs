@@ -1,0 +1,534 @@
+//! The command line as INTERFACE.md gives it: one JSON document on stdout, one line on stderr and a
+//! non-zero exit for bad input, never a panic.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+use serde_json::Value;
+
+fn railwim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_railwim"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn railwim_stdin(args: &[&str], input: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_railwim"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON document")
+}
+
+/// A failure: non-zero exit, nothing on stdout, exactly one line on stderr containing `needle`.
+fn fails_with(out: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "should fail: {err}");
+    assert!(
+        out.stdout.is_empty(),
+        "stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err:?}");
+    assert!(err.contains(needle), "{err:?} should mention {needle:?}");
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+}
+
+#[test]
+fn track_response_accepts_negative_points_and_matches_zimmermann_at_rest() {
+    let v = json(&railwim(&[
+        "track-response",
+        "--speed",
+        "0",
+        "--frequency-hz",
+        "0",
+        "--xi",
+        "-2,0,2",
+    ]));
+    let xi: Vec<f64> = serde_json::from_value(v["xi_m"].clone()).unwrap();
+    assert_eq!(xi, vec![-2.0, 0.0, 2.0]);
+    // Static point load on the default track: w(0) = β / (2 k_eq) (MODEL.md §1).
+    let k_eq = 1.0 / (1.0 / (2.0 * 2.0e8 / 0.6) + 0.35 / (1.3e8 * 2.5) + 1.0 / 6.1445e7);
+    let beta = (k_eq / (4.0 * 1.222e7_f64)).powf(0.25);
+    let w0 = v["displacement_m_per_n"][1][0].as_f64().unwrap();
+    assert!((w0 / (beta / (2.0 * k_eq)) - 1.0).abs() < 1e-3, "{w0}");
+    // Shear is antisymmetric at rest and 0 (the mean of ±½) at the load.
+    let s = &v["shear_n_per_n"];
+    assert!((s[0][0].as_f64().unwrap() + s[2][0].as_f64().unwrap()).abs() < 1e-9);
+    assert!(s[1][0].as_f64().unwrap().abs() < 1e-9);
+    assert!(v["critical_speed_mps"].as_f64().unwrap() > 100.0);
+}
+
+#[test]
+fn profile_prints_samples_and_their_std() {
+    let v = json(&railwim(&[
+        "profile",
+        "--class",
+        "1",
+        "--seed",
+        "4",
+        "--length-m",
+        "480",
+        "--spacing-m",
+        "0.25",
+    ]));
+    let r: Vec<f64> = serde_json::from_value(v["unevenness_m"].clone()).unwrap();
+    let x: Vec<f64> = serde_json::from_value(v["x_m"].clone()).unwrap();
+    assert_eq!(r.len(), 1921);
+    assert_eq!(x[1], 0.25);
+    let mean = r.iter().sum::<f64>() / r.len() as f64;
+    let std = (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (r.len() - 1) as f64).sqrt();
+    assert!((v["std_m"].as_f64().unwrap() - std).abs() < 1e-12);
+    // Over one whole period (480 m) the sample σ is the discrete spectrum's, within 2 % of √∫S.
+    assert!((std / 0.0159 - 1.0).abs() < 0.02, "{std}");
+}
+
+#[test]
+fn simulate_calibrate_estimate_round_trip_through_files_and_stdin() {
+    let dir = tempfile::tempdir().unwrap();
+    let passage = railwim(&[
+        "simulate",
+        "--vehicle",
+        "freight-wagon",
+        "--speed",
+        "20",
+        "--class",
+        "7",
+        "--seed",
+        "2",
+        "--axle-loads-n",
+        "150000,120000",
+    ]);
+    let p = json(&passage);
+    assert_eq!(
+        p["static_axle_loads_n"],
+        serde_json::json!([150000.0, 120000.0])
+    );
+    assert_eq!(p["pair_readings_n"].as_array().unwrap().len(), 2);
+    assert_eq!(p["signals"]["pairs"].as_array().unwrap().len(), 6);
+    let cal = railwim(&[
+        "calibrate",
+        "--vehicle",
+        "freight-wagon",
+        "--class",
+        "7",
+        "--speed",
+        "20",
+        "--method",
+        "vehicle",
+        "--profiles",
+        "200",
+        "--seed",
+        "3",
+    ]);
+    let c = json(&cal);
+    assert_eq!(c["samples_n"][0].as_array().unwrap().len(), 200);
+    let cal_path = dir.path().join("cal.json");
+    std::fs::write(&cal_path, &cal.stdout).unwrap();
+    let e = json(&railwim_stdin(
+        &[
+            "estimate",
+            "--calibration",
+            cal_path.to_str().unwrap(),
+            "--passage",
+            "-",
+            "--line-category",
+            "e",
+        ],
+        std::str::from_utf8(&passage.stdout).unwrap(),
+    ));
+    for (axle, truth) in e["axles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip([150000.0, 120000.0])
+    {
+        let (lo, hi) = (
+            axle["min_n"].as_f64().unwrap(),
+            axle["max_n"].as_f64().unwrap(),
+        );
+        assert!(lo < truth && truth < hi, "{lo} {truth} {hi}");
+        assert_eq!(axle["limit"]["status"], "within");
+    }
+    // Raw signals alone give the same axles.
+    let raw = serde_json::to_string(&p["signals"]).unwrap();
+    let e2 = json(&railwim_stdin(
+        &[
+            "estimate",
+            "--calibration",
+            cal_path.to_str().unwrap(),
+            "--passage",
+            "-",
+        ],
+        &raw,
+    ));
+    assert_eq!(e2["axles"].as_array().unwrap().len(), 2);
+    assert!((e2["speed_mps"].as_f64().unwrap() / 20.0 - 1.0).abs() < 0.01);
+}
+
+#[test]
+fn a_user_vehicle_file_is_a_vehicle() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bogie.json");
+    let def = serde_json::json!({
+        "name": "two-axle-bogie",
+        "bodies": [{"name": "frame", "mass_kg": 3000.0, "pitch_inertia_kg_m2": 2000.0, "x_m": -1.25}],
+        "suspensions": [
+            {"upper": "frame", "lower": {"axle": 0}, "x_m": 0.0, "stiffness_n_per_m": 1.2e6, "damping_ns_per_m": 2.0e4},
+            {"upper": "frame", "lower": {"axle": 1}, "x_m": -2.5, "stiffness_n_per_m": 1.2e6, "damping_ns_per_m": 2.0e4}
+        ],
+        "axles": [
+            {"x_m": 0.0, "unsprung_mass_kg": 1500.0, "static_load_n": 100000.0},
+            {"x_m": -2.5, "unsprung_mass_kg": 1500.0, "static_load_n": 100000.0}
+        ]
+    });
+    std::fs::write(&path, def.to_string()).unwrap();
+    let p = json(&railwim(&[
+        "simulate",
+        "--vehicle",
+        path.to_str().unwrap(),
+        "--speed",
+        "15",
+        "--class",
+        "6",
+    ]));
+    assert_eq!(p["vehicle"], "two-axle-bogie");
+    assert_eq!(p["axle_positions_m"], serde_json::json!([0.0, -2.5]));
+}
+
+#[test]
+fn coverage_prints_both_estimators() {
+    let v = json(&railwim(&[
+        "coverage",
+        "--vehicle",
+        "alfa-pendular",
+        "--class",
+        "7",
+        "--speed",
+        "30",
+        "--trials",
+        "50",
+        "--seed",
+        "2",
+    ]));
+    let names: Vec<&str> = v["estimators"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["estimator"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["coherent", "paper-eq7"]);
+}
+
+#[test]
+fn bad_input_is_one_line_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let broken = dir.path().join("broken.json");
+    std::fs::write(&broken, "{\"rails\": 2,").unwrap();
+    let bad_layer = dir.path().join("layer.json");
+    std::fs::write(&bad_layer, r#"{"ballast": {"height_m": -0.3}}"#).unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "-5",
+                "--class",
+                "7",
+            ],
+            "speed_mps",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "NaN",
+                "--class",
+                "7",
+            ],
+            "speed_mps",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "170",
+                "--class",
+                "7",
+            ],
+            "critical speed",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "9",
+            ],
+            "class",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "tgv",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+            ],
+            "vehicle",
+        ),
+        (
+            vec!["simulate", "--vehicle", "alfa-pendular", "--speed", "40"],
+            "profile",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+                "--axle-loads-n",
+                "1,2",
+            ],
+            "axle_loads_n",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+                "--track",
+                "/nonexistent/t.json",
+            ],
+            "track",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+                "--track",
+                broken.to_str().unwrap(),
+            ],
+            "track",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+                "--track",
+                bad_layer.to_str().unwrap(),
+            ],
+            "track.ballast.height_m",
+        ),
+        (
+            vec![
+                "simulate",
+                "--vehicle",
+                "alfa-pendular",
+                "--speed",
+                "40",
+                "--class",
+                "7",
+                "--sample-rate-hz",
+                "1",
+            ],
+            "sample_rate_hz",
+        ),
+        (
+            vec![
+                "track-response",
+                "--speed",
+                "40",
+                "--frequency-hz",
+                "inf",
+                "--xi",
+                "0",
+            ],
+            "frequency_hz",
+        ),
+        (
+            vec![
+                "track-response",
+                "--speed",
+                "abc",
+                "--frequency-hz",
+                "1",
+                "--xi",
+                "0",
+            ],
+            "--speed",
+        ),
+        (
+            vec!["track-response", "--speed", "1", "--frequency-hz", "1"],
+            "--xi",
+        ),
+        (
+            vec![
+                "profile",
+                "--class",
+                "0",
+                "--seed",
+                "1",
+                "--length-m",
+                "10",
+                "--spacing-m",
+                "0.1",
+            ],
+            "class",
+        ),
+        (
+            vec![
+                "profile",
+                "--class",
+                "3",
+                "--seed",
+                "1",
+                "--length-m",
+                "10",
+                "--spacing-m",
+                "0",
+            ],
+            "spacing_m",
+        ),
+        (
+            vec![
+                "calibrate",
+                "--vehicle",
+                "alfa-pendular",
+                "--class",
+                "7",
+                "--speed",
+                "40",
+                "--profiles",
+                "0",
+            ],
+            "profiles",
+        ),
+        (
+            vec![
+                "calibrate",
+                "--vehicle",
+                "alfa-pendular",
+                "--class",
+                "7",
+                "--speed",
+                "40",
+                "--method",
+                "magic",
+            ],
+            "--method",
+        ),
+        (
+            vec![
+                "estimate",
+                "--calibration",
+                "/nonexistent.json",
+                "--passage",
+                "-",
+            ],
+            "calibration",
+        ),
+        (vec!["frobnicate"], "frobnicate"),
+    ];
+    for (args, needle) in cases {
+        fails_with(&railwim(&args), needle);
+    }
+    // A malformed passage on stdin, and a confidence outside (0, 1).
+    let cal = railwim(&[
+        "calibrate",
+        "--vehicle",
+        "moving-mass",
+        "--class",
+        "7",
+        "--speed",
+        "20",
+    ]);
+    let cal_path = dir.path().join("cal.json");
+    std::fs::write(&cal_path, &cal.stdout).unwrap();
+    let c = cal_path.to_str().unwrap();
+    fails_with(
+        &railwim_stdin(&["estimate", "--calibration", c, "--passage", "-"], "[1, 2"),
+        "passage",
+    );
+    fails_with(
+        &railwim_stdin(
+            &["estimate", "--calibration", c, "--passage", "-"],
+            "{\"x\": 1}",
+        ),
+        "passage",
+    );
+    let passage =
+        r#"{"speed_mps": 20, "pair_readings_n": [[195000, 195100]], "unsprung_mass_kg": [1500]}"#;
+    fails_with(
+        &railwim_stdin(
+            &[
+                "estimate",
+                "--calibration",
+                c,
+                "--passage",
+                "-",
+                "--confidence",
+                "1.5",
+            ],
+            passage,
+        ),
+        "confidence",
+    );
+    assert!(
+        json(&railwim_stdin(
+            &["estimate", "--calibration", c, "--passage", "-"],
+            passage
+        ))["axles"]
+            .is_array()
+    );
+}
