@@ -403,6 +403,11 @@ impl Queue {
         }
     }
 
+    async fn fail(&self, id: &str, message: String, field: Option<String>) {
+        let err = serde_json::to_string(&JobError { message, field }).ok();
+        self.finish(id, JobStatus::Failed, None, err).await;
+    }
+
     async fn requeue(&self, id: &str) {
         let r = sqlx::query(
             "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, \
@@ -425,15 +430,10 @@ impl Queue {
         let spec = match spec {
             Ok(s) => s,
             Err(e) => {
-                let err = JobError {
-                    message: format!("the stored request cannot be read: {e}"),
-                    field: None,
-                };
-                self.finish(
+                self.fail(
                     &job.id,
-                    JobStatus::Failed,
+                    format!("the stored request cannot be read: {e}"),
                     None,
-                    serde_json::to_string(&err).ok(),
                 )
                 .await;
                 return;
@@ -506,17 +506,8 @@ impl Queue {
                         tracing::info!(job = %job.id, "calibration succeeded");
                     }
                     Err(e) => {
-                        let err = JobError {
-                            message: format!("the result cannot be stored: {e}"),
-                            field: None,
-                        };
-                        self.finish(
-                            &job.id,
-                            JobStatus::Failed,
-                            None,
-                            serde_json::to_string(&err).ok(),
-                        )
-                        .await;
+                        self.fail(&job.id, format!("the result cannot be stored: {e}"), None)
+                            .await;
                     }
                 }
             }
@@ -528,30 +519,16 @@ impl Queue {
                 _ => tracing::info!(job = %job.id, "calibration stopped: cancelled"),
             },
             Ok(Err(WimError::Invalid(e))) => {
-                let err = JobError {
-                    message: e.message,
-                    field: Some(e.field).filter(|f| !f.is_empty()),
-                };
-                self.finish(
-                    &job.id,
-                    JobStatus::Failed,
-                    None,
-                    serde_json::to_string(&err).ok(),
-                )
-                .await;
+                self.fail(&job.id, e.message, Some(e.field).filter(|f| !f.is_empty()))
+                    .await;
             }
             Err(e) => {
                 // A panic inside the library: fail the job rather than retry it forever.
                 tracing::error!(job = %job.id, error = %e, "calibration panicked");
-                let err = JobError {
-                    message: "internal error while computing the calibration".into(),
-                    field: None,
-                };
-                self.finish(
+                self.fail(
                     &job.id,
-                    JobStatus::Failed,
+                    "internal error while computing the calibration".into(),
                     None,
-                    serde_json::to_string(&err).ok(),
                 )
                 .await;
             }

@@ -49,6 +49,29 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> 
         .map_err(|e| ApiError::internal(format!("blocking task: {e}")))
 }
 
+/// The tables whose rows are response bodies stored verbatim.
+#[derive(Clone, Copy)]
+enum Stored {
+    Simulation,
+    Estimate,
+}
+
+/// A stored body by id, sent as it was first returned.
+async fn stored_body(s: &AppState, kind: Stored, id: &str) -> ApiResult<Response> {
+    let (sql, what) = match kind {
+        Stored::Simulation => ("SELECT body FROM simulations WHERE id = ?", "simulation"),
+        Stored::Estimate => ("SELECT body FROM estimates WHERE id = ?", "estimate"),
+    };
+    let row: Option<(String,)> = sqlx::query_as(sqlx::AssertSqlSafe(sql))
+        .bind(id)
+        .fetch_optional(&s.pool)
+        .await?;
+    match row {
+        Some((body,)) => Ok(json_text(StatusCode::OK, body, None)),
+        None => Err(ApiError::not_found(what, id)),
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Service
 // ---------------------------------------------------------------------------------------------
@@ -470,14 +493,7 @@ pub async fn get_simulation(
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Response> {
-    let row: Option<(String,)> = sqlx::query_as("SELECT body FROM simulations WHERE id = ?")
-        .bind(&id)
-        .fetch_optional(&s.pool)
-        .await?;
-    match row {
-        Some((body,)) => Ok(json_text(StatusCode::OK, body, None)),
-        None => Err(ApiError::not_found("simulation", &id)),
-    }
+    stored_body(&s, Stored::Simulation, &id).await
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -599,14 +615,7 @@ pub async fn get_estimate(
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Response> {
-    let row: Option<(String,)> = sqlx::query_as("SELECT body FROM estimates WHERE id = ?")
-        .bind(&id)
-        .fetch_optional(&s.pool)
-        .await?;
-    match row {
-        Some((body,)) => Ok(json_text(StatusCode::OK, body, None)),
-        None => Err(ApiError::not_found("estimate", &id)),
-    }
+    stored_body(&s, Stored::Estimate, &id).await
 }
 
 /// Stored estimates in the order they were made, each exactly as its `POST` returned it.
