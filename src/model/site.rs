@@ -218,8 +218,9 @@ pub struct PairSignals {
     pub load_n: Vec<Vec<f64>>,
 }
 
-/// The most samples per pair a synthetic record may hold.
-pub const MAX_SAMPLES_PER_PAIR: usize = 2_000_000;
+/// The most samples per pair a synthetic record may hold: 250,000 covers a 4-axle coach at
+/// 1 m/s and 5 kHz (about 140,000) and keeps a simulation's JSON under ~35 MB.
+pub const MAX_SAMPLES_PER_PAIR: usize = 250_000;
 
 /// Synthesises the pair signals of a passage (MODEL.md §6): each sample is the load of the wheels
 /// inside the pair's gap minus the rail inertia over the gap, plus optional Gaussian noise. The

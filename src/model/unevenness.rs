@@ -34,6 +34,10 @@ pub const MAX_WAVELENGTH_M: f64 = 30.0;
 /// midpoint sum reproduces ∫S dk within 0.2 % (docs/numerics.md).
 pub const HARMONIC_SPACING_RAD_M: f64 = 2.0 * PI / 240.0;
 
+/// The most harmonics a profile may have: each costs a receptance evaluation in a passage, and a
+/// measured profile of L metres has about L harmonics in the 1–30 m band, so this admits 2 km.
+pub const MAX_HARMONICS: usize = 2000;
+
 /// One-sided PSD S(k) = 1e-7 A k3² (k² + k2²) / (k⁴ (k² + k3²)) (m²/(rad/m)), Eq. 4 as printed.
 pub fn psd(k: f64, a: f64) -> f64 {
     let k2 = k * k;
@@ -225,10 +229,10 @@ impl Profile {
 
     /// Harmonics given exactly.
     pub fn from_harmonics(list: &[HarmonicInput]) -> Result<Self, InvalidInput> {
-        if list.is_empty() || list.len() > 5000 {
+        if list.is_empty() || list.len() > MAX_HARMONICS {
             return Err(InvalidInput::new(
                 "profile.harmonics",
-                "must list 1 to 5000 harmonics",
+                format!("must list 1 to {MAX_HARMONICS} harmonics"),
             ));
         }
         let mut harmonics = Vec::with_capacity(list.len());
@@ -327,6 +331,16 @@ impl Profile {
                 amplitude_m: amp,
                 phase_rad: c.arg() - k * start,
             });
+        }
+        if harmonics.len() > MAX_HARMONICS {
+            return Err(InvalidInput::new(
+                "profile.unevenness_m",
+                format!(
+                    "has {} harmonics in the wavelength band (at most {MAX_HARMONICS}): give the \
+                     stretch around the site only (about 2 km at most for the 1–30 m band)",
+                    harmonics.len()
+                ),
+            ));
         }
         if harmonics.is_empty() {
             return Err(InvalidInput::new(
