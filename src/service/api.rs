@@ -104,9 +104,9 @@ pub struct CalibrationRequest {
     /// > 0 and below the track's critical speed (m/s).
     #[schema(example = 40.0, exclusive_minimum = 0.0)]
     pub speed_mps: f64,
-    /// Monte Carlo profiles, 2 to 10,000 (default 50).
+    /// Monte Carlo profiles, 1 to 10,000 (default 50).
     #[serde(default)]
-    #[schema(example = 50, minimum = 2, maximum = 10000)]
+    #[schema(example = 50, minimum = 1, maximum = 10000)]
     pub profiles: Option<u32>,
     /// Seed of the profiles (default 0): a seed means the same profiles on every platform. At
     /// most 2^53 − 1, so that JavaScript clients read it back exactly.
@@ -193,7 +193,7 @@ pub struct JobProgress {
 
 /// Why a job failed.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-#[schema(example = json!({"message": "must be 2 to 10000", "field": "profiles"}))]
+#[schema(example = json!({"message": "the vehicle is singular at 0.000 rad/s", "field": "vehicle"}))]
 pub struct JobError {
     pub message: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]

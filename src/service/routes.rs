@@ -247,13 +247,10 @@ async fn resolve_vehicle(s: &AppState, id: &str) -> ApiResult<VehicleDef> {
 fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Result<(), ApiError> {
     class_a(req.track_class)?;
     check_seed("seed", req.seed)?;
-    if !(2..=MAX_PROFILES).contains(&req.profiles) {
+    if !(1..=MAX_PROFILES).contains(&req.profiles) {
         return Err(ApiError::invalid(
             "profiles",
-            format!(
-                "must be 2 to {MAX_PROFILES} (got {}): a standard deviation needs two",
-                req.profiles
-            ),
+            format!("must be 1 to {MAX_PROFILES} (got {})", req.profiles),
         ));
     }
     LoadedVehicle::with_loads(vehicle.clone(), req.axle_loads_n.as_deref(), None).map_err(|e| {
