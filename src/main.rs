@@ -58,6 +58,51 @@ enum CategoryArg {
     E,
 }
 
+/// What a calibration needs, shared by `calibrate` and `coverage`.
+#[derive(clap::Args)]
+struct CalibrationArgs {
+    #[arg(long)]
+    vehicle: String,
+    #[arg(long, allow_hyphen_values = true)]
+    class: i64,
+    #[arg(long, value_name = "MPS", allow_hyphen_values = true)]
+    speed: f64,
+    #[arg(long, default_value_t = DEFAULT_PROFILES as i64, allow_hyphen_values = true)]
+    profiles: i64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(
+        long = "axle-loads-n",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    axle_loads_n: Option<Vec<f64>>,
+    #[arg(long, value_name = "FILE")]
+    site: Option<String>,
+    #[arg(long, value_name = "FILE")]
+    track: Option<String>,
+}
+
+impl CalibrationArgs {
+    fn spec(self, m: MethodArg) -> Result<CalibrationSpec, Failure> {
+        Ok(CalibrationSpec {
+            vehicle: vehicle(&self.vehicle)?,
+            axle_loads_n: self.axle_loads_n,
+            track_class: class("track_class", self.class)?,
+            speed_mps: self.speed,
+            profiles: count(
+                "profiles",
+                self.profiles,
+                i64::from(railwim::wim::calibration::MAX_PROFILES),
+            )?,
+            seed: self.seed,
+            method: method(m),
+            site: site_input(&self.site)?,
+            track: track_input(&self.track)?,
+        })
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Moving-frame receptance of the track to a unit load exp(i2πFt) moving at a speed.
@@ -121,28 +166,10 @@ enum Command {
     },
     /// Phase 2: the Monte Carlo calibration.
     Calibrate {
-        #[arg(long)]
-        vehicle: String,
-        #[arg(long, allow_hyphen_values = true)]
-        class: i64,
-        #[arg(long, value_name = "MPS", allow_hyphen_values = true)]
-        speed: f64,
-        #[arg(long, default_value_t = DEFAULT_PROFILES as i64, allow_hyphen_values = true)]
-        profiles: i64,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
+        #[command(flatten)]
+        calibration: CalibrationArgs,
         #[arg(long, value_enum, default_value = "moving-mass")]
         method: MethodArg,
-        #[arg(
-            long = "axle-loads-n",
-            value_delimiter = ',',
-            allow_hyphen_values = true
-        )]
-        axle_loads_n: Option<Vec<f64>>,
-        #[arg(long, value_name = "FILE")]
-        site: Option<String>,
-        #[arg(long, value_name = "FILE")]
-        track: Option<String>,
     },
     /// Phases 1 and 3: static loads with intervals from a passage and a calibration.
     Estimate {
@@ -164,26 +191,12 @@ enum Command {
     },
     /// Coverage study: how often each estimator's intervals contain the true load.
     Coverage {
-        #[arg(long)]
-        vehicle: String,
-        #[arg(long, allow_hyphen_values = true)]
-        class: i64,
-        #[arg(long, value_name = "MPS", allow_hyphen_values = true)]
-        speed: f64,
-        #[arg(long, allow_hyphen_values = true)]
-        trials: i64,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        #[arg(long, default_value_t = DEFAULT_PROFILES as i64, allow_hyphen_values = true)]
-        profiles: i64,
+        #[command(flatten)]
+        calibration: CalibrationArgs,
         #[arg(long, value_enum, default_value = "vehicle")]
         method: MethodArg,
-        #[arg(
-            long = "axle-loads-n",
-            value_delimiter = ',',
-            allow_hyphen_values = true
-        )]
-        axle_loads_n: Option<Vec<f64>>,
+        #[arg(long, allow_hyphen_values = true)]
+        trials: i64,
         /// Random static loads uniform in [lo, hi] × the nominal ones.
         #[arg(long = "load-range", value_delimiter = ',', num_args = 2, default_values_t = [0.7, 1.1], allow_hyphen_values = true)]
         load_range: Vec<f64>,
@@ -191,10 +204,6 @@ enum Command {
         noise_n: f64,
         #[arg(long, default_value_t = 0.95, allow_hyphen_values = true)]
         confidence: f64,
-        #[arg(long, value_name = "FILE")]
-        site: Option<String>,
-        #[arg(long, value_name = "FILE")]
-        track: Option<String>,
     },
     /// Runs the REST service.
     Serve {
@@ -449,33 +458,9 @@ fn run(command: Command) -> Result<(), Failure> {
             print(&simulate(&spec)?)
         }
         Command::Calibrate {
-            vehicle: v,
-            class: c,
-            speed,
-            profiles,
-            seed,
-            method: m,
-            axle_loads_n,
-            site,
-            track,
-        } => {
-            let spec = CalibrationSpec {
-                vehicle: vehicle(&v)?,
-                axle_loads_n,
-                track_class: class("track_class", c)?,
-                speed_mps: speed,
-                profiles: count(
-                    "profiles",
-                    profiles,
-                    i64::from(railwim::wim::calibration::MAX_PROFILES),
-                )?,
-                seed,
-                method: method(m),
-                site: site_input(&site)?,
-                track: track_input(&track)?,
-            };
-            print(&calibrate(&spec, &no_progress)?)
-        }
+            calibration,
+            method,
+        } => print(&calibrate(&calibration.spec(method)?, &no_progress)?),
         Command::Estimate {
             calibration,
             passage,
@@ -504,36 +489,16 @@ fn run(command: Command) -> Result<(), Failure> {
             print(&estimate(&cal, &passage, opts)?)
         }
         Command::Coverage {
-            vehicle: v,
-            class: c,
-            speed,
+            calibration,
+            method,
             trials,
-            seed,
-            profiles,
-            method: m,
-            axle_loads_n,
             load_range,
             noise_n,
             confidence,
-            site,
-            track,
         } => {
+            let seed = calibration.seed;
             let spec = CoverageSpec {
-                calibration: CalibrationSpec {
-                    vehicle: vehicle(&v)?,
-                    axle_loads_n,
-                    track_class: class("track_class", c)?,
-                    speed_mps: speed,
-                    profiles: count(
-                        "profiles",
-                        profiles,
-                        i64::from(railwim::wim::calibration::MAX_PROFILES),
-                    )?,
-                    seed,
-                    method: method(m),
-                    site: site_input(&site)?,
-                    track: track_input(&track)?,
-                },
+                calibration: calibration.spec(method)?,
                 trials: count("trials", trials, 100_000)?,
                 seed,
                 load_range: (load_range[0], load_range[1]),

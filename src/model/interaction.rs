@@ -221,11 +221,7 @@ impl PassageSetup {
                 "does not match the passage's wavenumbers",
             ));
         }
-        Ok(profile
-            .harmonics
-            .iter()
-            .map(|h| C::from_polar(h.amplitude_m, h.phase_rad))
-            .collect())
+        Ok(profile.phasors())
     }
 
     /// P_j when axle j stands at track position x: Q_j + Re Σ cₙ P̂_j e^{i kₙ (x − s_j)}

@@ -95,17 +95,24 @@ impl CMatrix {
         Some(())
     }
 
-    /// The inverse, or `None` when singular.
-    pub fn inverse(&self) -> Option<CMatrix> {
-        let n = self.n;
-        let mut cols: Vec<Vec<Complex64>> = (0..n)
-            .map(|j| {
-                let mut e = vec![Complex64::new(0.0, 0.0); n];
+    /// Columns `indices` of the inverse: the solutions for unit right-hand sides.
+    pub fn inverse_columns(&self, indices: &[usize]) -> Option<Vec<Vec<Complex64>>> {
+        let mut cols: Vec<Vec<Complex64>> = indices
+            .iter()
+            .map(|&j| {
+                let mut e = vec![Complex64::new(0.0, 0.0); self.n];
                 e[j] = Complex64::new(1.0, 0.0);
                 e
             })
             .collect();
         self.solve_columns(&mut cols)?;
+        Some(cols)
+    }
+
+    /// The inverse, or `None` when singular.
+    pub fn inverse(&self) -> Option<CMatrix> {
+        let n = self.n;
+        let cols = self.inverse_columns(&(0..n).collect::<Vec<_>>())?;
         let mut inv = CMatrix::zeros(n);
         for (j, col) in cols.iter().enumerate() {
             for (i, v) in col.iter().enumerate() {

@@ -377,6 +377,14 @@ impl Profile {
         }
     }
 
+    /// The complex amplitudes cₙ = aₙ e^{iφₙ} of the harmonics (MODEL.md §5: r̂ per harmonic).
+    pub fn phasors(&self) -> Vec<C> {
+        self.harmonics
+            .iter()
+            .map(|h| C::from_polar(h.amplitude_m, h.phase_rad))
+            .collect()
+    }
+
     /// The largest wavenumber of the profile (rad/m).
     pub fn max_wavenumber(&self) -> f64 {
         self.harmonics

@@ -324,19 +324,9 @@ impl VehicleModel {
     /// (row-major, axles × axles). `None` at a frequency where K_v is singular (Ω = 0 for a free
     /// vehicle: its rigid-body modes).
     pub fn receptance(&self, omega: f64) -> Option<CMatrix> {
-        let n = self.dofs();
         let na = self.axle_dof.len();
         let kv = self.dynamic_stiffness(omega);
-        let mut cols: Vec<Vec<C>> = self
-            .axle_dof
-            .iter()
-            .map(|&d| {
-                let mut e = vec![C::new(0.0, 0.0); n];
-                e[d] = C::new(1.0, 0.0);
-                e
-            })
-            .collect();
-        kv.solve_columns(&mut cols)?;
+        let cols = kv.inverse_columns(&self.axle_dof)?;
         let mut a = CMatrix::zeros(na);
         for (j, col) in cols.iter().enumerate() {
             for (i, &d) in self.axle_dof.iter().enumerate() {

@@ -147,12 +147,7 @@ impl CalibrationModel {
     /// P_dyn per axle of the calibration vehicle on profile `index` of `seed`.
     pub fn p_dyn(&self, seed: u64, index: u64) -> Vec<f64> {
         let profile = self.spectrum.profile(seed, index);
-        let phasors: Vec<_> = profile
-            .harmonics
-            .iter()
-            .map(|h| num_complex::Complex64::from_polar(h.amplitude_m, h.phase_rad))
-            .collect();
-        self.readings.p_dyn(&phasors)
+        self.readings.p_dyn(&profile.phasors())
     }
 }
 

@@ -2,19 +2,16 @@
 //! load as often as they claim. One calibration, then many synthetic passages of the train type
 //! on fresh profiles of the class with random static loads, each estimated with each estimator.
 
-use num_complex::Complex64 as C;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::calibration::{CalibrationSpec, calibrate};
+use super::calibration::{CalibrationMethod, CalibrationModel, CalibrationSpec, calibrate};
 use super::estimate::{EstimateOptions, Estimator, PassageInput, ReadingsPassage, estimate};
 use super::{WimError, no_progress};
 use crate::model::InvalidInput;
-use crate::model::interaction::PassageSetup;
-use crate::model::site::{ReadingModel, Site};
-use crate::model::track::Track;
-use crate::model::unevenness::{Spectrum, UniformStream};
+use crate::model::site::ReadingModel;
+use crate::model::unevenness::UniformStream;
 use crate::model::vehicle::LoadedVehicle;
 
 /// Trial profiles are drawn from this stream index on, so they never repeat a calibration's
@@ -81,21 +78,13 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
     }
     let cal = calibrate(cs, &no_progress)?;
 
-    // The train type's passage set-up at nominal loads; each trial re-solves only the contact
-    // stiffness for its own loads.
-    let track = Track::from_input(&cs.track).map_err(|e| e.within("track"))?;
-    let site = Site::from_input(&cs.site)?;
-    let nominal = LoadedVehicle::with_loads(cs.vehicle.clone(), cs.axle_loads_n.as_deref(), None)?;
-    let spectrum = Spectrum::fra(cs.track_class)?;
-    let base = PassageSetup::new(
-        &track,
-        &nominal,
-        cs.speed_mps,
-        &spectrum.wavenumbers,
-        site.gap_m,
-        false,
-    )?;
-    let nominal_loads = nominal.axle_loads();
+    // The train type's passage set-up at nominal loads (what a `vehicle` calibration builds);
+    // each trial re-solves only the contact stiffness for its own loads.
+    let base = CalibrationModel::new(&CalibrationSpec {
+        method: CalibrationMethod::Vehicle,
+        ..cs.clone()
+    })?;
+    let nominal_loads = base.vehicle.axle_loads();
 
     let trials: Result<Vec<Trial>, InvalidInput> = (0..u64::from(spec.trials))
         .into_par_iter()
@@ -106,14 +95,9 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
                 .map(|q| q * (lo + (hi - lo) * rng.next_f64()))
                 .collect();
             let vehicle = LoadedVehicle::with_loads(cs.vehicle.clone(), Some(&truth), None)?;
-            let setup = base.with_loads(&vehicle)?;
-            let profile = spectrum.profile(spec.seed, TRIAL_STREAM_OFFSET + t);
-            let phasors: Vec<C> = profile
-                .harmonics
-                .iter()
-                .map(|h| C::from_polar(h.amplitude_m, h.phase_rad))
-                .collect();
-            let mut readings = ReadingModel::new(&setup, &site).readings(&phasors);
+            let setup = base.setup.with_loads(&vehicle)?;
+            let profile = base.spectrum.profile(spec.seed, TRIAL_STREAM_OFFSET + t);
+            let mut readings = ReadingModel::new(&setup, &base.site).readings(&profile.phasors());
             if spec.noise_n > 0.0 {
                 for r in readings.iter_mut().flatten() {
                     *r += spec.noise_n * rng.next_normal();
