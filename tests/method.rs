@@ -448,3 +448,30 @@ fn coherent_intervals_cover_at_least_93_percent() {
         );
     }
 }
+
+#[test]
+fn pulses_are_found_in_a_long_quiet_record() {
+    // The logger ran for 10 s around a 0.7 s passage: pulses are under 0.5 % of the samples.
+    let p = noisy_passage("alfa-pendular", 40.0, 100.0);
+    let mut signals = p.signals.clone();
+    let mut rng = railwim::model::unevenness::UniformStream::new(9, 9);
+    for pair in &mut signals.pairs {
+        let mut padded: Vec<f64> = (0..25_000).map(|_| 100.0 * rng.next_normal()).collect();
+        padded.extend(&pair.load_n);
+        padded.extend((0..25_000).map(|_| 100.0 * rng.next_normal()));
+        pair.load_n = padded;
+    }
+    let raw = PassageInput::Raw(RawPassage {
+        signals,
+        unsprung_mass_kg: None,
+    });
+    let cal = calibrate(
+        &spec("alfa-pendular", 6, 40.0, CalibrationMethod::MovingMass),
+        &no_progress,
+    )
+    .unwrap();
+    let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
+    assert_eq!(e.axles.len(), 4);
+    assert!((e.speed_mps / 40.0 - 1.0).abs() < 0.01);
+    assert!(e.warnings.is_empty(), "{:?}", e.warnings);
+}

@@ -164,15 +164,21 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             ));
         }
     }
-    // Pulse height per pair: a high percentile of the signal (robust to single spikes). The
-    // site's typical height is the median over pairs; a pair far below it is dead.
+    // Pulse height per pair: the maximum of the 5-sample running median (a single spike cannot
+    // set it, however short the pulses are against the record). The site's typical height is
+    // the median over pairs; a pair far below it is dead.
     let heights: Vec<f64> = signals
         .pairs
         .iter()
         .map(|p| {
-            let mut s = p.load_n.clone();
-            s.sort_by(f64::total_cmp);
-            percentile(&s, 0.995)
+            p.load_n
+                .windows(5)
+                .map(|w| {
+                    let mut m = [w[0], w[1], w[2], w[3], w[4]];
+                    m.sort_by(f64::total_cmp);
+                    m[2]
+                })
+                .fold(f64::NEG_INFINITY, f64::max)
         })
         .collect();
     let mut sorted_h = heights.clone();
