@@ -20,6 +20,10 @@ use super::track::{MovingReceptance, Quantity, SpectralGrid, Track, XiField};
 use super::unevenness::Profile;
 use super::vehicle::LoadedVehicle;
 
+/// The longest axle layout a passage models (m): 40 % of the passage grid's period, so that no
+/// axle-to-axle receptance comes near its alias.
+pub const MAX_AXLE_SPAN_M: f64 = 0.4 * SpectralGrid::PASSAGE.length_m;
+
 /// Above this fraction of the critical speed a result carries a warning (MODEL.md §1).
 pub const CRITICAL_SPEED_WARNING_FRACTION: f64 = 0.7;
 
@@ -127,6 +131,19 @@ impl PassageSetup {
         let k_h = vehicle.contact_stiffness();
         let k_max = wavenumbers.iter().copied().fold(0.0, f64::max);
         let grid = SpectralGrid::PASSAGE;
+        // The moving-frame fields are periodic in ξ with the grid's length: axle offsets must stay
+        // well inside half of it (docs/numerics.md).
+        let span = axle_x.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - axle_x.iter().copied().fold(f64::INFINITY, f64::min);
+        if span > MAX_AXLE_SPAN_M {
+            return Err(InvalidInput::new(
+                "vehicle.axles",
+                format!(
+                    "span {span:.1} m, more than the {MAX_AXLE_SPAN_M} m one passage model covers: \
+                     weigh the train vehicle by vehicle"
+                ),
+            ));
+        }
         let receptance = MovingReceptance::new(track, speed_mps, grid, 0.0, k_max * speed_mps);
         let offsets: Vec<f64> = (0..na * na)
             .map(|i| axle_x[i / na] - axle_x[i % na])
@@ -235,5 +252,24 @@ impl PassageSetup {
             .map(|(h, c)| (c * h.force[axle] * C::from_polar(1.0, h.wavenumber * (x - s))).re)
             .sum();
         self.static_loads_n[axle] + dynamic
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::vehicle::{VehicleDef, moving_mass};
+
+    #[test]
+    fn refuses_an_axle_layout_longer_than_the_grid_resolves() {
+        let mut def = moving_mass(1500.0, 100_000.0);
+        let mut far = def.axles[0].clone();
+        far.x_m = -60.0;
+        def.axles.push(far);
+        let v = LoadedVehicle::new(def).unwrap();
+        let e = PassageSetup::new(&Track::paper(), &v, 20.0, &[1.0], 0.25, false).unwrap_err();
+        assert_eq!(e.field, "vehicle.axles");
+        let ok = LoadedVehicle::new(VehicleDef::preset("alfa-pendular").unwrap()).unwrap();
+        assert!(PassageSetup::new(&Track::paper(), &ok, 20.0, &[1.0], 0.25, false).is_ok());
     }
 }
