@@ -2,8 +2,10 @@
 //! and the problem+json error responses added here from one table, so that every operation
 //! documents each error it can return, with an example, in the same words.
 
+use serde_json::{Value, json};
 use utoipa::OpenApi;
-use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, ResponseBuilder};
+use utoipa::openapi::path::Operation;
+use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, RefOr, ResponseBuilder};
 
 use super::api::*;
 use super::error::Problem;
@@ -234,6 +236,106 @@ fn errors_of(op: &str) -> &'static [Fault] {
     }
 }
 
+/// A calibration result as the service returns it (a real 5-profile run).
+fn calibration_example() -> Value {
+    json!({
+        "method": "moving-mass", "vehicle": "alfa-pendular", "speed_mps": 40.0, "track_class": 7,
+        "profiles": 5, "seed": 1, "unsprung_mass_kg": [2003.0], "static_n": [195000.0],
+        "mean_n": [195142.8071700369], "std_n": [414.1611523970509], "p_dyn_n": [142.80717003688915],
+        "samples_n": [[195446.2897937888, 194833.56966130625, 195698.10961011235, 194728.34401693704, 195007.7227680399]],
+        "train_unsprung_mass_kg": [1711.0, 1711.0, 1711.0, 1711.0],
+        "site": {"start_m": 25.0, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25},
+        "critical_speed_mps": 161.39704223152333, "warnings": []
+    })
+}
+
+/// An estimate as the service returns it (a real run against [`calibration_example`]).
+fn estimate_example() -> Value {
+    json!({
+        "id": "est_06b69adbd994a33c935c", "calibration_id": "cal_f5bd98124835096fd79e",
+        "created_at": "2026-12-14T03:42:06.470Z", "estimator": "coherent", "confidence": 0.95,
+        "z": 1.959963986120195, "speed_mps": 40.0,
+        "axles": [{"measured_n": 130050.0, "estimate_n": 129928.01144886015, "min_n": 129234.60717840251,
+            "max_n": 130621.4157193178, "readings": 6, "readings_std_n": 816.7006795638167,
+            "unsprung_mass_kg": 1711.0, "mass_ratio": 0.854218671992012,
+            "limit": {"category": "C", "limit_n": 196133.0, "status": "within"}}],
+        "vehicle": {"estimate_n": 129928.01144886015, "min_n": 129234.60717840251, "max_n": 130621.4157193178},
+        "reading_noise_n": 0.0, "calibration_speed_mps": 40.0, "warnings": []
+    })
+}
+
+/// A stored simulation, its arrays shortened to a few entries (a real one holds thousands).
+fn simulation_example() -> Value {
+    json!({
+        "id": "sim_0c1d2e3f4a5b6c7d8e9f", "speed_mps": 40.0, "vehicle": "moving-mass",
+        "unsprung_mass_kg": [2003.0], "static_axle_loads_n": [195000.0], "axle_positions_m": [0.0],
+        "contact_force": {"x_m": [15.0, 15.05, 15.1], "force_n": [[195210.4, 195188.9, 195160.2]]},
+        "pair_readings_n": [[195843.1, 194577.0, 195120.6, 195931.8, 194410.2, 195302.5]],
+        "p_dyn_n": [195197.5],
+        "signals": {"sample_rate_hz": 5000.0, "t0_s": 0.0,
+            "pairs": [{"x_m": 25.3, "gap_m": 0.25, "load_n": [0.0, 12.5, 240.8]}]},
+        "critical_speed_mps": 161.39704223152333, "warnings": []
+    })
+}
+
+fn job_example(status: &str) -> Value {
+    let mut job = json!({
+        "id": "cal_f5bd98124835096fd79e", "status": status, "progress": {"done": 5, "total": 5},
+        "request": {"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40.0, "profiles": 5, "seed": 1,
+            "method": "moving-mass", "site": {"start_m": 25.0, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25},
+            "track": {"rails": 2, "rail": {"youngs_modulus_pa": 200000000000.0, "inertia_m4": 0.00003055,
+                "area_m2": 0.00767, "density_kg_m3": 7850.0}, "sleeper_spacing_m": 0.6,
+                "railpad": {"stiffness_n_per_m": 200000000.0, "damping_ns_per_m": 30000.0},
+                "sleeper": {"mass_kg": 315.0},
+                "ballast": {"youngs_modulus_pa": 130000000.0, "density_kg_m3": 1550.0, "height_m": 0.35,
+                    "width_m": 2.5, "loss_factor": 0.06},
+                "foundation": {"stiffness_n_per_m2": 61444574.396772295, "damping_ns_per_m2": 487339.7172404482}}},
+        "attempts": 1, "created_at": "2026-12-14T03:42:05.855Z", "updated_at": "2026-12-14T03:42:05.865Z",
+        "started_at": "2026-12-14T03:42:05.856Z", "finished_at": "2026-12-14T03:42:05.865Z"
+    });
+    if let Some(o) = job.as_object_mut() {
+        match status {
+            "succeeded" => {
+                o.insert("result".into(), calibration_example());
+            }
+            "cancelled" => {
+                o.insert("progress".into(), json!({"done": 2, "total": 5}));
+            }
+            _ => {}
+        }
+    }
+    job
+}
+
+/// Real answers for the success responses whose schema alone says little.
+fn success_examples(op: &str) -> Vec<(&'static str, Value)> {
+    match op {
+        "get_calibration" => vec![("200", job_example("succeeded"))],
+        "cancel_calibration" => vec![("200", job_example("cancelled"))],
+        "list_calibrations" => {
+            let mut job = job_example("succeeded");
+            if let Some(o) = job.as_object_mut() {
+                o.remove("result");
+            }
+            vec![("200", json!({"items": [job], "next_cursor": "c12"}))]
+        }
+        "create_estimate" => vec![("201", estimate_example())],
+        "get_estimate" => vec![("200", estimate_example())],
+        "list_estimates" => vec![("200", json!({"items": [estimate_example()]}))],
+        "create_simulation" => vec![("201", simulation_example())],
+        "get_simulation" => vec![("200", simulation_example())],
+        _ => vec![],
+    }
+}
+
+fn set_example(op: &mut Operation, status: &str, example: Value) {
+    if let Some(RefOr::T(response)) = op.responses.responses.get_mut(status)
+        && let Some(RefOr::T(content)) = response.content.get_mut("application/json")
+    {
+        content.example = Some(example);
+    }
+}
+
 /// The document as served and committed.
 pub fn document() -> utoipa::openapi::OpenApi {
     let mut doc = ApiDoc::openapi();
@@ -252,6 +354,9 @@ pub fn document() -> utoipa::openapi::OpenApi {
         for (_, op) in ops {
             let Some(op) = op else { continue };
             let name = op.operation_id.clone().unwrap_or_default();
+            for (status, example) in success_examples(&name) {
+                set_example(op, status, example);
+            }
             for e in errors_of(&name) {
                 let (description, example) = e.describe(&name);
                 let content = ContentBuilder::new()
