@@ -1,0 +1,154 @@
+"""Generated-client round trip (issue 5, part 2), run by ci/client_roundtrip.sh.
+
+Uses only the client that openapi-python-client generated from openapi/openapi.json (package
+`railwim_client`, on sys.path), never hand-written HTTP:
+  1. GET /health and GET /v1/track-classes, typed;
+  2. POST /v1/calibrations (Alfa Pendular, class 7, 40 m/s) -> 202 and an id; the same again -> 200;
+  3. GET /v1/calibrations/{id} until it has succeeded;
+  4. POST /v1/simulations (the same train over a class-7 profile, gauge noise 200 N) -> 201;
+  5. POST /v1/estimates twice: by simulation_id, and with the passage inline as a ReadingsPassage;
+  6. checks: one interval per axle, min <= estimate <= max, all finite and positive, each interval
+     within 15 % of the static axle load and containing it, the vehicle interval likewise;
+     GET /v1/estimates/{id} gives the same estimate back.
+Exit status 0 when all holds, 1 with a message naming the step otherwise.
+"""
+
+import math
+import sys
+import time
+
+import httpx
+from railwim_client import Client
+from railwim_client.api.calibrations import create_calibration, get_calibration
+from railwim_client.api.catalogue import list_track_classes
+from railwim_client.api.estimates import create_estimate, get_estimate
+from railwim_client.api.service import health
+from railwim_client.api.simulations import create_simulation
+from railwim_client.models import (
+    CalibrationRequest,
+    EstimateRequest,
+    JobAccepted,
+    ReadingsPassage,
+    SimulationRequest,
+    StoredEstimate,
+    StoredSimulation,
+)
+from railwim_client.models.profile_input_type_0 import ProfileInputType0
+
+STEP = "start"
+
+
+def fail(msg):
+    print(f"client round trip FAILED at {STEP}: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def step(name):
+    global STEP
+    STEP = name
+    print(f"-- {name}", flush=True)
+
+
+def expect(resp, status, model=None):
+    if resp.status_code != status:
+        fail(f"HTTP {int(resp.status_code)}, expected {status}: {resp.content[:500]!r}")
+    if model is not None and not isinstance(resp.parsed, model):
+        fail(f"response not parsed as {model.__name__}: got {type(resp.parsed).__name__}")
+    return resp.parsed
+
+
+def check_estimate(est, static_loads, label):
+    axles = est.axles
+    if len(axles) != len(static_loads):
+        fail(f"{label}: {len(axles)} axle intervals for {len(static_loads)} axles")
+    for j, (a, p) in enumerate(zip(axles, static_loads)):
+        vals = (a.measured_n, a.estimate_n, a.min_n, a.max_n)
+        if not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in vals):
+            fail(f"{label}: axle {j + 1} has a non-finite or non-positive value: {a.to_dict()}")
+        if not a.min_n <= a.estimate_n <= a.max_n:
+            fail(f"{label}: axle {j + 1} estimate outside its interval: {a.to_dict()}")
+        if not (0.85 * p <= a.min_n and a.max_n <= 1.15 * p):
+            fail(f"{label}: axle {j + 1} interval [{a.min_n:.0f}, {a.max_n:.0f}] N not within 15 % of {p:.0f} N")
+        if not a.min_n <= p <= a.max_n:
+            fail(f"{label}: axle {j + 1} interval [{a.min_n:.0f}, {a.max_n:.0f}] N misses the static {p:.0f} N")
+        print(f"   axle {j + 1}: {a.estimate_n:9.0f} N in [{a.min_n:9.0f}, {a.max_n:9.0f}] (static {p:.0f} N)")
+    v, total = est.vehicle, sum(static_loads)
+    if not (v.min_n <= v.estimate_n <= v.max_n and v.min_n <= total <= v.max_n):
+        fail(f"{label}: vehicle interval [{v.min_n:.0f}, {v.max_n:.0f}] N, estimate {v.estimate_n:.0f}, static {total:.0f}")
+    print(f"   vehicle: {v.estimate_n:9.0f} N in [{v.min_n:9.0f}, {v.max_n:9.0f}] (static {total:.0f} N)")
+
+
+def main():
+    base_url = sys.argv[1]
+    client = Client(base_url=base_url, timeout=httpx.Timeout(120.0), raise_on_unexpected_status=True)
+
+    step("GET /health")
+    resp = health.sync_detailed(client=client)
+    expect(resp, 200)
+    step("GET /v1/track-classes")
+    classes = expect(list_track_classes.sync_detailed(client=client), 200)
+    if classes is None or len(classes.items) != 8:
+        fail(f"expected the eight track classes, got {classes!r}")
+
+    step("POST /v1/calibrations")
+    req = CalibrationRequest(vehicle="alfa-pendular", track_class=7, speed_mps=40.0, profiles=50, seed=1)
+    accepted = expect(create_calibration.sync_detailed(client=client, body=req), 202, JobAccepted)
+    cal_id = accepted.id
+    print(f"   {cal_id} {accepted.status}")
+    step("POST /v1/calibrations again (idempotent)")
+    again = expect(create_calibration.sync_detailed(client=client, body=req), 200, JobAccepted)
+    if again.id != cal_id:
+        fail(f"the same request made a second job {again.id}")
+
+    step("GET /v1/calibrations/{id} until succeeded")
+    deadline = time.monotonic() + 300
+    while True:
+        resp = get_calibration.sync_detailed(cal_id, client=client)
+        job = expect(resp, 200)
+        if job is None or isinstance(job, dict):
+            fail("the generated client has no model for a calibration job (the 200 response is not parsed)")
+        status = str(job.status.value if hasattr(job.status, "value") else job.status)
+        if status == "succeeded":
+            break
+        if status in ("failed", "cancelled"):
+            fail(f"calibration {status}: {job.to_dict().get('error')}")
+        if time.monotonic() > deadline:
+            fail(f"calibration still {status} after 300 s")
+        time.sleep(0.2)
+    print(f"   succeeded ({job.progress.done}/{job.progress.total} profiles)")
+
+    step("POST /v1/simulations")
+    sim_req = SimulationRequest(vehicle="alfa-pendular", speed_mps=40.0,
+                                profile=ProfileInputType0(track_class=7, seed=3), noise_n=200.0)
+    sim = expect(create_simulation.sync_detailed(client=client, body=sim_req), 201, StoredSimulation)
+    static = list(sim.static_axle_loads_n)
+    print(f"   {sim.id}: {len(static)} axles, {len(sim.signals.pairs)} pairs")
+
+    step("POST /v1/estimates (simulation_id)")
+    est = expect(create_estimate.sync_detailed(
+        client=client, body=EstimateRequest(calibration_id=cal_id, simulation_id=sim.id, confidence=0.95)),
+        201, StoredEstimate)
+    check_estimate(est, static, "by simulation_id")
+
+    step("POST /v1/estimates (inline ReadingsPassage)")
+    passage = ReadingsPassage(speed_mps=sim.speed_mps, pair_readings_n=[list(r) for r in sim.pair_readings_n],
+                              unsprung_mass_kg=list(sim.unsprung_mass_kg))
+    est2 = expect(create_estimate.sync_detailed(
+        client=client, body=EstimateRequest(calibration_id=cal_id, passage=passage)), 201, StoredEstimate)
+    check_estimate(est2, static, "inline passage")
+
+    step("GET /v1/estimates/{id}")
+    back = expect(get_estimate.sync_detailed(est.id, client=client), 200, StoredEstimate)
+    if back.to_dict() != est.to_dict():
+        fail("the stored estimate differs from the one POST returned")
+
+    print(f"client round trip OK: calibration {cal_id}, simulation {sim.id}, estimates {est.id} {est2.id}")
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except SystemExit:
+        raise
+    except Exception as exc:  # an import or a parse error inside the generated client
+        fail(f"{type(exc).__name__}: {exc}")

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Schema-driven fuzzing (issue 5, part 1): schemathesis against a freshly started server, for every
+# operation of the committed openapi/openapi.json, with the checks
+#   not_a_server_error           no 5xx for any input
+#   status_code_conformance      every status is one the document declares for that operation
+#   response_schema_conformance  every body matches the declared schema of its status
+#   content_type_conformance     every Content-Type is one the document declares
+# Bounded: --max-examples per operation (ST_MAX_EXAMPLES, default 40) and a wall-clock budget
+# (ST_MAX_TIME seconds, default 240) enforced with timeout(1). Exits non-zero on any failure.
+# Run from anywhere; it works in the repository root. See docs/ci.md.
+# Environment: ST_MAX_EXAMPLES, ST_MAX_TIME, ST_SEED (default 1, reproducible; "random" for none),
+#   ST_PHASES (default examples,coverage,fuzzing), ST_WORKERS (default 2), plus lib.sh's variables.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. ci/lib.sh
+
+MAX_EXAMPLES=${ST_MAX_EXAMPLES:-40}
+MAX_TIME=${ST_MAX_TIME:-240}
+SEED=${ST_SEED:-1}
+PHASES=${ST_PHASES:-examples,coverage,fuzzing}
+WORKERS=${ST_WORKERS:-2}
+CHECKS=${ST_CHECKS:-not_a_server_error,status_code_conformance,response_schema_conformance,content_type_conformance}
+
+ci_setup_tmp
+trap ci_cleanup EXIT
+ci_venv "schemathesis==$SCHEMATHESIS_VERSION"
+ci_build
+# One calibration worker, so queued fuzz calibrations leave a core for the requests themselves.
+ci_start_server --workers 1
+
+ci_log "fixtures (ci/st_fixtures.py)"
+fixtures=$(python3 ci/st_fixtures.py "$BASE_URL")
+echo "$fixtures"
+while IFS='=' read -r key value; do export "$key=$value"; done <<<"$fixtures"
+
+REPORT_DIR="$RAILWIM_CI_TMP/schemathesis-report"
+export ST_CACHE_DIR="$RAILWIM_CI_TMP/schemathesis-cache"
+export HYPOTHESIS_STORAGE_DIRECTORY="$RAILWIM_CI_TMP/hypothesis"  # not .hypothesis/ in the tree
+seed_args=()
+[ "$SEED" = random ] || seed_args=(--seed "$SEED")
+ci_log "schemathesis $SCHEMATHESIS_VERSION: openapi/openapi.json against $BASE_URL (max $MAX_EXAMPLES examples/operation, ${MAX_TIME}s)"
+set +e
+timeout --kill-after=10 "$MAX_TIME" "$VENV/bin/schemathesis" --no-color --config-file ci/schemathesis.toml run openapi/openapi.json \
+  --url "$BASE_URL" \
+  --checks "$CHECKS" \
+  --phases "$PHASES" \
+  --max-examples "$MAX_EXAMPLES" \
+  --workers "$WORKERS" \
+  --request-timeout 30 \
+  --generation-database none \
+  --suppress-health-check too_slow,filter_too_much \
+  --report junit,ndjson --report-dir "$REPORT_DIR" \
+  "${seed_args[@]}" 2>&1 | tee "$RAILWIM_CI_TMP/schemathesis.out"
+rc=${PIPESTATUS[0]}
+set -e
+
+if [ "$rc" = 124 ] || [ "$rc" = 137 ]; then
+  echo "schemathesis: over the ${MAX_TIME}s budget (exit $rc)" >&2
+fi
+# The case count, from schemathesis's summary line ("Test cases: N generated, ...").
+cases=$(grep -A1 -E '^Test cases:' "$RAILWIM_CI_TMP/schemathesis.out" | tail -n 1 | sed -E 's/^ +//' || true)
+echo "schemathesis case count: ${cases:-unknown}"
+if ! kill -0 "$SERVER_PID" 2>/dev/null; then
+  echo "the server died during the run:" >&2; tail -n 40 "$SERVER_LOG" >&2; rc=1
+fi
+if [ "$rc" != 0 ]; then
+  echo "schemathesis FAILED (exit $rc); server log tail:" >&2
+  grep -E 'ERROR|panick' "$SERVER_LOG" | tail -n 20 >&2 || true
+  [ "${RAILWIM_CI_KEEP:-0}" = 1 ] && echo "reports kept in $REPORT_DIR" >&2
+fi
+exit "$rc"

@@ -1,0 +1,49 @@
+"""Create the stored resources schemathesis needs to get past 404s (ci/schemathesis.sh).
+
+Against BASE_URL (argv[1]): a succeeded calibration, a long calibration left queued or running
+(for DELETE), a stored simulation and an estimate. Prints `KEY=value` lines for the shell.
+Plain urllib on purpose: this is set-up, not a test of the document (ci/client_roundtrip.py is).
+"""
+
+import json
+import sys
+import time
+import urllib.request
+
+BASE = sys.argv[1].rstrip("/")
+
+
+def call(method, path, body=None):
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(BASE + path, data=data, method=method,
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=60) as resp:
+        return resp.status, json.loads(resp.read())
+
+
+def main():
+    _, cal = call("POST", "/v1/calibrations",
+                  {"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 8, "seed": 11})
+    deadline = time.time() + 120
+    while True:
+        _, job = call("GET", f"/v1/calibrations/{cal['id']}")
+        if job["status"] == "succeeded":
+            break
+        if job["status"] in ("failed", "cancelled") or time.time() > deadline:
+            sys.exit(f"fixture calibration {cal['id']} ended {job['status']}: {job.get('error')}")
+        time.sleep(0.2)
+    # A long job (it stays queued/running while the fuzzer cancels it).
+    _, long_job = call("POST", "/v1/calibrations",
+                       {"vehicle": "freight-wagon", "track_class": 5, "speed_mps": 30, "profiles": 10000, "seed": 12})
+    _, sim = call("POST", "/v1/simulations",
+                  {"vehicle": "alfa-pendular", "speed_mps": 40, "profile": {"track_class": 7, "seed": 3},
+                   "noise_n": 200})
+    _, est = call("POST", "/v1/estimates", {"calibration_id": cal["id"], "simulation_id": sim["id"]})
+    print(f"ST_CAL_ID={cal['id']}")
+    print(f"ST_CAL_LONG_ID={long_job['id']}")
+    print(f"ST_SIM_ID={sim['id']}")
+    print(f"ST_EST_ID={est['id']}")
+
+
+if __name__ == "__main__":
+    main()
