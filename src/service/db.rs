@@ -25,8 +25,21 @@ pub async fn open(db_url: &str) -> Result<SqlitePool, String> {
         .synchronous(SqliteSynchronous::Normal)
         .busy_timeout(BUSY_TIMEOUT)
         .foreign_keys(true);
+    // An in-memory database is private to its connection: one connection, kept open, or each
+    // pooled connection would see an empty database of its own.
+    let memory = db_url.contains(":memory:") || db_url.contains("mode=memory");
     let pool = SqlitePoolOptions::new()
-        .max_connections(8)
+        .max_connections(if memory { 1 } else { 8 })
+        .idle_timeout(if memory {
+            None
+        } else {
+            Some(Duration::from_secs(600))
+        })
+        .max_lifetime(if memory {
+            None
+        } else {
+            Some(Duration::from_secs(1800))
+        })
         .min_connections(1)
         .acquire_timeout(Duration::from_secs(15))
         .connect_with(opts)
