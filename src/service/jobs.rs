@@ -104,6 +104,9 @@ pub struct Queue {
 
 struct Claimed {
     id: String,
+    /// The lease this claim holds: the process's owner name and a token of its own, so that two
+    /// claims of one row (after a lease expired under a slow worker) never both pass as the holder.
+    lease: String,
     request: String,
     vehicle_def: String,
 }
@@ -339,26 +342,28 @@ impl Queue {
 
     async fn claim(&self) -> Result<Option<Claimed>, sqlx::Error> {
         let now = now_ms();
+        let lease = format!("{}/{}", self.owner, new_id("lease"));
         let row: Option<(String, String, String)> = sqlx::query_as(
             "UPDATE jobs SET status = 'running', lease_owner = ?1, lease_expires_ms = ?2, attempts = attempts + 1, \
                progress_done = 0, started_ms = COALESCE(started_ms, ?3), updated_ms = ?3 \
              WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1) AND status = 'queued' \
              RETURNING id, request, vehicle_def",
         )
-        .bind(&self.owner)
+        .bind(&lease)
         .bind(now + self.cfg.lease.as_millis() as i64)
         .bind(now)
         .fetch_optional(&self.pool)
         .await?;
         Ok(row.map(|(id, request, vehicle_def)| Claimed {
             id,
+            lease,
             request,
             vehicle_def,
         }))
     }
 
     /// Renews the lease and writes progress; `false` when the row is no longer ours.
-    async fn heartbeat(&self, id: &str, done: usize) -> Result<bool, sqlx::Error> {
+    async fn heartbeat(&self, job: &Claimed, done: usize) -> Result<bool, sqlx::Error> {
         let now = now_ms();
         let n = sqlx::query(
             "UPDATE jobs SET progress_done = ?, lease_expires_ms = ?, updated_ms = ? \
@@ -367,8 +372,8 @@ impl Queue {
         .bind(done as i64)
         .bind(now + self.cfg.lease.as_millis() as i64)
         .bind(now)
-        .bind(id)
-        .bind(&self.owner)
+        .bind(&job.id)
+        .bind(&job.lease)
         .execute(&self.pool)
         .await?
         .rows_affected();
@@ -377,7 +382,7 @@ impl Queue {
 
     async fn finish(
         &self,
-        id: &str,
+        job: &Claimed,
         status: JobStatus,
         result: Option<String>,
         error: Option<String>,
@@ -393,33 +398,33 @@ impl Queue {
         .bind(result)
         .bind(error)
         .bind(now)
-        .bind(id)
-        .bind(&self.owner)
+        .bind(&job.id)
+        .bind(&job.lease)
         .execute(&self.pool)
         .await;
         if let Err(e) = r {
             // The lease will expire and the job run again: nothing is lost but time.
-            tracing::error!(job = id, error = %e, "could not store the outcome of a calibration");
+            tracing::error!(job = %job.id, error = %e, "could not store the outcome of a calibration");
         }
     }
 
-    async fn fail(&self, id: &str, message: String, field: Option<String>) {
+    async fn fail(&self, job: &Claimed, message: String, field: Option<String>) {
         let err = serde_json::to_string(&JobError { message, field }).ok();
-        self.finish(id, JobStatus::Failed, None, err).await;
+        self.finish(job, JobStatus::Failed, None, err).await;
     }
 
-    async fn requeue(&self, id: &str) {
+    async fn requeue(&self, job: &Claimed) {
         let r = sqlx::query(
             "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, \
              updated_ms = ? WHERE id = ? AND status = 'running' AND lease_owner = ?",
         )
         .bind(now_ms())
-        .bind(id)
-        .bind(&self.owner)
+        .bind(&job.id)
+        .bind(&job.lease)
         .execute(&self.pool)
         .await;
         if let Err(e) = r {
-            tracing::error!(job = id, error = %e, "could not re-queue a calibration; its lease will expire");
+            tracing::error!(job = %job.id, error = %e, "could not re-queue a calibration; its lease will expire");
         }
     }
 
@@ -431,7 +436,7 @@ impl Queue {
             Ok(s) => s,
             Err(e) => {
                 self.fail(
-                    &job.id,
+                    &job,
                     format!("the stored request cannot be read: {e}"),
                     None,
                 )
@@ -472,7 +477,7 @@ impl Queue {
             tokio::select! {
                 r = &mut task => break r,
                 _ = tick.tick() => {
-                    match self.heartbeat(&job.id, done.load(Ordering::Relaxed)).await {
+                    match self.heartbeat(&job, done.load(Ordering::Relaxed)).await {
                         Ok(true) => {}
                         Ok(false) => {
                             stop.store(true, Ordering::Relaxed);
@@ -501,32 +506,32 @@ impl Queue {
                 }
                 match serde_json::to_string(&cal) {
                     Ok(json) => {
-                        self.finish(&job.id, JobStatus::Succeeded, Some(json), None)
+                        self.finish(&job, JobStatus::Succeeded, Some(json), None)
                             .await;
                         tracing::info!(job = %job.id, "calibration succeeded");
                     }
                     Err(e) => {
-                        self.fail(&job.id, format!("the result cannot be stored: {e}"), None)
+                        self.fail(&job, format!("the result cannot be stored: {e}"), None)
                             .await;
                     }
                 }
             }
             Ok(Err(WimError::Cancelled)) => match reason {
                 Some(StopReason::Shutdown) => {
-                    self.requeue(&job.id).await;
+                    self.requeue(&job).await;
                     tracing::info!(job = %job.id, "calibration re-queued for the next start");
                 }
                 _ => tracing::info!(job = %job.id, "calibration stopped: cancelled"),
             },
             Ok(Err(WimError::Invalid(e))) => {
-                self.fail(&job.id, e.message, Some(e.field).filter(|f| !f.is_empty()))
+                self.fail(&job, e.message, Some(e.field).filter(|f| !f.is_empty()))
                     .await;
             }
             Err(e) => {
                 // A panic inside the library: fail the job rather than retry it forever.
                 tracing::error!(job = %job.id, error = %e, "calibration panicked");
                 self.fail(
-                    &job.id,
+                    &job,
                     "internal error while computing the calibration".into(),
                     None,
                 )
