@@ -722,6 +722,11 @@ async fn bad_inputs_are_problem_json_4xx_never_500() {
             method: Method::GET,
             ..bad("/v2/anything", "", 404, None)
         },
+        // axum's own rejection (a path parameter that is not UTF-8) is problem+json too.
+        Bad {
+            method: Method::GET,
+            ..bad("/v1/calibrations/%FF", "", 400, None)
+        },
         Bad {
             method: Method::PUT,
             ..bad("/v1/calibrations", "{}", 405, None)

@@ -227,3 +227,32 @@ impl IntoResponse for ApiError {
 }
 
 pub type ApiResult<T> = Result<T, ApiError>;
+
+/// A safety net for errors the handlers never see: axum's own rejections (a path parameter that
+/// is not UTF-8, for one) answer `text/plain`; this turns any 4xx/5xx that is not already
+/// problem+json into one, keeping its status and its text as the detail.
+pub async fn problem_safety_net(
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> Response {
+    let res = next.run(req).await;
+    let status = res.status();
+    let is_problem = res
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|v| v.as_bytes().starts_with(PROBLEM_JSON.as_bytes()));
+    if !(status.is_client_error() || status.is_server_error()) || is_problem {
+        return res;
+    }
+    let text = axum::body::to_bytes(res.into_body(), 4096)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).trim().to_string())
+        .unwrap_or_default();
+    let title = status.canonical_reason().unwrap_or("Error");
+    let detail = if text.is_empty() {
+        title.to_lowercase()
+    } else {
+        text
+    };
+    ApiError::new(status, "http", "Request refused", detail).into_response()
+}

@@ -173,6 +173,7 @@ fn router(state: AppState) -> Router {
             state.clone(),
             extract::content_length_guard,
         ))
+        .layer(middleware::from_fn(error::problem_safety_net))
         .layer(middleware::from_fn(timeout))
         .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state);
