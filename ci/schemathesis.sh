@@ -1,25 +1,32 @@
 #!/usr/bin/env bash
 # Schema-driven fuzzing (issue 5, part 1): schemathesis against a freshly started server, for every
-# operation of the committed openapi/openapi.json, with the checks
-#   not_a_server_error           no 5xx for any input
-#   status_code_conformance      every status is one the document declares for that operation
-#   response_schema_conformance  every body matches the declared schema of its status
-#   content_type_conformance     every Content-Type is one the document declares
-# Bounded: --max-examples per operation (ST_MAX_EXAMPLES, default 40) and a wall-clock budget
+# operation of the committed openapi/openapi.json, in all four phases (examples, coverage, fuzzing,
+# stateful), with the checks
+#   not_a_server_error            no 5xx for any input
+#   status_code_conformance       every status is one the document declares for that operation
+#   response_schema_conformance   every body matches the declared schema of its status
+#   content_type_conformance      every Content-Type is one the document declares
+#   response_headers_conformance  declared response headers are present and valid
+#   negative_data_rejection       input the schema forbids is refused with a 4xx
+# Ids of real resources come from ci/st_fixtures.py through ci/schemathesis.toml.
+# Bounded: --max-examples per operation (ST_MAX_EXAMPLES, default 300) and a wall-clock budget
 # (ST_MAX_TIME seconds, default 240) enforced with timeout(1). Exits non-zero on any failure.
-# Run from anywhere; it works in the repository root. See docs/ci.md.
-# Environment: ST_MAX_EXAMPLES, ST_MAX_TIME, ST_SEED (default 1, reproducible; "random" for none),
-#   ST_PHASES (default examples,coverage,fuzzing), ST_WORKERS (default 2), plus lib.sh's variables.
+# Run from anywhere (it changes to the repository root). See docs/ci.md.
+# Environment: ST_MAX_EXAMPLES, ST_MAX_TIME, ST_SEED (default 1, reproducible; "random" for a new
+#   one), ST_PHASES, ST_WORKERS (default 1), ST_CHECKS (default the six above; "all" adds
+#   positive_data_acceptance and the rest), plus ci/lib.sh's variables.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . ci/lib.sh
 
-MAX_EXAMPLES=${ST_MAX_EXAMPLES:-40}
+MAX_EXAMPLES=${ST_MAX_EXAMPLES:-300}
 MAX_TIME=${ST_MAX_TIME:-240}
 SEED=${ST_SEED:-1}
-PHASES=${ST_PHASES:-examples,coverage,fuzzing}
-WORKERS=${ST_WORKERS:-2}
-CHECKS=${ST_CHECKS:-not_a_server_error,status_code_conformance,response_schema_conformance,content_type_conformance}
+PHASES=${ST_PHASES:-examples,coverage,fuzzing,stateful}
+# One worker: with two, hypothesis (parsing lambda sources with ast in threads) trips CPython
+# 3.11.7's "AST constructor recursion depth mismatch" now and then, an error of the tool itself.
+WORKERS=${ST_WORKERS:-1}
+CHECKS=${ST_CHECKS:-not_a_server_error,status_code_conformance,response_schema_conformance,content_type_conformance,response_headers_conformance,negative_data_rejection}
 
 ci_setup_tmp
 trap ci_cleanup EXIT
@@ -36,11 +43,16 @@ while IFS='=' read -r key value; do export "$key=$value"; done <<<"$fixtures"
 REPORT_DIR="$RAILWIM_CI_TMP/schemathesis-report"
 export ST_CACHE_DIR="$RAILWIM_CI_TMP/schemathesis-cache"
 export HYPOTHESIS_STORAGE_DIRECTORY="$RAILWIM_CI_TMP/hypothesis"  # not .hypothesis/ in the tree
+# schemathesis expands ${VAR} in plain settings but not inside dictionary values: fill the
+# template's ${ST_*} placeholders here.
+CONFIG="$RAILWIM_CI_TMP/schemathesis.toml"
+python3 -c 'import os, sys; sys.stdout.write(os.path.expandvars(open(sys.argv[1]).read()))' ci/schemathesis.toml >"$CONFIG"
+if grep -q '\${ST_' "$CONFIG"; then echo "unfilled placeholders in $CONFIG" >&2; exit 1; fi
 seed_args=()
 [ "$SEED" = random ] || seed_args=(--seed "$SEED")
 ci_log "schemathesis $SCHEMATHESIS_VERSION: openapi/openapi.json against $BASE_URL (max $MAX_EXAMPLES examples/operation, ${MAX_TIME}s)"
 set +e
-timeout --kill-after=10 "$MAX_TIME" "$VENV/bin/schemathesis" --no-color --config-file ci/schemathesis.toml run openapi/openapi.json \
+timeout --kill-after=10 "$MAX_TIME" "$VENV/bin/schemathesis" --no-color --config-file "$CONFIG" run openapi/openapi.json \
   --url "$BASE_URL" \
   --checks "$CHECKS" \
   --phases "$PHASES" \
