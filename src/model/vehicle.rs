@@ -83,6 +83,7 @@ pub struct VehicleDef {
     pub bodies: Vec<Body>,
     #[serde(default)]
     pub suspensions: Vec<Suspension>,
+    #[schema(min_items = 1, max_items = 32)]
     pub axles: Vec<Axle>,
 }
 
