@@ -1,3 +1,4 @@
+# shellcheck shell=bash disable=SC2034
 # Shared helpers for the ci/*.sh scripts: a Python venv with pinned tools, a release build of the
 # server, and a fresh server on a temp SQLite file and a free loopback port. Source it; do not run it.
 # Environment (all optional):
@@ -82,8 +83,8 @@ ci_stop_server() {
   [ -n "${SERVER_PID:-}" ] || return 0
   if kill -0 "$SERVER_PID" 2>/dev/null; then
     kill -TERM "$SERVER_PID" 2>/dev/null || true
-    local i
-    for i in $(seq 1 100); do kill -0 "$SERVER_PID" 2>/dev/null || break; sleep 0.1; done
+    local _
+    for _ in $(seq 1 100); do kill -0 "$SERVER_PID" 2>/dev/null || break; sleep 0.1; done
     kill -KILL "$SERVER_PID" 2>/dev/null || true
   fi
   wait "$SERVER_PID" 2>/dev/null || true

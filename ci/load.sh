@@ -79,7 +79,13 @@ function request()
 end
 LUA
 
-wal_mib() { local f; f=$(ls "$RAILWIM_CI_TMP"/db-*.db-wal 2>/dev/null | head -n 1); [ -n "$f" ] && echo $(( $(stat -c %s "$f") / 1048576 )) || echo 0; }
+wal_mib() {
+  local f
+  for f in "$RAILWIM_CI_TMP"/db-*.db-wal; do
+    if [ -f "$f" ]; then echo $(( $(stat -c %s "$f") / 1048576 )); return; fi
+  done
+  echo 0
+}
 rss_kib() { awk -v k="$1:" '$1 == k { print $2 }' "/proc/$SERVER_PID/status"; }
 echo
 echo "wrk $THREADS thread(s), $CONNS connections, ${DURATION}s per run, server pid $SERVER_PID on $(nproc) cores"
