@@ -43,6 +43,10 @@ pub struct ApiError {
     pub title: &'static str,
     pub detail: String,
     pub field: Option<String>,
+    /// Seconds for a `Retry-After` header (429, and 503 when the store is full, read-only or busy).
+    pub retry_after: Option<u32>,
+    /// Send `WWW-Authenticate: Bearer` (401).
+    pub challenge: bool,
 }
 
 impl ApiError {
@@ -58,7 +62,55 @@ impl ApiError {
             title,
             detail: detail.into(),
             field: None,
+            retry_after: None,
+            challenge: false,
         }
+    }
+
+    pub fn with_retry_after(mut self, seconds: u32) -> Self {
+        self.retry_after = Some(seconds);
+        self
+    }
+
+    /// 401: no API key, or one that is not configured.
+    pub fn unauthorized(detail: impl Into<String>) -> Self {
+        let mut e = Self::new(
+            StatusCode::UNAUTHORIZED,
+            "unauthorized",
+            "Unauthorized",
+            detail,
+        );
+        e.challenge = true;
+        e
+    }
+
+    /// 403: a valid key without the scope this request needs.
+    pub fn forbidden(detail: impl Into<String>) -> Self {
+        Self::new(StatusCode::FORBIDDEN, "forbidden", "Forbidden", detail)
+    }
+
+    /// 429: the calibration queue is full.
+    pub fn queue_full(limit: usize) -> Self {
+        Self::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            "queue-full",
+            "Too many queued calibrations",
+            format!("{limit} calibrations are already queued; retry later"),
+        )
+        .with_retry_after(QUEUE_FULL_RETRY_S)
+    }
+
+    /// 503 with `Retry-After`: the store refused a write for a reason that goes away (disk full,
+    /// read-only, I/O error, locked too long). The cause is logged.
+    pub fn storage_unavailable(cause: &str, detail: impl std::fmt::Display) -> Self {
+        tracing::error!(error = %detail, cause, "store unavailable");
+        Self::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "storage-unavailable",
+            "Storage unavailable",
+            format!("the service's store cannot be written ({cause}); retry later"),
+        )
+        .with_retry_after(STORAGE_RETRY_S)
     }
 
     pub fn with_field(mut self, field: impl Into<String>) -> Self {
@@ -159,6 +211,7 @@ impl ApiError {
             "Request timed out",
             "the request took too long; try again later",
         )
+        .with_retry_after(STORAGE_RETRY_S)
     }
 
     /// 503: the store does not answer (health checks tell "alive but not ready" from "dead").
@@ -210,9 +263,42 @@ impl From<WimError> for ApiError {
     }
 }
 
+/// `Retry-After` of a 429 (queue full), in seconds.
+pub const QUEUE_FULL_RETRY_S: u32 = 10;
+/// `Retry-After` of a 503 from the store, in seconds.
+pub const STORAGE_RETRY_S: u32 = 5;
+
+/// What a store error means for the client: `Some(cause)` when it is a condition of the machine
+/// (disk full, read-only, I/O, busy, pool exhausted) that may go away, so 503 and retry; `None`
+/// for a fault of the service (500).
+pub fn transient_storage_cause(e: &sqlx::Error) -> Option<&'static str> {
+    match e {
+        sqlx::Error::Database(db) => {
+            let code: i64 = db.code().and_then(|c| c.parse().ok())?;
+            // Primary result codes (https://sqlite.org/rescode.html); extended codes keep the
+            // primary one in their low byte.
+            match code & 0xff {
+                13 => Some("disk full"),
+                8 => Some("read-only"),
+                10 => Some("I/O error"),
+                5 | 6 => Some("busy"),
+                14 => Some("cannot open the database file"),
+                7 => Some("out of memory"),
+                _ => None,
+            }
+        }
+        sqlx::Error::PoolTimedOut => Some("busy"),
+        sqlx::Error::Io(_) => Some("I/O error"),
+        _ => None,
+    }
+}
+
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
-        Self::internal(format!("storage: {e}"))
+        match transient_storage_cause(&e) {
+            Some(cause) => Self::storage_unavailable(cause, format!("storage: {e}")),
+            None => Self::internal(format!("storage: {e}")),
+        }
     }
 }
 
@@ -222,6 +308,16 @@ impl IntoResponse for ApiError {
         let mut res = (self.status, body).into_response();
         res.headers_mut()
             .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        if let Some(secs) = self.retry_after {
+            res.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(secs));
+        }
+        if self.challenge {
+            res.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static("Bearer realm=\"railwim\""),
+            );
+        }
         res
     }
 }

@@ -43,6 +43,9 @@ pub struct QueueConfig {
     /// Test hook: sleep this long after every profile, so that a job is surely mid-run when a
     /// test kills or cancels it. Zero in production.
     pub profile_delay: Duration,
+    /// Test hook: a calibration with this seed panics in its worker after its first profile, so
+    /// that a test can show a panic fails the job and nothing else. `None` in production.
+    pub panic_seed: Option<u64>,
 }
 
 impl Default for QueueConfig {
@@ -55,6 +58,7 @@ impl Default for QueueConfig {
             shutdown_grace: Duration::from_secs(5),
             max_attempts: 5,
             profile_delay: Duration::ZERO,
+            panic_seed: None,
         }
     }
 }
@@ -85,6 +89,9 @@ impl QueueConfig {
         if let Some(d) = env_ms("RAILWIM_TEST_PROFILE_DELAY_MS") {
             c.profile_delay = d.min(Duration::from_secs(10));
         }
+        c.panic_seed = std::env::var("RAILWIM_TEST_PANIC_SEED")
+            .ok()
+            .and_then(|s| s.trim().parse().ok());
         c
     }
 }
@@ -302,6 +309,14 @@ impl Queue {
         Ok(status.and_then(|(s,)| JobStatus::parse(&s)))
     }
 
+    /// How many jobs wait in the queue (the partial index on status makes this cheap).
+    pub async fn queued(&self) -> Result<i64, sqlx::Error> {
+        let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM jobs WHERE status = 'queued'")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(n)
+    }
+
     pub async fn depth(&self) -> Result<(i64, i64), sqlx::Error> {
         sqlx::query_as(
             "SELECT COALESCE(SUM(status = 'queued'), 0), COALESCE(SUM(status = 'running'), 0) FROM jobs \
@@ -451,11 +466,17 @@ impl Queue {
             m.insert(job.id.clone(), stop.clone());
         }
         let delay = self.cfg.profile_delay;
+        let panic_now = self.cfg.panic_seed.is_some_and(|s| s == spec.seed);
         let (done_w, stop_w) = (done.clone(), stop.clone());
         // The calibration is CPU-bound (rayon over profiles): never on a tokio worker thread.
+        // A panic inside it (rayon passes it up to this closure) ends the blocking task with a
+        // JoinError below, never the process.
         let mut task = tokio::task::spawn_blocking(move || {
             let progress = move |d: usize, _total: usize| {
                 done_w.store(d, Ordering::Relaxed);
+                if panic_now && d > 0 {
+                    panic!("RAILWIM_TEST_PANIC_SEED: a panic inside the calibration, as asked");
+                }
                 if !delay.is_zero() && d > 0 {
                     std::thread::sleep(delay);
                 }
@@ -528,11 +549,17 @@ impl Queue {
                     .await;
             }
             Err(e) => {
-                // A panic inside the library: fail the job rather than retry it forever.
-                tracing::error!(job = %job.id, error = %e, "calibration panicked");
+                // A panic inside the library: fail the job rather than retry it forever. The
+                // panic's text is logged; the job says what happened without internals.
+                let what = if e.is_panic() {
+                    "the calibration panicked"
+                } else {
+                    "the calibration task was aborted"
+                };
+                tracing::error!(job = %job.id, error = %e, "{what}");
                 self.fail(
                     &job,
-                    "internal error while computing the calibration".into(),
+                    format!("internal error while computing the calibration: {what} (logged); the job will not be retried"),
                     None,
                 )
                 .await;

@@ -5,6 +5,7 @@
 //! are written down in docs/service.md.
 
 pub mod api;
+pub mod auth;
 pub mod db;
 pub mod error;
 pub mod extract;
@@ -25,6 +26,7 @@ use sqlx::SqlitePool;
 use tokio::sync::Semaphore;
 
 use crate::wim::calibration::Calibration;
+use auth::Auth;
 use error::ApiError;
 use jobs::{Queue, QueueConfig, Workers};
 
@@ -57,6 +59,34 @@ pub struct AppState {
     pub interactive: Arc<rayon::ThreadPool>,
     /// Parsed succeeded calibrations by id (immutable once stored), for fast estimates.
     pub calibrations: Arc<Mutex<HashMap<String, Arc<Calibration>>>>,
+    /// Beyond this many queued calibrations, a new submission is a 429.
+    pub max_queued: usize,
+}
+
+/// Default cap on queued calibrations (`RAILWIM_MAX_QUEUED`).
+pub const DEFAULT_MAX_QUEUED: usize = 100;
+
+/// Everything [`app_with_options`] can be told besides the store and the workers.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub queue: QueueConfig,
+    /// API keys; [`Auth::none`] lets every request through.
+    pub auth: Auth,
+    /// Cap on queued calibrations.
+    pub max_queued: usize,
+}
+
+impl Options {
+    /// Queue timings and the queue cap from the environment, no API keys.
+    pub fn from_env_without_keys() -> Self {
+        Self {
+            queue: QueueConfig::from_env(),
+            auth: Auth::none(),
+            max_queued: env_usize("RAILWIM_MAX_QUEUED")
+                .filter(|n| *n >= 1)
+                .unwrap_or(DEFAULT_MAX_QUEUED),
+        }
+    }
 }
 
 /// A running service's background half: the workers and the store.
@@ -90,12 +120,30 @@ pub async fn app(db_url: &str, workers: usize) -> Result<(Router, ServiceHandle)
     app_with(db_url, workers, QueueConfig::from_env()).await
 }
 
-/// [`app`] with explicit queue timings.
+/// [`app`] with explicit queue timings (no API keys; the queue cap from the environment).
 pub async fn app_with(
     db_url: &str,
     workers: usize,
     cfg: QueueConfig,
 ) -> Result<(Router, ServiceHandle), String> {
+    let opts = Options {
+        queue: cfg,
+        ..Options::from_env_without_keys()
+    };
+    app_with_options(db_url, workers, opts).await
+}
+
+/// [`app`] with everything explicit: queue timings, API keys, the queue cap.
+pub async fn app_with_options(
+    db_url: &str,
+    workers: usize,
+    opts: Options,
+) -> Result<(Router, ServiceHandle), String> {
+    let Options {
+        queue: cfg,
+        auth,
+        max_queued,
+    } = opts;
     let workers = workers.max(1);
     let pool = db::open(db_url).await?;
     let queue = Queue::new(pool.clone(), cfg);
@@ -117,9 +165,10 @@ pub async fn app_with(
                 .map_err(|e| format!("rayon pool: {e}"))?,
         ),
         calibrations: Arc::new(Mutex::new(HashMap::new())),
+        max_queued: max_queued.max(1),
     };
     Ok((
-        router(state),
+        router(state, Arc::new(auth)),
         ServiceHandle {
             pool,
             queue,
@@ -141,7 +190,7 @@ async fn timeout(req: Request, next: Next) -> Response {
     }
 }
 
-fn router(state: AppState) -> Router {
+fn router(state: AppState, auth: Arc<Auth>) -> Router {
     use axum::routing::{get as g, post};
     let api = Router::new()
         .route("/health", g(routes::health))
@@ -173,6 +222,8 @@ fn router(state: AppState) -> Router {
             state.clone(),
             extract::content_length_guard,
         ))
+        // Outside the body guard: an unauthenticated client learns nothing but 401.
+        .layer(middleware::from_fn_with_state(auth, auth::require_key))
         .layer(middleware::from_fn(error::problem_safety_net))
         .layer(middleware::from_fn(timeout))
         .layer(tower_http::trace::TraceLayer::new_for_http())
@@ -236,12 +287,34 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
         .thread_name("railwim")
         .build()
         .map_err(|e| format!("tokio runtime: {e}"))?;
+    let auth = Auth::from_env()?;
     rt.block_on(async move {
-        let (router, handle) = app(&config.db_url, config.workers).await?;
-        let listener = tokio::net::TcpListener::bind(&config.addr)
+        // Refuse an open server on a network before touching the store.
+        let addrs: Vec<std::net::SocketAddr> = tokio::net::lookup_host(&config.addr)
+            .await
+            .map_err(|e| format!("--addr {}: {e}", config.addr))?
+            .collect();
+        if !auth.is_enabled() && addrs.iter().any(|a| !a.ip().is_loopback()) {
+            return Err(format!(
+                "--addr {}: refusing to listen beyond loopback without API keys; set RAILWIM_API_KEYS or RAILWIM_API_KEYS_FILE (docs/service.md), or listen on 127.0.0.1",
+                config.addr
+            ));
+        }
+        let keys = auth.len();
+        let opts = Options {
+            auth,
+            ..Options::from_env_without_keys()
+        };
+        let (router, handle) = app_with_options(&config.db_url, config.workers, opts).await?;
+        let listener = tokio::net::TcpListener::bind(&addrs[..])
             .await
             .map_err(|e| format!("--addr {}: {e}", config.addr))?;
         let local = listener.local_addr().map_err(|e| e.to_string())?;
+        if keys == 0 {
+            tracing::warn!(addr = %local, "no API keys configured: serving unauthenticated, on loopback only");
+        } else {
+            tracing::info!(keys, "API keys required (read for GET, write for POST and DELETE)");
+        }
         tracing::info!(addr = %local, db = %config.db_url, workers = config.workers, "railwim serving");
         let stopper = handle.workers.stopper();
         let served = axum::serve(listener, router)

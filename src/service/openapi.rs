@@ -4,7 +4,11 @@
 
 use serde_json::{Value, json};
 use utoipa::OpenApi;
+use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::Operation;
+use utoipa::openapi::security::{
+    ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
+};
 use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, RefOr, ResponseBuilder};
 
 use super::api::*;
@@ -78,6 +82,10 @@ enum Fault {
     NotJson,
     Internal,
     Unavailable,
+    Unauthorized,
+    Forbidden,
+    QueueFull,
+    Storage,
 }
 
 impl Fault {
@@ -90,7 +98,23 @@ impl Fault {
             Self::TooLarge => 413,
             Self::NotJson => 415,
             Self::Internal => 500,
-            Self::Unavailable => 503,
+            Self::Unavailable | Self::Storage => 503,
+            Self::Unauthorized => 401,
+            Self::Forbidden => 403,
+            Self::QueueFull => 429,
+        }
+    }
+
+    /// Headers the response carries besides Content-Type.
+    fn headers(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Self::Unauthorized => &[(
+                "WWW-Authenticate",
+                "`Bearer realm=\"railwim\"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`)",
+            )],
+            Self::QueueFull => &[("Retry-After", "Seconds to wait before submitting again")],
+            Self::Storage => &[("Retry-After", "Seconds to wait before trying again")],
+            _ => &[],
         }
     }
 
@@ -203,6 +227,46 @@ impl Fault {
                     None,
                 ),
             ),
+            Self::Unauthorized => (
+                "No API key, or one that is not configured (only when the server has keys)",
+                p(
+                    "unauthorized",
+                    "Unauthorized",
+                    401,
+                    "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                    None,
+                ),
+            ),
+            Self::Forbidden => (
+                "The API key has the `read` scope; this operation needs `write`",
+                p(
+                    "forbidden",
+                    "Forbidden",
+                    403,
+                    "this API key has the read scope; POST needs write",
+                    None,
+                ),
+            ),
+            Self::QueueFull => (
+                "Too many calibrations are queued (`RAILWIM_MAX_QUEUED`, default 100); retry after `Retry-After` seconds",
+                p(
+                    "queue-full",
+                    "Too many queued calibrations",
+                    429,
+                    "100 calibrations are already queued; retry later",
+                    None,
+                ),
+            ),
+            Self::Storage => (
+                "The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later",
+                p(
+                    "storage-unavailable",
+                    "Storage unavailable",
+                    503,
+                    "the service's store cannot be written (disk full); retry later",
+                    None,
+                ),
+            ),
             Self::Internal => (
                 "A fault of the service (its store failed); never the answer to bad input",
                 p(
@@ -220,21 +284,73 @@ impl Fault {
 /// Which errors each operation can answer.
 fn errors_of(op: &str) -> &'static [Fault] {
     use Fault::*;
-    const BODY: &[Fault] = &[Malformed, Invalid, TooLarge, NotJson, Internal];
+    const BODY: &[Fault] = &[
+        Malformed,
+        Invalid,
+        TooLarge,
+        NotJson,
+        Unauthorized,
+        Forbidden,
+        Internal,
+        Storage,
+    ];
     match op {
         "health" => &[Unavailable],
-        "list_track_classes" => &[Internal],
-        "list_vehicles" | "list_calibrations" | "list_estimates" => &[BadParam, Internal],
-        "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
-            &[NotFound, Internal]
+        "list_track_classes" => &[Unauthorized, Internal, Storage],
+        "list_vehicles" | "list_calibrations" | "list_estimates" => {
+            &[BadParam, Unauthorized, Internal, Storage]
         }
-        "cancel_calibration" => &[NotFound, Conflict, Internal],
+        "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
+            &[NotFound, Unauthorized, Internal, Storage]
+        }
+        "cancel_calibration" => &[
+            NotFound,
+            Conflict,
+            Unauthorized,
+            Forbidden,
+            Internal,
+            Storage,
+        ],
         "create_estimate" => &[
-            Malformed, Invalid, NotFound, Conflict, TooLarge, NotJson, Internal,
+            Malformed,
+            Invalid,
+            NotFound,
+            Conflict,
+            TooLarge,
+            NotJson,
+            Unauthorized,
+            Forbidden,
+            Internal,
+            Storage,
+        ],
+        "create_calibration" => &[
+            Malformed,
+            Invalid,
+            TooLarge,
+            NotJson,
+            Unauthorized,
+            Forbidden,
+            QueueFull,
+            Internal,
+            Storage,
         ],
         _ => BODY,
     }
 }
+
+/// The scope an operation needs, `None` for open ones.
+fn scope_of(op: &str, method: &HttpMethod) -> Option<&'static str> {
+    match (op, method) {
+        ("health", _) => None,
+        (_, HttpMethod::Get) => Some("read"),
+        _ => Some("write"),
+    }
+}
+
+const AUTH_USAGE: &str = "Access: when the server is configured with API keys (`RAILWIM_API_KEYS`, \
+`RAILWIM_API_KEYS_FILE`), every operation but `/health` needs one, sent as `Authorization: Bearer <key>` \
+(or `X-API-Key: <key>`): `GET`s need the `read` or `write` scope, `POST` and `DELETE` need `write`. \
+Without keys the server listens on loopback only and asks for none.";
 
 /// A calibration result as the service returns it (a real 5-profile run).
 fn calibration_example() -> Value {
@@ -341,19 +457,48 @@ pub fn document() -> utoipa::openapi::OpenApi {
     let mut doc = ApiDoc::openapi();
     // Description and licence come from Cargo.toml, so the two never disagree.
     doc.info.version = env!("CARGO_PKG_VERSION").to_string();
-    doc.info.description = Some(format!("{}\n\n{USAGE}", env!("CARGO_PKG_DESCRIPTION")));
     let mut license = utoipa::openapi::License::new(env!("CARGO_PKG_LICENSE"));
     license.identifier = Some(env!("CARGO_PKG_LICENSE").to_string());
     doc.info.license = Some(license);
+    doc.info.description = Some(format!(
+        "{}\n\n{USAGE}\n\n{AUTH_USAGE}",
+        env!("CARGO_PKG_DESCRIPTION")
+    ));
+    if let Some(components) = doc.components.as_mut() {
+        components.add_security_scheme(
+            "bearer",
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .description(Some(
+                        "An API key with the `read` or `write` scope: `Authorization: Bearer <key>`",
+                    ))
+                    .build(),
+            ),
+        );
+        components.add_security_scheme(
+            "api_key",
+            SecurityScheme::ApiKey(ApiKey::Header(ApiKeyValue::with_description(
+                "X-API-Key",
+                "The same API key in the `X-API-Key` header instead",
+            ))),
+        );
+    }
     for item in doc.paths.paths.values_mut() {
         let ops = [
             (HttpMethod::Get, item.get.as_mut()),
             (HttpMethod::Post, item.post.as_mut()),
             (HttpMethod::Delete, item.delete.as_mut()),
         ];
-        for (_, op) in ops {
+        for (method, op) in ops {
             let Some(op) = op else { continue };
             let name = op.operation_id.clone().unwrap_or_default();
+            if let Some(scope) = scope_of(&name, &method) {
+                op.security = Some(vec![
+                    SecurityRequirement::new("bearer", [scope]),
+                    SecurityRequirement::new("api_key", [scope]),
+                ]);
+            }
             for (status, example) in success_examples(&name) {
                 set_example(op, status, example);
             }
@@ -363,10 +508,29 @@ pub fn document() -> utoipa::openapi::OpenApi {
                     .schema(Some(Ref::from_schema_name("Problem")))
                     .example(Some(example))
                     .build();
-                let response = ResponseBuilder::new()
+                let mut response = ResponseBuilder::new()
                     .description(description)
-                    .content("application/problem+json", content)
-                    .build();
+                    .content("application/problem+json", content);
+                for (h, d) in e.headers() {
+                    let schema = if *h == "Retry-After" {
+                        utoipa::openapi::ObjectBuilder::new()
+                            .schema_type(utoipa::openapi::schema::Type::Integer)
+                            .minimum(Some(0))
+                            .build()
+                    } else {
+                        utoipa::openapi::ObjectBuilder::new()
+                            .schema_type(utoipa::openapi::schema::Type::String)
+                            .build()
+                    };
+                    response = response.header(
+                        *h,
+                        HeaderBuilder::new()
+                            .schema(Some(schema))
+                            .description(Some(*d))
+                            .build(),
+                    );
+                }
+                let response = response.build();
                 op.responses
                     .responses
                     .insert(e.status().to_string(), response.into());

@@ -326,6 +326,11 @@ pub async fn create_calibration(
     if let Some((id, status)) = s.queue.live_job(&hash).await? {
         return answer(StatusCode::OK, id, status);
     }
+    // A soft cap (concurrent submissions may pass it by a few): the queue's length bounds how
+    // far behind the workers can fall and how much a client can make the service owe.
+    if s.queue.queued().await? >= s.max_queued as i64 {
+        return Err(ApiError::queue_full(s.max_queued));
+    }
     let (n2, v2) = (norm.clone(), vehicle.clone());
     let pool = s.interactive.clone();
     blocking(move || pool.install(|| validate_calibration(&n2, v2))).await??;
