@@ -1,7 +1,10 @@
 # railwim service image. Build from the repository root:
 #   docker build -f docker/Dockerfile -t railwim .
-#   docker run -p 8080:8080 -v railwim-data:/data railwim
-# The database lives in the /data volume; the server listens on 0.0.0.0:8080 inside.
+#   docker run -p 8080:8080 -v railwim-data:/data -e RAILWIM_API_KEYS='write:KEY,read:KEY2' railwim
+# The database lives in the /data volume; the server listens on 0.0.0.0:8080 inside, and so
+# refuses to start without API keys: give RAILWIM_API_KEYS (scope:key or scope:sha256:HEX,
+# comma-separated) or RAILWIM_API_KEYS_FILE (a mounted file, one `scope key` per line).
+# /health stays open, so the HEALTHCHECK below needs no key.
 
 # ---- build -------------------------------------------------------------------------------------
 FROM rust:1.95-slim-trixie AS build

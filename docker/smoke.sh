@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Container smoke test without a Docker engine: builds a statically linked railwim, puts it in a
 # FROM scratch image with podman, runs it, and checks /health through the published port, then
-# that SIGTERM (`podman stop`) ends it cleanly (exit 0).
+# that SIGTERM (`podman stop`) ends it cleanly (exit 0). The container listens on 0.0.0.0, so it is
+# given an API key (it refuses to start without one); /health needs none.
 #
 #   docker/smoke.sh            # needs podman and runc (Debian: apt-get install podman runc)
 #
@@ -56,6 +57,7 @@ say "running it on 127.0.0.1:$PORT"
 "${PODMAN[@]}" run -d --name "$NAME" \
   --ulimit nofile=1024:1024 --ulimit nproc=1024:1024 \
   --mount type=tmpfs,destination=/data,tmpfs-mode=1777 \
+  -e RAILWIM_API_KEYS="write:smoke-$$-$RANDOM-0123456789abcdef" \
   -p "127.0.0.1:$PORT:8080" "$IMAGE" >/dev/null
 
 # GET /health with bash's /dev/tcp (no curl needed); prints the response.
