@@ -8,6 +8,7 @@
 # Prints a markdown table: requests/s, p50, p99, non-2xx, and the server's peak RSS (VmHWM of
 # /proc/<pid>/status, cumulative over the runs). Exits non-zero on any non-2xx answer or socket
 # error, or if the server dies. Installs wrk with apt-get when it is missing (needs root or sudo).
+# LOAD_AUTH=1 runs the server with an API key and sends it on every request.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . ci/lib.sh
@@ -24,16 +25,25 @@ fi
 
 ci_setup_tmp
 trap ci_cleanup EXIT
+auth_hdr=()
+if [ "${LOAD_AUTH:-0}" = 1 ]; then   # the server with an API key, every request carrying it
+  RAILWIM_CI_KEY=$(python3 -c 'import secrets; print(secrets.token_hex(24))')
+  export RAILWIM_CI_KEY RAILWIM_API_KEYS="write:$RAILWIM_CI_KEY"
+  auth_hdr=(-H "Authorization: Bearer $RAILWIM_CI_KEY")
+fi
 ci_build
 ci_start_server
 
 ci_log "prepare: a calibration (50 profiles), a simulation, its readings passage"
 python3 - "$BASE_URL" "$RAILWIM_CI_TMP" <<'PY'
-import json, sys, time, urllib.request
+import json, os, sys, time, urllib.request
 base, tmp = sys.argv[1], sys.argv[2]
+headers = {"Content-Type": "application/json"}
+if os.environ.get("RAILWIM_CI_KEY"):
+    headers["Authorization"] = "Bearer " + os.environ["RAILWIM_CI_KEY"]
 def call(method, path, body=None):
     req = urllib.request.Request(base + path, method=method, data=None if body is None else json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"})
+                                 headers=headers)
     with urllib.request.urlopen(req, timeout=120) as r:
         return json.loads(r.read())
 cal = call("POST", "/v1/calibrations", {"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 50, "seed": 1})
@@ -67,9 +77,14 @@ local reqs = {}
 local n = 0
 function init(args)
   local json = { ["Content-Type"] = "application/json" }
+  local auth = nil
+  if wrk.headers["Authorization"] then
+    auth = { ["Authorization"] = wrk.headers["Authorization"] }
+    json["Authorization"] = wrk.headers["Authorization"]
+  end
   local mix = { "/health", "/health", "/health", "/v1/track-classes", "/v1/track-classes", "/v1/track-classes",
                 "/v1/estimates/$EST_ID", "/v1/estimates/$EST_ID" }
-  for _, p in ipairs(mix) do reqs[#reqs + 1] = wrk.format("GET", p) end
+  for _, p in ipairs(mix) do reqs[#reqs + 1] = wrk.format("GET", p, auth) end
   reqs[#reqs + 1] = wrk.format("POST", "/v1/estimates", json, body)
   reqs[#reqs + 1] = wrk.format("POST", "/v1/estimates", json, body)
 end
@@ -88,7 +103,7 @@ wal_mib() {
 }
 rss_kib() { awk -v k="$1:" '$1 == k { print $2 }' "/proc/$SERVER_PID/status"; }
 echo
-echo "wrk $THREADS thread(s), $CONNS connections, ${DURATION}s per run, server pid $SERVER_PID on $(nproc) cores"
+echo "wrk $THREADS thread(s), $CONNS connections, ${DURATION}s per run, server pid $SERVER_PID on $(nproc) cores, API key: ${LOAD_AUTH:-0}"
 echo
 echo "| run | requests | req/s | p50 | p99 | non-2xx | errors | peak RSS (VmHWM) | WAL file after |"
 echo "|---|---:|---:|---:|---:|---:|---:|---:|---:|"
@@ -97,9 +112,9 @@ run() { # run LABEL PATH [LUA]
   local label=$1 path=$2 lua=${3:-} out
   out="$RAILWIM_CI_TMP/wrk-$(echo "$label" | tr -c 'a-z0-9' '_').txt"
   if [ -n "$lua" ]; then
-    wrk -t"$THREADS" -c"$CONNS" -d"${DURATION}s" --latency --timeout 10s -s "$lua" "$BASE_URL$path" >"$out" 2>&1
+    wrk -t"$THREADS" -c"$CONNS" -d"${DURATION}s" --latency --timeout 10s "${auth_hdr[@]}" -s "$lua" "$BASE_URL$path" >"$out" 2>&1
   else
-    wrk -t"$THREADS" -c"$CONNS" -d"${DURATION}s" --latency --timeout 10s "$BASE_URL$path" >"$out" 2>&1
+    wrk -t"$THREADS" -c"$CONNS" -d"${DURATION}s" --latency --timeout 10s "${auth_hdr[@]}" "$BASE_URL$path" >"$out" 2>&1
   fi
   local rps p50 p99 total non2xx errs
   rps=$(awk '/^Requests\/sec:/ { print $2 }' "$out")

@@ -14,7 +14,8 @@
 # Run from anywhere (it changes to the repository root). See docs/ci.md.
 # Environment: ST_MAX_EXAMPLES, ST_MAX_TIME, ST_SEED (default 1, reproducible; "random" for a new
 #   one), ST_PHASES, ST_WORKERS (default 1), ST_CHECKS (default the six above; "all" adds
-#   positive_data_acceptance and the rest), plus ci/lib.sh's variables.
+#   positive_data_acceptance and the rest), ST_AUTH=1 (the server with an API key, sent on every
+#   request, plus the ignored_auth check), plus ci/lib.sh's variables.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . ci/lib.sh
@@ -30,6 +31,15 @@ CHECKS=${ST_CHECKS:-not_a_server_error,status_code_conformance,response_schema_c
 
 ci_setup_tmp
 trap ci_cleanup EXIT
+auth_args=()
+if [ "${ST_AUTH:-0}" = 1 ]; then
+  # The server as an operator runs it: one write key (it also reads), every request carries it,
+  # and ignored_auth checks that requests without it are refused.
+  RAILWIM_CI_KEY=$(python3 -c 'import secrets; print(secrets.token_hex(24))')
+  export RAILWIM_CI_KEY RAILWIM_API_KEYS="write:$RAILWIM_CI_KEY"
+  auth_args=(-H "Authorization: Bearer $RAILWIM_CI_KEY")
+  CHECKS="$CHECKS,ignored_auth"
+fi
 ci_venv "schemathesis==$SCHEMATHESIS_VERSION"
 ci_build
 # One calibration worker, so queued fuzz calibrations leave a core for the requests themselves.
@@ -62,7 +72,7 @@ timeout --kill-after=10 "$MAX_TIME" "$VENV/bin/schemathesis" --no-color --config
   --generation-database none \
   --suppress-health-check too_slow,filter_too_much \
   --report junit,ndjson --report-dir "$REPORT_DIR" \
-  "${seed_args[@]}" 2>&1 | tee "$RAILWIM_CI_TMP/schemathesis.out"
+  "${seed_args[@]}" "${auth_args[@]}" 2>&1 | tee "$RAILWIM_CI_TMP/schemathesis.out"
 rc=${PIPESTATUS[0]}
 set -e
 

@@ -6,6 +6,7 @@ Plain urllib on purpose: this is set-up, not a test of the document (ci/client_r
 """
 
 import json
+import os
 import sys
 import time
 import urllib.request
@@ -15,8 +16,10 @@ BASE = sys.argv[1].rstrip("/")
 
 def call(method, path, body=None):
     data = None if body is None else json.dumps(body).encode()
-    req = urllib.request.Request(BASE + path, data=data, method=method,
-                                 headers={"Content-Type": "application/json"})
+    headers = {"Content-Type": "application/json"}
+    if os.environ.get("RAILWIM_CI_KEY"):  # ST_AUTH=1: the server wants a key
+        headers["Authorization"] = "Bearer " + os.environ["RAILWIM_CI_KEY"]
+    req = urllib.request.Request(BASE + path, data=data, method=method, headers=headers)
     with urllib.request.urlopen(req, timeout=60) as resp:
         return resp.status, json.loads(resp.read())
 
