@@ -4,7 +4,8 @@
 //!   `Retry-After`, and the service recovers when the condition goes away. Root ignores file
 //!   permissions, so the conditions are SQLite's own: `PRAGMA max_page_count` at the current size
 //!   (SQLITE_FULL, "database or disk is full") and `PRAGMA query_only` (SQLITE_READONLY), set on
-//!   every connection of the service's pool;
+//!   every connection of the service's pool; and a real SQLITE_BUSY (a second connection holding
+//!   the write lock) maps to 503 too, while a constraint violation stays a 500;
 //! - a panic inside a calibration fails that job with a message and the server keeps serving
 //!   (the real binary, `RAILWIM_TEST_PANIC_SEED`);
 //! - SIGKILL at seeded random moments during a stream of concurrent submissions loses no
@@ -628,4 +629,66 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
     );
     assert_eq!(survived, ROUNDS);
     server.kill();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn busy_and_read_only_errors_map_to_503_others_to_500() {
+    use railwim::service::error::{ApiError, transient_storage_cause};
+    use sqlx::ConnectOptions;
+    use sqlx::sqlite::SqliteConnectOptions;
+    use std::str::FromStr;
+
+    let dir = tempfile::tempdir().expect("temp dir");
+    let url = format!("sqlite://{}", dir.path().join("busy.db").display());
+    let opts = SqliteConnectOptions::from_str(&url)
+        .unwrap()
+        .create_if_missing(true)
+        .busy_timeout(Duration::ZERO);
+    let mut holder = opts.connect().await.unwrap();
+    sqlx::query("CREATE TABLE t (x INTEGER UNIQUE)")
+        .execute(&mut holder)
+        .await
+        .unwrap();
+    sqlx::query("BEGIN EXCLUSIVE")
+        .execute(&mut holder)
+        .await
+        .unwrap();
+    let mut other = opts.connect().await.unwrap();
+    // SQLITE_BUSY: another connection holds the write lock past the busy timeout.
+    let busy = sqlx::query("INSERT INTO t VALUES (1)")
+        .execute(&mut other)
+        .await
+        .unwrap_err();
+    assert_eq!(transient_storage_cause(&busy), Some("busy"), "{busy}");
+    let e = ApiError::from(busy);
+    assert_eq!(e.status, StatusCode::SERVICE_UNAVAILABLE);
+    assert!(e.retry_after.is_some());
+    sqlx::query("COMMIT").execute(&mut holder).await.unwrap();
+    // SQLITE_READONLY.
+    sqlx::query("PRAGMA query_only = ON")
+        .execute(&mut other)
+        .await
+        .unwrap();
+    let ro = sqlx::query("INSERT INTO t VALUES (2)")
+        .execute(&mut other)
+        .await
+        .unwrap_err();
+    assert_eq!(transient_storage_cause(&ro), Some("read-only"), "{ro}");
+    sqlx::query("PRAGMA query_only = OFF")
+        .execute(&mut other)
+        .await
+        .unwrap();
+    // A constraint is the service's own fault: 500, no Retry-After.
+    sqlx::query("INSERT INTO t VALUES (3)")
+        .execute(&mut other)
+        .await
+        .unwrap();
+    let dup = sqlx::query("INSERT INTO t VALUES (3)")
+        .execute(&mut other)
+        .await
+        .unwrap_err();
+    assert_eq!(transient_storage_cause(&dup), None, "{dup}");
+    let e = ApiError::from(dup);
+    assert_eq!(e.status, StatusCode::INTERNAL_SERVER_ERROR);
+    assert!(e.retry_after.is_none());
 }
