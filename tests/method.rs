@@ -475,3 +475,43 @@ fn pulses_are_found_in_a_long_quiet_record() {
     assert!((e.speed_mps / 40.0 - 1.0).abs() < 0.01);
     assert!(e.warnings.is_empty(), "{:?}", e.warnings);
 }
+
+#[test]
+fn absurd_passages_are_refused_not_overflowed() {
+    // Found by schemathesis: without bounds these overflowed the interval to ±inf (JSON null).
+    let cal = paper_calibration();
+    let huge_noise = EstimateOptions {
+        noise_n: Some(1.377e308),
+        ..EstimateOptions::default()
+    };
+    assert_eq!(
+        estimate(&cal, &paper_passage(), huge_noise)
+            .unwrap_err()
+            .field,
+        "noise_n"
+    );
+    for (readings, masses, field) in [
+        (
+            vec![vec![1.7e308; 6]],
+            vec![1711.0],
+            "passage.pair_readings_n[0][0]",
+        ),
+        (
+            vec![vec![129_006.0; 6]],
+            vec![1e160],
+            "passage.unsprung_mass_kg[0]",
+        ),
+    ] {
+        let p = PassageInput::Readings(ReadingsPassage {
+            speed_mps: 40.0,
+            pair_readings_n: readings,
+            unsprung_mass_kg: Some(masses),
+        });
+        assert_eq!(
+            estimate(&cal, &p, EstimateOptions::default())
+                .unwrap_err()
+                .field,
+            field
+        );
+    }
+}

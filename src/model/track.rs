@@ -165,33 +165,69 @@ pub fn vesic_foundation(g_pa: f64, rho: f64, nu: f64, b_m: f64, ei: f64) -> (f64
 
 /// The track as a user describes it (INTERFACE.md "Track"). Any field left out takes the paper's
 /// value; a layer given as `null` is absent and the rail rests on the next layer present.
+// Field-level serde defaults (not a container default): utoipa would otherwise print each
+// layer's default object into the `oneOf [layer, null]` of its property, which generated clients
+// (openapi-python-client) refuse; the defaults are stated in the descriptions instead.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(default, deny_unknown_fields)]
+#[serde(deny_unknown_fields)]
 pub struct TrackInput {
-    /// Number of rails the one beam stands for.
-    #[schema(example = 2)]
+    /// Number of rails the one beam stands for, 1 to 4 (default 2).
+    #[serde(default = "default_rails")]
+    #[schema(example = 2, minimum = 1, maximum = 4, default = 2)]
     pub rails: u32,
+    /// Per rail; default UIC60 (MODEL.md §1).
+    #[serde(default)]
     pub rail: RailInput,
-    #[schema(example = 0.6)]
+    /// Sleeper spacing d (m), default 0.6.
+    #[serde(default = "default_sleeper_spacing")]
+    #[schema(example = 0.6, default = 0.6)]
     pub sleeper_spacing_m: f64,
+    /// Railpads; omitted: the paper's (2.0e8 N/m, 3.0e4 N s/m per rail seat); null: none.
+    #[serde(default = "default_railpad")]
     #[schema(nullable)]
     pub railpad: Option<RailpadInput>,
+    /// Sleepers; omitted: 315 kg each; null: none.
+    #[serde(default = "default_sleeper")]
     #[schema(nullable)]
     pub sleeper: Option<SleeperInput>,
+    /// Ballast; omitted: MODEL.md §1's (E 1.3e8 Pa, ρ 1550, h 0.35 m, w 2.5 m, η 0.06); null: none.
+    #[serde(default = "default_ballast")]
     #[schema(nullable)]
     pub ballast: Option<BallastInput>,
+    /// Foundation; default Vesić's k_f and ρ c_s B for the paper's ground.
+    #[serde(default)]
     pub foundation: FoundationInput,
+}
+
+fn default_rails() -> u32 {
+    2
+}
+
+fn default_sleeper_spacing() -> f64 {
+    0.6
+}
+
+fn default_railpad() -> Option<RailpadInput> {
+    Some(RailpadInput::default())
+}
+
+fn default_sleeper() -> Option<SleeperInput> {
+    Some(SleeperInput::default())
+}
+
+fn default_ballast() -> Option<BallastInput> {
+    Some(BallastInput::default())
 }
 
 impl Default for TrackInput {
     fn default() -> Self {
         Self {
-            rails: 2,
+            rails: default_rails(),
             rail: RailInput::default(),
-            sleeper_spacing_m: 0.6,
-            railpad: Some(RailpadInput::default()),
-            sleeper: Some(SleeperInput::default()),
-            ballast: Some(BallastInput::default()),
+            sleeper_spacing_m: default_sleeper_spacing(),
+            railpad: default_railpad(),
+            sleeper: default_sleeper(),
+            ballast: default_ballast(),
             foundation: FoundationInput::default(),
         }
     }

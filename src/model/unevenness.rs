@@ -109,7 +109,7 @@ pub struct HarmonicInput {
 pub enum ProfileInput {
     /// A synthetic FRA profile of a class (1..8) from a seed.
     Synthetic {
-        #[schema(example = 7)]
+        #[schema(example = 7, minimum = 1, maximum = 8)]
         track_class: u8,
         #[serde(default)]
         #[schema(example = 1)]
@@ -130,7 +130,10 @@ pub enum ProfileInput {
         max_wavelength_m: Option<f64>,
     },
     /// Harmonics given exactly (single-harmonic checks).
-    Harmonics { harmonics: Vec<HarmonicInput> },
+    Harmonics {
+        #[schema(min_items = 1, max_items = 2000)]
+        harmonics: Vec<HarmonicInput>,
+    },
 }
 
 /// The deterministic part of a synthetic class: wavenumbers and amplitudes. The receptances of a

@@ -9,6 +9,14 @@ use super::signals::read_signals;
 use super::simulation::Signals;
 use crate::model::{InvalidInput, require_non_negative};
 
+/// Physical bounds on what a passage may claim: readings within ±1e8 N (10,000 t), unsprung
+/// masses up to 1e5 kg, speeds up to 1000 m/s, gauge noise up to 1e6 N. Beyond them the
+/// arithmetic of an interval can overflow, and no wayside site measures such a thing.
+pub const MAX_READING_N: f64 = 1e8;
+pub const MAX_UNSPRUNG_MASS_KG: f64 = 1e5;
+pub const MAX_SPEED_MPS: f64 = 1000.0;
+pub const MAX_NOISE_N: f64 = 1e6;
+
 /// Standard gravity, for the EN 15528 limits in tonnes.
 pub const GRAVITY_MPS2: f64 = 9.80665;
 
@@ -250,10 +258,12 @@ struct Measured {
 fn measure(passage: &PassageInput) -> Result<Measured, InvalidInput> {
     match passage {
         PassageInput::Readings(p) => {
-            if !p.speed_mps.is_finite() || p.speed_mps <= 0.0 {
+            if !p.speed_mps.is_finite() || p.speed_mps <= 0.0 || p.speed_mps > MAX_SPEED_MPS {
                 return Err(InvalidInput::new(
                     "passage.speed_mps",
-                    "must be a finite number greater than 0",
+                    format!(
+                        "must be a finite number greater than 0 and at most {MAX_SPEED_MPS} m/s"
+                    ),
                 ));
             }
             if p.pair_readings_n.is_empty() || p.pair_readings_n.len() > 64 {
@@ -269,10 +279,13 @@ fn measure(passage: &PassageInput) -> Result<Measured, InvalidInput> {
                         "must hold 1 to 64 readings",
                     ));
                 }
-                if let Some(i) = r.iter().position(|v| !v.is_finite()) {
+                if let Some(i) = r
+                    .iter()
+                    .position(|v| !v.is_finite() || v.abs() > MAX_READING_N)
+                {
                     return Err(InvalidInput::new(
                         format!("passage.pair_readings_n[{j}][{i}]"),
-                        "must be a finite number",
+                        format!("must be a finite number within ±{MAX_READING_N:e} N"),
                     ));
                 }
             }
@@ -356,6 +369,12 @@ pub fn estimate(
     }
     if let Some(s) = opts.noise_n {
         require_non_negative("noise_n", s)?;
+        if s > MAX_NOISE_N {
+            return Err(InvalidInput::new(
+                "noise_n",
+                format!("must be at most {MAX_NOISE_N:e} N"),
+            ));
+        }
     }
     let z = normal_quantile(0.5 * (1.0 + c));
     let m = measure(passage)?;
@@ -381,10 +400,13 @@ pub fn estimate(
     };
     let m_r: Vec<f64> = match &m.unsprung_mass_kg {
         Some(v) if v.len() == na => {
-            if let Some(i) = v.iter().position(|x| !x.is_finite() || *x <= 0.0) {
+            if let Some(i) = v
+                .iter()
+                .position(|x| !x.is_finite() || *x <= 0.0 || *x > MAX_UNSPRUNG_MASS_KG)
+            {
                 return Err(InvalidInput::new(
                     format!("passage.unsprung_mass_kg[{i}]"),
-                    "must be greater than 0",
+                    format!("must be greater than 0 and at most {MAX_UNSPRUNG_MASS_KG:e} kg"),
                 ));
             }
             v.clone()
@@ -530,6 +552,16 @@ pub fn estimate(
             }
         }
     };
+    let numbers = axles
+        .iter()
+        .flat_map(|a| [a.measured_n, a.estimate_n, a.min_n, a.max_n])
+        .chain([vehicle.estimate_n, vehicle.min_n, vehicle.max_n]);
+    if numbers.into_iter().any(|x| !x.is_finite()) {
+        return Err(InvalidInput::new(
+            "passage",
+            "gives an interval that is not a finite number: check the readings and masses",
+        ));
+    }
     Ok(Estimate {
         estimator: opts.estimator,
         confidence: c,

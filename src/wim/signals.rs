@@ -151,10 +151,14 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
                 format!("must hold 16 to {MAX_SAMPLES_PER_PAIR} samples"),
             ));
         }
-        if let Some(i) = pair.load_n.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = pair
+            .load_n
+            .iter()
+            .position(|v| !v.is_finite() || v.abs() > 1e8)
+        {
             return Err(InvalidInput::new(
                 format!("passage.pairs[{p}].load_n[{i}]"),
-                "must be a finite number",
+                "must be a finite number within ±1e8 N",
             ));
         }
         if p > 0 && pair.x_m <= signals.pairs[p - 1].x_m {
