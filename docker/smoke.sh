@@ -18,6 +18,8 @@ IMAGE="localhost/railwim-smoke:latest"
 NAME="railwim-smoke-$$"
 TARGET="x86_64-unknown-linux-gnu"
 PODMAN=(podman --runtime runc)
+# The container listens on 0.0.0.0, so it needs an API key: a throw-away one.
+KEY="smoke-$$-$RANDOM-0123456789abcdef"
 
 say() { printf 'smoke: %s\n' "$*" >&2; }
 
@@ -57,16 +59,21 @@ say "running it on 127.0.0.1:$PORT"
 "${PODMAN[@]}" run -d --name "$NAME" \
   --ulimit nofile=1024:1024 --ulimit nproc=1024:1024 \
   --mount type=tmpfs,destination=/data,tmpfs-mode=1777 \
-  -e RAILWIM_API_KEYS="write:smoke-$$-$RANDOM-0123456789abcdef" \
+  -e RAILWIM_API_KEYS="write:$KEY" \
   -p "127.0.0.1:$PORT:8080" "$IMAGE" >/dev/null
 
-# GET /health with bash's /dev/tcp (no curl needed); prints the response.
-get_health() {
+# GET PATH [KEY] with bash's /dev/tcp (no curl needed); prints the response.
+get_path() {
   exec 3<>"/dev/tcp/127.0.0.1/$PORT" || return 1
-  printf 'GET /health HTTP/1.0\r\nHost: localhost\r\n\r\n' >&3
+  if [[ -n "${2:-}" ]]; then
+    printf 'GET %s HTTP/1.0\r\nHost: localhost\r\nAuthorization: Bearer %s\r\n\r\n' "$1" "$2" >&3
+  else
+    printf 'GET %s HTTP/1.0\r\nHost: localhost\r\n\r\n' "$1" >&3
+  fi
   timeout 5 cat <&3
   exec 3<&-
 }
+get_health() { get_path /health; }
 
 ok=""
 for _ in $(seq 1 60); do
@@ -82,6 +89,19 @@ if [[ -z "$ok" ]]; then
   exit 1
 fi
 say "healthy: $(tail -n 1 <<<"$resp")"
+
+# /health is open; the API asks for the key.
+resp="$(get_path /v1/track-classes || true)"
+if ! grep -q '^HTTP/1.[01] 401' <<<"$resp"; then
+  say "GET /v1/track-classes without a key was not refused with 401"
+  exit 1
+fi
+resp="$(get_path /v1/track-classes "$KEY" || true)"
+if ! grep -q '^HTTP/1.[01] 200' <<<"$resp"; then
+  say "GET /v1/track-classes with the key was not answered 200"
+  exit 1
+fi
+say "API key required beyond /health: ok"
 
 say "stopping it with SIGTERM"
 "${PODMAN[@]}" stop -t 15 "$NAME" >/dev/null
