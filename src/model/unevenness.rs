@@ -73,13 +73,15 @@ pub fn band_std(a: f64, k_min: f64, k_max: f64) -> f64 {
     (s * h / 3.0).sqrt()
 }
 
-/// σ of a class over the 1–30 m band.
+/// σ of a class over the 1–30 m band (integrated once per process: the service lists it on
+/// every `GET /v1/track-classes`).
 pub fn class_std(class: u8) -> Result<f64, InvalidInput> {
-    Ok(band_std(
-        class_a(class)?,
-        2.0 * PI / MAX_WAVELENGTH_M,
-        2.0 * PI / MIN_WAVELENGTH_M,
-    ))
+    static STD: std::sync::OnceLock<[f64; 8]> = std::sync::OnceLock::new();
+    class_a(class)?;
+    let table = STD.get_or_init(|| {
+        CLASS_A.map(|a| band_std(a, 2.0 * PI / MAX_WAVELENGTH_M, 2.0 * PI / MIN_WAVELENGTH_M))
+    });
+    Ok(table[usize::from(class) - 1])
 }
 
 /// One harmonic of a profile: a cos(k x + φ).
