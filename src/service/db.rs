@@ -12,6 +12,9 @@ use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, S
 /// so a wait this long means something is wrong rather than busy.
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// How often the WAL is checkpointed and truncated (besides SQLite's automatic checkpoints).
+pub const CHECKPOINT_EVERY: Duration = Duration::from_secs(10);
+
 /// Opens (creating if missing) and migrates the database at a sqlx SQLite URL.
 pub async fn open(db_url: &str) -> Result<SqlitePool, String> {
     let opts = SqliteConnectOptions::from_str(db_url)
@@ -24,6 +27,8 @@ pub async fn open(db_url: &str) -> Result<SqlitePool, String> {
         // last commits), at a fraction of FULL's fsyncs.
         .synchronous(SqliteSynchronous::Normal)
         .busy_timeout(BUSY_TIMEOUT)
+        // After a checkpoint, SQLite truncates a WAL larger than this (64 MiB).
+        .pragma("journal_size_limit", "67108864")
         .foreign_keys(true);
     // An in-memory database is private to its connection: one connection, kept open, or each
     // pooled connection would see an empty database of its own.

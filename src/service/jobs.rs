@@ -588,11 +588,23 @@ impl Workers {
         let (q, mut rx) = (queue.clone(), rx.clone());
         tasks.push(tokio::spawn(async move {
             let mut tick = tokio::time::interval(q.cfg.sweep);
+            let mut last_checkpoint = std::time::Instant::now();
             loop {
                 tokio::select! {
                     _ = tick.tick() => {
                         if let Err(e) = q.sweep().await {
                             tracing::warn!(error = %e, "lease sweep failed");
+                        }
+                        // Concurrent readers keep SQLite's automatic checkpoints from ever
+                        // resetting the WAL, which then grows under sustained write load
+                        // (measured: ~1 GiB in 10 s of estimates from 8 clients). A periodic
+                        // TRUNCATE checkpoint resets it once the load lets it (seconds after a
+                        // burst; not during one — docs/service.md).
+                        if last_checkpoint.elapsed() >= crate::service::db::CHECKPOINT_EVERY {
+                            last_checkpoint = std::time::Instant::now();
+                            if let Err(e) = sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)").execute(&q.pool).await {
+                                tracing::warn!(error = %e, "WAL checkpoint failed");
+                            }
                         }
                     }
                     _ = rx.changed() => break,
