@@ -2,6 +2,8 @@
 //! the library's numerics.
 #![allow(dead_code)]
 
+pub mod http;
+
 use num_complex::Complex64 as C;
 
 /// All roots of the polynomial Σ c[i] zⁱ (c[last] ≠ 0) by Aberth–Ehrlich iteration, polished.
