@@ -1,11 +1,14 @@
 //! The REST service end to end, in-process: the router driven with `tower::ServiceExt::oneshot`
 //! over a real SQLite file in a temp dir, with real workers running the calibrations.
 
+mod common;
+
 use std::time::{Duration, Instant};
 
 use axum::Router;
 use axum::body::Body;
 use axum::http::{HeaderMap, Method, Request, StatusCode, header};
+use common::svc::{json_body, oneshot};
 use railwim::service::jobs::QueueConfig;
 use railwim::service::{ServiceHandle, app_with, openapi_json};
 use serde_json::{Value, json};
@@ -49,22 +52,8 @@ impl Svc {
         uri: &str,
         body: Option<Value>,
     ) -> (StatusCode, HeaderMap, Value) {
-        let mut b = Request::builder().method(method).uri(uri);
-        let body = match body {
-            Some(v) => {
-                b = b.header(header::CONTENT_TYPE, "application/json");
-                Body::from(v.to_string())
-            }
-            None => Body::empty(),
-        };
-        let (status, headers, bytes) = self.raw(b.body(body).expect("request")).await;
-        let v = if bytes.is_empty() {
-            Value::Null
-        } else {
-            serde_json::from_slice(&bytes)
-                .unwrap_or_else(|e| panic!("{uri}: not JSON ({e}): {bytes:?}"))
-        };
-        (status, headers, v)
+        let (status, headers, bytes) = oneshot(&self.router, method.as_str(), uri, &[], body).await;
+        (status, headers, json_body(uri, &bytes))
     }
 
     async fn get(&self, uri: &str) -> (StatusCode, Value) {

@@ -4,18 +4,19 @@
 //! refused with a one-line error; keys (in clear or as SHA-256, from the variable or a file) →
 //! it listens anywhere and asks for them.
 
+mod common;
+
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use axum::Router;
-use axum::body::Body;
-use axum::http::{HeaderMap, Request, StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
+use common::svc::oneshot;
 use railwim::service::auth::Auth;
 use railwim::service::{Options, ServiceHandle, app_with_options};
 use serde_json::{Value, json};
-use tower::ServiceExt;
 
 const READ_KEY: &str = "reader-0123456789abcdef";
 const WRITE_KEY: &str = "writer-0123456789abcdef";
@@ -52,26 +53,8 @@ impl Svc {
         auth: Option<(&str, &str)>,
         body: Option<Value>,
     ) -> (StatusCode, HeaderMap, Vec<u8>) {
-        let mut b = Request::builder().method(method).uri(uri);
-        if let Some((h, v)) = auth {
-            b = b.header(h, v);
-        }
-        let body = match body {
-            Some(v) => {
-                b = b.header(header::CONTENT_TYPE, "application/json");
-                Body::from(v.to_string())
-            }
-            None => Body::empty(),
-        };
-        let res = self
-            .router
-            .clone()
-            .oneshot(b.body(body).unwrap())
-            .await
-            .unwrap();
-        let (parts, body) = res.into_parts();
-        let bytes = axum::body::to_bytes(body, usize::MAX).await.unwrap();
-        (parts.status, parts.headers, bytes.to_vec())
+        let headers: Vec<(&str, &str)> = auth.into_iter().collect();
+        oneshot(&self.router, method, uri, &headers, body).await
     }
 }
 

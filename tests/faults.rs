@@ -15,21 +15,17 @@
 mod common;
 
 use std::collections::HashMap;
-use std::net::SocketAddr;
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use axum::Router;
-use axum::body::Body;
-use axum::http::{HeaderMap, Method, Request, StatusCode, header};
-use common::http::{free_addr, http};
+use axum::http::{HeaderMap, Method, StatusCode, header};
+use common::http::{Server, http};
+use common::svc::{json_body, oneshot};
 use railwim::service::jobs::QueueConfig;
 use railwim::service::{Options, ServiceHandle, app_with_options};
 use serde_json::{Value, json};
-use tower::ServiceExt;
 
 // ---------------------------------------------------------------------------------------------
 // In-process service
@@ -66,28 +62,8 @@ impl Svc {
         uri: &str,
         body: Option<Value>,
     ) -> (StatusCode, HeaderMap, Value) {
-        let mut b = Request::builder().method(method).uri(uri);
-        let body = match body {
-            Some(v) => {
-                b = b.header(header::CONTENT_TYPE, "application/json");
-                Body::from(v.to_string())
-            }
-            None => Body::empty(),
-        };
-        let res = self
-            .router
-            .clone()
-            .oneshot(b.body(body).expect("request"))
-            .await
-            .expect("infallible");
-        let (parts, body) = res.into_parts();
-        let bytes = axum::body::to_bytes(body, usize::MAX).await.expect("body");
-        let v = if bytes.is_empty() {
-            Value::Null
-        } else {
-            serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{uri}: not JSON ({e})"))
-        };
-        (parts.status, parts.headers, v)
+        let (status, headers, bytes) = oneshot(&self.router, method.as_str(), uri, &[], body).await;
+        (status, headers, json_body(uri, &bytes))
     }
 
     /// Runs `sql` on every connection of the service's pool: all of them are taken out at once,
@@ -283,81 +259,6 @@ async fn queue_cap_is_429_with_retry_after() {
 // ---------------------------------------------------------------------------------------------
 // The real binary
 // ---------------------------------------------------------------------------------------------
-
-struct Server {
-    child: Child,
-    addr: SocketAddr,
-}
-
-impl Server {
-    /// Starts the binary on `db` and waits until /health answers.
-    fn start(db: &Path, workers: usize, env: &[(&str, &str)], log: &Path) -> Server {
-        let addr = free_addr();
-        let log = std::fs::File::create(log).expect("log file");
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railwim"));
-        cmd.args(["serve", "--db", &format!("sqlite://{}", db.display())])
-            .args([
-                "--addr",
-                &addr.to_string(),
-                "--workers",
-                &workers.to_string(),
-            ])
-            .env_remove("RAILWIM_API_KEYS")
-            .env_remove("RAILWIM_API_KEYS_FILE")
-            // A short lease so that a killed server's jobs are re-queued quickly after a restart.
-            .env("RAILWIM_LEASE_MS", "1500")
-            .env("RAILWIM_SHUTDOWN_GRACE_MS", "300")
-            .stdout(Stdio::null())
-            .stderr(log);
-        for (k, v) in env {
-            cmd.env(k, v);
-        }
-        let child = cmd.spawn().expect("spawn railwim serve");
-        let s = Server { child, addr };
-        let t0 = Instant::now();
-        while http(addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "the server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        s
-    }
-
-    fn get(&self, path: &str) -> (u16, Value) {
-        http(self.addr, "GET", path, None).expect("GET")
-    }
-
-    fn post(&self, path: &str, body: Value) -> (u16, Value) {
-        http(self.addr, "POST", path, Some(&body)).expect("POST")
-    }
-
-    fn wait_status(&self, id: &str, states: &[&str], timeout: Duration) -> Value {
-        let t0 = Instant::now();
-        loop {
-            let (s, j) = self.get(&format!("/v1/calibrations/{id}"));
-            assert_eq!(s, 200, "{j}");
-            if states.contains(&j["status"].as_str().unwrap_or("")) {
-                return j;
-            }
-            assert!(t0.elapsed() < timeout, "{id} stuck: {j}");
-            std::thread::sleep(Duration::from_millis(30));
-        }
-    }
-
-    fn kill(mut self) {
-        self.child.kill().expect("SIGKILL");
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 fn calibration(seed: u64, profiles: u32) -> Value {
     json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 25.0, "profiles": profiles, "seed": seed})

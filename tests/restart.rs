@@ -4,95 +4,17 @@
 
 mod common;
 
-use std::net::SocketAddr;
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::http::{free_addr, http};
+use common::http::Server;
 use serde_json::{Value, json};
 
-struct Server {
-    child: Child,
-    addr: SocketAddr,
-}
-
-impl Server {
-    /// Starts the binary on `db` and waits until /health answers.
-    fn start(db: &Path, workers: usize, profile_delay_ms: u64, log: &Path) -> Server {
-        let addr = free_addr();
-        let log = std::fs::File::create(log).expect("log file");
-        let child = Command::new(env!("CARGO_BIN_EXE_railwim"))
-            .args(["serve", "--db", &format!("sqlite://{}", db.display())])
-            .args([
-                "--addr",
-                &addr.to_string(),
-                "--workers",
-                &workers.to_string(),
-            ])
-            .env(
-                "RAILWIM_TEST_PROFILE_DELAY_MS",
-                profile_delay_ms.to_string(),
-            )
-            // A short lease so that a killed server's job is re-queued quickly after the restart.
-            .env("RAILWIM_LEASE_MS", "1500")
-            .env("RAILWIM_SHUTDOWN_GRACE_MS", "300")
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .expect("spawn railwim serve");
-        let s = Server { child, addr };
-        let t0 = Instant::now();
-        while http(addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "the server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        s
-    }
-
-    fn get(&self, path: &str) -> Value {
-        let (s, v) = http(self.addr, "GET", path, None).expect("GET");
-        assert_eq!(s, 200, "GET {path}: {v}");
-        v
-    }
-
-    fn post(&self, path: &str, body: Value) -> (u16, Value) {
-        http(self.addr, "POST", path, Some(&body)).expect("POST")
-    }
-
-    fn job(&self, id: &str) -> Value {
-        self.get(&format!("/v1/calibrations/{id}"))
-    }
-
-    fn wait_all_succeeded(&self, ids: &[String], timeout: Duration) {
-        let t0 = Instant::now();
-        for id in ids {
-            loop {
-                let j = self.job(id);
-                match j["status"].as_str() {
-                    Some("succeeded") => break,
-                    Some("failed") | Some("cancelled") => panic!("{id} ended {j}"),
-                    _ => {}
-                }
-                assert!(t0.elapsed() < timeout, "{id} never finished: {j}");
-                std::thread::sleep(Duration::from_millis(50));
-            }
-        }
-    }
-
-    fn kill(mut self) {
-        self.child.kill().expect("SIGKILL");
-        let _ = self.child.wait();
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+/// Waits until every job has succeeded (a failed or cancelled one fails the test).
+fn wait_all_succeeded(server: &Server, ids: &[String], timeout: Duration) {
+    for id in ids {
+        let j = server.wait_status(id, &["succeeded", "failed", "cancelled"], timeout);
+        assert_eq!(j["status"], "succeeded", "{id} ended {j}");
     }
 }
 
@@ -108,7 +30,7 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
 
     // One worker, 30 ms per profile on two rayon threads: six 80-profile jobs of about a second
     // each, so the kill lands mid-stream with jobs succeeded, one running, and the rest queued.
-    let first = Server::start(&db, 1, 30, &log);
+    let first = Server::start(&db, 1, &[("RAILWIM_TEST_PROFILE_DELAY_MS", "30")], &log);
     let mut ids = Vec::new();
     for seed in 0..6 {
         let (s, v) = first.post("/v1/calibrations", calibration(seed, 80));
@@ -159,9 +81,14 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
     // Either way every acknowledged job must reach succeeded after the restart.)
     first.kill();
 
-    let second = Server::start(&db, 1, 5, &dir.path().join("second.log"));
+    let second = Server::start(
+        &db,
+        1,
+        &[("RAILWIM_TEST_PROFILE_DELAY_MS", "5")],
+        &dir.path().join("second.log"),
+    );
     // Every acknowledged job reaches succeeded; the one killed mid-run was taken up again.
-    second.wait_all_succeeded(&ids, Duration::from_secs(120));
+    wait_all_succeeded(&second, &ids, Duration::from_secs(120));
     let again = second.job(&running_id);
     assert!(again["attempts"].as_i64().unwrap() >= 2, "{again}");
     assert_eq!(again["progress"], json!({"done": 80, "total": 80}));
@@ -172,14 +99,14 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
         assert_eq!(after["finished_at"], before["finished_at"]);
     }
     assert_eq!(
-        second.get(&format!("/v1/simulations/{}", sim["id"].as_str().unwrap())),
+        second.get_ok(&format!("/v1/simulations/{}", sim["id"].as_str().unwrap())),
         sim
     );
     assert_eq!(
-        second.get(&format!("/v1/estimates/{}", est["id"].as_str().unwrap())),
+        second.get_ok(&format!("/v1/estimates/{}", est["id"].as_str().unwrap())),
         est
     );
-    let health = second.get("/health");
+    let health = second.get_ok("/health");
     assert_eq!(health["queue"], json!({"queued": 0, "running": 0}));
     second.kill();
 }
@@ -190,7 +117,7 @@ fn sigterm_requeues_the_running_job_and_exits_cleanly() {
     let db = dir.path().join("term.db");
     let log = dir.path().join("term.log");
     // 400 profiles at 20 ms each on two rayon threads: seconds, far beyond the 300 ms grace.
-    let mut server = Server::start(&db, 1, 20, &log);
+    let mut server = Server::start(&db, 1, &[("RAILWIM_TEST_PROFILE_DELAY_MS", "20")], &log);
     let (s, v) = server.post("/v1/calibrations", calibration(42, 400));
     assert_eq!(s, 202, "{v}");
     let id = v["id"].as_str().unwrap().to_string();
@@ -221,8 +148,13 @@ fn sigterm_requeues_the_running_job_and_exits_cleanly() {
     assert!(log_text.contains("re-queued"), "{log_text}");
 
     // Restarted without the slowdown, the job runs again and finishes.
-    let second = Server::start(&db, 1, 0, &dir.path().join("term2.log"));
-    second.wait_all_succeeded(std::slice::from_ref(&id), Duration::from_secs(120));
+    let second = Server::start(
+        &db,
+        1,
+        &[("RAILWIM_TEST_PROFILE_DELAY_MS", "0")],
+        &dir.path().join("term2.log"),
+    );
+    wait_all_succeeded(&second, std::slice::from_ref(&id), Duration::from_secs(120));
     assert_eq!(second.job(&id)["attempts"], 2);
     second.kill();
 }

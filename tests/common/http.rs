@@ -2,7 +2,9 @@
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::time::Duration;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -71,4 +73,92 @@ pub fn http(
 pub fn free_addr() -> SocketAddr {
     let l = TcpListener::bind("127.0.0.1:0").expect("bind");
     l.local_addr().expect("addr")
+}
+
+/// `railwim serve` run as a child process on a test database.
+pub struct Server {
+    pub child: Child,
+    pub addr: SocketAddr,
+}
+
+impl Server {
+    /// Starts the binary on `db` and waits until /health answers.
+    pub fn start(db: &Path, workers: usize, env: &[(&str, &str)], log: &Path) -> Server {
+        let addr = free_addr();
+        let log = std::fs::File::create(log).expect("log file");
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_railwim"));
+        cmd.args(["serve", "--db", &format!("sqlite://{}", db.display())])
+            .args([
+                "--addr",
+                &addr.to_string(),
+                "--workers",
+                &workers.to_string(),
+            ])
+            .env_remove("RAILWIM_API_KEYS")
+            .env_remove("RAILWIM_API_KEYS_FILE")
+            // A short lease so that a killed server's jobs are re-queued quickly after a restart.
+            .env("RAILWIM_LEASE_MS", "1500")
+            .env("RAILWIM_SHUTDOWN_GRACE_MS", "300")
+            .stdout(Stdio::null())
+            .stderr(log);
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let child = cmd.spawn().expect("spawn railwim serve");
+        let s = Server { child, addr };
+        let t0 = Instant::now();
+        while http(addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "the server did not come up"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        s
+    }
+
+    pub fn get(&self, path: &str) -> (u16, Value) {
+        http(self.addr, "GET", path, None).expect("GET")
+    }
+
+    /// GET that must answer 200.
+    pub fn get_ok(&self, path: &str) -> Value {
+        let (s, v) = self.get(path);
+        assert_eq!(s, 200, "GET {path}: {v}");
+        v
+    }
+
+    /// A calibration job as `GET /v1/calibrations/{id}` answers it.
+    pub fn job(&self, id: &str) -> Value {
+        self.get_ok(&format!("/v1/calibrations/{id}"))
+    }
+
+    pub fn post(&self, path: &str, body: Value) -> (u16, Value) {
+        http(self.addr, "POST", path, Some(&body)).expect("POST")
+    }
+
+    pub fn wait_status(&self, id: &str, states: &[&str], timeout: Duration) -> Value {
+        let t0 = Instant::now();
+        loop {
+            let (s, j) = self.get(&format!("/v1/calibrations/{id}"));
+            assert_eq!(s, 200, "{j}");
+            if states.contains(&j["status"].as_str().unwrap_or("")) {
+                return j;
+            }
+            assert!(t0.elapsed() < timeout, "{id} stuck: {j}");
+            std::thread::sleep(Duration::from_millis(30));
+        }
+    }
+
+    pub fn kill(mut self) {
+        self.child.kill().expect("SIGKILL");
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
