@@ -38,6 +38,70 @@ pub const HARMONIC_SPACING_RAD_M: f64 = 2.0 * PI / 240.0;
 /// measured profile of L metres has about L harmonics in the 1–30 m band, so this admits 2 km.
 pub const MAX_HARMONICS: usize = 2000;
 
+/// The random streams' generator, recorded in every calibration and simulation result: a seed
+/// means the same profile and the same gauge noise only for the same generator. ChaCha8 keyed by
+/// (seed, stream) for uniforms; normal deviates by `rand_distr`'s `StandardNormal` on that stream.
+pub const GENERATOR: &str = "chacha8-rand_distr0.6";
+
+/// An FRA track class (docs/model.md §4): 1 (worst) to 6 from Table 3, 7 (the paper's), 8 (smooth,
+/// no unevenness). Parsed once at the boundary; everything past it takes a `TrackClass`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "i64", into = "u8")]
+pub struct TrackClass(u8);
+
+impl TrackClass {
+    /// The lowest (worst) class.
+    pub const MIN: u8 = 1;
+    /// The highest class (smooth: A = 0).
+    pub const MAX: u8 = 8;
+
+    /// `class` checked against [`TrackClass::MIN`]..=[`TrackClass::MAX`], the error naming `field`.
+    pub fn parse(field: &str, class: i64) -> Result<Self, InvalidInput> {
+        Self::try_from(class).map_err(|m| InvalidInput::new(field, m))
+    }
+
+    /// Every class, worst first.
+    pub fn all() -> impl Iterator<Item = Self> {
+        (Self::MIN..=Self::MAX).map(Self)
+    }
+
+    pub fn get(self) -> u8 {
+        self.0
+    }
+
+    /// A of Eq. 4 (m³/rad).
+    pub fn a(self) -> f64 {
+        CLASS_A[usize::from(self.0 - Self::MIN)]
+    }
+}
+
+impl TryFrom<i64> for TrackClass {
+    type Error = String;
+
+    fn try_from(class: i64) -> Result<Self, String> {
+        match u8::try_from(class) {
+            Ok(c) if (Self::MIN..=Self::MAX).contains(&c) => Ok(Self(c)),
+            _ => Err(format!(
+                "must be {} to {} (got {class})",
+                Self::MIN,
+                Self::MAX
+            )),
+        }
+    }
+}
+
+impl From<TrackClass> for u8 {
+    fn from(c: TrackClass) -> u8 {
+        c.0
+    }
+}
+
+impl std::fmt::Display for TrackClass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
 /// One-sided PSD S(k) = 1e-7 A k3² (k² + k2²) / (k⁴ (k² + k3²)) (m²/(rad/m)), Eq. 4 as printed.
 pub fn psd(k: f64, a: f64) -> f64 {
     let k2 = k * k;
