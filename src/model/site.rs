@@ -182,6 +182,23 @@ impl ReadingModel {
 /// neglects it (measured, docs/numerics.md).
 pub const INERTIA_REACH_M: f64 = 15.0;
 
+/// The logger sample rates accepted, synthetic or measured (Hz): below 100 Hz a 0.25 m gap at
+/// 40 m/s holds less than one sample; above 100 kHz a record is mostly memory.
+pub const MIN_SAMPLE_RATE_HZ: f64 = 100.0;
+pub const MAX_SAMPLE_RATE_HZ: f64 = 100_000.0;
+
+/// The one check of a sample rate, naming `field`.
+pub fn check_sample_rate(field: &str, rate_hz: f64) -> Result<f64, InvalidInput> {
+    let r = require_positive(field, rate_hz)?;
+    if !(MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&r) {
+        return Err(InvalidInput::new(
+            field,
+            format!("must be {MIN_SAMPLE_RATE_HZ} to {MAX_SAMPLE_RATE_HZ} Hz (got {r})"),
+        ));
+    }
+    Ok(r)
+}
+
 /// Options of a synthetic pair-signal record.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SignalOptions {
@@ -193,13 +210,7 @@ pub struct SignalOptions {
 
 impl SignalOptions {
     pub fn validate(&self) -> Result<(), InvalidInput> {
-        let r = require_positive("sample_rate_hz", self.sample_rate_hz)?;
-        if !(100.0..=100_000.0).contains(&r) {
-            return Err(InvalidInput::new(
-                "sample_rate_hz",
-                "must be 100 to 100,000 Hz",
-            ));
-        }
+        check_sample_rate("sample_rate_hz", self.sample_rate_hz)?;
         let n = require_non_negative("noise_n", self.noise_n)?;
         if n > 1e6 {
             return Err(InvalidInput::new("noise_n", "must be at most 1e6 N"));

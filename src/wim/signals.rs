@@ -4,7 +4,8 @@
 //! pulse). Pairs that are dead, noisy or saturated are left out with a warning.
 
 use super::simulation::Signals;
-use crate::model::{InvalidInput, require_positive};
+use crate::model::site::check_sample_rate;
+use crate::model::InvalidInput;
 
 /// The most samples per pair an uploaded record may hold.
 pub const MAX_SAMPLES_PER_PAIR: usize = 2_000_000;
@@ -124,13 +125,7 @@ fn analyse_pair(load: &[f64], dt: f64, height: f64) -> PairAnalysis {
 
 /// Reads axles, speed and readings out of raw pair signals.
 pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
-    let rate = require_positive("passage.sample_rate_hz", signals.sample_rate_hz)?;
-    if !(100.0..=100_000.0).contains(&rate) {
-        return Err(InvalidInput::new(
-            "passage.sample_rate_hz",
-            "must be 100 to 100,000 Hz",
-        ));
-    }
+    let rate = check_sample_rate("passage.sample_rate_hz", signals.sample_rate_hz)?;
     let dt = 1.0 / rate;
     if signals.pairs.len() < 2 || signals.pairs.len() > 64 {
         return Err(InvalidInput::new(
