@@ -6,7 +6,7 @@
 #
 #   docker/smoke.sh            # needs podman and runc (Debian: apt-get install podman runc)
 #
-# Why these flags (docs/service.md, shared/STACK.md): on these machines crun cannot set rlimits
+# Why these flags (docs/service.md): on these machines crun cannot set rlimits
 # under hybrid cgroups, so podman runs with `--runtime runc` and explicit `--ulimit`s; the musl
 # target is not installable, so the binary is glibc linked statically (+crt-static), built for an
 # explicit --target so that build scripts and proc macros stay dynamic.
