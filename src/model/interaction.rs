@@ -16,6 +16,8 @@ use rayon::prelude::*;
 
 use super::InvalidInput;
 use super::linalg::CMatrix;
+// The speed rule lives with the critical speed; re-exported here, where passages use it.
+pub use super::track::{CRITICAL_SPEED_WARNING_FRACTION, check_speed};
 use super::track::{MovingReceptance, Quantity, SpectralGrid, Track, XiField};
 use super::unevenness::Profile;
 use super::vehicle::LoadedVehicle;
@@ -23,36 +25,6 @@ use super::vehicle::LoadedVehicle;
 /// The longest axle layout a passage models (m): 40 % of the passage grid's period, so that no
 /// axle-to-axle receptance comes near its alias.
 pub const MAX_AXLE_SPAN_M: f64 = 0.4 * SpectralGrid::PASSAGE.length_m;
-
-/// Above this fraction of the critical speed a result carries a warning (MODEL.md §1).
-pub const CRITICAL_SPEED_WARNING_FRACTION: f64 = 0.7;
-
-/// Checks a passage speed against the track: > 0 and below the critical speed. Returns the
-/// warnings that go with an accepted speed.
-pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, InvalidInput> {
-    if !speed_mps.is_finite() || speed_mps <= 0.0 {
-        return Err(InvalidInput::new(
-            "speed_mps",
-            format!("must be a finite number greater than 0 (got {speed_mps})"),
-        ));
-    }
-    let v_cr = track.critical_speed();
-    if speed_mps >= v_cr {
-        return Err(InvalidInput::new(
-            "speed_mps",
-            format!("{speed_mps} m/s is at or above the track's critical speed of {v_cr:.1} m/s"),
-        ));
-    }
-    let mut warnings = Vec::new();
-    if speed_mps > CRITICAL_SPEED_WARNING_FRACTION * v_cr {
-        warnings.push(format!(
-            "speed {speed_mps} m/s is above {:.0} % of the track's critical speed ({v_cr:.1} m/s): \
-             the track response is strongly amplified",
-            CRITICAL_SPEED_WARNING_FRACTION * 100.0
-        ));
-    }
-    Ok(warnings)
-}
 
 /// MODEL.md §5: (A_v + A_r + I/K_h) P̂ = −r̂ with r̂_j = e^{i k s_j} per unit complex amplitude.
 fn solve_contact_forces(
