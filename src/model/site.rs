@@ -199,6 +199,16 @@ pub fn check_sample_rate(field: &str, rate_hz: f64) -> Result<f64, InvalidInput>
     Ok(r)
 }
 
+/// The stream of a record's gauge noise: stream [`NOISE_STREAM`] of the noise seed, apart from the
+/// profiles' streams 0, 1, … of a seed.
+pub const NOISE_STREAM: u64 = u64::MAX;
+
+/// The gauge-noise deviates of a record with `seed` ([`UniformStream::next_normal`], one per
+/// sample, pair after pair).
+pub fn noise_stream(seed: u64) -> UniformStream {
+    UniformStream::new(seed, NOISE_STREAM)
+}
+
 /// Options of a synthetic pair-signal record.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SignalOptions {
@@ -304,7 +314,7 @@ pub fn pair_signals(
         .collect();
 
     let mut load_n = Vec::with_capacity(site.pairs());
-    let mut noise = UniformStream::new(opts.noise_seed, u64::MAX);
+    let mut noise = noise_stream(opts.noise_seed);
     for &xp in &site.pair_x_m {
         let mut sig = vec![0.0; n];
         for (l, &s_l) in s.iter().enumerate() {

@@ -9,6 +9,7 @@ use std::f64::consts::PI;
 
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
 use rustfft::FftPlanner;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -71,7 +72,22 @@ impl TrackClass {
 
     /// A of Eq. 4 (m³/rad).
     pub fn a(self) -> f64 {
-        CLASS_A[usize::from(self.0 - Self::MIN)]
+        CLASS_A[self.index()]
+    }
+
+    /// σ of the class over the 1–30 m band, √∫S dk (integrated once per process: the service
+    /// lists it on every `GET /v1/track-classes`).
+    pub fn std_m(self) -> f64 {
+        static STD: std::sync::OnceLock<[f64; CLASS_A.len()]> = std::sync::OnceLock::new();
+        let table = STD.get_or_init(|| {
+            CLASS_A.map(|a| band_std(a, 2.0 * PI / MAX_WAVELENGTH_M, 2.0 * PI / MIN_WAVELENGTH_M))
+        });
+        table[self.index()]
+    }
+
+    /// The class's row in [`CLASS_A`].
+    fn index(self) -> usize {
+        usize::from(self.0 - Self::MIN)
     }
 }
 
@@ -108,16 +124,10 @@ pub fn psd(k: f64, a: f64) -> f64 {
     1e-7 * a * K3 * K3 * (k2 + K2 * K2) / (k2 * k2 * (k2 + K3 * K3))
 }
 
-/// A of a track class 1..8.
+/// A of a track class given as a number, checked by [`TrackClass`] (the error names
+/// `track_class`).
 pub fn class_a(class: u8) -> Result<f64, InvalidInput> {
-    if (1..=8).contains(&class) {
-        Ok(CLASS_A[usize::from(class) - 1])
-    } else {
-        Err(InvalidInput::new(
-            "track_class",
-            format!("must be 1 to 8 (got {class})"),
-        ))
-    }
+    Ok(TrackClass::parse("track_class", i64::from(class))?.a())
 }
 
 /// The standard deviation of r over the band [k_min, k_max]: √∫S dk, by composite Simpson on a
@@ -137,15 +147,9 @@ pub fn band_std(a: f64, k_min: f64, k_max: f64) -> f64 {
     (s * h / 3.0).sqrt()
 }
 
-/// σ of a class over the 1–30 m band (integrated once per process: the service lists it on
-/// every `GET /v1/track-classes`).
+/// σ of a track class given as a number over the 1–30 m band ([`TrackClass::std_m`]).
 pub fn class_std(class: u8) -> Result<f64, InvalidInput> {
-    static STD: std::sync::OnceLock<[f64; 8]> = std::sync::OnceLock::new();
-    class_a(class)?;
-    let table = STD.get_or_init(|| {
-        CLASS_A.map(|a| band_std(a, 2.0 * PI / MAX_WAVELENGTH_M, 2.0 * PI / MIN_WAVELENGTH_M))
-    });
-    Ok(table[usize::from(class) - 1])
+    Ok(TrackClass::parse("track_class", i64::from(class))?.std_m())
 }
 
 /// One harmonic of a profile: a cos(k x + φ).
@@ -211,9 +215,17 @@ pub struct Spectrum {
 }
 
 impl Spectrum {
-    /// The FRA spectrum of `class` on the midpoint grid of the 1–30 m band.
+    /// The FRA spectrum of a track class given as a number, checked by [`TrackClass`].
     pub fn fra(class: u8) -> Result<Self, InvalidInput> {
-        let a = class_a(class)?;
+        Ok(Self::of_class(TrackClass::parse(
+            "track_class",
+            i64::from(class),
+        )?))
+    }
+
+    /// The FRA spectrum of `class` on the midpoint grid of the 1–30 m band.
+    pub fn of_class(class: TrackClass) -> Self {
+        let a = class.a();
         let (k_min, k_max) = (2.0 * PI / MAX_WAVELENGTH_M, 2.0 * PI / MIN_WAVELENGTH_M);
         let n = ((k_max - k_min) / HARMONIC_SPACING_RAD_M).round() as usize;
         let dk = (k_max - k_min) / n as f64;
@@ -222,10 +234,10 @@ impl Spectrum {
             .iter()
             .map(|&k| (2.0 * psd(k, a) * dk).sqrt())
             .collect();
-        Ok(Self {
+        Self {
             wavenumbers,
             amplitudes,
-        })
+        }
     }
 
     /// A realisation: the phases of profile `index` of `seed`.
@@ -247,8 +259,9 @@ impl Spectrum {
     }
 }
 
-/// A seeded stream of uniform deviates on [0, 1): ChaCha8 keyed by `seed`, stream `index`, 53 bits
-/// per value (no floating-point in the generator, so identical on every platform).
+/// A seeded stream of deviates (see [`GENERATOR`]): ChaCha8 keyed by `seed`, stream `index`.
+/// Uniforms take 53 bits of one output (no floating point in the generator, so identical on every
+/// platform); normal deviates are `rand_distr`'s `StandardNormal` (ziggurat) on the same stream.
 pub struct UniformStream(ChaCha8Rng);
 
 impl UniformStream {
@@ -262,11 +275,9 @@ impl UniformStream {
         (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// A standard normal deviate (Box–Muller on two uniforms).
+    /// A standard normal deviate: `rand_distr::StandardNormal` drawn from this stream.
     pub fn next_normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.next_f64();
-        let u2 = self.next_f64();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+        StandardNormal.sample(&mut self.0)
     }
 }
 
@@ -284,8 +295,8 @@ pub struct Profile {
 
 impl Profile {
     /// Profile `index` of `seed` for a class (index 0 is what `simulate --seed` uses).
-    pub fn synthetic(class: u8, seed: u64, index: u64) -> Result<Self, InvalidInput> {
-        Ok(Spectrum::fra(class)?.profile(seed, index))
+    pub fn synthetic(class: TrackClass, seed: u64, index: u64) -> Self {
+        Spectrum::of_class(class).profile(seed, index)
     }
 
     /// r(x), positive downward.
@@ -423,10 +434,11 @@ impl Profile {
     /// Builds the profile a user described.
     pub fn from_input(input: &ProfileInput) -> Result<Self, InvalidInput> {
         match input {
-            ProfileInput::Synthetic { track_class, seed } => {
-                Self::synthetic(*track_class, *seed, 0)
-                    .map_err(|e| InvalidInput::new("profile.track_class", e.message))
-            }
+            ProfileInput::Synthetic { track_class, seed } => Ok(Self::synthetic(
+                TrackClass::parse("profile.track_class", i64::from(*track_class))?,
+                *seed,
+                0,
+            )),
             ProfileInput::Measured {
                 spacing_m,
                 unevenness_m,
@@ -463,13 +475,81 @@ impl Profile {
     }
 }
 
+/// The longest stretch [`sample_profile`] samples (m): about 200 periods of a synthetic profile.
+pub const MAX_SAMPLED_LENGTH_M: f64 = 1e5;
+
+/// The most samples [`sample_profile`] returns (about 160 MB of JSON).
+pub const MAX_PROFILE_SAMPLES: usize = 10_000_000;
+
+/// A synthetic profile sampled on a regular grid, with the samples' statistics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampledProfile {
+    pub track_class: TrackClass,
+    pub seed: u64,
+    /// Sample positions 0, Δx, 2Δx, … ≤ the length (m).
+    pub x_m: Vec<f64>,
+    /// r(x) at those positions, positive downward (m).
+    pub unevenness_m: Vec<f64>,
+    /// The samples' standard deviation about their mean, with n − 1 (0 for one sample) (m).
+    pub std_m: f64,
+    /// σ of the class's PSD over the 1–30 m band, √∫S dk (m).
+    pub psd_std_m: f64,
+}
+
+/// Profile 0 of `seed` for `class`, sampled every `spacing_m` from 0 to `length_m`.
+pub fn sample_profile(
+    class: TrackClass,
+    seed: u64,
+    length_m: f64,
+    spacing_m: f64,
+) -> Result<SampledProfile, InvalidInput> {
+    let length = require_positive("length_m", length_m)?;
+    if length > MAX_SAMPLED_LENGTH_M {
+        return Err(InvalidInput::new(
+            "length_m",
+            format!("must be at most {MAX_SAMPLED_LENGTH_M} m (got {length})"),
+        ));
+    }
+    let dx = require_positive("spacing_m", spacing_m)?;
+    // Counted in floating point: a tiny spacing must not overflow the integer count.
+    let count = (length / dx).floor() + 1.0;
+    if count > MAX_PROFILE_SAMPLES as f64 {
+        return Err(InvalidInput::new(
+            "spacing_m",
+            format!("the profile would exceed {MAX_PROFILE_SAMPLES} samples"),
+        ));
+    }
+    let n = count as usize;
+    let profile = Profile::synthetic(class, seed, 0);
+    let x_m: Vec<f64> = (0..n).map(|i| i as f64 * dx).collect();
+    let r: Vec<f64> = x_m.iter().map(|&x| profile.at(x)).collect();
+    let mean = r.iter().sum::<f64>() / n as f64;
+    let std_m = if n > 1 {
+        (r.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    Ok(SampledProfile {
+        track_class: class,
+        seed,
+        x_m,
+        unevenness_m: r,
+        std_m,
+        psd_std_m: class.std_m(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn class(c: i64) -> TrackClass {
+        TrackClass::parse("track_class", c).unwrap()
+    }
+
     #[test]
     fn class_standard_deviations_match_the_model() {
-        // MODEL.md §4: 15.9 mm (class 1), 3.79 mm (class 6), 0.625 mm (class 7) over 1–30 m.
+        // docs/model.md §4: 15.9 mm (class 1), 3.79 mm (class 6), 0.625 mm (class 7) over 1–30 m.
         assert!((class_std(1).unwrap() * 1e3 - 15.9).abs() < 0.05);
         assert!((class_std(6).unwrap() * 1e3 - 3.79).abs() < 0.01);
         assert!((class_std(7).unwrap() * 1e3 - 0.625).abs() < 0.001);
@@ -478,14 +558,35 @@ mod tests {
     }
 
     #[test]
+    fn every_class_check_is_the_track_class_rule() {
+        for c in 0..=10u8 {
+            let rule = TrackClass::try_from(i64::from(c)).is_ok();
+            assert_eq!(class_a(c).is_ok(), rule, "class_a({c})");
+            assert_eq!(class_std(c).is_ok(), rule, "class_std({c})");
+            assert_eq!(Spectrum::fra(c).is_ok(), rule, "Spectrum::fra({c})");
+            let input = ProfileInput::Synthetic {
+                track_class: c,
+                seed: 0,
+            };
+            match Profile::from_input(&input) {
+                Ok(_) => assert!(rule, "ProfileInput class {c}"),
+                Err(e) => {
+                    assert!(!rule, "ProfileInput class {c}");
+                    assert_eq!(e.field, "profile.track_class");
+                }
+            }
+        }
+        assert_eq!(class_a(9).unwrap_err().field, "track_class");
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_profile_and_streams_differ() {
-        let a = Profile::synthetic(3, 42, 0).unwrap();
-        let b = Profile::synthetic(3, 42, 0).unwrap();
-        let c = Profile::synthetic(3, 42, 1).unwrap();
+        let a = Profile::synthetic(class(3), 42, 0);
+        let b = Profile::synthetic(class(3), 42, 0);
+        let c = Profile::synthetic(class(3), 42, 1);
         assert_eq!(a, b);
         assert_ne!(a, c);
-        // The generator's first output is fixed forever: a changed generator is a changed
-        // meaning of every stored seed.
+        // The streams' first values are pinned in tests/golden.rs.
         let phases = random_phases(1, 0, 2);
         assert!(phases.iter().all(|p| (0.0..2.0 * PI).contains(p)));
     }
@@ -503,5 +604,50 @@ mod tests {
         for x in [7.0, 20.3, 55.5] {
             assert!((p.at(x) - 1e-3 * (k * x + phi).cos()).abs() < 1e-9, "x={x}");
         }
+    }
+
+    #[test]
+    fn a_sampled_profile_is_the_profile_at_the_grid_with_its_statistics() {
+        let p = sample_profile(class(7), 3, 10.0, 0.5).unwrap();
+        let truth = Profile::synthetic(class(7), 3, 0);
+        assert_eq!(p.x_m.len(), 21);
+        assert_eq!(p.x_m[20], 10.0);
+        for (x, r) in p.x_m.iter().zip(&p.unevenness_m) {
+            assert_eq!(*r, truth.at(*x));
+        }
+        // Two-pass σ by hand.
+        let n = p.unevenness_m.len() as f64;
+        let m = p.unevenness_m.iter().sum::<f64>() / n;
+        let var = p
+            .unevenness_m
+            .iter()
+            .map(|r| (r - m) * (r - m))
+            .sum::<f64>()
+            / (n - 1.0);
+        assert!((p.std_m - var.sqrt()).abs() < 1e-15);
+        assert_eq!(p.psd_std_m, class_std(7).unwrap());
+        assert_eq!(sample_profile(class(7), 3, 0.3, 0.5).unwrap().std_m, 0.0);
+        let field = |l: f64, dx: f64| sample_profile(class(7), 3, l, dx).unwrap_err().field;
+        assert_eq!(field(MAX_SAMPLED_LENGTH_M * 1.01, 1.0), "length_m");
+        assert_eq!(field(-1.0, 1.0), "length_m");
+        assert_eq!(field(10.0, 0.0), "spacing_m");
+        assert_eq!(field(MAX_SAMPLED_LENGTH_M, 1e-300), "spacing_m");
+    }
+
+    #[test]
+    fn normal_deviates_have_the_standard_normal_moments() {
+        // 10⁵ deviates: mean 0 (σ/√n = 0.0032), variance 1 (√(2/n) = 0.0045), P(|z| < 1) =
+        // 0.6827 (√(p(1−p)/n) = 0.0015), P(|z| < 2) = 0.9545; bounds at four standard errors.
+        let n = 100_000;
+        let mut s = UniformStream::new(11, 3);
+        let z: Vec<f64> = (0..n).map(|_| s.next_normal()).collect();
+        let nf = n as f64;
+        let mean = z.iter().sum::<f64>() / nf;
+        let var = z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (nf - 1.0);
+        let within = |k: f64| z.iter().filter(|v| v.abs() < k).count() as f64 / nf;
+        assert!(mean.abs() < 0.013, "{mean}");
+        assert!((var - 1.0).abs() < 0.018, "{var}");
+        assert!((within(1.0) - 0.6827).abs() < 0.006, "{}", within(1.0));
+        assert!((within(2.0) - 0.9545).abs() < 0.0027, "{}", within(2.0));
     }
 }
