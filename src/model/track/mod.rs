@@ -10,11 +10,13 @@
 //!   the validation into the distributed model ([`Track::from_input`]);
 //! - [`support`]: the layers' dynamic stiffness Z(ω) condensed onto the rail, and H(k, ω);
 //! - [`dispersion`]: the undamped track's free waves and the critical speed;
-//! - [`receptance`]: the moving-frame receptances on a spectral grid ([`MovingReceptance`]).
+//! - [`receptance`]: the moving-frame receptances on a spectral grid ([`MovingReceptance`]);
+//! - [`response`]: the checked `track-response` request (its limits and its result).
 
 pub mod dispersion;
 pub mod input;
 pub mod receptance;
+pub mod response;
 pub mod support;
 
 use std::sync::OnceLock;
@@ -25,6 +27,10 @@ pub use input::{
     vesic_foundation,
 };
 pub use receptance::{MovingReceptance, Quantity, SpectralGrid, XiField};
+pub use response::{
+    MAX_RESPONSE_FREQUENCY_HZ, MAX_RESPONSE_POINTS, MAX_RESPONSE_XI_M, TrackResponse,
+    TrackResponseRequest,
+};
 pub use support::Ballast;
 
 /// The track in distributed form (values per metre of track, both rails in one beam).

@@ -1,0 +1,113 @@
+//! The subcommands of the `railwim` binary, one module each (an `Args` struct and a `run`), and the
+//! helpers they share: reading JSON inputs, printing the one JSON document, the one-line failure,
+//! and parsing library types from their own names (docs/interface.md, command line).
+
+pub mod calibrate;
+pub mod coverage;
+pub mod estimate;
+pub mod names;
+pub mod openapi;
+pub mod profile;
+pub mod serve;
+pub mod simulate;
+pub mod track_response;
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use railwim::model::InvalidInput;
+use railwim::model::site::SiteInput;
+use railwim::model::track::TrackInput;
+use railwim::model::unevenness::TrackClass;
+use railwim::model::vehicle::{PRESETS, VehicleDef};
+use railwim::wim::WimError;
+
+/// A failure, printed as one line on stderr.
+#[derive(Debug)]
+pub struct Failure(pub String);
+
+impl From<InvalidInput> for Failure {
+    fn from(e: InvalidInput) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+impl From<WimError> for Failure {
+    fn from(e: WimError) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+impl Failure {
+    /// The message on one line.
+    pub fn one_line(&self) -> String {
+        self.0.replace('\n', " ")
+    }
+}
+
+/// Prints `value` as the one JSON document on stdout.
+pub fn print<T: Serialize>(value: &T) -> Result<(), Failure> {
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    serde_json::to_writer(&mut out, value)
+        .map_err(|e| Failure(format!("cannot write output: {e}")))?;
+    writeln!(out)
+        .and_then(|_| out.flush())
+        .map_err(|e| Failure(format!("cannot write output: {e}")))
+}
+
+/// Reads a JSON file (or stdin for `-`), naming `field` on failure.
+pub fn read_json<T: DeserializeOwned>(field: &str, path: &str) -> Result<T, Failure> {
+    let text = if path == "-" {
+        let mut s = String::new();
+        std::io::stdin()
+            .read_to_string(&mut s)
+            .map_err(|e| Failure(format!("{field}: cannot read stdin: {e}")))?;
+        s
+    } else {
+        std::fs::read_to_string(path)
+            .map_err(|e| Failure(format!("{field}: cannot read {path}: {e}")))?
+    };
+    serde_json::from_str(&text).map_err(|e| Failure(format!("{field}: invalid {path}: {e}")))
+}
+
+/// The track of `--track FILE`, or the paper's.
+pub fn track_input(path: Option<&str>) -> Result<TrackInput, Failure> {
+    path.map_or_else(|| Ok(TrackInput::default()), |p| read_json("track", p))
+}
+
+/// The site of `--site FILE`, or the default layout.
+pub fn site_input(path: Option<&str>) -> Result<SiteInput, Failure> {
+    path.map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))
+}
+
+/// A preset name, or a path to a vehicle JSON file (docs/model.md §2 form), or `-` for stdin.
+pub fn vehicle(name: &str) -> Result<VehicleDef, Failure> {
+    if let Some(v) = VehicleDef::preset(name) {
+        return Ok(v);
+    }
+    if Path::new(name).is_file() || name == "-" {
+        let v: VehicleDef = read_json("vehicle", name)?;
+        v.validate().map_err(|e| e.within("vehicle"))?;
+        return Ok(v);
+    }
+    Err(Failure(format!(
+        "vehicle: unknown vehicle '{name}' (presets: {}; or a path to a vehicle JSON file)",
+        PRESETS.join(", ")
+    )))
+}
+
+/// clap's parser of `--class`: an integer checked by [`TrackClass`]'s rule.
+pub fn track_class(s: &str) -> Result<TrackClass, String> {
+    let c: i64 = s.trim().parse().map_err(|_| {
+        format!(
+            "must be an integer {} to {}",
+            TrackClass::MIN,
+            TrackClass::MAX
+        )
+    })?;
+    TrackClass::try_from(c)
+}
