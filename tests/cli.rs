@@ -532,3 +532,208 @@ fn bad_input_is_one_line_naming_the_field() {
             .is_array()
     );
 }
+
+/// The compact help of `railwim <args> -h`: the entries of one section (`Commands:` or
+/// `Options:`), each as (name or flags, its text on the same line).
+fn help_section(args: &[&str], section: &str) -> Vec<(String, String)> {
+    let out = railwim(args);
+    assert!(out.status.success(), "{args:?}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    text.lines()
+        .skip_while(|l| l.trim() != section)
+        .skip(1)
+        .take_while(|l| l.starts_with(' '))
+        .map(|l| match l.trim().split_once("  ") {
+            Some((name, help)) => (name.to_string(), help.trim().to_string()),
+            None => (l.trim().to_string(), String::new()),
+        })
+        .collect()
+}
+
+#[test]
+fn help_alone_is_enough_to_use_every_subcommand() {
+    // docs/interface.md's flags, per subcommand.
+    let flags: [(&str, &[&str]); 8] = [
+        (
+            "track-response",
+            &["--speed", "--frequency-hz", "--xi", "--track"],
+        ),
+        (
+            "profile",
+            &["--class", "--seed", "--length-m", "--spacing-m"],
+        ),
+        (
+            "simulate",
+            &[
+                "--vehicle",
+                "--speed",
+                "--class",
+                "--seed",
+                "--profile",
+                "--axle-loads-n",
+                "--wheel-loads-n",
+                "--site",
+                "--track",
+                "--sample-rate-hz",
+                "--noise-n",
+                "--noise-seed",
+            ],
+        ),
+        (
+            "calibrate",
+            &[
+                "--vehicle",
+                "--class",
+                "--speed",
+                "--profiles",
+                "--seed",
+                "--method",
+                "--axle-loads-n",
+                "--site",
+                "--track",
+            ],
+        ),
+        (
+            "estimate",
+            &[
+                "--calibration",
+                "--passage",
+                "--estimator",
+                "--confidence",
+                "--noise-n",
+                "--line-category",
+            ],
+        ),
+        (
+            "coverage",
+            &[
+                "--vehicle",
+                "--class",
+                "--speed",
+                "--trials",
+                "--method",
+                "--load-range",
+                "--noise-n",
+                "--confidence",
+            ],
+        ),
+        ("serve", &["--db", "--addr", "--workers"]),
+        ("openapi", &[]),
+    ];
+    let commands = help_section(&["-h"], "Commands:");
+    let listed: Vec<&str> = commands
+        .iter()
+        .map(|(n, _)| n.as_str())
+        .filter(|n| *n != "help")
+        .collect();
+    assert_eq!(listed, flags.map(|(c, _)| c), "subcommands");
+    for (name, about) in &commands {
+        assert!(
+            about.split_whitespace().count() >= 3,
+            "{name}: no about line"
+        );
+    }
+    for (command, expected) in flags {
+        let options = help_section(&[command, "-h"], "Options:");
+        for (spec, help) in &options {
+            // A sentence, not a word (clap's own `-h, --help` says "Print help").
+            let words = if spec.starts_with("-h") { 2 } else { 4 };
+            assert!(
+                help.split_whitespace().count() >= words,
+                "{command} {spec}: no help"
+            );
+        }
+        for flag in expected {
+            let entry = options
+                .iter()
+                .find(|(spec, _)| spec.split([' ', ',']).any(|w| w == *flag));
+            assert!(entry.is_some(), "{command}: {flag} missing from its help");
+        }
+    }
+    // Units and defaults are in the help lines.
+    let line = |command: &str, flag: &str| {
+        help_section(&[command, "-h"], "Options:")
+            .into_iter()
+            .find(|(spec, _)| spec.split(' ').any(|w| w == flag))
+            .map(|(_, h)| h)
+            .unwrap()
+    };
+    assert!(line("simulate", "--speed").contains("(m/s)"));
+    assert!(line("simulate", "--sample-rate-hz").contains("(Hz)"));
+    assert!(line("simulate", "--sample-rate-hz").contains("[default: 5000]"));
+    assert!(line("calibrate", "--profiles").contains("[default: 50]"));
+    assert!(line("calibrate", "--method").contains("[default: moving-mass]"));
+    assert!(line("calibrate", "--method").contains("[possible values: moving-mass, vehicle]"));
+    assert!(line("coverage", "--method").contains("[default: vehicle]"));
+    assert!(line("estimate", "--estimator").contains("[possible values: coherent, paper-eq7]"));
+    assert!(line("track-response", "--frequency-hz").contains("(Hz)"));
+}
+
+#[test]
+fn track_response_limits_are_the_library_s_and_name_the_field() {
+    fails_with(
+        &railwim(&[
+            "track-response",
+            "--speed",
+            "0",
+            "--frequency-hz",
+            "1",
+            "--xi",
+            "0,-250",
+        ]),
+        "xi_m[1]",
+    );
+    fails_with(
+        &railwim(&[
+            "track-response",
+            "--speed",
+            "0",
+            "--frequency-hz",
+            "6000",
+            "--xi",
+            "0",
+        ]),
+        "frequency_hz",
+    );
+    fails_with(
+        &railwim(&[
+            "track-response",
+            "--speed",
+            "500",
+            "--frequency-hz",
+            "1",
+            "--xi",
+            "0",
+        ]),
+        "critical speed",
+    );
+}
+
+#[test]
+fn library_enums_are_parsed_by_their_own_names() {
+    // A wrong name lists the library's names; case is ignored where the help says so.
+    fails_with(
+        &railwim(&[
+            "estimate",
+            "--calibration",
+            "c.json",
+            "--passage",
+            "p.json",
+            "--estimator",
+            "eq7",
+        ]),
+        "coherent, paper-eq7",
+    );
+    fails_with(
+        &railwim(&[
+            "estimate",
+            "--calibration",
+            "/nonexistent.json",
+            "--passage",
+            "-",
+            "--line-category",
+            "b",
+        ]),
+        "calibration",
+    );
+}
