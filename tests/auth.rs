@@ -275,7 +275,7 @@ fn with_keys_it_listens_on_the_network_and_asks_for_them() {
     // One key hashed in a file, one in clear in the variable.
     let hashed = "file-key-0123456789abcdef";
     let file = dir.path().join("keys");
-    let hex = railwim::service::db::sha256_hex(hashed.as_bytes());
+    let hex = railwim::service::ids::sha256_hex(hashed.as_bytes());
     std::fs::write(&file, format!("# railwim keys\nwrite sha256:{hex}\n")).unwrap();
     let port = free_port();
     let mut child = serve(&dir.path().join("k.db"), &format!("0.0.0.0:{port}"))

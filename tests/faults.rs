@@ -69,7 +69,7 @@ impl Svc {
     /// Runs `sql` on every connection of the service's pool: all of them are taken out at once,
     /// so each (idle or new) connection gets it, and none is created after (the pool is full).
     async fn on_every_connection(&self, sql: &str) {
-        let pool = &self.handle.pool;
+        let pool = self.handle.store.sqlite_pool().expect("a SQLite store");
         let mut conns = Vec::new();
         for _ in 0..8 {
             conns.push(pool.acquire().await.expect("connection"));
@@ -469,7 +469,8 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn busy_and_read_only_errors_map_to_503_others_to_500() {
-    use railwim::service::error::{ApiError, transient_storage_cause};
+    use railwim::service::error::ApiError;
+    use railwim::service::store::sqlite::{classify, transient_cause as transient_storage_cause};
     use sqlx::ConnectOptions;
     use sqlx::sqlite::SqliteConnectOptions;
     use std::str::FromStr;
@@ -496,9 +497,9 @@ async fn busy_and_read_only_errors_map_to_503_others_to_500() {
         .await
         .unwrap_err();
     assert_eq!(transient_storage_cause(&busy), Some("busy"), "{busy}");
-    let e = ApiError::from(busy);
-    assert_eq!(e.status, StatusCode::SERVICE_UNAVAILABLE);
-    assert!(e.retry_after.is_some());
+    let e = ApiError::from(classify(busy));
+    assert_eq!(e.status(), StatusCode::SERVICE_UNAVAILABLE);
+    assert!(e.retry_after().is_some());
     sqlx::query("COMMIT").execute(&mut holder).await.unwrap();
     // SQLITE_READONLY.
     sqlx::query("PRAGMA query_only = ON")
@@ -524,7 +525,7 @@ async fn busy_and_read_only_errors_map_to_503_others_to_500() {
         .await
         .unwrap_err();
     assert_eq!(transient_storage_cause(&dup), None, "{dup}");
-    let e = ApiError::from(dup);
-    assert_eq!(e.status, StatusCode::INTERNAL_SERVER_ERROR);
-    assert!(e.retry_after.is_none());
+    let e = ApiError::from(classify(dup));
+    assert_eq!(e.status(), StatusCode::INTERNAL_SERVER_ERROR);
+    assert!(e.retry_after().is_none());
 }

@@ -9,7 +9,7 @@ use crate::model::site::SiteInput;
 use crate::model::track::TrackInput;
 use crate::model::unevenness::ProfileInput;
 use crate::model::vehicle::{Axle, Body, Suspension, VehicleDef};
-use crate::wim::calibration::{Calibration, CalibrationMethod};
+use crate::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec};
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
 use crate::wim::simulation::Passage;
 
@@ -149,8 +149,29 @@ pub struct NormalizedCalibration {
     pub track: TrackInput,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+impl NormalizedCalibration {
+    /// The spec the job runs: this request with the vehicle resolved at submission.
+    pub fn spec(&self, vehicle: VehicleDef) -> CalibrationSpec {
+        CalibrationSpec {
+            vehicle,
+            axle_loads_n: self.axle_loads_n.clone(),
+            track_class: self.track_class,
+            speed_mps: self.speed_mps,
+            profiles: self.profiles,
+            seed: self.seed,
+            method: self.method,
+            site: self.site.clone(),
+            track: self.track.clone(),
+        }
+    }
+}
+
+/// A job's place in the queue's state machine: queued → running → succeeded | failed |
+/// cancelled (running → queued again when its process stops or dies). Stored as its lowercase
+/// name in a TEXT column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
 #[serde(rename_all = "lowercase")]
+#[sqlx(type_name = "TEXT", rename_all = "lowercase")]
 pub enum JobStatus {
     Queued,
     Running,
@@ -168,17 +189,6 @@ impl JobStatus {
             Self::Failed => "failed",
             Self::Cancelled => "cancelled",
         }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "queued" => Self::Queued,
-            "running" => Self::Running,
-            "succeeded" => Self::Succeeded,
-            "failed" => Self::Failed,
-            "cancelled" => Self::Cancelled,
-            _ => return None,
-        })
     }
 }
 

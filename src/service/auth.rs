@@ -15,6 +15,7 @@ use axum::http::{HeaderMap, Method, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
+use subtle::ConstantTimeEq;
 
 use super::error::ApiError;
 
@@ -56,11 +57,7 @@ fn sha256(bytes: &[u8]) -> [u8; 32] {
 
 /// Equality of two hashes that takes the same time wherever they differ.
 fn ct_eq(a: &[u8; 32], b: &[u8; 32]) -> bool {
-    let mut diff = 0u8;
-    for (x, y) in a.iter().zip(b) {
-        diff |= x ^ y;
-    }
-    std::hint::black_box(diff) == 0
+    a[..].ct_eq(&b[..]).into()
 }
 
 fn parse_hex32(s: &str) -> Option<[u8; 32]> {
@@ -257,7 +254,7 @@ mod tests {
             "env",
         )
         .unwrap();
-        let hex = super::super::db::sha256_hex(b"hashed-key-0123456789");
+        let hex = super::super::ids::sha256_hex(b"hashed-key-0123456789");
         a.add_file_text(&format!("# comment\n\nwrite sha256:{hex}\n"), "file")
             .unwrap();
         assert_eq!(a.len(), 3);

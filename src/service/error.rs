@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use crate::model::InvalidInput;
+use super::store::StoreError;
 use crate::wim::WimError;
 
 pub const PROBLEM_JSON: &str = "application/problem+json";
@@ -35,69 +36,169 @@ pub struct Problem {
     pub field: Option<String>,
 }
 
-/// An error response; `IntoResponse` renders it as problem+json.
-#[derive(Debug, Clone)]
-pub struct ApiError {
-    pub status: StatusCode,
-    pub kind: &'static str,
-    pub title: &'static str,
-    pub detail: String,
-    pub field: Option<String>,
-    /// Seconds for a `Retry-After` header (429, and 503 when the store is full, read-only or busy).
-    pub retry_after: Option<u32>,
-    /// Send `WWW-Authenticate: Bearer` (401).
-    pub challenge: bool,
+/// The kinds of problem the service answers. Each kind fixes its status, its `type` URI and its
+/// title: the responses and the OpenAPI document both read them from here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProblemKind {
+    /// 400: the body is not well-formed JSON.
+    MalformedJson,
+    /// 400: a query parameter is not acceptable.
+    InvalidParameter,
+    /// 401: no API key, or one that is not configured.
+    Unauthorized,
+    /// 403: a valid key without the scope this request needs.
+    Forbidden,
+    /// 404: no such id or route.
+    NotFound,
+    /// 405: the route does not take that method.
+    MethodNotAllowed,
+    /// 409: the resource is not in a state that allows the request.
+    Conflict,
+    /// 413: the body is over the limit.
+    BodyTooLarge,
+    /// 415: the body is not JSON.
+    UnsupportedMediaType,
+    /// 422: well-formed JSON with a value of the wrong type, missing, unknown or out of range.
+    InvalidValue,
+    /// 429: the calibration queue is full.
+    QueueFull,
+    /// 500: a fault of the service.
+    Internal,
+    /// 503: the store refused a write for a reason that goes away.
+    StorageUnavailable,
+    /// 503: the store does not answer (health).
+    Unavailable,
+    /// 503: the request took longer than [`super::REQUEST_TIMEOUT`].
+    Timeout,
+    /// Any other 4xx/5xx (axum's own rejections), turned into problem+json by the safety net.
+    Http(StatusCode),
 }
 
-impl ApiError {
-    fn new(
-        status: StatusCode,
-        kind: &'static str,
-        title: &'static str,
-        detail: impl Into<String>,
-    ) -> Self {
-        Self {
-            status,
-            kind,
-            title,
-            detail: detail.into(),
-            field: None,
-            retry_after: None,
-            challenge: false,
+impl ProblemKind {
+    pub fn status(self) -> StatusCode {
+        match self {
+            Self::MalformedJson | Self::InvalidParameter => StatusCode::BAD_REQUEST,
+            Self::Unauthorized => StatusCode::UNAUTHORIZED,
+            Self::Forbidden => StatusCode::FORBIDDEN,
+            Self::NotFound => StatusCode::NOT_FOUND,
+            Self::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            Self::Conflict => StatusCode::CONFLICT,
+            Self::BodyTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+            Self::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            Self::InvalidValue => StatusCode::UNPROCESSABLE_ENTITY,
+            Self::QueueFull => StatusCode::TOO_MANY_REQUESTS,
+            Self::Internal => StatusCode::INTERNAL_SERVER_ERROR,
+            Self::StorageUnavailable | Self::Unavailable | Self::Timeout => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
+            Self::Http(status) => status,
         }
     }
 
-    pub fn with_retry_after(mut self, seconds: u32) -> Self {
-        self.retry_after = Some(seconds);
-        self
+    /// The last part of the `type` URI (listed in docs/service.md).
+    pub fn slug(self) -> &'static str {
+        match self {
+            Self::MalformedJson => "malformed-json",
+            Self::InvalidParameter => "invalid-parameter",
+            Self::Unauthorized => "unauthorized",
+            Self::Forbidden => "forbidden",
+            Self::NotFound => "not-found",
+            Self::MethodNotAllowed => "method-not-allowed",
+            Self::Conflict => "conflict",
+            Self::BodyTooLarge => "body-too-large",
+            Self::UnsupportedMediaType => "unsupported-media-type",
+            Self::InvalidValue => "invalid-value",
+            Self::QueueFull => "queue-full",
+            Self::Internal => "internal",
+            Self::StorageUnavailable => "storage-unavailable",
+            Self::Unavailable => "unavailable",
+            Self::Timeout => "timeout",
+            Self::Http(_) => "http",
+        }
+    }
+
+    /// The problem's `type`: `urn:railwim:problem:<slug>`.
+    pub fn problem_type(self) -> String {
+        format!("urn:railwim:problem:{}", self.slug())
+    }
+
+    pub fn title(self) -> &'static str {
+        match self {
+            Self::MalformedJson => "Malformed JSON",
+            Self::InvalidParameter => "Invalid parameter",
+            Self::Unauthorized => "Unauthorized",
+            Self::Forbidden => "Forbidden",
+            Self::NotFound => "Not found",
+            Self::MethodNotAllowed => "Method not allowed",
+            Self::Conflict => "Conflict",
+            Self::BodyTooLarge => "Request body too large",
+            Self::UnsupportedMediaType => "Unsupported media type",
+            Self::InvalidValue => "Invalid value",
+            Self::QueueFull => "Too many queued calibrations",
+            Self::Internal => "Internal error",
+            Self::StorageUnavailable => "Storage unavailable",
+            Self::Unavailable => "Service unavailable",
+            Self::Timeout => "Request timed out",
+            Self::Http(_) => "Request refused",
+        }
+    }
+
+    /// Seconds for the `Retry-After` header, for the kinds that send one.
+    pub fn retry_after(self) -> Option<u32> {
+        match self {
+            Self::QueueFull => Some(QUEUE_FULL_RETRY_S),
+            Self::StorageUnavailable | Self::Timeout => Some(STORAGE_RETRY_S),
+            _ => None,
+        }
+    }
+
+    /// Whether the response carries `WWW-Authenticate: Bearer`.
+    pub fn challenges(self) -> bool {
+        self == Self::Unauthorized
+    }
+}
+
+/// An error response; `IntoResponse` renders it as problem+json.
+#[derive(Debug, Clone)]
+pub struct ApiError {
+    pub kind: ProblemKind,
+    pub detail: String,
+    pub field: Option<String>,
+}
+
+impl ApiError {
+    pub fn new(kind: ProblemKind, detail: impl Into<String>) -> Self {
+        Self {
+            kind,
+            detail: detail.into(),
+            field: None,
+        }
+    }
+
+    pub fn status(&self) -> StatusCode {
+        self.kind.status()
+    }
+
+    pub fn retry_after(&self) -> Option<u32> {
+        self.kind.retry_after()
     }
 
     /// 401: no API key, or one that is not configured.
     pub fn unauthorized(detail: impl Into<String>) -> Self {
-        let mut e = Self::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "Unauthorized",
-            detail,
-        );
-        e.challenge = true;
-        e
+        Self::new(ProblemKind::Unauthorized, detail)
     }
 
     /// 403: a valid key without the scope this request needs.
     pub fn forbidden(detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::FORBIDDEN, "forbidden", "Forbidden", detail)
+        Self::new(ProblemKind::Forbidden, detail)
     }
 
     /// 429: the calibration queue is full.
     pub fn queue_full(limit: usize) -> Self {
         Self::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            "queue-full",
-            "Too many queued calibrations",
+            ProblemKind::QueueFull,
             format!("{limit} calibrations are already queued; retry later"),
         )
-        .with_retry_after(QUEUE_FULL_RETRY_S)
     }
 
     /// 503 with `Retry-After`: the store refused a write for a reason that goes away (disk full,
@@ -105,12 +206,9 @@ impl ApiError {
     pub fn storage_unavailable(cause: &str, detail: impl std::fmt::Display) -> Self {
         tracing::error!(error = %detail, cause, "store unavailable");
         Self::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "storage-unavailable",
-            "Storage unavailable",
+            ProblemKind::StorageUnavailable,
             format!("the service's store cannot be written ({cause}); retry later"),
         )
-        .with_retry_after(STORAGE_RETRY_S)
     }
 
     pub fn with_field(mut self, field: impl Into<String>) -> Self {
@@ -121,54 +219,30 @@ impl ApiError {
 
     /// 400: the body is not well-formed JSON.
     pub fn malformed_json(detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::BAD_REQUEST,
-            "malformed-json",
-            "Malformed JSON",
-            detail,
-        )
+        Self::new(ProblemKind::MalformedJson, detail)
     }
 
     /// 400: a query parameter is not acceptable.
     pub fn bad_parameter(field: &str, detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::BAD_REQUEST,
-            "invalid-parameter",
-            "Invalid parameter",
-            detail,
-        )
-        .with_field(field)
+        Self::new(ProblemKind::InvalidParameter, detail).with_field(field)
     }
 
     /// 422: well-formed JSON with a value of the wrong type, missing, unknown or out of range.
     pub fn invalid(field: &str, detail: impl Into<String>) -> Self {
-        Self::new(
-            StatusCode::UNPROCESSABLE_ENTITY,
-            "invalid-value",
-            "Invalid value",
-            detail,
-        )
-        .with_field(field)
+        Self::new(ProblemKind::InvalidValue, detail).with_field(field)
     }
 
     pub fn not_found(what: &str, id: &str) -> Self {
-        Self::new(
-            StatusCode::NOT_FOUND,
-            "not-found",
-            "Not found",
-            format!("no {what} with id {id:?}"),
-        )
+        Self::new(ProblemKind::NotFound, format!("no {what} with id {id:?}"))
     }
 
     pub fn conflict(detail: impl Into<String>) -> Self {
-        Self::new(StatusCode::CONFLICT, "conflict", "Conflict", detail)
+        Self::new(ProblemKind::Conflict, detail)
     }
 
     pub fn too_large(limit: usize) -> Self {
         Self::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "body-too-large",
-            "Request body too large",
+            ProblemKind::BodyTooLarge,
             format!("the body is over the limit of {limit} bytes"),
         )
     }
@@ -178,49 +252,32 @@ impl ApiError {
             Some(ct) => format!("the body must be application/json, not {ct:?}"),
             None => "the body must be application/json (no Content-Type was given)".to_string(),
         };
-        Self::new(
-            StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            "unsupported-media-type",
-            "Unsupported media type",
-            detail,
-        )
+        Self::new(ProblemKind::UnsupportedMediaType, detail)
     }
 
     pub fn route_not_found(path: &str) -> Self {
-        Self::new(
-            StatusCode::NOT_FOUND,
-            "not-found",
-            "Not found",
-            format!("no route {path}"),
-        )
+        Self::new(ProblemKind::NotFound, format!("no route {path}"))
     }
 
     pub fn method_not_allowed() -> Self {
         Self::new(
-            StatusCode::METHOD_NOT_ALLOWED,
-            "method-not-allowed",
-            "Method not allowed",
+            ProblemKind::MethodNotAllowed,
             "this route does not accept that method",
         )
     }
 
     pub fn timeout() -> Self {
         Self::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "timeout",
-            "Request timed out",
+            ProblemKind::Timeout,
             "the request took too long; try again later",
         )
-        .with_retry_after(STORAGE_RETRY_S)
     }
 
     /// 503: the store does not answer (health checks tell "alive but not ready" from "dead").
     pub fn unavailable(detail: impl std::fmt::Display) -> Self {
         tracing::error!(error = %detail, "store unavailable");
         Self::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "unavailable",
-            "Service unavailable",
+            ProblemKind::Unavailable,
             "the service's store does not answer",
         )
     }
@@ -230,18 +287,16 @@ impl ApiError {
     pub fn internal(detail: impl std::fmt::Display) -> Self {
         tracing::error!(error = %detail, "internal error");
         Self::new(
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "internal",
-            "Internal error",
+            ProblemKind::Internal,
             "the service failed to handle the request; it has been logged",
         )
     }
 
     pub fn problem(&self) -> Problem {
         Problem {
-            kind: format!("urn:railwim:problem:{}", self.kind),
-            title: self.title.to_string(),
-            status: self.status.as_u16(),
+            kind: self.kind.problem_type(),
+            title: self.kind.title().to_string(),
+            status: self.kind.status().as_u16(),
             detail: self.detail.clone(),
             field: self.field.clone(),
         }
@@ -268,36 +323,11 @@ pub const QUEUE_FULL_RETRY_S: u32 = 10;
 /// `Retry-After` of a 503 from the store, in seconds.
 pub const STORAGE_RETRY_S: u32 = 5;
 
-/// What a store error means for the client: `Some(cause)` when it is a condition of the machine
-/// (disk full, read-only, I/O, busy, pool exhausted) that may go away, so 503 and retry; `None`
-/// for a fault of the service (500).
-pub fn transient_storage_cause(e: &sqlx::Error) -> Option<&'static str> {
-    match e {
-        sqlx::Error::Database(db) => {
-            let code: i64 = db.code().and_then(|c| c.parse().ok())?;
-            // Primary result codes (https://sqlite.org/rescode.html); extended codes keep the
-            // primary one in their low byte.
-            match code & 0xff {
-                13 => Some("disk full"),
-                8 => Some("read-only"),
-                10 => Some("I/O error"),
-                5 | 6 => Some("busy"),
-                14 => Some("cannot open the database file"),
-                7 => Some("out of memory"),
-                _ => None,
-            }
-        }
-        sqlx::Error::PoolTimedOut => Some("busy"),
-        sqlx::Error::Io(_) => Some("I/O error"),
-        _ => None,
-    }
-}
-
-impl From<sqlx::Error> for ApiError {
-    fn from(e: sqlx::Error) -> Self {
-        match transient_storage_cause(&e) {
-            Some(cause) => Self::storage_unavailable(cause, format!("storage: {e}")),
-            None => Self::internal(format!("storage: {e}")),
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        match e.transient {
+            Some(cause) => Self::storage_unavailable(cause, e.detail),
+            None => Self::internal(e.detail),
         }
     }
 }
@@ -305,14 +335,14 @@ impl From<sqlx::Error> for ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let body = serde_json::to_vec(&self.problem()).unwrap_or_default();
-        let mut res = (self.status, body).into_response();
+        let mut res = (self.status(), body).into_response();
         res.headers_mut()
             .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
-        if let Some(secs) = self.retry_after {
+        if let Some(secs) = self.retry_after() {
             res.headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(secs));
         }
-        if self.challenge {
+        if self.kind.challenges() {
             res.headers_mut().insert(
                 header::WWW_AUTHENTICATE,
                 HeaderValue::from_static("Bearer realm=\"railwim\""),
@@ -350,5 +380,5 @@ pub async fn problem_safety_net(
     } else {
         text
     };
-    ApiError::new(status, "http", "Request refused", detail).into_response()
+    ApiError::new(ProblemKind::Http(status), detail).into_response()
 }

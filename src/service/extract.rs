@@ -208,12 +208,12 @@ mod tests {
             a: Inner,
         }
         let e = parse_json::<Outer>(br#"{"a": {"b": "x"}}"#).unwrap_err();
-        assert_eq!(e.status.as_u16(), 422);
+        assert_eq!(e.status().as_u16(), 422);
         assert_eq!(e.field.as_deref(), Some("a.b"));
         let e = parse_json::<Outer>(br#"{"a": {"b": 1}"#).unwrap_err();
-        assert_eq!(e.status.as_u16(), 400);
+        assert_eq!(e.status().as_u16(), 400);
         let e = parse_json::<Outer>(br#"{"a": {"b": 1}} x"#).unwrap_err();
-        assert_eq!(e.status.as_u16(), 400);
+        assert_eq!(e.status().as_u16(), 400);
     }
 
     #[test]

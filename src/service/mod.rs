@@ -1,17 +1,20 @@
-//! The REST service (DESIGN.md, top floor): axum routes, the SQLite job queue, problem+json
-//! errors and the OpenAPI document. The only async code of the crate.
+//! The REST service (docs/architecture.md, top floor): axum routes ([`routes`], one module per
+//! resource), the store ([`store`], all SQL), the calibration job queue and its workers
+//! ([`jobs`]), problem+json errors and the OpenAPI document. The only async code of the crate.
 //!
 //! Choices where INTERFACE.md is silent (ids, paging, idempotency, cancellation, leases, limits)
 //! are written down in docs/service.md.
 
 pub mod api;
 pub mod auth;
-pub mod db;
+pub mod clock;
 pub mod error;
 pub mod extract;
+pub mod ids;
 pub mod jobs;
 pub mod openapi;
 pub mod routes;
+pub mod store;
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -22,13 +25,13 @@ use axum::extract::Request;
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use sqlx::SqlitePool;
 use tokio::sync::Semaphore;
 
 use crate::wim::calibration::Calibration;
 use auth::Auth;
 use error::ApiError;
 use jobs::{Queue, QueueConfig, Workers};
+use store::Store;
 
 /// How `railwim serve` runs.
 #[derive(Debug, Clone)]
@@ -47,7 +50,7 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(120);
 /// What every handler shares.
 #[derive(Clone)]
 pub struct AppState {
-    pub pool: SqlitePool,
+    pub store: Store,
     pub queue: Arc<Queue>,
     pub workers: usize,
     pub max_body_bytes: usize,
@@ -91,7 +94,7 @@ impl Options {
 
 /// A running service's background half: the workers and the store.
 pub struct ServiceHandle {
-    pub pool: SqlitePool,
+    pub store: Store,
     pub queue: Arc<Queue>,
     workers: Workers,
 }
@@ -106,7 +109,7 @@ impl ServiceHandle {
     /// queue) and closes the store.
     pub async fn shutdown(self) {
         self.workers.shutdown().await;
-        self.pool.close().await;
+        self.store.close().await;
     }
 }
 
@@ -145,13 +148,13 @@ pub async fn app_with_options(
         max_queued,
     } = opts;
     let workers = workers.max(1);
-    let pool = db::open(db_url).await?;
-    let queue = Queue::new(pool.clone(), cfg);
+    let store = Store::open(db_url).await?;
+    let queue = Queue::new(store.clone(), cfg);
     let running = Workers::start(queue.clone(), workers)
         .await
         .map_err(|e| format!("starting the workers: {e}"))?;
     let state = AppState {
-        pool: pool.clone(),
+        store: store.clone(),
         queue: queue.clone(),
         workers,
         max_body_bytes: env_usize("RAILWIM_MAX_BODY_BYTES")
@@ -170,7 +173,7 @@ pub async fn app_with_options(
     Ok((
         router(state, Arc::new(auth)),
         ServiceHandle {
-            pool,
+            store,
             queue,
             workers: running,
         },
@@ -192,29 +195,30 @@ async fn timeout(req: Request, next: Next) -> Response {
 
 fn router(state: AppState, auth: Arc<Auth>) -> Router {
     use axum::routing::{get as g, post};
+    use routes::{calibrations, catalogue, estimates, health, simulations};
     let api = Router::new()
-        .route("/health", g(routes::health))
-        .route("/v1/track-classes", g(routes::track_classes))
+        .route("/health", g(health::health))
+        .route("/v1/track-classes", g(catalogue::track_classes))
         .route(
             "/v1/vehicles",
-            g(routes::list_vehicles).post(routes::create_vehicle),
+            g(catalogue::list_vehicles).post(catalogue::create_vehicle),
         )
-        .route("/v1/vehicles/{id}", g(routes::get_vehicle))
+        .route("/v1/vehicles/{id}", g(catalogue::get_vehicle))
         .route(
             "/v1/calibrations",
-            g(routes::list_calibrations).post(routes::create_calibration),
+            g(calibrations::list_calibrations).post(calibrations::create_calibration),
         )
         .route(
             "/v1/calibrations/{id}",
-            g(routes::get_calibration).delete(routes::cancel_calibration),
+            g(calibrations::get_calibration).delete(calibrations::cancel_calibration),
         )
-        .route("/v1/simulations", post(routes::create_simulation))
-        .route("/v1/simulations/{id}", g(routes::get_simulation))
+        .route("/v1/simulations", post(simulations::create_simulation))
+        .route("/v1/simulations/{id}", g(simulations::get_simulation))
         .route(
             "/v1/estimates",
-            g(routes::list_estimates).post(routes::create_estimate),
+            g(estimates::list_estimates).post(estimates::create_estimate),
         )
-        .route("/v1/estimates/{id}", g(routes::get_estimate))
+        .route("/v1/estimates/{id}", g(estimates::get_estimate))
         .route("/openapi.json", get(openapi_handler))
         .fallback(|req: Request| async move { ApiError::route_not_found(req.uri().path()) })
         .method_not_allowed_fallback(|| async { ApiError::method_not_allowed() })

@@ -1,6 +1,6 @@
 //! The OpenAPI 3.1 document: routes from the handlers' `#[utoipa::path]`, schemas from the types,
-//! and the problem+json error responses added here from one table, so that every operation
-//! documents each error it can return, with an example, in the same words.
+//! and the problem+json error responses added here: which kinds each operation can answer and an
+//! example of each, with status, type and title from [`ProblemKind`] (the same as the responses).
 
 use serde_json::{Value, json};
 use utoipa::OpenApi;
@@ -12,7 +12,7 @@ use utoipa::openapi::security::{
 use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, RefOr, ResponseBuilder};
 
 use super::api::*;
-use super::error::Problem;
+use super::error::{ApiError, Problem, ProblemKind};
 use super::routes;
 use crate::model::site::SiteInput;
 use crate::model::track::{
@@ -31,20 +31,20 @@ use crate::wim::simulation::{ContactForce, PairSignal, Passage, Signals};
 #[openapi(
     info(title = "railwim"),
     paths(
-        routes::health,
-        routes::track_classes,
-        routes::list_vehicles,
-        routes::create_vehicle,
-        routes::get_vehicle,
-        routes::create_calibration,
-        routes::list_calibrations,
-        routes::get_calibration,
-        routes::cancel_calibration,
-        routes::create_simulation,
-        routes::get_simulation,
-        routes::create_estimate,
-        routes::list_estimates,
-        routes::get_estimate,
+        routes::health::health,
+        routes::catalogue::track_classes,
+        routes::catalogue::list_vehicles,
+        routes::catalogue::create_vehicle,
+        routes::catalogue::get_vehicle,
+        routes::calibrations::create_calibration,
+        routes::calibrations::list_calibrations,
+        routes::calibrations::get_calibration,
+        routes::calibrations::cancel_calibration,
+        routes::simulations::create_simulation,
+        routes::simulations::get_simulation,
+        routes::estimates::create_estimate,
+        routes::estimates::list_estimates,
+        routes::estimates::get_estimate,
     ),
     components(schemas(
         Problem, Health, QueueDepth, TrackClass, TrackClassList, VehicleEntry, VehicleList, VehicleDef, Body,
@@ -70,238 +70,148 @@ const USAGE: &str = "Calibrations run as background jobs (`POST /v1/calibrations
 `application/problem+json` (RFC 9457) naming the offending `field`. Lists page with `?limit=&cursor=`. \
 A browsable copy of this document is at `/docs`.";
 
-/// The problem kinds an operation can answer, by status.
-#[derive(Clone, Copy)]
-enum Fault {
-    Malformed,
-    Invalid,
-    BadParam,
-    NotFound,
-    Conflict,
-    TooLarge,
-    NotJson,
-    Internal,
-    Unavailable,
-    Unauthorized,
-    Forbidden,
-    QueueFull,
-    Storage,
+/// How the document describes a problem kind an operation can answer: the response's
+/// description, the headers it carries besides Content-Type, and an example's detail and field
+/// for that operation. Status, type and title come from [`ProblemKind`] itself.
+fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<&'static str>) {
+    use ProblemKind::*;
+    match kind {
+        MalformedJson => (
+            "The body is not well-formed JSON",
+            "EOF while parsing an object at line 1 column 42",
+            None,
+        ),
+        InvalidValue => {
+            let (detail, field) = match op {
+                "create_vehicle" => ("must list 1 to 32 axles", "axles"),
+                "create_simulation" => (
+                    "must be a finite number greater than 0 (got -5)",
+                    "speed_mps",
+                ),
+                "create_estimate" => ("must lie strictly between 0 and 1 (got 1.5)", "confidence"),
+                _ => ("must be 1 to 8 (got 9)", "track_class"),
+            };
+            (
+                "A value is missing, of the wrong type, unknown or out of range; `field` names it",
+                detail,
+                Some(field),
+            )
+        }
+        InvalidParameter => (
+            "A query parameter is not acceptable",
+            "must be an integer from 1 to 500 (got \"0\")",
+            Some("limit"),
+        ),
+        NotFound => {
+            let detail = match op {
+                "get_vehicle" => "no vehicle with id \"veh_0000\"",
+                "get_simulation" => "no simulation with id \"sim_0000\"",
+                "get_estimate" => "no estimate with id \"est_0000\"",
+                _ => "no calibration with id \"cal_0000\"",
+            };
+            ("No such id", detail, None)
+        }
+        Conflict => match op {
+            "create_estimate" => (
+                "The calibration has not succeeded (yet)",
+                "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
+                Some("calibration_id"),
+            ),
+            _ => (
+                "The job has already finished",
+                "calibration cal_3f2a9c0d1b7e4a5f6c80 has already succeeded; only a queued or running job can be cancelled",
+                None,
+            ),
+        },
+        BodyTooLarge => (
+            "The body is over the limit (judged from Content-Length before it is read)",
+            "the body is over the limit of 16777216 bytes",
+            None,
+        ),
+        UnsupportedMediaType => (
+            "The body is not application/json",
+            "the body must be application/json, not \"text/plain\"",
+            None,
+        ),
+        Unavailable => (
+            "The store does not answer",
+            "the service's store does not answer",
+            None,
+        ),
+        Unauthorized => (
+            "No API key, or one that is not configured (only when the server has keys)",
+            "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+            None,
+        ),
+        Forbidden => (
+            "The API key has the `read` scope; this operation needs `write`",
+            "this API key has the read scope; POST needs write",
+            None,
+        ),
+        QueueFull => (
+            "Too many calibrations are queued (`RAILWIM_MAX_QUEUED`, default 100); retry after `Retry-After` seconds",
+            "100 calibrations are already queued; retry later",
+            None,
+        ),
+        StorageUnavailable => (
+            "The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later",
+            "the service's store cannot be written (disk full); retry later",
+            None,
+        ),
+        Internal => (
+            "A fault of the service (its store failed); never the answer to bad input",
+            "the service failed to handle the request; it has been logged",
+            None,
+        ),
+        // Not documented per operation: a timeout is documented with the storage 503 (the same
+        // status and advice), the others answer routes and methods that do not exist.
+        MethodNotAllowed | Timeout | Http(_) => ("", "", None),
+    }
 }
 
-impl Fault {
-    fn status(self) -> u16 {
-        match self {
-            Self::Malformed | Self::BadParam => 400,
-            Self::Invalid => 422,
-            Self::NotFound => 404,
-            Self::Conflict => 409,
-            Self::TooLarge => 413,
-            Self::NotJson => 415,
-            Self::Internal => 500,
-            Self::Unavailable | Self::Storage => 503,
-            Self::Unauthorized => 401,
-            Self::Forbidden => 403,
-            Self::QueueFull => 429,
-        }
+/// The descriptions of the headers a problem kind's response carries besides Content-Type.
+fn headers_of(kind: ProblemKind) -> Vec<(&'static str, &'static str)> {
+    let mut h = Vec::new();
+    if kind.challenges() {
+        h.push((
+            "WWW-Authenticate",
+            "`Bearer realm=\"railwim\"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`)",
+        ));
     }
-
-    /// Headers the response carries besides Content-Type.
-    fn headers(self) -> &'static [(&'static str, &'static str)] {
-        match self {
-            Self::Unauthorized => &[(
-                "WWW-Authenticate",
-                "`Bearer realm=\"railwim\"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`)",
-            )],
-            Self::QueueFull => &[("Retry-After", "Seconds to wait before submitting again")],
-            Self::Storage => &[("Retry-After", "Seconds to wait before trying again")],
-            _ => &[],
-        }
-    }
-
-    fn describe(self, op: &str) -> (&'static str, serde_json::Value) {
-        let p = |kind: &str, title: &str, status: u16, detail: &str, field: Option<&str>| {
-            let mut v = serde_json::json!({
-                "type": format!("urn:railwim:problem:{kind}"), "title": title, "status": status, "detail": detail,
-            });
-            if let (Some(f), Some(o)) = (field, v.as_object_mut()) {
-                o.insert("field".into(), f.into());
-            }
-            v
-        };
-        match self {
-            Self::Malformed => (
-                "The body is not well-formed JSON",
-                p(
-                    "malformed-json",
-                    "Malformed JSON",
-                    400,
-                    "EOF while parsing an object at line 1 column 42",
-                    None,
-                ),
-            ),
-            Self::Invalid => {
-                let (detail, field) = match op {
-                    "create_vehicle" => ("must list 1 to 32 axles", "axles"),
-                    "create_simulation" => (
-                        "must be a finite number greater than 0 (got -5)",
-                        "speed_mps",
-                    ),
-                    "create_estimate" => {
-                        ("must lie strictly between 0 and 1 (got 1.5)", "confidence")
-                    }
-                    _ => ("must be 1 to 8 (got 9)", "track_class"),
-                };
-                (
-                    "A value is missing, of the wrong type, unknown or out of range; `field` names it",
-                    p("invalid-value", "Invalid value", 422, detail, Some(field)),
-                )
-            }
-            Self::BadParam => (
-                "A query parameter is not acceptable",
-                p(
-                    "invalid-parameter",
-                    "Invalid parameter",
-                    400,
-                    "must be an integer from 1 to 500 (got \"0\")",
-                    Some("limit"),
-                ),
-            ),
-            Self::NotFound => {
-                let detail = match op {
-                    "get_vehicle" => "no vehicle with id \"veh_0000\"",
-                    "get_simulation" => "no simulation with id \"sim_0000\"",
-                    "get_estimate" => "no estimate with id \"est_0000\"",
-                    _ => "no calibration with id \"cal_0000\"",
-                };
-                ("No such id", p("not-found", "Not found", 404, detail, None))
-            }
-            Self::Conflict => match op {
-                "create_estimate" => (
-                    "The calibration has not succeeded (yet)",
-                    p(
-                        "conflict",
-                        "Conflict",
-                        409,
-                        "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
-                        Some("calibration_id"),
-                    ),
-                ),
-                _ => (
-                    "The job has already finished",
-                    p(
-                        "conflict",
-                        "Conflict",
-                        409,
-                        "calibration cal_3f2a9c0d1b7e4a5f6c80 has already succeeded; only a queued or running job can be cancelled",
-                        None,
-                    ),
-                ),
+    if kind.retry_after().is_some() {
+        h.push((
+            "Retry-After",
+            if kind == ProblemKind::QueueFull {
+                "Seconds to wait before submitting again"
+            } else {
+                "Seconds to wait before trying again"
             },
-            Self::TooLarge => (
-                "The body is over the limit (judged from Content-Length before it is read)",
-                p(
-                    "body-too-large",
-                    "Request body too large",
-                    413,
-                    "the body is over the limit of 16777216 bytes",
-                    None,
-                ),
-            ),
-            Self::NotJson => (
-                "The body is not application/json",
-                p(
-                    "unsupported-media-type",
-                    "Unsupported media type",
-                    415,
-                    "the body must be application/json, not \"text/plain\"",
-                    None,
-                ),
-            ),
-            Self::Unavailable => (
-                "The store does not answer",
-                p(
-                    "unavailable",
-                    "Service unavailable",
-                    503,
-                    "the service's store does not answer",
-                    None,
-                ),
-            ),
-            Self::Unauthorized => (
-                "No API key, or one that is not configured (only when the server has keys)",
-                p(
-                    "unauthorized",
-                    "Unauthorized",
-                    401,
-                    "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
-                    None,
-                ),
-            ),
-            Self::Forbidden => (
-                "The API key has the `read` scope; this operation needs `write`",
-                p(
-                    "forbidden",
-                    "Forbidden",
-                    403,
-                    "this API key has the read scope; POST needs write",
-                    None,
-                ),
-            ),
-            Self::QueueFull => (
-                "Too many calibrations are queued (`RAILWIM_MAX_QUEUED`, default 100); retry after `Retry-After` seconds",
-                p(
-                    "queue-full",
-                    "Too many queued calibrations",
-                    429,
-                    "100 calibrations are already queued; retry later",
-                    None,
-                ),
-            ),
-            Self::Storage => (
-                "The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later",
-                p(
-                    "storage-unavailable",
-                    "Storage unavailable",
-                    503,
-                    "the service's store cannot be written (disk full); retry later",
-                    None,
-                ),
-            ),
-            Self::Internal => (
-                "A fault of the service (its store failed); never the answer to bad input",
-                p(
-                    "internal",
-                    "Internal error",
-                    500,
-                    "the service failed to handle the request; it has been logged",
-                    None,
-                ),
-            ),
-        }
+        ));
     }
+    h
 }
 
-/// Which errors each operation can answer.
-fn errors_of(op: &str) -> &'static [Fault] {
-    use Fault::*;
-    const BODY: &[Fault] = &[
-        Malformed,
-        Invalid,
-        TooLarge,
-        NotJson,
+/// Which problems each operation can answer.
+fn errors_of(op: &str) -> &'static [ProblemKind] {
+    use ProblemKind::*;
+    const BODY: &[ProblemKind] = &[
+        MalformedJson,
+        InvalidValue,
+        BodyTooLarge,
+        UnsupportedMediaType,
         Unauthorized,
         Forbidden,
         Internal,
-        Storage,
+        StorageUnavailable,
     ];
     match op {
         "health" => &[Unavailable],
-        "list_track_classes" => &[Unauthorized, Internal, Storage],
+        "list_track_classes" => &[Unauthorized, Internal, StorageUnavailable],
         "list_vehicles" | "list_calibrations" | "list_estimates" => {
-            &[BadParam, Unauthorized, Internal, Storage]
+            &[InvalidParameter, Unauthorized, Internal, StorageUnavailable]
         }
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
-            &[NotFound, Unauthorized, Internal, Storage]
+            &[NotFound, Unauthorized, Internal, StorageUnavailable]
         }
         "cancel_calibration" => &[
             NotFound,
@@ -309,33 +219,42 @@ fn errors_of(op: &str) -> &'static [Fault] {
             Unauthorized,
             Forbidden,
             Internal,
-            Storage,
+            StorageUnavailable,
         ],
         "create_estimate" => &[
-            Malformed,
-            Invalid,
+            MalformedJson,
+            InvalidValue,
             NotFound,
             Conflict,
-            TooLarge,
-            NotJson,
+            BodyTooLarge,
+            UnsupportedMediaType,
             Unauthorized,
             Forbidden,
             Internal,
-            Storage,
+            StorageUnavailable,
         ],
         "create_calibration" => &[
-            Malformed,
-            Invalid,
-            TooLarge,
-            NotJson,
+            MalformedJson,
+            InvalidValue,
+            BodyTooLarge,
+            UnsupportedMediaType,
             Unauthorized,
             Forbidden,
             QueueFull,
             Internal,
-            Storage,
+            StorageUnavailable,
         ],
         _ => BODY,
     }
+}
+
+/// An example problem document of `kind`, built by the error type itself.
+fn problem_example(kind: ProblemKind, detail: &str, field: Option<&str>) -> Value {
+    let mut e = ApiError::new(kind, detail);
+    if let Some(f) = field {
+        e = e.with_field(f);
+    }
+    serde_json::to_value(e.problem()).unwrap_or(Value::Null)
 }
 
 /// The scope an operation needs, `None` for open ones.
@@ -502,8 +421,9 @@ pub fn document() -> utoipa::openapi::OpenApi {
             for (status, example) in success_examples(&name) {
                 set_example(op, status, example);
             }
-            for e in errors_of(&name) {
-                let (description, example) = e.describe(&name);
+            for &kind in errors_of(&name) {
+                let (description, detail, field) = describe(kind, &name);
+                let example = problem_example(kind, detail, field);
                 let content = ContentBuilder::new()
                     .schema(Some(Ref::from_schema_name("Problem")))
                     .example(Some(example))
@@ -511,8 +431,8 @@ pub fn document() -> utoipa::openapi::OpenApi {
                 let mut response = ResponseBuilder::new()
                     .description(description)
                     .content("application/problem+json", content);
-                for (h, d) in e.headers() {
-                    let schema = if *h == "Retry-After" {
+                for (h, d) in headers_of(kind) {
+                    let schema = if h == "Retry-After" {
                         utoipa::openapi::ObjectBuilder::new()
                             .schema_type(utoipa::openapi::schema::Type::Integer)
                             .minimum(Some(0))
@@ -523,17 +443,17 @@ pub fn document() -> utoipa::openapi::OpenApi {
                             .build()
                     };
                     response = response.header(
-                        *h,
+                        h,
                         HeaderBuilder::new()
                             .schema(Some(schema))
-                            .description(Some(*d))
+                            .description(Some(d))
                             .build(),
                     );
                 }
                 let response = response.build();
                 op.responses
                     .responses
-                    .insert(e.status().to_string(), response.into());
+                    .insert(kind.status().as_u16().to_string(), response.into());
             }
         }
     }

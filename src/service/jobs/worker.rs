@@ -1,0 +1,241 @@
+//! The workers of one process: each loops claim → run → finish, running the calibration on the
+//! blocking pool while it heartbeats; one more task sweeps orphaned jobs back into the queue.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
+
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+use tokio::time::Instant;
+
+use super::queue::{Claim, Queue};
+use crate::model::vehicle::VehicleDef;
+use crate::service::api::NormalizedCalibration;
+use crate::wim::WimError;
+use crate::wim::calibration::calibrate;
+
+/// Why a worker asked its calibration to stop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StopReason {
+    /// The process is shutting down: put the job back in the queue.
+    Shutdown,
+    /// The job was cancelled or its lease went to another worker: leave the row alone.
+    Lost,
+}
+
+/// The worker tasks and the sweeper of one process.
+pub struct Workers {
+    stop: watch::Sender<bool>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl Workers {
+    /// Sweeps once (jobs orphaned by a previous process whose lease ran out), then starts `n`
+    /// workers and the periodic sweep.
+    pub async fn start(queue: Arc<Queue>, n: usize) -> Result<Self, super::super::store::StoreError> {
+        queue.sweep().await?;
+        let (stop, rx) = watch::channel(false);
+        let mut tasks = Vec::with_capacity(n + 1);
+        for _ in 0..n.max(1) {
+            let (q, mut rx) = (queue.clone(), rx.clone());
+            tasks.push(tokio::spawn(async move { worker_loop(q, &mut rx).await }));
+        }
+        let (q, mut rx) = (queue.clone(), rx.clone());
+        tasks.push(tokio::spawn(async move {
+            let mut tick = tokio::time::interval(q.cfg.sweep);
+            loop {
+                tokio::select! {
+                    _ = tick.tick() => {
+                        if let Err(e) = q.sweep().await {
+                            tracing::warn!(error = %e, "lease sweep failed");
+                        }
+                    }
+                    _ = rx.changed() => break,
+                }
+            }
+        }));
+        Ok(Self { stop, tasks })
+    }
+
+    /// Tells the workers to take no new job (running ones get the grace period).
+    pub fn begin_shutdown(&self) {
+        let _ = self.stop.send(true);
+    }
+
+    /// Stops the workers: running calibrations finish within the grace period or are re-queued.
+    pub async fn shutdown(self) {
+        self.begin_shutdown();
+        for t in self.tasks {
+            let _ = t.await;
+        }
+    }
+
+    /// A handle that can begin the shutdown from elsewhere (a signal handler).
+    pub fn stopper(&self) -> watch::Sender<bool> {
+        self.stop.clone()
+    }
+}
+
+async fn worker_loop(q: Arc<Queue>, shutdown: &mut watch::Receiver<bool>) {
+    loop {
+        if *shutdown.borrow() {
+            return;
+        }
+        match q.claim().await {
+            Ok(Some(job)) => run_job(&q, job, shutdown).await,
+            Ok(None) => {
+                tokio::select! {
+                    _ = q.wake.notified() => {}
+                    _ = tokio::time::sleep(q.cfg.poll) => {}
+                    _ = shutdown.changed() => {}
+                }
+            }
+            Err(e) => {
+                tracing::warn!(error = %e, "could not claim a job");
+                tokio::select! {
+                    _ = tokio::time::sleep(q.cfg.poll) => {}
+                    _ = shutdown.changed() => {}
+                }
+            }
+        }
+    }
+}
+
+/// What the test hooks do after each profile (a build with the `test-hooks` feature only).
+#[cfg(feature = "test-hooks")]
+#[derive(Clone, Copy)]
+struct Hooks {
+    delay: Duration,
+    panic: bool,
+}
+
+#[cfg(feature = "test-hooks")]
+impl Hooks {
+    fn after_profile(self, done: usize) {
+        if self.panic && done > 0 {
+            panic!("RAILWIM_TEST_PANIC_SEED: a panic inside the calibration, as asked");
+        }
+        if !self.delay.is_zero() && done > 0 {
+            std::thread::sleep(self.delay);
+        }
+    }
+}
+
+async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
+    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request).and_then(|r| {
+        serde_json::from_str::<VehicleDef>(&job.vehicle_def).map(|v| r.spec(v))
+    });
+    let spec = match spec {
+        Ok(s) => s,
+        Err(e) => {
+            q.fail(
+                &job,
+                format!("the stored request cannot be read: {e}"),
+                None,
+            )
+            .await;
+            return;
+        }
+    };
+    tracing::info!(job = %job.id, profiles = spec.profiles, "calibration started");
+    let done = Arc::new(AtomicUsize::new(0));
+    let stop = Arc::new(AtomicBool::new(false));
+    q.track(&job.id, stop.clone());
+    #[cfg(feature = "test-hooks")]
+    let hooks = Hooks {
+        delay: q.cfg.profile_delay,
+        panic: q.cfg.panic_seed.is_some_and(|s| s == spec.seed),
+    };
+    let (done_w, stop_w) = (done.clone(), stop.clone());
+    // The calibration is CPU-bound (rayon over profiles): never on a tokio worker thread. A panic
+    // inside it (rayon passes it up to this closure) ends the blocking task with a JoinError
+    // below, never the process.
+    let mut task = tokio::task::spawn_blocking(move || {
+        let progress = move |d: usize, _total: usize| {
+            done_w.store(d, Ordering::Relaxed);
+            #[cfg(feature = "test-hooks")]
+            hooks.after_profile(d);
+            !stop_w.load(Ordering::Relaxed)
+        };
+        calibrate(&spec, &progress)
+    });
+    let mut tick = tokio::time::interval(q.cfg.heartbeat);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    tick.tick().await;
+    let far = Instant::now() + Duration::from_secs(86_400 * 365);
+    let mut grace_end = if *shutdown.borrow_and_update() {
+        Some(Instant::now() + q.cfg.shutdown_grace)
+    } else {
+        None
+    };
+    let mut reason: Option<StopReason> = None;
+    let outcome = loop {
+        tokio::select! {
+            r = &mut task => break r,
+            _ = tick.tick() => {
+                match q.heartbeat(&job, done.load(Ordering::Relaxed)).await {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        stop.store(true, Ordering::Relaxed);
+                        reason.get_or_insert(StopReason::Lost);
+                    }
+                    Err(e) => tracing::warn!(job = %job.id, error = %e, "heartbeat failed"),
+                }
+            }
+            _ = shutdown.changed(), if grace_end.is_none() => {
+                grace_end = Some(Instant::now() + q.cfg.shutdown_grace);
+            }
+            _ = tokio::time::sleep_until(grace_end.unwrap_or(far)), if grace_end.is_some() && reason.is_none() => {
+                tracing::info!(job = %job.id, "shutdown grace over: stopping the calibration to re-queue it");
+                stop.store(true, Ordering::Relaxed);
+                reason = Some(StopReason::Shutdown);
+            }
+        }
+    };
+    q.untrack(&job.id);
+    match outcome {
+        Ok(Ok(cal)) => {
+            if reason == Some(StopReason::Lost) {
+                return;
+            }
+            match serde_json::to_string(&cal) {
+                Ok(json) => {
+                    q.succeed(&job, &json).await;
+                    tracing::info!(job = %job.id, "calibration succeeded");
+                }
+                Err(e) => {
+                    q.fail(&job, format!("the result cannot be stored: {e}"), None)
+                        .await;
+                }
+            }
+        }
+        Ok(Err(WimError::Cancelled)) => match reason {
+            Some(StopReason::Shutdown) => {
+                q.requeue(&job).await;
+                tracing::info!(job = %job.id, "calibration re-queued for the next start");
+            }
+            _ => tracing::info!(job = %job.id, "calibration stopped: cancelled"),
+        },
+        Ok(Err(WimError::Invalid(e))) => {
+            q.fail(&job, e.message, Some(e.field).filter(|f| !f.is_empty()))
+                .await;
+        }
+        Err(e) => {
+            // A panic inside the library: fail the job rather than retry it forever. The panic's
+            // text is logged; the job says what happened without internals.
+            let what = if e.is_panic() {
+                "the calibration panicked"
+            } else {
+                "the calibration task was aborted"
+            };
+            tracing::error!(job = %job.id, error = %e, "{what}");
+            q.fail(
+                &job,
+                format!("internal error while computing the calibration: {what} (logged); the job will not be retried"),
+                None,
+            )
+            .await;
+        }
+    }
+}

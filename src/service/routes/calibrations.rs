@@ -1,0 +1,212 @@
+//! `/v1/calibrations`: Monte Carlo calibrations, queued as background jobs. This module also
+//! maps the store's job rows to the REST resource.
+
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::Response;
+
+use super::catalogue::resolve_vehicle;
+use super::{PageParams, blocking, check_seed, json_body};
+use crate::model::unevenness::TrackClass;
+use crate::model::vehicle::VehicleDef;
+use crate::service::AppState;
+use crate::service::api::{
+    CalibrationJob, CalibrationList, CalibrationRequest, JobAccepted, JobError, JobProgress,
+    JobStatus, NormalizedCalibration,
+};
+use crate::service::clock::rfc3339;
+use crate::service::error::{ApiError, ApiResult};
+use crate::service::extract::{ApiJson, Page, encode_cursor};
+use crate::service::ids::sha256_hex;
+use crate::service::jobs::Submitted;
+use crate::service::store::JobRow;
+use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, MAX_PROFILES};
+
+/// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
+/// lists do.
+fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String> {
+    let id = row.id;
+    let request: NormalizedCalibration = serde_json::from_str(&row.request)
+        .map_err(|e| format!("job {id}: stored request: {e}"))?;
+    let result = match (with_result, row.result) {
+        (true, Some(r)) => Some(
+            serde_json::from_str::<Calibration>(&r)
+                .map_err(|e| format!("job {id}: stored result: {e}"))?,
+        ),
+        _ => None,
+    };
+    // An error that is not the JSON form (written by hand, or by an older version) is kept as
+    // its message.
+    let error = row.error.map(|e| {
+        serde_json::from_str::<JobError>(&e).unwrap_or(JobError {
+            message: e,
+            field: None,
+        })
+    });
+    Ok(CalibrationJob {
+        id,
+        status: row.status,
+        progress: JobProgress {
+            done: row.progress_done,
+            total: row.progress_total,
+        },
+        request,
+        result,
+        error,
+        attempts: row.attempts,
+        created_at: rfc3339(row.created_ms),
+        updated_at: rfc3339(row.updated_ms),
+        started_at: row.started_ms.map(rfc3339),
+        finished_at: row.finished_ms.map(rfc3339),
+    })
+}
+
+/// Every check of a calibration, made before it is queued so that bad input is a 422 now rather
+/// than a failed job later: ranges and loads first (cheap, precise messages), then the model's own
+/// set-up (the vehicle, track, site, speed against the critical speed, and the receptances, which
+/// also refuse speeds so low that the vehicle is singular). The set-up is a few milliseconds in
+/// release, paid once per new request; a repeated request is answered before this.
+fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Result<(), ApiError> {
+    TrackClass::parse("track_class", i64::from(req.track_class))?;
+    check_seed("seed", req.seed)?;
+    if !(1..=MAX_PROFILES).contains(&req.profiles) {
+        return Err(ApiError::invalid(
+            "profiles",
+            format!("must be 1 to {MAX_PROFILES} (got {})", req.profiles),
+        ));
+    }
+    // The loads against the vehicle's axles (the model reads them only for the `vehicle`
+    // method); the vehicle itself is validated once, by the model's set-up.
+    if let Some(loads) = req.axle_loads_n.as_deref() {
+        vehicle.clone().with_axle_loads(loads)?;
+    }
+    CalibrationModel::new(&req.spec(vehicle))?;
+    Ok(())
+}
+
+/// Queues a calibration (MODEL.md §7.2). The same request again (same parameters once defaults
+/// are filled in) answers `200` with the existing job instead of queueing another.
+#[utoipa::path(post, path = "/v1/calibrations", tag = "calibrations", operation_id = "create_calibration",
+    request_body = CalibrationRequest,
+    responses(
+        (status = 202, description = "Queued", body = JobAccepted,
+            headers(("Location" = String, description = "/v1/calibrations/{id}"))),
+        (status = 200, description = "The same request was already submitted: its live job", body = JobAccepted,
+            headers(("Location" = String, description = "/v1/calibrations/{id}")),
+            example = json!({"id": "cal_3f2a9c0d1b7e4a5f6c80", "status": "succeeded"}))))]
+pub async fn create_calibration(
+    State(s): State<AppState>,
+    ApiJson(req): ApiJson<CalibrationRequest>,
+) -> ApiResult<Response> {
+    let norm = NormalizedCalibration {
+        vehicle: req.vehicle,
+        track_class: req.track_class,
+        speed_mps: req.speed_mps,
+        profiles: req.profiles.unwrap_or(DEFAULT_PROFILES),
+        seed: req.seed.unwrap_or(0),
+        method: req.method.unwrap_or_default(),
+        axle_loads_n: req.axle_loads_n,
+        site: req.site.unwrap_or_default(),
+        track: req.track.unwrap_or_default(),
+    };
+    let vehicle = resolve_vehicle(&s, &norm.vehicle).await?;
+    let request_json = serde_json::to_string(&norm).map_err(ApiError::internal)?;
+    let vehicle_json = serde_json::to_string(&vehicle).map_err(ApiError::internal)?;
+    // The idempotency key: the normalized request and the vehicle it resolved to, so that the
+    // same words meaning a different vehicle (a preset changed by an upgrade) make a new job.
+    let hash = sha256_hex(format!("{request_json}\n{vehicle_json}").as_bytes());
+    let answer = |status: StatusCode, id: String, job_status: JobStatus| {
+        let location = format!("/v1/calibrations/{id}");
+        json_body(
+            status,
+            &JobAccepted {
+                id,
+                status: job_status,
+            },
+            Some(&location),
+        )
+    };
+    if let Some((id, status)) = s.queue.live_job(&hash).await? {
+        return answer(StatusCode::OK, id, status);
+    }
+    // A soft cap (concurrent submissions may pass it by a few): the queue's length bounds how
+    // far behind the workers can fall and how much a client can make the service owe.
+    if s.queue.depth().await?.queued >= s.max_queued as i64 {
+        return Err(ApiError::queue_full(s.max_queued));
+    }
+    let profiles = norm.profiles;
+    let pool = s.interactive.clone();
+    blocking(move || pool.install(|| validate_calibration(&norm, vehicle))).await??;
+    match s
+        .queue
+        .submit(&hash, &request_json, &vehicle_json, profiles)
+        .await?
+    {
+        Submitted::Created(id) => answer(StatusCode::ACCEPTED, id, JobStatus::Queued),
+        Submitted::Existing(id, status) => answer(StatusCode::OK, id, status),
+    }
+}
+
+async fn fetch_job(s: &AppState, id: &str, with_result: bool) -> ApiResult<CalibrationJob> {
+    let row = s
+        .store
+        .job(id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("calibration", id))?;
+    job_resource(row, with_result).map_err(ApiError::internal)
+}
+
+/// A calibration job: status, progress, the normalized request, and the result once it succeeded.
+#[utoipa::path(get, path = "/v1/calibrations/{id}", tag = "calibrations", operation_id = "get_calibration",
+    params(("id" = String, Path, description = "The job id", example = "cal_3f2a9c0d1b7e4a5f6c80")),
+    responses((status = 200, description = "The job", body = CalibrationJob)))]
+pub async fn get_calibration(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    let job = fetch_job(&s, &id, true).await?;
+    json_body(StatusCode::OK, &job, None)
+}
+
+/// Calibration jobs in submission order, without their results (fetch one job for its result).
+#[utoipa::path(get, path = "/v1/calibrations", tag = "calibrations", operation_id = "list_calibrations",
+    params(PageParams),
+    responses((status = 200, description = "A page of jobs", body = CalibrationList)))]
+pub async fn list_calibrations(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
+    let limit = page.limit as usize;
+    let rows = s
+        .store
+        .list_jobs(page.after.unwrap_or(0), i64::from(page.limit) + 1)
+        .await?;
+    let next_cursor = (rows.len() > limit).then(|| encode_cursor(rows[limit - 1].seq));
+    let mut items = Vec::with_capacity(rows.len().min(limit));
+    for row in rows.into_iter().take(limit) {
+        items.push(job_resource(row, false).map_err(ApiError::internal)?);
+    }
+    json_body(
+        StatusCode::OK,
+        &CalibrationList { items, next_cursor },
+        None,
+    )
+}
+
+/// Cancels a queued or running job: it becomes `cancelled` at once, and a running calibration
+/// stops at its next profile. Cancelling a cancelled job again is a no-op (`200`).
+#[utoipa::path(delete, path = "/v1/calibrations/{id}", tag = "calibrations", operation_id = "cancel_calibration",
+    params(("id" = String, Path, description = "The job id", example = "cal_3f2a9c0d1b7e4a5f6c80")),
+    responses((status = 200, description = "The job, now `cancelled`", body = CalibrationJob)))]
+pub async fn cancel_calibration(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    match s.queue.cancel(&id).await? {
+        None => Err(ApiError::not_found("calibration", &id)),
+        Some(JobStatus::Cancelled) => {
+            json_body(StatusCode::OK, &fetch_job(&s, &id, false).await?, None)
+        }
+        Some(other) => Err(ApiError::conflict(format!(
+            "calibration {id} has already {}; only a queued or running job can be cancelled",
+            other.as_str()
+        ))),
+    }
+}

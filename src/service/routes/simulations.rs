@@ -1,0 +1,90 @@
+//! `/v1/simulations`: synthetic passages, computed in the request and stored as returned.
+
+use axum::extract::{Path, State};
+use axum::http::StatusCode;
+use axum::response::Response;
+
+use super::catalogue::resolve_vehicle;
+use super::{blocking, check_seed, json_text, stored_body};
+use crate::model::unevenness::ProfileInput;
+use crate::service::AppState;
+use crate::service::api::{SimulationRequest, StoredSimulation};
+use crate::service::clock::now_ms;
+use crate::service::error::{ApiError, ApiResult};
+use crate::service::extract::ApiJson;
+use crate::service::ids::new_id;
+use crate::wim::estimate::ReadingsPassage;
+use crate::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
+
+/// Simulates a passage (MODEL.md §5–6) and stores it. Synchronous: the answer is the passage.
+#[utoipa::path(post, path = "/v1/simulations", tag = "simulations", operation_id = "create_simulation",
+    request_body = SimulationRequest,
+    responses((status = 201, description = "The stored passage: the `simulate` output plus `id`", body = StoredSimulation,
+        headers(("Location" = String, description = "/v1/simulations/{id}")))))]
+pub async fn create_simulation(
+    State(s): State<AppState>,
+    ApiJson(req): ApiJson<SimulationRequest>,
+) -> ApiResult<Response> {
+    check_seed("noise_seed", req.noise_seed.unwrap_or(0))?;
+    if let ProfileInput::Synthetic { seed, .. } = &req.profile {
+        check_seed("profile.seed", *seed)?;
+    }
+    let vehicle = resolve_vehicle(&s, &req.vehicle).await?;
+    let spec = SimulationSpec {
+        vehicle,
+        axle_loads_n: req.axle_loads_n,
+        wheel_loads_n: req.wheel_loads_n,
+        speed_mps: req.speed_mps,
+        profile: req.profile,
+        site: req.site.unwrap_or_default(),
+        track: req.track.unwrap_or_default(),
+        sample_rate_hz: req.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
+        noise_n: req.noise_n.unwrap_or(0.0),
+        noise_seed: req.noise_seed.unwrap_or(0),
+    };
+    // Simulations run in the request: bound how many at once, so that a burst of them cannot
+    // starve the calibration workers of the cores.
+    let _permit = s
+        .simulation_permits
+        .clone()
+        .acquire_owned()
+        .await
+        .map_err(ApiError::internal)?;
+    let pool = s.interactive.clone();
+    let passage = blocking(move || pool.install(|| simulate(&spec))).await??;
+    let id = new_id("sim");
+    let readings = ReadingsPassage {
+        speed_mps: passage.speed_mps,
+        pair_readings_n: passage.pair_readings_n.clone(),
+        unsprung_mass_kg: Some(passage.unsprung_mass_kg.clone()),
+    };
+    let stored = StoredSimulation { id, passage };
+    let (body, readings) = blocking(move || {
+        (
+            serde_json::to_string(&stored).map(|b| (stored.id, b)),
+            serde_json::to_string(&readings),
+        )
+    })
+    .await?;
+    let (id, body) = body.map_err(ApiError::internal)?;
+    let readings = readings.map_err(ApiError::internal)?;
+    s.store
+        .insert_simulation(&id, &body, &readings, now_ms())
+        .await?;
+    Ok(json_text(
+        StatusCode::CREATED,
+        body,
+        Some(&format!("/v1/simulations/{id}")),
+    ))
+}
+
+/// A stored simulation, exactly as its `POST` returned it.
+#[utoipa::path(get, path = "/v1/simulations/{id}", tag = "simulations", operation_id = "get_simulation",
+    params(("id" = String, Path, description = "The simulation id", example = "sim_0c1d2e3f4a5b6c7d8e9f")),
+    responses((status = 200, description = "The stored passage", body = StoredSimulation)))]
+pub async fn get_simulation(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+) -> ApiResult<Response> {
+    stored_body(s.store.simulation_body(&id).await?, "simulation", &id)
+}

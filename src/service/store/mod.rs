@@ -1,0 +1,300 @@
+//! The store: every row the service keeps, behind typed methods. Handlers and workers call these
+//! and never see SQL; each engine's SQL lives in its own module (today [`sqlite`]).
+//!
+//! The seam for a second engine is [`Engine`]: [`Store`] is a cheap handle that dispatches each
+//! method to the engine it was opened on. PostgreSQL plugs in as `Engine::Postgres(PgStore)` with
+//! the same methods over its own SQL (docs/service.md, "The store").
+
+pub mod sqlite;
+
+use std::sync::Arc;
+
+pub use super::api::JobStatus;
+use sqlite::SqliteStore;
+
+/// A store failure, classified by the engine: a condition of the machine that may go away (the
+/// client should retry: 503) or a fault of the service (500).
+#[derive(Debug)]
+pub struct StoreError {
+    /// `Some(cause)`: disk full, read-only, I/O error, busy, pool exhausted…
+    pub transient: Option<&'static str>,
+    /// The engine's own words (logged, never sent).
+    pub detail: String,
+}
+
+impl std::fmt::Display for StoreError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.detail)
+    }
+}
+
+impl std::error::Error for StoreError {}
+
+pub type StoreResult<T> = Result<T, StoreError>;
+
+/// A calibration job as stored (`result` is `None` in lists, which do not read it).
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct JobRow {
+    /// Paging position.
+    pub seq: i64,
+    pub id: String,
+    pub status: JobStatus,
+    pub progress_done: i64,
+    pub progress_total: i64,
+    /// The normalized request, JSON.
+    pub request: String,
+    /// The calibration, JSON, once succeeded.
+    pub result: Option<String>,
+    /// `{"message", "field"?}` JSON, once failed.
+    pub error: Option<String>,
+    pub attempts: i64,
+    pub created_ms: i64,
+    pub updated_ms: i64,
+    pub started_ms: Option<i64>,
+    pub finished_ms: Option<i64>,
+}
+
+/// A job's id and status.
+#[derive(Debug, Clone, PartialEq, sqlx::FromRow)]
+pub struct JobRef {
+    pub id: String,
+    pub status: JobStatus,
+}
+
+/// What an estimate needs of a calibration job.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct JobOutcome {
+    pub status: JobStatus,
+    pub result: Option<String>,
+}
+
+/// A job a worker has just claimed: what it runs.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct ClaimedJob {
+    pub id: String,
+    /// The normalized request, JSON.
+    pub request: String,
+    /// The vehicle resolved at submission, JSON.
+    pub vehicle_def: String,
+}
+
+/// A new queued job.
+#[derive(Debug, Clone)]
+pub struct NewJob<'a> {
+    pub id: &'a str,
+    /// The idempotency key: at most one live job per hash.
+    pub request_hash: &'a str,
+    pub request: &'a str,
+    pub vehicle_def: &'a str,
+    pub progress_total: i64,
+    pub created_ms: i64,
+}
+
+/// How many jobs wait and run.
+#[derive(Debug, Clone, Copy, PartialEq, sqlx::FromRow)]
+pub struct QueueCounts {
+    pub queued: i64,
+    pub running: i64,
+}
+
+/// A user vehicle as stored.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct VehicleRow {
+    pub seq: i64,
+    pub id: String,
+    /// The `VehicleDef`, JSON.
+    pub definition: String,
+}
+
+/// A response body stored verbatim, with its paging position.
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct BodyRow {
+    pub seq: i64,
+    pub body: String,
+}
+
+/// The engines a [`Store`] can run on.
+enum Engine {
+    Sqlite(SqliteStore),
+}
+
+/// The service's store: a cheap, cloneable handle.
+#[derive(Clone)]
+pub struct Store {
+    engine: Arc<Engine>,
+}
+
+/// Calls the same method on whichever engine the store runs on.
+macro_rules! on_engine {
+    ($self:ident, $s:ident => $call:expr) => {
+        match &*$self.engine {
+            Engine::Sqlite($s) => $call,
+        }
+    };
+}
+
+impl Store {
+    /// Opens (creating and migrating if needed) the store at a database URL. Today only
+    /// `sqlite:` URLs are accepted.
+    pub async fn open(db_url: &str) -> Result<Store, String> {
+        let engine = Engine::Sqlite(SqliteStore::open(db_url).await?);
+        Ok(Store {
+            engine: Arc::new(engine),
+        })
+    }
+
+    /// Stops the engine's background upkeep and closes its connections.
+    pub async fn close(&self) {
+        on_engine!(self, s => s.close().await)
+    }
+
+    /// The SQLite pool underneath, for tests that inject faults into the engine itself.
+    pub fn sqlite_pool(&self) -> Option<&sqlx::SqlitePool> {
+        match &*self.engine {
+            Engine::Sqlite(s) => Some(s.pool()),
+        }
+    }
+
+    // --- vehicles ------------------------------------------------------------------------------
+
+    pub async fn insert_vehicle(
+        &self,
+        id: &str,
+        name: &str,
+        definition: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        on_engine!(self, s => s.insert_vehicle(id, name, definition, created_ms).await)
+    }
+
+    /// The stored definition (JSON) of a user vehicle.
+    pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.vehicle_definition(id).await)
+    }
+
+    /// Up to `limit` user vehicles after position `after`, in the order they were posted.
+    pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
+        on_engine!(self, s => s.list_vehicles(after, limit).await)
+    }
+
+    // --- calibration jobs: the resource ----------------------------------------------------------
+
+    pub async fn job(&self, id: &str) -> StoreResult<Option<JobRow>> {
+        on_engine!(self, s => s.job(id).await)
+    }
+
+    /// Up to `limit` jobs after position `after`, in submission order, without their results.
+    pub async fn list_jobs(&self, after: i64, limit: i64) -> StoreResult<Vec<JobRow>> {
+        on_engine!(self, s => s.list_jobs(after, limit).await)
+    }
+
+    pub async fn job_status(&self, id: &str) -> StoreResult<Option<JobStatus>> {
+        on_engine!(self, s => s.job_status(id).await)
+    }
+
+    pub async fn job_outcome(&self, id: &str) -> StoreResult<Option<JobOutcome>> {
+        on_engine!(self, s => s.job_outcome(id).await)
+    }
+
+    /// The live (queued, running or succeeded) job of a request hash.
+    pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
+        on_engine!(self, s => s.live_job(request_hash).await)
+    }
+
+    pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
+        on_engine!(self, s => s.queue_counts().await)
+    }
+
+    // --- calibration jobs: the queue's transitions -------------------------------------------
+
+    /// Inserts a queued job; `false` (nothing inserted) when a live job has the same hash. The
+    /// engine decides atomically, so concurrent identical submissions make one row.
+    pub async fn insert_job(&self, job: &NewJob<'_>) -> StoreResult<bool> {
+        on_engine!(self, s => s.insert_job(job).await)
+    }
+
+    /// queued | running → cancelled; `false` when the job is not (or no longer) either.
+    pub async fn cancel_job(&self, id: &str) -> StoreResult<bool> {
+        on_engine!(self, s => s.cancel_job(id).await)
+    }
+
+    /// queued → running for the oldest queued job, under `lease` until `lease_ms` from now.
+    pub async fn claim_next(&self, lease: &str, lease_ms: i64) -> StoreResult<Option<ClaimedJob>> {
+        on_engine!(self, s => s.claim_next(lease, lease_ms).await)
+    }
+
+    /// Writes progress and pushes the lease `lease_ms` from now; `false` when the job is no
+    /// longer running under `lease` (cancelled, or taken over).
+    pub async fn renew_lease(
+        &self,
+        id: &str,
+        lease: &str,
+        done: i64,
+        lease_ms: i64,
+    ) -> StoreResult<bool> {
+        on_engine!(self, s => s.renew_lease(id, lease, done, lease_ms).await)
+    }
+
+    /// running → `status` (succeeded or failed) with its result or error, if still under `lease`.
+    pub async fn finish_job(
+        &self,
+        id: &str,
+        lease: &str,
+        status: JobStatus,
+        result: Option<&str>,
+        error: Option<&str>,
+    ) -> StoreResult<bool> {
+        on_engine!(self, s => s.finish_job(id, lease, status, result, error).await)
+    }
+
+    /// running → queued, if still under `lease` (a graceful shutdown hands the job on).
+    pub async fn requeue_job(&self, id: &str, lease: &str) -> StoreResult<bool> {
+        on_engine!(self, s => s.requeue_job(id, lease).await)
+    }
+
+    /// running jobs whose lease expired → queued, or → failed with `error` once taken up
+    /// `max_attempts` times. Returns how many changed.
+    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
+        on_engine!(self, s => s.requeue_expired(max_attempts, error).await)
+    }
+
+    // --- simulations and estimates -------------------------------------------------------------
+
+    pub async fn insert_simulation(
+        &self,
+        id: &str,
+        body: &str,
+        readings: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        on_engine!(self, s => s.insert_simulation(id, body, readings, created_ms).await)
+    }
+
+    pub async fn simulation_body(&self, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.simulation_body(id).await)
+    }
+
+    /// The compact passage of a stored simulation (JSON), what an estimate needs.
+    pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.simulation_readings(id).await)
+    }
+
+    pub async fn insert_estimate(
+        &self,
+        id: &str,
+        calibration_id: &str,
+        body: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        on_engine!(self, s => s.insert_estimate(id, calibration_id, body, created_ms).await)
+    }
+
+    pub async fn estimate_body(&self, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.estimate_body(id).await)
+    }
+
+    /// Up to `limit` estimate bodies after position `after`, in the order they were made.
+    pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
+        on_engine!(self, s => s.list_estimates(after, limit).await)
+    }
+}

@@ -1,0 +1,462 @@
+//! The SQLite engine: opening (WAL, busy timeout, migrations), its periodic WAL checkpoint, the
+//! classification of its errors, and all of its SQL.
+
+use std::str::FromStr;
+use std::time::Duration;
+
+use sqlx::SqlitePool;
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use tokio::task::JoinHandle;
+
+use super::{
+    BodyRow, ClaimedJob, JobOutcome, JobRef, JobRow, JobStatus, NewJob, QueueCounts, StoreError,
+    StoreResult, VehicleRow,
+};
+use crate::service::clock::now_ms;
+
+/// How long a connection waits for another writer before giving up. Writes are short (one row),
+/// so a wait this long means something is wrong rather than busy.
+pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// How often the WAL is checkpointed and truncated (besides SQLite's automatic checkpoints).
+pub const CHECKPOINT_EVERY: Duration = Duration::from_secs(10);
+
+/// The columns of a [`JobRow`]; lists read `NULL` for the (large) result.
+const JOB_COLUMNS: &str = "seq, id, status, progress_done, progress_total, request, result, error, \
+     attempts, created_ms, updated_ms, started_ms, finished_ms";
+const JOB_COLUMNS_NO_RESULT: &str = "seq, id, status, progress_done, progress_total, request, \
+     CAST(NULL AS TEXT) AS result, error, attempts, created_ms, updated_ms, started_ms, finished_ms";
+
+/// What a SQLite error means for the client: `Some(cause)` when it is a condition of the machine
+/// (disk full, read-only, I/O, busy, pool exhausted) that may go away; `None` for a fault of the
+/// service.
+pub fn transient_cause(e: &sqlx::Error) -> Option<&'static str> {
+    match e {
+        sqlx::Error::Database(db) => {
+            let code: i64 = db.code().and_then(|c| c.parse().ok())?;
+            // Primary result codes (https://sqlite.org/rescode.html); extended codes keep the
+            // primary one in their low byte.
+            match code & 0xff {
+                13 => Some("disk full"),
+                8 => Some("read-only"),
+                10 => Some("I/O error"),
+                5 | 6 => Some("busy"),
+                14 => Some("cannot open the database file"),
+                7 => Some("out of memory"),
+                _ => None,
+            }
+        }
+        sqlx::Error::PoolTimedOut => Some("busy"),
+        sqlx::Error::Io(_) => Some("I/O error"),
+        _ => None,
+    }
+}
+
+/// A SQLite error as a [`StoreError`].
+pub fn classify(e: sqlx::Error) -> StoreError {
+    StoreError {
+        transient: transient_cause(&e),
+        detail: format!("storage: {e}"),
+    }
+}
+
+/// The SQLite store: a pool and its checkpoint task.
+pub struct SqliteStore {
+    pool: SqlitePool,
+    checkpoint: Option<JoinHandle<()>>,
+}
+
+impl Drop for SqliteStore {
+    fn drop(&mut self) {
+        if let Some(t) = self.checkpoint.take() {
+            t.abort();
+        }
+    }
+}
+
+impl SqliteStore {
+    /// Opens (creating if missing) and migrates the database at a sqlx SQLite URL, and starts the
+    /// periodic WAL checkpoint (on a tokio runtime).
+    pub async fn open(db_url: &str) -> Result<Self, String> {
+        let opts = SqliteConnectOptions::from_str(db_url)
+            .map_err(|e| format!("--db {db_url}: {e}"))?
+            .create_if_missing(true)
+            // WAL: readers (GETs) never wait for the writer (a worker's heartbeat), and a commit
+            // survives a SIGKILL of the process.
+            .journal_mode(SqliteJournalMode::Wal)
+            // NORMAL in WAL mode is durable against a process crash (only a power cut can lose
+            // the last commits), at a fraction of FULL's fsyncs.
+            .synchronous(SqliteSynchronous::Normal)
+            .busy_timeout(BUSY_TIMEOUT)
+            // After a checkpoint, SQLite truncates a WAL larger than this (64 MiB).
+            .pragma("journal_size_limit", "67108864")
+            .foreign_keys(true);
+        // An in-memory database is private to its connection: one connection, kept open, or each
+        // pooled connection would see an empty database of its own.
+        let memory = db_url.contains(":memory:") || db_url.contains("mode=memory");
+        let pool = SqlitePoolOptions::new()
+            .max_connections(if memory { 1 } else { 8 })
+            .idle_timeout(if memory {
+                None
+            } else {
+                Some(Duration::from_secs(600))
+            })
+            .max_lifetime(if memory {
+                None
+            } else {
+                Some(Duration::from_secs(1800))
+            })
+            .min_connections(1)
+            .acquire_timeout(Duration::from_secs(15))
+            .connect_with(opts)
+            .await
+            .map_err(|e| format!("--db {db_url}: {e}"))?;
+        sqlx::migrate!("./migrations")
+            .run(&pool)
+            .await
+            .map_err(|e| format!("--db {db_url}: migration failed: {e}"))?;
+        let checkpoint = (!memory).then(|| tokio::spawn(checkpoint_loop(pool.clone())));
+        Ok(Self { pool, checkpoint })
+    }
+
+    pub async fn close(&self) {
+        if let Some(t) = &self.checkpoint {
+            t.abort();
+        }
+        self.pool.close().await;
+    }
+
+    pub fn pool(&self) -> &SqlitePool {
+        &self.pool
+    }
+
+    // --- vehicles ------------------------------------------------------------------------------
+
+    pub async fn insert_vehicle(
+        &self,
+        id: &str,
+        name: &str,
+        definition: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        sqlx::query("INSERT INTO vehicles (id, name, definition, created_ms) VALUES (?, ?, ?, ?)")
+            .bind(id)
+            .bind(name)
+            .bind(definition)
+            .bind(created_ms)
+            .execute(&self.pool)
+            .await
+            .map_err(classify)?;
+        Ok(())
+    }
+
+    pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
+        sqlx::query_scalar("SELECT definition FROM vehicles WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
+        sqlx::query_as("SELECT seq, id, definition FROM vehicles WHERE seq > ? ORDER BY seq LIMIT ?")
+            .bind(after)
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    // --- calibration jobs: the resource ----------------------------------------------------------
+
+    pub async fn job(&self, id: &str) -> StoreResult<Option<JobRow>> {
+        sqlx::query_as(sqlx::AssertSqlSafe(format!(
+            "SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"
+        )))
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    pub async fn list_jobs(&self, after: i64, limit: i64) -> StoreResult<Vec<JobRow>> {
+        sqlx::query_as(sqlx::AssertSqlSafe(format!(
+            "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE seq > ? ORDER BY seq LIMIT ?"
+        )))
+        .bind(after)
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    pub async fn job_status(&self, id: &str) -> StoreResult<Option<JobStatus>> {
+        sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn job_outcome(&self, id: &str) -> StoreResult<Option<JobOutcome>> {
+        sqlx::query_as("SELECT status, result FROM jobs WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
+        sqlx::query_as(
+            "SELECT id, status FROM jobs WHERE request_hash = ? AND status IN ('queued', 'running', 'succeeded')",
+        )
+        .bind(request_hash)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
+        // The index on (status, seq) makes this cheap.
+        sqlx::query_as(
+            "SELECT COALESCE(SUM(status = 'queued'), 0) AS queued, COALESCE(SUM(status = 'running'), 0) AS running \
+             FROM jobs WHERE status IN ('queued', 'running')",
+        )
+        .fetch_one(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    // --- calibration jobs: the queue's transitions -------------------------------------------
+
+    pub async fn insert_job(&self, job: &NewJob<'_>) -> StoreResult<bool> {
+        // The unique partial index `jobs_one_live_per_request` decides: a conflicting insert
+        // touches nothing.
+        let n = sqlx::query(
+            "INSERT INTO jobs (id, request_hash, request, vehicle_def, status, progress_total, created_ms, updated_ms) \
+             VALUES (?1, ?2, ?3, ?4, 'queued', ?5, ?6, ?6) ON CONFLICT DO NOTHING",
+        )
+        .bind(job.id)
+        .bind(job.request_hash)
+        .bind(job.request)
+        .bind(job.vehicle_def)
+        .bind(job.progress_total)
+        .bind(job.created_ms)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n == 1)
+    }
+
+    pub async fn cancel_job(&self, id: &str) -> StoreResult<bool> {
+        let n = sqlx::query(
+            "UPDATE jobs SET status = 'cancelled', lease_owner = NULL, lease_expires_ms = NULL, \
+             finished_ms = ?1, updated_ms = ?1 WHERE id = ?2 AND status IN ('queued', 'running')",
+        )
+        .bind(now_ms())
+        .bind(id)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n == 1)
+    }
+
+    pub async fn claim_next(&self, lease: &str, lease_ms: i64) -> StoreResult<Option<ClaimedJob>> {
+        // One statement: SQLite serializes writers, so two workers never claim the same row.
+        let now = now_ms();
+        sqlx::query_as(
+            "UPDATE jobs SET status = 'running', lease_owner = ?1, lease_expires_ms = ?2, attempts = attempts + 1, \
+               progress_done = 0, started_ms = COALESCE(started_ms, ?3), updated_ms = ?3 \
+             WHERE seq = (SELECT seq FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT 1) AND status = 'queued' \
+             RETURNING id, request, vehicle_def",
+        )
+        .bind(lease)
+        .bind(now + lease_ms)
+        .bind(now)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    pub async fn renew_lease(
+        &self,
+        id: &str,
+        lease: &str,
+        done: i64,
+        lease_ms: i64,
+    ) -> StoreResult<bool> {
+        let now = now_ms();
+        let n = sqlx::query(
+            "UPDATE jobs SET progress_done = ?1, lease_expires_ms = ?2, updated_ms = ?3 \
+             WHERE id = ?4 AND status = 'running' AND lease_owner = ?5",
+        )
+        .bind(done)
+        .bind(now + lease_ms)
+        .bind(now)
+        .bind(id)
+        .bind(lease)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n == 1)
+    }
+
+    pub async fn finish_job(
+        &self,
+        id: &str,
+        lease: &str,
+        status: JobStatus,
+        result: Option<&str>,
+        error: Option<&str>,
+    ) -> StoreResult<bool> {
+        let n = sqlx::query(
+            "UPDATE jobs SET status = ?1, result = ?2, error = ?3, \
+               progress_done = CASE WHEN ?1 = 'succeeded' THEN progress_total ELSE progress_done END, \
+               lease_owner = NULL, lease_expires_ms = NULL, finished_ms = ?4, updated_ms = ?4 \
+             WHERE id = ?5 AND status = 'running' AND lease_owner = ?6",
+        )
+        .bind(status)
+        .bind(result)
+        .bind(error)
+        .bind(now_ms())
+        .bind(id)
+        .bind(lease)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n == 1)
+    }
+
+    pub async fn requeue_job(&self, id: &str, lease: &str) -> StoreResult<bool> {
+        let n = sqlx::query(
+            "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, \
+             updated_ms = ?1 WHERE id = ?2 AND status = 'running' AND lease_owner = ?3",
+        )
+        .bind(now_ms())
+        .bind(id)
+        .bind(lease)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n == 1)
+    }
+
+    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
+        let n = sqlx::query(
+            "UPDATE jobs SET \
+               status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END, \
+               error = CASE WHEN attempts >= ?1 THEN ?2 ELSE error END, \
+               finished_ms = CASE WHEN attempts >= ?1 THEN ?3 ELSE NULL END, \
+               lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, updated_ms = ?3 \
+             WHERE status = 'running' AND lease_expires_ms < ?3",
+        )
+        .bind(max_attempts)
+        .bind(error)
+        .bind(now_ms())
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?
+        .rows_affected();
+        Ok(n)
+    }
+
+    // --- simulations and estimates -------------------------------------------------------------
+
+    pub async fn insert_simulation(
+        &self,
+        id: &str,
+        body: &str,
+        readings: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        sqlx::query("INSERT INTO simulations (id, body, readings, created_ms) VALUES (?, ?, ?, ?)")
+            .bind(id)
+            .bind(body)
+            .bind(readings)
+            .bind(created_ms)
+            .execute(&self.pool)
+            .await
+            .map_err(classify)?;
+        Ok(())
+    }
+
+    pub async fn simulation_body(&self, id: &str) -> StoreResult<Option<String>> {
+        sqlx::query_scalar("SELECT body FROM simulations WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
+        sqlx::query_scalar("SELECT readings FROM simulations WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn insert_estimate(
+        &self,
+        id: &str,
+        calibration_id: &str,
+        body: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        sqlx::query(
+            "INSERT INTO estimates (id, calibration_id, body, created_ms) VALUES (?, ?, ?, ?)",
+        )
+        .bind(id)
+        .bind(calibration_id)
+        .bind(body)
+        .bind(created_ms)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?;
+        Ok(())
+    }
+
+    pub async fn estimate_body(&self, id: &str) -> StoreResult<Option<String>> {
+        sqlx::query_scalar("SELECT body FROM estimates WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
+        sqlx::query_as("SELECT seq, body FROM estimates WHERE seq > ? ORDER BY seq LIMIT ?")
+            .bind(after)
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await
+            .map_err(classify)
+    }
+}
+
+/// Concurrent readers keep SQLite's automatic checkpoints from ever resetting the WAL, which then
+/// grows under sustained write load (measured: ~1 GiB in 10 s of estimates from 8 clients). A
+/// periodic TRUNCATE checkpoint resets it once the load lets it (seconds after a burst; not
+/// during one — docs/service.md).
+async fn checkpoint_loop(pool: SqlitePool) {
+    let mut tick = tokio::time::interval(CHECKPOINT_EVERY);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    tick.tick().await;
+    loop {
+        tick.tick().await;
+        if pool.is_closed() {
+            return;
+        }
+        if let Err(e) = sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+            .execute(&pool)
+            .await
+        {
+            tracing::warn!(error = %e, "WAL checkpoint failed");
+        }
+    }
+}
