@@ -1,6 +1,10 @@
 //! The REST service end to end, in-process: the router driven with `tower::ServiceExt::oneshot`
 //! over a real SQLite file in a temp dir, with real workers running the calibrations.
 
+// Without the `test-hooks` feature the tests that need a hook are left out, and with them some
+// of the helpers only they use.
+#![cfg_attr(not(feature = "test-hooks"), allow(dead_code, unused_imports))]
+
 mod common;
 
 use std::time::{Duration, Instant};
@@ -26,11 +30,21 @@ impl Svc {
     async fn start(workers: usize, profile_delay_ms: u64) -> Svc {
         let dir = tempfile::tempdir().expect("temp dir");
         let url = format!("sqlite://{}", dir.path().join("api.db").display());
-        let cfg = QueueConfig {
-            profile_delay: Duration::from_millis(profile_delay_ms),
+        #[allow(unused_mut)]
+        let mut cfg = QueueConfig {
             heartbeat: Duration::from_millis(200),
             ..QueueConfig::default()
         };
+        // The delay is a test hook: only a build with `--features test-hooks` has it.
+        #[cfg(feature = "test-hooks")]
+        {
+            cfg.profile_delay = Duration::from_millis(profile_delay_ms);
+        }
+        #[cfg(not(feature = "test-hooks"))]
+        assert_eq!(
+            profile_delay_ms, 0,
+            "a profile delay needs --features test-hooks"
+        );
         let (router, handle) = app_with(&url, workers, cfg).await.expect("service starts");
         Svc {
             router,
@@ -245,6 +259,7 @@ async fn walk_through_calibrate_simulate_estimate() {
     svc.stop().await;
 }
 
+#[cfg(feature = "test-hooks")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn twenty_concurrent_identical_submissions_make_one_job() {
     // Slow profiles keep the job live while the submissions race.
@@ -283,6 +298,7 @@ async fn twenty_concurrent_identical_submissions_make_one_job() {
     svc.stop().await;
 }
 
+#[cfg(feature = "test-hooks")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cancellation_of_running_and_queued_jobs() {
     // One worker, 40 ms per profile per rayon thread: a 200-profile job runs for seconds.
@@ -392,6 +408,7 @@ fn bad(uri: &'static str, body: &str, status: u16, field: Option<&'static str>) 
     }
 }
 
+#[cfg(feature = "test-hooks")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_inputs_are_problem_json_4xx_never_500() {
     let svc = Svc::start(1, 40).await;

@@ -12,6 +12,10 @@
 //!   acknowledged calibration, simulation or estimate (the real binary, several rounds);
 //! - beyond `max_queued` queued calibrations a submission is a `429` with `Retry-After`.
 
+// Without the `test-hooks` feature the tests that need a hook are left out, and with them some
+// of the helpers only they use.
+#![cfg_attr(not(feature = "test-hooks"), allow(dead_code, unused_imports))]
+
 mod common;
 
 use std::collections::HashMap;
@@ -192,6 +196,7 @@ async fn full_and_read_only_store_are_503_and_recover() {
     svc.stop().await;
 }
 
+#[cfg(feature = "test-hooks")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn queue_cap_is_429_with_retry_after() {
     // One worker held on its first job for a while: the rest stay queued.
@@ -264,6 +269,7 @@ fn calibration(seed: u64, profiles: u32) -> Value {
     json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 25.0, "profiles": profiles, "seed": seed})
 }
 
+#[cfg(feature = "test-hooks")]
 #[test]
 fn worker_panic_fails_the_job_and_the_server_keeps_serving() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -328,6 +334,7 @@ struct Acked {
 
 const ROUNDS: usize = 10;
 
+#[cfg(feature = "test-hooks")]
 #[test]
 fn sigkill_at_random_moments_loses_no_acknowledged_job() {
     let dir = tempfile::tempdir().expect("temp dir");

@@ -166,9 +166,9 @@ impl NormalizedCalibration {
     }
 }
 
-/// A job's place in the queue's state machine: queued → running → succeeded | failed |
-/// cancelled (running → queued again when its process stops or dies). Stored as its lowercase
-/// name in a TEXT column.
+// A job's place in the queue's state machine (src/service/jobs): queued → running → succeeded |
+// failed | cancelled, running → queued again when its process stops or dies. Stored by its
+// lowercase name in a TEXT column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
 #[serde(rename_all = "lowercase")]
 #[sqlx(type_name = "TEXT", rename_all = "lowercase")]

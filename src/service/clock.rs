@@ -28,6 +28,9 @@ mod tests {
         // Round trip through humantime's parser: the text names the same millisecond.
         let ms = 1_797_217_326_470;
         let back = humantime::parse_rfc3339(&rfc3339(ms)).unwrap();
-        assert_eq!(back.duration_since(UNIX_EPOCH).unwrap().as_millis(), 1_797_217_326_470);
+        assert_eq!(
+            back.duration_since(UNIX_EPOCH).unwrap().as_millis(),
+            1_797_217_326_470
+        );
     }
 }

@@ -6,8 +6,8 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use crate::model::InvalidInput;
 use super::store::StoreError;
+use crate::model::InvalidInput;
 use crate::wim::WimError;
 
 pub const PROBLEM_JSON: &str = "application/problem+json";

@@ -27,7 +27,10 @@ mod tests {
         assert_ne!(a, b);
         assert_eq!(a.len(), 4 + 32);
         let hex = a.strip_prefix("cal_").unwrap();
-        assert!(hex.bytes().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
+        assert!(
+            hex.bytes()
+                .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
+        );
         // v4: the version nibble is 4.
         assert_eq!(&hex[12..13], "4");
     }

@@ -144,7 +144,10 @@ impl Queue {
     /// queued → running: the oldest queued job, under a new lease token.
     pub async fn claim(&self) -> StoreResult<Option<Claim>> {
         let lease = format!("{}/{}", self.owner, new_id("lease"));
-        let job = self.store.claim_next(&lease, millis(self.cfg.lease)).await?;
+        let job = self
+            .store
+            .claim_next(&lease, millis(self.cfg.lease))
+            .await?;
         Ok(job.map(|j| Claim {
             id: j.id,
             lease,

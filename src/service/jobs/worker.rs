@@ -33,7 +33,10 @@ pub struct Workers {
 impl Workers {
     /// Sweeps once (jobs orphaned by a previous process whose lease ran out), then starts `n`
     /// workers and the periodic sweep.
-    pub async fn start(queue: Arc<Queue>, n: usize) -> Result<Self, super::super::store::StoreError> {
+    pub async fn start(
+        queue: Arc<Queue>,
+        n: usize,
+    ) -> Result<Self, super::super::store::StoreError> {
         queue.sweep().await?;
         let (stop, rx) = watch::channel(false);
         let mut tasks = Vec::with_capacity(n + 1);
@@ -123,9 +126,8 @@ impl Hooks {
 }
 
 async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
-    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request).and_then(|r| {
-        serde_json::from_str::<VehicleDef>(&job.vehicle_def).map(|v| r.spec(v))
-    });
+    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request)
+        .and_then(|r| serde_json::from_str::<VehicleDef>(&job.vehicle_def).map(|v| r.spec(v)));
     let spec = match spec {
         Ok(s) => s,
         Err(e) => {

@@ -26,8 +26,8 @@ use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, M
 /// lists do.
 fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String> {
     let id = row.id;
-    let request: NormalizedCalibration = serde_json::from_str(&row.request)
-        .map_err(|e| format!("job {id}: stored request: {e}"))?;
+    let request: NormalizedCalibration =
+        serde_json::from_str(&row.request).map_err(|e| format!("job {id}: stored request: {e}"))?;
     let result = match (with_result, row.result) {
         (true, Some(r)) => Some(
             serde_json::from_str::<Calibration>(&r)

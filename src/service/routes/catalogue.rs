@@ -8,7 +8,9 @@ use super::{PageParams, blocking, json_body};
 use crate::model::unevenness::{TrackClass, class_std};
 use crate::model::vehicle::{PRESETS, VehicleDef};
 use crate::service::AppState;
-use crate::service::api::{TrackClass as TrackClassItem, TrackClassList, VehicleEntry, VehicleList};
+use crate::service::api::{
+    TrackClass as TrackClassItem, TrackClassList, VehicleEntry, VehicleList,
+};
 use crate::service::clock::now_ms;
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, Page, encode_cursor};

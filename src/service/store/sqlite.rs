@@ -159,12 +159,14 @@ impl SqliteStore {
     }
 
     pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
-        sqlx::query_as("SELECT seq, id, definition FROM vehicles WHERE seq > ? ORDER BY seq LIMIT ?")
-            .bind(after)
-            .bind(limit)
-            .fetch_all(&self.pool)
-            .await
-            .map_err(classify)
+        sqlx::query_as(
+            "SELECT seq, id, definition FROM vehicles WHERE seq > ? ORDER BY seq LIMIT ?",
+        )
+        .bind(after)
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await
+        .map_err(classify)
     }
 
     // --- calibration jobs: the resource ----------------------------------------------------------
