@@ -2,11 +2,10 @@
 //! and while two calibrations run. `cargo bench --bench service`; bounded in count and time.
 //!
 //! The server is the real router (`railwim::service::app`) on a temp SQLite file, served by axum
-//! on 127.0.0.1; the load comes from a few client threads, each on one keep-alive connection,
+//! on 127.0.0.1; the load comes from a few client threads, each a ureq agent on a keep-alive connection,
 //! posting the same small estimate request (a passage given by its readings) back to back.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
@@ -15,53 +14,36 @@ const CLIENTS: usize = 4;
 const MAX_REQUESTS: usize = 20_000;
 const MAX_TIME: Duration = Duration::from_secs(6);
 
-/// A keep-alive HTTP/1.1 connection.
+/// One client: a ureq agent of its own, whose pool keeps its connection alive between calls.
 struct Conn {
-    w: TcpStream,
-    r: BufReader<TcpStream>,
+    agent: ureq::Agent,
     addr: SocketAddr,
 }
 
 impl Conn {
     fn open(addr: SocketAddr) -> Conn {
-        let w = TcpStream::connect(addr).expect("connect");
-        w.set_nodelay(true).expect("nodelay");
-        let r = BufReader::new(w.try_clone().expect("clone"));
-        Conn { w, r, addr }
+        let agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .build()
+            .new_agent();
+        Conn { agent, addr }
     }
 
     fn call(&mut self, method: &str, path: &str, body: Option<&str>) -> (u16, Vec<u8>) {
-        let body = body.unwrap_or("");
-        let req = format!(
-            "{method} {path} HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-            self.addr,
-            body.len()
-        );
-        self.w.write_all(req.as_bytes()).expect("write");
-        let mut line = String::new();
-        self.r.read_line(&mut line).expect("status line");
-        let status = line
-            .split_whitespace()
-            .nth(1)
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0);
-        let mut len = 0;
-        loop {
-            line.clear();
-            self.r.read_line(&mut line).expect("header");
-            let l = line.trim_end();
-            if l.is_empty() {
-                break;
-            }
-            if let Some((k, v)) = l.split_once(':')
-                && k.eq_ignore_ascii_case("content-length")
-            {
-                len = v.trim().parse().unwrap_or(0);
-            }
-        }
-        let mut buf = vec![0; len];
-        self.r.read_exact(&mut buf).expect("body");
-        (status, buf)
+        let req = ureq::http::Request::builder()
+            .method(method)
+            .uri(format!("http://{}{path}", self.addr))
+            .header("content-type", "application/json")
+            .body(body.unwrap_or("").to_string())
+            .expect("request");
+        let mut res = self.agent.run(req).expect("answer");
+        let bytes = res
+            .body_mut()
+            .with_config()
+            .limit(u64::MAX)
+            .read_to_vec()
+            .expect("body");
+        (res.status().as_u16(), bytes)
     }
 
     fn json(&mut self, method: &str, path: &str, body: Option<&Value>) -> (u16, Value) {

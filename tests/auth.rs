@@ -6,13 +6,13 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::{SocketAddr, TcpListener};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use axum::Router;
 use axum::http::{HeaderMap, StatusCode, header};
+use common::http::{Reply, request};
 use common::svc::oneshot;
 use railwim::service::auth::Auth;
 use railwim::service::{Options, ServiceHandle, app_with_options};
@@ -206,27 +206,11 @@ fn free_port() -> u16 {
         .port()
 }
 
-/// GET with an optional bearer key; (status, headers as text).
-fn get(addr: SocketAddr, path: &str, key: Option<&str>) -> std::io::Result<(u16, String)> {
-    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2))?;
-    s.set_read_timeout(Some(Duration::from_secs(10)))?;
-    let mut req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n");
-    if let Some(k) = key {
-        req.push_str(&format!("Authorization: Bearer {k}\r\n"));
-    }
-    req.push_str("\r\n");
-    s.write_all(req.as_bytes())?;
-    let mut r = BufReader::new(s);
-    let mut line = String::new();
-    r.read_line(&mut line)?;
-    let status = line
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .ok_or_else(|| std::io::Error::other(format!("bad status line {line:?}")))?;
-    let mut rest = String::new();
-    r.read_to_string(&mut rest)?;
-    Ok((status, rest))
+/// GET with an optional bearer key.
+fn get(addr: SocketAddr, path: &str, key: Option<&str>) -> std::io::Result<Reply> {
+    let auth = key.map(|k| format!("Bearer {k}"));
+    let headers: Vec<(&str, &str)> = auth.iter().map(|a| ("authorization", a.as_str())).collect();
+    request(addr, "GET", path, &headers, None)
 }
 
 fn serve(db: &std::path::Path, addr: &str) -> Command {
@@ -286,27 +270,40 @@ fn with_keys_it_listens_on_the_network_and_asks_for_them() {
         .unwrap();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
     let t0 = Instant::now();
-    while get(addr, "/health", None).map(|r| r.0).ok() != Some(200) {
+    while get(addr, "/health", None).map(|r| r.status).ok() != Some(200) {
         if let Some(st) = child.try_wait().unwrap() {
             panic!("the server exited: {st}");
         }
         assert!(t0.elapsed() < Duration::from_secs(30), "no /health");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let (s, head) = get(addr, "/v1/track-classes", None).unwrap();
-    assert_eq!(s, 401);
+    let r = get(addr, "/v1/track-classes", None).unwrap();
+    assert_eq!(r.status, 401);
+    let challenge = r
+        .headers
+        .get("www-authenticate")
+        .map(|v| v.to_str().unwrap_or(""));
     assert!(
-        head.to_ascii_lowercase()
-            .contains("www-authenticate: bearer"),
-        "{head}"
+        challenge.is_some_and(|c| c.to_ascii_lowercase().starts_with("bearer")),
+        "{challenge:?}"
     );
     assert_eq!(
-        get(addr, "/v1/track-classes", Some(READ_KEY)).unwrap().0,
+        r.body["type"], "urn:railwim:problem:unauthorized",
+        "{}",
+        r.body
+    );
+    assert_eq!(
+        get(addr, "/v1/track-classes", Some(READ_KEY))
+            .unwrap()
+            .status,
         200
     );
-    assert_eq!(get(addr, "/v1/track-classes", Some(hashed)).unwrap().0, 200);
     assert_eq!(
-        get(addr, "/v1/track-classes", Some(&hex)).unwrap().0,
+        get(addr, "/v1/track-classes", Some(hashed)).unwrap().status,
+        200
+    );
+    assert_eq!(
+        get(addr, "/v1/track-classes", Some(&hex)).unwrap().status,
         401,
         "the hash is not a key"
     );

@@ -1,6 +1,6 @@
 //! The real `railwim serve` binary killed and restarted on the same SQLite file: a calibration
 //! running at SIGKILL finishes after the restart, no stored result is lost, and SIGTERM re-queues
-//! what runs and exits cleanly. A tiny HTTP/1.1 client over `std::net::TcpStream` talks to it.
+//! what runs and exits cleanly. The tests' ureq client (tests/common/http.rs) talks to it.
 
 mod common;
 

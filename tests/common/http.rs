@@ -1,73 +1,83 @@
-//! A tiny HTTP/1.1 client over `std::net::TcpStream`, for the tests that drive the real binary.
+//! The HTTP client (ureq) of the tests that drive the real binary, and that binary as a child
+//! process.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::{SocketAddr, TcpListener};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-/// One request on a fresh connection (`Connection: close`); returns (status, body).
+/// One agent for every request: 4xx and 5xx are answers to look at, not errors.
+fn agent() -> &'static ureq::Agent {
+    static AGENT: OnceLock<ureq::Agent> = OnceLock::new();
+    AGENT.get_or_init(|| {
+        ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_connect(Some(Duration::from_secs(2)))
+            .timeout_global(Some(Duration::from_secs(30)))
+            .build()
+            .new_agent()
+    })
+}
+
+/// An answer: status, headers, and the body as JSON (`null` when empty).
+pub struct Reply {
+    pub status: u16,
+    pub headers: ureq::http::HeaderMap,
+    pub body: Value,
+}
+
+/// One request with optional extra headers and a JSON body.
+pub fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Option<&Value>,
+) -> std::io::Result<Reply> {
+    let mut req = ureq::http::Request::builder()
+        .method(method)
+        .uri(format!("http://{addr}{path}"));
+    for (k, v) in headers {
+        req = req.header(*k, *v);
+    }
+    let payload = match body {
+        Some(v) => {
+            req = req.header("content-type", "application/json");
+            v.to_string()
+        }
+        None => String::new(),
+    };
+    let req = req.body(payload).map_err(std::io::Error::other)?;
+    let mut res = agent().run(req).map_err(std::io::Error::other)?;
+    let bytes = res
+        .body_mut()
+        .with_config()
+        .limit(u64::MAX)
+        .read_to_vec()
+        .map_err(std::io::Error::other)?;
+    let body = if bytes.is_empty() {
+        Value::Null
+    } else {
+        serde_json::from_slice(&bytes).map_err(std::io::Error::other)?
+    };
+    Ok(Reply {
+        status: res.status().as_u16(),
+        headers: res.headers().clone(),
+        body,
+    })
+}
+
+/// One request; returns (status, body).
 pub fn http(
     addr: SocketAddr,
     method: &str,
     path: &str,
     body: Option<&Value>,
 ) -> std::io::Result<(u16, Value)> {
-    let mut s = TcpStream::connect_timeout(&addr, Duration::from_secs(2))?;
-    s.set_read_timeout(Some(Duration::from_secs(30)))?;
-    let payload = body.map(Value::to_string).unwrap_or_default();
-    let mut req = format!("{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n");
-    if body.is_some() {
-        req.push_str(&format!(
-            "Content-Type: application/json\r\nContent-Length: {}\r\n",
-            payload.len()
-        ));
-    }
-    req.push_str("\r\n");
-    req.push_str(&payload);
-    s.write_all(req.as_bytes())?;
-    let mut r = BufReader::new(s);
-    let mut status_line = String::new();
-    r.read_line(&mut status_line)?;
-    let status: u16 = status_line
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .ok_or_else(|| std::io::Error::other(format!("bad status line {status_line:?}")))?;
-    let mut len = None;
-    loop {
-        let mut line = String::new();
-        if r.read_line(&mut line)? == 0 {
-            return Err(std::io::Error::other("connection closed in the headers"));
-        }
-        let line = line.trim_end();
-        if line.is_empty() {
-            break;
-        }
-        if let Some((k, v)) = line.split_once(':')
-            && k.eq_ignore_ascii_case("content-length")
-        {
-            len = v.trim().parse::<usize>().ok();
-        }
-    }
-    let mut buf = Vec::new();
-    match len {
-        Some(n) => {
-            buf.resize(n, 0);
-            r.read_exact(&mut buf)?;
-        }
-        None => {
-            r.read_to_end(&mut buf)?;
-        }
-    }
-    let v = if buf.is_empty() {
-        Value::Null
-    } else {
-        serde_json::from_slice(&buf).map_err(std::io::Error::other)?
-    };
-    Ok((status, v))
+    request(addr, method, path, &[], body).map(|r| (r.status, r.body))
 }
 
 pub fn free_addr() -> SocketAddr {
