@@ -467,3 +467,75 @@ pub fn json() -> String {
     s.push('\n');
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::site::{MAX_SAMPLE_RATE_HZ, MIN_SAMPLE_RATE_HZ};
+    use crate::model::unevenness::TrackClass;
+    use crate::service::extract::MAX_LIMIT;
+    use crate::service::routes::MAX_SEED;
+    use crate::wim::calibration::MAX_PROFILES;
+
+    /// (minimum, maximum) of a JSON schema object.
+    fn bounds(schema: &Value) -> (f64, f64) {
+        let num = |k: &str| {
+            schema[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("no {k} in {schema}"))
+        };
+        (num("minimum"), num("maximum"))
+    }
+
+    /// utoipa takes only literals for `minimum`/`maximum`: every bound the document declares is
+    /// compared here with the constant the code checks against.
+    #[test]
+    fn declared_bounds_are_the_codes_constants() {
+        let doc: Value = serde_json::from_str(&json()).unwrap();
+        let schemas = &doc["components"]["schemas"];
+        let cal = &schemas["CalibrationRequest"]["properties"];
+        assert_eq!(
+            bounds(&cal["track_class"]),
+            (f64::from(TrackClass::MIN), f64::from(TrackClass::MAX))
+        );
+        assert_eq!(bounds(&cal["profiles"]), (1.0, f64::from(MAX_PROFILES)));
+        assert_eq!(bounds(&cal["seed"]), (0.0, MAX_SEED as f64));
+        let sim = &schemas["SimulationRequest"]["properties"];
+        assert_eq!(
+            bounds(&sim["sample_rate_hz"]),
+            (MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ)
+        );
+        assert_eq!(bounds(&sim["noise_seed"]), (0.0, MAX_SEED as f64));
+        for path in ["/v1/vehicles", "/v1/calibrations", "/v1/estimates"] {
+            let params = doc["paths"][path]["get"]["parameters"].as_array().unwrap();
+            let limit = params.iter().find(|p| p["name"] == "limit").unwrap();
+            assert_eq!(
+                bounds(&limit["schema"]),
+                (1.0, f64::from(MAX_LIMIT)),
+                "{path}"
+            );
+        }
+    }
+
+    /// Every documented problem has the status, type and title the error type gives its kind.
+    #[test]
+    fn documented_problems_come_from_the_error_kinds() {
+        let doc: Value = serde_json::from_str(&json()).unwrap();
+        let mut seen = 0;
+        for (path, item) in doc["paths"].as_object().unwrap() {
+            for (method, op) in item.as_object().unwrap() {
+                let name = op["operationId"].as_str().unwrap();
+                for &kind in errors_of(name) {
+                    let status = kind.status().as_u16().to_string();
+                    let ex =
+                        &op["responses"][&status]["content"]["application/problem+json"]["example"];
+                    assert_eq!(ex["status"], kind.status().as_u16(), "{method} {path}");
+                    assert_eq!(ex["type"], kind.problem_type(), "{method} {path}");
+                    assert_eq!(ex["title"], kind.title(), "{method} {path}");
+                    seen += 1;
+                }
+            }
+        }
+        assert!(seen > 40, "{seen}");
+    }
+}
