@@ -12,6 +12,10 @@
 //!   acknowledged calibration, simulation or estimate (the real binary, several rounds);
 //! - beyond `max_queued` queued calibrations a submission is a `429` with `Retry-After`.
 
+// Without the `test-hooks` feature the tests that need a hook are left out, and with them some
+// of the helpers only they use.
+#![cfg_attr(not(feature = "test-hooks"), allow(dead_code, unused_imports))]
+
 mod common;
 
 use std::collections::HashMap;
@@ -69,7 +73,7 @@ impl Svc {
     /// Runs `sql` on every connection of the service's pool: all of them are taken out at once,
     /// so each (idle or new) connection gets it, and none is created after (the pool is full).
     async fn on_every_connection(&self, sql: &str) {
-        let pool = &self.handle.pool;
+        let pool = self.handle.store.sqlite_pool().expect("a SQLite store");
         let mut conns = Vec::new();
         for _ in 0..8 {
             conns.push(pool.acquire().await.expect("connection"));
@@ -192,6 +196,7 @@ async fn full_and_read_only_store_are_503_and_recover() {
     svc.stop().await;
 }
 
+#[cfg(feature = "test-hooks")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn queue_cap_is_429_with_retry_after() {
     // One worker held on its first job for a while: the rest stay queued.
@@ -264,6 +269,7 @@ fn calibration(seed: u64, profiles: u32) -> Value {
     json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 25.0, "profiles": profiles, "seed": seed})
 }
 
+#[cfg(feature = "test-hooks")]
 #[test]
 fn worker_panic_fails_the_job_and_the_server_keeps_serving() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -328,6 +334,7 @@ struct Acked {
 
 const ROUNDS: usize = 10;
 
+#[cfg(feature = "test-hooks")]
 #[test]
 fn sigkill_at_random_moments_loses_no_acknowledged_job() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -469,7 +476,8 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn busy_and_read_only_errors_map_to_503_others_to_500() {
-    use railwim::service::error::{ApiError, transient_storage_cause};
+    use railwim::service::error::ApiError;
+    use railwim::service::store::sqlite::{classify, transient_cause as transient_storage_cause};
     use sqlx::ConnectOptions;
     use sqlx::sqlite::SqliteConnectOptions;
     use std::str::FromStr;
@@ -496,9 +504,9 @@ async fn busy_and_read_only_errors_map_to_503_others_to_500() {
         .await
         .unwrap_err();
     assert_eq!(transient_storage_cause(&busy), Some("busy"), "{busy}");
-    let e = ApiError::from(busy);
-    assert_eq!(e.status, StatusCode::SERVICE_UNAVAILABLE);
-    assert!(e.retry_after.is_some());
+    let e = ApiError::from(classify(busy));
+    assert_eq!(e.status(), StatusCode::SERVICE_UNAVAILABLE);
+    assert!(e.retry_after().is_some());
     sqlx::query("COMMIT").execute(&mut holder).await.unwrap();
     // SQLITE_READONLY.
     sqlx::query("PRAGMA query_only = ON")
@@ -524,7 +532,7 @@ async fn busy_and_read_only_errors_map_to_503_others_to_500() {
         .await
         .unwrap_err();
     assert_eq!(transient_storage_cause(&dup), None, "{dup}");
-    let e = ApiError::from(dup);
-    assert_eq!(e.status, StatusCode::INTERNAL_SERVER_ERROR);
-    assert!(e.retry_after.is_none());
+    let e = ApiError::from(classify(dup));
+    assert_eq!(e.status(), StatusCode::INTERNAL_SERVER_ERROR);
+    assert!(e.retry_after().is_none());
 }
