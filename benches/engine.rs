@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the engine and the method (issues 2 and 3). Run with
+//! Criterion benchmarks of the engine and the method. Run with
 //! `cargo bench --bench engine`; `RAYON_NUM_THREADS=1` gives the one-core figures.
 
 use std::hint::black_box;

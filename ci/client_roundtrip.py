@@ -1,4 +1,4 @@
-"""Generated-client round trip (issue 5, part 2), run by ci/client_roundtrip.sh.
+"""Generated-client round trip, run by ci/client_roundtrip.sh.
 
 Uses only the client that openapi-python-client generated from openapi/openapi.json (package
 `railwim_client`, on sys.path), never hand-written HTTP:

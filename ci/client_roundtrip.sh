@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Generated-client round trip (issue 5, part 2): generate a Python client from the committed
+# Generated-client round trip: generate a Python client from the committed
 # openapi/openapi.json with openapi-python-client (offline), install it into the venv, start a
 # fresh server, and drive calibration -> simulation -> estimate through the generated client
 # only (ci/client_roundtrip.py). Exits non-zero when generation warns (a schema the generator had

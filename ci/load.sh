@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Bounded load run (issue 5, part 6): wrk (Debian's package) against a fresh release server on
+# Bounded load run: wrk (Debian's package) against a fresh release server on
 # loopback. Four runs of LOAD_DURATION seconds each (default 10) with LOAD_CONNECTIONS (default 8)
 # connections on LOAD_THREADS wrk threads (default 1, leaving the other core to the server):
 #   GET /health, GET /v1/track-classes, POST /v1/estimates (a prepared, succeeded calibration and

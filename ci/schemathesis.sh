@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Schema-driven fuzzing (issue 5, part 1): schemathesis against a freshly started server, for every
+# Schema-driven fuzzing: schemathesis against a freshly started server, for every
 # operation of the committed openapi/openapi.json, in all four phases (examples, coverage, fuzzing,
 # stateful), with the checks
 #   not_a_server_error            no 5xx for any input

@@ -344,7 +344,7 @@ async fn cancellation_of_running_and_queued_jobs() {
         (StatusCode::OK, Some("cancelled"))
     );
 
-    // The worker is free again: a small job (one profile, the least INTERFACE.md allows) runs to
+    // The worker is free again: a small job (one profile, the least docs/interface.md allows) runs to
     // the end.
     let (_, _, c) = svc.post("/v1/calibrations", calibration(13, 1)).await;
     let c = c["id"].as_str().unwrap().to_string();

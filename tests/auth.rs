@@ -1,4 +1,4 @@
-//! Access control (issue 5, part 3): API keys with `read` and `write` scopes. In-process for the
+//! Access control: API keys with `read` and `write` scopes. In-process for the
 //! answers (401 with `WWW-Authenticate`, 403, open routes), and the real binary for what
 //! `railwim serve` does with its environment: no keys → loopback only, a non-loopback address
 //! refused with a one-line error; keys (in clear or as SHA-256, from the variable or a file) →

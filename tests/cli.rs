@@ -1,4 +1,4 @@
-//! The command line as INTERFACE.md gives it: one JSON document on stdout, one line on stderr and a
+//! The command line as docs/interface.md gives it: one JSON document on stdout, one line on stderr and a
 //! non-zero exit for bad input, never a panic.
 
 use std::io::Write;
@@ -69,7 +69,7 @@ fn track_response_accepts_negative_points_and_matches_zimmermann_at_rest() {
     ]));
     let xi: Vec<f64> = serde_json::from_value(v["xi_m"].clone()).unwrap();
     assert_eq!(xi, vec![-2.0, 0.0, 2.0]);
-    // Static point load on the default track: w(0) = β / (2 k_eq) (MODEL.md §1).
+    // Static point load on the default track: w(0) = β / (2 k_eq) (docs/model.md §1).
     let k_eq = 1.0 / (1.0 / (2.0 * 2.0e8 / 0.6) + 0.35 / (1.3e8 * 2.5) + 1.0 / 6.1445e7);
     let beta = (k_eq / (4.0 * 1.222e7_f64)).powf(0.25);
     let w0 = v["displacement_m_per_n"][1][0].as_f64().unwrap();

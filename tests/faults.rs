@@ -1,4 +1,4 @@
-//! Faults (issue 5, part 5) and the queue cap (part 4):
+//! Faults and the queue cap:
 //!
 //! - the store refusing writes, as on a full or read-only disk, is a `503` problem with
 //!   `Retry-After`, and the service recovers when the condition goes away. Root ignores file

@@ -1,4 +1,4 @@
-//! The physics engine against independent truths (MODEL.md §1–6): residue solutions of the
+//! The physics engine against independent truths (docs/model.md §1–6): residue solutions of the
 //! Winkler beam, Zimmermann/Hetényi, a second quadrature, conservation laws and the paper.
 
 mod common;
@@ -136,7 +136,7 @@ fn layered_critical_speed_is_a_free_wave_of_the_undamped_track() {
 fn quasi_static_layered_track_is_zimmermann_with_springs_in_series() {
     let track = Track::paper();
     let k_eq = track.quasi_static_stiffness();
-    // MODEL.md §1: k_eq = (1/k + h_b/(E_b w_b) + 1/k_f)⁻¹ with the table's values.
+    // docs/model.md §1: k_eq = (1/k + h_b/(E_b w_b) + 1/k_f)⁻¹ with the table's values.
     let expected = 1.0 / (1.0 / 6.6667e8 + 0.35 / (1.3e8 * 2.5) + 1.0 / 6.1445e7);
     assert!((k_eq / expected - 1.0).abs() < 1e-3);
     let xis = [-3.0, -1.0, -0.2, 0.0, 0.25, 0.9, 2.2, 4.0];
@@ -177,7 +177,7 @@ fn quasi_static_layered_track_is_zimmermann_with_springs_in_series() {
 #[test]
 fn fft_receptance_agrees_with_an_independent_quadrature_across_the_hysteresis_jump() {
     // The trapezoidal/FFT scheme against composite Gauss–Legendre split at k* = −Ω/v, where the
-    // ballast's hysteresis sign flips (MODEL.md §1).
+    // ballast's hysteresis sign flips (docs/model.md §1).
     let track = Track::paper();
     let (v, omega) = (40.0, 2.0 * PI * 20.0);
     let k_star = -omega / v;
@@ -231,7 +231,7 @@ impl StepBy for std::ops::RangeInclusive<f64> {
 #[test]
 fn pair_signal_by_shear_equals_load_minus_rail_inertia() {
     // Eq. 6 two ways: V(x_a) − V(x_b) + ∫q dx over the gap (shear with its step, support force)
-    // against the load inside the gap minus m_r ∫ẅ dx (MODEL.md §6).
+    // against the load inside the gap minus m_r ∫ẅ dx (docs/model.md §6).
     let track = Track::paper();
     let g = 0.25;
     for &(v, f) in &[(40.0, 15.0), (20.0, 0.0), (0.0, 30.0)] {
@@ -306,7 +306,7 @@ fn moving_mass_on_a_single_harmonic_matches_the_analytic_force() {
 
 #[test]
 fn rail_inertia_lifts_the_mean_reading_by_the_model_figure() {
-    // MODEL.md §6: on a smooth track the mean reading exceeds the static load by about 0.085 %
+    // docs/model.md §6: on a smooth track the mean reading exceeds the static load by about 0.085 %
     // at 40 m/s on the default track. Independently: for the quasi-static deflection line,
     // m_r v² (w'(b) − w'(a)) = 2 m_r v² (β²/k_eq) e^{−βg/2} sin(βg/2) per unit load.
     let track = Track::paper();
@@ -331,7 +331,7 @@ fn profile_standard_deviation_matches_the_integral_of_the_psd() {
     for class in [1u8, 4, 6, 7] {
         let spectrum = Spectrum::fra(class).unwrap();
         // Σ aₙ²/2 is the variance of the discrete spectrum; the sample variance of profiles over
-        // long windows, averaged over seeds, must reproduce it and ∫S dk (MODEL.md §4).
+        // long windows, averaged over seeds, must reproduce it and ∫S dk (docs/model.md §4).
         let sigma = class_std(class).unwrap();
         let discrete: f64 = spectrum
             .amplitudes

@@ -1,6 +1,6 @@
-//! Wheel–rail contact: linearised Hertz (MODEL.md §3, paper Eq. 3).
+//! Wheel–rail contact: linearised Hertz (docs/model.md §3, paper Eq. 3).
 
-/// Equivalent radius of curvature that reproduces both K_h,est values of the paper (MODEL.md §3).
+/// Equivalent radius of curvature that reproduces both K_h,est values of the paper (docs/model.md §3).
 pub const DEFAULT_EQUIVALENT_RADIUS_M: f64 = 0.3543;
 /// Wheel and rail steel (paper §3.3).
 pub const STEEL_YOUNGS_MODULUS_PA: f64 = 2.0e11;
@@ -20,7 +20,7 @@ pub fn hertz_stiffness(
 }
 
 /// The contact stiffness of an axle in the one-beam model: its two wheels' Hertz springs in
-/// parallel ("×2 for an axle of the full-track model", MODEL.md §3). `wheel_loads_n` are the two
+/// parallel ("×2 for an axle of the full-track model", docs/model.md §3). `wheel_loads_n` are the two
 /// static wheel loads; an axle load split evenly gives exactly 2 K_h(Q/2).
 pub fn axle_contact_stiffness(wheel_loads_n: [f64; 2]) -> f64 {
     wheel_loads_n

@@ -1,4 +1,4 @@
-//! Vehicle–track interaction in the frequency domain (MODEL.md §5, paper §3.3 and Eq. 2).
+//! Vehicle–track interaction in the frequency domain (docs/model.md §5, paper §3.3 and Eq. 2).
 //!
 //! Compatibility at each wheel j: wheel displacement = rail displacement + r(vt + s_j) + P_j/K_h.
 //! Each unevenness harmonic kₙ excites Ωₙ = kₙ v, and for all axles at once
@@ -26,7 +26,7 @@ use super::vehicle::LoadedVehicle;
 /// axle-to-axle receptance comes near its alias.
 pub const MAX_AXLE_SPAN_M: f64 = 0.4 * SpectralGrid::PASSAGE.length_m;
 
-/// MODEL.md §5: (A_v + A_r + I/K_h) P̂ = −r̂ with r̂_j = e^{i k s_j} per unit complex amplitude.
+/// docs/model.md §5: (A_v + A_r + I/K_h) P̂ = −r̂ with r̂_j = e^{i k s_j} per unit complex amplitude.
 fn solve_contact_forces(
     coupling: &CMatrix,
     k_h: &[f64],
@@ -64,7 +64,7 @@ pub struct HarmonicResponse {
     /// static loads (which change only K_h) re-solve without recomputing receptances.
     pub coupling: CMatrix,
     /// Rail inertia over a gauge gap centred at ξ = s_j − s_l behind load l, per unit load at
-    /// frequency Ωₙ: `gap_inertia_at_offsets[j * axles + l]` (MODEL.md §6, Eq. 6).
+    /// frequency Ωₙ: `gap_inertia_at_offsets[j * axles + l]` (docs/model.md §6, Eq. 6).
     pub gap_inertia_at_offsets: Vec<C>,
     /// The same on the whole ξ grid, kept when pair signals are to be synthesised.
     pub gap_inertia: Option<XiField>,
@@ -170,7 +170,7 @@ impl PassageSetup {
     }
 
     /// The same passage with other static loads (same vehicle geometry and speed): only the
-    /// contact stiffness changes, so the stored receptances are re-used (MODEL.md §5).
+    /// contact stiffness changes, so the stored receptances are re-used (docs/model.md §5).
     pub fn with_loads(&self, vehicle: &LoadedVehicle) -> Result<Self, InvalidInput> {
         if vehicle.def.axle_positions() != self.axle_x_m {
             return Err(InvalidInput::new(

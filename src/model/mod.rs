@@ -1,6 +1,6 @@
-//! The physics (DESIGN.md, bottom floor): pure, synchronous, no I/O.
+//! The physics (docs/architecture.md, bottom floor): pure, synchronous, no I/O.
 //!
-//! Each file is one physical thing of `shared/MODEL.md`: the layered track (§1), the vehicles (§2),
+//! Each file is one physical thing of `docs/model.md`: the layered track (§1), the vehicles (§2),
 //! the wheel–rail contact (§3), the unevenness (§4), the interaction solve (§5) and the measuring
 //! site (§6). All quantities are SI; displacements are positive downward; positions run along the
 //! track in the direction of travel.

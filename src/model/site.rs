@@ -1,4 +1,4 @@
-//! The measuring site: gauge pairs, their signals and the wheels' readings (MODEL.md §6, paper
+//! The measuring site: gauge pairs, their signals and the wheels' readings (docs/model.md §6, paper
 //! §2, Eq. 1, 5, 6).
 //!
 //! Six gauge pairs, one in each crib of seven sleepers; the two shear sections of a pair lie g
@@ -15,7 +15,7 @@ use super::interaction::PassageSetup;
 use super::unevenness::UniformStream;
 use super::{InvalidInput, require_finite, require_non_negative, require_positive};
 
-/// The site layout (INTERFACE.md "Site"; defaults as shown there).
+/// The site layout (docs/interface.md "Site"; defaults as shown there).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SiteInput {
@@ -75,7 +75,7 @@ impl Site {
                 "must be smaller than the sleeper spacing: both sections lie inside one crib",
             ));
         }
-        // Crib centres 0.3, 0.9, … from the first sleeper (MODEL.md §6).
+        // Crib centres 0.3, 0.9, … from the first sleeper (docs/model.md §6).
         let pair_x_m = (0..s.pairs)
             .map(|p| start + (f64::from(p) + 0.5) * d)
             .collect();
@@ -168,7 +168,7 @@ impl ReadingModel {
         flat.chunks(self.pairs).map(|c| c.to_vec()).collect()
     }
 
-    /// P_dyn of each wheelset: the mean of its readings over the pairs (MODEL.md §6).
+    /// P_dyn of each wheelset: the mean of its readings over the pairs (docs/model.md §6).
     pub fn p_dyn(&self, phasors: &[C]) -> Vec<f64> {
         self.readings(phasors)
             .iter()
@@ -243,7 +243,7 @@ pub struct PairSignals {
 /// 1 m/s and 5 kHz (about 140,000) and keeps a simulation's JSON under ~35 MB.
 pub const MAX_SAMPLES_PER_PAIR: usize = 250_000;
 
-/// Synthesises the pair signals of a passage (MODEL.md §6): each sample is the load of the wheels
+/// Synthesises the pair signals of a passage (docs/model.md §6): each sample is the load of the wheels
 /// inside the pair's gap minus the rail inertia over the gap, plus optional Gaussian noise. The
 /// record runs from 1 m before the leading wheel reaches the first pair's gap until 1 m after the
 /// last wheel has left the last one.

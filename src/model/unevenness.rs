@@ -1,4 +1,4 @@
-//! Vertical rail unevenness (MODEL.md §4, paper Eq. 4 and Table 3).
+//! Vertical rail unevenness (docs/model.md §4, paper Eq. 4 and Table 3).
 //!
 //! A profile is a sum of harmonics r(x) = Σ aₙ cos(kₙ x + φₙ), positive **downward** (a dip), in
 //! absolute track coordinates. Synthetic profiles take aₙ = √(2 S(kₙ) Δk) from the FRA PSD on a
@@ -21,13 +21,13 @@ use num_complex::Complex64 as C;
 pub const K2: f64 = 0.1464;
 pub const K3: f64 = 0.8168;
 
-/// A of Eq. 4 (m³/rad) for classes 1..8: FRA classes 1–6 (Table 3), 7 = 1.02 (MODEL.md §4),
+/// A of Eq. 4 (m³/rad) for classes 1..8: FRA classes 1–6 (Table 3), 7 = 1.02 (docs/model.md §4),
 /// 8 = 0 (smooth).
 pub const CLASS_A: [f64; 8] = [
     660.079, 376.229, 208.841, 116.856, 65.929, 37.505, 1.02, 0.0,
 ];
 
-/// The band of wavelengths the synthetic profiles cover (MODEL.md §4).
+/// The band of wavelengths the synthetic profiles cover (docs/model.md §4).
 pub const MIN_WAVELENGTH_M: f64 = 1.0;
 pub const MAX_WAVELENGTH_M: f64 = 30.0;
 
@@ -160,7 +160,7 @@ pub struct Harmonic {
     pub phase_rad: f64,
 }
 
-/// A harmonic as a user gives it (INTERFACE.md "Profile" → `harmonics`).
+/// A harmonic as a user gives it (docs/interface.md "Profile" → `harmonics`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct HarmonicInput {
@@ -173,7 +173,7 @@ pub struct HarmonicInput {
     pub phase_rad: f64,
 }
 
-/// A profile as a user gives it (INTERFACE.md "Profile").
+/// A profile as a user gives it (docs/interface.md "Profile").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(untagged)]
 pub enum ProfileInput {
@@ -458,7 +458,7 @@ impl Profile {
         }
     }
 
-    /// The complex amplitudes cₙ = aₙ e^{iφₙ} of the harmonics (MODEL.md §5: r̂ per harmonic).
+    /// The complex amplitudes cₙ = aₙ e^{iφₙ} of the harmonics (docs/model.md §5: r̂ per harmonic).
     pub fn phasors(&self) -> Vec<C> {
         self.harmonics
             .iter()

@@ -1,4 +1,4 @@
-//! Planar multibody vehicles (MODEL.md §2, paper §3.2 and Table 2; Zhai & Cai).
+//! Planar multibody vehicles (docs/model.md §2, paper §3.2 and Table 2; Zhai & Cai).
 //!
 //! A vehicle is a set of rigid bodies (bounce, and pitch where a pitch inertia is given), one
 //! wheelset per axle (bounce only, its unsprung mass), and vertical spring–dashpot suspensions
@@ -73,7 +73,7 @@ pub struct Axle {
     pub static_load_n: f64,
 }
 
-/// A vehicle in the form of MODEL.md §2: bodies, suspensions, axles.
+/// A vehicle in the form of docs/model.md §2: bodies, suspensions, axles.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleDef {
@@ -95,7 +95,7 @@ pub const MOVING_MASS_KG: f64 = 2003.0;
 pub const MOVING_MASS_LOAD_N: f64 = 195_000.0;
 
 impl VehicleDef {
-    /// A built-in vehicle by name (MODEL.md §2 table), or `None`.
+    /// A built-in vehicle by name (docs/model.md §2 table), or `None`.
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "alfa-pendular" => Some(alfa_pendular()),
@@ -339,7 +339,7 @@ impl VehicleModel {
 }
 
 fn alfa_pendular() -> VehicleDef {
-    // MODEL.md §2: a1 = 19 m between bogie centres, a2 = 2.7 m bogie wheelbase; Table 2's
+    // docs/model.md §2: a1 = 19 m between bogie centres, a2 = 2.7 m bogie wheelbase; Table 2's
     // suspension stiffnesses read in N/m.
     let (k1, c1, k2, c2) = (1_652_820.0, 16_739.0, 734_832.0, 35_000.0);
     let bogie = |name: &str, x: f64| Body {
@@ -399,7 +399,7 @@ fn alfa_pendular() -> VehicleDef {
 }
 
 fn freight_wagon() -> VehicleDef {
-    // MODEL.md §2: a two-axle wagon, the body on primary suspensions 6 m apart; Table 2's
+    // docs/model.md §2: a two-axle wagon, the body on primary suspensions 6 m apart; Table 2's
     // "bogie" row is not a body of such a wagon and is ignored.
     let (k1, c1) = (1_860_000.0, 16_739.0);
     VehicleDef {
@@ -495,7 +495,7 @@ impl LoadedVehicle {
         self.wheel_loads_n.iter().map(|w| w[0] + w[1]).collect()
     }
 
-    /// Contact stiffness of each axle (MODEL.md §3).
+    /// Contact stiffness of each axle (docs/model.md §3).
     pub fn contact_stiffness(&self) -> Vec<f64> {
         self.wheel_loads_n
             .iter()

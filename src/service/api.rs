@@ -1,4 +1,4 @@
-//! The request and response bodies of the REST service (INTERFACE.md "REST service"). Requests
+//! The request and response bodies of the REST service (docs/interface.md "REST service"). Requests
 //! deny unknown fields, so a misspelt optional field is a 422 naming it rather than a silently
 //! ignored default.
 
@@ -33,7 +33,7 @@ pub struct QueueDepth {
     pub running: i64,
 }
 
-/// One FRA track class (MODEL.md §4, paper Table 3).
+/// One FRA track class (docs/model.md §4, paper Table 3).
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"track_class": 7, "a_m3_per_rad": 1.02, "std_m": 0.00057}))]
 pub struct TrackClass {
@@ -51,7 +51,7 @@ pub struct TrackClassList {
 }
 
 /// A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`), with its
-/// definition in MODEL.md §2's form.
+/// definition in docs/model.md §2's form.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"id": "moving-mass", "preset": true, "name": "moving-mass", "bodies": [], "suspensions": [],
     "axles": [{"x_m": 0.0, "unsprung_mass_kg": 2003.0, "static_load_n": 195000.0}]}))]
@@ -120,7 +120,7 @@ pub struct CalibrationRequest {
     #[serde(default)]
     #[schema(example = json!([130000.0, 130000.0, 130000.0, 130000.0]))]
     pub axle_loads_n: Option<Vec<f64>>,
-    /// Omitted: INTERFACE.md's default site.
+    /// Omitted: docs/interface.md's default site.
     #[serde(default)]
     pub site: Option<SiteInput>,
     /// Omitted: the paper's track.

@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 use super::AppState;
 use super::error::ApiError;
 
-/// Default request body limit (INTERFACE.md: 16 MiB).
+/// Default request body limit (docs/interface.md: 16 MiB).
 pub const DEFAULT_MAX_BODY_BYTES: usize = 16 * 1024 * 1024;
 
 /// Rejects a request whose declared `Content-Length` is over the limit before its body is read

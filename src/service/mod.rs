@@ -2,7 +2,7 @@
 //! resource), the store ([`store`], all SQL), the calibration job queue and its workers
 //! ([`jobs`]), problem+json errors and the OpenAPI document. The only async code of the crate.
 //!
-//! Choices where INTERFACE.md is silent (ids, paging, idempotency, cancellation, leases, limits)
+//! Choices where docs/interface.md is silent (ids, paging, idempotency, cancellation, leases, limits)
 //! are written down in docs/service.md.
 
 pub mod api;

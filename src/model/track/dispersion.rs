@@ -53,7 +53,7 @@ impl Track {
     }
 
     /// The critical speed: the minimum phase velocity of the undamped track's free waves, i.e. the
-    /// lowest v at which D(k, kv) = 0 has a real root k (MODEL.md §1). Computed once per track.
+    /// lowest v at which D(k, kv) = 0 has a real root k (docs/model.md §1). Computed once per track.
     pub fn critical_speed(&self) -> f64 {
         *self.critical_speed.get_or_init(|| {
             // Shared across Track values with the same undamped properties: the service builds a

@@ -9,7 +9,7 @@ use utoipa::ToSchema;
 use super::{Ballast, Track};
 use crate::model::{InvalidInput, require_non_negative, require_positive};
 
-/// Rail properties, **per rail** (MODEL.md §1).
+/// Rail properties, **per rail** (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct RailInput {
@@ -38,7 +38,7 @@ impl Default for RailInput {
     }
 }
 
-/// Railpad, **per rail seat** (MODEL.md §1).
+/// Railpad, **per rail seat** (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct RailpadInput {
@@ -57,7 +57,7 @@ impl Default for RailpadInput {
     }
 }
 
-/// Sleeper, per sleeper (MODEL.md §1).
+/// Sleeper, per sleeper (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SleeperInput {
@@ -71,7 +71,7 @@ impl Default for SleeperInput {
     }
 }
 
-/// Ballast: a one-dimensional vertical rod with complex modulus E_b(1 + iη sgn ω) (MODEL.md §1).
+/// Ballast: a one-dimensional vertical rod with complex modulus E_b(1 + iη sgn ω) (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct BallastInput {
@@ -100,7 +100,7 @@ impl Default for BallastInput {
     }
 }
 
-/// Winkler foundation, distributed per metre of track (MODEL.md §1).
+/// Winkler foundation, distributed per metre of track (docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct FoundationInput {
@@ -114,7 +114,7 @@ pub struct FoundationInput {
 
 impl Default for FoundationInput {
     fn default() -> Self {
-        // MODEL.md §1: G = 20 MPa, ρ = 1900 (paper), ν = 0.35 and B = w_b = 2.5 m (assumed), with
+        // docs/model.md §1: G = 20 MPa, ρ = 1900 (paper), ν = 0.35 and B = w_b = 2.5 m (assumed), with
         // the two-rail EI of the default rail.
         let rail = RailInput::default();
         let ei = 2.0 * rail.youngs_modulus_pa * rail.inertia_m4;
@@ -129,7 +129,7 @@ impl Default for FoundationInput {
 
 /// Vesić's subgrade modulus and a plane-wave dashpot for a ground of shear modulus `g_pa`,
 /// density `rho`, Poisson ratio `nu` under a base of width `b_m`, for a beam of bending stiffness
-/// `ei` (MODEL.md §1): k_f = 0.65 E_s/(1−ν²) (E_s B⁴/EI)^(1/12), E_s = 2G(1+ν); c_f = ρ c_s B.
+/// `ei` (docs/model.md §1): k_f = 0.65 E_s/(1−ν²) (E_s B⁴/EI)^(1/12), E_s = 2G(1+ν); c_f = ρ c_s B.
 pub fn vesic_foundation(g_pa: f64, rho: f64, nu: f64, b_m: f64, ei: f64) -> (f64, f64) {
     let e_s = 2.0 * g_pa * (1.0 + nu);
     let k_f = 0.65 * e_s / (1.0 - nu * nu) * (e_s * b_m.powi(4) / ei).powf(1.0 / 12.0);
@@ -137,7 +137,7 @@ pub fn vesic_foundation(g_pa: f64, rho: f64, nu: f64, b_m: f64, ei: f64) -> (f64
     (k_f, rho * c_s * b_m)
 }
 
-/// The track as a user describes it (INTERFACE.md "Track"). Any field left out takes the paper's
+/// The track as a user describes it (docs/interface.md "Track"). Any field left out takes the paper's
 /// value; a layer given as `null` is absent and the rail rests on the next layer present.
 // Field-level serde defaults (not a container default): utoipa would otherwise print each
 // layer's default object into the `oneOf [layer, null]` of its property, which generated clients
@@ -149,7 +149,7 @@ pub struct TrackInput {
     #[serde(default = "default_rails")]
     #[schema(example = 2, minimum = 1, maximum = 4, default = 2)]
     pub rails: u32,
-    /// Per rail; default UIC60 (MODEL.md §1).
+    /// Per rail; default UIC60 (docs/model.md §1).
     #[serde(default)]
     pub rail: RailInput,
     /// Sleeper spacing d (m), default 0.6.
@@ -164,7 +164,7 @@ pub struct TrackInput {
     #[serde(default = "default_sleeper")]
     #[schema(nullable)]
     pub sleeper: Option<SleeperInput>,
-    /// Ballast; omitted: MODEL.md §1's (E 1.3e8 Pa, ρ 1550, h 0.35 m, w 2.5 m, η 0.06); null: none.
+    /// Ballast; omitted: docs/model.md §1's (E 1.3e8 Pa, ρ 1550, h 0.35 m, w 2.5 m, η 0.06); null: none.
     #[serde(default = "default_ballast")]
     #[schema(nullable)]
     pub ballast: Option<BallastInput>,
@@ -208,7 +208,7 @@ impl Default for TrackInput {
 }
 
 impl TrackInput {
-    /// A "Winkler beam": rails on the foundation only (MODEL.md §1).
+    /// A "Winkler beam": rails on the foundation only (docs/model.md §1).
     pub fn winkler(foundation: FoundationInput) -> Self {
         Self {
             railpad: None,
@@ -221,7 +221,7 @@ impl TrackInput {
 }
 
 impl Track {
-    /// Validates a user's track and turns it into the distributed model (MODEL.md §1 table).
+    /// Validates a user's track and turns it into the distributed model (docs/model.md §1 table).
     pub fn from_input(input: &TrackInput) -> Result<Self, InvalidInput> {
         if input.rails == 0 || input.rails > 4 {
             return Err(InvalidInput::new("rails", "must be 1 to 4"));
@@ -308,7 +308,7 @@ mod tests {
     #[test]
     fn defaults_match_the_model_table() {
         let t = Track::paper();
-        // MODEL.md §1: EI = 1.222e7 N m², m_r = 120.4 kg/m, k = 6.67e8, c = 1.0e5, m_s = 525,
+        // docs/model.md §1: EI = 1.222e7 N m², m_r = 120.4 kg/m, k = 6.67e8, c = 1.0e5, m_s = 525,
         // k_f = 6.1445e7 (Vesić), c_f = 4.873e5.
         assert!((t.bending_stiffness - 1.222e7).abs() < 1e3);
         assert!((t.rail_mass - 120.4).abs() < 0.05);

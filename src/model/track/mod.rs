@@ -51,7 +51,7 @@ pub struct Track {
 }
 
 impl Track {
-    /// The paper's track with MODEL.md's defaults.
+    /// The paper's track with docs/model.md's defaults.
     pub fn paper() -> Self {
         // The defaults are valid by construction.
         match Self::from_input(&TrackInput::default()) {

@@ -115,12 +115,12 @@ impl XiField {
 }
 
 /// −½ sgn(ξ) e^{−a|ξ|}: the inverse transform of −i k/(k² + a²); sgn 0 = 0 gives the mean of the
-/// two sides at the load (MODEL.md §1).
+/// two sides at the load (docs/model.md §1).
 fn shear_step(xi: f64, a: f64) -> f64 {
     -0.5 * sign(xi) * (-a * xi.abs()).exp()
 }
 
-/// The moving-frame receptances of one track at one speed (MODEL.md §1):
+/// The moving-frame receptances of one track at one speed (docs/model.md §1):
 /// U(ξ; Ω, v) = 1/(2π) ∫ H(k, Ω + kv) exp(−ikξ) dk and the quantities derived from it.
 ///
 /// Built once per (track, speed, frequency range); every harmonic then costs one pass over the

@@ -30,7 +30,7 @@ impl Ballast {
     }
 
     /// K11 and K12 of the rod at frequency ω with hysteresis sign `sign` ∈ {−1, 0, 1}:
-    /// K11 = E* w κ cot(κh), K12 = −E* w κ / sin(κh), κ = ω √(ρ/E*) (MODEL.md §1).
+    /// K11 = E* w κ cot(κh), K12 = −E* w κ / sin(κh), κ = ω √(ρ/E*) (docs/model.md §1).
     pub fn end_stiffness(&self, omega: f64, sign: f64) -> (C, C) {
         let e = C::new(self.modulus_pa, self.modulus_pa * self.loss_factor * sign);
         let s0 = e * (self.width_m / self.height_m);
@@ -48,7 +48,7 @@ impl Ballast {
 
 impl Track {
     /// Z(ω): the dynamic stiffness per metre of everything below the rail, seen from the rail, with
-    /// the ballast's hysteresis taken with sign `sign` ∈ {−1, 0, 1} (MODEL.md §1, the 3×3 system
+    /// the ballast's hysteresis taken with sign `sign` ∈ {−1, 0, 1} (docs/model.md §1, the 3×3 system
     /// condensed onto the rail). Absent layers are skipped.
     pub fn support_stiffness_signed(&self, omega: f64, sign: f64) -> C {
         let (kf, cf) = self.foundation;
@@ -86,7 +86,7 @@ impl Track {
         1.0 / self.dynamic_stiffness(k, omega)
     }
 
-    /// The full 3×3 dynamic stiffness of MODEL.md §1 (rail, sleeper, ballast base), for a track
+    /// The full 3×3 dynamic stiffness of docs/model.md §1 (rail, sleeper, ballast base), for a track
     /// with all layers present; `None` otherwise.
     pub fn layer_matrix(&self, k: f64, omega: f64) -> Option<CMatrix> {
         let (kp, cp) = self.railpad?;
@@ -111,7 +111,7 @@ impl Track {
     }
 
     /// The static support stiffness: the layers as springs in series,
-    /// k_eq = (1/k + h_b/(E_b w_b) + 1/k_f)⁻¹ (MODEL.md §1, quasi-static limit).
+    /// k_eq = (1/k + h_b/(E_b w_b) + 1/k_f)⁻¹ (docs/model.md §1, quasi-static limit).
     pub fn quasi_static_stiffness(&self) -> f64 {
         let mut flexibility = 1.0 / self.foundation.0;
         if let Some((k, _)) = self.railpad {

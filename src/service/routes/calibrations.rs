@@ -84,7 +84,7 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Res
     Ok(())
 }
 
-/// Queues a calibration (MODEL.md §7.2). The same request again (same parameters once defaults
+/// Queues a calibration (docs/model.md §7.2). The same request again (same parameters once defaults
 /// are filled in) answers `200` with the existing job instead of queueing another.
 #[utoipa::path(post, path = "/v1/calibrations", tag = "calibrations", operation_id = "create_calibration",
     request_body = CalibrationRequest,

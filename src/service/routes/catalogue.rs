@@ -73,7 +73,7 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
     )
 }
 
-/// Adds a user vehicle (MODEL.md §2 form: bodies, suspensions, axles) to the catalogue.
+/// Adds a user vehicle (docs/model.md §2 form: bodies, suspensions, axles) to the catalogue.
 #[utoipa::path(post, path = "/v1/vehicles", tag = "catalogue", operation_id = "create_vehicle",
     request_body(content = VehicleDef, description = "The vehicle; validated before it is stored",
         example = json!({"name": "my-wheelset", "axles": [{"x_m": 0.0, "unsprung_mass_kg": 1500.0, "static_load_n": 150000.0}]})),

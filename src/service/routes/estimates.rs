@@ -50,7 +50,7 @@ async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<Calibrat
     Ok(cal)
 }
 
-/// Estimates the static loads of a passage with a succeeded calibration (paper Eq. 7, MODEL.md
+/// Estimates the static loads of a passage with a succeeded calibration (paper Eq. 7, docs/model.md
 /// §7.3) and stores the estimate.
 #[utoipa::path(post, path = "/v1/estimates", tag = "estimates", operation_id = "create_estimate",
     request_body = EstimateRequest,

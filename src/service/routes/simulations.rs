@@ -16,7 +16,7 @@ use crate::service::ids::new_id;
 use crate::wim::estimate::ReadingsPassage;
 use crate::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
 
-/// Simulates a passage (MODEL.md §5–6) and stores it. Synchronous: the answer is the passage.
+/// Simulates a passage (docs/model.md §5–6) and stores it. Synchronous: the answer is the passage.
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations", operation_id = "create_simulation",
     request_body = SimulationRequest,
     responses((status = 201, description = "The stored passage: the `simulate` output plus `id`", body = StoredSimulation,
