@@ -3,10 +3,10 @@
 
 use railwim::model::site::SiteInput;
 use railwim::model::track::TrackInput;
-use railwim::model::unevenness::{CLASS_A, ProfileInput};
+use railwim::model::unevenness::{CLASS_A, GENERATOR, ProfileInput};
 use railwim::model::vehicle::VehicleDef;
 use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
-use railwim::wim::coverage::{CoverageSpec, coverage};
+use railwim::wim::coverage::{CoverageSpec, MAX_TRIALS, coverage};
 use railwim::wim::estimate::{
     EstimateOptions, Estimator, LimitStatus, LineCategory, PassageInput, RawPassage,
     ReadingsPassage, estimate, normal_quantile,
@@ -28,8 +28,14 @@ fn spec(vehicle: &str, class: u8, speed: f64, method: CalibrationMethod) -> Cali
     }
 }
 
-/// A calibration with the paper's §5.2 figures: P_dyn,s = 592 N, Std = 644.15 N, M_s = 2003 kg.
+/// A calibration with the paper's §5.2 figures: P_dyn,s = 592 N, Std = 644.15 N, M_s = 2003 kg,
+/// over 50 profiles; its samples are 25 each at mean ∓ d, d = Std √(49/50), so that their mean and
+/// n − 1 Std are the paper's.
 fn paper_calibration() -> Calibration {
+    let d = 644.15 * (49.0_f64 / 50.0).sqrt();
+    let samples: Vec<f64> = (0..50)
+        .map(|i| 195_592.0 + if i % 2 == 0 { -d } else { d })
+        .collect();
     Calibration {
         method: CalibrationMethod::MovingMass,
         vehicle: "alfa-pendular".into(),
@@ -37,12 +43,13 @@ fn paper_calibration() -> Calibration {
         track_class: 7,
         profiles: 50,
         seed: 0,
+        generator: GENERATOR.into(),
         unsprung_mass_kg: vec![2003.0],
         static_n: vec![195_000.0],
         mean_n: vec![195_592.0],
         std_n: vec![644.15],
         p_dyn_n: vec![592.0],
-        samples_n: vec![vec![195_000.0, 196_184.0]],
+        samples_n: vec![samples],
         train_unsprung_mass_kg: vec![1711.0; 4],
         site: SiteInput::default(),
         critical_speed_mps: 161.4,
@@ -85,8 +92,12 @@ fn paper_eq7_reproduces_the_printed_interval() {
 
 #[test]
 fn coherent_interval_is_the_model_formula() {
+    // k = t_{49,(1+c)/2} √(1 + 1/50), with t from the published tables: t_{49,0.975} = 2.009575,
+    // t_{49,0.995} = 2.679952.
     let r: f64 = 1711.0 / 2003.0;
-    for &(conf, z, noise) in &[(0.95, 1.959_963_985, 0.0), (0.99, 2.575_829_304, 300.0)] {
+    let root = (1.0_f64 + 1.0 / 50.0).sqrt();
+    for &(conf, t, noise) in &[(0.95, 2.009_575, 0.0), (0.99, 2.679_952, 300.0)] {
+        let z = t * root;
         let opts = EstimateOptions {
             confidence: conf,
             noise_n: Some(noise),
@@ -97,9 +108,145 @@ fn coherent_interval_is_the_model_formula() {
         let centre = 129_006.0 - r * 592.0;
         let half = z * ((r * 644.15_f64).powi(2) + noise * noise / 6.0).sqrt();
         assert!((a.estimate_n - centre).abs() < 1e-6);
+        // The tables' 7 digits allow ±5e-7 of k: under 1e-3 N on this half-width.
         assert!(
-            (a.min_n - (centre - half)).abs() < 1e-3 && (a.max_n - (centre + half)).abs() < 1e-3
+            (a.min_n - (centre - half)).abs() < 1e-2 && (a.max_n - (centre + half)).abs() < 1e-2,
+            "{} {} vs ±{half}",
+            a.min_n,
+            a.max_n
         );
+        assert!((e.k - z).abs() < 1e-6 && e.k > e.z);
+    }
+}
+
+fn moving_mass_calibration(profiles: u32) -> Calibration {
+    let mut s = spec("moving-mass", 7, 40.0, CalibrationMethod::MovingMass);
+    s.profiles = profiles;
+    calibrate(&s, &no_progress).unwrap()
+}
+
+#[test]
+fn coherent_half_width_is_the_prediction_factor_times_std() {
+    // A moving-mass calibration and a moving-mass passage (M_r/M_s = 1) without noise: the
+    // half-width is k Std, k = t_{N−1,0.975} √(1 + 1/N): 2.009575 × 1.009950 = 2.0296 for N = 50,
+    // 2.262157 × 1.048809 = 2.3725 for N = 10; the vehicle (one axle) has the same.
+    let p = simulate(&SimulationSpec {
+        vehicle: VehicleDef::preset("moving-mass").unwrap(),
+        axle_loads_n: None,
+        wheel_loads_n: None,
+        speed_mps: 40.0,
+        profile: ProfileInput::Synthetic {
+            track_class: 7,
+            seed: 3,
+        },
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+        sample_rate_hz: 5000.0,
+        noise_n: 0.0,
+        noise_seed: 0,
+    })
+    .unwrap();
+    let passage = PassageInput::Readings(ReadingsPassage {
+        speed_mps: p.speed_mps,
+        pair_readings_n: p.pair_readings_n.clone(),
+        unsprung_mass_kg: Some(p.unsprung_mass_kg.clone()),
+    });
+    for (profiles, k) in [(50, 2.0296), (10, 2.3725)] {
+        let cal = moving_mass_calibration(profiles);
+        let std = cal.std_n[0];
+        assert!(std > 100.0, "{std}");
+        let e = estimate(&cal, &passage, EstimateOptions::default()).unwrap();
+        let a = &e.axles[0];
+        assert_eq!(a.mass_ratio, 1.0);
+        let half = 0.5 * (a.max_n - a.min_n);
+        assert!(
+            (half / std - k).abs() < 1e-4,
+            "N = {profiles}: {}",
+            half / std
+        );
+        let vhalf = 0.5 * (e.vehicle.max_n - e.vehicle.min_n);
+        assert!(
+            (vhalf / std - k).abs() < 1e-4,
+            "N = {profiles}: {}",
+            vhalf / std
+        );
+        // Against the normal quantile of the old form: wider by k/z.
+        assert!((e.z - 1.959_964).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn a_one_profile_calibration_gives_no_prediction_interval() {
+    let cal = moving_mass_calibration(1);
+    let passage = paper_passage();
+    let err = estimate(&cal, &passage, EstimateOptions::default()).unwrap_err();
+    assert_eq!(err.field, "calibration.profiles", "{err}");
+    assert!(err.to_string().contains("degrees of freedom"), "{err}");
+    // Eq. 7 as printed needs no t: it still answers (with Std = 0).
+    let eq7 = EstimateOptions {
+        estimator: Estimator::PaperEq7,
+        ..EstimateOptions::default()
+    };
+    assert!(estimate(&cal, &passage, eq7).is_ok());
+    // Samples that are not one per profile are refused, naming the field.
+    let mut bad = paper_calibration();
+    bad.samples_n[0].pop();
+    assert_eq!(
+        estimate(&bad, &passage, EstimateOptions::default())
+            .unwrap_err()
+            .field,
+        "calibration.samples_n[0]"
+    );
+}
+
+#[test]
+fn results_record_their_generator_and_old_ones_still_load() {
+    let cal = moving_mass_calibration(2);
+    assert_eq!(cal.generator, GENERATOR);
+    let p = noisy_passage("moving-mass", 30.0, 0.0);
+    assert_eq!(p.generator, GENERATOR);
+    // A calibration stored before the field existed loads, its generator "unrecorded".
+    let mut old = serde_json::to_value(&cal).unwrap();
+    old.as_object_mut().unwrap().remove("generator");
+    let back: Calibration = serde_json::from_value(old).unwrap();
+    assert_eq!(back.generator, "unrecorded");
+    assert_eq!(
+        Calibration {
+            generator: cal.generator.clone(),
+            ..back
+        },
+        cal
+    );
+    let mut old = serde_json::to_value(&p).unwrap();
+    old.as_object_mut().unwrap().remove("generator");
+    let back: railwim::wim::simulation::Passage = serde_json::from_value(old).unwrap();
+    assert_eq!(back.generator, "unrecorded");
+}
+
+#[test]
+fn track_class_and_trials_are_checked_by_their_one_rule() {
+    for class in [0u8, 9] {
+        let err = calibrate(
+            &spec("moving-mass", class, 40.0, CalibrationMethod::MovingMass),
+            &no_progress,
+        )
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!("track_class: must be 1 to 8 (got {class})")
+        );
+    }
+    for trials in [0, MAX_TRIALS + 1] {
+        let err = coverage(&CoverageSpec {
+            calibration: spec("moving-mass", 7, 40.0, CalibrationMethod::MovingMass),
+            trials,
+            seed: 1,
+            load_range: (0.7, 1.1),
+            noise_n: 0.0,
+            confidence: 0.95,
+        })
+        .unwrap_err();
+        assert_eq!(err.to_string(), "trials: must be 1 to 100000");
     }
 }
 
@@ -368,7 +515,9 @@ fn vehicle_total_uses_the_calibration_covariance() {
         unsprung_mass_kg: None,
     });
     let e = estimate(&cal, &p, EstimateOptions::default()).unwrap();
-    let z = e.z;
+    // The vehicle's factor is the axles': k = t_{49,0.975} √(1 + 1/50) (table t = 2.009575).
+    let z = e.k;
+    assert!((z - 2.009_575 * 1.02_f64.sqrt()).abs() < 1e-6);
     let half = 0.5 * (e.vehicle.max_n - e.vehicle.min_n);
     let (s0, s1) = (cal.std_n[0], cal.std_n[1]);
     let independent = z * (s0 * s0 + s1 * s1).sqrt();

@@ -13,12 +13,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::{Progress, WimError};
+use super::{Progress, WimError, unrecorded_generator};
 use crate::model::InvalidInput;
 use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, Site, SiteInput};
 use crate::model::track::{Track, TrackInput};
-use crate::model::unevenness::Spectrum;
+use crate::model::unevenness::{GENERATOR, Spectrum, TrackClass};
 use crate::model::vehicle::{
     LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, VehicleDef, moving_mass,
 };
@@ -26,6 +26,8 @@ use crate::model::vehicle::{
 /// The largest calibration accepted.
 pub const MAX_PROFILES: u32 = 10_000;
 pub const DEFAULT_PROFILES: u32 = 50;
+
+pub use super::stats::{mean, sample_covariance, sample_std};
 
 /// Which vehicle the calibration runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema, Default)]
@@ -77,6 +79,12 @@ pub struct Calibration {
     pub profiles: u32,
     #[serde(default)]
     pub seed: u64,
+    /// The random streams' generator the seed's profiles were drawn with
+    /// (`model::unevenness::GENERATOR`): the same seed means the same profiles only for the same
+    /// generator. "unrecorded" in calibrations stored before it was recorded.
+    #[serde(default = "unrecorded_generator")]
+    #[schema(example = "chacha8-rand_distr0.6")]
+    pub generator: String,
     /// M_s per axle of the calibration vehicle (kg).
     pub unsprung_mass_kg: Vec<f64>,
     /// Q per axle of the calibration vehicle (N).
@@ -152,12 +160,7 @@ impl CalibrationModel {
 }
 
 fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
-    if !(1..=8).contains(&spec.track_class) {
-        return Err(InvalidInput::new(
-            "track_class",
-            format!("must be 1 to 8 (got {})", spec.track_class),
-        ));
-    }
+    TrackClass::parse("track_class", i64::from(spec.track_class))?;
     if spec.profiles < 1 || spec.profiles > MAX_PROFILES {
         return Err(InvalidInput::new(
             "profiles",
@@ -210,6 +213,7 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
         track_class: spec.track_class,
         profiles: spec.profiles,
         seed: spec.seed,
+        generator: GENERATOR.into(),
         unsprung_mass_kg: model.vehicle.def.unsprung_masses(),
         static_n,
         mean_n,
@@ -222,32 +226,9 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
         warnings: {
             let mut w = model.setup.warnings.clone();
             if n < 2 {
-                w.push("one profile: Std is undefined and reported as 0, so intervals have no dynamic width".into());
+                w.push("one profile: Std is undefined and reported as 0; the coherent estimator refuses an interval from it (t with 0 degrees of freedom)".into());
             }
             w
         },
     })
-}
-
-pub fn mean(x: &[f64]) -> f64 {
-    x.iter().sum::<f64>() / x.len() as f64
-}
-
-/// Standard deviation with the n − 1 divisor (MODEL.md §7.2).
-pub fn sample_std(x: &[f64]) -> f64 {
-    sample_covariance(x, x).sqrt()
-}
-
-/// Covariance with the n − 1 divisor.
-pub fn sample_covariance(x: &[f64], y: &[f64]) -> f64 {
-    let (mx, my) = (mean(x), mean(y));
-    let n = x.len().min(y.len());
-    if n < 2 {
-        return 0.0;
-    }
-    x.iter()
-        .zip(y)
-        .map(|(a, b)| (a - mx) * (b - my))
-        .sum::<f64>()
-        / (n - 1) as f64
 }

@@ -20,6 +20,9 @@ pub const TRIAL_STREAM_OFFSET: u64 = 1 << 40;
 /// Stream offset of the random static loads and reading noise of the trials.
 pub const LOAD_STREAM_OFFSET: u64 = 1 << 41;
 
+/// The most trials a coverage study runs.
+pub const MAX_TRIALS: u32 = 100_000;
+
 #[derive(Debug, Clone)]
 pub struct CoverageSpec {
     pub calibration: CalibrationSpec,
@@ -51,6 +54,10 @@ pub struct EstimatorCoverage {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct CoverageReport {
     pub vehicle: String,
+    /// The random streams' generator of the calibration and trial profiles, loads and noise
+    /// (`model::unevenness::GENERATOR`).
+    #[serde(default = "super::unrecorded_generator")]
+    pub generator: String,
     pub method: super::calibration::CalibrationMethod,
     pub track_class: u8,
     pub speed_mps: f64,
@@ -69,8 +76,8 @@ struct Trial {
 
 pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
     let cs = &spec.calibration;
-    if spec.trials == 0 || spec.trials > 100_000 {
-        return Err(InvalidInput::new("trials", "must be 1 to 100,000").into());
+    if spec.trials == 0 || spec.trials > MAX_TRIALS {
+        return Err(InvalidInput::new("trials", format!("must be 1 to {MAX_TRIALS}")).into());
     }
     let (lo, hi) = spec.load_range;
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 3.0) {
@@ -152,6 +159,7 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
     }
     Ok(CoverageReport {
         vehicle: cs.vehicle.name.clone(),
+        generator: cal.generator.clone(),
         method: cs.method,
         track_class: cs.track_class,
         speed_mps: cs.speed_mps,

@@ -9,8 +9,17 @@ pub mod coverage;
 pub mod estimate;
 pub mod signals;
 pub mod simulation;
+pub mod stats;
 
 use crate::model::InvalidInput;
+
+/// The value a result stored before results recorded their random streams' generator reads as.
+pub const UNRECORDED_GENERATOR: &str = "unrecorded";
+
+/// serde's default for a result's `generator` field: [`UNRECORDED_GENERATOR`].
+pub fn unrecorded_generator() -> String {
+    UNRECORDED_GENERATOR.into()
+}
 
 /// Why a method step did not produce a result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

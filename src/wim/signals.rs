@@ -4,8 +4,8 @@
 //! pulse). Pairs that are dead, noisy or saturated are left out with a warning.
 
 use super::simulation::Signals;
-use crate::model::site::check_sample_rate;
 use crate::model::InvalidInput;
+use crate::model::site::check_sample_rate;
 
 /// The most samples per pair an uploaded record may hold.
 pub const MAX_SAMPLES_PER_PAIR: usize = 2_000_000;

@@ -5,11 +5,13 @@ use num_complex::Complex64 as C;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use super::stats::mean;
+use super::unrecorded_generator;
 use crate::model::InvalidInput;
 use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, SignalOptions, Site, SiteInput, pair_signals};
 use crate::model::track::{Track, TrackInput};
-use crate::model::unevenness::{Profile, ProfileInput};
+use crate::model::unevenness::{GENERATOR, Profile, ProfileInput};
 use crate::model::vehicle::{LoadedVehicle, VehicleDef};
 
 /// The contact force is reported every 5 cm over the site and 10 m either side.
@@ -77,6 +79,12 @@ pub struct Passage {
     pub speed_mps: f64,
     #[schema(example = "alfa-pendular")]
     pub vehicle: String,
+    /// The random streams' generator of the synthetic profile and the gauge noise
+    /// (`model::unevenness::GENERATOR`): a seed means the same profile and noise only for the same
+    /// generator. "unrecorded" in simulations stored before it was recorded.
+    #[serde(default = "unrecorded_generator")]
+    #[schema(example = "chacha8-rand_distr0.6")]
+    pub generator: String,
     /// M_r per axle (kg).
     pub unsprung_mass_kg: Vec<f64>,
     /// The static axle loads simulated (N): the truth an estimate is judged against.
@@ -125,15 +133,13 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
     let phasors = setup.phasors(&profile)?;
     let readings = ReadingModel::new(&setup, &site);
     let pair_readings_n = readings.readings(&phasors);
-    let p_dyn_n = pair_readings_n
-        .iter()
-        .map(|r| r.iter().sum::<f64>() / r.len() as f64)
-        .collect();
+    let p_dyn_n = pair_readings_n.iter().map(|r| mean(r)).collect();
     let signals = pair_signals(&setup, &site, &phasors, opts)?;
     let contact_force = contact_force_over_site(&setup, &site, &phasors);
     Ok(Passage {
         speed_mps: spec.speed_mps,
         vehicle: spec.vehicle.name.clone(),
+        generator: GENERATOR.into(),
         unsprung_mass_kg: vehicle.def.unsprung_masses(),
         static_axle_loads_n: vehicle.axle_loads(),
         axle_positions_m: vehicle.def.axle_positions(),

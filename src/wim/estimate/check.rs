@@ -1,0 +1,76 @@
+//! What an estimate refuses before it computes: an inconsistent calibration, options out of
+//! range.
+
+use super::{EstimateOptions, MAX_NOISE_N};
+use crate::model::{InvalidInput, require_non_negative};
+use crate::wim::calibration::Calibration;
+
+/// A calibration whose per-axle lists agree, whose samples are its `profiles` draws, and whose
+/// numbers are finite (masses positive, spreads non-negative).
+pub(super) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
+    let na = cal.static_n.len();
+    let ok = na > 0
+        && cal.mean_n.len() == na
+        && cal.std_n.len() == na
+        && cal.p_dyn_n.len() == na
+        && cal.unsprung_mass_kg.len() == na
+        && cal.samples_n.len() == na;
+    if !ok {
+        return Err(InvalidInput::new(
+            "calibration",
+            "is inconsistent: static_n, mean_n, std_n, p_dyn_n, unsprung_mass_kg and samples_n need one entry per axle",
+        ));
+    }
+    let n = cal.profiles as usize;
+    if let Some(j) = cal
+        .samples_n
+        .iter()
+        .position(|s| s.is_empty() || s.len() != n)
+    {
+        return Err(InvalidInput::new(
+            format!("calibration.samples_n[{j}]"),
+            format!(
+                "holds {} values; it needs one per profile (calibration.profiles = {n})",
+                cal.samples_n[j].len()
+            ),
+        ));
+    }
+    let finite = cal
+        .std_n
+        .iter()
+        .chain(&cal.p_dyn_n)
+        .chain(&cal.unsprung_mass_kg)
+        .all(|v| v.is_finite())
+        && cal.samples_n.iter().flatten().all(|v| v.is_finite());
+    if !finite
+        || cal.unsprung_mass_kg.iter().any(|&m| m <= 0.0)
+        || cal.std_n.iter().any(|&s| s < 0.0)
+    {
+        return Err(InvalidInput::new(
+            "calibration",
+            "holds a non-finite or negative value",
+        ));
+    }
+    Ok(())
+}
+
+/// The confidence strictly inside (0, 1); the gauge noise, when given, within [0, MAX_NOISE_N].
+pub(super) fn options(opts: &EstimateOptions) -> Result<(), InvalidInput> {
+    let c = opts.confidence;
+    if !c.is_finite() || c <= 0.0 || c >= 1.0 {
+        return Err(InvalidInput::new(
+            "confidence",
+            format!("must lie strictly between 0 and 1 (got {c})"),
+        ));
+    }
+    if let Some(s) = opts.noise_n {
+        require_non_negative("noise_n", s)?;
+        if s > MAX_NOISE_N {
+            return Err(InvalidInput::new(
+                "noise_n",
+                format!("must be at most {MAX_NOISE_N:e} N"),
+            ));
+        }
+    }
+    Ok(())
+}

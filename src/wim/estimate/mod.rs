@@ -1,0 +1,182 @@
+//! Phases 1 and 3: from a passage's readings (or raw pair signals) and a calibration to static
+//! axle and vehicle loads with intervals (docs/model.md §7, paper Eq. 7).
+//!
+//! One job per piece: [`passage`] reads the passage into per-axle P_dyn,w and spreads, [`check`]
+//! refuses what cannot be estimated, [`interval`] holds the named estimators (one axle's interval
+//! and the vehicle total's), [`limit`] the EN 15528 line check, [`warnings`] what is flagged.
+
+mod check;
+mod interval;
+pub mod limit;
+pub mod passage;
+pub mod warnings;
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::calibration::Calibration;
+use crate::model::InvalidInput;
+use interval::{Factors, axle_interval, vehicle_interval};
+use passage::{axle_readings, measure};
+
+pub use super::stats::normal_quantile;
+pub use limit::{GRAVITY_MPS2, LimitCheck, LimitStatus, LineCategory};
+pub use passage::{PassageInput, RawPassage, ReadingsPassage};
+
+/// Physical bounds on what a passage may claim: readings within ±1e8 N (10,000 t), unsprung
+/// masses up to 1e5 kg, speeds up to 1000 m/s, gauge noise up to 1e6 N. Beyond them the
+/// arithmetic of an interval can overflow, and no wayside site measures such a thing.
+pub const MAX_READING_N: f64 = 1e8;
+pub const MAX_UNSPRUNG_MASS_KG: f64 = 1e5;
+pub const MAX_SPEED_MPS: f64 = 1000.0;
+pub const MAX_NOISE_N: f64 = 1e6;
+
+/// The interval estimators (MODEL.md §7.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Estimator {
+    /// A prediction interval: P_dyn,w = Q + r D, D a new draw of the calibration's N(μ, σ²)
+    /// estimated from its N profiles (mean P_dyn,s, Std):
+    /// Q ∈ P_dyn,w − r P_dyn,s ± k √(r² Std² + σ_m²/n), k = t_{N−1,(1+c)/2} √(1 + 1/N).
+    #[default]
+    Coherent,
+    /// Eq. 7 exactly as printed: [P − r(P_s − z Std), P + r(P_s + z Std)].
+    PaperEq7,
+}
+
+/// Options of an estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateOptions {
+    pub estimator: Estimator,
+    pub confidence: f64,
+    /// σ_m, the per-reading gauge noise (N); `None` takes it from raw signals' quiet parts, or 0.
+    pub noise_n: Option<f64>,
+    pub line_category: Option<LineCategory>,
+}
+
+impl Default for EstimateOptions {
+    fn default() -> Self {
+        Self {
+            estimator: Estimator::Coherent,
+            confidence: 0.95,
+            noise_n: None,
+            line_category: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct AxleEstimate {
+    /// P_dyn,w: the mean of the axle's readings (N).
+    pub measured_n: f64,
+    /// The static axle load estimate P_dyn,w − (M_r/M_s) P_dyn,s (N).
+    pub estimate_n: f64,
+    pub min_n: f64,
+    pub max_n: f64,
+    /// n: the readings averaged.
+    pub readings: usize,
+    /// Spread of the readings along the site (diagnostic; it is dynamics already inside Std).
+    pub readings_std_n: f64,
+    pub unsprung_mass_kg: f64,
+    /// M_r/M_s applied.
+    pub mass_ratio: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit: Option<LimitCheck>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct VehicleEstimate {
+    pub estimate_n: f64,
+    pub min_n: f64,
+    pub max_n: f64,
+}
+
+/// An estimate (INTERFACE.md `estimate`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Estimate {
+    pub estimator: Estimator,
+    #[schema(example = 0.95)]
+    pub confidence: f64,
+    /// The normal quantile z = Φ⁻¹((1 + c)/2) (1.96 for 95 %): paper-eq7's factor.
+    pub z: f64,
+    /// The factor the estimator's half-width uses: for coherent, the prediction factor
+    /// k = t_{N−1,(1+c)/2} √(1 + 1/N) of the calibration's N profiles (2.0296 for N = 50 at
+    /// 95 %); for paper-eq7, z. Absent from estimates stored before it was reported.
+    #[serde(default)]
+    pub k: f64,
+    pub speed_mps: f64,
+    pub axles: Vec<AxleEstimate>,
+    /// Sum of the axles; its half-width from the calibration's covariance between axles.
+    pub vehicle: VehicleEstimate,
+    /// Axle positions from the leading one, when found from raw signals (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub axle_positions_m: Option<Vec<f64>>,
+    /// σ_m used (N).
+    pub reading_noise_n: f64,
+    pub calibration_speed_mps: f64,
+    pub warnings: Vec<String>,
+}
+
+/// Estimates the static loads of a passage from a calibration.
+pub fn estimate(
+    cal: &Calibration,
+    passage: &PassageInput,
+    opts: EstimateOptions,
+) -> Result<Estimate, InvalidInput> {
+    check::calibration(cal)?;
+    check::options(&opts)?;
+    let factors = Factors::new(cal, opts.estimator, opts.confidence)?;
+    let m = measure(passage)?;
+    let readings = axle_readings(cal, &m)?;
+    let noise = opts.noise_n.or(m.noise_from_signals).unwrap_or(0.0);
+
+    let axles: Vec<AxleEstimate> = readings
+        .iter()
+        .map(|a| {
+            let (estimate_n, min_n, max_n) = axle_interval(cal, a, opts.estimator, factors, noise);
+            AxleEstimate {
+                measured_n: a.measured_n,
+                estimate_n,
+                min_n,
+                max_n,
+                readings: a.readings,
+                readings_std_n: a.spread_n,
+                unsprung_mass_kg: a.unsprung_mass_kg,
+                mass_ratio: a.mass_ratio,
+                limit: opts.line_category.map(|c| c.check(min_n, max_n)),
+            }
+        })
+        .collect();
+    let estimates: Vec<f64> = axles.iter().map(|a| a.estimate_n).collect();
+    let vehicle = vehicle_interval(cal, &readings, &estimates, opts.estimator, factors, noise);
+
+    let numbers = axles
+        .iter()
+        .flat_map(|a| [a.measured_n, a.estimate_n, a.min_n, a.max_n])
+        .chain([vehicle.estimate_n, vehicle.min_n, vehicle.max_n]);
+    if numbers.into_iter().any(|x| !x.is_finite()) {
+        return Err(InvalidInput::new(
+            "passage",
+            "gives an interval that is not a finite number: check the readings and masses",
+        ));
+    }
+    let warnings = m
+        .warnings
+        .into_iter()
+        .chain(warnings::speed(m.speed_mps, cal.speed_mps))
+        .chain(warnings::inverted_eq7(opts.estimator, &axles))
+        .collect();
+    Ok(Estimate {
+        estimator: opts.estimator,
+        confidence: opts.confidence,
+        z: factors.z,
+        k: factors.k,
+        speed_mps: m.speed_mps,
+        axles,
+        vehicle,
+        axle_positions_m: m.axle_positions_m,
+        reading_noise_n: noise,
+        calibration_speed_mps: cal.speed_mps,
+        warnings,
+    })
+}

@@ -1,0 +1,244 @@
+//! Reading a passage (phase 1, docs/model.md §7.1): its readings, or raw pair signals, reduced to
+//! what the estimators need per axle: P_dyn,w (the mean reading), its spread, n, M_r and the
+//! calibration axle it is judged by.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::{MAX_READING_N, MAX_SPEED_MPS, MAX_UNSPRUNG_MASS_KG};
+use crate::model::InvalidInput;
+use crate::wim::calibration::{Calibration, CalibrationMethod};
+use crate::wim::signals::read_signals;
+use crate::wim::simulation::Signals;
+use crate::wim::stats::{mean, sample_std};
+
+/// The most axles a passage, and the most readings an axle, may carry.
+pub const MAX_AXLES: usize = 64;
+pub const MAX_READINGS_PER_AXLE: usize = 64;
+
+/// A passage given by its readings (a `simulate` output; other fields are ignored).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ReadingsPassage {
+    #[schema(example = 40.0)]
+    pub speed_mps: f64,
+    /// reading[axle][pair] (N).
+    pub pair_readings_n: Vec<Vec<f64>>,
+    /// M_r per axle; when absent, the calibration's train type's.
+    #[serde(default)]
+    pub unsprung_mass_kg: Option<Vec<f64>>,
+}
+
+/// A passage given by raw pair signals.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct RawPassage {
+    #[serde(flatten)]
+    pub signals: Signals,
+    #[serde(default)]
+    pub unsprung_mass_kg: Option<Vec<f64>>,
+}
+
+/// A passage: its readings, or raw signals from which axles, speed and readings are found.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum PassageInput {
+    Readings(ReadingsPassage),
+    Raw(RawPassage),
+}
+
+impl<'de> Deserialize<'de> for PassageInput {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = serde_json::Value::deserialize(d)?;
+        let has = |k: &str| v.get(k).is_some();
+        if has("pair_readings_n") {
+            serde_json::from_value(v)
+                .map(Self::Readings)
+                .map_err(D::Error::custom)
+        } else if has("pairs") || has("sample_rate_hz") {
+            serde_json::from_value(v)
+                .map(Self::Raw)
+                .map_err(D::Error::custom)
+        } else {
+            Err(D::Error::custom(
+                "a passage needs pair_readings_n (a simulate output) or sample_rate_hz and pairs (raw signals)",
+            ))
+        }
+    }
+}
+
+/// A passage reduced to its readings.
+pub(super) struct Measured {
+    pub speed_mps: f64,
+    /// readings per axle (the pairs left out are dropped).
+    pub readings: Vec<Vec<f64>>,
+    pub unsprung_mass_kg: Option<Vec<f64>>,
+    pub axle_positions_m: Option<Vec<f64>>,
+    pub noise_from_signals: Option<f64>,
+    pub warnings: Vec<String>,
+}
+
+/// One passage axle as the estimators see it.
+pub(super) struct AxleReading {
+    /// P_dyn,w: the mean of the readings (N).
+    pub measured_n: f64,
+    /// Their spread along the site, n − 1 divisor (N).
+    pub spread_n: f64,
+    /// n.
+    pub readings: usize,
+    /// M_r (kg).
+    pub unsprung_mass_kg: f64,
+    /// M_r/M_s applied to the calibration's P_dyn,s and Std.
+    pub mass_ratio: f64,
+    /// The calibration axle it is judged by.
+    pub row: usize,
+}
+
+/// The readings of a passage, checked, or found from its raw signals.
+pub(super) fn measure(passage: &PassageInput) -> Result<Measured, InvalidInput> {
+    match passage {
+        PassageInput::Readings(p) => {
+            check_readings(p)?;
+            Ok(Measured {
+                speed_mps: p.speed_mps,
+                readings: p.pair_readings_n.clone(),
+                unsprung_mass_kg: p.unsprung_mass_kg.clone(),
+                axle_positions_m: None,
+                noise_from_signals: None,
+                warnings: Vec::new(),
+            })
+        }
+        PassageInput::Raw(raw) => {
+            let r = read_signals(&raw.signals)?;
+            Ok(Measured {
+                speed_mps: r.speed_mps,
+                readings: r
+                    .readings_n
+                    .iter()
+                    .map(|a| a.iter().flatten().copied().collect())
+                    .collect(),
+                unsprung_mass_kg: raw.unsprung_mass_kg.clone(),
+                axle_positions_m: Some(r.axle_positions_m),
+                noise_from_signals: Some(r.reading_noise_n),
+                warnings: r.warnings,
+            })
+        }
+    }
+}
+
+fn check_readings(p: &ReadingsPassage) -> Result<(), InvalidInput> {
+    if !p.speed_mps.is_finite() || p.speed_mps <= 0.0 || p.speed_mps > MAX_SPEED_MPS {
+        return Err(InvalidInput::new(
+            "passage.speed_mps",
+            format!("must be a finite number greater than 0 and at most {MAX_SPEED_MPS} m/s"),
+        ));
+    }
+    if p.pair_readings_n.is_empty() || p.pair_readings_n.len() > MAX_AXLES {
+        return Err(InvalidInput::new(
+            "passage.pair_readings_n",
+            format!("must list 1 to {MAX_AXLES} axles"),
+        ));
+    }
+    for (j, r) in p.pair_readings_n.iter().enumerate() {
+        if r.is_empty() || r.len() > MAX_READINGS_PER_AXLE {
+            return Err(InvalidInput::new(
+                format!("passage.pair_readings_n[{j}]"),
+                format!("must hold 1 to {MAX_READINGS_PER_AXLE} readings"),
+            ));
+        }
+        if let Some(i) = r
+            .iter()
+            .position(|v| !v.is_finite() || v.abs() > MAX_READING_N)
+        {
+            return Err(InvalidInput::new(
+                format!("passage.pair_readings_n[{j}][{i}]"),
+                format!("must be a finite number within ±{MAX_READING_N:e} N"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Each axle's P_dyn,w, spread, M_r, M_r/M_s and calibration axle.
+pub(super) fn axle_readings(
+    cal: &Calibration,
+    m: &Measured,
+) -> Result<Vec<AxleReading>, InvalidInput> {
+    let na = m.readings.len();
+    let rows = calibration_rows(cal, na)?;
+    let m_r = unsprung_masses(cal, m.unsprung_mass_kg.as_deref(), na)?;
+    (0..na)
+        .map(|j| {
+            let r = &m.readings[j];
+            let n = r.len();
+            if n == 0 {
+                return Err(InvalidInput::new(
+                    "passage",
+                    format!("axle {j} has no usable reading"),
+                ));
+            }
+            Ok(AxleReading {
+                measured_n: mean(r),
+                spread_n: sample_std(r),
+                readings: n,
+                unsprung_mass_kg: m_r[j],
+                mass_ratio: match cal.method {
+                    CalibrationMethod::MovingMass => m_r[j] / cal.unsprung_mass_kg[0],
+                    CalibrationMethod::Vehicle => 1.0,
+                },
+                row: rows[j],
+            })
+        })
+        .collect()
+}
+
+/// Which calibration axle each passage axle is judged by: the single wheelset of a moving-mass
+/// calibration, or the same axle of the calibrated vehicle.
+fn calibration_rows(cal: &Calibration, na: usize) -> Result<Vec<usize>, InvalidInput> {
+    match cal.method {
+        CalibrationMethod::MovingMass => Ok(vec![0; na]),
+        CalibrationMethod::Vehicle if cal.static_n.len() == na => Ok((0..na).collect()),
+        CalibrationMethod::Vehicle => Err(InvalidInput::new(
+            "passage",
+            format!(
+                "has {na} axles; the calibration's vehicle ({}) has {}",
+                cal.vehicle,
+                cal.static_n.len()
+            ),
+        )),
+    }
+}
+
+/// M_r per axle: the passage's own, else the calibration's train type's.
+fn unsprung_masses(
+    cal: &Calibration,
+    given: Option<&[f64]>,
+    na: usize,
+) -> Result<Vec<f64>, InvalidInput> {
+    match given {
+        Some(v) if v.len() == na => {
+            if let Some(i) = v
+                .iter()
+                .position(|x| !x.is_finite() || *x <= 0.0 || *x > MAX_UNSPRUNG_MASS_KG)
+            {
+                return Err(InvalidInput::new(
+                    format!("passage.unsprung_mass_kg[{i}]"),
+                    format!("must be greater than 0 and at most {MAX_UNSPRUNG_MASS_KG:e} kg"),
+                ));
+            }
+            Ok(v.to_vec())
+        }
+        Some(v) => Err(InvalidInput::new(
+            "passage.unsprung_mass_kg",
+            format!("needs one mass per axle: {na} axles, {} masses", v.len()),
+        )),
+        None if cal.train_unsprung_mass_kg.len() == na => Ok(cal.train_unsprung_mass_kg.clone()),
+        None => Err(InvalidInput::new(
+            "passage.unsprung_mass_kg",
+            format!(
+                "is needed: the passage has {na} axles and the calibration's train type {} has {}",
+                cal.vehicle,
+                cal.train_unsprung_mass_kg.len()
+            ),
+        )),
+    }
+}
