@@ -197,6 +197,12 @@ fn a_one_profile_calibration_gives_no_prediction_interval() {
             .field,
         "calibration.samples_n[0]"
     );
+    // Nor more profiles than a calibration may run (the t quantile is accurate up to there).
+    let mut big = paper_calibration();
+    big.profiles = 20_000;
+    big.samples_n[0] = vec![195_592.0; 20_000];
+    let err = estimate(&big, &passage, EstimateOptions::default()).unwrap_err();
+    assert_eq!(err.to_string(), "calibration.profiles: must be 1 to 10000");
 }
 
 #[test]
@@ -562,7 +568,7 @@ fn coverage_case(
 }
 
 #[test]
-fn coherent_intervals_cover_at_least_93_percent() {
+fn coherent_intervals_cover_between_93_and_99_percent() {
     // The paper's §6 case (69.47 kN per wheel) for the wagon at 10 and 20 m/s on class 7, and the
     // Alfa Pendular at 40 m/s: 400 synthetic passages each, fresh profiles, random loads.
     let wagon = Some(vec![2.0 * 69_470.0; 2]);
@@ -583,8 +589,10 @@ fn coherent_intervals_cover_at_least_93_percent() {
             eq7.axle_coverage,
             eq7.mean_width_pct
         );
+        // With 400 profiles one calibration's coverage lies in about 0.93–0.98 (docs/validation.md:
+        // 20 seeds per case); above 0.99 the intervals would be needlessly wide.
         assert!(
-            coherent.axle_coverage >= 0.93,
+            (0.93..=0.99).contains(&coherent.axle_coverage),
             "{vehicle} {speed}: {}",
             coherent.axle_coverage
         );

@@ -161,13 +161,20 @@ impl CalibrationModel {
 
 fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
     TrackClass::parse("track_class", i64::from(spec.track_class))?;
-    if spec.profiles < 1 || spec.profiles > MAX_PROFILES {
-        return Err(InvalidInput::new(
-            "profiles",
-            format!("must be 1 to {MAX_PROFILES}"),
-        ));
-    }
+    check_profiles("profiles", spec.profiles)?;
     spec.vehicle.validate().map_err(|e| e.within("vehicle"))
+}
+
+/// The one rule for a profile count: 1 to [`MAX_PROFILES`].
+pub fn check_profiles(field: &str, profiles: u32) -> Result<(), InvalidInput> {
+    if (1..=MAX_PROFILES).contains(&profiles) {
+        Ok(())
+    } else {
+        Err(InvalidInput::new(
+            field,
+            format!("must be 1 to {MAX_PROFILES}"),
+        ))
+    }
 }
 
 /// Runs a calibration. `progress(done, total)` is called as profiles finish (total = profiles);

@@ -46,25 +46,32 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
 }
 
+/// The most degrees of freedom [`t_quantile`] answers for: statrs's inverse (through the
+/// regularized incomplete beta) agrees with the asymptotic expansion to 1e-12 up to 2e4 and then
+/// loses accuracy (3e-7 at 5e4, 0.13 at 1e7). A calibration has at most
+/// `calibration::MAX_PROFILES` − 1.
+pub const MAX_T_DOF: f64 = 2e4;
+
 /// t⁻¹_ν(p), the quantile of Student's t with ν degrees of freedom; NaN unless 0 < p < 1 and
-/// ν > 0.
+/// 0 < ν ≤ [`MAX_T_DOF`].
 pub fn t_quantile(p: f64, dof: f64) -> f64 {
     match StudentsT::new(0.0, 1.0, dof) {
-        Ok(t) if p > 0.0 && p < 1.0 => t.inverse_cdf(p),
+        Ok(t) if p > 0.0 && p < 1.0 && dof <= MAX_T_DOF => t.inverse_cdf(p),
         _ => f64::NAN,
     }
 }
 
 /// The two-sided prediction-interval factor for one new draw of a normal variable whose mean and
 /// standard deviation are estimated from `n` samples: k = t_{n−1,(1+c)/2} √(1 + 1/n)
-/// (docs/model.md §7.3). `None` below two samples (t with 0 degrees of freedom is undefined)
-/// and for a confidence outside (0, 1).
+/// (docs/model.md §7.3). `None` below two samples (t with 0 degrees of freedom is undefined),
+/// above `MAX_T_DOF` + 1, and for a confidence outside (0, 1).
 pub fn prediction_factor(confidence: f64, n: u32) -> Option<f64> {
     if n < 2 || !(confidence > 0.0 && confidence < 1.0) {
         return None;
     }
     let n = f64::from(n);
-    Some(t_quantile(0.5 * (1.0 + confidence), n - 1.0) * (1.0 + 1.0 / n).sqrt())
+    let t = t_quantile(0.5 * (1.0 + confidence), n - 1.0);
+    (!t.is_nan()).then(|| t * (1.0 + 1.0 / n).sqrt())
 }
 
 #[cfg(test)]
@@ -93,8 +100,15 @@ mod tests {
         ] {
             assert!((t_quantile(p, dof) - t).abs() < 1e-6, "t({p}, {dof})");
         }
-        // t tends to the normal as ν grows.
-        assert!((t_quantile(0.975, 1e7) - normal_quantile(0.975)).abs() < 1e-6);
+        // At the most degrees of freedom a calibration has, against the asymptotic expansion
+        // (Abramowitz & Stegun 26.7.5, three terms: its remainder is below 1e-15 here).
+        let (z, nu) = (1.959_963_984_540_054_f64, 9999.0);
+        let expansion = z
+            + (z.powi(3) + z) / (4.0 * nu)
+            + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * nu * nu);
+        assert!((t_quantile(0.975, nu) - expansion).abs() < 1e-10);
+        assert!((normal_quantile(0.975) - z).abs() < 1e-15);
+        assert!(t_quantile(0.975, 1e7).is_nan());
         for bad in [0.0, 1.0, -0.1, f64::NAN] {
             assert!(normal_quantile(bad).is_nan() && t_quantile(bad, 5.0).is_nan());
         }
@@ -107,10 +121,12 @@ mod tests {
         assert!((k50 - 2.009_575 * (1.02_f64).sqrt()).abs() < 1e-6);
         assert!((k50 - 2.0296).abs() < 5e-5, "{k50}");
         let k10 = prediction_factor(0.95, 10).unwrap();
-        assert!((k10 - 2.3725).abs() < 5e-5, "{k10}");
+        assert!((k10 - 2.262_157 * (1.1_f64).sqrt()).abs() < 1e-6);
+        assert!((k10 - 2.3725).abs() < 1e-4, "{k10}");
         assert_eq!(prediction_factor(0.95, 1), None);
         assert_eq!(prediction_factor(0.95, 0), None);
         assert_eq!(prediction_factor(1.0, 50), None);
+        assert_eq!(prediction_factor(0.95, 1_000_000), None);
     }
 
     #[test]

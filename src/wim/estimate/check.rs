@@ -3,7 +3,7 @@
 
 use super::{EstimateOptions, MAX_NOISE_N};
 use crate::model::{InvalidInput, require_non_negative};
-use crate::wim::calibration::Calibration;
+use crate::wim::calibration::{Calibration, check_profiles};
 
 /// A calibration whose per-axle lists agree, whose samples are its `profiles` draws, and whose
 /// numbers are finite (masses positive, spreads non-negative).
@@ -21,6 +21,7 @@ pub(super) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
             "is inconsistent: static_n, mean_n, std_n, p_dyn_n, unsprung_mass_kg and samples_n need one entry per axle",
         ));
     }
+    check_profiles("calibration.profiles", cal.profiles)?;
     let n = cal.profiles as usize;
     if let Some(j) = cal
         .samples_n
