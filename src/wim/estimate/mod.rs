@@ -101,7 +101,7 @@ pub struct Estimate {
     pub z: f64,
     /// The factor the estimator's half-width uses: for coherent, the prediction factor
     /// k = t_{N−1,(1+c)/2} √(1 + 1/N) of the calibration's N profiles (2.0296 for N = 50 at
-    /// 95 %); for paper-eq7, z. Absent from estimates stored before it was reported.
+    /// 95 %); for paper-eq7, z. 0 in estimates stored before it was reported.
     #[serde(default)]
     pub k: f64,
     pub speed_mps: f64,
