@@ -8,8 +8,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use railwim::model::interaction::PassageSetup;
 use railwim::model::site::{Site, SiteInput};
 use railwim::model::track::{MovingReceptance, Quantity, SpectralGrid, Track, TrackInput};
+use railwim::model::unevenness::TrackClass;
 use railwim::model::unevenness::{ProfileInput, Spectrum};
-use railwim::model::vehicle::{LoadedVehicle, VehicleDef};
+use railwim::model::vehicle::{LoadedVehicle, Vehicle};
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate};
 use railwim::wim::no_progress;
@@ -17,7 +18,7 @@ use railwim::wim::simulation::{SimulationSpec, simulate};
 
 fn alfa_spec(speed: f64) -> SimulationSpec {
     SimulationSpec {
-        vehicle: VehicleDef::preset("alfa-pendular").unwrap(),
+        vehicle: Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
         speed_mps: speed,
@@ -35,9 +36,9 @@ fn alfa_spec(speed: f64) -> SimulationSpec {
 
 fn calibration_spec(vehicle: &str, method: CalibrationMethod) -> CalibrationSpec {
     CalibrationSpec {
-        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
-        track_class: 7,
+        track_class: TrackClass::parse("track_class", 7).unwrap(),
         speed_mps: 40.0,
         profiles: 50,
         seed: 1,
@@ -88,7 +89,7 @@ fn engine(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("passage");
     g.measurement_time(Duration::from_secs(4));
-    let vehicle = LoadedVehicle::new(VehicleDef::preset("alfa-pendular").unwrap()).unwrap();
+    let vehicle = LoadedVehicle::new(Vehicle::preset("alfa-pendular").unwrap());
     let site = Site::from_input(&SiteInput::default()).unwrap();
     g.bench_function("setup_alfa_40mps_232_harmonics", |b| {
         b.iter(|| {
@@ -121,7 +122,7 @@ fn engine(c: &mut Criterion) {
     });
     // What sharing the receptances saves: the same 50-profile moving-mass calibration with the
     // passage set-up recomputed for every profile (measured on 5 profiles, ×10 for 50).
-    let moving = LoadedVehicle::new(VehicleDef::preset("moving-mass").unwrap()).unwrap();
+    let moving = LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap());
     g.bench_function("calibrate_unshared_5_profiles_moving_mass", |b| {
         b.iter(|| {
             (0..5u64)

@@ -14,7 +14,7 @@ use railwim::model::site::SiteInput;
 use railwim::model::site::{NOISE_STREAM, noise_stream};
 use railwim::model::track::TrackInput;
 use railwim::model::unevenness::{GENERATOR, Profile, ProfileInput, TrackClass, random_phases};
-use railwim::model::vehicle::VehicleDef;
+use railwim::model::vehicle::Vehicle;
 use railwim::wim::simulation::{SimulationSpec, simulate};
 
 const TOL: f64 = 1e-12;
@@ -110,7 +110,7 @@ fn a_simulated_record_adds_exactly_that_noise() {
     // deviates (σ large, so the noise-free signal's rounding is far below the tolerance).
     let sigma = 1e6;
     let spec = |noise_n: f64| SimulationSpec {
-        vehicle: VehicleDef::preset("moving-mass").unwrap(),
+        vehicle: Vehicle::preset("moving-mass").unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
         speed_mps: 20.0,

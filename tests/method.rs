@@ -1,10 +1,11 @@
-//! The WIM method (MODEL.md §7) against the paper's figures, closed forms, scaling laws and
+//! The WIM method (docs/model.md §7) against the paper's figures, closed forms, scaling laws and
 //! measured coverage.
 
 use railwim::model::site::SiteInput;
 use railwim::model::track::TrackInput;
+use railwim::model::unevenness::TrackClass;
 use railwim::model::unevenness::{CLASS_A, GENERATOR, ProfileInput};
-use railwim::model::vehicle::VehicleDef;
+use railwim::model::vehicle::Vehicle;
 use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::coverage::{CoverageSpec, MAX_TRIALS, coverage};
 use railwim::wim::estimate::{
@@ -16,9 +17,9 @@ use railwim::wim::{WimError, no_progress};
 
 fn spec(vehicle: &str, class: u8, speed: f64, method: CalibrationMethod) -> CalibrationSpec {
     CalibrationSpec {
-        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
-        track_class: class,
+        track_class: TrackClass::parse("track_class", class.into()).unwrap(),
         speed_mps: speed,
         profiles: 50,
         seed: 7,
@@ -76,7 +77,7 @@ fn normal_quantiles_match_the_tables() {
 
 #[test]
 fn paper_eq7_reproduces_the_printed_interval() {
-    // MODEL.md §7.3: P_dyn,w = 129,006 N, P_dyn,s = 592 N, Std = 644.15 N, 1711/2003
+    // docs/model.md §7.3: P_dyn,w = 129,006 N, P_dyn,s = 592 N, Std = 644.15 N, 1711/2003
     // → [129,579; 130,590] N.
     let opts = EstimateOptions {
         estimator: Estimator::PaperEq7,
@@ -86,7 +87,7 @@ fn paper_eq7_reproduces_the_printed_interval() {
     let a = &e.axles[0];
     assert!((a.min_n - 129_579.0).abs() < 1.0, "{}", a.min_n);
     assert!((a.max_n - 130_590.0).abs() < 1.0, "{}", a.max_n);
-    // Its Q_min lies above P_dyn,w − (M_r/M_s) P_dyn,s, as MODEL.md notes.
+    // Its Q_min lies above P_dyn,w − (M_r/M_s) P_dyn,s, as docs/model.md notes.
     assert!(a.min_n > 129_006.0 - 1711.0 / 2003.0 * 592.0);
 }
 
@@ -131,7 +132,7 @@ fn coherent_half_width_is_the_prediction_factor_times_std() {
     // half-width is k Std, k = t_{N−1,0.975} √(1 + 1/N): 2.009575 × 1.009950 = 2.0296 for N = 50,
     // 2.262157 × 1.048809 = 2.3725 for N = 10; the vehicle (one axle) has the same.
     let p = simulate(&SimulationSpec {
-        vehicle: VehicleDef::preset("moving-mass").unwrap(),
+        vehicle: Vehicle::preset("moving-mass").unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
         speed_mps: 40.0,
@@ -231,12 +232,9 @@ fn results_record_their_generator_and_old_ones_still_load() {
 
 #[test]
 fn track_class_and_trials_are_checked_by_their_one_rule() {
-    for class in [0u8, 9] {
-        let err = calibrate(
-            &spec("moving-mass", class, 40.0, CalibrationMethod::MovingMass),
-            &no_progress,
-        )
-        .unwrap_err();
+    // A calibration takes a TrackClass: the rule is the type's, at the boundary.
+    for class in [0i64, 9] {
+        let err = TrackClass::parse("track_class", class).unwrap_err();
         assert_eq!(
             err.to_string(),
             format!("track_class: must be 1 to 8 (got {class})")
@@ -313,7 +311,7 @@ fn moving_mass_on_class_7_at_40_mps_is_near_the_paper() {
 #[test]
 fn calibration_spread_scales_with_the_root_of_the_track_class_parameter() {
     // The model is linear in the unevenness and every class has the same PSD shape, so with the
-    // same phases the spread scales exactly as √A (MODEL.md §4).
+    // same phases the spread scales exactly as √A (docs/model.md §4).
     let base = calibrate(
         &spec("alfa-pendular", 7, 40.0, CalibrationMethod::MovingMass),
         &no_progress,
@@ -373,7 +371,7 @@ fn calibration_reports_progress_and_can_be_cancelled() {
 
 fn noisy_passage(vehicle: &str, speed: f64, noise: f64) -> railwim::wim::simulation::Passage {
     simulate(&SimulationSpec {
-        vehicle: VehicleDef::preset(vehicle).unwrap(),
+        vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
         speed_mps: speed,

@@ -13,7 +13,7 @@ use railwim::model::track::{
     BallastInput, FoundationInput, MovingReceptance, Quantity, SpectralGrid, Track, TrackInput,
 };
 use railwim::model::unevenness::{HarmonicInput, Profile, Spectrum, class_std, psd};
-use railwim::model::vehicle::{LoadedVehicle, VehicleDef};
+use railwim::model::vehicle::{LoadedVehicle, Vehicle};
 
 fn winkler_track() -> (Track, Winkler) {
     let input = TrackInput::winkler(FoundationInput::default());
@@ -274,7 +274,7 @@ fn support_forces_of_a_static_load_sum_to_the_load() {
 
 fn moving_mass_on_winkler(v: f64, wavelength: f64, amp: f64) -> (C, C) {
     let (track, w) = winkler_track();
-    let vehicle = LoadedVehicle::new(VehicleDef::preset("moving-mass").unwrap()).unwrap();
+    let vehicle = LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap());
     let k = 2.0 * PI / wavelength;
     let profile = Profile::from_harmonics(&[HarmonicInput {
         wavelength_m: wavelength,
@@ -310,7 +310,7 @@ fn rail_inertia_lifts_the_mean_reading_by_the_model_figure() {
     // at 40 m/s on the default track. Independently: for the quasi-static deflection line,
     // m_r v² (w'(b) − w'(a)) = 2 m_r v² (β²/k_eq) e^{−βg/2} sin(βg/2) per unit load.
     let track = Track::paper();
-    let vehicle = LoadedVehicle::new(VehicleDef::preset("moving-mass").unwrap()).unwrap();
+    let vehicle = LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap());
     let site = Site::from_input(&SiteInput::default()).unwrap();
     let setup = PassageSetup::new(&track, &vehicle, 40.0, &[], site.gap_m, false).unwrap();
     let readings = ReadingModel::new(&setup, &site);

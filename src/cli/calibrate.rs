@@ -4,7 +4,6 @@ use railwim::model::unevenness::TrackClass;
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate};
 use railwim::wim::no_progress;
 
-use super::names::{Named, NamedParser};
 use super::{Failure, print, site_input, track_class, track_input, vehicle};
 
 /// What a calibration needs, shared by `calibrate` and `coverage`.
@@ -48,7 +47,7 @@ impl CalibrationArgs {
         Ok(CalibrationSpec {
             vehicle: vehicle(&self.vehicle)?,
             axle_loads_n: self.axle_loads_n,
-            track_class: self.class.get(),
+            track_class: self.class,
             speed_mps: self.speed,
             profiles: self.profiles,
             seed: self.seed,
@@ -65,11 +64,11 @@ pub struct Args {
     #[command(flatten)]
     calibration: CalibrationArgs,
     /// Calibration vehicle: the paper's moving mass, or the train type's own model
-    #[arg(long, value_parser = NamedParser::<CalibrationMethod>::new(), default_value_t = Named(CalibrationMethod::MovingMass))]
-    method: Named<CalibrationMethod>,
+    #[arg(long, value_enum, default_value_t = CalibrationMethod::MovingMass)]
+    method: CalibrationMethod,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let spec = a.calibration.spec(a.method.0)?;
+    let spec = a.calibration.spec(a.method)?;
     print(&calibrate(&spec, &no_progress)?)
 }

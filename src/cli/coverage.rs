@@ -5,7 +5,6 @@ use railwim::wim::calibration::CalibrationMethod;
 use railwim::wim::coverage::{CoverageSpec, coverage};
 
 use super::calibrate::CalibrationArgs;
-use super::names::{Named, NamedParser};
 use super::{Failure, print};
 
 /// Coverage study: how often each estimator's intervals contain the true static load.
@@ -14,8 +13,8 @@ pub struct Args {
     #[command(flatten)]
     calibration: CalibrationArgs,
     /// Calibration vehicle: the paper's moving mass, or the train type's own model
-    #[arg(long, value_parser = NamedParser::<CalibrationMethod>::new(), default_value_t = Named(CalibrationMethod::Vehicle))]
-    method: Named<CalibrationMethod>,
+    #[arg(long, value_enum, default_value_t = CalibrationMethod::Vehicle)]
+    method: CalibrationMethod,
     /// Number of simulated passages (trials), 1 to 100,000
     #[arg(long, value_name = "N", allow_hyphen_values = true)]
     trials: u32,
@@ -42,7 +41,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         _ => return Err(Failure("load_range: give two numbers LO,HI".into())),
     };
     let spec = CoverageSpec {
-        calibration: a.calibration.spec(a.method.0)?,
+        calibration: a.calibration.spec(a.method)?,
         trials: a.trials,
         seed,
         load_range,

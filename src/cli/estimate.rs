@@ -4,7 +4,6 @@
 use railwim::wim::calibration::Calibration;
 use railwim::wim::estimate::{EstimateOptions, Estimator, LineCategory, PassageInput, estimate};
 
-use super::names::{Named, NamedParser};
 use super::{Failure, print, read_json};
 
 /// Phases 1 and 3: static axle and vehicle loads with intervals from a passage and a calibration.
@@ -18,8 +17,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     passage: String,
     /// Interval estimator
-    #[arg(long, value_parser = NamedParser::<Estimator>::new(), default_value_t = Named(Estimator::default()))]
-    estimator: Named<Estimator>,
+    #[arg(long, value_enum, default_value_t = Estimator::default())]
+    estimator: Estimator,
     /// Confidence level of the intervals, in (0, 1)
     #[arg(long, default_value_t = EstimateOptions::default().confidence, allow_hyphen_values = true)]
     confidence: f64,
@@ -27,18 +26,18 @@ pub struct Args {
     #[arg(long = "noise-n", value_name = "SIGMA", allow_hyphen_values = true)]
     noise_n: Option<f64>,
     /// EN 15528 line category to check each axle load against (A 16 t … E 25 t), any case
-    #[arg(long = "line-category", value_parser = NamedParser::<LineCategory>::new(), ignore_case = true)]
-    line_category: Option<Named<LineCategory>>,
+    #[arg(long = "line-category", value_enum, ignore_case = true)]
+    line_category: Option<LineCategory>,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let cal: Calibration = read_json("calibration", &a.calibration)?;
     let passage: PassageInput = read_json("passage", &a.passage)?;
     let opts = EstimateOptions {
-        estimator: a.estimator.0,
+        estimator: a.estimator,
         confidence: a.confidence,
         noise_n: a.noise_n,
-        line_category: a.line_category.map(|c| c.0),
+        line_category: a.line_category,
     };
     print(&estimate(&cal, &passage, opts)?)
 }

@@ -5,7 +5,6 @@
 pub mod calibrate;
 pub mod coverage;
 pub mod estimate;
-pub mod names;
 pub mod openapi;
 pub mod profile;
 pub mod serve;
@@ -22,7 +21,7 @@ use railwim::model::InvalidInput;
 use railwim::model::site::SiteInput;
 use railwim::model::track::TrackInput;
 use railwim::model::unevenness::TrackClass;
-use railwim::model::vehicle::{PRESETS, VehicleDef};
+use railwim::model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim::wim::WimError;
 
 /// A failure, printed as one line on stderr.
@@ -84,15 +83,15 @@ pub fn site_input(path: Option<&str>) -> Result<SiteInput, Failure> {
     path.map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))
 }
 
-/// A preset name, or a path to a vehicle JSON file (docs/model.md §2 form), or `-` for stdin.
-pub fn vehicle(name: &str) -> Result<VehicleDef, Failure> {
-    if let Some(v) = VehicleDef::preset(name) {
+/// A preset name, or a path to a vehicle JSON file (docs/model.md §2 form), or `-` for stdin;
+/// checked here, once.
+pub fn vehicle(name: &str) -> Result<Vehicle, Failure> {
+    if let Some(v) = Vehicle::preset(name) {
         return Ok(v);
     }
     if Path::new(name).is_file() || name == "-" {
         let v: VehicleDef = read_json("vehicle", name)?;
-        v.validate().map_err(|e| e.within("vehicle"))?;
-        return Ok(v);
+        return Ok(v.check().map_err(|e| e.within("vehicle"))?);
     }
     Err(Failure(format!(
         "vehicle: unknown vehicle '{name}' (presets: {}; or a path to a vehicle JSON file)",

@@ -97,7 +97,7 @@ impl PassageSetup {
         keep_fields: bool,
     ) -> Result<Self, InvalidInput> {
         let warnings = check_speed(track, speed_mps)?;
-        let model = vehicle.def.model()?;
+        let model = vehicle.def.model();
         let axle_x = vehicle.def.axle_positions();
         let na = axle_x.len();
         let k_h = vehicle.contact_stiffness();
@@ -230,7 +230,7 @@ impl PassageSetup {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::vehicle::{VehicleDef, moving_mass};
+    use crate::model::vehicle::{Vehicle, moving_mass};
 
     #[test]
     fn refuses_an_axle_layout_longer_than_the_grid_resolves() {
@@ -238,10 +238,10 @@ mod tests {
         let mut far = def.axles[0].clone();
         far.x_m = -60.0;
         def.axles.push(far);
-        let v = LoadedVehicle::new(def).unwrap();
+        let v = LoadedVehicle::new(def.check().unwrap());
         let e = PassageSetup::new(&Track::paper(), &v, 20.0, &[1.0], 0.25, false).unwrap_err();
         assert_eq!(e.field, "vehicle.axles");
-        let ok = LoadedVehicle::new(VehicleDef::preset("alfa-pendular").unwrap()).unwrap();
+        let ok = LoadedVehicle::new(Vehicle::preset("alfa-pendular").unwrap());
         assert!(PassageSetup::new(&Track::paper(), &ok, 20.0, &[1.0], 0.25, false).is_ok());
     }
 }

@@ -233,9 +233,14 @@ impl VehicleDef {
         self.bodies.iter().position(|b| b.name == name)
     }
 
-    /// Assembles the multibody model. Call [`VehicleDef::validate`] first for a user's vehicle.
-    pub fn model(&self) -> Result<VehicleModel, InvalidInput> {
+    /// The definition checked once, as the model and the method take it.
+    pub fn check(self) -> Result<Vehicle, InvalidInput> {
         self.validate()?;
+        Ok(Vehicle(self))
+    }
+
+    /// Assembles the multibody model of a checked definition (see [`Vehicle::model`]).
+    fn assemble(&self) -> VehicleModel {
         // DOF numbering: each body's bounce (and pitch), then each wheelset's bounce.
         let mut body_dofs = Vec::with_capacity(self.bodies.len());
         let mut mass = Vec::new();
@@ -280,12 +285,69 @@ impl VehicleDef {
                 }
             }
         }
-        Ok(VehicleModel {
+        VehicleModel {
             mass,
             stiffness,
             damping,
             axle_dof,
-        })
+        }
+    }
+}
+
+/// A vehicle definition that has passed [`VehicleDef::validate`]: what the model and the method
+/// take, so that a vehicle is checked once, where it enters (a preset, a file, a request body, a
+/// stored catalogue entry), and never again on the way down.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "VehicleDef", into = "VehicleDef")]
+pub struct Vehicle(VehicleDef);
+
+impl Vehicle {
+    /// A built-in vehicle by name (docs/model.md §2 table), or `None`.
+    pub fn preset(name: &str) -> Option<Self> {
+        // The presets are valid by construction (a unit test checks every one).
+        VehicleDef::preset(name).map(Self)
+    }
+
+    /// The paper's moving mass of `mass_kg` carrying `load_n` (docs/model.md §2).
+    pub fn moving_mass(mass_kg: f64, load_n: f64) -> Result<Self, InvalidInput> {
+        moving_mass(mass_kg, load_n).check()
+    }
+
+    pub fn def(&self) -> &VehicleDef {
+        &self.0
+    }
+
+    /// The same vehicle with other static axle loads (one per axle, each > 0).
+    pub fn with_axle_loads(&self, loads: &[f64]) -> Result<Self, InvalidInput> {
+        // Only the loads change, and `with_axle_loads` checks them as `validate` would.
+        self.0.clone().with_axle_loads(loads).map(Self)
+    }
+
+    /// The assembled multibody model.
+    pub fn model(&self) -> VehicleModel {
+        self.0.assemble()
+    }
+}
+
+impl std::ops::Deref for Vehicle {
+    type Target = VehicleDef;
+
+    fn deref(&self) -> &VehicleDef {
+        &self.0
+    }
+}
+
+impl TryFrom<VehicleDef> for Vehicle {
+    type Error = InvalidInput;
+
+    fn try_from(def: VehicleDef) -> Result<Self, InvalidInput> {
+        def.check()
+    }
+}
+
+impl From<Vehicle> for VehicleDef {
+    fn from(v: Vehicle) -> VehicleDef {
+        v.0
     }
 }
 
@@ -436,26 +498,25 @@ fn freight_wagon() -> VehicleDef {
 /// its two wheel loads; the contact stiffness of each axle is its wheels' Hertz springs in parallel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadedVehicle {
-    pub def: VehicleDef,
+    pub def: Vehicle,
     pub wheel_loads_n: Vec<[f64; 2]>,
 }
 
 impl LoadedVehicle {
     /// The vehicle with its catalogue axle loads, split evenly between the wheels.
-    pub fn new(def: VehicleDef) -> Result<Self, InvalidInput> {
-        def.validate()?;
+    pub fn new(def: Vehicle) -> Self {
         let wheel_loads_n = def
             .axles
             .iter()
             .map(|a| [a.static_load_n / 2.0; 2])
             .collect();
-        Ok(Self { def, wheel_loads_n })
+        Self { def, wheel_loads_n }
     }
 
     /// Other static loads: one per axle (`axle_loads_n`) or two per axle, left then right, axle by
     /// axle (`wheel_loads_n`). At most one of the two may be given.
     pub fn with_loads(
-        def: VehicleDef,
+        def: Vehicle,
         axle_loads_n: Option<&[f64]>,
         wheel_loads_n: Option<&[f64]>,
     ) -> Result<Self, InvalidInput> {
@@ -464,7 +525,7 @@ impl LoadedVehicle {
                 "wheel_loads_n",
                 "give axle_loads_n or wheel_loads_n, not both",
             )),
-            (Some(a), None) => Self::new(def.with_axle_loads(a)?),
+            (Some(a), None) => Ok(Self::new(def.with_axle_loads(a)?)),
             (None, Some(w)) => {
                 if w.len() != 2 * def.axles.len() {
                     return Err(InvalidInput::new(
@@ -480,14 +541,12 @@ impl LoadedVehicle {
                     require_positive(&format!("wheel_loads_n[{i}]"), q)?;
                 }
                 let axle: Vec<f64> = w.chunks(2).map(|c| c[0] + c[1]).collect();
-                let def = def.with_axle_loads(&axle)?;
-                def.validate()?;
                 Ok(Self {
-                    def,
+                    def: def.with_axle_loads(&axle)?,
                     wheel_loads_n: w.chunks(2).map(|c| [c[0], c[1]]).collect(),
                 })
             }
-            (None, None) => Self::new(def),
+            (None, None) => Ok(Self::new(def)),
         }
     }
 
@@ -530,14 +589,14 @@ mod tests {
             ("moving-mass", 1),
         ];
         for (name, n) in dofs {
-            let v = VehicleDef::preset(name).unwrap();
-            assert_eq!(v.model().unwrap().dofs(), n, "{name}");
+            let v = VehicleDef::preset(name).unwrap().check().unwrap();
+            assert_eq!(v.model().dofs(), n, "{name}");
         }
     }
 
     #[test]
     fn moving_mass_receptance_is_minus_one_over_m_omega_squared() {
-        let m = VehicleDef::preset("moving-mass").unwrap().model().unwrap();
+        let m = Vehicle::preset("moving-mass").unwrap().model();
         let w = 37.0;
         let a = m.receptance(w).unwrap().get(0, 0);
         assert!((a - C::new(-1.0 / (2003.0 * w * w), 0.0)).norm() < 1e-18);
@@ -545,10 +604,7 @@ mod tests {
 
     #[test]
     fn a_free_vehicle_is_singular_at_rest() {
-        let m = VehicleDef::preset("freight-wagon")
-            .unwrap()
-            .model()
-            .unwrap();
+        let m = Vehicle::preset("freight-wagon").unwrap().model();
         assert!(m.receptance(0.0).is_none());
     }
 
@@ -561,7 +617,7 @@ mod tests {
         for s in &mut def.suspensions {
             s.damping_ns_per_m = 0.0;
         }
-        let m = def.model().unwrap();
+        let m = def.check().unwrap().model();
         let w = (2.0 * 1.86e6 * (1.0 / 41_100.0 + 1.0 / (2.0 * 1246.52_f64))).sqrt();
         let sym = |w: f64| {
             let a = m.receptance(w).unwrap();

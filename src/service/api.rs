@@ -8,7 +8,8 @@ use utoipa::ToSchema;
 use crate::model::site::SiteInput;
 use crate::model::track::TrackInput;
 use crate::model::unevenness::ProfileInput;
-use crate::model::vehicle::{Axle, Body, Suspension, VehicleDef};
+use crate::model::unevenness::TrackClass as Class;
+use crate::model::vehicle::{Axle, Body, Suspension, Vehicle, VehicleDef};
 use crate::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec};
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
 use crate::wim::simulation::Passage;
@@ -99,8 +100,8 @@ pub struct CalibrationRequest {
     #[schema(example = "alfa-pendular")]
     pub vehicle: String,
     /// FRA class 1..8.
-    #[schema(example = 7, minimum = 1, maximum = 8)]
-    pub track_class: u8,
+    #[schema(value_type = u8, example = 7, minimum = 1, maximum = 8)]
+    pub track_class: Class,
     /// > 0 and below the track's critical speed (m/s).
     #[schema(example = 40.0, exclusive_minimum = 0.0)]
     pub speed_mps: f64,
@@ -134,8 +135,8 @@ pub struct CalibrationRequest {
 pub struct NormalizedCalibration {
     #[schema(example = "alfa-pendular")]
     pub vehicle: String,
-    #[schema(example = 7)]
-    pub track_class: u8,
+    #[schema(value_type = u8, example = 7)]
+    pub track_class: Class,
     #[schema(example = 40.0)]
     pub speed_mps: f64,
     #[schema(example = 50)]
@@ -151,7 +152,7 @@ pub struct NormalizedCalibration {
 
 impl NormalizedCalibration {
     /// The spec the job runs: this request with the vehicle resolved at submission.
-    pub fn spec(&self, vehicle: VehicleDef) -> CalibrationSpec {
+    pub fn spec(&self, vehicle: Vehicle) -> CalibrationSpec {
         CalibrationSpec {
             vehicle,
             axle_loads_n: self.axle_loads_n.clone(),

@@ -1,4 +1,4 @@
-//! Phase 2, the Monte Carlo calibration (MODEL.md §7.2, paper §5.1–5.2 and Eq. 8).
+//! Phase 2, the Monte Carlo calibration (docs/model.md §7.2, paper §5.1–5.2 and Eq. 8).
 //!
 //! N profiles of the track class at the measured speed; for each, the calibration vehicle's
 //! P_dyn at the site (the mean of its pair readings). The receptances depend on the speed and the
@@ -19,9 +19,7 @@ use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, Site, SiteInput};
 use crate::model::track::{Track, TrackInput};
 use crate::model::unevenness::{GENERATOR, Spectrum, TrackClass};
-use crate::model::vehicle::{
-    LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, VehicleDef, moving_mass,
-};
+use crate::model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, Vehicle};
 
 /// The largest calibration accepted.
 pub const MAX_PROFILES: u32 = 10_000;
@@ -30,8 +28,21 @@ pub const DEFAULT_PROFILES: u32 = 50;
 pub use super::stats::{mean, sample_covariance, sample_std};
 
 /// Which vehicle the calibration runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema, Default)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    ToSchema,
+    Default,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
+#[value(rename_all = "kebab-case")]
 pub enum CalibrationMethod {
     /// The paper's single wheelset, M_s = 2003 kg, Q = 195 kN; estimates scale by M_r/M_s.
     #[default]
@@ -53,9 +64,9 @@ impl CalibrationMethod {
 #[derive(Debug, Clone)]
 pub struct CalibrationSpec {
     /// The train type (its name goes into the result; `vehicle` method runs it).
-    pub vehicle: VehicleDef,
+    pub vehicle: Vehicle,
     pub axle_loads_n: Option<Vec<f64>>,
-    pub track_class: u8,
+    pub track_class: TrackClass,
     pub speed_mps: f64,
     pub profiles: u32,
     pub seed: u64,
@@ -64,7 +75,7 @@ pub struct CalibrationSpec {
     pub track: TrackInput,
 }
 
-/// A calibration (INTERFACE.md `calibrate`).
+/// A calibration (docs/interface.md `calibrate`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Calibration {
     pub method: CalibrationMethod,
@@ -126,13 +137,13 @@ impl CalibrationModel {
         let site = Site::from_input(&spec.site)?;
         let vehicle = match spec.method {
             CalibrationMethod::MovingMass => {
-                LoadedVehicle::new(moving_mass(MOVING_MASS_KG, MOVING_MASS_LOAD_N))?
+                LoadedVehicle::new(Vehicle::moving_mass(MOVING_MASS_KG, MOVING_MASS_LOAD_N)?)
             }
             CalibrationMethod::Vehicle => {
                 LoadedVehicle::with_loads(spec.vehicle.clone(), spec.axle_loads_n.as_deref(), None)?
             }
         };
-        let spectrum = Spectrum::fra(spec.track_class)?;
+        let spectrum = Spectrum::of_class(spec.track_class);
         let setup = PassageSetup::new(
             &track,
             &vehicle,
@@ -160,9 +171,8 @@ impl CalibrationModel {
 }
 
 fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
-    TrackClass::parse("track_class", i64::from(spec.track_class))?;
-    check_profiles("profiles", spec.profiles)?;
-    spec.vehicle.validate().map_err(|e| e.within("vehicle"))
+    // The track class and the vehicle are checked by their types, where they were parsed.
+    check_profiles("profiles", spec.profiles)
 }
 
 /// The one rule for a profile count: 1 to [`MAX_PROFILES`].
@@ -217,7 +227,7 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
         method: spec.method,
         vehicle: spec.vehicle.name.clone(),
         speed_mps: spec.speed_mps,
-        track_class: spec.track_class,
+        track_class: spec.track_class.get(),
         profiles: spec.profiles,
         seed: spec.seed,
         generator: GENERATOR.into(),

@@ -1,4 +1,4 @@
-//! The coverage study (MODEL.md §7.3): whether an estimator's intervals really contain the static
+//! The coverage study (docs/model.md §7.3): whether an estimator's intervals really contain the static
 //! load as often as they claim. One calibration, then many synthetic passages of the train type
 //! on fresh profiles of the class with random static loads, each estimated with each estimator.
 
@@ -161,7 +161,7 @@ pub fn coverage(spec: &CoverageSpec) -> Result<CoverageReport, WimError> {
         vehicle: cs.vehicle.name.clone(),
         generator: cal.generator.clone(),
         method: cs.method,
-        track_class: cs.track_class,
+        track_class: cs.track_class.get(),
         speed_mps: cs.speed_mps,
         calibration_profiles: cs.profiles,
         trials: spec.trials,

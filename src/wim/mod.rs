@@ -1,4 +1,4 @@
-//! The method (DESIGN.md, middle floor): the three phases of Pintão et al. (2022, §5) on top of
+//! The method (docs/architecture.md, middle floor): the three phases of Pintão et al. (2022, §5) on top of
 //! the physics, and the coverage study that measures whether the intervals hold.
 //!
 //! Synchronous; parallel over profiles with rayon; progress and cancellation through a callback.

@@ -1,4 +1,4 @@
-//! Phase 1 from raw pair signals (MODEL.md §6–7.1): find each wheel's pulse in every pair, count
+//! Phase 1 from raw pair signals (docs/model.md §6–7.1): find each wheel's pulse in every pair, count
 //! the axles, estimate the speed from the pulse times and the known pair positions (least
 //! squares), the axle spacings, and each wheel's reading (the mean over the central half of its
 //! pulse). Pairs that are dead, noisy or saturated are left out with a warning.

@@ -1,4 +1,4 @@
-//! A synthetic passage: a vehicle over the site on a profile (MODEL.md §5–6), as `simulate`
+//! A synthetic passage: a vehicle over the site on a profile (docs/model.md §5–6), as `simulate`
 //! prints it and `POST /v1/simulations` stores it.
 
 use num_complex::Complex64 as C;
@@ -12,7 +12,7 @@ use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, SignalOptions, Site, SiteInput, pair_signals};
 use crate::model::track::{Track, TrackInput};
 use crate::model::unevenness::{GENERATOR, Profile, ProfileInput};
-use crate::model::vehicle::{LoadedVehicle, VehicleDef};
+use crate::model::vehicle::{LoadedVehicle, Vehicle};
 
 /// The contact force is reported every 5 cm over the site and 10 m either side.
 pub const CONTACT_FORCE_STEP_M: f64 = 0.05;
@@ -22,7 +22,7 @@ pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
 /// What to simulate; the vehicle is already resolved (preset or catalogue entry).
 #[derive(Debug, Clone)]
 pub struct SimulationSpec {
-    pub vehicle: VehicleDef,
+    pub vehicle: Vehicle,
     pub axle_loads_n: Option<Vec<f64>>,
     pub wheel_loads_n: Option<Vec<f64>>,
     pub speed_mps: f64,
@@ -72,7 +72,7 @@ pub struct Signals {
     pub pairs: Vec<PairSignal>,
 }
 
-/// A passage (INTERFACE.md `simulate`).
+/// A passage (docs/interface.md `simulate`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Passage {
     #[schema(example = 40.0)]
@@ -101,7 +101,7 @@ pub struct Passage {
     pub warnings: Vec<String>,
 }
 
-/// Simulates a passage (MODEL.md §5–6).
+/// Simulates a passage (docs/model.md §5–6).
 pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
     let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
     let site = Site::from_input(&spec.site)?;

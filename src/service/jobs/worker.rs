@@ -10,7 +10,7 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use super::queue::{Claim, Queue};
-use crate::model::vehicle::VehicleDef;
+use crate::model::vehicle::Vehicle;
 use crate::service::api::NormalizedCalibration;
 use crate::wim::WimError;
 use crate::wim::calibration::calibrate;
@@ -127,7 +127,7 @@ impl Hooks {
 
 async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
     let spec = serde_json::from_str::<NormalizedCalibration>(&job.request)
-        .and_then(|r| serde_json::from_str::<VehicleDef>(&job.vehicle_def).map(|v| r.spec(v)));
+        .and_then(|r| serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| r.spec(v)));
     let spec = match spec {
         Ok(s) => s,
         Err(e) => {

@@ -7,8 +7,7 @@ use axum::response::Response;
 
 use super::catalogue::resolve_vehicle;
 use super::{PageParams, blocking, check_seed, json_body};
-use crate::model::unevenness::TrackClass;
-use crate::model::vehicle::VehicleDef;
+use crate::model::vehicle::Vehicle;
 use crate::service::AppState;
 use crate::service::api::{
     CalibrationJob, CalibrationList, CalibrationRequest, JobAccepted, JobError, JobProgress,
@@ -20,7 +19,7 @@ use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::Submitted;
 use crate::service::store::JobRow;
-use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, MAX_PROFILES};
+use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, check_profiles};
 
 /// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
 /// lists do.
@@ -66,19 +65,13 @@ fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String
 /// set-up (the vehicle, track, site, speed against the critical speed, and the receptances, which
 /// also refuse speeds so low that the vehicle is singular). The set-up is a few milliseconds in
 /// release, paid once per new request; a repeated request is answered before this.
-fn validate_calibration(req: &NormalizedCalibration, vehicle: VehicleDef) -> Result<(), ApiError> {
-    TrackClass::parse("track_class", i64::from(req.track_class))?;
+fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result<(), ApiError> {
     check_seed("seed", req.seed)?;
-    if !(1..=MAX_PROFILES).contains(&req.profiles) {
-        return Err(ApiError::invalid(
-            "profiles",
-            format!("must be 1 to {MAX_PROFILES} (got {})", req.profiles),
-        ));
-    }
+    check_profiles("profiles", req.profiles)?;
     // The loads against the vehicle's axles (the model reads them only for the `vehicle`
-    // method); the vehicle itself is validated once, by the model's set-up.
+    // method).
     if let Some(loads) = req.axle_loads_n.as_deref() {
-        vehicle.clone().with_axle_loads(loads)?;
+        vehicle.with_axle_loads(loads)?;
     }
     CalibrationModel::new(&req.spec(vehicle))?;
     Ok(())

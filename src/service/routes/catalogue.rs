@@ -6,7 +6,7 @@ use axum::response::Response;
 
 use super::{PageParams, blocking, json_body};
 use crate::model::unevenness::{TrackClass, class_std};
-use crate::model::vehicle::{PRESETS, VehicleDef};
+use crate::model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use crate::service::AppState;
 use crate::service::api::{
     TrackClass as TrackClassItem, TrackClassList, VehicleEntry, VehicleList,
@@ -83,7 +83,7 @@ pub async fn create_vehicle(
     State(s): State<AppState>,
     ApiJson(def): ApiJson<VehicleDef>,
 ) -> ApiResult<Response> {
-    let def = blocking(move || def.validate().map(|_| def)).await??;
+    let def: VehicleDef = blocking(move || def.check()).await??.into();
     let id = new_id("veh");
     let definition = serde_json::to_string(&def).map_err(ApiError::internal)?;
     s.store
@@ -126,16 +126,21 @@ async fn lookup_vehicle(s: &AppState, id: &str) -> ApiResult<Option<(bool, Vehic
     }
 }
 
-/// The vehicle a request names. Unknown is a 422 on the `vehicle` field: the body is wrong, not
-/// the URL.
-pub(crate) async fn resolve_vehicle(s: &AppState, id: &str) -> ApiResult<VehicleDef> {
-    lookup_vehicle(s, id).await?.map(|(_, d)| d).ok_or_else(|| {
-        ApiError::invalid(
-            "vehicle",
-            format!(
-                "{id:?} is neither a preset ({}) nor a catalogue id",
-                PRESETS.join(", ")
-            ),
-        )
-    })
+/// The vehicle a request names, checked once here (a stored definition was checked when it was
+/// posted; it is checked again as it leaves the store, which also guards against older rows).
+/// Unknown is a 422 on the `vehicle` field: the body is wrong, not the URL.
+pub(crate) async fn resolve_vehicle(s: &AppState, id: &str) -> ApiResult<Vehicle> {
+    let def = lookup_vehicle(s, id)
+        .await?
+        .map(|(_, d)| d)
+        .ok_or_else(|| {
+            ApiError::invalid(
+                "vehicle",
+                format!(
+                    "{id:?} is neither a preset ({}) nor a catalogue id",
+                    PRESETS.join(", ")
+                ),
+            )
+        })?;
+    Ok(def.check().map_err(|e| e.within("vehicle"))?)
 }

@@ -7,7 +7,8 @@ use utoipa::ToSchema;
 pub const GRAVITY_MPS2: f64 = 9.80665;
 
 /// EN 15528 line categories by maximum axle load.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, clap::ValueEnum)]
+#[value(rename_all = "verbatim")]
 pub enum LineCategory {
     A,
     B,

@@ -31,9 +31,12 @@ pub const MAX_UNSPRUNG_MASS_KG: f64 = 1e5;
 pub const MAX_SPEED_MPS: f64 = 1000.0;
 pub const MAX_NOISE_N: f64 = 1e6;
 
-/// The interval estimators (MODEL.md §7.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default)]
+/// The interval estimators (docs/model.md §7.3).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default, clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
+#[value(rename_all = "kebab-case")]
 pub enum Estimator {
     /// A prediction interval: P_dyn,w = Q + r D, D a new draw of the calibration's N(μ, σ²)
     /// estimated from its N profiles (mean P_dyn,s, Std):
@@ -91,7 +94,7 @@ pub struct VehicleEstimate {
     pub max_n: f64,
 }
 
-/// An estimate (INTERFACE.md `estimate`).
+/// An estimate (docs/interface.md `estimate`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Estimate {
     pub estimator: Estimator,
