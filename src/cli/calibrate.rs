@@ -4,7 +4,7 @@ use railwim::model::unevenness::TrackClass;
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate};
 use railwim::wim::no_progress;
 
-use super::{Failure, print, site_input, track_class, track_input, vehicle};
+use super::{Failure, SetupArgs, print, track_class, vehicle};
 
 /// What a calibration needs, shared by `calibrate` and `coverage`.
 #[derive(clap::Args)]
@@ -25,20 +25,8 @@ pub struct CalibrationArgs {
     /// Seed of the profiles (profile i is stream i of the seed)
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Static axle loads (N), comma-separated, one per axle [default: the vehicle's]
-    #[arg(
-        long = "axle-loads-n",
-        value_name = "N,…",
-        value_delimiter = ',',
-        allow_hyphen_values = true
-    )]
-    axle_loads_n: Option<Vec<f64>>,
-    /// Site layout JSON file (docs/interface.md "Site") [default: six pairs from x = 25 m]
-    #[arg(long, value_name = "FILE")]
-    site: Option<String>,
-    /// Track JSON file (docs/interface.md "Track") [default: the paper's track]
-    #[arg(long, value_name = "FILE")]
-    track: Option<String>,
+    #[command(flatten)]
+    setup: SetupArgs,
 }
 
 impl CalibrationArgs {
@@ -46,14 +34,14 @@ impl CalibrationArgs {
     pub fn spec(self, method: CalibrationMethod) -> Result<CalibrationSpec, Failure> {
         Ok(CalibrationSpec {
             vehicle: vehicle(&self.vehicle)?,
-            axle_loads_n: self.axle_loads_n,
+            site: self.setup.site()?,
+            track: self.setup.track()?,
+            axle_loads_n: self.setup.axle_loads_n,
             track_class: self.class,
             speed_mps: self.speed,
             profiles: self.profiles,
             seed: self.seed,
             method,
-            site: site_input(self.site.as_deref())?,
-            track: track_input(self.track.as_deref())?,
         })
     }
 }

@@ -78,6 +78,36 @@ pub fn track_input(path: Option<&str>) -> Result<TrackInput, Failure> {
     path.map_or_else(|| Ok(TrackInput::default()), |p| read_json("track", p))
 }
 
+/// What every passage set-up takes besides the vehicle and the speed: its static loads, the site
+/// and the track (`simulate`, `calibrate`, `coverage`).
+#[derive(clap::Args)]
+pub struct SetupArgs {
+    /// Static axle loads (N), comma-separated, one per axle [default: the vehicle's]
+    #[arg(
+        long = "axle-loads-n",
+        value_name = "N,…",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub axle_loads_n: Option<Vec<f64>>,
+    /// Site layout JSON file (docs/interface.md "Site") [default: six pairs from x = 25 m]
+    #[arg(long, value_name = "FILE")]
+    pub site: Option<String>,
+    /// Track JSON file (docs/interface.md "Track") [default: the paper's track]
+    #[arg(long, value_name = "FILE")]
+    pub track: Option<String>,
+}
+
+impl SetupArgs {
+    pub fn site(&self) -> Result<SiteInput, Failure> {
+        site_input(self.site.as_deref())
+    }
+
+    pub fn track(&self) -> Result<TrackInput, Failure> {
+        track_input(self.track.as_deref())
+    }
+}
+
 /// The site of `--site FILE`, or the default layout.
 pub fn site_input(path: Option<&str>) -> Result<SiteInput, Failure> {
     path.map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))

@@ -3,7 +3,7 @@
 use railwim::model::unevenness::{ProfileInput, TrackClass};
 use railwim::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
 
-use super::{Failure, print, read_json, site_input, track_class, track_input, vehicle};
+use super::{Failure, SetupArgs, print, read_json, track_class, vehicle};
 
 /// A passage of a vehicle over the site: contact forces, pair signals and readings.
 #[derive(clap::Args)]
@@ -24,14 +24,6 @@ pub struct Args {
     /// Profile JSON file (docs/interface.md "Profile"), or - for stdin; or give --class
     #[arg(long, value_name = "FILE")]
     profile: Option<String>,
-    /// Static axle loads (N), comma-separated, one per axle [default: the vehicle's]
-    #[arg(
-        long = "axle-loads-n",
-        value_name = "N,…",
-        value_delimiter = ',',
-        allow_hyphen_values = true
-    )]
-    axle_loads_n: Option<Vec<f64>>,
     /// Static wheel loads (N), comma-separated, left and right per axle [default: the vehicle's]
     #[arg(
         long = "wheel-loads-n",
@@ -40,12 +32,8 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     wheel_loads_n: Option<Vec<f64>>,
-    /// Site layout JSON file (docs/interface.md "Site") [default: six pairs from x = 25 m]
-    #[arg(long, value_name = "FILE")]
-    site: Option<String>,
-    /// Track JSON file (docs/interface.md "Track") [default: the paper's track]
-    #[arg(long, value_name = "FILE")]
-    track: Option<String>,
+    #[command(flatten)]
+    setup: SetupArgs,
     /// Sample rate of the pair signals (Hz), 100 to 100,000
     #[arg(long = "sample-rate-hz", value_name = "HZ", default_value_t = DEFAULT_SAMPLE_RATE_HZ, allow_hyphen_values = true)]
     sample_rate_hz: f64,
@@ -77,12 +65,12 @@ pub fn run(a: Args) -> Result<(), Failure> {
     };
     let spec = SimulationSpec {
         vehicle: vehicle(&a.vehicle)?,
-        axle_loads_n: a.axle_loads_n,
+        site: a.setup.site()?,
+        track: a.setup.track()?,
+        axle_loads_n: a.setup.axle_loads_n,
         wheel_loads_n: a.wheel_loads_n,
         speed_mps: a.speed,
         profile,
-        site: site_input(a.site.as_deref())?,
-        track: track_input(a.track.as_deref())?,
         sample_rate_hz: a.sample_rate_hz,
         noise_n: a.noise_n,
         noise_seed: a.noise_seed,
