@@ -191,61 +191,32 @@ fn headers_of(kind: ProblemKind) -> Vec<(&'static str, &'static str)> {
     h
 }
 
-/// Which problems each operation can answer.
-fn errors_of(op: &str) -> &'static [ProblemKind] {
+/// Which problems each operation can answer: what its own input can go wrong in, then what
+/// every read or write answers (a bad key, a read-only key, the store failing).
+fn errors_of(op: &str) -> Vec<ProblemKind> {
     use ProblemKind::*;
+    /// A JSON body that is not acceptable.
     const BODY: &[ProblemKind] = &[
         MalformedJson,
         InvalidValue,
         BodyTooLarge,
         UnsupportedMediaType,
-        Unauthorized,
-        Forbidden,
-        Internal,
-        StorageUnavailable,
     ];
-    match op {
-        "health" => &[Unavailable],
-        "list_track_classes" => &[Unauthorized, Internal, StorageUnavailable],
-        "list_vehicles" | "list_calibrations" | "list_estimates" => {
-            &[InvalidParameter, Unauthorized, Internal, StorageUnavailable]
-        }
+    const READ: &[ProblemKind] = &[Unauthorized, Internal, StorageUnavailable];
+    const WRITE: &[ProblemKind] = &[Unauthorized, Forbidden, Internal, StorageUnavailable];
+    let parts: &[&[ProblemKind]] = match op {
+        "health" => &[&[Unavailable]],
+        "list_track_classes" => &[READ],
+        "list_vehicles" | "list_calibrations" | "list_estimates" => &[&[InvalidParameter], READ],
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
-            &[NotFound, Unauthorized, Internal, StorageUnavailable]
+            &[&[NotFound], READ]
         }
-        "cancel_calibration" => &[
-            NotFound,
-            Conflict,
-            Unauthorized,
-            Forbidden,
-            Internal,
-            StorageUnavailable,
-        ],
-        "create_estimate" => &[
-            MalformedJson,
-            InvalidValue,
-            NotFound,
-            Conflict,
-            BodyTooLarge,
-            UnsupportedMediaType,
-            Unauthorized,
-            Forbidden,
-            Internal,
-            StorageUnavailable,
-        ],
-        "create_calibration" => &[
-            MalformedJson,
-            InvalidValue,
-            BodyTooLarge,
-            UnsupportedMediaType,
-            Unauthorized,
-            Forbidden,
-            QueueFull,
-            Internal,
-            StorageUnavailable,
-        ],
-        _ => BODY,
-    }
+        "cancel_calibration" => &[&[NotFound, Conflict], WRITE],
+        "create_estimate" => &[BODY, &[NotFound, Conflict], WRITE],
+        "create_calibration" => &[BODY, &[QueueFull], WRITE],
+        _ => &[BODY, WRITE],
+    };
+    parts.concat()
 }
 
 /// An example problem document of `kind`, built by the error type itself.
@@ -421,7 +392,7 @@ pub fn document() -> utoipa::openapi::OpenApi {
             for (status, example) in success_examples(&name) {
                 set_example(op, status, example);
             }
-            for &kind in errors_of(&name) {
+            for kind in errors_of(&name) {
                 let (description, detail, field) = describe(kind, &name);
                 let example = problem_example(kind, detail, field);
                 let content = ContentBuilder::new()
@@ -525,7 +496,7 @@ mod tests {
         for (path, item) in doc["paths"].as_object().unwrap() {
             for (method, op) in item.as_object().unwrap() {
                 let name = op["operationId"].as_str().unwrap();
-                for &kind in errors_of(name) {
+                for kind in errors_of(name) {
                     let status = kind.status().as_u16().to_string();
                     let ex =
                         &op["responses"][&status]["content"]["application/problem+json"]["example"];
