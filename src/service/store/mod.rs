@@ -113,6 +113,66 @@ pub struct BodyRow {
     pub body: String,
 }
 
+/// The tables of stored documents: rows written once (an id, two text columns, a time), read back
+/// by id and paged by `seq`. Closed, so the SQL an engine builds from these names never holds
+/// text from a request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    Vehicles,
+    Simulations,
+    Estimates,
+}
+
+impl Table {
+    pub const fn name(self) -> &'static str {
+        match self {
+            Table::Vehicles => "vehicles",
+            Table::Simulations => "simulations",
+            Table::Estimates => "estimates",
+        }
+    }
+
+    /// The two text columns an insert writes, in the order it is given their values.
+    pub const fn columns(self) -> [&'static str; 2] {
+        match self {
+            Table::Vehicles => ["name", "definition"],
+            Table::Simulations => ["body", "readings"],
+            Table::Estimates => ["calibration_id", "body"],
+        }
+    }
+}
+
+/// A text column of a document table that is read back by id or paged through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Field {
+    /// A user vehicle's `VehicleDef`, JSON.
+    VehicleDefinition,
+    /// A simulation's response, verbatim.
+    SimulationBody,
+    /// A simulation's compact passage, what an estimate needs.
+    SimulationReadings,
+    /// An estimate's response, verbatim.
+    EstimateBody,
+}
+
+impl Field {
+    pub const fn table(self) -> Table {
+        match self {
+            Field::VehicleDefinition => Table::Vehicles,
+            Field::SimulationBody | Field::SimulationReadings => Table::Simulations,
+            Field::EstimateBody => Table::Estimates,
+        }
+    }
+
+    pub const fn column(self) -> &'static str {
+        match self {
+            Field::VehicleDefinition => "definition",
+            Field::SimulationBody | Field::EstimateBody => "body",
+            Field::SimulationReadings => "readings",
+        }
+    }
+}
+
 /// The engines a [`Store`] can run on.
 enum Engine {
     Sqlite(SqliteStore),
@@ -155,6 +215,29 @@ impl Store {
         }
     }
 
+    // --- stored documents: one engine method each for insert, read and list -------------------
+
+    async fn insert_document(
+        &self,
+        table: Table,
+        id: &str,
+        texts: [&str; 2],
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        on_engine!(self, s => s.insert_document(table, id, texts, created_ms).await)
+    }
+
+    async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.text(field, id).await)
+    }
+
+    async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
+    where
+        R: for<'r> sqlx::FromRow<'r, sqlx::sqlite::SqliteRow> + Send + Unpin,
+    {
+        on_engine!(self, s => s.list_texts(field, after, limit).await)
+    }
+
     // --- vehicles ------------------------------------------------------------------------------
 
     pub async fn insert_vehicle(
@@ -164,17 +247,19 @@ impl Store {
         definition: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_vehicle(id, name, definition, created_ms).await)
+        self.insert_document(Table::Vehicles, id, [name, definition], created_ms)
+            .await
     }
 
     /// The stored definition (JSON) of a user vehicle.
     pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.vehicle_definition(id).await)
+        self.text(Field::VehicleDefinition, id).await
     }
 
     /// Up to `limit` user vehicles after position `after`, in the order they were posted.
     pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
-        on_engine!(self, s => s.list_vehicles(after, limit).await)
+        self.list_texts(Field::VehicleDefinition, after, limit)
+            .await
     }
 
     // --- calibration jobs: the resource ----------------------------------------------------------
@@ -267,16 +352,17 @@ impl Store {
         readings: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_simulation(id, body, readings, created_ms).await)
+        self.insert_document(Table::Simulations, id, [body, readings], created_ms)
+            .await
     }
 
     pub async fn simulation_body(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.simulation_body(id).await)
+        self.text(Field::SimulationBody, id).await
     }
 
     /// The compact passage of a stored simulation (JSON), what an estimate needs.
     pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.simulation_readings(id).await)
+        self.text(Field::SimulationReadings, id).await
     }
 
     pub async fn insert_estimate(
@@ -286,15 +372,16 @@ impl Store {
         body: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_estimate(id, calibration_id, body, created_ms).await)
+        self.insert_document(Table::Estimates, id, [calibration_id, body], created_ms)
+            .await
     }
 
     pub async fn estimate_body(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.estimate_body(id).await)
+        self.text(Field::EstimateBody, id).await
     }
 
     /// Up to `limit` estimate bodies after position `after`, in the order they were made.
     pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
-        on_engine!(self, s => s.list_estimates(after, limit).await)
+        self.list_texts(Field::EstimateBody, after, limit).await
     }
 }

@@ -1,16 +1,22 @@
 //! The SQLite engine: opening (WAL, busy timeout, migrations), its periodic WAL checkpoint, the
-//! classification of its errors, and all of its SQL.
+//! classification of its errors, and all of its SQL. Statements are static text or, for the
+//! document tables, built with `format!` from the names of the closed [`Table`] and [`Field`]
+//! (under `sqlx::AssertSqlSafe`); values are always bound, never spliced.
 
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::SqlitePool;
-use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::query::Query;
+use sqlx::sqlite::{
+    SqliteArguments, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow,
+    SqliteSynchronous,
+};
+use sqlx::{Sqlite, SqlitePool};
 use tokio::task::JoinHandle;
 
 use super::{
-    BodyRow, ClaimedJob, JobOutcome, JobRef, JobRow, JobStatus, NewJob, QueueCounts, StoreError,
-    StoreResult, VehicleRow,
+    ClaimedJob, Field, JobOutcome, JobRef, JobRow, JobStatus, NewJob, QueueCounts, StoreError,
+    StoreResult, Table,
 };
 use crate::service::clock::now_ms;
 
@@ -130,38 +136,61 @@ impl SqliteStore {
         &self.pool
     }
 
-    // --- vehicles ------------------------------------------------------------------------------
+    /// Runs a write and says how many rows it changed.
+    async fn affected(&self, q: Query<'_, Sqlite, SqliteArguments>) -> StoreResult<u64> {
+        Ok(q.execute(&self.pool)
+            .await
+            .map_err(classify)?
+            .rows_affected())
+    }
 
-    pub async fn insert_vehicle(
+    // --- stored documents ----------------------------------------------------------------------
+
+    /// Inserts a row of `table`: its id, its two text columns in [`Table::columns`] order, and
+    /// its time.
+    pub async fn insert_document(
         &self,
+        table: Table,
         id: &str,
-        name: &str,
-        definition: &str,
+        texts: [&str; 2],
         created_ms: i64,
     ) -> StoreResult<()> {
-        sqlx::query("INSERT INTO vehicles (id, name, definition, created_ms) VALUES (?, ?, ?, ?)")
-            .bind(id)
-            .bind(name)
-            .bind(definition)
-            .bind(created_ms)
-            .execute(&self.pool)
-            .await
-            .map_err(classify)?;
+        let name = table.name();
+        let [a, b] = table.columns();
+        let [text_a, text_b] = texts;
+        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "INSERT INTO {name} (id, {a}, {b}, created_ms) VALUES (?, ?, ?, ?)"
+        )))
+        .bind(id)
+        .bind(text_a)
+        .bind(text_b)
+        .bind(created_ms);
+        self.affected(q).await?;
         Ok(())
     }
 
-    pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
-        sqlx::query_scalar("SELECT definition FROM vehicles WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
+    /// The text `field` of the row `id` of its table.
+    pub async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
+        let (name, column) = (field.table().name(), field.column());
+        sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
+            "SELECT {column} FROM {name} WHERE id = ?"
+        )))
+        .bind(id)
+        .fetch_optional(&self.pool)
+        .await
+        .map_err(classify)
     }
 
-    pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
-        sqlx::query_as(
-            "SELECT seq, id, definition FROM vehicles WHERE seq > ? ORDER BY seq LIMIT ?",
-        )
+    /// Up to `limit` rows of `field`'s table after position `after`, in the order they were
+    /// stored, as `seq`, `id` and `field`.
+    pub async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
+    where
+        R: for<'r> sqlx::FromRow<'r, SqliteRow> + Send + Unpin,
+    {
+        let (name, column) = (field.table().name(), field.column());
+        sqlx::query_as(sqlx::AssertSqlSafe(format!(
+            "SELECT seq, id, {column} FROM {name} WHERE seq > ? ORDER BY seq LIMIT ?"
+        )))
         .bind(after)
         .bind(limit)
         .fetch_all(&self.pool)
@@ -234,7 +263,7 @@ impl SqliteStore {
     pub async fn insert_job(&self, job: &NewJob<'_>) -> StoreResult<bool> {
         // The unique partial index `jobs_one_live_per_request` decides: a conflicting insert
         // touches nothing.
-        let n = sqlx::query(
+        let q = sqlx::query(
             "INSERT INTO jobs (id, request_hash, request, vehicle_def, status, progress_total, created_ms, updated_ms) \
              VALUES (?1, ?2, ?3, ?4, 'queued', ?5, ?6, ?6) ON CONFLICT DO NOTHING",
         )
@@ -243,26 +272,18 @@ impl SqliteStore {
         .bind(job.request)
         .bind(job.vehicle_def)
         .bind(job.progress_total)
-        .bind(job.created_ms)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n == 1)
+        .bind(job.created_ms);
+        Ok(self.affected(q).await? == 1)
     }
 
     pub async fn cancel_job(&self, id: &str) -> StoreResult<bool> {
-        let n = sqlx::query(
+        let q = sqlx::query(
             "UPDATE jobs SET status = 'cancelled', lease_owner = NULL, lease_expires_ms = NULL, \
              finished_ms = ?1, updated_ms = ?1 WHERE id = ?2 AND status IN ('queued', 'running')",
         )
         .bind(now_ms())
-        .bind(id)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n == 1)
+        .bind(id);
+        Ok(self.affected(q).await? == 1)
     }
 
     pub async fn claim_next(&self, lease: &str, lease_ms: i64) -> StoreResult<Option<ClaimedJob>> {
@@ -290,7 +311,7 @@ impl SqliteStore {
         lease_ms: i64,
     ) -> StoreResult<bool> {
         let now = now_ms();
-        let n = sqlx::query(
+        let q = sqlx::query(
             "UPDATE jobs SET progress_done = ?1, lease_expires_ms = ?2, updated_ms = ?3 \
              WHERE id = ?4 AND status = 'running' AND lease_owner = ?5",
         )
@@ -298,12 +319,8 @@ impl SqliteStore {
         .bind(now + lease_ms)
         .bind(now)
         .bind(id)
-        .bind(lease)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n == 1)
+        .bind(lease);
+        Ok(self.affected(q).await? == 1)
     }
 
     pub async fn finish_job(
@@ -314,7 +331,7 @@ impl SqliteStore {
         result: Option<&str>,
         error: Option<&str>,
     ) -> StoreResult<bool> {
-        let n = sqlx::query(
+        let q = sqlx::query(
             "UPDATE jobs SET status = ?1, result = ?2, error = ?3, \
                progress_done = CASE WHEN ?1 = 'succeeded' THEN progress_total ELSE progress_done END, \
                lease_owner = NULL, lease_expires_ms = NULL, finished_ms = ?4, updated_ms = ?4 \
@@ -325,31 +342,23 @@ impl SqliteStore {
         .bind(error)
         .bind(now_ms())
         .bind(id)
-        .bind(lease)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n == 1)
+        .bind(lease);
+        Ok(self.affected(q).await? == 1)
     }
 
     pub async fn requeue_job(&self, id: &str, lease: &str) -> StoreResult<bool> {
-        let n = sqlx::query(
+        let q = sqlx::query(
             "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, \
              updated_ms = ?1 WHERE id = ?2 AND status = 'running' AND lease_owner = ?3",
         )
         .bind(now_ms())
         .bind(id)
-        .bind(lease)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n == 1)
+        .bind(lease);
+        Ok(self.affected(q).await? == 1)
     }
 
     pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
-        let n = sqlx::query(
+        let q = sqlx::query(
             "UPDATE jobs SET \
                status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END, \
                error = CASE WHEN attempts >= ?1 THEN ?2 ELSE error END, \
@@ -359,85 +368,8 @@ impl SqliteStore {
         )
         .bind(max_attempts)
         .bind(error)
-        .bind(now_ms())
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?
-        .rows_affected();
-        Ok(n)
-    }
-
-    // --- simulations and estimates -------------------------------------------------------------
-
-    pub async fn insert_simulation(
-        &self,
-        id: &str,
-        body: &str,
-        readings: &str,
-        created_ms: i64,
-    ) -> StoreResult<()> {
-        sqlx::query("INSERT INTO simulations (id, body, readings, created_ms) VALUES (?, ?, ?, ?)")
-            .bind(id)
-            .bind(body)
-            .bind(readings)
-            .bind(created_ms)
-            .execute(&self.pool)
-            .await
-            .map_err(classify)?;
-        Ok(())
-    }
-
-    pub async fn simulation_body(&self, id: &str) -> StoreResult<Option<String>> {
-        sqlx::query_scalar("SELECT body FROM simulations WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
-        sqlx::query_scalar("SELECT readings FROM simulations WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn insert_estimate(
-        &self,
-        id: &str,
-        calibration_id: &str,
-        body: &str,
-        created_ms: i64,
-    ) -> StoreResult<()> {
-        sqlx::query(
-            "INSERT INTO estimates (id, calibration_id, body, created_ms) VALUES (?, ?, ?, ?)",
-        )
-        .bind(id)
-        .bind(calibration_id)
-        .bind(body)
-        .bind(created_ms)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?;
-        Ok(())
-    }
-
-    pub async fn estimate_body(&self, id: &str) -> StoreResult<Option<String>> {
-        sqlx::query_scalar("SELECT body FROM estimates WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
-        sqlx::query_as("SELECT seq, body FROM estimates WHERE seq > ? ORDER BY seq LIMIT ?")
-            .bind(after)
-            .bind(limit)
-            .fetch_all(&self.pool)
-            .await
-            .map_err(classify)
+        .bind(now_ms());
+        Ok(self.affected(q).await?)
     }
 }
 
