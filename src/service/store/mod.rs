@@ -385,3 +385,99 @@ impl Store {
         self.list_texts(Field::EstimateBody, after, limit).await
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_field_is_a_column_its_table_writes() {
+        let fields = [
+            Field::VehicleDefinition,
+            Field::SimulationBody,
+            Field::SimulationReadings,
+            Field::EstimateBody,
+        ];
+        for f in fields {
+            assert!(f.table().columns().contains(&f.column()), "{f:?}");
+        }
+    }
+
+    /// Each typed method reads back what its insert wrote, in the column it was given for, and
+    /// lists page by position.
+    #[tokio::test]
+    async fn documents_read_back_by_id_and_page_in_order() {
+        let store = Store::open("sqlite::memory:").await.unwrap();
+        store
+            .insert_vehicle("veh_a", "A", r#"{"n":1}"#, 1)
+            .await
+            .unwrap();
+        store
+            .insert_vehicle("veh_b", "B", r#"{"n":2}"#, 2)
+            .await
+            .unwrap();
+        assert_eq!(
+            store.vehicle_definition("veh_b").await.unwrap().as_deref(),
+            Some(r#"{"n":2}"#)
+        );
+        assert_eq!(store.vehicle_definition("veh_c").await.unwrap(), None);
+        let all = store.list_vehicles(0, 10).await.unwrap();
+        let ids: Vec<_> = all.iter().map(|v| v.id.as_str()).collect();
+        assert_eq!(ids, ["veh_a", "veh_b"]);
+        let rest = store.list_vehicles(all[0].seq, 10).await.unwrap();
+        assert_eq!(rest.len(), 1);
+        assert_eq!(rest[0].definition, r#"{"n":2}"#);
+        assert_eq!(store.list_vehicles(0, 1).await.unwrap().len(), 1);
+
+        store
+            .insert_simulation("sim_a", "the body", "the readings", 3)
+            .await
+            .unwrap();
+        assert_eq!(
+            store.simulation_body("sim_a").await.unwrap().as_deref(),
+            Some("the body")
+        );
+        assert_eq!(
+            store.simulation_readings("sim_a").await.unwrap().as_deref(),
+            Some("the readings")
+        );
+
+        // An estimate names a calibration job (a foreign key).
+        let job = NewJob {
+            id: "cal_a",
+            request_hash: "h",
+            request: "{}",
+            vehicle_def: "{}",
+            progress_total: 1,
+            created_ms: 4,
+        };
+        assert!(store.insert_job(&job).await.unwrap());
+        store
+            .insert_estimate("est_a", "cal_a", "estimate one", 5)
+            .await
+            .unwrap();
+        store
+            .insert_estimate("est_b", "cal_a", "estimate two", 6)
+            .await
+            .unwrap();
+        assert!(
+            store
+                .insert_estimate("est_c", "cal_none", "orphan", 7)
+                .await
+                .is_err()
+        );
+        assert_eq!(
+            store.estimate_body("est_a").await.unwrap().as_deref(),
+            Some("estimate one")
+        );
+        let bodies: Vec<_> = store
+            .list_estimates(0, 10)
+            .await
+            .unwrap()
+            .into_iter()
+            .map(|r| r.body)
+            .collect();
+        assert_eq!(bodies, ["estimate one", "estimate two"]);
+        store.close().await;
+    }
+}
