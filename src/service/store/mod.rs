@@ -3,7 +3,11 @@
 //!
 //! The seam for a second engine is [`Engine`]: [`Store`] is a cheap handle that dispatches each
 //! method to the engine it was opened on. PostgreSQL plugs in as `Engine::Postgres(PgStore)` with
-//! the same methods over its own SQL (docs/service.md, "The store").
+//! the same methods over its own SQL (docs/service.md, "The store"). The document tables
+//! ([`Table`], [`Field`]) cross the seam as three generic methods (insert, read, list); the typed
+//! methods for vehicles, simulations and estimates are written once, here, over them. The job
+//! queue's methods are each their own statement, so each is delegated by `on_engine!`: that
+//! repetition is the price of a closed enum of engines (no boxed async trait objects).
 
 pub mod sqlite;
 

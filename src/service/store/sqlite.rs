@@ -369,7 +369,7 @@ impl SqliteStore {
         .bind(max_attempts)
         .bind(error)
         .bind(now_ms());
-        Ok(self.affected(q).await?)
+        self.affected(q).await
     }
 }
 
