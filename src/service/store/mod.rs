@@ -3,7 +3,11 @@
 //!
 //! The seam for a second engine is [`Engine`]: [`Store`] is a cheap handle that dispatches each
 //! method to the engine it was opened on. PostgreSQL plugs in as `Engine::Postgres(PgStore)` with
-//! the same methods over its own SQL (docs/service.md, "The store").
+//! the same methods over its own SQL (docs/service.md, "The store"). The document tables
+//! ([`Table`], [`Field`]) cross the seam as three generic methods (insert, read, list); the typed
+//! methods for vehicles, simulations and estimates are written once, here, over them. The job
+//! queue's methods are each their own statement, so each is delegated by `on_engine!`: that
+//! repetition is the price of a closed enum of engines (no boxed async trait objects).
 
 pub mod sqlite;
 
@@ -113,6 +117,66 @@ pub struct BodyRow {
     pub body: String,
 }
 
+/// The tables of stored documents: rows written once (an id, two text columns, a time), read back
+/// by id and paged by `seq`. Closed, so the SQL an engine builds from these names never holds
+/// text from a request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    Vehicles,
+    Simulations,
+    Estimates,
+}
+
+impl Table {
+    pub const fn name(self) -> &'static str {
+        match self {
+            Table::Vehicles => "vehicles",
+            Table::Simulations => "simulations",
+            Table::Estimates => "estimates",
+        }
+    }
+
+    /// The two text columns an insert writes, in the order it is given their values.
+    pub const fn columns(self) -> [&'static str; 2] {
+        match self {
+            Table::Vehicles => ["name", "definition"],
+            Table::Simulations => ["body", "readings"],
+            Table::Estimates => ["calibration_id", "body"],
+        }
+    }
+}
+
+/// A text column of a document table that is read back by id or paged through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Field {
+    /// A user vehicle's `VehicleDef`, JSON.
+    VehicleDefinition,
+    /// A simulation's response, verbatim.
+    SimulationBody,
+    /// A simulation's compact passage, what an estimate needs.
+    SimulationReadings,
+    /// An estimate's response, verbatim.
+    EstimateBody,
+}
+
+impl Field {
+    pub const fn table(self) -> Table {
+        match self {
+            Field::VehicleDefinition => Table::Vehicles,
+            Field::SimulationBody | Field::SimulationReadings => Table::Simulations,
+            Field::EstimateBody => Table::Estimates,
+        }
+    }
+
+    pub const fn column(self) -> &'static str {
+        match self {
+            Field::VehicleDefinition => "definition",
+            Field::SimulationBody | Field::EstimateBody => "body",
+            Field::SimulationReadings => "readings",
+        }
+    }
+}
+
 /// The engines a [`Store`] can run on.
 enum Engine {
     Sqlite(SqliteStore),
@@ -155,6 +219,29 @@ impl Store {
         }
     }
 
+    // --- stored documents: one engine method each for insert, read and list -------------------
+
+    async fn insert_document(
+        &self,
+        table: Table,
+        id: &str,
+        texts: [&str; 2],
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        on_engine!(self, s => s.insert_document(table, id, texts, created_ms).await)
+    }
+
+    async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
+        on_engine!(self, s => s.text(field, id).await)
+    }
+
+    async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
+    where
+        R: for<'r> sqlx::FromRow<'r, sqlx::sqlite::SqliteRow> + Send + Unpin,
+    {
+        on_engine!(self, s => s.list_texts(field, after, limit).await)
+    }
+
     // --- vehicles ------------------------------------------------------------------------------
 
     pub async fn insert_vehicle(
@@ -164,17 +251,19 @@ impl Store {
         definition: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_vehicle(id, name, definition, created_ms).await)
+        self.insert_document(Table::Vehicles, id, [name, definition], created_ms)
+            .await
     }
 
     /// The stored definition (JSON) of a user vehicle.
     pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.vehicle_definition(id).await)
+        self.text(Field::VehicleDefinition, id).await
     }
 
     /// Up to `limit` user vehicles after position `after`, in the order they were posted.
     pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
-        on_engine!(self, s => s.list_vehicles(after, limit).await)
+        self.list_texts(Field::VehicleDefinition, after, limit)
+            .await
     }
 
     // --- calibration jobs: the resource ----------------------------------------------------------
@@ -267,16 +356,17 @@ impl Store {
         readings: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_simulation(id, body, readings, created_ms).await)
+        self.insert_document(Table::Simulations, id, [body, readings], created_ms)
+            .await
     }
 
     pub async fn simulation_body(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.simulation_body(id).await)
+        self.text(Field::SimulationBody, id).await
     }
 
     /// The compact passage of a stored simulation (JSON), what an estimate needs.
     pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.simulation_readings(id).await)
+        self.text(Field::SimulationReadings, id).await
     }
 
     pub async fn insert_estimate(
@@ -286,15 +376,112 @@ impl Store {
         body: &str,
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_estimate(id, calibration_id, body, created_ms).await)
+        self.insert_document(Table::Estimates, id, [calibration_id, body], created_ms)
+            .await
     }
 
     pub async fn estimate_body(&self, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.estimate_body(id).await)
+        self.text(Field::EstimateBody, id).await
     }
 
     /// Up to `limit` estimate bodies after position `after`, in the order they were made.
     pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
-        on_engine!(self, s => s.list_estimates(after, limit).await)
+        self.list_texts(Field::EstimateBody, after, limit).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_field_is_a_column_its_table_writes() {
+        let fields = [
+            Field::VehicleDefinition,
+            Field::SimulationBody,
+            Field::SimulationReadings,
+            Field::EstimateBody,
+        ];
+        for f in fields {
+            assert!(f.table().columns().contains(&f.column()), "{f:?}");
+        }
+    }
+
+    /// Each typed method reads back what its insert wrote, in the column it was given for, and
+    /// lists page by position.
+    #[tokio::test]
+    async fn documents_read_back_by_id_and_page_in_order() {
+        let store = Store::open("sqlite::memory:").await.unwrap();
+        store
+            .insert_vehicle("veh_a", "A", r#"{"n":1}"#, 1)
+            .await
+            .unwrap();
+        store
+            .insert_vehicle("veh_b", "B", r#"{"n":2}"#, 2)
+            .await
+            .unwrap();
+        assert_eq!(
+            store.vehicle_definition("veh_b").await.unwrap().as_deref(),
+            Some(r#"{"n":2}"#)
+        );
+        assert_eq!(store.vehicle_definition("veh_c").await.unwrap(), None);
+        let all = store.list_vehicles(0, 10).await.unwrap();
+        let ids: Vec<_> = all.iter().map(|v| v.id.as_str()).collect();
+        assert_eq!(ids, ["veh_a", "veh_b"]);
+        let rest = store.list_vehicles(all[0].seq, 10).await.unwrap();
+        assert_eq!(rest.len(), 1);
+        assert_eq!(rest[0].definition, r#"{"n":2}"#);
+        assert_eq!(store.list_vehicles(0, 1).await.unwrap().len(), 1);
+
+        store
+            .insert_simulation("sim_a", "the body", "the readings", 3)
+            .await
+            .unwrap();
+        assert_eq!(
+            store.simulation_body("sim_a").await.unwrap().as_deref(),
+            Some("the body")
+        );
+        assert_eq!(
+            store.simulation_readings("sim_a").await.unwrap().as_deref(),
+            Some("the readings")
+        );
+
+        // An estimate names a calibration job (a foreign key).
+        let job = NewJob {
+            id: "cal_a",
+            request_hash: "h",
+            request: "{}",
+            vehicle_def: "{}",
+            progress_total: 1,
+            created_ms: 4,
+        };
+        assert!(store.insert_job(&job).await.unwrap());
+        store
+            .insert_estimate("est_a", "cal_a", "estimate one", 5)
+            .await
+            .unwrap();
+        store
+            .insert_estimate("est_b", "cal_a", "estimate two", 6)
+            .await
+            .unwrap();
+        assert!(
+            store
+                .insert_estimate("est_c", "cal_none", "orphan", 7)
+                .await
+                .is_err()
+        );
+        assert_eq!(
+            store.estimate_body("est_a").await.unwrap().as_deref(),
+            Some("estimate one")
+        );
+        let bodies: Vec<_> = store
+            .list_estimates(0, 10)
+            .await
+            .unwrap()
+            .into_iter()
+            .map(|r| r.body)
+            .collect();
+        assert_eq!(bodies, ["estimate one", "estimate two"]);
+        store.close().await;
     }
 }
