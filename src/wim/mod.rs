@@ -9,6 +9,7 @@ pub mod coverage;
 pub mod estimate;
 pub mod signals;
 pub mod simulation;
+pub mod site;
 pub mod stats;
 
 use crate::model::InvalidInput;
