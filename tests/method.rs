@@ -55,6 +55,7 @@ fn paper_calibration() -> Calibration {
         site: SiteInput::default(),
         critical_speed_mps: 161.4,
         warnings: vec![],
+        axle_positions_m: None,
     }
 }
 

@@ -45,9 +45,10 @@ pub use super::stats::{mean, sample_covariance, sample_std};
 #[value(rename_all = "kebab-case")]
 pub enum CalibrationMethod {
     /// The paper's single wheelset, M_s = 2003 kg, Q = 195 kN; estimates scale by M_r/M_s.
-    #[default]
     MovingMass,
-    /// The train type's own multibody model, axle by axle (M_r/M_s = 1).
+    /// The train type's own multibody model, axle by axle (M_r/M_s = 1). The default: the moving
+    /// mass under-covers real trains (docs/model.md §8, docs/validation.md "Coverage").
+    #[default]
     Vehicle,
 }
 
@@ -117,6 +118,11 @@ pub struct Calibration {
     pub critical_speed_mps: f64,
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// The train type's axle positions from the leading axle (m): what a passage's axle spacings
+    /// are matched against (docs/model.md §8). Absent in calibrations stored before it was
+    /// recorded; those are matched by axle count only, with a warning.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axle_positions_m: Option<Vec<f64>>,
 }
 
 /// The wavenumbers, amplitudes and receptances of a calibration, shared by all its profiles.
@@ -247,5 +253,6 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
             }
             w
         },
+        axle_positions_m: Some(spec.vehicle.def().axle_positions()),
     })
 }

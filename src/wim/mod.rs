@@ -1,9 +1,10 @@
 //! The method (docs/architecture.md, middle floor): the three phases of Pintão et al. (2022, §5) on top of
-//! the physics, and the coverage study that measures whether the intervals hold.
+//! the physics, speed bands, and the coverage study that measures whether the intervals hold.
 //!
 //! Synchronous; parallel over profiles with rayon; progress and cancellation through a callback.
 //! It never touches storage or HTTP.
 
+pub mod band;
 pub mod calibration;
 pub mod coverage;
 pub mod estimate;

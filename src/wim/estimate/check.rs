@@ -7,7 +7,7 @@ use crate::wim::calibration::{Calibration, check_profiles};
 
 /// A calibration whose per-axle lists agree, whose samples are its `profiles` draws, and whose
 /// numbers are finite (masses positive, spreads non-negative).
-pub(super) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
+pub(crate) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
     let na = cal.static_n.len();
     let ok = na > 0
         && cal.mean_n.len() == na

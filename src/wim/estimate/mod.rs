@@ -14,14 +14,19 @@ pub mod warnings;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use super::band::CalibrationRef;
 use super::calibration::Calibration;
 use crate::model::InvalidInput;
 use interval::{Factors, axle_interval, vehicle_interval};
-use passage::{axle_readings, measure};
+use passage::{Measured, axle_readings, match_vehicle, measure};
+
+pub(crate) use check::calibration as check_calibration;
 
 pub use super::stats::normal_quantile;
 pub use limit::{GRAVITY_MPS2, LimitCheck, LimitStatus, LineCategory};
-pub use passage::{PassageInput, RawPassage, ReadingsPassage};
+pub use passage::{
+    AXLE_SPACING_TOLERANCE_M, PassageDocument, PassageInput, RawPassage, ReadingsPassage,
+};
 
 /// Physical bounds on what a passage may claim: readings within ±1e8 N (10,000 t), unsprung
 /// masses up to 1e5 kg, speeds up to 1000 m/s, gauge noise up to 1e6 N. Beyond them the
@@ -116,20 +121,72 @@ pub struct Estimate {
     pub axle_positions_m: Option<Vec<f64>>,
     /// σ_m used (N).
     pub reading_noise_n: f64,
+    /// The calibration's speed; for a band, the measured speed it was interpolated at.
     pub calibration_speed_mps: f64,
+    /// For a band calibration: the two calibrated speeds the statistics were interpolated between
+    /// (equal when the measured speed is a calibrated one), m/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interpolated_between_mps: Option<[f64; 2]>,
     pub warnings: Vec<String>,
 }
 
-/// Estimates the static loads of a passage from a calibration.
+/// Estimates the static loads of a passage from a single-speed calibration; the passage names no
+/// train type (see [`estimate_with`]).
 pub fn estimate(
     cal: &Calibration,
     passage: &PassageInput,
     opts: EstimateOptions,
 ) -> Result<Estimate, InvalidInput> {
-    check::calibration(cal)?;
+    estimate_with(cal.into(), passage, None, opts)
+}
+
+/// Estimates the static loads of a passage document (a passage and, when named, its train type)
+/// from a single-speed or band calibration document.
+pub fn estimate_document(
+    cal: &super::band::CalibrationDocument,
+    passage: &PassageDocument,
+    opts: EstimateOptions,
+) -> Result<Estimate, InvalidInput> {
+    estimate_with(
+        cal.into(),
+        &passage.passage,
+        passage.vehicle.as_deref(),
+        opts,
+    )
+}
+
+/// Estimates the static loads of a passage from a calibration of either kind. A band calibration
+/// is interpolated at the passage's measured speed (outside the band: refused, naming
+/// `speed_mps`); a `vehicle`-method calibration must match the passage's train type
+/// (`passage_vehicle`, the passage's own name for it, when known) and axle spacings, else the
+/// error names `passage`.
+pub fn estimate_with(
+    cal: CalibrationRef<'_>,
+    passage: &PassageInput,
+    passage_vehicle: Option<&str>,
+    opts: EstimateOptions,
+) -> Result<Estimate, InvalidInput> {
     check::options(&opts)?;
-    let factors = Factors::new(cal, opts.estimator, opts.confidence)?;
     let m = measure(passage)?;
+    match cal {
+        CalibrationRef::Single(c) => estimate_measured(c, m, passage_vehicle, opts, None),
+        CalibrationRef::Band(b) => {
+            let (c, between) = b.at(m.speed_mps)?;
+            estimate_measured(&c, m, passage_vehicle, opts, Some(between))
+        }
+    }
+}
+
+fn estimate_measured(
+    cal: &Calibration,
+    m: Measured,
+    passage_vehicle: Option<&str>,
+    opts: EstimateOptions,
+    between: Option<[f64; 2]>,
+) -> Result<Estimate, InvalidInput> {
+    check::calibration(cal)?;
+    let factors = Factors::new(cal, opts.estimator, opts.confidence)?;
+    let matched = match_vehicle(cal, &m, passage_vehicle)?;
     let readings = axle_readings(cal, &m)?;
     let noise = opts.noise_n.or(m.noise_from_signals).unwrap_or(0.0);
 
@@ -166,7 +223,13 @@ pub fn estimate(
     let warnings = m
         .warnings
         .into_iter()
-        .chain(warnings::speed(m.speed_mps, cal.speed_mps))
+        .chain(matched)
+        .chain(
+            between
+                .is_none()
+                .then(|| warnings::speed(m.speed_mps, cal.speed_mps))
+                .flatten(),
+        )
         .chain(warnings::inverted_eq7(opts.estimator, &axles))
         .collect();
     Ok(Estimate {
@@ -180,6 +243,7 @@ pub fn estimate(
         axle_positions_m: m.axle_positions_m,
         reading_noise_n: noise,
         calibration_speed_mps: cal.speed_mps,
+        interpolated_between_mps: between,
         warnings,
     })
 }

@@ -66,6 +66,47 @@ impl<'de> Deserialize<'de> for PassageInput {
     }
 }
 
+/// A passage document as `estimate` reads it: the passage and, when the document names it (a
+/// `simulate` output's `vehicle`), its train type, which a `vehicle`-method calibration must match.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PassageDocument {
+    #[serde(flatten)]
+    pub passage: PassageInput,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<String>,
+}
+
+impl From<PassageInput> for PassageDocument {
+    fn from(passage: PassageInput) -> Self {
+        Self {
+            passage,
+            vehicle: None,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for PassageDocument {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = serde_json::Value::deserialize(d)?;
+        let vehicle = match v.get("vehicle") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(serde_json::Value::String(s)) => Some(s.clone()),
+            Some(_) => {
+                return Err(D::Error::custom(
+                    "vehicle: must be the name of the passage's train type (a string)",
+                ));
+            }
+        };
+        let passage = serde_json::from_value(v).map_err(D::Error::custom)?;
+        Ok(Self { passage, vehicle })
+    }
+}
+
+/// Axle spacings of a passage and of a `vehicle`-method calibration's train type agree within
+/// this (m), docs/model.md §8.
+pub const AXLE_SPACING_TOLERANCE_M: f64 = 0.05;
+
 /// A passage reduced to its readings.
 pub(super) struct Measured {
     pub speed_mps: f64,
@@ -189,6 +230,66 @@ pub(super) fn axle_readings(
             })
         })
         .collect()
+}
+
+/// Whether a `vehicle`-method calibration applies to the passage (docs/model.md §8 "Which
+/// calibration applies"): a passage that names its train type must name the calibration's; a
+/// passage with axle positions (raw signals) must have the calibration vehicle's axle count and
+/// every spacing within [`AXLE_SPACING_TOLERANCE_M`]. A mismatch names `passage`. What could not
+/// be compared is returned as a warning. A moving-mass calibration applies to any axle.
+pub(super) fn match_vehicle(
+    cal: &Calibration,
+    m: &Measured,
+    passage_vehicle: Option<&str>,
+) -> Result<Option<String>, InvalidInput> {
+    if cal.method != CalibrationMethod::Vehicle {
+        return Ok(None);
+    }
+    if let Some(name) = passage_vehicle
+        && name != cal.vehicle
+    {
+        return Err(InvalidInput::new(
+            "passage",
+            format!(
+                "is a passage of {name}; the calibration is a vehicle-method calibration of {}: it applies only to its own train type (calibrate {name}, or use a moving-mass calibration)",
+                cal.vehicle
+            ),
+        ));
+    }
+    let na = m.readings.len();
+    let Some(found) = &m.axle_positions_m else {
+        return Ok(passage_vehicle.is_none().then(|| {
+            format!(
+                "the passage names no train type and carries no axle positions: only its axle count ({na}) was matched against the calibration's {}",
+                cal.vehicle
+            )
+        }));
+    };
+    let Some(expected) = &cal.axle_positions_m else {
+        return Ok(Some(format!(
+            "the calibration predates recorded axle positions: only the passage's axle count ({na}) was matched against {}, not its axle spacings",
+            cal.vehicle
+        )));
+    };
+    let spacings = |p: &[f64]| -> Vec<f64> { p.windows(2).map(|w| (w[1] - w[0]).abs()).collect() };
+    let (got, want) = (spacings(found), spacings(expected));
+    if got.len() != want.len() {
+        // Another axle count: the count rule (`calibration_rows`) refuses it.
+        return Ok(None);
+    }
+    if let Some(i) = (0..got.len()).find(|&i| (got[i] - want[i]).abs() > AXLE_SPACING_TOLERANCE_M) {
+        return Err(InvalidInput::new(
+            "passage",
+            format!(
+                "axles {i}–{} are {:.3} m apart; in the calibration's vehicle ({}) they are {:.3} m apart (more than {AXLE_SPACING_TOLERANCE_M} m off): a vehicle-method calibration applies only to its own train type",
+                i + 1,
+                got[i],
+                cal.vehicle,
+                want[i]
+            ),
+        ));
+    }
+    Ok(None)
 }
 
 /// Which calibration axle each passage axle is judged by: the single wheelset of a moving-mass

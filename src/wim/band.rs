@@ -1,0 +1,324 @@
+//! Speed bands (docs/model.md §8 "Speed"): one calibration job over several speeds, and the
+//! calibration at a measured speed inside the band, interpolated between its neighbours.
+//!
+//! Every speed runs the same seed and profile count, so profile i is the same rail at every speed
+//! and the samples pair up profile by profile. The statistics at a speed v between two calibrated
+//! speeds a < v < b are recomputed from the interpolated samples: each profile's P_dyn per axle is
+//! interpolated linearly in v² (the dynamic increment and its spread grow about as v²,
+//! docs/validation.md "Speed bands"), then mean, Std and the covariance between axles come from
+//! those samples, so they stay one consistent set. Outside [first, last] nothing is extrapolated:
+//! the estimate is refused, naming `speed_mps`.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
+use super::estimate::check_calibration;
+use super::stats::{mean, sample_std};
+use super::{Progress, WimError};
+use crate::model::InvalidInput;
+use crate::model::interaction::check_speed;
+use crate::model::track::Track;
+
+/// The most speeds a band may hold.
+pub const MAX_BAND_SPEEDS: usize = 64;
+
+/// The default band of a site: 5 to 45 m/s (18 to 162 km/h) in 5 m/s steps, 9 speeds. Std grows
+/// about as v², so between two neighbours of a 5 m/s grid the v²-interpolation error stays small
+/// (docs/validation.md "Speed bands"); 45 m/s stays below 90 % of the paper track's critical speed.
+pub const DEFAULT_BAND_SPEEDS_MPS: [f64; 9] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0];
+
+/// A band calibration (docs/interface.md "Speed band"): one single-speed calibration per speed,
+/// all on the same profiles.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct BandCalibration {
+    pub method: CalibrationMethod,
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: String,
+    #[schema(example = 7)]
+    pub track_class: u8,
+    #[schema(example = 50)]
+    pub profiles: u32,
+    pub seed: u64,
+    #[schema(example = "chacha8-rand_distr0.6")]
+    pub generator: String,
+    /// The calibrated speeds, strictly increasing (m/s).
+    #[schema(example = json!([10.0, 15.0, 20.0, 25.0]))]
+    pub speeds_mps: Vec<f64>,
+    /// One single-speed calibration per speed, in the order of `speeds_mps`.
+    pub by_speed: Vec<Calibration>,
+}
+
+/// A stored calibration: a single speed or a band. Reads either document (a document with
+/// `by_speed` is a band); writes it as it is.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum CalibrationDocument {
+    Band(BandCalibration),
+    Single(Calibration),
+}
+
+impl<'de> Deserialize<'de> for CalibrationDocument {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let v = serde_json::Value::deserialize(d)?;
+        if v.get("by_speed").is_some() {
+            serde_json::from_value(v)
+                .map(Self::Band)
+                .map_err(D::Error::custom)
+        } else {
+            serde_json::from_value(v)
+                .map(Self::Single)
+                .map_err(D::Error::custom)
+        }
+    }
+}
+
+impl From<Calibration> for CalibrationDocument {
+    fn from(c: Calibration) -> Self {
+        Self::Single(c)
+    }
+}
+
+impl From<BandCalibration> for CalibrationDocument {
+    fn from(b: BandCalibration) -> Self {
+        Self::Band(b)
+    }
+}
+
+/// A borrowed calibration of either kind, as `estimate` takes it.
+#[derive(Debug, Clone, Copy)]
+pub enum CalibrationRef<'a> {
+    Single(&'a Calibration),
+    Band(&'a BandCalibration),
+}
+
+impl<'a> From<&'a Calibration> for CalibrationRef<'a> {
+    fn from(c: &'a Calibration) -> Self {
+        Self::Single(c)
+    }
+}
+
+impl<'a> From<&'a BandCalibration> for CalibrationRef<'a> {
+    fn from(b: &'a BandCalibration) -> Self {
+        Self::Band(b)
+    }
+}
+
+impl<'a> From<&'a CalibrationDocument> for CalibrationRef<'a> {
+    fn from(d: &'a CalibrationDocument) -> Self {
+        match d {
+            CalibrationDocument::Single(c) => Self::Single(c),
+            CalibrationDocument::Band(b) => Self::Band(b),
+        }
+    }
+}
+
+/// The one rule for a band's speeds: 1 to [`MAX_BAND_SPEEDS`] finite, positive, strictly
+/// increasing speeds. `field` names the list (`speeds_mps`); an element is `field[i]`.
+pub fn check_speeds(field: &str, speeds_mps: &[f64]) -> Result<(), InvalidInput> {
+    if speeds_mps.is_empty() || speeds_mps.len() > MAX_BAND_SPEEDS {
+        return Err(InvalidInput::new(
+            field,
+            format!(
+                "must list 1 to {MAX_BAND_SPEEDS} speeds (got {})",
+                speeds_mps.len()
+            ),
+        ));
+    }
+    for (i, &v) in speeds_mps.iter().enumerate() {
+        if !v.is_finite() || v <= 0.0 {
+            return Err(InvalidInput::new(
+                format!("{field}[{i}]"),
+                format!("must be a finite number greater than 0 (got {v})"),
+            ));
+        }
+        if i > 0 && v <= speeds_mps[i - 1] {
+            return Err(InvalidInput::new(
+                format!("{field}[{i}]"),
+                format!(
+                    "must be greater than the speed before it ({} m/s): speeds are strictly increasing (got {v})",
+                    speeds_mps[i - 1]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Runs a band calibration: `spec` at each of `speeds_mps` (its own `speed_mps` is ignored), the
+/// same seed and profiles at every speed. Every speed is checked like a single speed before any
+/// runs (errors name `speeds_mps[i]`). `progress(done, total)` counts over speeds × profiles;
+/// returning `false` cancels at the next profile.
+pub fn calibrate_band(
+    spec: &CalibrationSpec,
+    speeds_mps: &[f64],
+    progress: Progress<'_>,
+) -> Result<BandCalibration, WimError> {
+    check_speeds("speeds_mps", speeds_mps)?;
+    let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
+    for (i, &v) in speeds_mps.iter().enumerate() {
+        check_speed(&track, v).map_err(|e| at_speed(e, i))?;
+    }
+    let n = spec.profiles as usize;
+    let total = n * speeds_mps.len();
+    let mut by_speed = Vec::with_capacity(speeds_mps.len());
+    for (i, &v) in speeds_mps.iter().enumerate() {
+        let one = CalibrationSpec {
+            speed_mps: v,
+            ..spec.clone()
+        };
+        let offset = i * n;
+        let counted = move |done: usize, _: usize| progress(offset + done, total);
+        let cal = calibrate(&one, &counted).map_err(|e| match e {
+            WimError::Invalid(e) => WimError::Invalid(at_speed(e, i)),
+            other => other,
+        })?;
+        by_speed.push(cal);
+    }
+    Ok(BandCalibration {
+        method: spec.method,
+        vehicle: spec.vehicle.name.clone(),
+        track_class: spec.track_class.get(),
+        profiles: spec.profiles,
+        seed: spec.seed,
+        generator: by_speed
+            .first()
+            .map(|c| c.generator.clone())
+            .unwrap_or_default(),
+        speeds_mps: speeds_mps.to_vec(),
+        by_speed,
+    })
+}
+
+/// A single speed's error as the band's: `speed_mps` becomes `speeds_mps[i]`.
+fn at_speed(e: InvalidInput, i: usize) -> InvalidInput {
+    if e.field == "speed_mps" {
+        InvalidInput::new(format!("speeds_mps[{i}]"), e.message)
+    } else {
+        e
+    }
+}
+
+impl BandCalibration {
+    /// The band's own consistency: its speeds, one calibration per speed at that speed, and all of
+    /// them on the same profiles of the same train type (else their samples would not pair up).
+    /// Each single-speed document's own checks are the estimate's (`check::calibration`).
+    pub fn check(&self) -> Result<(), InvalidInput> {
+        check_speeds("calibration.speeds_mps", &self.speeds_mps)?;
+        if self.by_speed.len() != self.speeds_mps.len() {
+            return Err(InvalidInput::new(
+                "calibration.by_speed",
+                format!(
+                    "holds {} calibrations for {} speeds: it needs one per speed",
+                    self.by_speed.len(),
+                    self.speeds_mps.len()
+                ),
+            ));
+        }
+        for (i, (c, &v)) in self.by_speed.iter().zip(&self.speeds_mps).enumerate() {
+            let differs = |what: &str| {
+                Err(InvalidInput::new(
+                    format!("calibration.by_speed[{i}]"),
+                    format!(
+                        "differs from the band in its {what}: a band's calibrations run the same train type, method, class, seed and profiles at each speed"
+                    ),
+                ))
+            };
+            if c.speed_mps != v {
+                return Err(InvalidInput::new(
+                    format!("calibration.by_speed[{i}].speed_mps"),
+                    format!(
+                        "is {} m/s; the band's speeds_mps[{i}] is {v} m/s",
+                        c.speed_mps
+                    ),
+                ));
+            }
+            if c.method != self.method || c.vehicle != self.vehicle {
+                return differs("method or vehicle");
+            }
+            if c.track_class != self.track_class
+                || c.profiles != self.profiles
+                || c.seed != self.seed
+                || c.generator != self.generator
+            {
+                return differs("class, profiles, seed or generator");
+            }
+            let first = &self.by_speed[0];
+            if c.static_n != first.static_n || c.unsprung_mass_kg != first.unsprung_mass_kg {
+                return differs("static loads or unsprung masses");
+            }
+        }
+        Ok(())
+    }
+
+    /// The calibration at `speed_mps` (checked by [`Self::check`] first): a calibrated speed's
+    /// own, or between two neighbours a < v < b each profile's P_dyn interpolated linearly in v²,
+    /// and mean, Std and P_dyn,s recomputed from those samples. Outside the band: refused, naming
+    /// `speed_mps`. Also returns the two neighbours' speeds.
+    pub fn at(&self, speed_mps: f64) -> Result<(Calibration, [f64; 2]), InvalidInput> {
+        self.check()?;
+        let s = &self.speeds_mps;
+        let (first, last) = (s[0], s[s.len() - 1]);
+        if !(speed_mps >= first && speed_mps <= last) {
+            return Err(InvalidInput::new(
+                "speed_mps",
+                format!(
+                    "the passage's {speed_mps:.2} m/s is outside the calibration's speed band {first}–{last} m/s: a band is never extrapolated; calibrate a band that covers this speed"
+                ),
+            ));
+        }
+        // The last index whose speed is ≤ v; b = the next one (or a itself at the top).
+        let ia = s.iter().rposition(|&x| x <= speed_mps).unwrap_or(0);
+        let ib = (ia + 1).min(s.len() - 1);
+        let (ca, cb) = (&self.by_speed[ia], &self.by_speed[ib]);
+        for (i, c) in [(ia, ca), (ib, cb)] {
+            check_calibration(c).map_err(|e| InvalidInput {
+                field: e
+                    .field
+                    .replacen("calibration", &format!("calibration.by_speed[{i}]"), 1),
+                message: e.message,
+            })?;
+        }
+        if ia == ib || speed_mps == s[ia] {
+            return Ok((ca.clone(), [s[ia], s[ia]]));
+        }
+        let w = (speed_mps * speed_mps - s[ia] * s[ia]) / (s[ib] * s[ib] - s[ia] * s[ia]);
+        let samples_n: Vec<Vec<f64>> = ca
+            .samples_n
+            .iter()
+            .zip(&cb.samples_n)
+            .map(|(a, b)| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (1.0 - w) * x + w * y)
+                    .collect()
+            })
+            .collect();
+        let mean_n: Vec<f64> = samples_n.iter().map(|x| mean(x)).collect();
+        let std_n = samples_n.iter().map(|x| sample_std(x)).collect();
+        let p_dyn_n = mean_n
+            .iter()
+            .zip(&ca.static_n)
+            .map(|(m, q)| m - q)
+            .collect();
+        let mut warnings = ca.warnings.clone();
+        for w in &cb.warnings {
+            if !warnings.contains(w) {
+                warnings.push(w.clone());
+            }
+        }
+        Ok((
+            Calibration {
+                speed_mps,
+                mean_n,
+                std_n,
+                p_dyn_n,
+                samples_n,
+                warnings,
+                ..ca.clone()
+            },
+            [s[ia], s[ib]],
+        ))
+    }
+}
