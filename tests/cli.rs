@@ -662,7 +662,8 @@ fn help_alone_is_enough_to_use_every_subcommand() {
     assert!(line("simulate", "--sample-rate-hz").contains("(Hz)"));
     assert!(line("simulate", "--sample-rate-hz").contains("[default: 5000]"));
     assert!(line("calibrate", "--profiles").contains("[default: 50]"));
-    assert!(line("calibrate", "--method").contains("[default: moving-mass]"));
+    assert!(line("calibrate", "--method").contains("[default: vehicle]"));
+    assert!(line("calibrate", "--speeds").contains("(m/s)"));
     assert!(line("calibrate", "--method").contains("[possible values: moving-mass, vehicle]"));
     assert!(line("coverage", "--method").contains("[default: vehicle]"));
     assert!(line("estimate", "--estimator").contains("[possible values: coherent, paper-eq7]"));

@@ -1,6 +1,7 @@
 //! `railwim calibrate`: phase 2 of the method, the Monte Carlo calibration (docs/model.md §7).
 
 use railwim::model::unevenness::TrackClass;
+use railwim::wim::band::calibrate_band;
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate};
 use railwim::wim::no_progress;
 
@@ -18,7 +19,7 @@ pub struct CalibrationArgs {
     class: TrackClass,
     /// Speed of the passages (m/s); must be below the track's critical speed
     #[arg(long, value_name = "MPS", allow_hyphen_values = true)]
-    speed: f64,
+    speed: Option<f64>,
     /// Number of synthetic profiles (Monte Carlo samples), 1 to 10,000
     #[arg(long, value_name = "N", default_value_t = DEFAULT_PROFILES, allow_hyphen_values = true)]
     profiles: u32,
@@ -32,13 +33,25 @@ pub struct CalibrationArgs {
 impl CalibrationArgs {
     /// The library's calibration request; its checks (profiles, speed, loads) are the library's.
     pub fn spec(self, method: CalibrationMethod) -> Result<CalibrationSpec, Failure> {
+        let speed_mps = self
+            .speed
+            .ok_or_else(|| Failure("speed: give --speed MPS".into()))?;
+        self.spec_at(method, speed_mps)
+    }
+
+    /// The request with the speed given apart (a band's speeds replace it).
+    fn spec_at(
+        self,
+        method: CalibrationMethod,
+        speed_mps: f64,
+    ) -> Result<CalibrationSpec, Failure> {
         Ok(CalibrationSpec {
             vehicle: vehicle(&self.vehicle)?,
             site: self.setup.site()?,
             track: self.setup.track()?,
             axle_loads_n: self.setup.axle_loads_n,
             track_class: self.class,
-            speed_mps: self.speed,
+            speed_mps,
             profiles: self.profiles,
             seed: self.seed,
             method,
@@ -51,12 +64,31 @@ impl CalibrationArgs {
 pub struct Args {
     #[command(flatten)]
     calibration: CalibrationArgs,
-    /// Calibration vehicle: the paper's moving mass, or the train type's own model
-    #[arg(long, value_enum, default_value_t = CalibrationMethod::MovingMass)]
+    /// A speed band instead of --speed: 1 to 64 strictly increasing speeds (m/s), comma-separated,
+    /// e.g. 10,15,20,25; one calibration per speed on the same profiles
+    #[arg(
+        long,
+        value_name = "MPS,…",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    speeds: Option<Vec<f64>>,
+    /// Calibration vehicle: the train type's own model, or the paper's moving mass (any axle,
+    /// scaled by M_r/M_s)
+    #[arg(long, value_enum, default_value_t = CalibrationMethod::default())]
     method: CalibrationMethod,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let spec = a.calibration.spec(a.method)?;
-    print(&calibrate(&spec, &no_progress)?)
+    match (a.calibration.speed, a.speeds) {
+        (Some(_), None) => print(&calibrate(&a.calibration.spec(a.method)?, &no_progress)?),
+        (None, Some(speeds)) => {
+            let first = speeds.first().copied().unwrap_or(0.0);
+            let spec = a.calibration.spec_at(a.method, first)?;
+            print(&calibrate_band(&spec, &speeds, &no_progress)?)
+        }
+        _ => Err(Failure(
+            "speed: give exactly one of --speed MPS and --speeds MPS,… (a band)".into(),
+        )),
+    }
 }

@@ -1,15 +1,18 @@
 //! `railwim estimate`: phases 1 and 3 of the method, static loads with intervals
 //! (docs/model.md §7).
 
-use railwim::wim::calibration::Calibration;
-use railwim::wim::estimate::{EstimateOptions, Estimator, LineCategory, PassageInput, estimate};
+use railwim::wim::band::CalibrationDocument;
+use railwim::wim::estimate::{
+    EstimateOptions, Estimator, LineCategory, PassageDocument, estimate_document,
+};
 
 use super::{Failure, print, read_json};
 
 /// Phases 1 and 3: static axle and vehicle loads with intervals from a passage and a calibration.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Calibration JSON file (a `calibrate` output), or - for stdin
+    /// Calibration JSON file (a `calibrate` output: one speed, or a band interpolated at the
+    /// passage's speed), or - for stdin
     #[arg(long, value_name = "FILE")]
     calibration: String,
     /// Passage JSON file: a `simulate` output or raw signals {"sample_rate_hz", "pairs": [...]},
@@ -31,13 +34,13 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let cal: Calibration = read_json("calibration", &a.calibration)?;
-    let passage: PassageInput = read_json("passage", &a.passage)?;
+    let cal: CalibrationDocument = read_json("calibration", &a.calibration)?;
+    let passage: PassageDocument = read_json("passage", &a.passage)?;
     let opts = EstimateOptions {
         estimator: a.estimator,
         confidence: a.confidence,
         noise_n: a.noise_n,
         line_category: a.line_category,
     };
-    print(&estimate(&cal, &passage, opts)?)
+    print(&estimate_document(&cal, &passage, opts)?)
 }
