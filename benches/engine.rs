@@ -11,6 +11,7 @@ use railwim::model::track::{MovingReceptance, Quantity, SpectralGrid, Track, Tra
 use railwim::model::unevenness::TrackClass;
 use railwim::model::unevenness::{ProfileInput, Spectrum};
 use railwim::model::vehicle::{LoadedVehicle, Vehicle};
+use railwim::wim::band::{DEFAULT_BAND_SPEEDS_MPS, calibrate_band};
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate};
 use railwim::wim::no_progress;
@@ -119,6 +120,10 @@ fn engine(c: &mut Criterion) {
     let veh = calibration_spec("alfa-pendular", CalibrationMethod::Vehicle);
     g.bench_function("calibrate_50_alfa_vehicle_40mps", |b| {
         b.iter(|| calibrate(&veh, &no_progress).unwrap())
+    });
+    // The default site band (9 speeds, 5–45 m/s) of the same calibration: about 9 × one speed.
+    g.bench_function("calibrate_band_9_speeds_50_alfa_vehicle", |b| {
+        b.iter(|| calibrate_band(&veh, &DEFAULT_BAND_SPEEDS_MPS, &no_progress).unwrap())
     });
     // What sharing the receptances saves: the same 50-profile moving-mass calibration with the
     // passage set-up recomputed for every profile (measured on 5 profiles, ×10 for 50).

@@ -2,12 +2,13 @@
 //! calibration at a measured speed inside the band, interpolated between its neighbours.
 //!
 //! Every speed runs the same seed and profile count, so profile i is the same rail at every speed
-//! and the samples pair up profile by profile. The statistics at a speed v between two calibrated
-//! speeds a < v < b are recomputed from the interpolated samples: each profile's P_dyn per axle is
-//! interpolated linearly in v² (the dynamic increment and its spread grow about as v²,
-//! docs/validation.md "Speed bands"), then mean, Std and the covariance between axles come from
-//! those samples, so they stay one consistent set. Outside [first, last] nothing is extrapolated:
-//! the estimate is refused, naming `speed_mps`.
+//! and the samples pair up profile by profile. At a speed v between two calibrated speeds
+//! a < v < b, per axle: P_dyn,s linear in v², Std a power law between the neighbours (linear in
+//! log Std against log v; Std grows about as v²), and the samples are each profile's standardised
+//! values blended between a and b and rescaled to that mean and Std, so the covariance between
+//! axles stays one consistent set. Blending the raw samples instead would shrink Std: profile i's
+//! P_dyn at a and at b are only partly correlated (docs/validation.md "Speed bands" measures both).
+//! Outside [first, last] nothing is extrapolated: the estimate is refused, naming `speed_mps`.
 
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -55,7 +56,7 @@ pub struct BandCalibration {
 #[serde(untagged)]
 pub enum CalibrationDocument {
     Band(BandCalibration),
-    Single(Calibration),
+    Single(Box<Calibration>),
 }
 
 impl<'de> Deserialize<'de> for CalibrationDocument {
@@ -68,7 +69,7 @@ impl<'de> Deserialize<'de> for CalibrationDocument {
                 .map_err(D::Error::custom)
         } else {
             serde_json::from_value(v)
-                .map(Self::Single)
+                .map(|c| Self::Single(Box::new(c)))
                 .map_err(D::Error::custom)
         }
     }
@@ -76,7 +77,7 @@ impl<'de> Deserialize<'de> for CalibrationDocument {
 
 impl From<Calibration> for CalibrationDocument {
     fn from(c: Calibration) -> Self {
-        Self::Single(c)
+        Self::Single(Box::new(c))
     }
 }
 
@@ -253,8 +254,7 @@ impl BandCalibration {
     }
 
     /// The calibration at `speed_mps` (checked by [`Self::check`] first): a calibrated speed's
-    /// own, or between two neighbours a < v < b each profile's P_dyn interpolated linearly in v²,
-    /// and mean, Std and P_dyn,s recomputed from those samples. Outside the band: refused, naming
+    /// own, or between two neighbours the interpolation of the module's doc. Outside the band: refused, naming
     /// `speed_mps`. Also returns the two neighbours' speeds.
     pub fn at(&self, speed_mps: f64) -> Result<(Calibration, [f64; 2]), InvalidInput> {
         self.check()?;
@@ -283,20 +283,43 @@ impl BandCalibration {
         if ia == ib || speed_mps == s[ia] {
             return Ok((ca.clone(), [s[ia], s[ia]]));
         }
-        let w = (speed_mps * speed_mps - s[ia] * s[ia]) / (s[ib] * s[ib] - s[ia] * s[ia]);
-        let samples_n: Vec<Vec<f64>> = ca
-            .samples_n
-            .iter()
-            .zip(&cb.samples_n)
-            .map(|(a, b)| {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (1.0 - w) * x + w * y)
-                    .collect()
-            })
-            .collect();
-        let mean_n: Vec<f64> = samples_n.iter().map(|x| mean(x)).collect();
-        let std_n = samples_n.iter().map(|x| sample_std(x)).collect();
+        let (va, vb) = (s[ia], s[ib]);
+        // P_dyn,s linear in v²; Std a power law between the neighbours (linear in log Std
+        // against log v), or linear in v² where a Std is 0.
+        let w2 = (speed_mps * speed_mps - va * va) / (vb * vb - va * va);
+        let wl = (speed_mps / va).ln() / (vb / va).ln();
+        let lerp = |x: f64, y: f64, w: f64| (1.0 - w) * x + w * y;
+        let na = ca.static_n.len();
+        let mut samples_n = Vec::with_capacity(na);
+        let (mut mean_n, mut std_n) = (Vec::with_capacity(na), Vec::with_capacity(na));
+        for j in 0..na {
+            let (ma, mb) = (ca.mean_n[j], cb.mean_n[j]);
+            let (sa, sb) = (ca.std_n[j], cb.std_n[j]);
+            let m = lerp(ma, mb, w2);
+            let sd = if sa > 0.0 && sb > 0.0 {
+                (lerp(sa.ln(), sb.ln(), wl)).exp()
+            } else {
+                lerp(sa, sb, w2)
+            };
+            // The samples: each profile's standardised value blended between the neighbours and
+            // re-standardised, so they carry exactly this mean and Std and a correlation between
+            // axles between the neighbours' (one consistent covariance).
+            let z = |x: f64, mu: f64, sigma: f64| if sigma > 0.0 { (x - mu) / sigma } else { 0.0 };
+            let blended: Vec<f64> = ca.samples_n[j]
+                .iter()
+                .zip(&cb.samples_n[j])
+                .map(|(x, y)| lerp(z(*x, ma, sa), z(*y, mb, sb), w2))
+                .collect();
+            let (bm, bs) = (mean(&blended), sample_std(&blended));
+            samples_n.push(
+                blended
+                    .iter()
+                    .map(|b| m + sd * z(*b, bm, bs))
+                    .collect::<Vec<f64>>(),
+            );
+            mean_n.push(m);
+            std_n.push(sd);
+        }
         let p_dyn_n = mean_n
             .iter()
             .zip(&ca.static_n)
