@@ -12,7 +12,9 @@ use crate::model::unevenness::TrackClass as Class;
 use crate::model::vehicle::{Axle, Body, Suspension, Vehicle, VehicleDef};
 use crate::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec};
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
+use crate::model::InvalidInput;
 use crate::wim::simulation::Passage;
+use crate::wim::site::SiteDocument;
 
 /// `GET /health`.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
@@ -99,9 +101,11 @@ pub struct CalibrationRequest {
     /// The train type: a preset name or a catalogue id.
     #[schema(example = "alfa-pendular")]
     pub vehicle: String,
-    /// FRA class 1..8.
-    #[schema(value_type = u8, example = 7, minimum = 1, maximum = 8)]
-    pub track_class: Class,
+    /// FRA class 1..8. Required, unless `site_id` names a site that has one (then it must be
+    /// left out).
+    #[serde(default)]
+    #[schema(value_type = Option<u8>, example = 7, minimum = 1, maximum = 8)]
+    pub track_class: Option<Class>,
     /// > 0 and below the track's critical speed (m/s).
     #[schema(example = 40.0, exclusive_minimum = 0.0)]
     pub speed_mps: f64,
@@ -114,19 +118,50 @@ pub struct CalibrationRequest {
     #[serde(default)]
     #[schema(example = 1, minimum = 0, maximum = 9007199254740991_u64)]
     pub seed: Option<u64>,
-    /// Default `moving-mass` (the paper's).
+    // Its description, with the default, is written into the document from
+    // `CalibrationMethod::default()` (openapi.rs), so the two cannot disagree.
     #[serde(default)]
     pub method: Option<CalibrationMethod>,
     /// Static axle loads of the train type, one per axle (N); used by the `vehicle` method.
     #[serde(default)]
     #[schema(example = json!([130000.0, 130000.0, 130000.0, 130000.0]))]
     pub axle_loads_n: Option<Vec<f64>>,
-    /// Omitted: docs/interface.md's default site.
+    /// Omitted: docs/interface.md's default site. Not with `site_id`.
     #[serde(default)]
     pub site: Option<SiteInput>,
-    /// Omitted: the paper's track.
+    /// Omitted: the paper's track. Not with `site_id`.
     #[serde(default)]
     pub track: Option<TrackInput>,
+    /// A stored site (`site_…`) whose track, layout and track class the calibration takes.
+    #[serde(default)]
+    #[schema(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    pub site_id: Option<String>,
+    /// Where the profiles come from: `class` (synthetic profiles of the track class) or
+    /// `measured` (the site's measured profile); default `measured` when `site_id` names a site
+    /// with a measured profile, else `class`.
+    #[serde(default)]
+    pub profile_source: Option<ProfileSource>,
+}
+
+/// Where a calibration's profiles come from (docs/interface.md "Additions": sites).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ProfileSource {
+    /// Whole synthetic profiles of the track class (docs/model.md §4).
+    #[default]
+    Class,
+    /// The site's measured profile, with draws of its measurement error and of the short
+    /// wavelengths the recording car does not resolve (docs/model.md §8).
+    Measured,
+}
+
+impl ProfileSource {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Class => "class",
+            Self::Measured => "measured",
+        }
+    }
 }
 
 /// A calibration request with every default filled in: what the job runs, what its idempotency
@@ -148,12 +183,29 @@ pub struct NormalizedCalibration {
     pub axle_loads_n: Option<Vec<f64>>,
     pub site: SiteInput,
     pub track: TrackInput,
+    /// The site the track, layout and class were taken from, if the request named one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    pub site_id: Option<String>,
+    /// `class` in jobs stored before sites existed.
+    #[serde(default)]
+    pub profile_source: ProfileSource,
 }
 
 impl NormalizedCalibration {
-    /// The spec the job runs: this request with the vehicle resolved at submission.
-    pub fn spec(&self, vehicle: Vehicle) -> CalibrationSpec {
-        CalibrationSpec {
+    /// The spec the job runs: this request with the vehicle resolved at submission. The one place
+    /// a job's spec is built, for the submission's checks and for the worker.
+    pub fn spec(&self, vehicle: Vehicle) -> Result<CalibrationSpec, InvalidInput> {
+        // lead: wire wim's measured-profile calibration here (the site calibration of
+        // docs/model.md §8: read the site's `measured_profile` by `self.site_id` and hand it to
+        // the spec). Until then a `measured` request is refused, never run as `class`.
+        if self.profile_source == ProfileSource::Measured {
+            return Err(InvalidInput::new(
+                "profile_source",
+                "`measured` (the site calibration from the site's measured profile) is not available in this build yet; give \"profile_source\": \"class\"",
+            ));
+        }
+        Ok(CalibrationSpec {
             vehicle,
             axle_loads_n: self.axle_loads_n.clone(),
             track_class: self.track_class,
@@ -163,7 +215,7 @@ impl NormalizedCalibration {
             method: self.method,
             site: self.site.clone(),
             track: self.track.clone(),
-        }
+        })
     }
 }
 
@@ -274,14 +326,20 @@ pub struct SimulationRequest {
     /// Static wheel loads, left then right, axle by axle (N).
     #[serde(default)]
     pub wheel_loads_n: Option<Vec<f64>>,
+    /// Omitted: docs/interface.md's default site. Not with `site_id`.
     #[serde(default)]
     pub site: Option<SiteInput>,
+    /// Omitted: the paper's track. Not with `site_id`.
     #[serde(default)]
     pub track: Option<TrackInput>,
-    /// Logger sample rate, 100 to 100,000 Hz (default 5000).
+    /// Logger sample rate, 100 to 100,000 Hz (default 5000). Not with `site_id`.
     #[serde(default)]
     #[schema(example = 5000.0, minimum = 100.0, maximum = 100000.0)]
     pub sample_rate_hz: Option<f64>,
+    /// A stored site (`site_…`) whose track, layout and sample rate the simulation takes.
+    #[serde(default)]
+    #[schema(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    pub site_id: Option<String>,
     /// σ of Gaussian noise added to each sample (N, default 0).
     #[serde(default)]
     #[schema(example = 200.0, minimum = 0.0, maximum = 1000000.0)]
@@ -297,6 +355,9 @@ pub struct SimulationRequest {
 pub struct StoredSimulation {
     #[schema(example = "sim_0c1d2e3f4a5b6c7d8e9f")]
     pub id: String,
+    /// The site whose track, layout and sample rate it was simulated with, if named.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site_id: Option<String>,
     #[serde(flatten)]
     pub passage: Passage,
 }
@@ -333,6 +394,11 @@ pub struct EstimateRequest {
     /// EN 15528 line category to check each axle against.
     #[serde(default)]
     pub line_category: Option<LineCategory>,
+    /// The site the passage was measured at (`site_…`): the calibration must have been made for
+    /// its track and layout, else the request is refused naming `calibration_id`.
+    #[serde(default)]
+    #[schema(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    pub site_id: Option<String>,
 }
 
 /// A stored estimate: the `estimate` output plus `id` and what it was computed from.
@@ -344,6 +410,8 @@ pub struct StoredEstimate {
     pub calibration_id: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub simulation_id: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site_id: Option<String>,
     pub created_at: String,
     #[serde(flatten)]
     pub estimate: Estimate,
@@ -353,6 +421,26 @@ pub struct StoredEstimate {
 pub struct EstimateList {
     /// Each exactly as its `POST` returned it.
     pub items: Vec<StoredEstimate>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "c12")]
+    pub next_cursor: Option<String>,
+}
+
+/// A stored site (`POST /v1/sites`): its checked document plus `id`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(example = json!({"id": "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9", "name": "Pinhal Novo km 12.4", "track_class": 7,
+    "layout": {"start_m": 25.0, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25}, "sample_rate_hz": 5000.0}))]
+pub struct StoredSite {
+    #[schema(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    pub id: String,
+    #[serde(flatten)]
+    pub site: SiteDocument,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct SiteList {
+    /// Each exactly as its `POST` returned it, measured profile included.
+    pub items: Vec<StoredSite>,
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "c12")]
     pub next_cursor: Option<String>,

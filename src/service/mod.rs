@@ -195,7 +195,7 @@ async fn timeout(req: Request, next: Next) -> Response {
 
 fn router(state: AppState, auth: Arc<Auth>) -> Router {
     use axum::routing::{get as g, post};
-    use routes::{calibrations, catalogue, estimates, health, simulations};
+    use routes::{calibrations, catalogue, estimates, health, simulations, sites};
     let api = Router::new()
         .route("/health", g(health::health))
         .route("/v1/track-classes", g(catalogue::track_classes))
@@ -219,6 +219,8 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             g(estimates::list_estimates).post(estimates::create_estimate),
         )
         .route("/v1/estimates/{id}", g(estimates::get_estimate))
+        .route("/v1/sites", g(sites::list_sites).post(sites::create_site))
+        .route("/v1/sites/{id}", g(sites::get_site))
         .route("/openapi.json", get(openapi_handler))
         .fallback(|req: Request| async move { ApiError::route_not_found(req.uri().path()) })
         .method_not_allowed_fallback(|| async { ApiError::method_not_allowed() })

@@ -9,6 +9,7 @@ use utoipa::openapi::path::Operation;
 use utoipa::openapi::security::{
     ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
 };
+use utoipa::openapi::schema::Schema;
 use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, RefOr, ResponseBuilder};
 
 use super::api::*;
@@ -26,6 +27,7 @@ use crate::wim::estimate::{
     RawPassage, ReadingsPassage, VehicleEstimate,
 };
 use crate::wim::simulation::{ContactForce, PairSignal, Passage, Signals};
+use crate::wim::site::{MAX_SITE_NAME_CHARS, MeasuredProfile, SiteDocument};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -45,6 +47,9 @@ use crate::wim::simulation::{ContactForce, PairSignal, Passage, Signals};
         routes::estimates::create_estimate,
         routes::estimates::list_estimates,
         routes::estimates::get_estimate,
+        routes::sites::create_site,
+        routes::sites::list_sites,
+        routes::sites::get_site,
     ),
     components(schemas(
         Problem, Health, QueueDepth, TrackClass, TrackClassList, VehicleEntry, VehicleList, VehicleDef, Body,
@@ -53,7 +58,8 @@ use crate::wim::simulation::{ContactForce, PairSignal, Passage, Signals};
         StoredSimulation, Passage, ContactForce, Signals, PairSignal, ProfileInput, HarmonicInput, SiteInput,
         TrackInput, RailInput, RailpadInput, SleeperInput, BallastInput, FoundationInput, EstimateRequest,
         StoredEstimate, EstimateList, Estimate, AxleEstimate, VehicleEstimate, LimitCheck, LimitStatus,
-        LineCategory, Estimator, PassageInput, ReadingsPassage, RawPassage,
+        LineCategory, Estimator, PassageInput, ReadingsPassage, RawPassage, ProfileSource, SiteDocument,
+        MeasuredProfile, StoredSite, SiteList,
     )),
     tags(
         (name = "service", description = "Liveness"),
@@ -61,6 +67,7 @@ use crate::wim::simulation::{ContactForce, PairSignal, Passage, Signals};
         (name = "calibrations", description = "Monte Carlo calibrations, run as background jobs"),
         (name = "simulations", description = "Synthetic passages"),
         (name = "estimates", description = "Static loads with intervals from a passage and a calibration"),
+        (name = "sites", description = "Weighing sites: track, class, gauge layout, logger rate, measured profile"),
     )
 )]
 struct ApiDoc;
@@ -89,6 +96,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                     "speed_mps",
                 ),
                 "create_estimate" => ("must lie strictly between 0 and 1 (got 1.5)", "confidence"),
+                "create_site" => ("must be 1 to 100 characters", "name"),
                 _ => ("must be 1 to 8 (got 9)", "track_class"),
             };
             (
@@ -107,6 +115,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                 "get_vehicle" => "no vehicle with id \"veh_0000\"",
                 "get_simulation" => "no simulation with id \"sim_0000\"",
                 "get_estimate" => "no estimate with id \"est_0000\"",
+                "get_site" => "no site with id \"site_0000\"",
                 _ => "no calibration with id \"cal_0000\"",
             };
             ("No such id", detail, None)
@@ -207,8 +216,10 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
     let parts: &[&[ProblemKind]] = match op {
         "health" => &[&[Unavailable]],
         "list_track_classes" => &[READ],
-        "list_vehicles" | "list_calibrations" | "list_estimates" => &[&[InvalidParameter], READ],
-        "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" => {
+        "list_vehicles" | "list_calibrations" | "list_estimates" | "list_sites" => {
+            &[&[InvalidParameter], READ]
+        }
+        "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" | "get_site" => {
             &[&[NotFound], READ]
         }
         "cancel_calibration" => &[&[NotFound, Conflict], WRITE],
@@ -342,9 +353,42 @@ fn set_example(op: &mut Operation, status: &str, example: Value) {
     }
 }
 
+/// A property of a component schema, for what the derives cannot take from the code.
+fn property<'a>(
+    doc: &'a mut utoipa::openapi::OpenApi,
+    schema: &str,
+    prop: &str,
+) -> Option<&'a mut Schema> {
+    let RefOr::T(Schema::Object(o)) = doc.components.as_mut()?.schemas.get_mut(schema)? else {
+        return None;
+    };
+    match o.properties.get_mut(prop)? {
+        RefOr::T(s) => Some(s),
+        RefOr::Ref(_) => None,
+    }
+}
+
+/// What the derives take only as literals, written from the constants the code checks against.
+fn from_constants(doc: &mut utoipa::openapi::OpenApi) {
+    let method = format!(
+        "Default `{}`; the other method by name.",
+        CalibrationMethod::default().as_str()
+    );
+    if let Some(Schema::OneOf(one)) = property(doc, "CalibrationRequest", "method") {
+        one.description = Some(method);
+    }
+    if let Some(Schema::Object(name)) = property(doc, "SiteDocument", "name") {
+        name.min_length = Some(1);
+        name.max_length = Some(MAX_SITE_NAME_CHARS);
+        // Not only white space (the name is checked trimmed).
+        name.pattern = Some("\\S".to_string());
+    }
+}
+
 /// The document as served and committed.
 pub fn document() -> utoipa::openapi::OpenApi {
     let mut doc = ApiDoc::openapi();
+    from_constants(&mut doc);
     // Description and licence come from Cargo.toml, so the two never disagree.
     doc.info.version = env!("CARGO_PKG_VERSION").to_string();
     let mut license = utoipa::openapi::License::new(env!("CARGO_PKG_LICENSE"));
@@ -477,7 +521,23 @@ mod tests {
             (MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ)
         );
         assert_eq!(bounds(&sim["noise_seed"]), (0.0, MAX_SEED as f64));
-        for path in ["/v1/vehicles", "/v1/calibrations", "/v1/estimates"] {
+        let site = &schemas["SiteDocument"]["properties"];
+        assert_eq!(
+            bounds(&site["sample_rate_hz"]),
+            (MIN_SAMPLE_RATE_HZ, MAX_SAMPLE_RATE_HZ)
+        );
+        assert_eq!(
+            bounds(&site["track_class"]),
+            (f64::from(TrackClass::MIN), f64::from(TrackClass::MAX))
+        );
+        assert_eq!(site["name"]["maxLength"], MAX_SITE_NAME_CHARS);
+        assert_eq!(site["name"]["minLength"], 1);
+        for path in [
+            "/v1/vehicles",
+            "/v1/calibrations",
+            "/v1/estimates",
+            "/v1/sites",
+        ] {
             let params = doc["paths"][path]["get"]["parameters"].as_array().unwrap();
             let limit = params.iter().find(|p| p["name"] == "limit").unwrap();
             assert_eq!(
@@ -486,6 +546,16 @@ mod tests {
                 "{path}"
             );
         }
+    }
+
+    /// The documented default method is the code's.
+    #[test]
+    fn the_documented_default_method_is_the_codes() {
+        let doc: Value = serde_json::from_str(&json()).unwrap();
+        let method = &doc["components"]["schemas"]["CalibrationRequest"]["properties"]["method"];
+        let text = method["description"].as_str().unwrap();
+        let default = format!("Default `{}`", CalibrationMethod::default().as_str());
+        assert!(text.starts_with(&default), "{text}");
     }
 
     /// Every documented problem has the status, type and title the error type gives its kind.

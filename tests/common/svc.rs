@@ -1,9 +1,13 @@
 //! One request through the service's router in-process (`tower::ServiceExt::oneshot`), for the
 //! tests that do not need a real socket.
 
+use std::time::{Duration, Instant};
+
 use axum::Router;
 use axum::body::Body;
-use axum::http::{HeaderMap, Request, StatusCode, header};
+use axum::http::{HeaderMap, Method, Request, StatusCode, header};
+use railwim::service::jobs::QueueConfig;
+use railwim::service::{ServiceHandle, app_with};
 use serde_json::Value;
 use tower::ServiceExt;
 
@@ -44,3 +48,88 @@ pub fn json_body(uri: &str, bytes: &[u8]) -> Value {
         serde_json::from_slice(bytes).unwrap_or_else(|e| panic!("{uri}: not JSON ({e}): {bytes:?}"))
     }
 }
+
+/// A service on a fresh SQLite file in a temp dir, driven in-process, with real workers.
+pub struct Svc {
+
+    pub router: Router,
+    handle: Option<ServiceHandle>,
+    _dir: tempfile::TempDir,
+}
+
+impl Svc {
+    /// A service on a fresh database; `profile_delay_ms` slows every calibration profile so that a
+    /// job is surely queued or running when the test acts on it.
+    pub async fn start(workers: usize, profile_delay_ms: u64) -> Svc {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let url = format!("sqlite://{}", dir.path().join("api.db").display());
+        #[allow(unused_mut)]
+        let mut cfg = QueueConfig {
+            heartbeat: Duration::from_millis(200),
+            ..QueueConfig::default()
+        };
+        // The delay is a test hook: only a build with `--features test-hooks` has it.
+        #[cfg(feature = "test-hooks")]
+        {
+            cfg.profile_delay = Duration::from_millis(profile_delay_ms);
+        }
+        #[cfg(not(feature = "test-hooks"))]
+        assert_eq!(
+            profile_delay_ms, 0,
+            "a profile delay needs --features test-hooks"
+        );
+        let (router, handle) = app_with(&url, workers, cfg).await.expect("service starts");
+        Svc {
+            router,
+            handle: Some(handle),
+            _dir: dir,
+        }
+    }
+
+    pub async fn raw(&self, req: Request<Body>) -> (StatusCode, HeaderMap, Vec<u8>) {
+        let res = self.router.clone().oneshot(req).await.expect("infallible");
+        let (parts, body) = res.into_parts();
+        let bytes = axum::body::to_bytes(body, usize::MAX).await.expect("body");
+        (parts.status, parts.headers, bytes.to_vec())
+    }
+
+    pub async fn call(
+        &self,
+        method: Method,
+        uri: &str,
+        body: Option<Value>,
+    ) -> (StatusCode, HeaderMap, Value) {
+        let (status, headers, bytes) = oneshot(&self.router, method.as_str(), uri, &[], body).await;
+        (status, headers, json_body(uri, &bytes))
+    }
+
+    pub async fn get(&self, uri: &str) -> (StatusCode, Value) {
+        let (s, _, v) = self.call(Method::GET, uri, None).await;
+        (s, v)
+    }
+
+    pub async fn post(&self, uri: &str, body: Value) -> (StatusCode, HeaderMap, Value) {
+        self.call(Method::POST, uri, Some(body)).await
+    }
+
+    /// Polls a calibration until it reaches one of `states`.
+    pub async fn wait_for(&self, id: &str, states: &[&str], timeout: Duration) -> Value {
+        let t0 = Instant::now();
+        loop {
+            let (s, job) = self.get(&format!("/v1/calibrations/{id}")).await;
+            assert_eq!(s, StatusCode::OK, "{job}");
+            if states.contains(&job["status"].as_str().unwrap_or("")) {
+                return job;
+            }
+            assert!(t0.elapsed() < timeout, "job {id} stuck: {job}");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    pub async fn stop(mut self) {
+        if let Some(h) = self.handle.take() {
+            h.shutdown().await;
+        }
+    }
+}
+

@@ -129,7 +129,11 @@ async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool
     let spec = serde_json::from_str::<NormalizedCalibration>(&job.request)
         .and_then(|r| serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| r.spec(v)));
     let spec = match spec {
-        Ok(s) => s,
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => {
+            q.fail(&job, e.message, Some(e.field)).await;
+            return;
+        }
         Err(e) => {
             q.fail(
                 &job,

@@ -6,12 +6,13 @@ use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::catalogue::resolve_vehicle;
+use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
 use crate::model::vehicle::Vehicle;
 use crate::service::AppState;
 use crate::service::api::{
     CalibrationJob, CalibrationList, CalibrationRequest, JobAccepted, JobError, JobProgress,
-    JobStatus, NormalizedCalibration,
+    JobStatus, NormalizedCalibration, ProfileSource,
 };
 use crate::service::clock::rfc3339;
 use crate::service::error::{ApiError, ApiResult};
@@ -73,8 +74,79 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result
     if let Some(loads) = req.axle_loads_n.as_deref() {
         vehicle.with_axle_loads(loads)?;
     }
-    CalibrationModel::new(&req.spec(vehicle))?;
+    CalibrationModel::new(&req.spec(vehicle)?)?;
     Ok(())
+}
+
+/// The request with every default filled in and, when it names a site, the site's track, layout
+/// and class taken in (docs/service.md, "Sites").
+async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<NormalizedCalibration> {
+    let (track_class, site, track, profile_source) = match &req.site_id {
+        None => {
+            if req.profile_source == Some(ProfileSource::Measured) {
+                return Err(ApiError::invalid(
+                    "profile_source",
+                    "`measured` needs site_id naming a site with a measured_profile",
+                ));
+            }
+            let class = req.track_class.ok_or_else(|| {
+                ApiError::invalid(
+                    "track_class",
+                    "is required (or site_id, naming a site that has a track_class)",
+                )
+            })?;
+            (
+                class,
+                req.site.unwrap_or_default(),
+                req.track.unwrap_or_default(),
+                ProfileSource::Class,
+            )
+        }
+        Some(id) => {
+            let doc = resolve_site(s, id).await?;
+            given_by_site(id, "site", req.site.is_some())?;
+            given_by_site(id, "track", req.track.is_some())?;
+            let class = match (doc.track_class, req.track_class) {
+                (Some(_), given) => {
+                    given_by_site(id, "track_class", given.is_some())?;
+                    doc.track_class
+                }
+                (None, given) => given,
+            }
+            .ok_or_else(|| {
+                ApiError::invalid(
+                    "track_class",
+                    format!("is required: site {id:?} has no track_class"),
+                )
+            })?;
+            let measured = doc.measured_profile.is_some();
+            let source = match req.profile_source {
+                Some(ProfileSource::Measured) if !measured => {
+                    return Err(ApiError::invalid(
+                        "profile_source",
+                        format!("`measured` needs a measured_profile, and site {id:?} has none"),
+                    ));
+                }
+                Some(source) => source,
+                None if measured => ProfileSource::Measured,
+                None => ProfileSource::Class,
+            };
+            (class, doc.layout(), doc.track(), source)
+        }
+    };
+    Ok(NormalizedCalibration {
+        vehicle: req.vehicle,
+        track_class,
+        speed_mps: req.speed_mps,
+        profiles: req.profiles.unwrap_or(DEFAULT_PROFILES),
+        seed: req.seed.unwrap_or(0),
+        method: req.method.unwrap_or_default(),
+        axle_loads_n: req.axle_loads_n,
+        site,
+        track,
+        site_id: req.site_id,
+        profile_source,
+    })
 }
 
 /// Queues a calibration (docs/model.md §7.2). The same request again (same parameters once defaults
@@ -91,17 +163,7 @@ pub async fn create_calibration(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<CalibrationRequest>,
 ) -> ApiResult<Response> {
-    let norm = NormalizedCalibration {
-        vehicle: req.vehicle,
-        track_class: req.track_class,
-        speed_mps: req.speed_mps,
-        profiles: req.profiles.unwrap_or(DEFAULT_PROFILES),
-        seed: req.seed.unwrap_or(0),
-        method: req.method.unwrap_or_default(),
-        axle_loads_n: req.axle_loads_n,
-        site: req.site.unwrap_or_default(),
-        track: req.track.unwrap_or_default(),
-    };
+    let norm = normalize(&s, req).await?;
     let vehicle = resolve_vehicle(&s, &norm.vehicle).await?;
     let request_json = serde_json::to_string(&norm).map_err(ApiError::internal)?;
     let vehicle_json = serde_json::to_string(&vehicle).map_err(ApiError::internal)?;

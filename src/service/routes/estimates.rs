@@ -6,9 +6,12 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 
+use super::sites::resolve_site;
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::service::AppState;
-use crate::service::api::{EstimateList, EstimateRequest, JobStatus, StoredEstimate};
+use crate::service::api::{
+    EstimateList, EstimateRequest, JobStatus, NormalizedCalibration, StoredEstimate,
+};
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, Page, encode_cursor};
@@ -50,6 +53,34 @@ async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<Calibrat
     Ok(cal)
 }
 
+/// Refuses an estimate at a site with a calibration made for another track or layout: the
+/// calibration's statistics belong to the site it simulated (docs/model.md §7). A calibration
+/// that named the same site passes; one that spelled out the same track and layout does too.
+async fn check_calibration_site(s: &AppState, calibration_id: &str, site_id: &str) -> ApiResult<()> {
+    let doc = resolve_site(s, site_id).await?;
+    let row = s
+        .store
+        .job(calibration_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("calibration", calibration_id))?;
+    let req: NormalizedCalibration = serde_json::from_str(&row.request).map_err(ApiError::internal)?;
+    if req.site_id.as_deref() == Some(site_id) {
+        return Ok(());
+    }
+    let what = match (req.site == doc.layout(), req.track == doc.track()) {
+        (true, true) => return Ok(()),
+        (false, true) => "layout",
+        (true, false) => "track",
+        (false, false) => "track and layout",
+    };
+    Err(ApiError::invalid(
+        "calibration_id",
+        format!(
+            "calibration {calibration_id} was made for another {what} than site {site_id:?}'s: calibrate for the site (site_id) first"
+        ),
+    ))
+}
+
 /// Estimates the static loads of a passage with a succeeded calibration (paper Eq. 7, docs/model.md
 /// §7.3) and stores the estimate.
 #[utoipa::path(post, path = "/v1/estimates", tag = "estimates", operation_id = "create_estimate",
@@ -84,6 +115,9 @@ pub async fn create_estimate(
         }
     };
     let cal = succeeded_calibration(&s, &req.calibration_id).await?;
+    if let Some(site_id) = &req.site_id {
+        check_calibration_site(&s, &req.calibration_id, site_id).await?;
+    }
     let defaults = EstimateOptions::default();
     let opts = EstimateOptions {
         estimator: req.estimator.unwrap_or(defaults.estimator),
@@ -94,13 +128,18 @@ pub async fn create_estimate(
     let id = new_id("est");
     let now = now_ms();
     let stored = {
-        let (id, calibration_id, simulation_id) =
-            (id.clone(), req.calibration_id.clone(), req.simulation_id);
+        let (id, calibration_id, simulation_id, site_id) = (
+            id.clone(),
+            req.calibration_id.clone(),
+            req.simulation_id,
+            req.site_id,
+        );
         blocking(move || {
             estimate(&cal, &passage, opts).map(|estimate| StoredEstimate {
                 id,
                 calibration_id,
                 simulation_id,
+                site_id,
                 created_at: rfc3339(now),
                 estimate,
             })
@@ -141,17 +180,6 @@ pub async fn list_estimates(State(s): State<AppState>, page: Page) -> ApiResult<
     let limit = page.limit as usize;
     let next_cursor = (rows.len() > limit).then(|| encode_cursor(rows[limit - 1].seq));
     // The stored bodies are spliced in verbatim: a list item is byte for byte what POST returned.
-    let mut body = String::from("{\"items\":[");
-    for (i, row) in rows.iter().take(limit).enumerate() {
-        if i > 0 {
-            body.push(',');
-        }
-        body.push_str(&row.body);
-    }
-    body.push(']');
-    if let Some(c) = next_cursor {
-        body.push_str(&format!(",\"next_cursor\":\"{c}\""));
-    }
-    body.push('}');
+    let body = super::spliced_list(rows.iter().take(limit).map(|r| r.body.as_str()), next_cursor);
     Ok(json_text(StatusCode::OK, body, None))
 }

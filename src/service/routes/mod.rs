@@ -7,6 +7,7 @@ pub mod catalogue;
 pub mod estimates;
 pub mod health;
 pub mod simulations;
+pub mod sites;
 
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -42,6 +43,27 @@ pub(crate) fn stored_body(body: Option<String>, what: &str, id: &str) -> ApiResu
         Some(body) => Ok(json_text(StatusCode::OK, body, None)),
         None => Err(ApiError::not_found(what, id)),
     }
+}
+
+/// A list body of stored bodies spliced in verbatim (a list item is byte for byte what its POST
+/// returned), with the next page's cursor.
+pub(crate) fn spliced_list<'a>(
+    bodies: impl Iterator<Item = &'a str>,
+    next_cursor: Option<String>,
+) -> String {
+    let mut body = String::from("{\"items\":[");
+    for (i, b) in bodies.enumerate() {
+        if i > 0 {
+            body.push(',');
+        }
+        body.push_str(b);
+    }
+    body.push(']');
+    if let Some(c) = next_cursor {
+        body.push_str(&format!(",\"next_cursor\":\"{c}\""));
+    }
+    body.push('}');
+    body
 }
 
 /// Runs CPU-bound library code on the blocking pool; a panic there is a 500, not a crash.

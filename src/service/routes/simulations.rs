@@ -5,6 +5,7 @@ use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::catalogue::resolve_vehicle;
+use super::sites::{given_by_site, resolve_site};
 use super::{blocking, check_seed, json_text, stored_body};
 use crate::model::unevenness::ProfileInput;
 use crate::service::AppState;
@@ -17,6 +18,7 @@ use crate::wim::estimate::ReadingsPassage;
 use crate::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
 
 /// Simulates a passage (docs/model.md §5–6) and stores it. Synchronous: the answer is the passage.
+/// With `site_id`, the site's track, layout and sample rate.
 #[utoipa::path(post, path = "/v1/simulations", tag = "simulations", operation_id = "create_simulation",
     request_body = SimulationRequest,
     responses((status = 201, description = "The stored passage: the `simulate` output plus `id`", body = StoredSimulation,
@@ -30,15 +32,33 @@ pub async fn create_simulation(
         check_seed("profile.seed", *seed)?;
     }
     let vehicle = resolve_vehicle(&s, &req.vehicle).await?;
+    let (site, track, sample_rate_hz) = match &req.site_id {
+        None => (
+            req.site.unwrap_or_default(),
+            req.track.unwrap_or_default(),
+            req.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
+        ),
+        Some(id) => {
+            let doc = resolve_site(&s, id).await?;
+            given_by_site(id, "site", req.site.is_some())?;
+            given_by_site(id, "track", req.track.is_some())?;
+            given_by_site(id, "sample_rate_hz", req.sample_rate_hz.is_some())?;
+            (
+                doc.layout(),
+                doc.track(),
+                doc.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
+            )
+        }
+    };
     let spec = SimulationSpec {
         vehicle,
         axle_loads_n: req.axle_loads_n,
         wheel_loads_n: req.wheel_loads_n,
         speed_mps: req.speed_mps,
         profile: req.profile,
-        site: req.site.unwrap_or_default(),
-        track: req.track.unwrap_or_default(),
-        sample_rate_hz: req.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
+        site,
+        track,
+        sample_rate_hz,
         noise_n: req.noise_n.unwrap_or(0.0),
         noise_seed: req.noise_seed.unwrap_or(0),
     };
@@ -58,7 +78,11 @@ pub async fn create_simulation(
         pair_readings_n: passage.pair_readings_n.clone(),
         unsprung_mass_kg: Some(passage.unsprung_mass_kg.clone()),
     };
-    let stored = StoredSimulation { id, passage };
+    let stored = StoredSimulation {
+        id,
+        site_id: req.site_id,
+        passage,
+    };
     let (body, readings) = blocking(move || {
         (
             serde_json::to_string(&stored).map(|b| (stored.id, b)),

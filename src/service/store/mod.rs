@@ -125,6 +125,7 @@ pub enum Table {
     Vehicles,
     Simulations,
     Estimates,
+    Sites,
 }
 
 impl Table {
@@ -133,6 +134,7 @@ impl Table {
             Table::Vehicles => "vehicles",
             Table::Simulations => "simulations",
             Table::Estimates => "estimates",
+            Table::Sites => "sites",
         }
     }
 
@@ -142,6 +144,7 @@ impl Table {
             Table::Vehicles => ["name", "definition"],
             Table::Simulations => ["body", "readings"],
             Table::Estimates => ["calibration_id", "body"],
+            Table::Sites => ["name", "body"],
         }
     }
 }
@@ -157,6 +160,8 @@ pub enum Field {
     SimulationReadings,
     /// An estimate's response, verbatim.
     EstimateBody,
+    /// A site's response (its checked document plus `id`), verbatim.
+    SiteBody,
 }
 
 impl Field {
@@ -165,13 +170,14 @@ impl Field {
             Field::VehicleDefinition => Table::Vehicles,
             Field::SimulationBody | Field::SimulationReadings => Table::Simulations,
             Field::EstimateBody => Table::Estimates,
+            Field::SiteBody => Table::Sites,
         }
     }
 
     pub const fn column(self) -> &'static str {
         match self {
             Field::VehicleDefinition => "definition",
-            Field::SimulationBody | Field::EstimateBody => "body",
+            Field::SimulationBody | Field::EstimateBody | Field::SiteBody => "body",
             Field::SimulationReadings => "readings",
         }
     }
@@ -388,6 +394,29 @@ impl Store {
     pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
         self.list_texts(Field::EstimateBody, after, limit).await
     }
+
+    // --- sites ---------------------------------------------------------------------------------
+
+    pub async fn insert_site(
+        &self,
+        id: &str,
+        name: &str,
+        body: &str,
+        created_ms: i64,
+    ) -> StoreResult<()> {
+        self.insert_document(Table::Sites, id, [name, body], created_ms)
+            .await
+    }
+
+    /// A stored site's body (JSON: its document plus `id`).
+    pub async fn site_body(&self, id: &str) -> StoreResult<Option<String>> {
+        self.text(Field::SiteBody, id).await
+    }
+
+    /// Up to `limit` site bodies after position `after`, in the order they were posted.
+    pub async fn list_sites(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
+        self.list_texts(Field::SiteBody, after, limit).await
+    }
 }
 
 #[cfg(test)]
@@ -401,6 +430,7 @@ mod tests {
             Field::SimulationBody,
             Field::SimulationReadings,
             Field::EstimateBody,
+            Field::SiteBody,
         ];
         for f in fields {
             assert!(f.table().columns().contains(&f.column()), "{f:?}");
@@ -482,6 +512,20 @@ mod tests {
             .map(|r| r.body)
             .collect();
         assert_eq!(bodies, ["estimate one", "estimate two"]);
+
+        store.insert_site("site_a", "A", "site one", 8).await.unwrap();
+        store.insert_site("site_b", "B", "site two", 9).await.unwrap();
+        assert_eq!(
+            store.site_body("site_b").await.unwrap().as_deref(),
+            Some("site two")
+        );
+        assert_eq!(store.site_body("site_c").await.unwrap(), None);
+        let first = store.list_sites(0, 1).await.unwrap();
+        assert_eq!(first.len(), 1);
+        assert_eq!(first[0].body, "site one");
+        let rest = store.list_sites(first[0].seq, 10).await.unwrap();
+        let bodies: Vec<_> = rest.into_iter().map(|r| r.body).collect();
+        assert_eq!(bodies, ["site two"]);
         store.close().await;
     }
 }
