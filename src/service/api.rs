@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::model::InvalidInput;
 use crate::model::site::SiteInput;
 use crate::model::track::TrackInput;
 use crate::model::unevenness::ProfileInput;
@@ -12,7 +13,6 @@ use crate::model::unevenness::TrackClass as Class;
 use crate::model::vehicle::{Axle, Body, Suspension, Vehicle, VehicleDef};
 use crate::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec};
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
-use crate::model::InvalidInput;
 use crate::wim::simulation::Passage;
 use crate::wim::site::SiteDocument;
 

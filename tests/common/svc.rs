@@ -51,7 +51,6 @@ pub fn json_body(uri: &str, bytes: &[u8]) -> Value {
 
 /// A service on a fresh SQLite file in a temp dir, driven in-process, with real workers.
 pub struct Svc {
-
     pub router: Router,
     handle: Option<ServiceHandle>,
     _dir: tempfile::TempDir,
@@ -132,4 +131,3 @@ impl Svc {
         }
     }
 }
-

@@ -56,14 +56,19 @@ async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<Calibrat
 /// Refuses an estimate at a site with a calibration made for another track or layout: the
 /// calibration's statistics belong to the site it simulated (docs/model.md §7). A calibration
 /// that named the same site passes; one that spelled out the same track and layout does too.
-async fn check_calibration_site(s: &AppState, calibration_id: &str, site_id: &str) -> ApiResult<()> {
+async fn check_calibration_site(
+    s: &AppState,
+    calibration_id: &str,
+    site_id: &str,
+) -> ApiResult<()> {
     let doc = resolve_site(s, site_id).await?;
     let row = s
         .store
         .job(calibration_id)
         .await?
         .ok_or_else(|| ApiError::not_found("calibration", calibration_id))?;
-    let req: NormalizedCalibration = serde_json::from_str(&row.request).map_err(ApiError::internal)?;
+    let req: NormalizedCalibration =
+        serde_json::from_str(&row.request).map_err(ApiError::internal)?;
     if req.site_id.as_deref() == Some(site_id) {
         return Ok(());
     }
@@ -180,6 +185,9 @@ pub async fn list_estimates(State(s): State<AppState>, page: Page) -> ApiResult<
     let limit = page.limit as usize;
     let next_cursor = (rows.len() > limit).then(|| encode_cursor(rows[limit - 1].seq));
     // The stored bodies are spliced in verbatim: a list item is byte for byte what POST returned.
-    let body = super::spliced_list(rows.iter().take(limit).map(|r| r.body.as_str()), next_cursor);
+    let body = super::spliced_list(
+        rows.iter().take(limit).map(|r| r.body.as_str()),
+        next_cursor,
+    );
     Ok(json_text(StatusCode::OK, body, None))
 }

@@ -68,7 +68,10 @@ pub async fn list_sites(State(s): State<AppState>, page: Page) -> ApiResult<Resp
     let next_cursor = (rows.len() > limit).then(|| encode_cursor(rows[limit - 1].seq));
     Ok(json_text(
         StatusCode::OK,
-        super::spliced_list(rows.iter().take(limit).map(|r| r.body.as_str()), next_cursor),
+        super::spliced_list(
+            rows.iter().take(limit).map(|r| r.body.as_str()),
+            next_cursor,
+        ),
         None,
     ))
 }

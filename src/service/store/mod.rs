@@ -513,8 +513,14 @@ mod tests {
             .collect();
         assert_eq!(bodies, ["estimate one", "estimate two"]);
 
-        store.insert_site("site_a", "A", "site one", 8).await.unwrap();
-        store.insert_site("site_b", "B", "site two", 9).await.unwrap();
+        store
+            .insert_site("site_a", "A", "site one", 8)
+            .await
+            .unwrap();
+        store
+            .insert_site("site_b", "B", "site two", 9)
+            .await
+            .unwrap();
         assert_eq!(
             store.site_body("site_b").await.unwrap().as_deref(),
             Some("site two")
