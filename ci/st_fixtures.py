@@ -1,7 +1,7 @@
 """Create the stored resources schemathesis needs to get past 404s (ci/schemathesis.sh).
 
 Against BASE_URL (argv[1]): a succeeded calibration, a long calibration left queued or running
-(for DELETE), a stored simulation and an estimate. Prints `KEY=value` lines for the shell.
+(for DELETE), a stored simulation, an estimate and a site. Prints `KEY=value` lines for the shell.
 Plain urllib on purpose: this is set-up, not a test of the document (ci/client_roundtrip.py is).
 """
 
@@ -45,7 +45,11 @@ def main():
     print(f"ST_CAL_ID={cal['id']}")
     print(f"ST_CAL_LONG_ID={long_job['id']}")
     print(f"ST_SIM_ID={sim['id']}")
+    _, site = call("POST", "/v1/sites",
+                   {"name": "ci site", "track_class": 7,
+                    "layout": {"start_m": 25, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25}})
     print(f"ST_EST_ID={est['id']}")
+    print(f"ST_SITE_ID={site['id']}")
 
 
 if __name__ == "__main__":
