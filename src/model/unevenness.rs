@@ -225,9 +225,16 @@ impl Spectrum {
 
     /// The FRA spectrum of `class` on the midpoint grid of the 1–30 m band.
     pub fn of_class(class: TrackClass) -> Self {
+        Self::of_class_in_band(class, (MIN_WAVELENGTH_M, MAX_WAVELENGTH_M))
+    }
+
+    /// The FRA spectrum of `class` on a midpoint grid of the wavelength band `(shortest,
+    /// longest)` (m), spaced as near [`HARMONIC_SPACING_RAD_M`] as whole harmonics allow (at least
+    /// one).
+    pub fn of_class_in_band(class: TrackClass, band: (f64, f64)) -> Self {
         let a = class.a();
-        let (k_min, k_max) = (2.0 * PI / MAX_WAVELENGTH_M, 2.0 * PI / MIN_WAVELENGTH_M);
-        let n = ((k_max - k_min) / HARMONIC_SPACING_RAD_M).round() as usize;
+        let (k_min, k_max) = (2.0 * PI / band.1, 2.0 * PI / band.0);
+        let n = (((k_max - k_min) / HARMONIC_SPACING_RAD_M).round() as usize).max(1);
         let dk = (k_max - k_min) / n as f64;
         let wavenumbers: Vec<f64> = (0..n).map(|i| k_min + (i as f64 + 0.5) * dk).collect();
         let amplitudes = wavenumbers
@@ -350,78 +357,18 @@ impl Profile {
         start: f64,
         band: (f64, f64),
     ) -> Result<Self, InvalidInput> {
-        let spacing = require_positive("profile.spacing_m", spacing)?;
-        require_finite("profile.start_m", start)?;
-        let n = samples.len();
-        if !(16..=1_000_000).contains(&n) {
-            return Err(InvalidInput::new(
-                "profile.unevenness_m",
-                "must hold 16 to 1,000,000 samples",
-            ));
-        }
-        for (i, &r) in samples.iter().enumerate() {
-            if !r.is_finite() || r.abs() > 0.5 {
-                return Err(InvalidInput::new(
-                    format!("profile.unevenness_m[{i}]"),
-                    "must be a finite number of at most 0.5 m",
-                ));
-            }
-        }
-        let (lmin, lmax) = band;
-        require_positive("profile.min_wavelength_m", lmin)?;
-        require_positive("profile.max_wavelength_m", lmax)?;
-        if lmin >= lmax {
-            return Err(InvalidInput::new(
-                "profile.min_wavelength_m",
-                "must be below max_wavelength_m",
-            ));
-        }
-        // Least-squares line through the samples, removed.
-        let nf = n as f64;
-        let xm = (nf - 1.0) / 2.0;
-        let ym = samples.iter().sum::<f64>() / nf;
-        let sxy: f64 = samples
+        let grid = MeasuredGrid::new(spacing, samples, start, band)?;
+        let harmonics: Vec<Harmonic> = grid
+            .wavenumbers
             .iter()
-            .enumerate()
-            .map(|(i, &y)| (i as f64 - xm) * (y - ym))
-            .sum();
-        let sxx: f64 = (0..n).map(|i| (i as f64 - xm).powi(2)).sum();
-        let slope = sxy / sxx;
-        let mut buf: Vec<C> = samples
-            .iter()
-            .enumerate()
-            .map(|(i, &y)| C::new(y - ym - slope * (i as f64 - xm), 0.0))
-            .collect();
-        FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-        let period = nf * spacing;
-        let mut harmonics = Vec::new();
-        for (j, c) in buf.iter().enumerate().take(n.div_ceil(2)).skip(1) {
-            let k = 2.0 * PI * j as f64 / period;
-            let lambda = 2.0 * PI / k;
-            if lambda < lmin || lambda > lmax || lambda < 2.0 * spacing {
-                continue;
-            }
-            // r(x) = Σ (2|c|/n) cos(k (x − start) + arg c).
-            let amp = 2.0 * c.norm() / nf;
-            if amp == 0.0 {
-                continue;
-            }
-            harmonics.push(Harmonic {
+            .zip(&grid.phasors)
+            .filter(|(_, c)| c.norm() != 0.0)
+            .map(|(&k, c)| Harmonic {
                 wavenumber_rad_m: k,
-                amplitude_m: amp,
-                phase_rad: c.arg() - k * start,
-            });
-        }
-        if harmonics.len() > MAX_HARMONICS {
-            return Err(InvalidInput::new(
-                "profile.unevenness_m",
-                format!(
-                    "has {} harmonics in the wavelength band (at most {MAX_HARMONICS}): give the \
-                     stretch around the site only (about 2 km at most for the 1–30 m band)",
-                    harmonics.len()
-                ),
-            ));
-        }
+                amplitude_m: c.norm(),
+                phase_rad: c.arg(),
+            })
+            .collect();
         if harmonics.is_empty() {
             return Err(InvalidInput::new(
                 "profile.unevenness_m",
@@ -472,6 +419,223 @@ impl Profile {
             .iter()
             .map(|h| h.wavenumber_rad_m)
             .fold(0.0, f64::max)
+    }
+}
+
+/// A measured record as one period of a Fourier series: every harmonic of its grid
+/// kⱼ = 2π j / (n Δx) inside the wavelength band (zero amplitudes kept, so the grid depends on the
+/// record's length and spacing only), as complex amplitudes in absolute track coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasuredGrid {
+    pub wavenumbers: Vec<f64>,
+    pub phasors: Vec<C>,
+    /// Δk = 2π / (n Δx) (rad/m).
+    pub spacing_rad_m: f64,
+    /// The record's sample count n.
+    pub samples: usize,
+}
+
+impl MeasuredGrid {
+    /// The record's mean and least-squares line are removed, then the harmonics with
+    /// wavelengths in `band` (and at least two samples long) are kept.
+    pub fn new(
+        spacing: f64,
+        samples: &[f64],
+        start: f64,
+        band: (f64, f64),
+    ) -> Result<Self, InvalidInput> {
+        let spacing = require_positive("profile.spacing_m", spacing)?;
+        require_finite("profile.start_m", start)?;
+        let n = samples.len();
+        if !(16..=1_000_000).contains(&n) {
+            return Err(InvalidInput::new(
+                "profile.unevenness_m",
+                "must hold 16 to 1,000,000 samples",
+            ));
+        }
+        for (i, &r) in samples.iter().enumerate() {
+            if !r.is_finite() || r.abs() > 0.5 {
+                return Err(InvalidInput::new(
+                    format!("profile.unevenness_m[{i}]"),
+                    "must be a finite number of at most 0.5 m",
+                ));
+            }
+        }
+        let (lmin, lmax) = band;
+        require_positive("profile.min_wavelength_m", lmin)?;
+        require_positive("profile.max_wavelength_m", lmax)?;
+        if lmin >= lmax {
+            return Err(InvalidInput::new(
+                "profile.min_wavelength_m",
+                "must be below max_wavelength_m",
+            ));
+        }
+        // Least-squares line through the samples, removed.
+        let nf = n as f64;
+        let xm = (nf - 1.0) / 2.0;
+        let ym = samples.iter().sum::<f64>() / nf;
+        let sxy: f64 = samples
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| (i as f64 - xm) * (y - ym))
+            .sum();
+        let sxx: f64 = (0..n).map(|i| (i as f64 - xm).powi(2)).sum();
+        let slope = sxy / sxx;
+        let mut buf: Vec<C> = samples
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| C::new(y - ym - slope * (i as f64 - xm), 0.0))
+            .collect();
+        FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+        let period = nf * spacing;
+        let (mut wavenumbers, mut phasors) = (Vec::new(), Vec::new());
+        for (j, c) in buf.iter().enumerate().take(n.div_ceil(2)).skip(1) {
+            let k = 2.0 * PI * j as f64 / period;
+            let lambda = 2.0 * PI / k;
+            if lambda < lmin || lambda > lmax || lambda < 2.0 * spacing {
+                continue;
+            }
+            // r(x) = Σ (2|c|/n) cos(k (x − start) + arg c).
+            wavenumbers.push(k);
+            phasors.push(C::from_polar(2.0 * c.norm() / nf, c.arg() - k * start));
+        }
+        if wavenumbers.len() > MAX_HARMONICS {
+            return Err(InvalidInput::new(
+                "profile.unevenness_m",
+                format!(
+                    "has {} harmonics in the wavelength band (at most {MAX_HARMONICS}): give the \
+                     stretch around the site only (about 2 km at most for the 1–30 m band)",
+                    wavenumbers.len()
+                ),
+            ));
+        }
+        Ok(Self {
+            wavenumbers,
+            phasors,
+            spacing_rad_m: 2.0 * PI / period,
+            samples: n,
+        })
+    }
+}
+
+/// One-sided PSD (m²/(rad/m)) of white measurement error of standard deviation `std_m` per sample
+/// at `spacing_m`: σ² spread evenly over 0..π/Δx, S_e = σ² Δx / π (docs/model.md §8).
+pub fn white_error_psd(std_m: f64, spacing_m: f64) -> f64 {
+    std_m * std_m * spacing_m / PI
+}
+
+/// A measured profile with the uncertainty of its measurement (docs/model.md §8): draw i is the
+/// measured harmonics plus random-phase harmonics of the measurement error on the record's own
+/// grid (flat PSD, [`white_error_psd`]) plus random-phase harmonics of the track class over the
+/// wavelengths the recording car does not resolve (1 m up to its shortest resolved wavelength).
+/// The wavenumbers are fixed, so a passage's receptances are computed once for all draws.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncertainProfile {
+    /// The measured profile's complex amplitudes on `random`'s wavenumbers (0 in the unresolved
+    /// band).
+    pub measured: Vec<C>,
+    /// The random part: the error's amplitudes √(2 S_e Δk) = 2σ/√n on the record's grid, then the
+    /// class's √(2 S Δk) on the midpoint grid of the unresolved band.
+    pub random: Spectrum,
+    /// How many of the harmonics are the record's grid (the rest are the unresolved band).
+    pub resolved: usize,
+    /// The shortest wavelength the draws take from the record (m): the recording car's, or two
+    /// samples if longer.
+    pub resolved_min_wavelength_m: f64,
+}
+
+impl UncertainProfile {
+    /// `samples` `spacing` apart from `start` with per-sample error `std_error`, resolved down to
+    /// `min_wavelength`; `class` gives the unresolved band (needed when that band is not empty,
+    /// the error naming `track_class`).
+    pub fn new(
+        spacing: f64,
+        samples: &[f64],
+        start: f64,
+        std_error: f64,
+        min_wavelength: f64,
+        class: Option<TrackClass>,
+    ) -> Result<Self, InvalidInput> {
+        let std_error = require_finite("profile.std_error_m", std_error)?;
+        if std_error < 0.0 || std_error > 0.1 {
+            return Err(InvalidInput::new(
+                "profile.std_error_m",
+                "must be 0 to 0.1 m",
+            ));
+        }
+        let grid = MeasuredGrid::new(spacing, samples, start, (min_wavelength, MAX_WAVELENGTH_M))?;
+        if grid.wavenumbers.is_empty() {
+            return Err(InvalidInput::new(
+                "profile.unevenness_m",
+                "holds no harmonic inside the wavelength band: the profile is too short or too coarse",
+            ));
+        }
+        let resolved_min = min_wavelength.max(2.0 * spacing);
+        let a_error = (2.0 * white_error_psd(std_error, spacing) * grid.spacing_rad_m).sqrt();
+        let mut wavenumbers = grid.wavenumbers.clone();
+        let mut amplitudes = vec![a_error; wavenumbers.len()];
+        let mut measured = grid.phasors.clone();
+        let resolved = wavenumbers.len();
+        if resolved_min > MIN_WAVELENGTH_M {
+            let class = class.ok_or_else(|| {
+                InvalidInput::new(
+                    "track_class",
+                    format!(
+                        "is needed for the wavelengths of {MIN_WAVELENGTH_M} to {resolved_min} m \
+                         the measured profile does not resolve: give the site's track class"
+                    ),
+                )
+            })?;
+            let band = Spectrum::of_class_in_band(class, (MIN_WAVELENGTH_M, resolved_min));
+            measured.extend(std::iter::repeat_n(
+                C::new(0.0, 0.0),
+                band.wavenumbers.len(),
+            ));
+            wavenumbers.extend(band.wavenumbers);
+            amplitudes.extend(band.amplitudes);
+        }
+        Ok(Self {
+            measured,
+            random: Spectrum {
+                wavenumbers,
+                amplitudes,
+            },
+            resolved,
+            resolved_min_wavelength_m: resolved_min,
+        })
+    }
+
+    pub fn wavenumbers(&self) -> &[f64] {
+        &self.random.wavenumbers
+    }
+
+    /// The complex amplitudes of draw `stream` of `seed`: measured + random (one ChaCha8 stream
+    /// for the error's phases, then the unresolved band's).
+    pub fn phasors(&self, seed: u64, stream: u64) -> Vec<C> {
+        self.random
+            .profile(seed, stream)
+            .phasors()
+            .iter()
+            .zip(&self.measured)
+            .map(|(r, m)| r + m)
+            .collect()
+    }
+
+    /// Draw `stream` of `seed` as a profile (its harmonics on [`Self::wavenumbers`]).
+    pub fn profile(&self, seed: u64, stream: u64) -> Profile {
+        Profile {
+            harmonics: self
+                .random
+                .wavenumbers
+                .iter()
+                .zip(self.phasors(seed, stream))
+                .map(|(&k, c)| Harmonic {
+                    wavenumber_rad_m: k,
+                    amplitude_m: c.norm(),
+                    phase_rad: c.arg(),
+                })
+                .collect(),
+        }
     }
 }
 

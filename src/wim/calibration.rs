@@ -18,8 +18,11 @@ use crate::model::InvalidInput;
 use crate::model::interaction::PassageSetup;
 use crate::model::site::{ReadingModel, Site, SiteInput};
 use crate::model::track::{Track, TrackInput};
-use crate::model::unevenness::{GENERATOR, Spectrum, TrackClass};
+use crate::model::unevenness::{GENERATOR, Spectrum, TrackClass, UncertainProfile};
 use crate::model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, Vehicle};
+use num_complex::Complex64 as C;
+
+use super::site::{MeasuredProfile, SiteDocument};
 
 /// The largest calibration accepted.
 pub const MAX_PROFILES: u32 = 10_000;
@@ -119,19 +122,116 @@ pub struct Calibration {
     pub warnings: Vec<String>,
 }
 
+/// Draw i of a site calibration uses stream `SITE_STREAM_OFFSET + i`, so it never shares phases
+/// with a class calibration's profiles (streams below `MAX_PROFILES`) or a coverage study's
+/// trials and loads (`wim::coverage`, from 2⁴⁰).
+pub const SITE_STREAM_OFFSET: u64 = 1 << 42;
+
+/// Where a calibration's profiles come from (docs/model.md §8 "One site has one profile").
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+#[value(rename_all = "kebab-case")]
+pub enum ProfileSourceKind {
+    /// Whole synthetic profiles of the track class: the spread over sites (docs/model.md §7.2).
+    Class,
+    /// The site's measured profile plus draws of its measurement error and of the wavelengths the
+    /// recording car does not resolve: the spread at this site.
+    Measured,
+}
+
+impl ProfileSourceKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Class => "class",
+            Self::Measured => "measured",
+        }
+    }
+}
+
+/// The profiles of a calibration: synthetic ones of the spec's class, or a site's measured one.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProfileSource {
+    Class,
+    Measured {
+        profile: MeasuredProfile,
+        /// The site's track class: the unresolved band's PSD, and must be the spec's if given.
+        track_class: Option<TrackClass>,
+    },
+}
+
+impl ProfileSource {
+    /// The source `kind` asks for at `site`; omitted: `measured` when the site has a measured
+    /// profile, else `class`. `measured` at a site without one is refused naming `field`.
+    pub fn of_site(
+        field: &str,
+        kind: Option<ProfileSourceKind>,
+        site: &SiteDocument,
+    ) -> Result<Self, InvalidInput> {
+        let kind = kind.unwrap_or(if site.measured_profile.is_some() {
+            ProfileSourceKind::Measured
+        } else {
+            ProfileSourceKind::Class
+        });
+        match (kind, &site.measured_profile) {
+            (ProfileSourceKind::Class, _) => Ok(Self::Class),
+            (ProfileSourceKind::Measured, Some(m)) => Ok(Self::Measured {
+                profile: m.clone(),
+                track_class: site.track_class,
+            }),
+            (ProfileSourceKind::Measured, None) => Err(InvalidInput::new(
+                field,
+                format!(
+                    "is `measured` but the site {:?} has no measured_profile",
+                    site.name
+                ),
+            )),
+        }
+    }
+
+    pub fn kind(&self) -> ProfileSourceKind {
+        match self {
+            Self::Class => ProfileSourceKind::Class,
+            Self::Measured { .. } => ProfileSourceKind::Measured,
+        }
+    }
+}
+
+/// A site calibration's record must reach this far beyond the gauge pairs on either side
+/// (docs/model.md §8), or the calibration warns: beyond the record the draws repeat it.
+pub const MEASURED_MARGIN_M: f64 = 30.0;
+
 /// The wavenumbers, amplitudes and receptances of a calibration, shared by all its profiles.
 pub struct CalibrationModel {
+    /// The random part of every profile: a class's spectrum (class source), or the measurement
+    /// error's and the unresolved band's (measured source). The set-up is on its wavenumbers.
     pub spectrum: Spectrum,
     pub setup: PassageSetup,
     pub readings: ReadingModel,
     pub vehicle: LoadedVehicle,
     pub track: Track,
     pub site: Site,
+    /// The fixed part of every profile (a site's measured harmonics) and the streams' offset.
+    fixed: Option<Vec<C>>,
+    stream_offset: u64,
+    warnings: Vec<String>,
 }
 
 impl CalibrationModel {
-    /// Builds the calibration vehicle's passage set-up (the expensive, phase-free part).
+    /// Builds the calibration vehicle's passage set-up (the expensive, phase-free part) for
+    /// profiles of the spec's class.
     pub fn new(spec: &CalibrationSpec) -> Result<Self, InvalidInput> {
+        Self::with_source(spec, &ProfileSource::Class)
+    }
+
+    /// The same for profiles from `source`. A measured source's set-up is on the record's own
+    /// grid (every harmonic of the resolved band) and the unresolved band's midpoint grid: built
+    /// once, then each draw is still one multiply–add per harmonic and reading.
+    pub fn with_source(
+        spec: &CalibrationSpec,
+        source: &ProfileSource,
+    ) -> Result<Self, InvalidInput> {
         validate(spec)?;
         let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
         let site = Site::from_input(&spec.site)?;
@@ -143,7 +243,28 @@ impl CalibrationModel {
                 LoadedVehicle::with_loads(spec.vehicle.clone(), spec.axle_loads_n.as_deref(), None)?
             }
         };
-        let spectrum = Spectrum::of_class(spec.track_class);
+        let mut warnings = Vec::new();
+        let (spectrum, fixed, stream_offset) = match source {
+            ProfileSource::Class => (Spectrum::of_class(spec.track_class), None, 0),
+            ProfileSource::Measured {
+                profile,
+                track_class,
+            } => {
+                if let Some(c) = track_class
+                    && *c != spec.track_class
+                {
+                    return Err(InvalidInput::new(
+                        "track_class",
+                        format!("is {} but the site's track class is {c}", spec.track_class),
+                    ));
+                }
+                check_record_covers_site(profile, &site, &mut warnings)?;
+                let UncertainProfile {
+                    measured, random, ..
+                } = profile.uncertain(*track_class)?;
+                (random, Some(measured), SITE_STREAM_OFFSET)
+            }
+        };
         let setup = PassageSetup::new(
             &track,
             &vehicle,
@@ -160,14 +281,57 @@ impl CalibrationModel {
             vehicle,
             track,
             site,
+            fixed,
+            stream_offset,
+            warnings,
         })
+    }
+
+    /// The complex amplitudes of profile `index` of `seed` on the set-up's wavenumbers.
+    pub fn phasors(&self, seed: u64, index: u64) -> Vec<C> {
+        let mut c = self
+            .spectrum
+            .profile(seed, self.stream_offset + index)
+            .phasors();
+        if let Some(fixed) = &self.fixed {
+            for (c, m) in c.iter_mut().zip(fixed) {
+                *c += m;
+            }
+        }
+        c
     }
 
     /// P_dyn per axle of the calibration vehicle on profile `index` of `seed`.
     pub fn p_dyn(&self, seed: u64, index: u64) -> Vec<f64> {
-        let profile = self.spectrum.profile(seed, index);
-        self.readings.p_dyn(&profile.phasors())
+        self.readings.p_dyn(&self.phasors(seed, index))
     }
+}
+
+/// A site calibration over a record that does not reach the gauge pairs would be a calibration of
+/// the record's periodic repetition: refused. Less than [`MEASURED_MARGIN_M`] either side: warned.
+fn check_record_covers_site(
+    m: &MeasuredProfile,
+    site: &Site,
+    warnings: &mut Vec<String>,
+) -> Result<(), InvalidInput> {
+    let (lo, hi) = (m.start_m, m.end_m());
+    if !(lo <= site.start_m && site.end_m <= hi) {
+        return Err(InvalidInput::new(
+            "measured_profile.start_m",
+            format!(
+                "the record covers x = {lo:.2} to {hi:.2} m, not the site's gauge pairs at {:.2} to {:.2} m",
+                site.start_m, site.end_m
+            ),
+        ));
+    }
+    let margin = (site.start_m - lo).min(hi - site.end_m);
+    if margin < MEASURED_MARGIN_M {
+        warnings.push(format!(
+            "the measured profile reaches only {margin:.1} m beyond the gauge pairs (fewer than \
+             {MEASURED_MARGIN_M} m): beyond its ends the site calibration repeats the record"
+        ));
+    }
+    Ok(())
 }
 
 fn validate(spec: &CalibrationSpec) -> Result<(), InvalidInput> {
@@ -187,10 +351,20 @@ pub fn check_profiles(field: &str, profiles: u32) -> Result<(), InvalidInput> {
     }
 }
 
-/// Runs a calibration. `progress(done, total)` is called as profiles finish (total = profiles);
-/// returning `false` cancels at the next profile.
+/// Runs a calibration on profiles of the spec's class. `progress(done, total)` is called as
+/// profiles finish (total = profiles); returning `false` cancels at the next profile.
 pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calibration, WimError> {
-    let model = CalibrationModel::new(spec)?;
+    calibrate_with_profiles(spec, &ProfileSource::Class, progress)
+}
+
+/// Runs a calibration on profiles from `source` (docs/model.md §8): profile i of a measured
+/// source is the site's measured profile plus draw i of its error and unresolved band.
+pub fn calibrate_with_profiles(
+    spec: &CalibrationSpec,
+    source: &ProfileSource,
+    progress: Progress<'_>,
+) -> Result<Calibration, WimError> {
+    let model = CalibrationModel::with_source(spec, source)?;
     let n = spec.profiles as usize;
     let done = AtomicUsize::new(0);
     let cancelled = AtomicBool::new(false);
@@ -242,6 +416,7 @@ pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calib
         critical_speed_mps: model.track.critical_speed(),
         warnings: {
             let mut w = model.setup.warnings.clone();
+            w.extend(model.warnings.iter().cloned());
             if n < 2 {
                 w.push("one profile: Std is undefined and reported as 0; the coherent estimator refuses an interval from it (t with 0 degrees of freedom)".into());
             }

@@ -9,7 +9,9 @@ use utoipa::ToSchema;
 
 use crate::model::site::{Site, SiteInput, check_sample_rate};
 use crate::model::track::{Track, TrackInput};
-use crate::model::unevenness::{MAX_WAVELENGTH_M, MIN_WAVELENGTH_M, Profile, TrackClass};
+use crate::model::unevenness::{
+    MAX_WAVELENGTH_M, MIN_WAVELENGTH_M, Profile, TrackClass, UncertainProfile,
+};
 use crate::model::{InvalidInput, require_non_negative};
 
 /// The longest site name.
@@ -66,6 +68,28 @@ impl MeasuredProfile {
             (lo, MAX_WAVELENGTH_M),
         )
         .map_err(|e| rename_profile_field(e, "measured_profile"))
+    }
+
+    /// The measured profile with its uncertainty, what a site calibration draws from
+    /// (docs/model.md §8): `class` (the site's track class) gives the wavelengths below the
+    /// resolved band; without it a profile not resolved down to 1 m is refused naming
+    /// `track_class`.
+    pub fn uncertain(&self, class: Option<TrackClass>) -> Result<UncertainProfile, InvalidInput> {
+        self.profile()?;
+        UncertainProfile::new(
+            self.spacing_m,
+            &self.unevenness_m,
+            self.start_m,
+            self.std_error_m,
+            self.min_wavelength(),
+            class,
+        )
+        .map_err(|e| rename_profile_field(e, "measured_profile"))
+    }
+
+    /// Position of the last sample along the line (m).
+    pub fn end_m(&self) -> f64 {
+        self.start_m + self.spacing_m * self.unevenness_m.len().saturating_sub(1) as f64
     }
 }
 
