@@ -557,7 +557,7 @@ impl UncertainProfile {
         class: Option<TrackClass>,
     ) -> Result<Self, InvalidInput> {
         let std_error = require_finite("profile.std_error_m", std_error)?;
-        if std_error < 0.0 || std_error > 0.1 {
+        if !(0.0..=0.1).contains(&std_error) {
             return Err(InvalidInput::new(
                 "profile.std_error_m",
                 "must be 0 to 0.1 m",

@@ -198,9 +198,12 @@ impl ProfileSource {
     }
 }
 
-/// A site calibration's record must reach this far beyond the gauge pairs on either side
-/// (docs/model.md §8), or the calibration warns: beyond the record the draws repeat it.
-pub const MEASURED_MARGIN_M: f64 = 30.0;
+/// A site calibration's record should reach this far beyond the gauge pairs on either side, or the
+/// calibration warns: beyond the record the draws repeat it, and a lightly damped vehicle
+/// remembers the long wavelengths of hundreds of metres (measured: the wagon at 20 m/s on class 7
+/// keeps an RMS bias of 3.6 kN over ±40 m records, 0.5 kN over ±200 m, 38 N over ±500 m;
+/// docs/validation.md "Site calibration").
+pub const MEASURED_MARGIN_M: f64 = 500.0;
 
 /// The wavenumbers, amplitudes and receptances of a calibration, shared by all its profiles.
 pub struct CalibrationModel {
