@@ -387,6 +387,7 @@ fn raw_signals_must_match_every_axle_spacing_within_5_cm() {
     // A calibration stored before axle positions were recorded: the axle count only, said so.
     let old = Calibration {
         axle_positions_m: None,
+        profile_source: Default::default(),
         ..cal.clone()
     };
     let e = estimate(&old, &raw(&far), Default::default()).unwrap();

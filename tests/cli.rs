@@ -660,7 +660,7 @@ fn help_alone_is_enough_to_use_every_subcommand() {
     };
     assert!(line("simulate", "--speed").contains("(m/s)"));
     assert!(line("simulate", "--sample-rate-hz").contains("(Hz)"));
-    assert!(line("simulate", "--sample-rate-hz").contains("[default: 5000]"));
+    assert!(line("simulate", "--sample-rate-hz").contains("else 5000]"));
     assert!(line("calibrate", "--profiles").contains("[default: 50]"));
     assert!(line("calibrate", "--method").contains("[default: vehicle]"));
     assert!(line("calibrate", "--speeds").contains("(m/s)"));
@@ -736,5 +736,198 @@ fn library_enums_are_parsed_by_their_own_names() {
             "b",
         ]),
         "calibration",
+    );
+}
+
+#[test]
+fn a_site_document_gives_the_layout_class_track_and_logger_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let site = dir.path().join("site.json");
+    std::fs::write(
+        &site,
+        r#"{"name": "km 12", "track_class": 6, "layout": {"pairs": 4, "start_m": 30.0},
+            "sample_rate_hz": 2000.0}"#,
+    )
+    .unwrap();
+    let site = site.to_str().unwrap();
+    // The same passage with the fields spelled out is the truth the site document must give.
+    let by_site = json(&railwim(&[
+        "simulate",
+        "--vehicle",
+        "moving-mass",
+        "--speed",
+        "20",
+        "--site",
+        site,
+    ]));
+    let layout = dir.path().join("layout.json");
+    std::fs::write(&layout, r#"{"pairs": 4, "start_m": 30.0}"#).unwrap();
+    let spelled = json(&railwim(&[
+        "simulate",
+        "--vehicle",
+        "moving-mass",
+        "--speed",
+        "20",
+        "--class",
+        "6",
+        "--sample-rate-hz",
+        "2000",
+        "--site",
+        layout.to_str().unwrap(),
+    ]));
+    assert_eq!(by_site["signals"]["sample_rate_hz"], 2000.0);
+    assert_eq!(
+        by_site["signals"]["pairs"].as_array().map(Vec::len),
+        Some(4)
+    );
+    assert_eq!(by_site["p_dyn_n"], spelled["p_dyn_n"]);
+    // …and differs from the default layout, so the comparison can fail.
+    let default = json(&railwim(&[
+        "simulate",
+        "--vehicle",
+        "moving-mass",
+        "--speed",
+        "20",
+        "--class",
+        "6",
+    ]));
+    assert_ne!(by_site["p_dyn_n"], default["p_dyn_n"]);
+
+    let cal = json(&railwim(&[
+        "calibrate",
+        "--vehicle",
+        "moving-mass",
+        "--speed",
+        "20",
+        "--profiles",
+        "3",
+        "--site",
+        site,
+    ]));
+    assert_eq!(cal["track_class"], 6);
+    // A field the site gives may not be given again: refused, naming it, rather than one winning.
+    fails_with(
+        &railwim(&[
+            "simulate",
+            "--vehicle",
+            "moving-mass",
+            "--speed",
+            "20",
+            "--class",
+            "6",
+            "--site",
+            site,
+        ]),
+        "track_class: given by both --class and the --site document",
+    );
+    fails_with(
+        &railwim(&[
+            "simulate",
+            "--vehicle",
+            "moving-mass",
+            "--speed",
+            "20",
+            "--sample-rate-hz",
+            "5000",
+            "--site",
+            site,
+        ]),
+        "sample_rate_hz: given by both",
+    );
+    std::fs::write(
+        dir.path().join("bad.json"),
+        r#"{"name": "km 12", "layout": {"pairs": 0}}"#,
+    )
+    .unwrap();
+    fails_with(
+        &railwim(&[
+            "calibrate",
+            "--vehicle",
+            "moving-mass",
+            "--speed",
+            "20",
+            "--class",
+            "7",
+            "--site",
+            dir.path().join("bad.json").to_str().unwrap(),
+        ]),
+        "site.layout.pairs",
+    );
+    fails_with(
+        &railwim(&["calibrate", "--vehicle", "moving-mass", "--speed", "20"]),
+        "track_class: give --class",
+    );
+}
+
+#[test]
+fn a_site_document_with_a_measured_profile_calibrates_on_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // The "measured" record: a class-7 profile over 1.1 km, the site in its middle.
+    let record = json(&railwim(&[
+        "profile",
+        "--class",
+        "7",
+        "--seed",
+        "3",
+        "--length-m",
+        "1100",
+        "--spacing-m",
+        "0.25",
+    ]));
+    let site = |std_error_m: f64| {
+        serde_json::json!({
+            "name": "km 12", "track_class": 7, "layout": {"start_m": 548.0},
+            "measured_profile": {"spacing_m": 0.25, "unevenness_m": record["unevenness_m"],
+                                 "std_error_m": std_error_m}
+        })
+    };
+    let path = dir.path().join("site.json");
+    std::fs::write(&path, site(1e-5).to_string()).unwrap();
+    let path = path.to_str().unwrap();
+    let args = |extra: &[&'static str]| {
+        let mut a = vec![
+            "calibrate",
+            "--vehicle",
+            "moving-mass",
+            "--speed",
+            "20",
+            "--profiles",
+            "20",
+        ];
+        a.extend_from_slice(extra);
+        a
+    };
+    let mut measured = args(&["--site"]);
+    measured.push(path);
+    let measured = json(&railwim(&measured));
+    assert_eq!(
+        measured["profile_source"], "measured",
+        "the default with a measured profile"
+    );
+    let mut class = args(&["--profile-source", "class", "--site"]);
+    class.push(path);
+    let class = json(&railwim(&class));
+    assert_eq!(class["profile_source"], "class");
+    // The site's own rail leaves only its measurement's uncertainty: far narrower than the spread
+    // over class-7 sites.
+    let std = |c: &Value| c["std_n"][0].as_f64().unwrap();
+    assert!(
+        std(&measured) < 0.5 * std(&class),
+        "{} vs {}",
+        std(&measured),
+        std(&class)
+    );
+
+    fails_with(
+        &railwim(&args(&["--class", "7", "--profile-source", "measured"])),
+        "profile_source: `measured` needs a --site document",
+    );
+    let exact = dir.path().join("exact.json");
+    std::fs::write(&exact, site(0.0).to_string()).unwrap();
+    let mut a = args(&["--site"]);
+    a.push(exact.to_str().unwrap());
+    fails_with(
+        &railwim(&a),
+        "measured_profile.std_error_m: must be greater than 0",
     );
 }

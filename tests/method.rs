@@ -56,6 +56,7 @@ fn paper_calibration() -> Calibration {
         critical_speed_mps: 161.4,
         warnings: vec![],
         axle_positions_m: None,
+        profile_source: Default::default(),
     }
 }
 

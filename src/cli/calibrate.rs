@@ -1,9 +1,13 @@
 //! `railwim calibrate`: phase 2 of the method, the Monte Carlo calibration (docs/model.md §7).
 
 use railwim::model::unevenness::TrackClass;
-use railwim::wim::band::calibrate_band;
-use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, calibrate};
+use railwim::wim::band::calibrate_band_with;
+use railwim::wim::calibration::{
+    CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, ProfileSource, ProfileSourceKind,
+    calibrate_with_profiles,
+};
 use railwim::wim::no_progress;
+use railwim::wim::site::SiteDocument;
 
 use super::{Failure, SetupArgs, print, track_class, vehicle};
 
@@ -14,9 +18,9 @@ pub struct CalibrationArgs {
     /// file, or - for stdin
     #[arg(long, value_name = "NAME|FILE")]
     vehicle: String,
-    /// FRA track class of the synthetic profiles, 1 (worst) to 8 (smooth)
+    /// FRA track class, 1 (worst) to 8 (smooth) [default: the --site document's]
     #[arg(long, value_parser = track_class, allow_hyphen_values = true)]
-    class: TrackClass,
+    class: Option<TrackClass>,
     /// Speed of the passages (m/s); must be below the track's critical speed
     #[arg(long, value_name = "MPS", allow_hyphen_values = true)]
     speed: Option<f64>,
@@ -36,26 +40,29 @@ impl CalibrationArgs {
         let speed_mps = self
             .speed
             .ok_or_else(|| Failure("speed: give --speed MPS".into()))?;
-        self.spec_at(method, speed_mps)
+        Ok(self.spec_at(method, speed_mps)?.0)
     }
 
-    /// The request with the speed given apart (a band's speeds replace it).
+    /// The request with the speed given apart (a band's speeds replace it), and the site
+    /// document if `--site` holds one.
     fn spec_at(
         self,
         method: CalibrationMethod,
         speed_mps: f64,
-    ) -> Result<CalibrationSpec, Failure> {
-        Ok(CalibrationSpec {
+    ) -> Result<(CalibrationSpec, Option<SiteDocument>), Failure> {
+        let setup = self.setup.resolve()?;
+        let spec = CalibrationSpec {
             vehicle: vehicle(&self.vehicle)?,
-            site: self.setup.site()?,
-            track: self.setup.track()?,
-            axle_loads_n: self.setup.axle_loads_n,
-            track_class: self.class,
+            track_class: setup.track_class(self.class)?,
+            site: setup.site,
+            track: setup.track,
+            axle_loads_n: setup.axle_loads_n,
             speed_mps,
             profiles: self.profiles,
             seed: self.seed,
             method,
-        })
+        };
+        Ok((spec, setup.document))
     }
 }
 
@@ -64,8 +71,10 @@ impl CalibrationArgs {
 pub struct Args {
     #[command(flatten)]
     calibration: CalibrationArgs,
-    /// A speed band instead of --speed: 1 to 64 strictly increasing speeds (m/s), comma-separated,
-    /// e.g. 10,15,20,25; one calibration per speed on the same profiles
+    /// A speed band instead of --speed: 1 to 64 increasing speeds (m/s), e.g. 10,15,20
+    ///
+    /// One calibration per speed on the same profiles; an estimate inside the band interpolates
+    /// between the neighbouring speeds, outside it is refused.
     #[arg(
         long,
         value_name = "MPS,…",
@@ -77,18 +86,37 @@ pub struct Args {
     /// scaled by M_r/M_s)
     #[arg(long, value_enum, default_value_t = CalibrationMethod::default())]
     method: CalibrationMethod,
+    /// Profiles: the class's, or the site's measured one [default: measured if the site has one]
+    ///
+    /// `measured` (the default when the --site document has a measured_profile, else `class`)
+    /// calibrates on the site's own rail: its record plus draws of its measurement error and of
+    /// the wavelengths the recording car does not resolve (docs/model.md §8).
+    #[arg(long = "profile-source", value_name = "SOURCE", value_enum)]
+    profile_source: Option<ProfileSourceKind>,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    match (a.calibration.speed, a.speeds) {
-        (Some(_), None) => print(&calibrate(&a.calibration.spec(a.method)?, &no_progress)?),
-        (None, Some(speeds)) => {
-            let first = speeds.first().copied().unwrap_or(0.0);
-            let spec = a.calibration.spec_at(a.method, first)?;
-            print(&calibrate_band(&spec, &speeds, &no_progress)?)
+    let speed = match (a.calibration.speed, &a.speeds) {
+        (Some(v), None) => v,
+        (None, Some(speeds)) => speeds.first().copied().unwrap_or(0.0),
+        _ => {
+            return Err(Failure(
+                "speed: give exactly one of --speed MPS and --speeds MPS,… (a band)".into(),
+            ));
         }
-        _ => Err(Failure(
-            "speed: give exactly one of --speed MPS and --speeds MPS,… (a band)".into(),
-        )),
+    };
+    let (spec, site) = a.calibration.spec_at(a.method, speed)?;
+    let source = match (site, a.profile_source) {
+        (Some(site), kind) => ProfileSource::of_site("profile_source", kind, &site)?,
+        (None, Some(ProfileSourceKind::Measured)) => {
+            return Err(Failure(
+                "profile_source: `measured` needs a --site document with a measured_profile".into(),
+            ));
+        }
+        (None, _) => ProfileSource::Class,
+    };
+    match a.speeds {
+        None => print(&calibrate_with_profiles(&spec, &source, &no_progress)?),
+        Some(speeds) => print(&calibrate_band_with(&spec, &speeds, &source, &no_progress)?),
     }
 }

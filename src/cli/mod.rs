@@ -23,6 +23,7 @@ use railwim::model::track::TrackInput;
 use railwim::model::unevenness::TrackClass;
 use railwim::model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim::wim::WimError;
+use railwim::wim::site::SiteDocument;
 
 /// A failure, printed as one line on stderr.
 #[derive(Debug)]
@@ -90,27 +91,81 @@ pub struct SetupArgs {
         allow_hyphen_values = true
     )]
     pub axle_loads_n: Option<Vec<f64>>,
-    /// Site layout JSON file (docs/interface.md "Site") [default: six pairs from x = 25 m]
+    /// Site JSON file: a site document or a bare layout [default: six pairs from x = 25 m]
+    ///
+    /// A site document (docs/interface.md "Sites": name, track, track_class, layout,
+    /// sample_rate_hz, measured_profile) gives its layout, track, class and logger rate; a
+    /// field it gives may not be given again by its own option. A bare layout is
+    /// docs/interface.md "Site".
     #[arg(long, value_name = "FILE")]
     pub site: Option<String>,
-    /// Track JSON file (docs/interface.md "Track") [default: the paper's track]
+    /// Track JSON file (docs/interface.md "Track") [default: the site's, else the paper's]
     #[arg(long, value_name = "FILE")]
     pub track: Option<String>,
 }
 
-impl SetupArgs {
-    pub fn site(&self) -> Result<SiteInput, Failure> {
-        site_input(self.site.as_deref())
-    }
+/// The set-up options read and checked once: the layout, the track, the site document if
+/// `--site` holds one, and the loads.
+pub struct Setup {
+    pub site: SiteInput,
+    pub track: TrackInput,
+    pub document: Option<SiteDocument>,
+    pub axle_loads_n: Option<Vec<f64>>,
+}
 
-    pub fn track(&self) -> Result<TrackInput, Failure> {
-        track_input(self.track.as_deref())
+impl SetupArgs {
+    /// Reads `--site` (a JSON object with a `name` is a site document, anything else a layout)
+    /// and `--track` once. A track given by both is refused rather than one silently winning.
+    pub fn resolve(self) -> Result<Setup, Failure> {
+        let mut document = None;
+        let mut site = SiteInput::default();
+        if let Some(path) = self.site.as_deref() {
+            let value: serde_json::Value = read_json("site", path)?;
+            if value.get("name").is_some() {
+                let doc: SiteDocument = serde_json::from_value(value)
+                    .map_err(|e| Failure(format!("site: invalid site document {path}: {e}")))?;
+                doc.validate().map_err(|e| e.within("site"))?;
+                site = doc.layout();
+                document = Some(doc);
+            } else {
+                site = serde_json::from_value(value)
+                    .map_err(|e| Failure(format!("site: invalid layout {path}: {e}")))?;
+            }
+        }
+        let from_site = document.as_ref().and_then(|d| d.track.clone());
+        let track = match (self.track.as_deref(), from_site) {
+            (Some(_), Some(_)) => {
+                return Err(Failure(
+                    "track: given by both --track and the --site document; give one".into(),
+                ));
+            }
+            (Some(p), None) => read_json("track", p)?,
+            (None, Some(t)) => t,
+            (None, None) => TrackInput::default(),
+        };
+        Ok(Setup {
+            site,
+            track,
+            document,
+            axle_loads_n: self.axle_loads_n,
+        })
     }
 }
 
-/// The site of `--site FILE`, or the default layout.
-pub fn site_input(path: Option<&str>) -> Result<SiteInput, Failure> {
-    path.map_or_else(|| Ok(SiteInput::default()), |p| read_json("site", p))
+impl Setup {
+    /// The track class: `--class`, or the site document's; both, or neither, is refused.
+    pub fn track_class(&self, given: Option<TrackClass>) -> Result<TrackClass, Failure> {
+        let from_site = self.document.as_ref().and_then(|d| d.track_class);
+        match (given, from_site) {
+            (Some(_), Some(_)) => Err(Failure(
+                "track_class: given by both --class and the --site document; give one".into(),
+            )),
+            (Some(c), None) | (None, Some(c)) => Ok(c),
+            (None, None) => Err(Failure(
+                "track_class: give --class, or a --site document with track_class".into(),
+            )),
+        }
+    }
 }
 
 /// A preset name, or a path to a vehicle JSON file (docs/model.md §2 form), or `-` for stdin;

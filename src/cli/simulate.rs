@@ -34,9 +34,9 @@ pub struct Args {
     wheel_loads_n: Option<Vec<f64>>,
     #[command(flatten)]
     setup: SetupArgs,
-    /// Sample rate of the pair signals (Hz), 100 to 100,000
-    #[arg(long = "sample-rate-hz", value_name = "HZ", default_value_t = DEFAULT_SAMPLE_RATE_HZ, allow_hyphen_values = true)]
-    sample_rate_hz: f64,
+    /// Sample rate of the pair signals (Hz), 100 to 100,000 [default: the site's, else 5000]
+    #[arg(long = "sample-rate-hz", value_name = "HZ", allow_hyphen_values = true)]
+    sample_rate_hz: Option<f64>,
     /// Standard deviation of the Gaussian noise added to every signal sample (N)
     #[arg(
         long = "noise-n",
@@ -51,27 +51,51 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
+    let setup = a.setup.resolve()?;
     let profile = match (a.class, a.profile) {
-        (Some(c), None) => ProfileInput::Synthetic {
-            track_class: c.get(),
+        (None, Some(p)) => read_json("profile", &p)?,
+        (None, None)
+            if setup
+                .document
+                .as_ref()
+                .and_then(|d| d.track_class)
+                .is_none() =>
+        {
+            return Err(Failure(
+                "profile: give --class (with --seed) or --profile FILE, or a --site document with a track_class".into(),
+            ));
+        }
+        (class, None) => ProfileInput::Synthetic {
+            track_class: setup.track_class(class)?.get(),
             seed: a.seed,
         },
-        (None, Some(p)) => read_json("profile", &p)?,
-        _ => {
+        (Some(_), Some(_)) => {
             return Err(Failure(
-                "profile: give --class (with --seed) or --profile FILE".into(),
+                "profile: give --class (with --seed) or --profile FILE, not both".into(),
             ));
         }
     };
+    // The rate given, else the site's logger's, else the default; both is refused.
+    let from_site = setup.document.as_ref().and_then(|d| d.sample_rate_hz);
+    let sample_rate_hz = match (a.sample_rate_hz, from_site) {
+        (Some(_), Some(_)) => {
+            return Err(Failure(
+                "sample_rate_hz: given by both --sample-rate-hz and the --site document; give one"
+                    .into(),
+            ));
+        }
+        (Some(r), None) | (None, Some(r)) => r,
+        (None, None) => DEFAULT_SAMPLE_RATE_HZ,
+    };
     let spec = SimulationSpec {
         vehicle: vehicle(&a.vehicle)?,
-        site: a.setup.site()?,
-        track: a.setup.track()?,
-        axle_loads_n: a.setup.axle_loads_n,
+        site: setup.site,
+        track: setup.track,
+        axle_loads_n: setup.axle_loads_n,
         wheel_loads_n: a.wheel_loads_n,
         speed_mps: a.speed,
         profile,
-        sample_rate_hz: a.sample_rate_hz,
+        sample_rate_hz,
         noise_n: a.noise_n,
         noise_seed: a.noise_seed,
     };

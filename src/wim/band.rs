@@ -13,7 +13,9 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
+use super::calibration::{
+    Calibration, CalibrationMethod, CalibrationSpec, ProfileSource, calibrate_with_profiles,
+};
 use super::estimate::check_calibration;
 use super::stats::{mean, sample_std};
 use super::{Progress, WimError};
@@ -156,6 +158,17 @@ pub fn calibrate_band(
     speeds_mps: &[f64],
     progress: Progress<'_>,
 ) -> Result<BandCalibration, WimError> {
+    calibrate_band_with(spec, speeds_mps, &ProfileSource::Class, progress)
+}
+
+/// [`calibrate_band`] on profiles from `source` (a site's measured profile, docs/model.md §8):
+/// the same draws at every speed, so the samples still pair up.
+pub fn calibrate_band_with(
+    spec: &CalibrationSpec,
+    speeds_mps: &[f64],
+    source: &ProfileSource,
+    progress: Progress<'_>,
+) -> Result<BandCalibration, WimError> {
     check_speeds("speeds_mps", speeds_mps)?;
     let track = Track::from_input(&spec.track).map_err(|e| e.within("track"))?;
     for (i, &v) in speeds_mps.iter().enumerate() {
@@ -171,7 +184,7 @@ pub fn calibrate_band(
         };
         let offset = i * n;
         let counted = move |done: usize, _: usize| progress(offset + done, total);
-        let cal = calibrate(&one, &counted).map_err(|e| match e {
+        let cal = calibrate_with_profiles(&one, source, &counted).map_err(|e| match e {
             WimError::Invalid(e) => WimError::Invalid(at_speed(e, i)),
             other => other,
         })?;

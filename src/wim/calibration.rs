@@ -126,6 +126,11 @@ pub struct Calibration {
     /// recorded; those are matched by axle count only, with a warning.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axle_positions_m: Option<Vec<f64>>,
+    /// Where the profiles came from: `class` (synthetic, the spread over sites) or `measured`
+    /// (the site's record and its error: the spread at that site). `class` in calibrations
+    /// stored before it was recorded.
+    #[serde(default)]
+    pub profile_source: ProfileSourceKind,
 }
 
 /// Draw i of a site calibration uses stream `SITE_STREAM_OFFSET + i`, so it never shares phases
@@ -135,12 +140,23 @@ pub const SITE_STREAM_OFFSET: u64 = 1 << 42;
 
 /// Where a calibration's profiles come from (docs/model.md §8 "One site has one profile").
 #[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema, clap::ValueEnum,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    ToSchema,
+    clap::ValueEnum,
+    Default,
 )]
 #[serde(rename_all = "kebab-case")]
 #[value(rename_all = "kebab-case")]
 pub enum ProfileSourceKind {
     /// Whole synthetic profiles of the track class: the spread over sites (docs/model.md §7.2).
+    #[default]
     Class,
     /// The site's measured profile plus draws of its measurement error and of the wavelengths the
     /// recording car does not resolve: the spread at this site.
@@ -182,6 +198,15 @@ impl ProfileSource {
         });
         match (kind, &site.measured_profile) {
             (ProfileSourceKind::Class, _) => Ok(Self::Class),
+            // An exact record would give intervals of no width, whatever the cut-off ends of the
+            // record and the unresolved wavelengths leave: refused, not answered.
+            (ProfileSourceKind::Measured, Some(m)) if m.std_error_m <= 0.0 => {
+                Err(InvalidInput::new(
+                    "measured_profile.std_error_m",
+                    "must be greater than 0 for a site calibration: give the recording car's \
+                     per-sample error (an exact record would give intervals of no width)",
+                ))
+            }
             (ProfileSourceKind::Measured, Some(m)) => Ok(Self::Measured {
                 profile: m.clone(),
                 track_class: site.track_class,
@@ -432,5 +457,6 @@ pub fn calibrate_with_profiles(
             w
         },
         axle_positions_m: Some(spec.vehicle.def().axle_positions()),
+        profile_source: source.kind(),
     })
 }
