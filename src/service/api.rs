@@ -11,8 +11,10 @@ use crate::model::track::TrackInput;
 use crate::model::unevenness::ProfileInput;
 use crate::model::unevenness::TrackClass as Class;
 use crate::model::vehicle::{Axle, Body, Suspension, Vehicle, VehicleDef};
-use crate::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec};
-use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageInput};
+use crate::wim::band::CalibrationDocument;
+use crate::wim::calibration::{CalibrationMethod, CalibrationSpec};
+use crate::wim::estimate::warnings::SPEED_MISMATCH;
+use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageDocument, PassageInput};
 use crate::wim::simulation::Passage;
 use crate::wim::site::SiteDocument;
 
@@ -106,9 +108,17 @@ pub struct CalibrationRequest {
     #[serde(default)]
     #[schema(value_type = Option<u8>, example = 7, minimum = 1, maximum = 8)]
     pub track_class: Option<Class>,
-    /// > 0 and below the track's critical speed (m/s).
+    /// One speed: > 0 and below the track's critical speed (m/s). Exactly one of this and
+    /// `speeds_mps`.
+    #[serde(default)]
     #[schema(example = 40.0, exclusive_minimum = 0.0)]
-    pub speed_mps: f64,
+    pub speed_mps: Option<f64>,
+    /// A speed band: 1 to 64 strictly increasing speeds (m/s), one job over speeds × profiles,
+    /// the same profiles at every speed (docs/interface.md "Speed band"). Exactly one of this and
+    /// `speed_mps`.
+    #[serde(default)]
+    #[schema(example = json!([5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]))]
+    pub speeds_mps: Option<Vec<f64>>,
     /// Monte Carlo profiles, 1 to 10,000 (default 50).
     #[serde(default)]
     #[schema(example = 50, minimum = 1, maximum = 10000)]
@@ -172,8 +182,13 @@ pub struct NormalizedCalibration {
     pub vehicle: String,
     #[schema(value_type = u8, example = 7)]
     pub track_class: Class,
+    /// A single-speed calibration's speed (absent for a band).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schema(example = 40.0)]
-    pub speed_mps: f64,
+    pub speed_mps: Option<f64>,
+    /// A band's speeds (absent for a single speed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speeds_mps: Option<Vec<f64>>,
     #[schema(example = 50)]
     pub profiles: u32,
     #[schema(example = 1)]
@@ -193,6 +208,39 @@ pub struct NormalizedCalibration {
 }
 
 impl NormalizedCalibration {
+    /// The single speed, or a band's first (what the spec carries; a band's job runs each).
+    pub fn first_speed(&self) -> f64 {
+        match (&self.speeds_mps, self.speed_mps) {
+            (Some(v), _) if !v.is_empty() => v[0],
+            (_, Some(v)) => v,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The speeds the job calibrates: the band's, or the single speed.
+    pub fn speeds(&self) -> Vec<f64> {
+        match (&self.speeds_mps, self.speed_mps) {
+            (Some(v), _) => v.clone(),
+            (None, Some(v)) => vec![v],
+            (None, None) => Vec::new(),
+        }
+    }
+
+    /// Whether a calibration of this request covers a passage at `speed_mps`: a band covers
+    /// [first, last] (it interpolates inside and never extrapolates); a single speed covers only
+    /// its own speed within the estimate's speed tolerance (`SPEED_MISMATCH`, ±10 %), beyond which
+    /// the estimate would warn.
+    pub fn covers(&self, speed_mps: f64) -> bool {
+        match (&self.speeds_mps, self.speed_mps) {
+            (Some(v), _) => match (v.first(), v.last()) {
+                (Some(&a), Some(&b)) => speed_mps >= a && speed_mps <= b,
+                _ => false,
+            },
+            (None, Some(v)) => (speed_mps / v - 1.0).abs() <= SPEED_MISMATCH,
+            (None, None) => false,
+        }
+    }
+
     /// The spec the job runs: this request with the vehicle resolved at submission. The one place
     /// a job's spec is built, for the submission's checks and for the worker.
     pub fn spec(&self, vehicle: Vehicle) -> Result<CalibrationSpec, InvalidInput> {
@@ -209,7 +257,7 @@ impl NormalizedCalibration {
             vehicle,
             axle_loads_n: self.axle_loads_n.clone(),
             track_class: self.track_class,
-            speed_mps: self.speed_mps,
+            speed_mps: self.first_speed(),
             profiles: self.profiles,
             seed: self.seed,
             method: self.method,
@@ -248,9 +296,9 @@ impl JobStatus {
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"done": 20, "total": 50}))]
 pub struct JobProgress {
-    /// Profiles computed.
+    /// Profiles computed (over all speeds of a band).
     pub done: i64,
-    /// Profiles in the calibration.
+    /// Profiles in the calibration: profiles × speeds for a band.
     pub total: i64,
 }
 
@@ -276,9 +324,10 @@ pub struct CalibrationJob {
     pub status: JobStatus,
     pub progress: JobProgress,
     pub request: NormalizedCalibration,
-    /// The calibration, once `succeeded`.
+    /// The calibration, once `succeeded`: a single-speed calibration, or for a `speeds_mps`
+    /// request the band document (`speeds_mps`, `by_speed`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub result: Option<Calibration>,
+    pub result: Option<CalibrationDocument>,
     /// Why, once `failed`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<JobError>,
@@ -363,7 +412,9 @@ pub struct StoredSimulation {
 }
 
 /// `POST /v1/estimates`. Give the passage inline (`passage`) or by the id of a stored simulation
-/// (`simulation_id`), not both.
+/// (`simulation_id`), not both; and the calibration by `calibration_id`, or leave it out and give
+/// `site_id` and the train type (`vehicle`) to use the site's calibration that covers the
+/// passage's speed (docs/service.md "Picking the site's calibration").
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"calibration_id": "cal_3f2a9c0d1b7e4a5f6c80",
@@ -371,11 +422,23 @@ pub struct StoredSimulation {
         "unsprung_mass_kg": [1711.0]},
     "estimator": "coherent", "confidence": 0.95}))]
 pub struct EstimateRequest {
-    #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
-    pub calibration_id: String,
-    /// A `simulate` output (readings) or raw signals `{sample_rate_hz, pairs}`.
+    /// A succeeded calibration; required unless `site_id` is given (then the site's
+    /// calibration of the train type that covers the passage's speed is used).
     #[serde(default)]
-    pub passage: Option<PassageInput>,
+    #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
+    pub calibration_id: Option<String>,
+    /// A `simulate` output (readings) or raw signals `{sample_rate_hz, pairs}`; a `vehicle`
+    /// in it (a `simulate` output's) names its train type, which a `vehicle`-method
+    /// calibration must match.
+    #[serde(default)]
+    #[schema(value_type = Option<PassageInput>)]
+    pub passage: Option<PassageDocument>,
+    /// The passage's train type (a preset name or catalogue id, as calibrations take it): a
+    /// `vehicle`-method calibration must be of it, and without `calibration_id` it picks the
+    /// site's calibration. Default: the passage's or stored simulation's own `vehicle`.
+    #[serde(default)]
+    #[schema(example = "alfa-pendular")]
+    pub vehicle: Option<String>,
     /// A stored simulation to use as the passage.
     #[serde(default)]
     #[schema(example = "sim_0c1d2e3f4a5b6c7d8e9f")]
@@ -406,6 +469,7 @@ pub struct EstimateRequest {
 pub struct StoredEstimate {
     #[schema(example = "est_5e6f7a8b9c0d1e2f3a4b")]
     pub id: String,
+    /// The calibration used: the one given, or the one picked from the site's.
     #[schema(example = "cal_3f2a9c0d1b7e4a5f6c80")]
     pub calibration_id: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -34,6 +34,11 @@ pub struct Problem {
     /// The offending field as a dotted path (`track.rail.inertia_m4`, `axle_loads_n[1]`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub field: Option<String>,
+    /// On a `409` from `POST /v1/estimates` by `site_id` when no calibration of the site covers
+    /// the passage: the `POST /v1/calibrations` body that would cover it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub calibration_request: Option<serde_json::Value>,
 }
 
 /// The kinds of problem the service answers. Each kind fixes its status, its `type` URI and its
@@ -164,6 +169,8 @@ pub struct ApiError {
     pub kind: ProblemKind,
     pub detail: String,
     pub field: Option<String>,
+    /// See [`Problem::calibration_request`].
+    pub calibration_request: Option<Box<serde_json::Value>>,
 }
 
 impl ApiError {
@@ -172,7 +179,14 @@ impl ApiError {
             kind,
             detail: detail.into(),
             field: None,
+            calibration_request: None,
         }
+    }
+
+    /// Adds the calibration request that would resolve the problem (a `409` of an estimate).
+    pub fn with_calibration_request(mut self, body: serde_json::Value) -> Self {
+        self.calibration_request = Some(Box::new(body));
+        self
     }
 
     pub fn status(&self) -> StatusCode {
@@ -299,6 +313,7 @@ impl ApiError {
             status: self.kind.status().as_u16(),
             detail: self.detail.clone(),
             field: self.field.clone(),
+            calibration_request: self.calibration_request.as_deref().cloned(),
         }
     }
 }

@@ -27,7 +27,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use tokio::sync::Semaphore;
 
-use crate::wim::calibration::Calibration;
+use crate::wim::band::CalibrationDocument;
 use auth::Auth;
 use error::ApiError;
 use jobs::{Queue, QueueConfig, Workers};
@@ -60,8 +60,9 @@ pub struct AppState {
     /// run on rayon's global pool; the model's parallel loops inside a request would otherwise
     /// queue behind a large calibration's work and a POST would wait for it.
     pub interactive: Arc<rayon::ThreadPool>,
-    /// Parsed succeeded calibrations by id (immutable once stored), for fast estimates.
-    pub calibrations: Arc<Mutex<HashMap<String, Arc<Calibration>>>>,
+    /// Parsed succeeded calibrations by id (immutable once stored), single-speed or band, for
+    /// fast estimates.
+    pub calibrations: Arc<Mutex<HashMap<String, Arc<CalibrationDocument>>>>,
     /// Beyond this many queued calibrations, a new submission is a 429.
     pub max_queued: usize,
 }

@@ -21,6 +21,7 @@ use crate::model::track::{
 };
 use crate::model::unevenness::{HarmonicInput, ProfileInput};
 use crate::model::vehicle::{Attachment, Axle, Body, Suspension, VehicleDef};
+use crate::wim::band::{BandCalibration, CalibrationDocument};
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::{
     AxleEstimate, Estimate, Estimator, LimitCheck, LimitStatus, LineCategory, PassageInput,
@@ -54,7 +55,8 @@ use crate::wim::site::{MAX_SITE_NAME_CHARS, MeasuredProfile, SiteDocument};
     components(schemas(
         Problem, Health, QueueDepth, TrackClass, TrackClassList, VehicleEntry, VehicleList, VehicleDef, Body,
         Suspension, Attachment, Axle, CalibrationRequest, NormalizedCalibration, JobStatus, JobProgress, JobError,
-        CalibrationJob, JobAccepted, CalibrationList, Calibration, CalibrationMethod, SimulationRequest,
+        CalibrationJob, JobAccepted, CalibrationList, Calibration, CalibrationDocument, BandCalibration,
+        CalibrationMethod, SimulationRequest,
         StoredSimulation, Passage, ContactForce, Signals, PairSignal, ProfileInput, HarmonicInput, SiteInput,
         TrackInput, RailInput, RailpadInput, SleeperInput, BallastInput, FoundationInput, EstimateRequest,
         StoredEstimate, EstimateList, Estimate, AxleEstimate, VehicleEstimate, LimitCheck, LimitStatus,
@@ -122,7 +124,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
         }
         Conflict => match op {
             "create_estimate" => (
-                "The calibration has not succeeded (yet)",
+                "The calibration has not succeeded (yet); or, by `site_id` without `calibration_id`, no succeeded calibration of the site and train type covers the passage's speed: then `calibration_request` is the `POST /v1/calibrations` body that would (the example below is the first kind)",
                 "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
                 Some("calibration_id"),
             ),
@@ -324,10 +326,54 @@ fn job_example(status: &str) -> Value {
     job
 }
 
+/// A band calibration's job: its request and its band document (one speed here, for brevity).
+fn band_job_example() -> Value {
+    let mut job = job_example("succeeded");
+    let single = calibration_example();
+    if let Some(o) = job.as_object_mut() {
+        o.insert("progress".into(), json!({"done": 10, "total": 10}));
+        if let Some(r) = o.get_mut("request").and_then(Value::as_object_mut) {
+            r.remove("speed_mps");
+            r.insert("speeds_mps".into(), json!([40.0, 45.0]));
+        }
+        let at = |v: f64| {
+            let mut c = single.clone();
+            c["speed_mps"] = v.into();
+            c
+        };
+        o.insert(
+            "result".into(),
+            json!({"method": single["method"], "vehicle": single["vehicle"], "track_class": single["track_class"],
+                "profiles": single["profiles"], "seed": single["seed"], "generator": crate::model::unevenness::GENERATOR,
+                "speeds_mps": [40.0, 45.0], "by_speed": [at(40.0), at(45.0)]}),
+        );
+    }
+    job
+}
+
+/// Both result shapes of `GET /v1/calibrations/{id}`: a single speed and a band.
+fn set_calibration_examples(op: &mut Operation) {
+    use utoipa::openapi::example::ExampleBuilder;
+    if let Some(RefOr::T(response)) = op.responses.responses.get_mut("200")
+        && let Some(RefOr::T(content)) = response.content.get_mut("application/json")
+    {
+        content.example = None;
+        for (name, summary, value) in [
+            ("single", "A single-speed calibration", job_example("succeeded")),
+            ("band", "A speed band (`speeds_mps`)", band_job_example()),
+        ] {
+            content.examples.insert(
+                name.to_string(),
+                RefOr::T(ExampleBuilder::new().summary(summary).value(Some(value)).build()),
+            );
+        }
+    }
+}
+
 /// Real answers for the success responses whose schema alone says little.
 fn success_examples(op: &str) -> Vec<(&'static str, Value)> {
     match op {
-        "get_calibration" => vec![("200", job_example("succeeded"))],
+        "get_calibration" => vec![],
         "cancel_calibration" => vec![("200", job_example("cancelled"))],
         "list_calibrations" => {
             let mut job = job_example("succeeded");
@@ -435,6 +481,9 @@ pub fn document() -> utoipa::openapi::OpenApi {
             }
             for (status, example) in success_examples(&name) {
                 set_example(op, status, example);
+            }
+            if name == "get_calibration" {
+                set_calibration_examples(op);
             }
             for kind in errors_of(&name) {
                 let (description, detail, field) = describe(kind, &name);

@@ -13,6 +13,7 @@ use super::queue::{Claim, Queue};
 use crate::model::vehicle::Vehicle;
 use crate::service::api::NormalizedCalibration;
 use crate::wim::WimError;
+use crate::wim::band::{CalibrationDocument, calibrate_band};
 use crate::wim::calibration::calibrate;
 
 /// Why a worker asked its calibration to stop.
@@ -126,9 +127,10 @@ impl Hooks {
 }
 
 async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
-    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request)
-        .and_then(|r| serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| r.spec(v)));
-    let spec = match spec {
+    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request).and_then(|r| {
+        serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| r.spec(v).map(|s| (s, r.speeds_mps)))
+    });
+    let (spec, band) = match spec {
         Ok(Ok(s)) => s,
         Ok(Err(e)) => {
             q.fail(&job, e.message, Some(e.field)).await;
@@ -164,7 +166,11 @@ async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool
             hooks.after_profile(d);
             !stop_w.load(Ordering::Relaxed)
         };
-        calibrate(&spec, &progress)
+        // One job per request: a band runs every speed, progress counting over speeds × profiles.
+        match band {
+            Some(speeds) => calibrate_band(&spec, &speeds, &progress).map(CalibrationDocument::from),
+            None => calibrate(&spec, &progress).map(CalibrationDocument::from),
+        }
     });
     let mut tick = tokio::time::interval(q.cfg.heartbeat);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);

@@ -20,7 +20,9 @@ use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::Submitted;
 use crate::service::store::JobRow;
-use crate::wim::calibration::{Calibration, CalibrationModel, DEFAULT_PROFILES, check_profiles};
+use crate::model::InvalidInput;
+use crate::wim::band::{CalibrationDocument, check_speeds};
+use crate::wim::calibration::{CalibrationModel, DEFAULT_PROFILES, check_profiles};
 
 /// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
 /// lists do.
@@ -30,7 +32,7 @@ fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String
         serde_json::from_str(&row.request).map_err(|e| format!("job {id}: stored request: {e}"))?;
     let result = match (with_result, row.result) {
         (true, Some(r)) => Some(
-            serde_json::from_str::<Calibration>(&r)
+            serde_json::from_str::<CalibrationDocument>(&r)
                 .map_err(|e| format!("job {id}: stored result: {e}"))?,
         ),
         _ => None,
@@ -66,6 +68,11 @@ fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String
 /// set-up (the vehicle, track, site, speed against the critical speed, and the receptances, which
 /// also refuse speeds so low that the vehicle is singular). The set-up is a few milliseconds in
 /// release, paid once per new request; a repeated request is answered before this.
+///
+/// A band's speeds are checked as a list (count, order), then the set-up is made at its first and
+/// last speed only: the critical-speed bound refuses the fastest speed first and the singular
+/// receptances the slowest, so the speeds between pass when both ends do, and a 64-speed band
+/// costs two set-ups, not 64. The job checks every speed again before it runs any.
 fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result<(), ApiError> {
     check_seed("seed", req.seed)?;
     check_profiles("profiles", req.profiles)?;
@@ -74,13 +81,55 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result
     if let Some(loads) = req.axle_loads_n.as_deref() {
         vehicle.with_axle_loads(loads)?;
     }
-    CalibrationModel::new(&req.spec(vehicle)?)?;
+    let spec = req.spec(vehicle)?;
+    let Some(speeds) = req.speeds_mps.as_deref() else {
+        CalibrationModel::new(&spec)?;
+        return Ok(());
+    };
+    check_speeds("speeds_mps", speeds)?;
+    let last = speeds.len() - 1;
+    for i in if last == 0 { vec![0] } else { vec![0, last] } {
+        let at = crate::wim::calibration::CalibrationSpec {
+            speed_mps: speeds[i],
+            ..spec.clone()
+        };
+        CalibrationModel::new(&at).map_err(|e| {
+            if e.field == "speed_mps" {
+                InvalidInput::new(format!("speeds_mps[{i}]"), e.message)
+            } else {
+                e
+            }
+        })?;
+    }
     Ok(())
+}
+
+/// Exactly one of `speed_mps` and `speeds_mps` (docs/service.md "Speed bands").
+fn one_speed_or_band(
+    speed_mps: Option<f64>,
+    speeds_mps: Option<Vec<f64>>,
+) -> ApiResult<(Option<f64>, Option<Vec<f64>>)> {
+    match (speed_mps, speeds_mps) {
+        (Some(_), Some(_)) => Err(ApiError::invalid(
+            "speeds_mps",
+            "give speed_mps (one speed) or speeds_mps (a band), not both",
+        )),
+        (None, None) => Err(ApiError::invalid(
+            "speed_mps",
+            "is required (or speeds_mps, a speed band)",
+        )),
+        (Some(v), None) => Ok((Some(v), None)),
+        (None, Some(band)) => {
+            check_speeds("speeds_mps", &band)?;
+            Ok((None, Some(band)))
+        }
+    }
 }
 
 /// The request with every default filled in and, when it names a site, the site's track, layout
 /// and class taken in (docs/service.md, "Sites").
 async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<NormalizedCalibration> {
+    let (speed_mps, speeds_mps) = one_speed_or_band(req.speed_mps, req.speeds_mps.clone())?;
     let (track_class, site, track, profile_source) = match &req.site_id {
         None => {
             if req.profile_source == Some(ProfileSource::Measured) {
@@ -137,7 +186,8 @@ async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<Normalize
     Ok(NormalizedCalibration {
         vehicle: req.vehicle,
         track_class,
-        speed_mps: req.speed_mps,
+        speed_mps,
+        speeds_mps,
         profiles: req.profiles.unwrap_or(DEFAULT_PROFILES),
         seed: req.seed.unwrap_or(0),
         method: req.method.unwrap_or_default(),
@@ -189,7 +239,8 @@ pub async fn create_calibration(
     if s.queue.depth().await?.queued >= s.max_queued as i64 {
         return Err(ApiError::queue_full(s.max_queued));
     }
-    let profiles = norm.profiles;
+    // Progress counts over speeds × profiles.
+    let profiles = norm.profiles.saturating_mul(norm.speeds().len().max(1) as u32);
     let pool = s.interactive.clone();
     blocking(move || pool.install(|| validate_calibration(&norm, vehicle))).await??;
     match s

@@ -6,21 +6,24 @@ use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 
+use super::catalogue::resolve_vehicle;
 use super::sites::resolve_site;
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::service::AppState;
 use crate::service::api::{
     EstimateList, EstimateRequest, JobStatus, NormalizedCalibration, StoredEstimate,
 };
+use crate::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
+use crate::wim::calibration::CalibrationMethod;
+use crate::wim::signals::read_signals;
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::new_id;
-use crate::wim::calibration::Calibration;
-use crate::wim::estimate::{EstimateOptions, PassageInput, estimate};
+use crate::wim::estimate::{EstimateOptions, PassageDocument, PassageInput, estimate_with};
 
 /// A succeeded calibration, parsed once and kept: results never change once stored.
-async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<Calibration>> {
+async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<CalibrationDocument>> {
     if let Some(c) = s.calibrations.lock().ok().and_then(|m| m.get(id).cloned()) {
         return Ok(c);
     }
@@ -39,7 +42,7 @@ async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<Calibrat
             .with_field("calibration_id"));
         }
     };
-    let cal: Calibration = blocking(move || serde_json::from_str(&result))
+    let cal: CalibrationDocument = blocking(move || serde_json::from_str(&result))
         .await?
         .map_err(ApiError::internal)?;
     let cal = Arc::new(cal);
@@ -86,8 +89,106 @@ async fn check_calibration_site(
     ))
 }
 
+/// How many of a site's calibrations of one train type the pick looks through, newest first.
+const PICK_LOOKS_AT: i64 = 256;
+
+/// The passage's measured speed, as the estimate will read it: a readings passage's own
+/// `speed_mps`, or the speed the library fits to raw signals.
+async fn passage_speed(passage: &PassageInput) -> ApiResult<f64> {
+    let v = match passage {
+        PassageInput::Readings(p) => p.speed_mps,
+        PassageInput::Raw(raw) => {
+            let signals = raw.signals.clone();
+            blocking(move || read_signals(&signals)).await??.speed_mps
+        }
+    };
+    if !(v.is_finite() && v > 0.0) {
+        return Err(ApiError::invalid(
+            "passage.speed_mps",
+            format!("must be a finite number greater than 0 (got {v})"),
+        ));
+    }
+    Ok(v)
+}
+
+/// A band that covers `speed_mps`: the default band when the speed lies inside it, else 5 m/s
+/// steps from the multiple of 5 below the speed to the one above it (at least two speeds; for a
+/// speed under 5 m/s, its own 0.8× to 1.2×).
+fn covering_band(speed_mps: f64) -> Vec<f64> {
+    let (first, last) = (DEFAULT_BAND_SPEEDS_MPS[0], DEFAULT_BAND_SPEEDS_MPS[8]);
+    if (first..=last).contains(&speed_mps) {
+        return DEFAULT_BAND_SPEEDS_MPS.to_vec();
+    }
+    if speed_mps < first {
+        let round = |x: f64, up: bool| {
+            let c = x * 100.0;
+            (if up { c.ceil() } else { c.floor() }) / 100.0
+        };
+        return vec![round(0.8 * speed_mps, false).max(0.01), round(1.2 * speed_mps, true)];
+    }
+    let lo = (speed_mps / 5.0).floor() * 5.0;
+    let hi = ((speed_mps / 5.0).ceil() * 5.0).max(lo + 5.0);
+    let steps = ((hi - lo) / 5.0).round() as usize;
+    (0..=steps).map(|i| lo + 5.0 * i as f64).collect()
+}
+
+/// The site's succeeded calibration of train type `vehicle` that covers `speed_mps`
+/// (docs/service.md "Picking the site's calibration"): among those whose speed or band covers it
+/// ([`NormalizedCalibration::covers`]), the newest of method `vehicle` (the train type's own
+/// statistics), else the newest of any other method. None: a `409` whose `calibration_request` is
+/// the calibration that would cover it.
+async fn pick_calibration(
+    s: &AppState,
+    site_id: &str,
+    vehicle: &str,
+    speed_mps: f64,
+) -> ApiResult<String> {
+    resolve_site(s, site_id).await?;
+    let rows = s
+        .store
+        .site_calibrations(site_id, vehicle, PICK_LOOKS_AT)
+        .await?;
+    let mut parsed = Vec::with_capacity(rows.len());
+    for row in rows {
+        let req: NormalizedCalibration =
+            serde_json::from_str(&row.request).map_err(ApiError::internal)?;
+        parsed.push((row.id, req));
+    }
+    let covering = |method: Option<CalibrationMethod>| {
+        parsed.iter().find(|(_, r)| {
+            r.covers(speed_mps) && method.is_none_or(|m| r.method == m)
+        })
+    };
+    if let Some((id, _)) = covering(Some(CalibrationMethod::Vehicle)).or_else(|| covering(None)) {
+        return Ok(id.clone());
+    }
+    // The request that would cover it: the site, the train type, the `vehicle` method and a band
+    // over the speed; the profiles, loads and profile source of the site's newest calibration of
+    // the train type, if any, so that it is made like the ones before.
+    let mut body = serde_json::json!({
+        "site_id": site_id,
+        "vehicle": vehicle,
+        "method": CalibrationMethod::Vehicle,
+        "speeds_mps": covering_band(speed_mps),
+    });
+    if let Some((_, newest)) = parsed.first() {
+        body["profiles"] = newest.profiles.into();
+        body["profile_source"] = newest.profile_source.as_str().into();
+        if let Some(loads) = &newest.axle_loads_n {
+            body["axle_loads_n"] = loads.clone().into();
+        }
+    }
+    Err(ApiError::conflict(format!(
+        "site {site_id:?} has no succeeded calibration of {vehicle} that covers the passage's {speed_mps:.2} m/s: post calibration_request to /v1/calibrations, then estimate again"
+    ))
+    .with_field("calibration_id")
+    .with_calibration_request(body))
+}
+
 /// Estimates the static loads of a passage with a succeeded calibration (paper Eq. 7, docs/model.md
-/// §7.3) and stores the estimate.
+/// §7.3) and stores the estimate. Without `calibration_id`, `site_id` and the train type pick the
+/// site's calibration that covers the passage's speed, or the answer is a `409` carrying the
+/// `calibration_request` that would cover it.
 #[utoipa::path(post, path = "/v1/estimates", tag = "estimates", operation_id = "create_estimate",
     request_body = EstimateRequest,
     responses((status = 201, description = "The stored estimate: the `estimate` output plus `id`", body = StoredEstimate,
@@ -96,7 +197,7 @@ pub async fn create_estimate(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<EstimateRequest>,
 ) -> ApiResult<Response> {
-    let passage: PassageInput = match (req.passage, &req.simulation_id) {
+    let doc: PassageDocument = match (req.passage, &req.simulation_id) {
         (Some(p), None) => p,
         (None, Some(sim)) => {
             let readings = s
@@ -104,7 +205,8 @@ pub async fn create_estimate(
                 .simulation_readings(sim)
                 .await?
                 .ok_or_else(|| ApiError::not_found("simulation", sim))?;
-            PassageInput::Readings(serde_json::from_str(&readings).map_err(ApiError::internal)?)
+            // A row stored before simulations kept their train type reads back without it.
+            serde_json::from_str(&readings).map_err(ApiError::internal)?
         }
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
@@ -119,10 +221,46 @@ pub async fn create_estimate(
             ));
         }
     };
-    let cal = succeeded_calibration(&s, &req.calibration_id).await?;
-    if let Some(site_id) = &req.site_id {
-        check_calibration_site(&s, &req.calibration_id, site_id).await?;
+    // The passage's train type: the request's `vehicle` (resolved, so that a catalogue id means
+    // its train type's name, as calibrations record it), else the passage's own.
+    let named = match &req.vehicle {
+        Some(v) => Some(resolve_vehicle(&s, v).await?.name.clone()),
+        None => None,
+    };
+    if let (Some(n), Some(own)) = (&named, &doc.vehicle)
+        && n != own
+    {
+        return Err(ApiError::invalid(
+            "vehicle",
+            format!("names {n}, but the passage is one of {own}: give one train type"),
+        ));
     }
+    let passage_vehicle = named.or(doc.vehicle.clone());
+    let calibration_id = match (req.calibration_id, &req.site_id) {
+        (Some(id), site) => {
+            if let Some(site_id) = site {
+                check_calibration_site(&s, &id, site_id).await?;
+            }
+            id
+        }
+        (None, Some(site_id)) => {
+            let vehicle = req.vehicle.or(doc.vehicle.clone()).ok_or_else(|| {
+                ApiError::invalid(
+                    "vehicle",
+                    "is required to pick the site's calibration (the passage's train type), or give calibration_id",
+                )
+            })?;
+            let speed = passage_speed(&doc.passage).await?;
+            pick_calibration(&s, site_id, &vehicle, speed).await?
+        }
+        (None, None) => {
+            return Err(ApiError::invalid(
+                "calibration_id",
+                "is required (or site_id and vehicle, to use the site's calibration that covers the passage's speed)",
+            ));
+        }
+    };
+    let cal = succeeded_calibration(&s, &calibration_id).await?;
     let defaults = EstimateOptions::default();
     let opts = EstimateOptions {
         estimator: req.estimator.unwrap_or(defaults.estimator),
@@ -135,12 +273,18 @@ pub async fn create_estimate(
     let stored = {
         let (id, calibration_id, simulation_id, site_id) = (
             id.clone(),
-            req.calibration_id.clone(),
+            calibration_id.clone(),
             req.simulation_id,
             req.site_id,
         );
         blocking(move || {
-            estimate(&cal, &passage, opts).map(|estimate| StoredEstimate {
+            estimate_with(
+                cal.as_ref().into(),
+                &doc.passage,
+                passage_vehicle.as_deref(),
+                opts,
+            )
+            .map(|estimate| StoredEstimate {
                 id,
                 calibration_id,
                 simulation_id,
@@ -153,7 +297,7 @@ pub async fn create_estimate(
     };
     let body = serde_json::to_string(&stored).map_err(ApiError::internal)?;
     s.store
-        .insert_estimate(&id, &req.calibration_id, &body, now)
+        .insert_estimate(&id, &calibration_id, &body, now)
         .await?;
     Ok(json_text(
         StatusCode::CREATED,

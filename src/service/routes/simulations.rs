@@ -14,7 +14,7 @@ use crate::service::clock::now_ms;
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::ApiJson;
 use crate::service::ids::new_id;
-use crate::wim::estimate::ReadingsPassage;
+use crate::wim::estimate::{PassageDocument, PassageInput, ReadingsPassage};
 use crate::wim::simulation::{DEFAULT_SAMPLE_RATE_HZ, SimulationSpec, simulate};
 
 /// Simulates a passage (docs/model.md §5–6) and stores it. Synchronous: the answer is the passage.
@@ -73,10 +73,15 @@ pub async fn create_simulation(
     let pool = s.interactive.clone();
     let passage = blocking(move || pool.install(|| simulate(&spec))).await??;
     let id = new_id("sim");
-    let readings = ReadingsPassage {
-        speed_mps: passage.speed_mps,
-        pair_readings_n: passage.pair_readings_n.clone(),
-        unsprung_mass_kg: Some(passage.unsprung_mass_kg.clone()),
+    // The compact passage an estimate reads, with its train type: a `vehicle`-method calibration
+    // must be of it (rows stored before it was kept read back without it).
+    let readings = PassageDocument {
+        passage: PassageInput::Readings(ReadingsPassage {
+            speed_mps: passage.speed_mps,
+            pair_readings_n: passage.pair_readings_n.clone(),
+            unsprung_mass_kg: Some(passage.unsprung_mass_kg.clone()),
+        }),
+        vehicle: Some(passage.vehicle.clone()),
     };
     let stored = StoredSimulation {
         id,

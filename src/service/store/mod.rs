@@ -72,6 +72,14 @@ pub struct JobOutcome {
     pub result: Option<String>,
 }
 
+/// A succeeded calibration of a site and train type (`Store::site_calibrations`).
+#[derive(Debug, Clone, sqlx::FromRow)]
+pub struct SiteCalibrationRow {
+    pub id: String,
+    /// The normalized request, JSON: its speed or band says what it covers.
+    pub request: String,
+}
+
 /// A job a worker has just claimed: what it runs.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct ClaimedJob {
@@ -294,6 +302,17 @@ impl Store {
     /// The live (queued, running or succeeded) job of a request hash.
     pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
         on_engine!(self, s => s.live_job(request_hash).await)
+    }
+
+    /// Up to `limit` succeeded calibrations that named site `site_id` and train type `vehicle`
+    /// (as the request gave it), newest first.
+    pub async fn site_calibrations(
+        &self,
+        site_id: &str,
+        vehicle: &str,
+        limit: i64,
+    ) -> StoreResult<Vec<SiteCalibrationRow>> {
+        on_engine!(self, s => s.site_calibrations(site_id, vehicle, limit).await)
     }
 
     pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {

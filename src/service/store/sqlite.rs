@@ -15,8 +15,8 @@ use sqlx::{Sqlite, SqlitePool};
 use tokio::task::JoinHandle;
 
 use super::{
-    ClaimedJob, Field, JobOutcome, JobRef, JobRow, JobStatus, NewJob, QueueCounts, StoreError,
-    StoreResult, Table,
+    ClaimedJob, Field, JobOutcome, JobRef, JobRow, JobStatus, NewJob, QueueCounts,
+    SiteCalibrationRow, StoreError, StoreResult, Table,
 };
 use crate::service::clock::now_ms;
 
@@ -243,6 +243,25 @@ impl SqliteStore {
         )
         .bind(request_hash)
         .fetch_optional(&self.pool)
+        .await
+        .map_err(classify)
+    }
+
+    pub async fn site_calibrations(
+        &self,
+        site_id: &str,
+        vehicle: &str,
+        limit: i64,
+    ) -> StoreResult<Vec<SiteCalibrationRow>> {
+        // The index `jobs_by_site_vehicle` (migration 0003) serves this.
+        sqlx::query_as(
+            "SELECT id, request FROM jobs WHERE site_id = ? AND vehicle = ? AND status = 'succeeded' \
+             ORDER BY seq DESC LIMIT ?",
+        )
+        .bind(site_id)
+        .bind(vehicle)
+        .bind(limit)
+        .fetch_all(&self.pool)
         .await
         .map_err(classify)
     }
