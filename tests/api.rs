@@ -55,7 +55,7 @@ async fn walk_through_calibrate_simulate_estimate() {
     }
     assert_eq!(result["samples_n"][0].as_array().map(Vec::len), Some(50));
     assert_eq!(
-        job["request"]["method"], "moving-mass",
+        job["request"]["method"], "vehicle",
         "defaults are filled in"
     );
 
@@ -64,7 +64,7 @@ async fn walk_through_calibrate_simulate_estimate() {
         .post(
             "/v1/calibrations",
             json!({"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 50, "seed": 1,
-                   "method": "moving-mass", "site": {"pairs": 6}}),
+                   "method": "vehicle", "site": {"pairs": 6}}),
         )
         .await;
     assert_eq!(s, StatusCode::OK, "{again}");

@@ -74,7 +74,10 @@ async fn a_band_is_one_job_its_speeds_are_interpolated_inside_and_refused_outsid
     let (s, _, p) = svc.post("/v1/calibrations", both).await;
     assert_invalid(s, &p, "speeds_mps");
     let mut neither = band_req.clone();
-    neither.as_object_mut().expect("object").remove("speeds_mps");
+    neither
+        .as_object_mut()
+        .expect("object")
+        .remove("speeds_mps");
     let (s, _, p) = svc.post("/v1/calibrations", neither).await;
     assert_invalid(s, &p, "speed_mps");
     let mut unordered = band_req.clone();
@@ -98,7 +101,11 @@ async fn a_band_is_one_job_its_speeds_are_interpolated_inside_and_refused_outsid
         json!({"done": 3 * PROFILES, "total": 3 * PROFILES})
     );
     assert_eq!(job["request"]["speeds_mps"], json!([20.0, 25.0, 30.0]));
-    assert!(job["request"].get("speed_mps").is_none(), "{}", job["request"]);
+    assert!(
+        job["request"].get("speed_mps").is_none(),
+        "{}",
+        job["request"]
+    );
     assert_eq!(job["request"]["method"], "vehicle");
     let result = &job["result"];
     assert_eq!(result["speeds_mps"], json!([20.0, 25.0, 30.0]));
@@ -111,7 +118,11 @@ async fn a_band_is_one_job_its_speeds_are_interpolated_inside_and_refused_outsid
     single.as_object_mut().expect("object").remove("speeds_mps");
     single["speed_mps"] = json!(25.0);
     let (s, single_id) = submit(&svc, single).await;
-    assert_eq!(s, StatusCode::ACCEPTED, "a band and a single speed are different requests");
+    assert_eq!(
+        s,
+        StatusCode::ACCEPTED,
+        "a band and a single speed are different requests"
+    );
     let single_job = succeeded(&svc, &single_id).await;
     assert_eq!(single_job["progress"]["total"], PROFILES);
     assert_eq!(by_speed[1], single_job["result"]);
@@ -219,7 +230,10 @@ async fn an_estimate_by_site_picks_the_covering_calibration_or_says_which_to_mak
     assert_eq!(req["vehicle"], "alfa-pendular");
     assert_eq!(req["method"], "vehicle");
     assert_eq!(req["speeds_mps"], json!(DEFAULT_BAND_SPEEDS_MPS));
-    assert_eq!(req["profiles"], PROFILES, "the profiles of the site's newest calibration");
+    assert_eq!(
+        req["profiles"], PROFILES,
+        "the profiles of the site's newest calibration"
+    );
 
     // Posted as is, it is accepted and, once done, covers the speed: the pick uses it.
     let (s, _, acc) = svc.post("/v1/calibrations", req).await;
@@ -235,7 +249,10 @@ async fn an_estimate_by_site_picks_the_covering_calibration_or_says_which_to_mak
     assert_eq!(est["calibration_id"], new_id.as_str());
     assert_eq!(est["interpolated_between_mps"], json!([40.0, 40.0]));
     let (s, stored) = svc
-        .get(&format!("/v1/estimates/{}", est["id"].as_str().expect("id")))
+        .get(&format!(
+            "/v1/estimates/{}",
+            est["id"].as_str().expect("id")
+        ))
         .await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(stored["calibration_id"], new_id.as_str());
@@ -252,7 +269,10 @@ async fn an_estimate_by_site_picks_the_covering_calibration_or_says_which_to_mak
     assert_invalid(s, &p, "vehicle");
     let (sim_f, _) = simulate(&svc, &site, "freight-wagon", 25.0).await;
     let (s, _, p) = svc
-        .post("/v1/estimates", json!({"site_id": site, "simulation_id": sim_f}))
+        .post(
+            "/v1/estimates",
+            json!({"site_id": site, "simulation_id": sim_f}),
+        )
         .await;
     assert_eq!(s, StatusCode::CONFLICT, "{p}");
     assert_eq!(p["calibration_request"]["vehicle"], "freight-wagon");

@@ -359,12 +359,21 @@ fn set_calibration_examples(op: &mut Operation) {
     {
         content.example = None;
         for (name, summary, value) in [
-            ("single", "A single-speed calibration", job_example("succeeded")),
+            (
+                "single",
+                "A single-speed calibration",
+                job_example("succeeded"),
+            ),
             ("band", "A speed band (`speeds_mps`)", band_job_example()),
         ] {
             content.examples.insert(
                 name.to_string(),
-                RefOr::T(ExampleBuilder::new().summary(summary).value(Some(value)).build()),
+                RefOr::T(
+                    ExampleBuilder::new()
+                        .summary(summary)
+                        .value(Some(value))
+                        .build(),
+                ),
             );
         }
     }

@@ -128,7 +128,8 @@ impl Hooks {
 
 async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
     let spec = serde_json::from_str::<NormalizedCalibration>(&job.request).and_then(|r| {
-        serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| r.spec(v).map(|s| (s, r.speeds_mps)))
+        serde_json::from_str::<Vehicle>(&job.vehicle_def)
+            .map(|v| r.spec(v).map(|s| (s, r.speeds_mps)))
     });
     let (spec, band) = match spec {
         Ok(Ok(s)) => s,
@@ -168,7 +169,9 @@ async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool
         };
         // One job per request: a band runs every speed, progress counting over speeds × profiles.
         match band {
-            Some(speeds) => calibrate_band(&spec, &speeds, &progress).map(CalibrationDocument::from),
+            Some(speeds) => {
+                calibrate_band(&spec, &speeds, &progress).map(CalibrationDocument::from)
+            }
             None => calibrate(&spec, &progress).map(CalibrationDocument::from),
         }
     });

@@ -8,6 +8,7 @@ use axum::response::Response;
 use super::catalogue::resolve_vehicle;
 use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
+use crate::model::InvalidInput;
 use crate::model::vehicle::Vehicle;
 use crate::service::AppState;
 use crate::service::api::{
@@ -20,7 +21,6 @@ use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::Submitted;
 use crate::service::store::JobRow;
-use crate::model::InvalidInput;
 use crate::wim::band::{CalibrationDocument, check_speeds};
 use crate::wim::calibration::{CalibrationModel, DEFAULT_PROFILES, check_profiles};
 
@@ -240,7 +240,9 @@ pub async fn create_calibration(
         return Err(ApiError::queue_full(s.max_queued));
     }
     // Progress counts over speeds × profiles.
-    let profiles = norm.profiles.saturating_mul(norm.speeds().len().max(1) as u32);
+    let profiles = norm
+        .profiles
+        .saturating_mul(norm.speeds().len().max(1) as u32);
     let pool = s.interactive.clone();
     blocking(move || pool.install(|| validate_calibration(&norm, vehicle))).await??;
     match s

@@ -13,14 +13,14 @@ use crate::service::AppState;
 use crate::service::api::{
     EstimateList, EstimateRequest, JobStatus, NormalizedCalibration, StoredEstimate,
 };
-use crate::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
-use crate::wim::calibration::CalibrationMethod;
-use crate::wim::signals::read_signals;
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::new_id;
+use crate::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
+use crate::wim::calibration::CalibrationMethod;
 use crate::wim::estimate::{EstimateOptions, PassageDocument, PassageInput, estimate_with};
+use crate::wim::signals::read_signals;
 
 /// A succeeded calibration, parsed once and kept: results never change once stored.
 async fn succeeded_calibration(s: &AppState, id: &str) -> ApiResult<Arc<CalibrationDocument>> {
@@ -124,7 +124,10 @@ fn covering_band(speed_mps: f64) -> Vec<f64> {
             let c = x * 100.0;
             (if up { c.ceil() } else { c.floor() }) / 100.0
         };
-        return vec![round(0.8 * speed_mps, false).max(0.01), round(1.2 * speed_mps, true)];
+        return vec![
+            round(0.8 * speed_mps, false).max(0.01),
+            round(1.2 * speed_mps, true),
+        ];
     }
     let lo = (speed_mps / 5.0).floor() * 5.0;
     let hi = ((speed_mps / 5.0).ceil() * 5.0).max(lo + 5.0);
@@ -155,9 +158,9 @@ async fn pick_calibration(
         parsed.push((row.id, req));
     }
     let covering = |method: Option<CalibrationMethod>| {
-        parsed.iter().find(|(_, r)| {
-            r.covers(speed_mps) && method.is_none_or(|m| r.method == m)
-        })
+        parsed
+            .iter()
+            .find(|(_, r)| r.covers(speed_mps) && method.is_none_or(|m| r.method == m))
     };
     if let Some((id, _)) = covering(Some(CalibrationMethod::Vehicle)).or_else(|| covering(None)) {
         return Ok(id.clone());
