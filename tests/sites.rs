@@ -377,22 +377,37 @@ async fn profile_source_is_checked_against_the_site() {
         .await;
     assert_invalid(s, &body, "profile_source");
 
-    // A site with a measured profile defaults to `measured`. Until wim's site calibration is
-    // wired in (NormalizedCalibration::spec), that is refused rather than run as `class`.
-    let (s, _, body) = svc
-        .post(
-            "/v1/calibrations",
-            merge(base.clone(), &json!({"site_id": measured})),
-        )
-        .await;
-    assert_invalid(s, &body, "profile_source");
-    assert!(
-        body["detail"]
-            .as_str()
-            .unwrap_or("")
-            .contains("not available"),
-        "{body}"
-    );
+    // A site with a measured profile defaults to `measured`: the site calibration on its record,
+    // the same numbers as the library's on the same site document.
+    let job = calibrate(&svc, merge(base.clone(), &json!({"site_id": measured}))).await;
+    assert_eq!(job["request"]["profile_source"], "measured");
+    assert_eq!(job["result"]["profile_source"], "measured");
+    let doc: railwim::wim::site::SiteDocument = serde_json::from_value(merge(
+        site_doc("measured"),
+        &json!({"measured_profile": measured_profile()}),
+    ))
+    .unwrap();
+    let spec = railwim::wim::calibration::CalibrationSpec {
+        vehicle: railwim::model::vehicle::Vehicle::preset("alfa-pendular").unwrap(),
+        axle_loads_n: None,
+        track_class: doc.track_class.unwrap(),
+        speed_mps: 40.0,
+        profiles: 2,
+        seed: 0,
+        method: Default::default(),
+        site: doc.layout(),
+        track: doc.track(),
+    };
+    let source =
+        railwim::wim::calibration::ProfileSource::of_site("profile_source", None, &doc).unwrap();
+    let direct = railwim::wim::calibration::calibrate_with_profiles(
+        &spec,
+        &source,
+        &railwim::wim::no_progress,
+    )
+    .unwrap();
+    assert_eq!(job["result"]["std_n"], json!(direct.std_n));
+    assert_eq!(job["result"]["mean_n"], json!(direct.mean_n));
     // `class` by name runs, with the site's class.
     let job = calibrate(
         &svc,

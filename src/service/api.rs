@@ -12,7 +12,9 @@ use crate::model::unevenness::ProfileInput;
 use crate::model::unevenness::TrackClass as Class;
 use crate::model::vehicle::{Axle, Body, Suspension, Vehicle, VehicleDef};
 use crate::wim::band::CalibrationDocument;
-use crate::wim::calibration::{CalibrationMethod, CalibrationSpec};
+use crate::wim::calibration::{
+    CalibrationMethod, CalibrationSpec, ProfileSource as WimProfileSource,
+};
 use crate::wim::estimate::warnings::SPEED_MISMATCH;
 use crate::wim::estimate::{Estimate, Estimator, LineCategory, PassageDocument, PassageInput};
 use crate::wim::simulation::Passage;
@@ -153,26 +155,9 @@ pub struct CalibrationRequest {
     pub profile_source: Option<ProfileSource>,
 }
 
-/// Where a calibration's profiles come from (docs/interface.md "Additions": sites).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum ProfileSource {
-    /// Whole synthetic profiles of the track class (docs/model.md §4).
-    #[default]
-    Class,
-    /// The site's measured profile, with draws of its measurement error and of the short
-    /// wavelengths the recording car does not resolve (docs/model.md §8).
-    Measured,
-}
-
-impl ProfileSource {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Class => "class",
-            Self::Measured => "measured",
-        }
-    }
-}
+/// Where a calibration's profiles come from (docs/interface.md "Additions": sites): the
+/// library's own names.
+pub use crate::wim::calibration::ProfileSourceKind as ProfileSource;
 
 /// A calibration request with every default filled in: what the job runs, what its idempotency
 /// key is computed from, and what `request` shows.
@@ -244,15 +229,6 @@ impl NormalizedCalibration {
     /// The spec the job runs: this request with the vehicle resolved at submission. The one place
     /// a job's spec is built, for the submission's checks and for the worker.
     pub fn spec(&self, vehicle: Vehicle) -> Result<CalibrationSpec, InvalidInput> {
-        // lead: wire wim's measured-profile calibration here (the site calibration of
-        // docs/model.md §8: read the site's `measured_profile` by `self.site_id` and hand it to
-        // the spec). Until then a `measured` request is refused, never run as `class`.
-        if self.profile_source == ProfileSource::Measured {
-            return Err(InvalidInput::new(
-                "profile_source",
-                "`measured` (the site calibration from the site's measured profile) is not available in this build yet; give \"profile_source\": \"class\"",
-            ));
-        }
         Ok(CalibrationSpec {
             vehicle,
             axle_loads_n: self.axle_loads_n.clone(),
@@ -264,6 +240,22 @@ impl NormalizedCalibration {
             site: self.site.clone(),
             track: self.track.clone(),
         })
+    }
+
+    /// The profiles the job runs on (docs/model.md §8): synthetic ones of the class, or the named
+    /// site's measured profile with draws of its error. `site` is the document `site_id` names
+    /// (sites are immutable, so the submission's checks and the worker read the same one).
+    pub fn profiles(&self, site: Option<&SiteDocument>) -> Result<WimProfileSource, InvalidInput> {
+        match (self.profile_source, site) {
+            (ProfileSource::Class, _) => Ok(WimProfileSource::Class),
+            (ProfileSource::Measured, Some(site)) => {
+                WimProfileSource::of_site("profile_source", Some(ProfileSource::Measured), site)
+            }
+            (ProfileSource::Measured, None) => Err(InvalidInput::new(
+                "profile_source",
+                "`measured` needs site_id naming a site with a measured_profile",
+            )),
+        }
     }
 }
 

@@ -11,10 +11,11 @@ use tokio::time::Instant;
 
 use super::queue::{Claim, Queue};
 use crate::model::vehicle::Vehicle;
-use crate::service::api::NormalizedCalibration;
+use crate::service::api::{NormalizedCalibration, ProfileSource};
 use crate::wim::WimError;
-use crate::wim::band::{CalibrationDocument, calibrate_band};
-use crate::wim::calibration::calibrate;
+use crate::wim::band::{CalibrationDocument, calibrate_band_with};
+use crate::wim::calibration::calibrate_with_profiles;
+use crate::service::routes::sites::stored_site;
 
 /// Why a worker asked its calibration to stop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,26 +128,53 @@ impl Hooks {
 }
 
 async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool>) {
-    let spec = serde_json::from_str::<NormalizedCalibration>(&job.request).and_then(|r| {
-        serde_json::from_str::<Vehicle>(&job.vehicle_def)
-            .map(|v| r.spec(v).map(|s| (s, r.speeds_mps)))
-    });
-    let (spec, band) = match spec {
-        Ok(Ok(s)) => s,
-        Ok(Err(e)) => {
-            q.fail(&job, e.message, Some(e.field)).await;
-            return;
-        }
+    let stored = serde_json::from_str::<NormalizedCalibration>(&job.request)
+        .and_then(|r| serde_json::from_str::<Vehicle>(&job.vehicle_def).map(|v| (r, v)));
+    let (request, vehicle) = match stored {
+        Ok(s) => s,
         Err(e) => {
-            q.fail(
-                &job,
-                format!("the stored request cannot be read: {e}"),
-                None,
-            )
-            .await;
+            let message = format!("the stored request cannot be read: {e}");
+            q.fail(&job, message, None).await;
             return;
         }
     };
+    // A site calibration runs on the site's measured profile: read the site the request named
+    // (sites are immutable, so it is the one the submission checked).
+    let site = match (&request.site_id, request.profile_source) {
+        (Some(id), ProfileSource::Measured) => match q.store.site_body(id).await {
+            Ok(Some(body)) => match stored_site(&body) {
+                Ok(doc) => Some(doc),
+                Err(e) => {
+                    let message = format!("the stored site {id:?} cannot be read: {e}");
+                    q.fail(&job, message, Some("site_id".into())).await;
+                    return;
+                }
+            },
+            Ok(None) => {
+                let message = format!("the site {id:?} is not in the store");
+                q.fail(&job, message, Some("site_id".into())).await;
+                return;
+            }
+            Err(e) => {
+                // The store is unwell: hand the job back rather than fail it.
+                tracing::warn!(job = %job.id, error = %e, "site read failed; job re-queued");
+                q.requeue(&job).await;
+                return;
+            }
+        },
+        _ => None,
+    };
+    let built = request
+        .spec(vehicle)
+        .and_then(|spec| request.profiles(site.as_ref()).map(|source| (spec, source)));
+    let (spec, source) = match built {
+        Ok(s) => s,
+        Err(e) => {
+            q.fail(&job, e.message, Some(e.field)).await;
+            return;
+        }
+    };
+    let band = request.speeds_mps;
     tracing::info!(job = %job.id, profiles = spec.profiles, "calibration started");
     let done = Arc::new(AtomicUsize::new(0));
     let stop = Arc::new(AtomicBool::new(false));
@@ -169,10 +197,11 @@ async fn run_job(q: &Arc<Queue>, job: Claim, shutdown: &mut watch::Receiver<bool
         };
         // One job per request: a band runs every speed, progress counting over speeds × profiles.
         match band {
-            Some(speeds) => {
-                calibrate_band(&spec, &speeds, &progress).map(CalibrationDocument::from)
+            Some(speeds) => calibrate_band_with(&spec, &speeds, &source, &progress)
+                .map(CalibrationDocument::from),
+            None => {
+                calibrate_with_profiles(&spec, &source, &progress).map(CalibrationDocument::from)
             }
-            None => calibrate(&spec, &progress).map(CalibrationDocument::from),
         }
     });
     let mut tick = tokio::time::interval(q.cfg.heartbeat);

@@ -23,6 +23,7 @@ use crate::service::jobs::Submitted;
 use crate::service::store::JobRow;
 use crate::wim::band::{CalibrationDocument, check_speeds};
 use crate::wim::calibration::{CalibrationModel, DEFAULT_PROFILES, check_profiles};
+use crate::wim::site::SiteDocument;
 
 /// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
 /// lists do.
@@ -73,7 +74,11 @@ fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String
 /// last speed only: the critical-speed bound refuses the fastest speed first and the singular
 /// receptances the slowest, so the speeds between pass when both ends do, and a 64-speed band
 /// costs two set-ups, not 64. The job checks every speed again before it runs any.
-fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result<(), ApiError> {
+fn validate_calibration(
+    req: &NormalizedCalibration,
+    vehicle: Vehicle,
+    site: Option<&SiteDocument>,
+) -> Result<(), ApiError> {
     check_seed("seed", req.seed)?;
     check_profiles("profiles", req.profiles)?;
     // The loads against the vehicle's axles (the model reads them only for the `vehicle`
@@ -82,8 +87,9 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result
         vehicle.with_axle_loads(loads)?;
     }
     let spec = req.spec(vehicle)?;
+    let source = req.profiles(site)?;
     let Some(speeds) = req.speeds_mps.as_deref() else {
-        CalibrationModel::new(&spec)?;
+        CalibrationModel::with_source(&spec, &source)?;
         return Ok(());
     };
     check_speeds("speeds_mps", speeds)?;
@@ -93,7 +99,7 @@ fn validate_calibration(req: &NormalizedCalibration, vehicle: Vehicle) -> Result
             speed_mps: speeds[i],
             ..spec.clone()
         };
-        CalibrationModel::new(&at).map_err(|e| {
+        CalibrationModel::with_source(&at, &source).map_err(|e| {
             if e.field == "speed_mps" {
                 InvalidInput::new(format!("speeds_mps[{i}]"), e.message)
             } else {
@@ -128,8 +134,12 @@ fn one_speed_or_band(
 
 /// The request with every default filled in and, when it names a site, the site's track, layout
 /// and class taken in (docs/service.md, "Sites").
-async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<NormalizedCalibration> {
+async fn normalize(
+    s: &AppState,
+    req: CalibrationRequest,
+) -> ApiResult<(NormalizedCalibration, Option<SiteDocument>)> {
     let (speed_mps, speeds_mps) = one_speed_or_band(req.speed_mps, req.speeds_mps.clone())?;
+    let mut document = None;
     let (track_class, site, track, profile_source) = match &req.site_id {
         None => {
             if req.profile_source == Some(ProfileSource::Measured) {
@@ -180,10 +190,12 @@ async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<Normalize
                 None if measured => ProfileSource::Measured,
                 None => ProfileSource::Class,
             };
-            (class, doc.layout(), doc.track(), source)
+            let resolved = (class, doc.layout(), doc.track(), source);
+            document = Some(doc);
+            resolved
         }
     };
-    Ok(NormalizedCalibration {
+    let norm = NormalizedCalibration {
         vehicle: req.vehicle,
         track_class,
         speed_mps,
@@ -196,7 +208,8 @@ async fn normalize(s: &AppState, req: CalibrationRequest) -> ApiResult<Normalize
         track,
         site_id: req.site_id,
         profile_source,
-    })
+    };
+    Ok((norm, document))
 }
 
 /// Queues a calibration (docs/model.md §7.2). The same request again (same parameters once defaults
@@ -213,7 +226,7 @@ pub async fn create_calibration(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<CalibrationRequest>,
 ) -> ApiResult<Response> {
-    let norm = normalize(&s, req).await?;
+    let (norm, site) = normalize(&s, req).await?;
     let vehicle = resolve_vehicle(&s, &norm.vehicle).await?;
     let request_json = serde_json::to_string(&norm).map_err(ApiError::internal)?;
     let vehicle_json = serde_json::to_string(&vehicle).map_err(ApiError::internal)?;
@@ -244,7 +257,8 @@ pub async fn create_calibration(
         .profiles
         .saturating_mul(norm.speeds().len().max(1) as u32);
     let pool = s.interactive.clone();
-    blocking(move || pool.install(|| validate_calibration(&norm, vehicle))).await??;
+    blocking(move || pool.install(|| validate_calibration(&norm, vehicle, site.as_ref())))
+        .await??;
     match s
         .queue
         .submit(&hash, &request_json, &vehicle_json, profiles)

@@ -82,16 +82,19 @@ pub(crate) async fn resolve_site(s: &AppState, id: &str) -> ApiResult<SiteDocume
     let body = s.store.site_body(id).await?.ok_or_else(|| {
         ApiError::invalid("site_id", format!("{id:?} is not the id of a stored site"))
     })?;
-    // The stored body is the document plus its `id`, checked when it was posted.
-    blocking(move || {
-        let mut v: serde_json::Value = serde_json::from_str(&body)?;
-        if let Some(o) = v.as_object_mut() {
-            o.remove("id");
-        }
-        serde_json::from_value::<SiteDocument>(v)
-    })
-    .await?
-    .map_err(ApiError::internal)
+    blocking(move || stored_site(&body))
+        .await?
+        .map_err(ApiError::internal)
+}
+
+/// A stored site body as its document: the body is the document plus its `id`, checked when it
+/// was posted (the routes and the workers read sites back through this one function).
+pub(crate) fn stored_site(body: &str) -> Result<SiteDocument, serde_json::Error> {
+    let mut v: serde_json::Value = serde_json::from_str(body)?;
+    if let Some(o) = v.as_object_mut() {
+        o.remove("id");
+    }
+    serde_json::from_value::<SiteDocument>(v)
 }
 
 /// A request that names a site and also gives a field the site gives is refused naming that
