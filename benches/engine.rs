@@ -12,7 +12,9 @@ use railwim::model::unevenness::TrackClass;
 use railwim::model::unevenness::{ProfileInput, Spectrum};
 use railwim::model::vehicle::{LoadedVehicle, Vehicle};
 use railwim::wim::band::{DEFAULT_BAND_SPEEDS_MPS, calibrate_band};
-use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
+use railwim::wim::calibration::{
+    CalibrationMethod, CalibrationSpec, ProfileSource, calibrate, calibrate_with_profiles,
+};
 use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate};
 use railwim::wim::no_progress;
 use railwim::wim::simulation::{SimulationSpec, simulate};
@@ -124,6 +126,35 @@ fn engine(c: &mut Criterion) {
     // The default site band (9 speeds, 5–45 m/s) of the same calibration: about 9 × one speed.
     g.bench_function("calibrate_band_9_speeds_50_alfa_vehicle", |b| {
         b.iter(|| calibrate_band(&veh, &DEFAULT_BAND_SPEEDS_MPS, &no_progress).unwrap())
+    });
+    // A site calibration (docs/model.md §8): a 1.1 km record every 0.25 m (4401 samples, about
+    // 1,000 harmonics in the resolved band against a class's 232) with 0.1 mm error, the site in
+    // its middle, 50 draws.
+    let record = Spectrum::of_class(veh.track_class).profile(3, 0);
+    let site_doc = railwim::wim::site::SiteDocument {
+        name: "bench".into(),
+        track: None,
+        track_class: Some(veh.track_class),
+        layout: Some(SiteInput {
+            start_m: 548.0,
+            ..SiteInput::default()
+        }),
+        sample_rate_hz: None,
+        measured_profile: Some(railwim::wim::site::MeasuredProfile {
+            spacing_m: 0.25,
+            unevenness_m: (0..4401).map(|i| record.at(0.25 * i as f64)).collect(),
+            start_m: 0.0,
+            std_error_m: 1e-4,
+            min_wavelength_m: None,
+        }),
+    };
+    let site_spec = CalibrationSpec {
+        site: site_doc.layout(),
+        ..veh.clone()
+    };
+    let source = ProfileSource::of_site("profile_source", None, &site_doc).unwrap();
+    g.bench_function("calibrate_site_50_draws_alfa_vehicle_1100m_record", |b| {
+        b.iter(|| calibrate_with_profiles(&site_spec, &source, &no_progress).unwrap())
     });
     // What sharing the receptances saves: the same 50-profile moving-mass calibration with the
     // passage set-up recomputed for every profile (measured on 5 profiles, ×10 for 50).
