@@ -935,57 +935,36 @@ fn a_site_document_with_a_measured_profile_calibrates_on_it() {
 #[test]
 fn a_calibration_of_another_train_type_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let passage = dir.path().join("wagon.json");
-    let out = railwim(&[
-        "simulate",
-        "--vehicle",
-        "freight-wagon",
-        "--speed",
-        "20",
-        "--class",
-        "7",
-    ]);
-    std::fs::write(&passage, json(&out).to_string()).unwrap();
-    let cal = dir.path().join("alfa.json");
-    let out = railwim(&[
-        "calibrate",
-        "--vehicle",
-        "alfa-pendular",
-        "--speed",
-        "20",
-        "--class",
-        "7",
-        "--profiles",
-        "3",
-    ]);
-    std::fs::write(&cal, json(&out).to_string()).unwrap();
-    let (cal, passage) = (cal.to_str().unwrap(), passage.to_str().unwrap());
+    // Runs `railwim ARGS` (split on spaces) and keeps its JSON in DIR/NAME.
+    let save = |name: &str, args: &str| {
+        let path = dir.path().join(name);
+        let args: Vec<&str> = args.split(' ').collect();
+        std::fs::write(&path, json(&railwim(&args)).to_string()).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let passage = save(
+        "wagon.json",
+        "simulate --vehicle freight-wagon --speed 20 --class 7",
+    );
+    let cal = save(
+        "alfa.json",
+        "calibrate --vehicle alfa-pendular --speed 20 --class 7 --profiles 3",
+    );
     fails_with(
-        &railwim(&["estimate", "--calibration", cal, "--passage", passage]),
+        &railwim(&["estimate", "--calibration", &cal, "--passage", &passage]),
         "passage:",
     );
     // The moving mass, the paper's calibration vehicle, applies to any axle.
-    let mm = dir.path().join("mm.json");
-    let out = railwim(&[
-        "calibrate",
-        "--vehicle",
-        "alfa-pendular",
-        "--speed",
-        "20",
-        "--class",
-        "7",
-        "--profiles",
-        "3",
-        "--method",
-        "moving-mass",
-    ]);
-    std::fs::write(&mm, json(&out).to_string()).unwrap();
+    let mm = save(
+        "mm.json",
+        "calibrate --vehicle alfa-pendular --speed 20 --class 7 --profiles 3 --method moving-mass",
+    );
     let est = json(&railwim(&[
         "estimate",
         "--calibration",
-        mm.to_str().unwrap(),
+        &mm,
         "--passage",
-        passage,
+        &passage,
     ]));
     assert_eq!(est["axles"].as_array().map(Vec::len), Some(2));
 }
