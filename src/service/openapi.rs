@@ -6,7 +6,7 @@ use serde_json::{Value, json};
 use utoipa::OpenApi;
 use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::Operation;
-use utoipa::openapi::schema::Schema;
+use utoipa::openapi::schema::{ObjectBuilder, Schema};
 use utoipa::openapi::security::{
     ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme,
 };
@@ -440,10 +440,43 @@ fn from_constants(doc: &mut utoipa::openapi::OpenApi) {
     }
 }
 
+/// A stored site is its document plus `id`. The derive composes that as `allOf`, but the
+/// document refuses unknown fields (`additionalProperties: false`, as a request must), and JSON
+/// Schema would then refuse the `id` beside it: the stored site is written as the document's own
+/// object with `id` added.
+fn stored_site_schema(doc: &mut utoipa::openapi::OpenApi) {
+    let Some(components) = doc.components.as_mut() else {
+        return;
+    };
+    let Some(RefOr::T(Schema::Object(site))) = components.schemas.get("SiteDocument").cloned()
+    else {
+        return;
+    };
+    let Some(RefOr::T(Schema::AllOf(stored))) = components.schemas.get("StoredSite").cloned()
+    else {
+        return;
+    };
+    let mut object = site;
+    let id = ObjectBuilder::new()
+        .schema_type(utoipa::openapi::schema::Type::String)
+        .examples([serde_json::json!("site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")])
+        .build();
+    object
+        .properties
+        .insert("id".into(), RefOr::T(Schema::Object(id)));
+    object.required.insert(0, "id".into());
+    object.description = stored.description;
+    object.example = stored.example;
+    components
+        .schemas
+        .insert("StoredSite".into(), RefOr::T(Schema::Object(object)));
+}
+
 /// The document as served and committed.
 pub fn document() -> utoipa::openapi::OpenApi {
     let mut doc = ApiDoc::openapi();
     from_constants(&mut doc);
+    stored_site_schema(&mut doc);
     // Description and licence come from Cargo.toml, so the two never disagree.
     doc.info.version = env!("CARGO_PKG_VERSION").to_string();
     let mut license = utoipa::openapi::License::new(env!("CARGO_PKG_LICENSE"));
