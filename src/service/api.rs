@@ -501,3 +501,13 @@ pub struct SiteList {
     #[schema(example = "c12")]
     pub next_cursor: Option<String>,
 }
+
+/// A stored site body as its document: the body is the document plus its `id`, checked when it
+/// was posted (the routes and the workers read sites back through this one function).
+pub fn stored_site(body: &str) -> Result<SiteDocument, serde_json::Error> {
+    let mut v: serde_json::Value = serde_json::from_str(body)?;
+    if let Some(o) = v.as_object_mut() {
+        o.remove("id");
+    }
+    serde_json::from_value::<SiteDocument>(v)
+}

@@ -206,7 +206,7 @@ pub fn calibrate_band_with(
 }
 
 /// A single speed's error as the band's: `speed_mps` becomes `speeds_mps[i]`.
-fn at_speed(e: InvalidInput, i: usize) -> InvalidInput {
+pub fn at_speed(e: InvalidInput, i: usize) -> InvalidInput {
     if e.field == "speed_mps" {
         InvalidInput::new(format!("speeds_mps[{i}]"), e.message)
     } else {

@@ -11,8 +11,7 @@ use tokio::time::Instant;
 
 use super::queue::{Claim, Queue};
 use crate::model::vehicle::Vehicle;
-use crate::service::api::{NormalizedCalibration, ProfileSource};
-use crate::service::routes::sites::stored_site;
+use crate::service::api::{NormalizedCalibration, ProfileSource, stored_site};
 use crate::wim::WimError;
 use crate::wim::band::{CalibrationDocument, calibrate_band_with};
 use crate::wim::calibration::calibrate_with_profiles;

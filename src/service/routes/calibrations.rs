@@ -8,7 +8,6 @@ use axum::response::Response;
 use super::catalogue::resolve_vehicle;
 use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
-use crate::model::InvalidInput;
 use crate::model::vehicle::Vehicle;
 use crate::service::AppState;
 use crate::service::api::{
@@ -21,7 +20,7 @@ use crate::service::extract::{ApiJson, Page, encode_cursor};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::Submitted;
 use crate::service::store::JobRow;
-use crate::wim::band::{CalibrationDocument, check_speeds};
+use crate::wim::band::{CalibrationDocument, at_speed, check_speeds};
 use crate::wim::calibration::{CalibrationModel, DEFAULT_PROFILES, check_profiles};
 use crate::wim::site::SiteDocument;
 
@@ -99,13 +98,7 @@ fn validate_calibration(
             speed_mps: speeds[i],
             ..spec.clone()
         };
-        CalibrationModel::with_source(&at, &source).map_err(|e| {
-            if e.field == "speed_mps" {
-                InvalidInput::new(format!("speeds_mps[{i}]"), e.message)
-            } else {
-                e
-            }
-        })?;
+        CalibrationModel::with_source(&at, &source).map_err(|e| at_speed(e, i))?;
     }
     Ok(())
 }

@@ -8,7 +8,7 @@ use axum::response::Response;
 
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::service::AppState;
-use crate::service::api::{SiteList, StoredSite};
+use crate::service::api::{SiteList, StoredSite, stored_site};
 use crate::service::clock::now_ms;
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, Page, encode_cursor};
@@ -85,16 +85,6 @@ pub(crate) async fn resolve_site(s: &AppState, id: &str) -> ApiResult<SiteDocume
     blocking(move || stored_site(&body))
         .await?
         .map_err(ApiError::internal)
-}
-
-/// A stored site body as its document: the body is the document plus its `id`, checked when it
-/// was posted (the routes and the workers read sites back through this one function).
-pub(crate) fn stored_site(body: &str) -> Result<SiteDocument, serde_json::Error> {
-    let mut v: serde_json::Value = serde_json::from_str(body)?;
-    if let Some(o) = v.as_object_mut() {
-        o.remove("id");
-    }
-    serde_json::from_value::<SiteDocument>(v)
 }
 
 /// A request that names a site and also gives a field the site gives is refused naming that
