@@ -38,7 +38,7 @@ pub fn sample_correlation(x: &[f64], y: &[f64]) -> f64 {
 }
 
 /// `x` centred and scaled to unit length, so that the sample correlation of two such vectors is
-/// their dot product ([`correlation_of`]); `None` when `x` does not vary (or has under two values).
+/// their dot product; `None` when `x` does not vary (or has under two values).
 pub fn standardized(x: &[f64]) -> Option<Vec<f64>> {
     if x.len() < 2 {
         return None;
@@ -49,15 +49,6 @@ pub fn standardized(x: &[f64]) -> Option<Vec<f64>> {
         let s = ss.sqrt().recip();
         x.iter().map(|v| (v - m) * s).collect()
     })
-}
-
-/// The sample correlation of two [`standardized`] vectors (0 when either does not vary): the same
-/// number as [`sample_correlation`] of the originals, in one pass.
-pub fn correlation_of(x: &Option<Vec<f64>>, y: &Option<Vec<f64>>) -> f64 {
-    match (x, y) {
-        (Some(x), Some(y)) => x.iter().zip(y).map(|(a, b)| a * b).sum(),
-        _ => 0.0,
-    }
 }
 
 /// Φ⁻¹(p), the standard normal quantile; NaN unless 0 < p < 1.
@@ -105,12 +96,14 @@ mod tests {
     fn standardized_dot_products_are_the_sample_correlations() {
         let x = [1.0, 4.0, 2.5, 8.0, -3.0];
         let y = [2.0, 3.5, 2.0, 9.5, -1.0];
-        let c = [5.0; 5];
-        let (zx, zy, zc) = (standardized(&x), standardized(&y), standardized(&c));
-        assert!((correlation_of(&zx, &zy) - sample_correlation(&x, &y)).abs() < 1e-14);
-        assert!((correlation_of(&zx, &zx) - 1.0).abs() < 1e-14);
-        assert_eq!(zc, None);
-        assert_eq!(correlation_of(&zx, &zc), sample_correlation(&x, &c));
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let (Some(zx), Some(zy)) = (standardized(&x), standardized(&y)) else {
+            panic!("x and y vary")
+        };
+        assert!((dot(&zx, &zy) - sample_correlation(&x, &y)).abs() < 1e-14);
+        assert!((dot(&zx, &zx) - 1.0).abs() < 1e-14);
+        assert_eq!(standardized(&[5.0; 5]), None);
+        assert_eq!(standardized(&[5.0]), None);
     }
 
     /// Published values (e.g. NIST/SEMATECH e-Handbook, Tables 1.3.6.7.1 and 1.3.6.7.2; any

@@ -62,7 +62,7 @@ pub(crate) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
 /// profile, finite numbers (spreads non-negative); running gears that name each axle once.
 fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput> {
     for (name, s) in [("left", &w.left), ("right", &w.right)] {
-        let field = format!("calibration.wheels.{name}");
+        let field = || format!("calibration.wheels.{name}");
         let ok = s.static_n.len() == na
             && s.mean_n.len() == na
             && s.std_n.len() == na
@@ -70,7 +70,7 @@ fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput>
             && s.samples_n.len() == na;
         if !ok {
             return Err(InvalidInput::new(
-                field,
+                field(),
                 format!(
                     "is inconsistent: static_n, mean_n, std_n, p_dyn_n and samples_n need one entry per axle ({na})"
                 ),
@@ -78,7 +78,7 @@ fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput>
         }
         if let Some(j) = s.samples_n.iter().position(|x| x.len() != n) {
             return Err(InvalidInput::new(
-                format!("{field}.samples_n[{j}]"),
+                format!("{}.samples_n[{j}]", field()),
                 format!(
                     "holds {} values; it needs one per profile (calibration.profiles = {n})",
                     s.samples_n[j].len()
@@ -95,7 +95,7 @@ fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput>
             .all(|v| v.is_finite());
         if !finite || s.std_n.iter().any(|&x| x < 0.0) {
             return Err(InvalidInput::new(
-                field,
+                field(),
                 "holds a non-finite or negative value",
             ));
         }

@@ -13,7 +13,7 @@ use super::passage::AxleReading;
 use super::{Estimator, VehicleEstimate};
 use crate::model::InvalidInput;
 use crate::wim::calibration::Calibration;
-use crate::wim::stats::{correlation_of, normal_quantile, prediction_factor, standardized};
+use crate::wim::stats::{normal_quantile, prediction_factor, standardized};
 
 /// The quantiles of an estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,7 +128,9 @@ pub(crate) struct Term<'a> {
     pub key: (usize, usize),
     /// The term's weight w in the sum Σ w Q (1 for a total; ±1 for a side-to-side difference).
     pub weight: f64,
-    pub samples: &'a [f64],
+    /// The row's samples [`standardized`] (`None` when they do not vary): a pair's sample
+    /// correlation is then one dot product.
+    pub z: Option<&'a [f64]>,
     pub std_n: f64,
     pub mass_ratio: f64,
     pub noise_var: f64,
@@ -139,10 +141,12 @@ pub(crate) struct Term<'a> {
 }
 
 impl<'a> Term<'a> {
-    /// Axle `a` of a passage judged by `cal` (known to the sum as calibration `which`).
+    /// Axle `a` of a passage judged by `cal` (known to the sum as calibration `which`), whose
+    /// rows are standardized once in `z`.
     pub fn new(
         which: usize,
         cal: &'a Calibration,
+        z: &'a Standardized,
         a: &AxleReading,
         estimate_n: f64,
         noise_n: f64,
@@ -150,7 +154,7 @@ impl<'a> Term<'a> {
         Self {
             key: (which, a.row),
             weight: 1.0,
-            samples: &cal.samples_n[a.row],
+            z: z.row(a.row),
             std_n: cal.std_n[a.row],
             mass_ratio: a.mass_ratio,
             noise_var: noise_n * noise_n / a.readings as f64,
@@ -176,26 +180,31 @@ pub(crate) fn sum_variance(terms: &[Term<'_>]) -> f64 {
     // Terms of one key share their samples, so the double sum is one over the distinct keys with
     // each key's Σ r Std: one correlation per pair of keys, however many axles (a 600-axle train
     // judged by a few calibration rows costs a few correlations, not 360,000).
-    let mut keys: Vec<((usize, usize), &[f64], f64)> = Vec::new();
+    let mut keys: Vec<((usize, usize), Option<&[f64]>, f64)> = Vec::new();
     let mut noise = 0.0;
     for t in terms {
         let weight = t.weight * t.mass_ratio * t.std_n;
         match keys.iter_mut().find(|k| k.0 == t.key) {
             Some(k) => k.2 += weight,
-            None => keys.push((t.key, t.samples, weight)),
+            None => keys.push((t.key, t.z, weight)),
         }
         noise += t.weight * t.weight * t.noise_var;
     }
-    // Each key's samples standardized once, so that each pair's correlation is one dot product
-    // over the profiles rather than three covariances (a two-rail vehicle's ΔQ has 8 keys).
-    let z: Vec<Option<Vec<f64>>> = keys.iter().map(|k| standardized(k.1)).collect();
+    // With each key's samples standardized (once per calibration row, not once per sum) to z,
+    // unit length, ρ_ij = z_i · z_j and ρ_ii = 1, so the double sum Σ_ij a_i a_j ρ_ij is
+    // ‖Σ_i a_i z_i‖²: one pass over the profiles per key instead of one per pair (8 keys of a
+    // two-rail vehicle's ΔQ: 8 passes, not 28). A key whose samples do not vary correlates with
+    // nothing and adds a².
+    let n = keys.iter().filter_map(|k| k.1.map(<[f64]>::len)).max();
+    let mut profile = vec![0.0; n.unwrap_or(0)];
     let mut var = 0.0;
-    for (i, a) in keys.iter().enumerate() {
-        var += a.2 * a.2;
-        for (b, zb) in keys.iter().zip(&z).skip(i + 1) {
-            var += 2.0 * a.2 * b.2 * correlation_of(&z[i], zb);
+    for (_, z, a) in &keys {
+        match z {
+            Some(z) => profile.iter_mut().zip(*z).for_each(|(s, v)| *s += a * v),
+            None => var += a * a,
         }
     }
+    var += profile.iter().map(|s| s * s).sum::<f64>();
     (var + noise).max(0.0)
 }
 
@@ -232,6 +241,7 @@ pub(crate) fn sum_interval(
 /// calibration's covariance between them.
 pub(super) fn vehicle_interval(
     cal: &Calibration,
+    z: &Standardized,
     axles: &[AxleReading],
     estimates_n: &[f64],
     estimator: Estimator,
@@ -241,7 +251,87 @@ pub(super) fn vehicle_interval(
     let terms: Vec<Term<'_>> = axles
         .iter()
         .zip(estimates_n)
-        .map(|(a, &e)| Term::new(0, cal, a, e, noise_n))
+        .map(|(a, &e)| Term::new(0, cal, z, a, e, noise_n))
         .collect();
     sum_interval(&terms, sum_variance(&terms).sqrt(), estimator, f)
+}
+
+/// A calibration's sample rows, each [`standardized`] once: what every [`Term`] of the
+/// calibration points into, so that sums over the same rows (an axle, a gear, a vehicle, their
+/// side-to-side differences) do not standardize them again.
+#[derive(Debug, Clone)]
+pub(crate) struct Standardized(Vec<Option<Vec<f64>>>);
+
+impl Standardized {
+    /// `cal`'s per-axle samples (for a rail's view, `Calibration::rail`, its wheels').
+    pub fn of(cal: &Calibration) -> Self {
+        Self(cal.samples_n.iter().map(|x| standardized(x)).collect())
+    }
+
+    /// Row `row`, `None` when its samples do not vary (or there is no such row).
+    pub fn row(&self, row: usize) -> Option<&[f64]> {
+        self.0.get(row).and_then(|z| z.as_deref())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wim::stats::sample_std;
+
+    /// With Std the samples' own, the double sum of [`sum_variance`] is the sample variance of
+    /// Σ w r D over the same profiles (a second method: the sum formed profile by profile), noise
+    /// added; a repeated key adds its weights, a row that does not vary adds nothing.
+    #[test]
+    fn sum_variance_is_the_sample_variance_of_the_weighted_sum_over_the_profiles() {
+        let rows: [[f64; 7]; 4] = [
+            [10.0, -3.0, 4.5, 8.0, -7.5, 2.0, 1.0],
+            [2.0, 1.5, -4.0, 6.0, -2.0, 3.5, -1.0],
+            [-5.0, 9.0, 0.5, -1.5, 4.0, -6.0, 2.5],
+            [3.0; 7],
+        ];
+        let z = Standardized(rows.iter().map(|r| standardized(r)).collect());
+        let term = |row: usize, weight: f64, mass_ratio: f64, noise_var: f64| Term {
+            key: (0, row),
+            weight,
+            z: z.row(row),
+            std_n: sample_std(&rows[row]),
+            mass_ratio,
+            noise_var,
+            measured_n: 0.0,
+            shift_n: 0.0,
+            estimate_n: 0.0,
+        };
+        let terms = [
+            term(0, 1.0, 0.9, 4.0),
+            term(1, -1.0, 1.1, 1.0),
+            term(2, 1.0, 0.7, 0.0),
+            term(1, 1.0, 0.5, 2.0),
+            term(3, -1.0, 1.0, 3.0),
+        ];
+        let summed: Vec<f64> = (0..7)
+            .map(|p| {
+                terms
+                    .iter()
+                    .map(|t| t.weight * t.mass_ratio * rows[t.key.1][p])
+                    .sum()
+            })
+            .collect();
+        let noise: f64 = terms
+            .iter()
+            .map(|t| t.weight * t.weight * t.noise_var)
+            .sum();
+        let expected = sample_std(&summed).powi(2) + noise;
+        let got = sum_variance(&terms);
+        assert!(
+            (got - expected).abs() < 1e-12 * expected,
+            "{got} vs {expected}"
+        );
+        // A stored Std on a row that does not vary still counts, uncorrelated with the rest.
+        let lone = [Term {
+            std_n: 2.0,
+            ..term(3, 1.0, 1.5, 0.0)
+        }];
+        assert!((sum_variance(&lone) - 9.0).abs() < 1e-12);
+    }
 }

@@ -19,7 +19,8 @@ use super::calibration::{Calibration, CalibrationMethod};
 use crate::model::InvalidInput;
 use crate::model::rails::Rail;
 use interval::{
-    Factors, GaugeNoise, Term, axle_interval, sum_interval, sum_variance, vehicle_interval,
+    Factors, GaugeNoise, Standardized, Term, axle_interval, sum_interval, sum_variance,
+    vehicle_interval,
 };
 pub(crate) use passage::{AxleReading, Measured};
 pub(crate) use passage::{
@@ -305,7 +306,16 @@ fn estimate_measured(
 
     let mut axles = axle_estimates(cal, &readings, &opts, factors, noise);
     let estimates: Vec<f64> = axles.iter().map(|a| a.estimate_n).collect();
-    let mut vehicle = vehicle_interval(cal, &readings, &estimates, opts.estimator, factors, noise);
+    let z = Standardized::of(cal);
+    let mut vehicle = vehicle_interval(
+        cal,
+        &z,
+        &readings,
+        &estimates,
+        opts.estimator,
+        factors,
+        noise,
+    );
     let wheels = judge_wheels(cal, &m, m.rails.as_ref(), &opts, factors, gauge.rails_n)?;
     let mut running_gears = None;
     if let Some(w) = &wheels {
@@ -376,6 +386,8 @@ fn estimate_measured(
 /// rail's gauge noise σ_m (N).
 pub(crate) struct JudgedWheels {
     pub cals: [Calibration; 2],
+    /// Each rail's samples standardized, for the sums over its wheels.
+    pub z: [Standardized; 2],
     pub readings: [Vec<AxleReading>; 2],
     pub intervals: [Vec<(f64, f64, f64)>; 2],
     pub noise_n: [f64; 2],
@@ -423,6 +435,7 @@ pub(crate) fn judge_wheels(
             .collect()
     });
     Ok(Some(JudgedWheels {
+        z: [Standardized::of(&cals[0]), Standardized::of(&cals[1])],
         cals,
         readings,
         intervals,
@@ -443,6 +456,7 @@ impl JudgedWheels {
                 let mut term = Term::new(
                     2 * which + i,
                     &self.cals[i],
+                    &self.z[i],
                     a,
                     self.intervals[i][j].0,
                     self.noise_n[i],

@@ -22,7 +22,9 @@ use crate::model::vehicle::Vehicle;
 use crate::wim::band::CalibrationDocument;
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::check::{calibration as check_calibration, options as check_options};
-use crate::wim::estimate::interval::{Factors, GaugeNoise, Term, sum_interval, sum_variance};
+use crate::wim::estimate::interval::{
+    Factors, GaugeNoise, Standardized, Term, sum_interval, sum_variance,
+};
 use crate::wim::estimate::warnings;
 use crate::wim::estimate::{
     AxleEstimate, EstimateOptions, Estimator, GRAVITY_MPS2, JudgedWheels, LimitStatus, LineClass,
@@ -194,6 +196,8 @@ struct Judged {
     chosen: Chosen,
     readings: Vec<crate::wim::estimate::AxleReading>,
     factors: Factors,
+    /// The calibration's samples standardized, for the sums over the vehicle's axles.
+    z: Standardized,
     /// Its wheels, when the passage reads both rails and its calibration is a two-rail one.
     wheels: Option<JudgedWheels>,
 }
@@ -288,6 +292,7 @@ pub fn estimate_train(
                 .map(|s| format!("vehicle {pos} ({label}): {s}")),
         );
         judged.push(Judged {
+            z: Standardized::of(&c.cal),
             chosen: c,
             readings,
             factors,
@@ -303,7 +308,16 @@ pub fn estimate_train(
         j.readings
             .iter()
             .enumerate()
-            .map(|(i, a)| Term::new(v, &j.chosen.cal, a, axles[first + i].estimate_n, noise))
+            .map(|(i, a)| {
+                Term::new(
+                    v,
+                    &j.chosen.cal,
+                    &j.z,
+                    a,
+                    axles[first + i].estimate_n,
+                    noise,
+                )
+            })
             .collect()
     };
 
