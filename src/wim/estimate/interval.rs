@@ -177,34 +177,33 @@ impl<'a> Term<'a> {
 /// own, the double sum is the sample variance of Σ r_i D_i over the same N profiles, so
 /// coherent's k holds for the sum as it does for one axle.
 pub(crate) fn sum_variance(terms: &[Term<'_>]) -> f64 {
-    // Terms of one key share their samples, so the double sum is one over the distinct keys with
-    // each key's Σ r Std: one correlation per pair of keys, however many axles (a 600-axle train
-    // judged by a few calibration rows costs a few correlations, not 360,000).
-    let mut keys: Vec<((usize, usize), Option<&[f64]>, f64)> = Vec::new();
+    // With each row's samples standardized (once per calibration row, not once per sum) to z of
+    // unit length, ρ_ij = z_i · z_j and ρ_ii = 1, so the double sum Σ_ij a_i a_j ρ_ij,
+    // a = w r Std, is ‖Σ_i a_i z_i‖²: one pass over the profiles per term instead of one per pair
+    // (a two-rail vehicle's ΔQ has 8 terms: 8 passes, not 28; a 600-axle train 600, not 180,000),
+    // and terms of one row add up in it as their weights do. A row whose samples do not vary
+    // correlates with nothing: its terms' Σ a adds (Σ a)².
+    let mut profile: Vec<f64> = Vec::new();
+    let mut fixed: Vec<((usize, usize), f64)> = Vec::new();
     let mut noise = 0.0;
     for t in terms {
-        let weight = t.weight * t.mass_ratio * t.std_n;
-        match keys.iter_mut().find(|k| k.0 == t.key) {
-            Some(k) => k.2 += weight,
-            None => keys.push((t.key, t.z, weight)),
+        let a = t.weight * t.mass_ratio * t.std_n;
+        match t.z {
+            Some(z) => {
+                if profile.len() < z.len() {
+                    profile.resize(z.len(), 0.0);
+                }
+                profile.iter_mut().zip(z).for_each(|(s, v)| *s += a * v);
+            }
+            None => match fixed.iter_mut().find(|k| k.0 == t.key) {
+                Some(k) => k.1 += a,
+                None => fixed.push((t.key, a)),
+            },
         }
         noise += t.weight * t.weight * t.noise_var;
     }
-    // With each key's samples standardized (once per calibration row, not once per sum) to z,
-    // unit length, ρ_ij = z_i · z_j and ρ_ii = 1, so the double sum Σ_ij a_i a_j ρ_ij is
-    // ‖Σ_i a_i z_i‖²: one pass over the profiles per key instead of one per pair (8 keys of a
-    // two-rail vehicle's ΔQ: 8 passes, not 28). A key whose samples do not vary correlates with
-    // nothing and adds a².
-    let n = keys.iter().filter_map(|k| k.1.map(<[f64]>::len)).max();
-    let mut profile = vec![0.0; n.unwrap_or(0)];
-    let mut var = 0.0;
-    for (_, z, a) in &keys {
-        match z {
-            Some(z) => profile.iter_mut().zip(*z).for_each(|(s, v)| *s += a * v),
-            None => var += a * a,
-        }
-    }
-    var += profile.iter().map(|s| s * s).sum::<f64>();
+    let var =
+        profile.iter().map(|s| s * s).sum::<f64>() + fixed.iter().map(|k| k.1 * k.1).sum::<f64>();
     (var + noise).max(0.0)
 }
 
@@ -328,10 +327,16 @@ mod tests {
             "{got} vs {expected}"
         );
         // A stored Std on a row that does not vary still counts, uncorrelated with the rest.
-        let lone = [Term {
-            std_n: 2.0,
-            ..term(3, 1.0, 1.5, 0.0)
-        }];
-        assert!((sum_variance(&lone) - 9.0).abs() < 1e-12);
+        let lone = [
+            Term {
+                std_n: 2.0,
+                ..term(3, 1.0, 1.5, 0.0)
+            },
+            Term {
+                std_n: 2.0,
+                ..term(3, 1.0, 0.5, 0.0)
+            },
+        ];
+        assert!((sum_variance(&lone) - 16.0).abs() < 1e-12);
     }
 }
