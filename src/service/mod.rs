@@ -7,6 +7,7 @@
 
 pub mod api;
 pub mod auth;
+pub mod cache;
 pub mod clock;
 pub mod error;
 pub mod extract;
@@ -16,8 +17,7 @@ pub mod openapi;
 pub mod routes;
 pub mod store;
 
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Router;
@@ -28,7 +28,9 @@ use axum::routing::get;
 use tokio::sync::Semaphore;
 
 use crate::wim::band::CalibrationDocument;
+use crate::wim::estimate::PassageDocument;
 use auth::Auth;
+use cache::DocumentCache;
 use error::ApiError;
 use jobs::{Queue, QueueConfig, Workers};
 use store::Store;
@@ -63,7 +65,10 @@ pub struct AppState {
     pub interactive: Arc<rayon::ThreadPool>,
     /// Parsed succeeded calibrations by id (immutable once stored), single-speed or band, for
     /// fast estimates.
-    pub calibrations: Arc<Mutex<HashMap<String, Arc<CalibrationDocument>>>>,
+    pub calibrations: Arc<DocumentCache<CalibrationDocument>>,
+    /// Parsed one-vehicle simulation passages by id (immutable once stored), for fast estimates
+    /// by `simulation_id`.
+    pub passages: Arc<DocumentCache<PassageDocument>>,
     /// Beyond this many queued calibrations, a new submission is a 429.
     pub max_queued: usize,
 }
@@ -169,7 +174,8 @@ pub async fn app_with_options(
                 .build()
                 .map_err(|e| format!("rayon pool: {e}"))?,
         ),
-        calibrations: Arc::new(Mutex::new(HashMap::new())),
+        calibrations: Arc::default(),
+        passages: Arc::default(),
         max_queued: max_queued.max(1),
     };
     Ok((

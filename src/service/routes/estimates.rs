@@ -29,7 +29,7 @@ pub(crate) async fn succeeded_calibration(
     s: &AppState,
     id: &str,
 ) -> ApiResult<Arc<CalibrationDocument>> {
-    if let Some(c) = s.calibrations.lock().ok().and_then(|m| m.get(id).cloned()) {
+    if let Some(c) = s.calibrations.get(id) {
         return Ok(c);
     }
     let job = s
@@ -50,15 +50,29 @@ pub(crate) async fn succeeded_calibration(
     let cal: CalibrationDocument = blocking(move || serde_json::from_str(&result))
         .await?
         .map_err(ApiError::internal)?;
-    let cal = Arc::new(cal);
-    if let Ok(mut m) = s.calibrations.lock() {
-        // A crude bound: calibrations are small and few are hot; forgetting them all is cheap.
-        if m.len() >= 256 {
-            m.clear();
-        }
-        m.insert(id.to_string(), cal.clone());
+    Ok(s.calibrations.insert(id, cal))
+}
+
+/// A stored one-vehicle simulation's passage, parsed once and kept (simulations never change);
+/// a train simulation is refused, naming `simulation_id`.
+async fn simulation_passage(s: &AppState, sim: &str) -> ApiResult<Arc<PassageDocument>> {
+    if let Some(p) = s.passages.get(sim) {
+        return Ok(p);
     }
-    Ok(cal)
+    let readings = s
+        .store
+        .simulation_readings(sim)
+        .await?
+        .ok_or_else(|| ApiError::not_found("simulation", sim))?;
+    if is_train(&readings)? {
+        return Err(ApiError::invalid(
+            "simulation_id",
+            format!("{sim} is a train simulation: weigh it with POST /v1/trains"),
+        ));
+    }
+    // A row stored before simulations kept their train type reads back without it.
+    let doc: PassageDocument = serde_json::from_str(&readings).map_err(ApiError::internal)?;
+    Ok(s.passages.insert(sim, doc))
 }
 
 /// Refuses an estimate at a site with a calibration made for another track or layout: the
@@ -216,23 +230,9 @@ pub async fn create_estimate(
     State(s): State<AppState>,
     ApiJson(req): ApiJson<EstimateRequest>,
 ) -> ApiResult<Response> {
-    let doc: PassageDocument = match (req.passage, &req.simulation_id) {
-        (Some(p), None) => p,
-        (None, Some(sim)) => {
-            let readings = s
-                .store
-                .simulation_readings(sim)
-                .await?
-                .ok_or_else(|| ApiError::not_found("simulation", sim))?;
-            if is_train(&readings)? {
-                return Err(ApiError::invalid(
-                    "simulation_id",
-                    format!("{sim} is a train simulation: weigh it with POST /v1/trains"),
-                ));
-            }
-            // A row stored before simulations kept their train type reads back without it.
-            serde_json::from_str(&readings).map_err(ApiError::internal)?
-        }
+    let doc: Arc<PassageDocument> = match (req.passage, &req.simulation_id) {
+        (Some(p), None) => Arc::new(p),
+        (None, Some(sim)) => simulation_passage(&s, sim).await?,
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
                 "simulation_id",
@@ -298,14 +298,17 @@ pub async fn create_estimate(
     };
     let id = new_id("est");
     let now = now_ms();
-    let stored = {
+    // Readings are weighed in microseconds, on the request's own thread (a hop to the blocking
+    // pool would cost more than the estimate); raw signals are read first, on the blocking pool.
+    let raw = matches!(doc.passage, PassageInput::Raw(_));
+    let run = {
         let (id, calibration_id, simulation_id, site_id) = (
             id.clone(),
             calibration_id.clone(),
             req.simulation_id,
             req.site_id,
         );
-        blocking(move || {
+        move || {
             estimate_with(
                 cal.as_ref().into(),
                 &doc.passage,
@@ -320,9 +323,9 @@ pub async fn create_estimate(
                 created_at: rfc3339(now),
                 estimate,
             })
-        })
-        .await??
+        }
     };
+    let stored = if raw { blocking(run).await?? } else { run()? };
     let body = serde_json::to_string(&stored).map_err(ApiError::internal)?;
     s.store
         .insert_estimate(&id, &calibration_id, &body, now)
