@@ -145,8 +145,10 @@ fn three_replicas_one_killed_lose_nothing_and_run_each_job_once() {
         {
             break;
         }
+        // A liveness guard, not a timing bound: generous, since a machine loaded by a parallel
+        // build (seen: load average 11.7) took over 120 s to get a quarter of the work through.
         assert!(
-            t0.elapsed() < Duration::from_secs(120),
+            t0.elapsed() < Duration::from_secs(300),
             "the run never got going"
         );
         std::thread::sleep(Duration::from_millis(5));
