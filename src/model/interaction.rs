@@ -11,6 +11,9 @@
 //! The solve is linear in cₙ: [`PassageSetup`] stores P̂ per unit cₙ for every harmonic, computed
 //! once per (track, vehicle, speed, wavenumbers) and shared by every profile of that spectrum.
 
+use std::collections::HashMap;
+use std::sync::Arc;
+
 use num_complex::Complex64 as C;
 use rayon::prelude::*;
 
@@ -195,8 +198,10 @@ pub struct HarmonicResponse {
     /// frequency Ωₙ, for the kept pairs: `gap_inertia_at_offsets[pairs.index(j, l)]`
     /// (docs/model.md §6, Eq. 6).
     pub gap_inertia_at_offsets: Vec<C>,
-    /// The same on the whole ξ grid, kept when pair signals are to be synthesised.
-    pub gap_inertia: Option<XiField>,
+    /// The same on the whole ξ grid, kept when pair signals are to be synthesised (shared: the
+    /// two rails' views of a two-rail set-up, and its r and c harmonics at one wavenumber, hold
+    /// the same field).
+    pub gap_inertia: Option<Arc<XiField>>,
 }
 
 /// Everything of a passage that does not depend on the profile's phases.
@@ -535,7 +540,7 @@ impl PassageSetup {
                     force,
                     coupling,
                     gap_inertia_at_offsets: h.gap_inertia_at_offsets,
-                    gap_inertia: keep_fields.then_some(h.gap_inertia),
+                    gap_inertia: keep_fields.then(|| Arc::new(h.gap_inertia)),
                 })
             })
             .collect();
@@ -612,6 +617,40 @@ impl PassageSetup {
             ));
         }
         Ok(profile.phasors())
+    }
+
+    /// This set-up for one profile's complex amplitudes with the harmonics of one wavenumber
+    /// merged: each wavenumber's first harmonic carries P̂_j = Σ cₙ P̂ₙ,j over the harmonics at
+    /// it, with amplitude 1. Every quantity of a passage (readings, signals, contact force) is
+    /// Re Σ cₙ P̂ₙ,j times a kernel of kₙ alone (the gap inertia and the phase, the same for
+    /// every harmonic at kₙ), so the folded set-up gives the same passage with one harmonic per
+    /// distinct wavenumber: a two-rail view, whose r and c harmonics share a class's grid
+    /// (docs/model.md §9), then synthesises signals at a lumped set-up's cost. Wavenumbers are
+    /// matched exactly (they are the same list's numbers or none). The folded set-up is that
+    /// profile's alone: it keeps no couplings to re-solve for other loads.
+    pub fn folded(mut self, phasors: &[C]) -> (Self, Vec<C>) {
+        let mut first: HashMap<u64, usize> = HashMap::with_capacity(self.harmonics.len());
+        let mut kept: Vec<HarmonicResponse> = Vec::with_capacity(self.harmonics.len());
+        for (mut h, &c) in std::mem::take(&mut self.harmonics).into_iter().zip(phasors) {
+            match first.get(&h.wavenumber.to_bits()) {
+                Some(&i) => {
+                    for (f, g) in kept[i].force.iter_mut().zip(&h.force) {
+                        *f += c * g;
+                    }
+                }
+                None => {
+                    first.insert(h.wavenumber.to_bits(), kept.len());
+                    for f in h.force.iter_mut() {
+                        *f *= c;
+                    }
+                    h.coupling = Vec::new();
+                    kept.push(h);
+                }
+            }
+        }
+        let ones = vec![C::new(1.0, 0.0); kept.len()];
+        self.harmonics = kept;
+        (self, ones)
     }
 
     /// P_j when axle j stands at track position x: Q_j + Re Σ cₙ P̂_j e^{i kₙ (x − s_j)}

@@ -25,6 +25,8 @@
 //! set-up (readings, signals, contact forces) reads a rail's view unchanged, with the phasors
 //! [`TwoRailSetup::phasors`] (r's, then c's).
 
+use std::sync::Arc;
+
 use num_complex::Complex64 as C;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -79,7 +81,7 @@ type Couplings = (f64, Vec<CMatrix>, Vec<CMatrix>);
 
 /// One wavenumber's receptance pieces a view's harmonic needs: (k, Ω, the gap inertia at the
 /// kept offsets, and on the ξ grid when kept).
-type Pieces = (f64, f64, Vec<C>, Option<XiField>);
+type Pieces = (f64, f64, Vec<C>, Option<Arc<XiField>>);
 
 /// One harmonic of the two-rail solve: per unit amplitude of r (or of c), each axle's S and D.
 #[derive(Debug, Clone)]
@@ -338,7 +340,7 @@ impl TwoRailSetup {
                         k,
                         h.omega,
                         h.gap_inertia_at_offsets,
-                        keep_fields.then_some(h.gap_inertia),
+                        keep_fields.then(|| Arc::new(h.gap_inertia)),
                     ),
                 ))
             })
@@ -713,6 +715,64 @@ mod tests {
             {
                 for (x, y) in a.force.iter().zip(&b.force) {
                     assert!(rel(*x, *y) < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_view_folded_for_one_profile_gives_the_same_readings_signals_and_forces() {
+        // The folded view merges each wavenumber's r and c harmonics (PassageSetup::folded):
+        // against the view as solved, harmonic by harmonic (the second method), on an unequal
+        // wagon whose r and c both load each wheel.
+        use crate::model::site::{SignalOptions, pair_signals};
+        let track = Track::paper();
+        let profile = Profile::synthetic(TrackClass::parse("c", 6).unwrap(), 3, 0);
+        let train = Train::single(loaded("freight-wagon", Some(0.6)));
+        let of =
+            |list: &[Harmonic]| -> Vec<f64> { list.iter().map(|h| h.wavenumber_rad_m).collect() };
+        let (ks, cs) = (of(&profile.harmonics), of(&profile.cross_level));
+        // A class's r and c share one grid.
+        assert_eq!(ks, cs);
+        let two = TwoRailSetup::for_train(&track, &train, 22.0, &ks, &cs, 0.25, true).unwrap();
+        let site = Site::from_input(&SiteInput::default()).unwrap();
+        let phasors = two.phasors(&profile).unwrap();
+        let opts = SignalOptions {
+            sample_rate_hz: 2000.0,
+            noise_n: 0.0,
+            noise_seed: 1,
+        };
+        for rail in Rail::BOTH {
+            let view = two.rail(rail);
+            let (folded, ones) = view.clone().folded(&phasors);
+            assert_eq!(folded.harmonics.len(), ks.len());
+            assert_eq!(view.harmonics.len(), 2 * ks.len());
+            let close = |a: &[Vec<f64>], b: &[Vec<f64>], what: &str| {
+                let scale = b.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+                    assert!((x - y).abs() <= 1e-9 * scale, "{rail:?} {what}: {x} {y}");
+                }
+            };
+            close(
+                &ReadingModel::new(&folded, &site).readings(&ones),
+                &ReadingModel::new(view, &site).readings(&phasors),
+                "readings",
+            );
+            close(
+                &pair_signals(&folded, &site, &ones, opts).unwrap().load_n,
+                &pair_signals(view, &site, &phasors, opts).unwrap().load_n,
+                "signals",
+            );
+            for j in 0..view.axles() {
+                for x in [-3.0, 0.4, 7.7] {
+                    let (a, b) = (
+                        folded.contact_force(&ones, j, x),
+                        view.contact_force(&phasors, j, x),
+                    );
+                    assert!(
+                        (a - b).abs() <= 1e-9 * b.abs(),
+                        "{rail:?} axle {j}: {a} {b}"
+                    );
                 }
             }
         }

@@ -493,7 +493,7 @@ pub fn pair_signals_continuing(
         setup
             .harmonics
             .iter()
-            .map(|h| h.gap_inertia.as_ref())
+            .map(|h| h.gap_inertia.as_deref())
             .collect::<Option<Vec<_>>>(),
     ) {
         (Some(s), Some(f)) => (s, f),

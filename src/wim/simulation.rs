@@ -439,12 +439,15 @@ fn run_two_rails(
         true,
     )?;
     let phasors = setup.phasors(&frame_profile)?;
+    let warnings = setup.rail(Rail::Left).warnings.clone();
     let mut noise = noise_stream(opts.noise_seed);
     // Per site rail: its passage and its pairs' records (site pair order).
     let mut rails: [Option<(RailPassage, Vec<Vec<f64>>)>; 2] = [None, None];
     let mut t0_s = 0.0;
-    for frame_rail in Rail::BOTH {
-        let view = setup.rail(frame_rail);
+    // Each view folded for this profile: r's and c's harmonics at one wavenumber are one.
+    for (frame_rail, view) in Rail::BOTH.into_iter().zip(setup.rails) {
+        let (view, phasors) = view.folded(&phasors);
+        let view = &view;
         let mut pair_readings_n = ReadingModel::new(view, &frame_site).readings(&phasors);
         let signals = pair_signals_continuing(
             view,
@@ -519,7 +522,7 @@ fn run_two_rails(
             pairs,
         },
         critical_speed_mps: track.critical_speed(),
-        warnings: setup.rail(Rail::Left).warnings.clone(),
+        warnings,
         direction: None,
         vehicles: None,
         rails: Some(RailPassages { left, right }),
