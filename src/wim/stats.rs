@@ -43,12 +43,26 @@ pub fn standardized(x: &[f64]) -> Option<Vec<f64>> {
     if x.len() < 2 {
         return None;
     }
-    let m = mean(x);
-    let ss: f64 = x.iter().map(|v| (v - m) * (v - m)).sum();
+    let m = lane_sum(x, |v| v) / x.len() as f64;
+    let ss = lane_sum(x, |v| (v - m) * (v - m));
     (ss > 0.0).then(|| {
         let s = ss.sqrt().recip();
         x.iter().map(|v| (v - m) * s).collect()
     })
+}
+
+/// Σ f(x) in four interleaved partial sums: independent additions, which the compiler can keep
+/// in flight together (one chained sum waits on every addition before it).
+fn lane_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0; 4];
+    let mut chunks = x.chunks_exact(4);
+    for c in &mut chunks {
+        for (a, &v) in acc.iter_mut().zip(c) {
+            *a += f(v);
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|&v| f(v)).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Φ⁻¹(p), the standard normal quantile; NaN unless 0 < p < 1.

@@ -177,34 +177,62 @@ impl<'a> Term<'a> {
 /// own, the double sum is the sample variance of Σ r_i D_i over the same N profiles, so
 /// coherent's k holds for the sum as it does for one axle.
 pub(crate) fn sum_variance(terms: &[Term<'_>]) -> f64 {
+    sum_variances(terms, None).0
+}
+
+/// [`sum_variance`] of the terms and, in the same pass when `shift` is given, of the same terms
+/// with weights w − shift: a side-to-side ratio's linearisation reweights ΔQ's wheels so
+/// (docs/model.md §9), and both variances then cost one pass over the profiles.
+pub(crate) fn sum_variances(terms: &[Term<'_>], shift: Option<f64>) -> (f64, f64) {
     // With each row's samples standardized (once per calibration row, not once per sum) to z of
     // unit length, ρ_ij = z_i · z_j and ρ_ii = 1, so the double sum Σ_ij a_i a_j ρ_ij,
     // a = w r Std, is ‖Σ_i a_i z_i‖²: one pass over the profiles per term instead of one per pair
     // (a two-rail vehicle's ΔQ has 8 terms: 8 passes, not 28; a 600-axle train 600, not 180,000),
     // and terms of one row add up in it as their weights do. A row whose samples do not vary
-    // correlates with nothing: its terms' Σ a adds (Σ a)².
-    let mut profile: Vec<f64> = Vec::new();
-    let mut fixed: Vec<((usize, usize), f64)> = Vec::new();
-    let mut noise = 0.0;
+    // correlates with nothing: its terms' Σ a adds (Σ a)². The shifted sum has b = (w − shift)
+    // r Std in place of a.
+    let shifted = shift.is_some();
+    let shift = shift.unwrap_or(0.0);
+    let mut profile: Vec<[f64; 2]> = Vec::new();
+    let mut fixed: Vec<((usize, usize), [f64; 2])> = Vec::new();
+    let mut noise = [0.0; 2];
     for t in terms {
-        let a = t.weight * t.mass_ratio * t.std_n;
+        let w = [t.weight, t.weight - shift];
+        let a = [w[0] * t.mass_ratio * t.std_n, w[1] * t.mass_ratio * t.std_n];
         match t.z {
             Some(z) => {
                 if profile.len() < z.len() {
-                    profile.resize(z.len(), 0.0);
+                    profile.resize(z.len(), [0.0; 2]);
                 }
-                profile.iter_mut().zip(z).for_each(|(s, v)| *s += a * v);
+                if shifted {
+                    profile.iter_mut().zip(z).for_each(|(s, v)| {
+                        s[0] += a[0] * v;
+                        s[1] += a[1] * v;
+                    });
+                } else {
+                    profile
+                        .iter_mut()
+                        .zip(z)
+                        .for_each(|(s, v)| s[0] += a[0] * v);
+                }
             }
             None => match fixed.iter_mut().find(|k| k.0 == t.key) {
-                Some(k) => k.1 += a,
+                Some(k) => {
+                    k.1[0] += a[0];
+                    k.1[1] += a[1];
+                }
                 None => fixed.push((t.key, a)),
             },
         }
-        noise += t.weight * t.weight * t.noise_var;
+        noise[0] += w[0] * w[0] * t.noise_var;
+        noise[1] += w[1] * w[1] * t.noise_var;
     }
-    let var =
-        profile.iter().map(|s| s * s).sum::<f64>() + fixed.iter().map(|k| k.1 * k.1).sum::<f64>();
-    (var + noise).max(0.0)
+    let var = |i: usize| {
+        let v = profile.iter().map(|s| s[i] * s[i]).sum::<f64>()
+            + fixed.iter().map(|k| k.1[i] * k.1[i]).sum::<f64>();
+        (v + noise[i]).max(0.0)
+    };
+    (var(0), if shifted { var(1) } else { 0.0 })
 }
 
 /// The interval of a weighted sum of estimates whose standard deviation is `sd`: coherent's
@@ -325,6 +353,18 @@ mod tests {
         assert!(
             (got - expected).abs() < 1e-12 * expected,
             "{got} vs {expected}"
+        );
+        // The shifted pass is the plain variance of the reweighted terms (w − shift), and its
+        // first number the unshifted one.
+        let shift = 0.3;
+        let reweighted: Vec<Term<'_>> =
+            terms.iter().map(|t| t.weighted(t.weight - shift)).collect();
+        let (plain, shifted) = sum_variances(&terms, Some(shift));
+        let expected_shifted = sum_variance(&reweighted);
+        assert!((plain - got).abs() < 1e-12 * got);
+        assert!(
+            (shifted - expected_shifted).abs() < 1e-12 * expected_shifted,
+            "{shifted} vs {expected_shifted}"
         );
         // A stored Std on a row that does not vary still counts, uncorrelated with the rest.
         let lone = [

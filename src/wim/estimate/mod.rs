@@ -19,12 +19,12 @@ use super::calibration::{Calibration, CalibrationMethod};
 use crate::model::InvalidInput;
 use crate::model::rails::Rail;
 use interval::{
-    Factors, GaugeNoise, Standardized, Term, axle_interval, sum_interval, sum_variance,
+    Factors, GaugeNoise, Standardized, Term, axle_interval, sum_interval, sum_variances,
     vehicle_interval,
 };
 pub(crate) use passage::{AxleReading, Measured};
 pub(crate) use passage::{
-    axle_readings, check_reading_lists, check_unsprung_masses, match_vehicle, measure,
+    axle_readings, check_reading_lists, check_unsprung_masses, match_vehicle, measure, readings_of,
 };
 
 pub(crate) use check::calibration as check_calibration;
@@ -413,19 +413,10 @@ pub(crate) fn judge_wheels(
     let mut readings: [Vec<AxleReading>; 2] = [Vec::new(), Vec::new()];
     for rail in Rail::BOTH {
         let i = rail.index();
-        let per_rail = Measured {
-            speed_mps: m.speed_mps,
-            readings: rails[i].clone(),
-            rails: None,
-            unsprung_mass_kg: m.unsprung_mass_kg.clone(),
-            axle_positions_m: m.axle_positions_m.clone(),
-            noise_from_signals: m.noise_from_signals,
-            rail_noise_from_signals: None,
-            warnings: Vec::new(),
-        };
-        readings[i] = axle_readings(&cals[i], &per_rail).map_err(|e| {
-            InvalidInput::new(e.field, format!("{} rail: {}", rail.as_str(), e.message))
-        })?;
+        readings[i] =
+            readings_of(&cals[i], &rails[i], m.unsprung_mass_kg.as_deref()).map_err(|e| {
+                InvalidInput::new(e.field, format!("{} rail: {}", rail.as_str(), e.message))
+            })?;
     }
     let intervals = Rail::BOTH.map(|rail| {
         let i = rail.index();
@@ -487,8 +478,12 @@ impl JudgedWheels {
     }
 }
 
+/// The standard deviations of a weighted sum of terms and of the same with weights w − shift.
+pub(crate) type SumSpreads<'a> = dyn Fn(&[Term<'_>], f64) -> (f64, f64) + 'a;
+
 /// A side-to-side difference from its terms (Q_L − Q_R over some axles, [`JudgedWheels::
-/// difference_terms`]; `sd_of` gives the standard deviation of a weighted sum of them) over the
+/// difference_terms`]; `sds_of(terms, shift)` gives the standard deviations of their weighted sum
+/// and of the same with weights w − shift) over the
 /// same axles' load `total_n` (their axle estimate): ΔQ with the weighted sum's interval; the ratio
 /// ρ = ΔQ/(Q_L + Q_R) with ρ̂ = ΔQ̂/total and, linearised, ρ − ρ̂ ≈ ((ΔQ − ΔQ̂) − ρ̂ (S − Ŝ))/Ŝ,
 /// whose standard deviation is that of the same wheels reweighted w − ρ̂ (S = Q_L + Q_R has
@@ -497,16 +492,17 @@ impl JudgedWheels {
 /// of |ρ|'s interval against (L − 1)/(L + 1), L = `limit`.
 pub(crate) fn side_to_side(
     terms: &[Term<'_>],
-    sd_of: &dyn Fn(&[Term<'_>]) -> f64,
+    sds_of: &SumSpreads<'_>,
     total_n: f64,
     estimator: Estimator,
     f: Factors,
     limit: f64,
 ) -> SideToSide {
-    let d = sum_interval(terms, sd_of(terms), estimator, f);
-    let ratio = d.estimate_n / total_n;
-    let linearised: Vec<Term<'_>> = terms.iter().map(|t| t.weighted(t.weight - ratio)).collect();
-    let half = f.k * sd_of(&linearised) / total_n.abs();
+    // ΔQ̂ = Σ w Q̂ does not depend on the spread: ρ̂ first, then both spreads in one pass.
+    let ratio = terms.iter().map(|t| t.weight * t.estimate_n).sum::<f64>() / total_n;
+    let (sd, sd_linearised) = sds_of(terms, ratio);
+    let d = sum_interval(terms, sd, estimator, f);
+    let half = f.k * sd_linearised / total_n.abs();
     let (lo, hi) = (ratio - half, ratio + half);
     let (abs_lo, abs_hi) = if lo >= 0.0 {
         (lo, hi)
@@ -529,9 +525,11 @@ pub(crate) fn side_to_side(
     }
 }
 
-/// The standard deviation of a weighted sum of terms with one covariance ([`sum_variance`]).
-pub(crate) fn paired_sd(terms: &[Term<'_>]) -> f64 {
-    sum_variance(terms).sqrt()
+/// The standard deviations of a weighted sum of terms with one covariance and of the same with
+/// weights w − shift ([`sum_variances`]).
+pub(crate) fn paired_sds(terms: &[Term<'_>], shift: f64) -> (f64, f64) {
+    let (a, b) = sum_variances(terms, Some(shift));
+    (a.sqrt(), b.sqrt())
 }
 
 impl JudgedWheels {
@@ -547,7 +545,7 @@ impl JudgedWheels {
         let t = self.difference_terms(which, axles);
         side_to_side(
             &t,
-            &paired_sd,
+            &paired_sds,
             total_n,
             opts.estimator,
             f,

@@ -337,12 +337,22 @@ pub(crate) fn axle_readings(
     cal: &Calibration,
     m: &Measured,
 ) -> Result<Vec<AxleReading>, InvalidInput> {
-    let na = m.readings.len();
+    readings_of(cal, &m.readings, m.unsprung_mass_kg.as_deref())
+}
+
+/// [`axle_readings`] of readings per axle (a passage's, or one rail's of it) with the passage's
+/// unsprung masses if it has them.
+pub(crate) fn readings_of(
+    cal: &Calibration,
+    readings: &[Vec<f64>],
+    unsprung_mass_kg: Option<&[f64]>,
+) -> Result<Vec<AxleReading>, InvalidInput> {
+    let na = readings.len();
     let rows = calibration_rows(cal, na)?;
-    let m_r = unsprung_masses(cal, m.unsprung_mass_kg.as_deref(), na)?;
+    let m_r = unsprung_masses(cal, unsprung_mass_kg, na)?;
     (0..na)
         .map(|j| {
-            let r = &m.readings[j];
+            let r = &readings[j];
             let n = r.len();
             if n == 0 {
                 return Err(InvalidInput::new(

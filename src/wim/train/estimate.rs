@@ -23,7 +23,7 @@ use crate::wim::band::CalibrationDocument;
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::check::{calibration as check_calibration, options as check_options};
 use crate::wim::estimate::interval::{
-    Factors, GaugeNoise, Standardized, Term, sum_interval, sum_variance,
+    Factors, GaugeNoise, Standardized, Term, sum_interval, sum_variance, sum_variances,
 };
 use crate::wim::estimate::warnings;
 use crate::wim::estimate::{
@@ -468,7 +468,7 @@ pub fn estimate_train(
         let all: Vec<Term<'_>> = (0..judged.len()).flat_map(terms_of_wheels).collect();
         // Vehicle v's wheel terms are keyed 2v and 2v + 1: within a set that pairs, one
         // covariance; across sets, σ ≤ Σ σ_set.
-        let sd_of = |terms: &[Term<'_>]| -> f64 {
+        let sds_of = |terms: &[Term<'_>], shift: f64| -> (f64, f64) {
             sets.iter()
                 .map(|s| {
                     let t: Vec<Term<'_>> = terms
@@ -476,13 +476,14 @@ pub fn estimate_train(
                         .filter(|t| s.contains(&(t.key.0 / 2)))
                         .copied()
                         .collect();
-                    sum_variance(&t).sqrt()
+                    let (a, b) = sum_variances(&t, Some(shift));
+                    (a.sqrt(), b.sqrt())
                 })
-                .sum()
+                .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
         };
         side_to_side(
             &all,
-            &sd_of,
+            &sds_of,
             t.estimate_n,
             opts.estimator,
             k_factors,
