@@ -36,13 +36,10 @@ pub(crate) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
             ),
         ));
     }
-    let finite = cal
-        .std_n
-        .iter()
-        .chain(&cal.p_dyn_n)
-        .chain(&cal.unsprung_mass_kg)
-        .all(|v| v.is_finite())
-        && cal.samples_n.iter().flatten().all(|v| v.is_finite());
+    let finite = [&cal.std_n, &cal.p_dyn_n, &cal.unsprung_mass_kg]
+        .into_iter()
+        .chain(&cal.samples_n)
+        .all(|row| all_finite(row));
     if !finite
         || cal.unsprung_mass_kg.iter().any(|&m| m <= 0.0)
         || cal.std_n.iter().any(|&s| s < 0.0)
@@ -60,6 +57,12 @@ pub(crate) fn calibration(cal: &Calibration) -> Result<(), InvalidInput> {
 
 /// A two-rail calibration's wheels: per rail one entry per axle in every list, one sample per
 /// profile, finite numbers (spreads non-negative); running gears that name each axle once.
+/// Whether every value of a row is finite (a row at a time: one tight loop per row, which a
+/// chained, flattened iterator over every row is not).
+fn all_finite(row: &[f64]) -> bool {
+    row.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput> {
     for (name, s) in [("left", &w.left), ("right", &w.right)] {
         let field = || format!("calibration.wheels.{name}");
@@ -85,14 +88,10 @@ fn wheels(w: &WheelCalibration, na: usize, n: usize) -> Result<(), InvalidInput>
                 ),
             ));
         }
-        let finite = s
-            .static_n
-            .iter()
-            .chain(&s.mean_n)
-            .chain(&s.std_n)
-            .chain(&s.p_dyn_n)
-            .chain(s.samples_n.iter().flatten())
-            .all(|v| v.is_finite());
+        let finite = [&s.static_n, &s.mean_n, &s.std_n, &s.p_dyn_n]
+            .into_iter()
+            .chain(&s.samples_n)
+            .all(|row| all_finite(row));
         if !finite || s.std_n.iter().any(|&x| x < 0.0) {
             return Err(InvalidInput::new(
                 field(),

@@ -193,7 +193,9 @@ pub(crate) fn sum_variances(terms: &[Term<'_>], shift: Option<f64>) -> (f64, f64
     // r Std in place of a.
     let shifted = shift.is_some();
     let shift = shift.unwrap_or(0.0);
-    let mut profile: Vec<[f64; 2]> = Vec::new();
+    // Σ a z and Σ b z profile by profile, each in its own run of numbers (so that each loop
+    // below is one vectorizable stream).
+    let mut sums: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let mut fixed: Vec<((usize, usize), [f64; 2])> = Vec::new();
     let mut noise = [0.0; 2];
     for t in terms {
@@ -201,19 +203,11 @@ pub(crate) fn sum_variances(terms: &[Term<'_>], shift: Option<f64>) -> (f64, f64
         let a = [w[0] * t.mass_ratio * t.std_n, w[1] * t.mass_ratio * t.std_n];
         match t.z {
             Some(z) => {
-                if profile.len() < z.len() {
-                    profile.resize(z.len(), [0.0; 2]);
-                }
-                if shifted {
-                    profile.iter_mut().zip(z).for_each(|(s, v)| {
-                        s[0] += a[0] * v;
-                        s[1] += a[1] * v;
-                    });
-                } else {
-                    profile
-                        .iter_mut()
-                        .zip(z)
-                        .for_each(|(s, v)| s[0] += a[0] * v);
+                for (i, sum) in sums.iter_mut().enumerate().take(1 + usize::from(shifted)) {
+                    if sum.len() < z.len() {
+                        sum.resize(z.len(), 0.0);
+                    }
+                    sum.iter_mut().zip(z).for_each(|(s, v)| *s += a[i] * v);
                 }
             }
             None => match fixed.iter_mut().find(|k| k.0 == t.key) {
@@ -228,7 +222,7 @@ pub(crate) fn sum_variances(terms: &[Term<'_>], shift: Option<f64>) -> (f64, f64
         noise[1] += w[1] * w[1] * t.noise_var;
     }
     let var = |i: usize| {
-        let v = profile.iter().map(|s| s[i] * s[i]).sum::<f64>()
+        let v = sums[i].iter().map(|s| s * s).sum::<f64>()
             + fixed.iter().map(|k| k.1[i] * k.1[i]).sum::<f64>();
         (v + noise[i]).max(0.0)
     };
