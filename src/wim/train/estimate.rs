@@ -23,13 +23,13 @@ use crate::wim::band::CalibrationDocument;
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::check::{calibration as check_calibration, options as check_options};
 use crate::wim::estimate::interval::{
-    Factors, GaugeNoise, Standardized, Term, sum_interval, sum_variance, sum_variances,
+    Factors, GaugeNoise, Standardized, Term, sum_interval, sum_variance,
 };
 use crate::wim::estimate::warnings;
 use crate::wim::estimate::{
     AxleEstimate, EstimateOptions, Estimator, GRAVITY_MPS2, JudgedWheels, LimitStatus, LineClass,
     MAX_READING_N, MAX_SPEED_MPS, Measured, SideToSide, VehicleEstimate, axle_estimates,
-    axle_readings, check_unsprung_masses, judge_wheels, match_vehicle, side_to_side,
+    axle_readings, check_unsprung_masses, judge_wheels, match_vehicle, paired_sds, side_to_side,
 };
 
 /// Options of a train estimate: those of one vehicle's (the full EN 15528 category included).
@@ -476,8 +476,7 @@ pub fn estimate_train(
                         .filter(|t| s.contains(&(t.key.0 / 2)))
                         .copied()
                         .collect();
-                    let (a, b) = sum_variances(&t, Some(shift));
-                    (a.sqrt(), b.sqrt())
+                    paired_sds(&t, shift)
                 })
                 .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
         };
