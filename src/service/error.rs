@@ -306,6 +306,48 @@ impl ApiError {
         )
     }
 
+    // Refusals of the HTTP layer (docs/service.md, "Hardening: hosts, headers, time-outs"): kinds
+    // of `Http(status)`, answered before any route runs.
+
+    /// 421: without API keys only loopback host names are served (a DNS-rebound page sends
+    /// its own name).
+    pub fn misdirected_host(got: &str) -> Self {
+        Self::new(
+            ProblemKind::Http(StatusCode::MISDIRECTED_REQUEST),
+            format!(
+                "this server has no API keys and answers only loopback host names (127.0.0.1, localhost, [::1]); the Host header says {got:?}"
+            ),
+        )
+        .with_field("Host")
+    }
+
+    /// 414: the request target (path and query) is over the limit.
+    pub fn uri_too_long(len: usize, limit: usize) -> Self {
+        Self::new(
+            ProblemKind::Http(StatusCode::URI_TOO_LONG),
+            format!("the request target is {len} bytes, over the limit of {limit}"),
+        )
+    }
+
+    /// 431: too many header fields, or too many bytes of them.
+    pub fn headers_too_large(detail: impl Into<String>) -> Self {
+        Self::new(
+            ProblemKind::Http(StatusCode::REQUEST_HEADER_FIELDS_TOO_LARGE),
+            detail,
+        )
+    }
+
+    /// 408: the body did not arrive within the body time-out (`RAILWIM_BODY_TIMEOUT_MS`).
+    pub fn body_timeout(limit: std::time::Duration) -> Self {
+        Self::new(
+            ProblemKind::Http(StatusCode::REQUEST_TIMEOUT),
+            format!(
+                "the request body did not arrive within {} ms",
+                limit.as_millis()
+            ),
+        )
+    }
+
     pub fn problem(&self) -> Problem {
         Problem {
             kind: self.kind.problem_type(),

@@ -11,6 +11,7 @@ pub mod cache;
 pub mod clock;
 pub mod error;
 pub mod extract;
+pub mod http;
 pub mod ids;
 pub mod jobs;
 pub mod openapi;
@@ -264,7 +265,7 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             extract::content_length_guard,
         ))
         // Outside the body guard: an unauthenticated client learns nothing but 401.
-        .layer(middleware::from_fn_with_state(auth, auth::require_key))
+        .layer(middleware::from_fn_with_state(auth.clone(), auth::require_key))
         .layer(middleware::from_fn(error::problem_safety_net))
         .layer(middleware::from_fn(timeout))
         .layer(tower_http::trace::TraceLayer::new_for_http())
@@ -276,7 +277,19 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
         .into();
     // The dashboard at `/` (docs/dashboard.md): static files holding no data, open like /docs;
     // the page sends the operator's key with every API call it makes.
-    api.merge(docs).merge(routes::dashboard::router())
+    let all = api
+        .merge(docs)
+        .merge(routes::dashboard::router())
+        // docs/service.md, "Hardening: hosts, headers, time-outs": every route, the open ones
+        // too, checks the head's limits, then (without keys) the host it is asked for; every
+        // answer, these refusals included, gets the security headers.
+        .layer(middleware::from_fn(http::head_limits));
+    let all = if auth.is_enabled() {
+        all
+    } else {
+        all.layer(middleware::from_fn(http::loopback_hosts_only))
+    };
+    all.layer(middleware::from_fn(http::security_headers))
 }
 
 async fn openapi_handler() -> Response {
@@ -331,6 +344,7 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
         .build()
         .map_err(|e| format!("tokio runtime: {e}"))?;
     let auth = Auth::from_env()?;
+    let timeouts = http::Timeouts::from_env()?;
     rt.block_on(async move {
         // Refuse an open server on a network before touching the store.
         let addrs: Vec<std::net::SocketAddr> = tokio::net::lookup_host(&config.addr)
@@ -364,19 +378,28 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
         } else {
             config.db_url.as_str()
         };
-        tracing::info!(addr = %local, db, workers = config.workers, "railwim serving");
+        tracing::info!(
+            addr = %local,
+            db,
+            workers = config.workers,
+            header_timeout_ms = timeouts.header.as_millis() as u64,
+            body_timeout_ms = timeouts.body.as_millis() as u64,
+            idle_timeout_ms = timeouts.idle.as_millis() as u64,
+            "railwim serving"
+        );
         let stopper = handle.workers.stopper();
-        let served = axum::serve(listener, router)
-            .with_graceful_shutdown(async move {
-                shutdown_signal().await;
-                tracing::info!("shutting down: no new connections; running calibrations finish or are re-queued");
-                // Workers stop claiming at once, while open requests drain.
-                let _ = stopper.send(true);
-            })
-            .await;
+        http::serve(listener, router, timeouts, async move {
+            shutdown_signal().await;
+            tracing::info!(
+                "shutting down: no new connections; running calibrations finish or are re-queued"
+            );
+            // Workers stop claiming at once, while open requests drain.
+            let _ = stopper.send(true);
+        })
+        .await;
         handle.shutdown().await;
         tracing::info!("stopped");
-        served.map_err(|e| format!("server: {e}"))
+        Ok(())
     })
 }
 
