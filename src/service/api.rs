@@ -623,28 +623,36 @@ pub struct TrainRequest {
 #[schema(value_type = String, format = Binary)]
 pub struct LoggerCsv(#[allow(dead_code)] String);
 
-/// The query of `POST /v1/trains` with a `text/csv` body (and `site_id` of `GET /v1/trains`).
+/// The query of `POST /v1/trains` (docs/service.md "Trains"): with a `text/csv` body, the
+/// weighing's parameters; with a JSON body none of them (they go in the body). Read strictly
+/// (`crate::service::extract::parse_query`): each value as text, turned into what it means by
+/// [`TrainQuery::options`], so that a refusal names the parameter.
 #[derive(Debug, Clone, Deserialize, utoipa::IntoParams)]
+#[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct TrainQuery {
     /// With a CSV body: the site whose layout gives the pairs' positions (required); its
-    /// calibrations are chosen from unless `calibration_ids` is given. With `GET`: only this
-    /// site's trains.
+    /// calibrations are chosen from unless `calibration_ids` is given.
     #[param(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
     pub site_id: Option<String>,
     /// With a CSV body: calibrations to choose from, comma-separated.
     #[param(example = "cal_3f2a9c0d1b7e4a5f6c80,cal_4a3b2c1d0e9f8a7b6c51")]
     pub calibration_ids: Option<String>,
     /// With a CSV body: default `coherent`.
-    pub estimator: Option<Estimator>,
+    #[param(value_type = Option<Estimator>)]
+    pub estimator: Option<String>,
     /// With a CSV body: strictly between 0 and 1 (default 0.95).
-    pub confidence: Option<f64>,
+    #[param(value_type = Option<f64>)]
+    pub confidence: Option<String>,
     /// With a CSV body: σ_m (N).
-    pub noise_n: Option<f64>,
+    #[param(value_type = Option<f64>)]
+    pub noise_n: Option<String>,
     /// With a CSV body: the EN 15528 line category.
-    pub line_category: Option<LineClass>,
+    #[param(value_type = Option<LineClass>)]
+    pub line_category: Option<String>,
     /// With a CSV body: the wheel-load ratio limit (> 1, default 1.25).
-    pub wheel_load_ratio_limit: Option<f64>,
+    #[param(value_type = Option<f64>)]
+    pub wheel_load_ratio_limit: Option<String>,
 }
 
 impl TrainRequest {
@@ -660,14 +668,7 @@ impl TrainRequest {
 }
 
 impl TrainQuery {
-    /// The query of a request URI; a value of the wrong type is a `400` naming the parameter.
-    pub fn from_uri(uri: &axum::http::Uri) -> Result<Self, ApiError> {
-        axum::extract::Query::<Self>::try_from_uri(uri)
-            .map(|q| q.0)
-            .map_err(|e| ApiError::bad_parameter("query", format!("is not understood: {e}")))
-    }
-
-    /// The first weighing parameter given (paging parameters are not counted), if any.
+    /// The first weighing parameter given, if any.
     pub fn first_given(&self) -> Option<&'static str> {
         [
             ("site_id", self.site_id.is_some()),
@@ -695,13 +696,24 @@ impl TrainQuery {
         })
     }
 
+    /// The weighing's options; a value that does not read is a `400` naming its parameter (the
+    /// ranges are the library's, a `422` as in a JSON body).
     pub fn options(&self) -> Result<TrainOptions, ApiError> {
+        use crate::service::extract::{query_number, query_word};
         train_options(
-            self.estimator,
-            self.confidence,
-            self.noise_n,
-            self.line_category,
-            self.wheel_load_ratio_limit,
+            query_word("estimator", self.estimator.as_deref())?,
+            query_number(
+                "confidence",
+                self.confidence.as_deref(),
+                "a number strictly between 0 and 1",
+            )?,
+            query_number("noise_n", self.noise_n.as_deref(), "a number of newtons")?,
+            query_word("line_category", self.line_category.as_deref())?,
+            query_number(
+                "wheel_load_ratio_limit",
+                self.wheel_load_ratio_limit.as_deref(),
+                "a number greater than 1",
+            )?,
         )
     }
 }

@@ -358,6 +358,18 @@ impl ApiError {
             calibration_request: self.calibration_request.as_deref().cloned(),
         }
     }
+
+    // --- strict requests (docs/service.md "Errors"): the media types a route takes ------------
+
+    /// 415 naming the media types `route` (`POST /v1/trains`) takes and the one it was given.
+    pub fn media_type_not_taken(route: &str, takes: &[&str], got: Option<&str>) -> Self {
+        let takes = takes.join(" or ");
+        let detail = match got {
+            Some(ct) => format!("{route} takes {takes}, not {ct:?}"),
+            None => format!("{route} takes {takes} (no Content-Type was given)"),
+        };
+        Self::new(ProblemKind::UnsupportedMediaType, detail)
+    }
 }
 
 impl From<InvalidInput> for ApiError {

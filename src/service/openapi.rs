@@ -121,12 +121,12 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
     use ProblemKind::*;
     match kind {
         MalformedJson if op == "create_train" => (
-            "The body is not well-formed JSON; or, with a `text/csv` body, a query parameter is not acceptable (`site_id` missing, `confidence` not a number)",
+            "The body is not well-formed JSON; or a query parameter is not acceptable (one the route does not take; with a `text/csv` body `site_id` missing, `confidence` not a number)",
             "EOF while parsing an object at line 1 column 42",
             None,
         ),
         MalformedJson => (
-            "The body is not well-formed JSON",
+            "The body is not well-formed JSON; or a query parameter the route does not take (queries are strict)",
             "EOF while parsing an object at line 1 column 42",
             None,
         ),
@@ -162,10 +162,15 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
             "must be an integer from 200 to 4000 pixels (got \"100\")",
             Some("width"),
         ),
-        InvalidParameter => (
-            "A query parameter is not acceptable",
+        InvalidParameter if op.starts_with("list_") => (
+            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
             "must be an integer from 1 to 500 (got \"0\")",
             Some("limit"),
+        ),
+        InvalidParameter => (
+            "A query parameter the route does not take (docs/service.md \"Paging\": queries are strict)",
+            "is not a parameter of this route: it takes none",
+            Some("verbose"),
         ),
         NotFound => {
             let detail = match op {
@@ -216,9 +221,14 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
             "the body is over the limit of 16777216 bytes",
             None,
         ),
+        UnsupportedMediaType if op == "create_train" => (
+            "The body is neither application/json nor text/csv",
+            "POST /v1/trains takes application/json or text/csv, not \"application/x-www-form-urlencoded\"",
+            None,
+        ),
         UnsupportedMediaType => (
             "The body is not application/json",
-            "the body must be application/json, not \"text/plain\"",
+            "POST /v1/calibrations takes application/json, not \"text/plain\"",
             None,
         ),
         Unavailable => (
@@ -315,7 +325,13 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
         "create_calibration" | "create_study" => &[BODY, &[QueueFull], WRITE],
         _ => &[BODY, WRITE],
     };
-    parts.concat()
+    // Every route reads its query strictly: a parameter it does not take is a 400 (first, so
+    // that a body's 400, which says so too, describes the status where both apply).
+    let mut kinds = parts.concat();
+    if !kinds.contains(&InvalidParameter) {
+        kinds.insert(0, InvalidParameter);
+    }
+    kinds
 }
 
 /// An example problem document of `kind`, built by the error type itself.

@@ -7,6 +7,7 @@
 //! token: when the job was cancelled or its lease was taken over, the write touches nothing and
 //! the worker stops. A sweep puts jobs whose lease expired (their process died) back in the queue.
 
+pub mod budget;
 pub mod queue;
 pub mod worker;
 

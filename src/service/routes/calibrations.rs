@@ -9,6 +9,7 @@ use super::catalogue::resolve_vehicle;
 use super::jobs::{JobRoute, job_parts};
 use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
+use crate::model::site::Rails;
 use crate::model::vehicle::Vehicle;
 use crate::service::AppState;
 use crate::service::api::{
@@ -16,8 +17,9 @@ use crate::service::api::{
     NormalizedCalibration, ProfileSource,
 };
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, Page};
+use crate::service::extract::{ApiJson, ApiQuery, NoQuery, SitePage};
 use crate::service::ids::sha256_hex;
+use crate::service::jobs::budget::{CALIBRATION_WORK, check_document};
 use crate::service::store::{JobKind, JobRow};
 use crate::wim::band::{CalibrationDocument, at_speed, check_speeds};
 use crate::wim::calibration::{CalibrationModel, DEFAULT_PROFILES, check_profiles};
@@ -66,6 +68,16 @@ fn validate_calibration(
 ) -> Result<(), ApiError> {
     check_seed("seed", req.seed)?;
     check_profiles("profiles", req.profiles)?;
+    // Its work and its result's size, from the counts alone (docs/service.md "Limits").
+    let speeds = ("speeds_mps", req.speeds().len().max(1) as u64);
+    let profiles = ("profiles", u64::from(req.profiles));
+    CALIBRATION_WORK.check(&[profiles, speeds])?;
+    // Every profile's sample per axle and speed, and at a two-rail site each wheel's too.
+    let per_axle = if req.site.rails == Rails::Both { 3 } else { 1 };
+    check_document(
+        "the calibration's result",
+        &[profiles, speeds, ("vehicle", vehicle.axles.len() as u64 * per_axle)],
+    )?;
     // The loads against the vehicle's axles (the model reads them only for the `vehicle`
     // method).
     if let Some(loads) = req.axle_loads_n.as_deref() {
@@ -203,6 +215,7 @@ async fn normalize(
             example = json!({"id": "cal_3f2a9c0d1b7e4a5f6c80", "status": "succeeded"}))))]
 pub async fn create_calibration(
     State(s): State<AppState>,
+    _: ApiQuery<NoQuery>,
     ApiJson(req): ApiJson<CalibrationRequest>,
 ) -> ApiResult<Response> {
     let (norm, site) = normalize(&s, req).await?;
@@ -232,26 +245,21 @@ async fn fetch_job(s: &AppState, id: &str, with_result: bool) -> ApiResult<Calib
 pub async fn get_calibration(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
 ) -> ApiResult<Response> {
     let job = fetch_job(&s, &id, true).await?;
     json_body(StatusCode::OK, &job, None)
 }
 
-/// Calibration jobs in submission order, without their results (fetch one job for its result).
+/// Calibration jobs in submission order, without their results (fetch one job for its result);
+/// only those made for one site (`site_id`) when it is given.
 #[utoipa::path(get, path = "/v1/calibrations", tag = "calibrations", operation_id = "list_calibrations",
-    params(PageParams),
+    params(PageParams, ("site_id" = Option<String>, Query, description = "Only the calibrations made for this site (their request's `site_id`)", example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")),
     responses((status = 200, description = "A page of jobs", body = CalibrationList)))]
-pub async fn list_calibrations(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
-    let (rows, next_cursor) = ROUTE.page(&s, &page).await?;
-    let items = rows
-        .into_iter()
-        .map(|row| job_resource(row, false).map_err(ApiError::internal))
-        .collect::<ApiResult<Vec<_>>>()?;
-    json_body(
-        StatusCode::OK,
-        &CalibrationList { items, next_cursor },
-        None,
-    )
+pub async fn list_calibrations(State(s): State<AppState>, q: SitePage) -> ApiResult<Response> {
+    ROUTE
+        .list(&s, &q.page, q.site_id.as_deref(), job_resource)
+        .await
 }
 
 /// Cancels a queued or running job: it becomes `cancelled` at once, and a running calibration
@@ -262,6 +270,7 @@ pub async fn list_calibrations(State(s): State<AppState>, page: Page) -> ApiResu
 pub async fn cancel_calibration(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
 ) -> ApiResult<Response> {
     ROUTE.cancel(&s, &id).await?;
     json_body(StatusCode::OK, &fetch_job(&s, &id, false).await?, None)
@@ -278,6 +287,25 @@ pub struct PlotParams {
     /// The picture's height in pixels, 200 to 4000 (default 500).
     #[param(minimum = 200, maximum = 4000, example = 500)]
     height: Option<u32>,
+}
+
+/// The parameters a picture takes (its values read by [`plot_query`]): any other is a `400`.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+pub(crate) struct PictureKeys {
+    width: Option<String>,
+    height: Option<String>,
+}
+
+/// The parameters a calibration's histogram takes: a picture's and `speed_mps`.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+pub(crate) struct HistogramKeys {
+    width: Option<String>,
+    height: Option<String>,
+    speed_mps: Option<String>,
 }
 
 /// A picture's query parameters; one that is not acceptable is a 400 naming it.
@@ -310,6 +338,7 @@ pub(crate) fn svg_response(svg: String) -> Response {
 pub async fn calibration_histogram(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<HistogramKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = plot_query(&uri)?;

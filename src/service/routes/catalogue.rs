@@ -13,13 +13,14 @@ use crate::service::api::{
 };
 use crate::service::clock::now_ms;
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, Page, encode_cursor};
+use crate::service::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::service::ids::new_id;
+use crate::service::store::Table;
 
 /// The eight FRA track classes with the A of Eq. 4 and the unevenness σ over 1–30 m.
 #[utoipa::path(get, path = "/v1/track-classes", tag = "catalogue", operation_id = "list_track_classes",
     responses((status = 200, description = "Classes 1 (worst) to 8 (smooth)", body = TrackClassList)))]
-pub async fn track_classes() -> ApiResult<Response> {
+pub async fn track_classes(_: ApiQuery<NoQuery>) -> ApiResult<Response> {
     let mut items = Vec::new();
     for class in TrackClass::all() {
         items.push(TrackClassItem {
@@ -42,8 +43,13 @@ fn preset_position(i: usize) -> i64 {
     params(PageParams),
     responses((status = 200, description = "A page of the catalogue", body = VehicleList)))]
 pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
-    let limit = page.limit as usize;
-    let after = page.after.unwrap_or(i64::MIN);
+    let after = match page.after {
+        None => i64::MIN,
+        Some(_) => {
+            let last = s.store.last_position(Table::Vehicles).await?;
+            page.within(preset_position(0), Some(last.unwrap_or(0).max(0)), i64::MIN)?
+        }
+    };
     let mut items: Vec<(i64, VehicleEntry)> = Vec::new();
     for (i, name) in PRESETS.iter().enumerate() {
         let pos = preset_position(i);
@@ -54,23 +60,24 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
         }
     }
     // One more than the page, to know whether there is a next page.
-    let wanted = (limit + 1).saturating_sub(items.len());
+    let wanted = (page.limit as usize + 1).saturating_sub(items.len());
     if wanted > 0 {
         for row in s.store.list_vehicles(after.max(0), wanted as i64).await? {
             let definition = serde_json::from_str(&row.definition).map_err(ApiError::internal)?;
             items.push((row.seq, VehicleEntry::new(row.id, false, definition)));
         }
     }
-    let next_cursor = (items.len() > limit).then(|| encode_cursor(items[limit - 1].0));
-    items.truncate(limit);
-    json_body(
-        StatusCode::OK,
-        &VehicleList {
-            items: items.into_iter().map(|(_, v)| v).collect(),
-            next_cursor,
-        },
-        None,
-    )
+    let mut texts = Vec::with_capacity(items.len());
+    for (position, entry) in &items {
+        texts.push((
+            *position,
+            serde_json::to_string(entry).map_err(ApiError::internal)?,
+        ));
+    }
+    Ok(super::page_of(
+        texts.iter().map(|(p, t)| (*p, t.as_str())),
+        page.limit,
+    ))
 }
 
 /// Adds a user vehicle (docs/model.md §2 form: bodies, suspensions, axles) to the catalogue.
@@ -81,6 +88,7 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
         headers(("Location" = String, description = "/v1/vehicles/{id}")))))]
 pub async fn create_vehicle(
     State(s): State<AppState>,
+    _: ApiQuery<NoQuery>,
     ApiJson(def): ApiJson<VehicleDef>,
 ) -> ApiResult<Response> {
     let def: VehicleDef = blocking(move || def.check()).await??.into();
@@ -101,7 +109,11 @@ pub async fn create_vehicle(
 #[utoipa::path(get, path = "/v1/vehicles/{id}", tag = "catalogue", operation_id = "get_vehicle",
     params(("id" = String, Path, description = "A preset name or a `veh_…` id", example = "alfa-pendular")),
     responses((status = 200, description = "The vehicle", body = VehicleEntry)))]
-pub async fn get_vehicle(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
+pub async fn get_vehicle(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
     match lookup_vehicle(&s, &id).await? {
         Some((preset, definition)) => json_body(
             StatusCode::OK,

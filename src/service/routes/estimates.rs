@@ -15,8 +15,9 @@ use crate::service::api::{
 };
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, Page};
+use crate::service::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::service::ids::new_id;
+use crate::service::store::Table;
 use crate::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
 use crate::wim::calibration::CalibrationMethod;
 use crate::wim::estimate::{
@@ -224,11 +225,17 @@ fn is_train(readings: &str) -> ApiResult<bool> {
         headers(("Location" = String, description = "/v1/estimates/{id}")))))]
 pub async fn create_estimate(
     State(s): State<AppState>,
+    _: ApiQuery<NoQuery>,
     ApiJson(req): ApiJson<EstimateRequest>,
 ) -> ApiResult<Response> {
     let doc: Arc<PassageDocument> = match (req.passage, &req.simulation_id) {
         (Some(p), None) => Arc::new(p),
-        (None, Some(sim)) => simulation_passage(&s, sim).await?,
+        (None, Some(sim)) => {
+            if let Some(site_id) = &req.site_id {
+                super::sites::check_simulation_site(&s, sim, site_id).await?;
+            }
+            simulation_passage(&s, sim).await?
+        }
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid(
                 "simulation_id",
@@ -340,6 +347,7 @@ pub async fn create_estimate(
 pub async fn get_estimate(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
 ) -> ApiResult<Response> {
     stored_body(s.store.estimate_body(&id).await?, "estimate", &id)
 }
@@ -349,9 +357,10 @@ pub async fn get_estimate(
     params(PageParams),
     responses((status = 200, description = "A page of estimates", body = EstimateList)))]
 pub async fn list_estimates(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
+    let after = super::checked_after(&s, Table::Estimates, &page, 0).await?;
     let rows = s
         .store
-        .list_estimates(page.after.unwrap_or(0), i64::from(page.limit) + 1)
+        .list_estimates(after, i64::from(page.limit) + 1)
         .await?;
     Ok(super::body_page(&rows, page.limit))
 }
@@ -366,6 +375,7 @@ pub async fn list_estimates(State(s): State<AppState>, page: Page) -> ApiResult<
 pub async fn estimate_intervals(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<super::calibrations::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = super::calibrations::plot_query(&uri)?;

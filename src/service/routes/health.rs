@@ -8,11 +8,12 @@ use super::json_body;
 use crate::service::AppState;
 use crate::service::api::{Health, QueueDepth};
 use crate::service::error::{ApiError, ApiResult};
+use crate::service::extract::{ApiQuery, NoQuery};
 
 /// Liveness and the depth of the calibration queue.
 #[utoipa::path(get, path = "/health", tag = "service", operation_id = "health",
     responses((status = 200, description = "The service and its store answer", body = Health)))]
-pub async fn health(State(s): State<AppState>) -> ApiResult<Response> {
+pub async fn health(State(s): State<AppState>, _: ApiQuery<NoQuery>) -> ApiResult<Response> {
     let depth = s.queue.depth().await.map_err(ApiError::unavailable)?;
     json_body(
         StatusCode::OK,

@@ -12,7 +12,7 @@ use crate::service::AppState;
 use crate::service::api::{JobAccepted, JobError, JobProgress, JobStatus};
 use crate::service::clock::rfc3339;
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{Page, encode_cursor};
+use crate::service::extract::Page;
 use crate::service::jobs::Submitted;
 use crate::service::store::{JobKind, JobRow};
 
@@ -132,24 +132,40 @@ impl JobRoute {
             .ok_or_else(|| ApiError::not_found(self.noun, id))
     }
 
-    /// A page of rows in submission order (without results) and the next page's cursor.
-    pub async fn page(
+    /// A page of jobs in submission order, without their results, each as `resource` makes it
+    /// (a page of [`super::page_of`]); of one site when `site_id` is given. The cursor must be a
+    /// position this kind of job has reached.
+    pub async fn list<T: serde::Serialize>(
         &self,
         s: &AppState,
         page: &Page,
-    ) -> ApiResult<(Vec<JobRow>, Option<String>)> {
-        let limit = page.limit as usize;
-        let mut rows = s
+        site_id: Option<&str>,
+        resource: fn(JobRow, bool) -> Result<T, String>,
+    ) -> ApiResult<Response> {
+        let after = match page.after {
+            None => 0,
+            Some(_) => {
+                let last = s.store.last_job_position(self.kind).await?;
+                page.within(1, last, 0)?
+            }
+        };
+        let rows = s
             .store
-            .list_jobs_of(
-                self.kind,
-                page.after.unwrap_or(0),
-                i64::from(page.limit) + 1,
-            )
+            .list_jobs_of(self.kind, site_id, after, i64::from(page.limit) + 1)
             .await?;
-        let next_cursor = (rows.len() > limit).then(|| encode_cursor(rows[limit - 1].seq));
-        rows.truncate(limit);
-        Ok((rows, next_cursor))
+        let mut items = Vec::with_capacity(rows.len());
+        for row in rows {
+            let seq = row.seq;
+            let item = resource(row, false).map_err(ApiError::internal)?;
+            items.push((
+                seq,
+                serde_json::to_string(&item).map_err(ApiError::internal)?,
+            ));
+        }
+        Ok(super::page_of(
+            items.iter().map(|(p, t)| (*p, t.as_str())),
+            page.limit,
+        ))
     }
 
     /// Cancels job `id`: `Ok` once it is `cancelled` (now, or already); a `404` for no such job;

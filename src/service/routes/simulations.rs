@@ -18,7 +18,7 @@ use crate::service::AppState;
 use crate::service::api::{SimulationRequest, StoredSimulation};
 use crate::service::clock::now_ms;
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::ApiJson;
+use crate::service::extract::{ApiJson, ApiQuery, NoQuery};
 use crate::service::ids::new_id;
 use crate::wim::estimate::passage::{RailReadingList, RailReadings};
 use crate::wim::estimate::{PassageDocument, PassageInput, ReadingsPassage};
@@ -36,6 +36,7 @@ use crate::wim::train::TrainPassage;
         headers(("Location" = String, description = "/v1/simulations/{id}")))))]
 pub async fn create_simulation(
     State(s): State<AppState>,
+    _: ApiQuery<NoQuery>,
     ApiJson(req): ApiJson<SimulationRequest>,
 ) -> ApiResult<Response> {
     check_seed("noise_seed", req.noise_seed.unwrap_or(0))?;
@@ -141,6 +142,7 @@ pub async fn create_simulation(
     })
     .await?;
     let (id, body) = body.map_err(ApiError::internal)?;
+    check_stored_size(&body)?;
     let readings = readings.map_err(ApiError::internal)?;
     s.store
         .insert_simulation(&id, &body, &readings, now_ms())
@@ -159,6 +161,7 @@ pub async fn create_simulation(
 pub async fn get_simulation(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
 ) -> ApiResult<Response> {
     stored_body(s.store.simulation_body(&id).await?, "simulation", &id)
 }
@@ -275,6 +278,7 @@ pub(crate) async fn simulated_loads(s: &AppState, id: &str) -> ApiResult<Option<
 pub async fn simulation_signals(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<super::calibrations::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     #[derive(serde::Deserialize)]
@@ -293,4 +297,22 @@ pub async fn simulation_signals(
     })
     .await??;
     Ok(super::calibrations::svg_response(svg))
+}
+
+/// A simulation's stored body within the cap on a stored document (docs/service.md "Limits"):
+/// its size follows from the record's samples (the rate × the passage's duration) × its pairs,
+/// known once the passage is computed; refused before it is stored, naming `sample_rate_hz`.
+fn check_stored_size(body: &str) -> ApiResult<()> {
+    let limit = crate::service::jobs::budget::max_document_bytes();
+    if body.len() as u64 > limit {
+        return Err(ApiError::invalid(
+            "sample_rate_hz",
+            format!(
+                "the passage's record (its samples per pair × pairs, with its contact force per axle) is {} MB of JSON, more than the {} MB a stored document may take (RAILWIM_MAX_DOCUMENT_BYTES raises it): lower the sample rate, or simulate a shorter train or fewer pairs",
+                body.len() / 1_000_000,
+                limit / 1_000_000
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -15,8 +15,10 @@ use crate::model::vehicle::VehicleDef;
 use crate::service::AppState;
 use crate::service::api::{JobAccepted, JobStatus, StudyJob, StudyList};
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, Page, parse_json};
+use crate::service::extract::{ApiQuery, JsonBytes, NoQuery, Page, parse_json, BLOCKING_PARSE_BYTES};
+use crate::wim::train::input::UniqueKeys;
 use crate::service::ids::sha256_hex;
+use crate::service::jobs::budget::LAYOUT_WORK;
 use crate::service::store::{JobKind, JobRow};
 use crate::wim::simulation::VehicleRef;
 use crate::wim::study::layout::LayoutSpec;
@@ -130,9 +132,19 @@ async fn with_catalogue_vehicle(s: &AppState, request: StudyRequest) -> ApiResul
             example = json!({"id": "std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6", "status": "succeeded"}))))]
 pub async fn create_study(
     State(s): State<AppState>,
-    ApiJson(body): ApiJson<Value>,
+    _: ApiQuery<NoQuery>,
+    JsonBytes(bytes): JsonBytes,
 ) -> ApiResult<Response> {
-    let request = with_catalogue_vehicle(&s, parse_request(body)?).await?;
+    // Read whole (refusing a key given twice, `kind` or any other), then as the study `kind`
+    // names; a large body on the blocking pool (docs/service.md "Limits").
+    let large = bytes.len() > BLOCKING_PARSE_BYTES;
+    let parse = move || parse_request(parse_json::<UniqueKeys>(&bytes)?.0);
+    let request = if large {
+        blocking(parse).await??
+    } else {
+        parse()?
+    };
+    let request = with_catalogue_vehicle(&s, request).await?;
     // Every default is in the serialized form: it is what the job runs and what `request` shows.
     let request_json = serde_json::to_string(&request).map_err(ApiError::internal)?;
     // The idempotency key holds the job kind and the study's own `kind` (in the JSON), so that no
@@ -141,7 +153,13 @@ pub async fn create_study(
     let steps = request.steps() as u64;
     ROUTE
         .submit(&s, &hash, &request_json, "null", steps, move || {
-            request.check().map_err(ApiError::from)
+            request.check().map_err(ApiError::from)?;
+            // The sensitivity study is bounded by its own rows (cells × profiles, 50,000); the
+            // layout study by its budget.
+            match &request {
+                StudyRequest::Sensitivity(_) => Ok(()),
+                StudyRequest::Layout(_) => LAYOUT_WORK.check(&request.work()).map(|_| ()),
+            }
         })
         .await
 }
@@ -154,7 +172,11 @@ async fn fetch_study(s: &AppState, id: &str, with_result: bool) -> ApiResult<Stu
 #[utoipa::path(get, path = "/v1/studies/{id}", tag = "studies", operation_id = "get_study",
     params(("id" = String, Path, description = "The job id", example = "std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6")),
     responses((status = 200, description = "The job", body = StudyJob)))]
-pub async fn get_study(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
+pub async fn get_study(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
     let job = fetch_study(&s, &id, true).await?;
     json_body(StatusCode::OK, &job, None)
 }
@@ -169,6 +191,7 @@ pub async fn get_study(State(s): State<AppState>, Path(id): Path<String>) -> Api
 pub async fn study_plot(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<super::calibrations::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = super::calibrations::plot_query(&uri)?;
@@ -193,12 +216,7 @@ pub async fn study_plot(
     params(PageParams),
     responses((status = 200, description = "A page of jobs", body = StudyList)))]
 pub async fn list_studies(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
-    let (rows, next_cursor) = ROUTE.page(&s, &page).await?;
-    let items = rows
-        .into_iter()
-        .map(|row| study_resource(row, false).map_err(ApiError::internal))
-        .collect::<ApiResult<Vec<_>>>()?;
-    json_body(StatusCode::OK, &StudyList { items, next_cursor }, None)
+    ROUTE.list(&s, &page, None, study_resource).await
 }
 
 /// Cancels a queued or running study: it becomes `cancelled` at once, and a running study stops
@@ -209,6 +227,7 @@ pub async fn list_studies(State(s): State<AppState>, page: Page) -> ApiResult<Re
 pub async fn cancel_study(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
 ) -> ApiResult<Response> {
     ROUTE.cancel(&s, &id).await?;
     json_body(StatusCode::OK, &fetch_study(&s, &id, false).await?, None)

@@ -5,11 +5,11 @@
 use std::sync::Arc;
 
 use axum::extract::{FromRequest, Path, Request, State};
-use axum::http::{StatusCode, header};
+use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::estimates::succeeded_calibration;
-use super::sites::resolve_site;
+use super::sites::{check_record_layout, check_simulation_site, resolve_site};
 use super::{blocking, json_text, stored_body};
 use crate::model::site::Site;
 use crate::model::vehicle::{PRESETS, Vehicle, VehicleDef};
@@ -17,8 +17,11 @@ use crate::service::AppState;
 use crate::service::api::{LoggerCsv, StoredTrain, TrainList, TrainQuery, TrainRequest};
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, Page, read_limited};
+use crate::service::extract::{
+    ApiJson, ApiQuery, NoQuery, SitePage, content_type, is_json, parse_query, read_limited, route_of,
+};
 use crate::service::ids::new_id;
+use crate::service::store::Table;
 use crate::wim::band::CalibrationDocument;
 use crate::wim::identify::Candidate;
 use crate::wim::logger::parse_logger_csv;
@@ -39,11 +42,11 @@ struct Resolved {
     opts: TrainOptions,
 }
 
-fn is_csv(req: &Request) -> bool {
-    req.headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|ct| ct.split(';').next())
+/// Whether a `Content-Type` is `text/csv` (parameters, a charset, allowed).
+fn is_csv(content_type: &str) -> bool {
+    content_type
+        .split(';')
+        .next()
         .is_some_and(|e| e.trim().eq_ignore_ascii_case("text/csv"))
 }
 
@@ -56,17 +59,27 @@ fn is_csv(req: &Request) -> bool {
     responses((status = 201, description = "The stored train estimate", body = StoredTrain,
         headers(("Location" = String, description = "/v1/trains/{id}")))))]
 pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<Response> {
-    let resolved = if is_csv(&req) {
-        from_csv(&s, req).await?
-    } else {
-        if let Some(name) = TrainQuery::from_uri(req.uri())?.first_given() {
-            return Err(ApiError::bad_parameter(
-                name,
-                "is a parameter of a text/csv body; with a JSON body give it in the body",
+    let route = route_of(req.method(), req.uri(), req.extensions());
+    let query: TrainQuery = parse_query(&route, req.uri().query().unwrap_or(""))?;
+    let resolved = match content_type(req.headers()) {
+        Some(ct) if is_csv(ct) => from_csv(&s, query, req).await?,
+        Some(ct) if is_json(ct) => {
+            if let Some(name) = query.first_given() {
+                return Err(ApiError::bad_parameter(
+                    name,
+                    "is a parameter of a text/csv body; with a JSON body give it in the body",
+                ));
+            }
+            let ApiJson(body) = ApiJson::<TrainRequest>::from_request(req, &s).await?;
+            from_json(&s, body).await?
+        }
+        other => {
+            return Err(ApiError::media_type_not_taken(
+                &route,
+                &["application/json", "text/csv"],
+                other,
             ));
         }
-        let ApiJson(body) = ApiJson::<TrainRequest>::from_request(req, &s).await?;
-        from_json(&s, body).await?
     };
     let Resolved {
         input,
@@ -103,8 +116,7 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
     ))
 }
 
-async fn from_csv(s: &AppState, req: Request) -> ApiResult<Resolved> {
-    let query = TrainQuery::from_uri(req.uri())?;
+async fn from_csv(s: &AppState, query: TrainQuery, req: Request) -> ApiResult<Resolved> {
     let site_id = query.site_id.clone().ok_or_else(|| {
         ApiError::bad_parameter(
             "site_id",
@@ -139,6 +151,9 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
         (Some(signals), None, None) => TrainInput::Signals(signals),
         (None, Some(passage), None) => passage,
         (None, None, Some(sim)) => {
+            if let Some(site_id) = &req.site_id {
+                check_simulation_site(s, sim, site_id).await?;
+            }
             let readings = s
                 .store
                 .simulation_readings(sim)
@@ -165,7 +180,10 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
     if let (Some(site), TrainInput::Signals(signals)) = (&site, &input) {
         let layout =
             Site::from_input(&site.layout()).map_err(|e| ApiError::from(e.within("site")))?;
-        check_record_site(signals, &layout)?;
+        let pairs = signals.pairs.iter().map(|p| (p.x_m, p.gap_m, p.rail));
+        check_record_layout(pairs, &layout).map_err(|(field, detail)| {
+            ApiError::invalid(&format!("signals.{field}"), detail)
+        })?;
     }
     Ok(Resolved {
         input,
@@ -174,33 +192,6 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
         calibration_ids: req.calibration_ids,
         opts,
     })
-}
-
-/// A raw record weighed at a site must be that site's: its pairs where the site's layout puts
-/// them (to 1 mm), with its gap; else the site's calibrations would judge another layout.
-fn check_record_site(signals: &Signals, layout: &Site) -> ApiResult<()> {
-    if signals.pairs.len() != layout.pairs() {
-        return Err(ApiError::invalid(
-            "signals.pairs",
-            format!(
-                "holds {} pairs; the site has {}",
-                signals.pairs.len(),
-                layout.pairs()
-            ),
-        ));
-    }
-    for (p, (pair, &x)) in signals.pairs.iter().zip(&layout.pair_x_m).enumerate() {
-        if (pair.x_m - x).abs() > 1e-3 || (pair.gap_m - layout.gap_m).abs() > 1e-3 {
-            return Err(ApiError::invalid(
-                &format!("signals.pairs[{p}].x_m"),
-                format!(
-                    "is a pair at {} m with a {} m gap; the site's pair {p} is at {x} m with a {} m gap",
-                    pair.x_m, pair.gap_m, layout.gap_m
-                ),
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// The calibrations a train chooses from: the ones named (each a succeeded calibration, made for
@@ -289,7 +280,11 @@ async fn catalogue(s: &AppState) -> ApiResult<(Vec<Candidate>, Vec<Vehicle>)> {
 #[utoipa::path(get, path = "/v1/trains/{id}", tag = "trains", operation_id = "get_train",
     params(("id" = String, Path, description = "The train id", example = "trn_5e6f7a8b9c0d4e1f8a2b3c4d5e6f7a8b")),
     responses((status = 200, description = "The train estimate", body = StoredTrain)))]
-pub async fn get_train(State(s): State<AppState>, Path(id): Path<String>) -> ApiResult<Response> {
+pub async fn get_train(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
     stored_body(s.store.train_body(&id).await?, "train", &id)
 }
 
@@ -298,21 +293,13 @@ pub async fn get_train(State(s): State<AppState>, Path(id): Path<String>) -> Api
 #[utoipa::path(get, path = "/v1/trains", tag = "trains", operation_id = "list_trains",
     params(super::PageParams, ("site_id" = Option<String>, Query, description = "Only the trains weighed at this site", example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")),
     responses((status = 200, description = "A page of train estimates, newest first", body = TrainList)))]
-pub async fn list_trains(
-    State(s): State<AppState>,
-    page: Page,
-    uri: axum::http::Uri,
-) -> ApiResult<Response> {
-    let query = TrainQuery::from_uri(&uri)?;
+pub async fn list_trains(State(s): State<AppState>, q: SitePage) -> ApiResult<Response> {
+    let before = super::checked_after(&s, Table::Trains, &q.page, i64::MAX).await?;
     let rows = s
         .store
-        .list_trains(
-            query.site_id.as_deref(),
-            page.after.unwrap_or(i64::MAX),
-            i64::from(page.limit) + 1,
-        )
+        .list_trains(q.site_id.as_deref(), before, i64::from(q.page.limit) + 1)
         .await?;
-    Ok(super::body_page(&rows, page.limit))
+    Ok(super::body_page(&rows, q.page.limit))
 }
 
 /// A stored train's intervals as a picture (docs/plots.md): its axles as an estimate's are drawn,
@@ -325,6 +312,7 @@ pub async fn list_trains(
 pub async fn train_intervals(
     State(s): State<AppState>,
     Path(id): Path<String>,
+    _: ApiQuery<super::calibrations::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = super::calibrations::plot_query(&uri)?;

@@ -386,14 +386,26 @@ impl Store {
     }
 
     /// Up to `limit` jobs of `kind` after position `after`, in submission order, without their
-    /// results.
+    /// results; of one site (the request's `site_id`) when `site_id` is given.
     pub async fn list_jobs_of(
         &self,
         kind: JobKind,
+        site_id: Option<&str>,
         after: i64,
         limit: i64,
     ) -> StoreResult<Vec<JobRow>> {
-        on_engine!(self, s => s.list_jobs(kind, after, limit).await)
+        on_engine!(self, s => s.list_jobs(kind, site_id, after, limit).await)
+    }
+
+    /// The newest job's paging position of `kind` (`None`: there is none): a list's cursors are
+    /// checked against it.
+    pub async fn last_job_position(&self, kind: JobKind) -> StoreResult<Option<i64>> {
+        on_engine!(self, s => s.last_job_position(kind).await)
+    }
+
+    /// The newest row's paging position in a document table (`None`: it is empty).
+    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
+        on_engine!(self, s => s.last_position(table).await)
     }
 
     pub async fn job_status_of(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobStatus>> {

@@ -306,19 +306,46 @@ impl PgStore {
     pub async fn list_jobs(
         &self,
         kind: JobKind,
+        site_id: Option<&str>,
         after: i64,
         limit: i64,
     ) -> StoreResult<Vec<JobRow>> {
-        // The index `jobs_by_kind` (migration 0005) serves this.
-        sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND seq > $2 ORDER BY seq LIMIT $3"
-        )))
-        .bind(kind.as_str())
-        .bind(after)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
+        // The index `jobs_by_kind` (migration 0005) serves this; of one site,
+        // `jobs_by_site_vehicle` (migration 0003) by its first column.
+        let q = match site_id {
+            None => sqlx::query_as(sqlx::AssertSqlSafe(format!(
+                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND seq > $2 ORDER BY seq LIMIT $3"
+            )))
+            .bind(kind.as_str()),
+            Some(site) => sqlx::query_as(sqlx::AssertSqlSafe(format!(
+                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND site_id = $2 AND seq > $3 ORDER BY seq LIMIT $4"
+            )))
+            .bind(kind.as_str())
+            .bind(site),
+        };
+        q.bind(after)
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    /// The newest job's position of `kind` (`None`: there is none).
+    pub async fn last_job_position(&self, kind: JobKind) -> StoreResult<Option<i64>> {
+        sqlx::query_scalar("SELECT MAX(seq) FROM jobs WHERE kind = $1")
+            .bind(kind.as_str())
+            .fetch_one(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
+    /// The newest row's position in `table` (`None`: it is empty).
+    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
+        let name = table.name();
+        sqlx::query_scalar(sqlx::AssertSqlSafe(format!("SELECT MAX(seq) FROM {name}")))
+            .fetch_one(&self.pool)
+            .await
+            .map_err(classify)
     }
 
     pub async fn job_status(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobStatus>> {

@@ -250,6 +250,19 @@ impl LayoutSpec {
 }
 
 impl LayoutPlan {
+    /// The study's work as its factors, each with the field that sets it: every candidate
+    /// layout is read on every calibration and held-out profile (`trials`: profiles + trials),
+    /// for each layout (`max_pairs`, which with `max_cribs` sets how many), speed and gap.
+    pub fn work(&self) -> [(&'static str, u64); 4] {
+        let s = &self.spec;
+        [
+            ("trials", u64::from(s.profiles) + u64::from(s.trials)),
+            ("max_pairs", self.layouts.len() as u64),
+            ("speeds_mps", s.speeds_mps.len() as u64),
+            ("gaps_m", s.gaps_m.len() as u64),
+        ]
+    }
+
     /// The progress total: per speed and gap, the calibration and held-out profiles, then the
     /// layouts.
     pub fn steps(&self) -> usize {

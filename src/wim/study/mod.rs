@@ -70,6 +70,17 @@ impl StudyRequest {
         }
     }
 
+    /// The factors of the study's work, each the request field that sets it and its count, in
+    /// the order a budget names them (docs/service.md "Limits"): the layout study's
+    /// [`layout::LayoutPlan::work`]; empty for a layout request its check refuses and for the
+    /// sensitivity study, which its rows bound ([`sensitivity::MAX_ROWS`]).
+    pub fn work(&self) -> Vec<(&'static str, u64)> {
+        match self {
+            StudyRequest::Sensitivity(_) => Vec::new(),
+            StudyRequest::Layout(spec) => spec.check().map_or(Vec::new(), |p| p.work().to_vec()),
+        }
+    }
+
     /// Runs the study; `progress(done, total)` counts [`StudyRequest::steps`], and returning
     /// `false` cancels it.
     pub fn run(&self, progress: Progress<'_>) -> Result<StudyReport, WimError> {
