@@ -5,33 +5,40 @@
 # refuses to start without API keys: give RAILWIM_API_KEYS (scope:key or scope:sha256:HEX,
 # comma-separated) or RAILWIM_API_KEYS_FILE (a mounted file, one `scope key` per line).
 # /health stays open, so the HEALTHCHECK below needs no key.
+#
+# ci/container.sh builds and runs the runtime stage without a registry (docs/deploy.md, "The
+# container, built and run"): RUNTIME_BASE names a local Debian trixie base, and the `build`
+# stage's output is handed in as a build context of the same name (`--build-context build=DIR`,
+# DIR/out/railwim a host-built binary), so only the runtime stage below is built.
+ARG RUNTIME_BASE=debian:trixie-slim
 
 # ---- build -------------------------------------------------------------------------------------
 FROM rust:1.95-slim-trixie AS build
 WORKDIR /src
 
 # Dependency layer: the manifests with stub sources, so that editing src/ rebuilds only railwim
-# and not the few hundred crates under it.
+# and not the few hundred crates under it. Cargo refuses a manifest whose declared [[bench]] and
+# [[test]] targets have no file, so each gets a stub; they stay for the real build below, which
+# compiles only the binary (ci/container.sh checks that this list covers Cargo.toml's targets).
 COPY Cargo.toml Cargo.lock ./
-RUN mkdir -p src benches \
+RUN mkdir -p src benches tests \
  && echo 'fn main() {}' > src/main.rs \
  && touch src/lib.rs \
- && for b in engine service; do echo 'fn main() {}' > "benches/$b.rs"; done \
+ && for t in benches/engine benches/service tests/restart tests/restart_pg; do echo 'fn main() {}' > "$t.rs"; done \
  && cargo build --release --locked --bin railwim \
- && rm -rf src benches target/release/.fingerprint/railwim-* target/release/deps/railwim-* target/release/deps/librailwim-*
+ && rm -rf src target/release/.fingerprint/railwim-* target/release/deps/railwim-* target/release/deps/librailwim-*
 
 # The real sources. The fingerprints of the stub were removed above, so COPY's old mtimes cannot
 # make cargo believe the stub build is current.
 COPY src src
 COPY migrations migrations
-COPY benches benches
 # The dashboard's page and compiled script, included in the binary (docs/dashboard.md).
 COPY web/static web/static
 RUN cargo build --release --locked --bin railwim \
  && install -D -m 0755 target/release/railwim /out/railwim
 
 # ---- runtime -----------------------------------------------------------------------------------
-FROM debian:trixie-slim
+FROM ${RUNTIME_BASE} AS runtime
 
 # A fixed, unprivileged user that owns the database volume.
 RUN useradd --system --uid 10001 --user-group --home-dir /data --no-create-home --shell /usr/sbin/nologin railwim \
