@@ -4,13 +4,19 @@
 //   2. submit a calibration and watch its progress reach 100 % in the page;
 //   3. open its histogram: the SVG image is loaded and has a size;
 //   4. post a simulated train with one wagon over the line category's axle-load limit and see that
-//      wagon, and only it, marked overloaded;
+//      wagon, and only it, marked overloaded, and the details scrolled into view;
 //   5. at a two-rail site (made and calibrated through the API), post a simulated train with one
-//      wagon loaded 60/40 side to side and see that wagon, and only it, marked badly loaded;
+//      wagon loaded 60/40 side to side and see that wagon, and only it, marked badly loaded; the
+//      train's chart has no label over another or over a bar;
 //   6. a layout study from the page's form: a comma in its speeds refused, then one submitted
 //      (the API stores the form's values); its row reaches `succeeded`, its details name the
 //      report's cheapest layout, and its picture loads;
-//   7. the key travelled only in the Authorization header; no CSP violation or page error.
+//   7. an asset manager's view of ten class-6 wagons near the limit, measured on the page: the
+//      trains sorted by status and filtered, the page and every card within their width at 1280
+//      and 1024 px, the chart's labels apart, vehicles numbered from 1 and named in full, one
+//      warning item per distinct message, the wide-intervals note with its half-width, and the
+//      details in view when opened by a click or by their link (#train-<id>);
+//   8. the key travelled only in the Authorization header; no CSP violation or page error.
 // Screenshots (PNG) of each step go to the directory printed as `screenshots: DIR`.
 // Each step prints ok or FAILED with the reason; the last line is "browser: N passed, N failed".
 // Run by ci/browser_test.sh (which starts the server); environment:
@@ -98,6 +104,196 @@ function check(cond, what) {
   if (!cond) throw new Error(what);
 }
 
+/** Waits for the page's details to show the item (the title names it). */
+async function detailsOf(id) {
+  await page.locator("#details-title", { hasText: id.slice(0, 12) }).waitFor({ timeout: 30000 });
+}
+
+/** Where the details card stands in the viewport: its top, and the viewport's height (px). */
+async function detailsPlace() {
+  return page.evaluate(() => ({ top: document.getElementById("details-section").getBoundingClientRect().top, height: window.innerHeight }));
+}
+
+/**
+ * Measures the page's fit at its viewport's width: the document and every card (a `main >
+ * section`) must be no wider than its box (scrollWidth ≤ clientWidth); returns what it measured.
+ */
+async function fits(width) {
+  await page.setViewportSize({ width, height: 900 });
+  // The page redraws its chart for the new width on the next frame: wait for it to say so.
+  await page.waitForFunction((w) => {
+    const c = document.getElementById("train-chart");
+    return !c || Number(c.getAttribute("width")) <= w;
+  }, width);
+  const m = await page.evaluate(() => ({
+    doc: [document.documentElement.scrollWidth, document.documentElement.clientWidth],
+    cards: [...document.querySelectorAll("main > section")].map((s) => [s.id, s.scrollWidth, s.clientWidth]),
+  }));
+  check(m.doc[0] <= m.doc[1], `at ${width} px the page is ${m.doc[0]} px wide in ${m.doc[1]} px`);
+  const wide = m.cards.filter(([, sw, cw]) => sw > cw);
+  check(wide.length === 0, `at ${width} px cards wider than their box: ${wide.map(([id, sw, cw]) => `${id} ${sw} > ${cw}`).join(", ")}`);
+  const cards = m.cards.map(([id, sw, cw]) => `${id.replace(/-section$/, "")} ${sw}/${cw}`).join(", ");
+  console.log(`  ${width} px: page scrollWidth/clientWidth ${m.doc[0]}/${m.doc[1]}; cards ${cards}`);
+}
+
+/**
+ * The train chart's words and bars by their boxes on the page (getBoundingClientRect): no two
+ * labels may intersect, and no label may lie over a bar. Returns the counts checked.
+ */
+async function chartLabelsApart() {
+  const r = await page.locator("#train-chart").evaluate((svg) => {
+    const box = (e) => {
+      const b = e.getBoundingClientRect();
+      return { l: b.left, r: b.right, t: b.top, b: b.bottom, what: `${e.getAttribute("class")} "${e.textContent ?? ""}"` };
+    };
+    const meets = (a, b) => a.l < b.r && b.l < a.r && a.t < b.b && b.t < a.b;
+    const labels = [...svg.querySelectorAll("text")].map(box);
+    const bars = [...svg.querySelectorAll("rect.bar")].map(box);
+    const bad = [];
+    labels.forEach((a, i) => labels.slice(i + 1).forEach((b) => meets(a, b) && bad.push(`${a.what} × ${b.what}`)));
+    labels.forEach((a) => bars.forEach((b) => meets(a, b) && bad.push(`${a.what} over a bar`)));
+    return { labels: labels.length, bars: bars.length, bad };
+  });
+  check(r.labels > 0 && r.bars > 0, `the chart has ${r.labels} labels and ${r.bars} bars`);
+  check(r.bad.length === 0, `overlapping in the chart: ${r.bad.slice(0, 5).join("; ")}`);
+  return r;
+}
+
+// Step 7: ten two-axle wagons on class-6 track, loaded near category D's 22.5 t per axle (21.8 t to
+// 22.7 t), weighed at category D4 (D with mass-per-metre class 4: the preset wagon's length over
+// buffers is not known, so every wagon is warned of it, the same message ten times).
+const NEAR = Array.from({ length: 10 }, (_, i) => 214000 + 1000 * i);
+const CATEGORY = "D4";
+
+/** A legacy warning string's message without its 0-based "vehicle N (name): " prefix, or an object's code. */
+const warningKey = (w) => (typeof w === "string" ? w.replace(/^vehicle \d+ \([^)]*\): /, "") : (w.code ?? w.message));
+
+async function assetManagerView() {
+  const site = await apiCall("POST", "/v1/sites", { name: "class 6 km 41.7", track_class: 6 });
+  const acc = await apiCall("POST", "/v1/calibrations", { site_id: site.id, vehicle: "freight-wagon", speed_mps: 15, profiles: PROFILES, seed: 6 });
+  const deadline = Date.now() + TIMEOUT_MS;
+  for (;;) {
+    const job = await apiCall("GET", `/v1/calibrations/${acc.id}`);
+    if (job.status === "succeeded") break;
+    check(job.status === "queued" || job.status === "running", `the class-6 calibration ended ${job.status}`);
+    check(Date.now() < deadline, `the class-6 calibration is still ${job.status}`);
+    await new Promise((r) => setTimeout(r, 200));
+  }
+  const sim = await apiCall("POST", "/v1/simulations", {
+    site_id: site.id,
+    speed_mps: 15,
+    profile: { track_class: 6, seed: 17 },
+    train: { vehicles: NEAR.map((q) => ({ vehicle: "freight-wagon", axle_loads_n: [q, q] })) },
+  });
+  const t = await apiCall("POST", "/v1/trains", { simulation_id: sim.id, site_id: site.id, line_category: CATEGORY });
+  const possibly = t.overloads.possibly_over.map((p) => p.position);
+  console.log(`  ${t.id}: over [${t.overloads.over.map((p) => p.position + 1)}], possibly over [${possibly.map((p) => p + 1)}] (from 1), ${t.warnings.length} warnings`);
+  check(possibly.length > 0, "the scenario gave no possibly-over wagon: the hint is not exercised (loads nearer the limit?)");
+
+  // The page lists trains and sites when it loads.
+  await page.reload();
+  await page.locator("#health", { hasText: "ok ·" }).waitFor({ timeout: 15000 });
+  const row = page.locator(`#trains tr[data-id="${t.id}"]`);
+  await row.waitFor({ timeout: 15000 });
+
+  // Those needing action lead: the rows' statuses in the page's order never go back up.
+  const order = ["over", "possibly", "unchecked", "ok"];
+  const actions = await page.locator("#trains tbody tr").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-action")));
+  check(actions.every((a) => order.includes(a)), `rows without a status: ${actions}`);
+  check(actions.every((a, i) => i === 0 || order.indexOf(actions[i - 1]) <= order.indexOf(a)), `the trains are not sorted by status: ${actions.join(", ")}`);
+  check((await row.getAttribute("data-action")) === (t.overloads.over.length > 0 ? "over" : "possibly"), "the class-6 train's status");
+  console.log(`  order of the ${actions.length} trains: ${actions.join(", ")}`);
+
+  // Filters, in the page over the loaded trains: status, site, dates.
+  await page.selectOption("#filter-action", "possibly");
+  const possiblyRows = await page.locator("#trains tbody tr").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-action")));
+  check(possiblyRows.every((a) => a === "possibly"), `status "check" shows ${possiblyRows}`);
+  await page.selectOption("#filter-action", "");
+  await page.selectOption("#filter-site", site.id);
+  const siteRows = await page.locator("#trains tbody tr").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-id")));
+  check(JSON.stringify(siteRows) === JSON.stringify([t.id]), `the site filter shows [${siteRows}], want [${t.id}]`);
+  const day = t.created_at.slice(0, 10);
+  const next = new Date(Date.parse(`${day}T00:00:00Z`) + 86400000).toISOString().slice(0, 10);
+  await page.fill("#filter-from", next);
+  await page.locator("#trains td.empty", { hasText: "No loaded train matches" }).waitFor({ timeout: 5000 });
+  await page.fill("#filter-from", day);
+  await page.fill("#filter-to", day);
+  await row.waitFor({ timeout: 5000 });
+  await page.click("#filter-reset");
+  await page.locator("#trains tbody tr").nth(actions.length - 1).waitFor({ timeout: 5000 });
+  check((await page.locator("#trains tbody tr").count()) === actions.length, "Clear does not bring every train back");
+  await shot("7-trains-1280");
+
+  // Opened, the details are scrolled into view, and the URL names them.
+  await page.evaluate(() => window.scrollTo(0, 0));
+  const before = await detailsPlace();
+  await row.locator("td.chips").click();
+  await detailsOf(t.id);
+  await page.locator("#train-chart text.name").first().waitFor();
+  const after = await detailsPlace();
+  check(after.top >= 0 && after.top < after.height, `after opening, the details' top is at ${after.top} px (viewport ${after.height} px)`);
+  check(new URL(page.url()).hash === `#train-${t.id}`, `the URL's fragment is ${new URL(page.url()).hash}`);
+  console.log(`  details' top at ${Math.round(before.top)} px before opening, ${Math.round(after.top)} px after`);
+
+  // The page fits its width at 1280 px and at 1024 px, with the details open.
+  await fits(1280);
+  await shot("7-train-details-1280");
+  const apart = await chartLabelsApart();
+  console.log(`  chart at 1280 px: ${apart.labels} labels, ${apart.bars} bars, no two overlapping`);
+
+  // Vehicles numbered from 1 everywhere people read them; the names whole.
+  const names = await page.locator("#train-chart text.name").evaluateAll((ts) => ts.map((e) => e.textContent));
+  const want = t.vehicles.map((v) => `${v.position + 1} ${v.vehicle}`);
+  check(JSON.stringify(names) === JSON.stringify(want), `the chart's names ${JSON.stringify(names)}, want ${JSON.stringify(want)}`);
+  const chips = await row.locator(".vehicle-chip").evaluateAll((cs) => cs.map((c) => Number((c.textContent ?? "").split(" ")[0])));
+  check(JSON.stringify(chips) === JSON.stringify(t.vehicles.map((_, i) => i + 1)), `the chips are numbered ${chips}`);
+  const firstCol = await page.locator("#train-vehicles tbody tr td:first-child").allTextContents();
+  check(firstCol[0] === "1" && firstCol.length === t.vehicles.length, `the details number the vehicles ${firstCol}`);
+  const text = await page.locator("main").innerText();
+  const zero = text.match(/\b(vehicles?|axles?|pairs?) 0\b/);
+  check(!zero, `the page says "${zero?.[0]}"`);
+
+  // Warnings: one item per distinct message, naming the vehicles it concerns from 1.
+  const items = await page.locator("#details-numbers ul.warnings > li").allTextContents();
+  const distinct = new Set(t.warnings.map(warningKey));
+  check(items.length === distinct.size, `${items.length} warning items for ${distinct.size} distinct messages (${t.warnings.length} warnings)`);
+  const lengthWarned = t.warnings.filter((w) => /length over buffers is unknown/.test(typeof w === "string" ? w : w.message)).length;
+  if (lengthWarned === t.vehicles.length) {
+    check(items.some((i) => /length over buffers is unknown.*vehicles 1–10$/.test(i)), `no warning item names vehicles 1–10: ${items.join(" | ")}`);
+  }
+  console.log(`  ${t.warnings.length} warnings shown as ${items.length} item(s): ${items.map((i) => i.slice(-40)).join(" | ")}`);
+
+  // The hint on the wide intervals, with the half-width the API's numbers give.
+  const hint = page.locator("#train-hint");
+  await hint.waitFor({ timeout: 5000 });
+  const straddling = t.vehicles
+    .filter((v) => possibly.includes(v.position))
+    .flatMap((v) => t.axles.slice(v.first_axle, v.first_axle + v.axle_count))
+    .filter((a) => a.limit?.status === "possibly-over")
+    .map((a) => (100 * (a.max_n - a.min_n)) / 2 / a.estimate_n);
+  const [lo, hi] = [Math.min(...straddling).toFixed(1), Math.max(...straddling).toFixed(1)];
+  const hintText = (await hint.textContent()) ?? "";
+  check(hintText.includes(lo === hi ? `± ${lo} %` : `± ${lo}–${hi} %`), `the hint does not give the axles' half-width ${lo}–${hi} %: ${hintText}`);
+  check(/site calibration/.test(hintText) && hintText.includes('docs/validation.md "Site calibration"'), "the hint names no site calibration or its source");
+  console.log(`  hint: straddling axles ± ${lo}–${hi} % of their load`);
+
+  // At 1024 px too (the chart is drawn again for the width).
+  await fits(1024);
+  const apart1024 = await chartLabelsApart();
+  console.log(`  chart at 1024 px: ${apart1024.labels} labels, no two overlapping`);
+  await shot("7-train-details-1024");
+  await page.setViewportSize({ width: 1280, height: 900 });
+
+  // A link to the details opens them in a fresh page, scrolled to them.
+  await page.goto("about:blank");
+  await page.goto(`${BASE_URL}/#train-${t.id}`);
+  await detailsOf(t.id);
+  await page.locator("#train-chart text.name").first().waitFor();
+  const linked = await detailsPlace();
+  check(linked.top >= 0 && linked.top < linked.height, `opened from its link, the details' top is at ${linked.top} px`);
+  console.log(`  #train-${t.id.slice(0, 12)}… opened the details at ${Math.round(linked.top)} px`);
+}
+
 const profile = mkdtempSync(join(tmpdir(), "railwim-chromium-"));
 const requests = [];
 const cspViolations = [];
@@ -105,7 +301,8 @@ try {
   context = await chromium.launchPersistentContext(profile, {
     executablePath: CHROMIUM,
     headless: true,
-    viewport: { width: 1400, height: 900 },
+    // The width of an asset manager's laptop; step 8 also measures the page at 1024 px.
+    viewport: { width: 1280, height: 900 },
     args: [
       "--headless",
       "--no-sandbox",
@@ -224,6 +421,9 @@ try {
       );
       const markedRows = rows.filter((r) => r.over).map((r) => r.pos);
       check(JSON.stringify(markedRows) === JSON.stringify(OVER), `marked overloaded in the details: [${markedRows}], want [${OVER}]`);
+      // Opened by the page, the details are scrolled into view.
+      const place = await detailsPlace();
+      check(place.top >= 0 && place.top < place.height, `the details' top is at ${place.top} px, outside the ${place.height} px viewport`);
       // And the API's own verdict, asked directly with the key, is the same.
       const res = await fetch(`${BASE_URL}/v1/trains/${trainId}`, { headers: KEY ? { Authorization: `Bearer ${KEY}` } : {} });
       const t = await res.json();
@@ -290,6 +490,9 @@ try {
       const markedRows = rows.filter((r) => r.side === "over").map((r) => r.pos);
       check(JSON.stringify(markedRows) === JSON.stringify(BADLY), `marked badly loaded in the details: [${markedRows}], want [${BADLY}]`);
       check(rows.every((r) => r.text.includes("kN")), "a details row does not show the vehicle's ΔQ");
+      // The chart's two columns (heaviest axle, side to side with its ±limits): no label over another or a bar.
+      const apart = await chartLabelsApart();
+      console.log(`  two-rail chart: ${apart.labels} labels, ${apart.bars} bars, no two overlapping`);
       const t = await apiCall("GET", `/v1/trains/${trainId}`);
       const apiBadly = (t.imbalances?.over ?? []).map((p) => p.position);
       check(JSON.stringify(apiBadly) === JSON.stringify(BADLY), `the API says badly loaded: [${apiBadly}], want [${BADLY}]`);
@@ -348,7 +551,11 @@ try {
       await shot("6-study");
     });
 
-    await step(7, "the key travelled only in the header", async () => {
+    await step(7, "an asset manager's view: a class-6 train of ten wagons near the limit", async () => {
+      await assetManagerView();
+    });
+
+    await step(8, "the key travelled only in the header", async () => {
       const api = requests.filter((r) => new URL(r.url).pathname.startsWith("/v1/"));
       check(api.length > 0, "the page made no API request");
       if (KEY) {

@@ -112,7 +112,7 @@ const tonnes = (n: number): string => (n / 9806.65).toFixed(2);
 const shortId = (id: string): string => (id.length > 14 ? `${id.slice(0, 12)}…` : id);
 const when = (t: string | null | undefined): string => (t ? t.replace("T", " ").replace(/\.\d+Z$/, "Z") : "");
 
-function kvTable(rows: [string, string][]): HTMLTableElement {
+function kvTable(rows: [string, string | Node][]): HTMLTableElement {
   return el(
     "table",
     { class: "kv" },
@@ -135,6 +135,106 @@ function gridTable(head: string[], rows: (string | Node)[][], rowClass?: (i: num
         return tr;
       }),
     ),
+  );
+}
+
+/** Positions (0-based, as the API gives them) for people: from 1, runs joined ("1–4, 6"). */
+function numbered(positions: Iterable<number>): string {
+  const ps = [...new Set(positions)].sort((a, b) => a - b).map((p) => p + 1);
+  const runs: string[] = [];
+  for (let i = 0; i < ps.length; ) {
+    let j = i;
+    while (j + 1 < ps.length && ps[j + 1] === (ps[j] ?? 0) + 1) j++;
+    runs.push(j > i ? `${ps[i]}–${ps[j]}` : String(ps[i]));
+    i = j + 1;
+  }
+  return runs.join(", ");
+}
+
+/**
+ * A warning as the API gives it: today a string; soon an object with a stable code, the message
+ * for people and the positions it concerns (0-based).
+ */
+type Warning =
+  | string
+  | { code?: string | null; message: string; vehicles?: number[] | null; axles?: number[] | null; pairs?: number[] | null };
+
+/** What a warning concerns, 0-based as in the API. */
+type Concerns = { vehicles: number[]; axles: number[]; pairs: number[] };
+
+/**
+ * A warning split into its message and what it concerns. Today's strings carry a 0-based prefix
+ * ("vehicle 5 (freight-wagon): …", "axles 0–1 match …", "pair 3 left out …"): the vehicle goes to
+ * the list it concerns, and the axles or pair left in the text are renumbered from 1.
+ */
+function readWarning(w: Warning): { key: string; message: string } & Concerns {
+  if (typeof w !== "string") {
+    return {
+      key: w.code ? `code:${w.code}` : `text:${w.message}`,
+      message: w.message,
+      vehicles: w.vehicles ?? [],
+      axles: w.axles ?? [],
+      pairs: w.pairs ?? [],
+    };
+  }
+  const out: Concerns = { vehicles: [], axles: [], pairs: [] };
+  let message = w;
+  const v = /^vehicle (\d+) \([^)]*\): ([\s\S]*)$/.exec(message);
+  if (v) {
+    out.vehicles.push(Number(v[1]));
+    message = v[2] ?? "";
+  }
+  message = message
+    .replace(/^axles (\d+)–(\d+)/, (_, a: string, b: string) => `axles ${Number(a) + 1}–${Number(b) + 1}`)
+    .replace(/^pair (\d+)/, (_, a: string) => `pair ${Number(a) + 1}`);
+  return { key: `text:${message}`, message, ...out };
+}
+
+const concernsText = (c: Concerns): string =>
+  (
+    [
+      ["vehicle", "vehicles", c.vehicles],
+      ["axle", "axles", c.axles],
+      ["pair", "pairs", c.pairs],
+    ] as const
+  )
+    .filter(([, , ps]) => ps.length > 0)
+    .map(([one, many, ps]) => `${new Set(ps).size === 1 ? one : many} ${numbered(ps)}`)
+    .join("; ");
+
+/**
+ * The warnings grouped: one item per code (or, without one, per message), naming every vehicle,
+ * axle and pair it concerns, from 1 ("… — vehicles 1–10"); a code whose messages differ lists them
+ * under it. "none" when there are none.
+ */
+function warningList(ws: readonly Warning[]): HTMLElement {
+  if (ws.length === 0) return el("span", { class: "warnings-none" }, "none");
+  const groups = new Map<string, Map<string, Concerns>>();
+  for (const w of ws) {
+    const r = readWarning(w);
+    const byMessage = groups.get(r.key) ?? new Map<string, Concerns>();
+    groups.set(r.key, byMessage);
+    const c = byMessage.get(r.message) ?? { vehicles: [], axles: [], pairs: [] };
+    byMessage.set(r.message, c);
+    c.vehicles.push(...r.vehicles);
+    c.axles.push(...r.axles);
+    c.pairs.push(...r.pairs);
+  }
+  const line = (message: string, c: Concerns): string => {
+    const what = concernsText(c);
+    return what ? `${message} — ${what}` : message;
+  };
+  return el(
+    "ul",
+    { class: "warnings" },
+    ...[...groups.entries()].map(([key, byMessage]) => {
+      const items = [...byMessage.entries()];
+      const li = el("li", { "data-key": key });
+      const first = items[0];
+      if (items.length === 1 && first) li.append(line(first[0], first[1]));
+      else li.append(key.replace(/^code:/, ""), el("ul", {}, ...items.map(([m, c]) => el("li", {}, line(m, c)))));
+      return li;
+    }),
   );
 }
 
@@ -203,6 +303,14 @@ async function loadSites(): Promise<void> {
         ),
       ),
     );
+  const filter = $("filter-site") as HTMLSelectElement;
+  const keep = filter.value;
+  filter.replaceChildren(
+    el("option", { value: "" }, "all sites"),
+    el("option", { value: "-" }, "none (default site)"),
+    ...sites.map((s) => el("option", { value: s.id }, s.name)),
+  );
+  filter.value = keep === "" || keep === "-" || sites.some((s) => s.id === keep) ? keep : "";
   for (const sel of document.querySelectorAll<HTMLSelectElement>("select.site-select")) {
     const keep = sel.value;
     sel.replaceChildren(
@@ -257,16 +365,14 @@ function drawJobs<T extends JobLike>(table: string, kind: Kind, all: T[], empty:
     ...shown.map((j) => {
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": j.id, "data-status": j.status },
-        td(shortId(j.id), "id"),
+        { "data-id": j.id, "data-status": j.status },
+        idCell(kind, j.id),
         ...cells(j),
         td(j.status, `status-${j.status}`),
         progressCell(j),
         td(when(j.created_at)),
       );
-      if (selected?.kind === kind && selected.id === j.id) tr.classList.add("selected");
-      tr.addEventListener("click", () => void choose(kind, j.id));
-      return tr;
+      return clickable(tr, kind, j.id);
     }),
   );
 }
@@ -404,39 +510,126 @@ function vehicleChip(t: Train, v: S["VehicleWeight"]): HTMLElement {
   return chip;
 }
 
-async function loadTrains(): Promise<void> {
-  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+/**
+ * What a train asks of its asset manager, most urgent first: `over` (a vehicle over the line's
+ * limit, badly loaded side to side, or a wheel flat to stop for), `possibly` (only possibly so, or
+ * a flat to plan for), `unchecked` (weighed without a line category), `ok`.
+ */
+type Action = "over" | "possibly" | "unchecked" | "ok";
+const ACTION_ORDER: Action[] = ["over", "possibly", "unchecked", "ok"];
+
+/** The wheel flats a train will list (`flats`, not in every API version): their alarms. */
+function flatAlarms(t: Train): string[] {
+  const flats = (t as unknown as { flats?: { alarm?: string }[] | null }).flats;
+  return (flats ?? []).map((f) => f.alarm ?? "none");
+}
+
+function trainAction(t: Train): { action: Action; text: string } {
+  const over = t.overloads?.over.length ?? 0;
+  const maybe = t.overloads?.possibly_over.length ?? 0;
+  const badly = t.imbalances?.over.length ?? 0;
+  const badlyMaybe = t.imbalances?.possibly_over.length ?? 0;
+  const alarms = flatAlarms(t);
+  const stop = alarms.filter((a) => a === "stop").length;
+  const plan = alarms.filter((a) => a === "plan").length;
+  const urgent = [
+    over > 0 ? `${over} over` : "",
+    badly > 0 ? `${badly} badly loaded` : "",
+    stop > 0 ? `${stop} flat${stop > 1 ? "s" : ""} to stop for` : "",
+  ].filter(Boolean);
+  const check = [
+    maybe > 0 ? `${maybe} possibly over` : "",
+    badlyMaybe > 0 ? `${badlyMaybe} possibly badly loaded` : "",
+    plan > 0 ? `${plan} flat${plan > 1 ? "s" : ""} to plan for` : "",
+  ].filter(Boolean);
+  if (urgent.length > 0) return { action: "over", text: `act: ${[...urgent, ...check].join(", ")}` };
+  if (check.length > 0) return { action: "possibly", text: `check: ${check.join(", ")}` };
+  if (!t.overloads) return { action: "unchecked", text: "not checked (no line category)" };
+  return { action: "ok", text: "ok" };
+}
+
+/** The loaded trains (the newest page), kept to filter and sort in the page. */
+let trains: Train[] = [];
+
+/** A cell with the item's id as a link to its details (`#train-trn_…`), which open on that link. */
+function idCell(kind: Kind, id: string): HTMLTableCellElement {
+  return el("td", { class: "id" }, el("a", { href: `#${kind}-${id}`, title: id }, shortId(id)));
+}
+
+/** A row that opens its details when clicked (the id's link included: it is the same). */
+function clickable(tr: HTMLTableRowElement, kind: Kind, id: string): HTMLTableRowElement {
+  tr.classList.add("clickable");
+  if (selected?.kind === kind && selected.id === id) tr.classList.add("selected");
+  tr.addEventListener("click", (ev) => {
+    if ((ev.target as Element | null)?.closest("a")) ev.preventDefault();
+    void choose(kind, id, true);
+  });
+  return tr;
+}
+
+/** The trains filter's choices: site ("" all, "-" none), days from and to (UTC, inclusive), action. */
+function trainFilter(): { site: string; from: string; to: string; action: string } {
+  const v = (id: string): string => ($(id) as HTMLInputElement | HTMLSelectElement).value;
+  return { site: v("filter-site"), from: v("filter-from"), to: v("filter-to"), action: v("filter-action") };
+}
+
+function drawTrains(): void {
   const body = tbody("trains");
-  if (page.items.length === 0) {
+  const f = trainFilter();
+  const shown = trains
+    .map((t) => ({ t, a: trainAction(t) }))
+    .filter(({ t, a }) => {
+      const day = t.created_at.slice(0, 10);
+      if (f.site === "-" ? t.site_id : f.site && t.site_id !== f.site) return false;
+      if (f.from && day < f.from) return false;
+      if (f.to && day > f.to) return false;
+      return !f.action || (f.action === "attention" ? a.action === "over" || a.action === "possibly" : a.action === f.action);
+    })
+    // Those needing action first; newest first within each (the list comes newest first).
+    .sort((x, y) => ACTION_ORDER.indexOf(x.a.action) - ACTION_ORDER.indexOf(y.a.action));
+  $("trains-count").textContent =
+    trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains shown (filters act on these)`;
+  if (trains.length === 0) {
     emptyRow(body, "No trains weighed yet.");
     return;
   }
+  if (shown.length === 0) {
+    emptyRow(body, "No loaded train matches the filters.");
+    return;
+  }
   body.replaceChildren(
-    ...page.items.map((t) => {
+    ...shown.map(({ t, a }) => {
       const over = t.overloads?.over.length ?? 0;
-      const maybe = t.overloads?.possibly_over.length ?? 0;
       const badly = t.imbalances?.over.length ?? 0;
       const badlyMaybe = t.imbalances?.possibly_over.length ?? 0;
+      const status = td(a.text, `action action-${a.action}`);
+      if (a.action === "possibly" && wideIntervals(t)) {
+        status.append(el("span", { class: "hint-mark" }, "wide intervals: a site calibration would narrow them"));
+      }
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": t.id, "data-overloaded": String(over) },
-        td(shortId(t.id), "id"),
+        { "data-id": t.id, "data-overloaded": String(over), "data-action": a.action },
+        idCell("train", t.id),
         td(when(t.created_at)),
         td(t.site_id ? (sites.find((s) => s.id === t.site_id)?.name ?? shortId(t.site_id)) : "—"),
         td(t.line_category ?? "—"),
+        status,
         el("td", { class: "chips" }, ...t.vehicles.map((v) => vehicleChip(t, v))),
         td(String(t.train.axle_count), "num"),
         td(tonnes(t.train.estimate_n), "num"),
-        td(t.overloads ? `${over} over, ${maybe} possibly` : "not checked", over > 0 ? "status-failed" : ""),
         td(t.imbalances ? `${badly} badly loaded, ${badlyMaybe} possibly` : sidesUnchecked(t), badly > 0 ? "status-failed" : ""),
       );
       tr.setAttribute("data-imbalanced", String(badly));
       if (over > 0) tr.classList.add("has-overload");
-      if (selected?.kind === "train" && selected.id === t.id) tr.classList.add("selected");
-      tr.addEventListener("click", () => void choose("train", t.id));
-      return tr;
+      return clickable(tr, "train", t.id);
     }),
   );
+}
+
+async function loadTrains(): Promise<void> {
+  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+  trains = page.items;
+  drawTrains();
 }
 
 async function loadEstimates(): Promise<void> {
@@ -453,8 +646,8 @@ async function loadEstimates(): Promise<void> {
     ...shown.map((e) => {
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": e.id },
-        td(shortId(e.id), "id"),
+        { "data-id": e.id },
+        idCell("estimate", e.id),
         td(when(e.created_at)),
         td(shortId(e.calibration_id), "id"),
         td(e.speed_mps.toFixed(1), "num"),
@@ -462,8 +655,7 @@ async function loadEstimates(): Promise<void> {
         td(kN(e.vehicle.estimate_n), "num"),
         td(`${kN(e.vehicle.min_n)}–${kN(e.vehicle.max_n)}`, "num"),
       );
-      tr.addEventListener("click", () => void choose("estimate", e.id));
-      return tr;
+      return clickable(tr, "estimate", e.id);
     }),
   );
 }
@@ -477,11 +669,22 @@ function markSelected(): void {
   tbody(table).querySelector(`tr[data-id="${selected.id}"]`)?.classList.add("selected");
 }
 
+/** Set when details are opened (not when a poll redraws them): they are then scrolled into view. */
+let scrollPending = false;
+
+/** The shown chart's drawing, again at the page's new width when the window is resized. */
+let redrawChart: (() => void) | null = null;
+
 function showDetails(title: string, ...parts: Node[]): void {
+  redrawChart = null;
   $("details-title").textContent = title;
   $("details-empty").hidden = true;
   $("details").hidden = false;
   $("details-numbers").replaceChildren(...parts);
+  if (scrollPending) {
+    scrollPending = false;
+    $("details-section").scrollIntoView({ block: "start" });
+  }
 }
 
 function clearPlot(): void {
@@ -600,7 +803,7 @@ const pct = (r: number): string => `${(100 * r).toFixed(2)} %`;
 function studyNumbers(j: Study): Node[] {
   const r = j.request;
   const { done, total } = j.progress;
-  const rows: [string, string][] = [
+  const rows: [string, string | Node][] = [
     ["id", j.id],
     ["kind", r.kind],
     ["status", j.status],
@@ -628,7 +831,7 @@ function studyNumbers(j: Study): Node[] {
   } else if (rep?.kind === "sensitivity") {
     rows.push(["cells, rows", `${rep.cells}, ${rep.rows.length}`]);
     rows.push(["dynamic load", rep.definition]);
-    if (rep.warnings.length > 0) rows.push(["warnings", rep.warnings.join("; ")]);
+    if (rep.warnings.length > 0) rows.push(["warnings", warningList(rep.warnings)]);
   }
   parts.unshift(kvTable(rows));
   if (j.error) parts.push(el("p", { class: "error" }, `${j.error.field ?? ""} ${j.error.message}`));
@@ -735,11 +938,275 @@ async function showEstimate(id: string): Promise<void> {
       ["speed m/s", e.speed_mps.toFixed(2)],
       ["vehicle kN", `${kN(e.vehicle.estimate_n)} (${kN(e.vehicle.min_n)}–${kN(e.vehicle.max_n)})`],
       ...sideRows(e),
-      ["warnings", e.warnings.join("; ") || "none"],
+      ["warnings", warningList(e.warnings)],
     ]),
     axleTable(e.axles),
   );
   await showPlot(`/v1/estimates/${encodeURIComponent(id)}/intervals.svg`, "Axle and vehicle loads with their intervals");
+}
+
+/** Vehicles by position, for people: "1–4, 6 freight-wagon; 5 tank-wagon", or "none". */
+function positionsText(ps: S["VehiclePosition"][]): string {
+  const byName = new Map<string, number[]>();
+  for (const p of ps) {
+    const name = p.vehicle ?? "unidentified";
+    byName.set(name, [...(byName.get(name) ?? []), p.position]);
+  }
+  return [...byName.entries()].map(([name, pos]) => `${numbered(pos)} ${name}`).join("; ") || "none";
+}
+
+/** Half-width of an interval as a fraction of its estimate. */
+const halfWidthRel = (x: { estimate_n: number; min_n: number; max_n: number }): number =>
+  x.estimate_n > 0 ? (x.max_n - x.min_n) / 2 / x.estimate_n : NaN;
+
+/** How much narrower docs/validation.md "Site calibration" measured a site calibration's intervals than a class calibration's at the same sites: 7 to 67 times. */
+const SITE_NARROWING = [7, 67] as const;
+
+/** Whether a vehicle was weighed with a site calibration (profiles from the site's measured profile). */
+function siteCalibrated(t: Train, v: S["VehicleWeight"]): boolean {
+  const id = t.calibration_ids[v.calibration];
+  return jobs.find((j) => j.id === id)?.request.profile_source === "measured";
+}
+
+/**
+ * The vehicles only possibly over the line's limit because their axles' intervals straddle it,
+ * weighed with a class calibration (a site calibration would narrow them), and those axles.
+ */
+function wideIntervals(t: Train): { vehicles: S["VehicleWeight"][]; axles: S["AxleEstimate"][] } | null {
+  const possibly = new Set((t.overloads?.possibly_over ?? []).map((p) => p.position));
+  const vehicles = t.vehicles.filter((v) => possibly.has(v.position) && !siteCalibrated(t, v));
+  if (vehicles.length === 0) return null;
+  const axles = vehicles.flatMap((v) =>
+    t.axles.slice(v.first_axle, v.first_axle + v.axle_count).filter((a) => a.limit?.status === "possibly-over"),
+  );
+  return { vehicles, axles };
+}
+
+const pctRange = (xs: number[], digits = 1): string => {
+  const ok = xs.filter(Number.isFinite);
+  if (ok.length === 0) return "—";
+  const lo = (100 * Math.min(...ok)).toFixed(digits);
+  const hi = (100 * Math.max(...ok)).toFixed(digits);
+  return lo === hi ? `${lo} %` : `${lo}–${hi} %`;
+};
+
+/**
+ * Why vehicles are only "possibly over" and what would settle them: their intervals' half-width
+ * as a % of the load, and what a site calibration gave in docs/validation.md "Site calibration"
+ * (intervals 7 to 67 times narrower than a class calibration's at the same sites).
+ */
+function intervalHint(t: Train): HTMLElement | null {
+  const wide = wideIntervals(t);
+  if (!wide) return null;
+  const axleRel = wide.axles.map(halfWidthRel);
+  const vehicleRel = wide.vehicles.map(halfWidthRel);
+  const [few, many] = SITE_NARROWING;
+  // The figure is the straddling axles' (the axle-load check); a vehicle possibly over by its
+  // mass per metre alone has none, and its own half-width stands instead.
+  const rel = (axleRel.length > 0 ? axleRel : vehicleRel).filter(Number.isFinite);
+  const best = Math.min(...rel);
+  const worst = Math.max(...rel);
+  // Decided at the smaller narrowing if the estimate stayed where it is: |estimate − limit| > h/7.
+  const settled = wide.axles.filter((a) => a.limit && Math.abs(a.estimate_n - a.limit.limit_n) > (a.max_n - a.min_n) / 2 / few).length;
+  const widths =
+    axleRel.length > 0
+      ? `an axle's interval is ± ${pctRange(axleRel)} of its load (a vehicle's ± ${pctRange(vehicleRel)})`
+      : `a vehicle's interval is ± ${pctRange(vehicleRel)} of its load`;
+  const decided =
+    wide.axles.length > 0
+      ? `, which, if the estimates stayed where they are, would decide ${settled} of these ${wide.axles.length} straddling axles even at the smaller narrowing`
+      : "";
+  const site = sites.find((s) => s.id === t.site_id);
+  const how = !site
+    ? "It was weighed without a site: a site calibration needs a site with a measured profile (POST /v1/sites with measured_profile)."
+    : site.measured_profile
+      ? `${site.name} has a measured profile: a calibration there takes its profiles from it (profile source "measured", the default at such a site).`
+      : `${site.name} has no measured profile yet: record one (the site's measured_profile), then calibrate there.`;
+  return el(
+    "p",
+    { class: "hint", id: "train-hint", "data-half-width-min-pct": (100 * best).toFixed(2), "data-half-width-max-pct": (100 * worst).toFixed(2) },
+    `${wide.vehicles.length} of ${t.vehicles.length} vehicles (${numbered(wide.vehicles.map((v) => v.position))}) are only possibly over: ` +
+      `their intervals straddle the limit. With the class calibration they were weighed with, ${widths}. ` +
+      `A site calibration, from a long enough record of the site's profile (±500 m there; ±40 m was too short), gave ` +
+      `intervals ${few} to ${many} times narrower than a class calibration's at the same sites ` +
+      `(docs/validation.md "Site calibration"): about ± ${pctRange([best / many, worst / few], 2)} here${decided}. ${how}`,
+  );
+}
+
+const SVG_NS = "http://www.w3.org/2000/svg";
+
+function svg<K extends keyof SVGElementTagNameMap>(tag: K, attrs: Record<string, string | number>, text?: string): SVGElementTagNameMap[K] {
+  const e = document.createElementNS(SVG_NS, tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, String(v));
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+/** About `count` round tick values over [lo, hi]. */
+function niceTicks(lo: number, hi: number, count: number): number[] {
+  const raw = (hi - lo) / Math.max(count, 1);
+  const mag = 10 ** Math.floor(Math.log10(raw));
+  const step = ([1, 2, 2.5, 5, 10].find((m) => m * mag >= raw) ?? 10) * mag;
+  const out: number[] = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Number(v.toPrecision(12)));
+  return out;
+}
+
+/** One column of a chart: a bar (interval and estimate) per row, against limit lines. */
+type ChartColumn = {
+  title: string;
+  /** Per row, in the column's unit: [min, estimate, max], or null (nothing to draw). */
+  bars: ([number, number, number] | null)[];
+  status: (S["LimitStatus"] | undefined)[];
+  limits: { value: number; label: string }[];
+  tick: (v: number) => string;
+};
+
+const STATUS_FILL: Record<string, string> = { over: "#c2281d", "possibly-over": "#e08a00", within: "#2c7bb6" };
+const ROW_PX = 22;
+const LINE_PX = 16;
+
+/**
+ * A chart drawn in the page (an inline SVG, so the browser measures its text): one row per
+ * vehicle, its name in full on the left, and per column its interval as a bar and its estimate as
+ * a tick. Every word has its own place: the titles and the limits' labels in lines of their own
+ * above the bars (one line per limit), the names in their column, the ticks below; so no label is
+ * drawn over a bar or over another label, whatever the numbers.
+ */
+function drawChart(host: SVGSVGElement, names: string[], columns: ChartColumn[]): void {
+  const width = Math.max(320, Math.floor(host.parentElement?.clientWidth ?? 800));
+  host.replaceChildren();
+  host.setAttribute("width", String(width));
+  const texts = svg("g", { class: "names" });
+  host.append(texts);
+  // The names' column is as wide as the longest name, measured.
+  let nameW = 0;
+  for (const n of names) {
+    const t = svg("text", { x: 0, y: 0, class: "label name" }, n);
+    texts.append(t);
+    nameW = Math.max(nameW, t.getComputedTextLength());
+  }
+  texts.replaceChildren();
+  const gap = 16;
+  const left = Math.ceil(nameW) + gap;
+  const colW = (width - left - gap * (columns.length - 1) - 8) / Math.max(columns.length, 1);
+  const headLines = 1 + Math.max(0, ...columns.map((c) => c.limits.length));
+  const top = headLines * LINE_PX + 6;
+  const plotH = names.length * ROW_PX;
+  const height = top + plotH + LINE_PX + 8;
+  host.setAttribute("height", String(height));
+  host.setAttribute("viewBox", `0 0 ${width} ${height}`);
+  names.forEach((n, i) => {
+    const y = top + i * ROW_PX + ROW_PX / 2 + 4;
+    host.append(svg("text", { x: 0, y, class: "label name", "data-row": i }, n));
+  });
+  columns.forEach((c, k) => {
+    const x0 = left + k * (colW + gap);
+    const values = c.bars.flatMap((b) => (b ? [b[0], b[2]] : [])).concat(c.limits.map((l) => l.value));
+    let lo = Math.min(...values);
+    let hi = Math.max(...values);
+    if (!Number.isFinite(lo)) [lo, hi] = [0, 1];
+    const pad = 0.05 * Math.max(hi - lo, Math.abs(hi) * 1e-3, 1e-9);
+    lo -= pad;
+    hi += pad;
+    const x = (v: number): number => x0 + ((v - lo) / (hi - lo)) * colW;
+    // The title within its column: shortened with "…" if the column is narrower (whole in its tooltip).
+    const title = svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title);
+    host.append(title);
+    for (let n = c.title.length; n > 4 && title.getComputedTextLength() > colW; n--) title.textContent = `${c.title.slice(0, n - 1)}…`;
+    if (title.textContent !== c.title) title.append(svg("title", {}, c.title));
+    host.append(svg("rect", { x: x0, y: top, width: colW, height: plotH, fill: "#f7f9fa", stroke: "#d5dbe1" }));
+    c.limits.forEach((l, j) => {
+      const xl = x(l.value);
+      host.append(svg("line", { x1: xl, x2: xl, y1: top - 4, y2: top + plotH, stroke: "#c2281d", "stroke-dasharray": "6 3", class: "limit" }));
+      // The label on its own line above the bars, beside its line, kept inside the column.
+      const label = svg("text", { x: xl + 3, y: (j + 2) * LINE_PX - 3, class: "label limit-label", fill: "#c2281d" }, l.label);
+      host.append(label);
+      const w = label.getComputedTextLength();
+      if (xl + 3 + w > x0 + colW) label.setAttribute("x", String(Math.max(x0, xl - 3 - w)));
+    });
+    c.bars.forEach((b, i) => {
+      if (!b) return;
+      const y = top + i * ROW_PX;
+      const fill = STATUS_FILL[c.status[i] ?? "within"] ?? "#2c7bb6";
+      host.append(
+        svg("rect", {
+          x: x(b[0]),
+          y: y + 5,
+          width: Math.max(1, x(b[2]) - x(b[0])),
+          height: ROW_PX - 10,
+          fill,
+          "fill-opacity": 0.45,
+          stroke: fill,
+          class: "bar",
+          "data-row": i,
+          "data-status": c.status[i] ?? "unchecked",
+        }),
+      );
+      host.append(svg("line", { x1: x(b[1]), x2: x(b[1]), y1: y + 3, y2: y + ROW_PX - 3, stroke: "#111", "stroke-width": 2, class: "estimate" }));
+    });
+    // Ticks below, as many as fit with room between their labels.
+    const ticks = niceTicks(lo, hi, Math.max(2, Math.floor(colW / 70)));
+    let lastRight = -Infinity;
+    for (const v of ticks) {
+      const xv = x(v);
+      host.append(svg("line", { x1: xv, x2: xv, y1: top + plotH, y2: top + plotH + 4, stroke: "#5f6b76" }));
+      const t = svg("text", { x: xv, y: top + plotH + LINE_PX, "text-anchor": "middle", class: "label tick" }, c.tick(v));
+      host.append(t);
+      const w = t.getComputedTextLength();
+      if (xv - w / 2 < lastRight + 6 || xv + w / 2 > x0 + colW + gap / 2) t.remove();
+      else lastRight = xv + w / 2;
+    }
+  });
+}
+
+/**
+ * A train's chart: per vehicle its heaviest axle's interval against the line's axle-load limit
+ * (the check the "over" and "possibly over" verdicts come from), and at a two-rail site its
+ * side-to-side ratio ΔQ/(Q_L + Q_R) against ±(L − 1)/(L + 1), L the wheel-load ratio limit
+ * (docs/model.md §9).
+ */
+function trainChart(t: Train): { figure: HTMLElement; draw: () => void } {
+  const host = svg("svg", { id: "train-chart", role: "img", "aria-label": "each vehicle's heaviest axle and side-to-side ratio with their intervals" });
+  const heaviest = t.vehicles.map((v) => {
+    const axles = t.axles.slice(v.first_axle, v.first_axle + v.axle_count);
+    return axles.reduce<S["AxleEstimate"] | null>((m, a) => (!m || a.max_n > m.max_n ? a : m), null);
+  });
+  const limit = t.axles.find((a) => a.limit)?.limit;
+  const t_ = (n: number): number => n / 9806.65;
+  const columns: ChartColumn[] = [
+    {
+      title: "heaviest axle (t): interval and estimate",
+      bars: heaviest.map((a) => (a ? [t_(a.min_n), t_(a.estimate_n), t_(a.max_n)] : null)),
+      status: heaviest.map((a) => a?.limit?.status),
+      limits: limit ? [{ value: t_(limit.limit_n), label: `EN 15528 ${limit.category}: ${t_(limit.limit_n).toFixed(1)} t per axle` }] : [],
+      tick: (v) => v.toFixed(1),
+    },
+  ];
+  const ratios = t.vehicles.map((v) => v.side_to_side ?? null);
+  const first = ratios.find((d) => d);
+  if (t.imbalances && first) {
+    const l = first.wheel_load_ratio_limit;
+    const r = (l - 1) / (l + 1);
+    columns.push({
+      title: "side to side ΔQ/(Q_L + Q_R) (%)",
+      bars: ratios.map((d) => (d ? [100 * d.ratio_min, 100 * d.ratio, 100 * d.ratio_max] : null)),
+      status: t.vehicles.map((v) => imbalanceStatus(t, v)),
+      limits: [
+        { value: -100 * r, label: `${l}:1 heavier right: −${(100 * r).toFixed(1)} %` },
+        { value: 100 * r, label: `${l}:1 heavier left: +${(100 * r).toFixed(1)} %` },
+      ],
+      tick: (v) => v.toFixed(0),
+    });
+  }
+  const names = t.vehicles.map((v) => `${v.position + 1} ${v.vehicle ?? "unidentified"}`);
+  const figure = el(
+    "figure",
+    { class: "chart" },
+    host,
+    el("figcaption", { class: "muted" }, "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within"),
+  );
+  return { figure, draw: () => drawChart(host, names, columns) };
 }
 
 async function showTrain(id: string): Promise<void> {
@@ -777,39 +1244,66 @@ async function showTrain(id: string): Promise<void> {
       tr.setAttribute("data-imbalance", imbalanceStatus(t, v) ?? "unchecked");
     }
   });
-  const positions = (ps: S["VehiclePosition"][]): string => ps.map((p) => `${p.position + 1} ${p.vehicle ?? "?"}`).join(", ") || "none";
-  showDetails(
-    `Train ${shortId(t.id)}`,
+  const action = trainAction(t);
+  const chart = trainChart(t);
+  const apiPicture = el("button", { type: "button", id: "train-api-plot" }, "Show the API's picture (GET /v1/trains/{id}/intervals.svg)");
+  apiPicture.addEventListener("click", () => {
+    void showPlot(`/v1/trains/${encodeURIComponent(id)}/intervals.svg`, "The API's picture: axle and vehicle loads with their intervals").catch(report);
+  });
+  const parts: Node[] = [
     kvTable([
       ["id", t.id],
+      ["status", action.text],
       ["created", when(t.created_at)],
+      ["site", t.site_id ? (sites.find((s) => s.id === t.site_id)?.name ?? t.site_id) : "none (default site)"],
       ["direction", t.direction],
       ["line category", t.line_category ?? "not checked"],
       ["train t", `${tonnes(t.train.estimate_n)} (${tonnes(t.train.min_n)}–${tonnes(t.train.max_n)})`],
       ["axles, vehicles", `${t.train.axle_count}, ${t.train.vehicle_count}`],
-      ["over", t.overloads ? positions(t.overloads.over) : "—"],
-      ["possibly over", t.overloads ? positions(t.overloads.possibly_over) : "—"],
-      ["badly loaded side to side", t.imbalances ? positions(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
-      ["possibly badly loaded", t.imbalances ? positions(t.imbalances.possibly_over) : "—"],
+      ["over", t.overloads ? positionsText(t.overloads.over) : "—"],
+      ["possibly over", t.overloads ? positionsText(t.overloads.possibly_over) : "—"],
+      ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
+      ["possibly badly loaded", t.imbalances ? positionsText(t.imbalances.possibly_over) : "—"],
       ["train ΔQ = L − R", t.train.side_to_side ? sideText(t.train.side_to_side) : "—"],
-      ["warnings", t.warnings.join("; ") || "none"],
+      ["warnings", warningList(t.warnings)],
     ]),
-    vehicles,
-  );
-  await showPlot(`/v1/trains/${encodeURIComponent(id)}/intervals.svg`, "Vehicle loads with their intervals against the line's limit");
+  ];
+  const hint = intervalHint(t);
+  if (hint) parts.push(hint);
+  parts.push(chart.figure, vehicles, apiPicture);
+  clearPlot();
+  showDetails(`Train ${shortId(t.id)}`, ...parts);
+  chart.draw();
+  redrawChart = chart.draw;
 }
 
-async function choose(kind: Kind, id: string): Promise<void> {
+async function choose(kind: Kind, id: string, scroll = true): Promise<void> {
   selected = { kind, id };
+  scrollPending = scroll;
   markSelected();
+  // The details have an address: #train-trn_… opens them (docs/dashboard.md "Links").
+  if (window.location.hash !== `#${kind}-${id}`) history.replaceState(null, "", `#${kind}-${id}`);
   try {
     if (kind === "calibration") await showCalibration(id, true);
     else if (kind === "study") await showStudy(id, true);
     else if (kind === "estimate") await showEstimate(id);
     else await showTrain(id);
   } catch (e) {
+    // Not opened: a later attempt (after the key is entered) may open it again.
+    selected = null;
+    markSelected();
     report(e);
   }
+}
+
+const KINDS: Kind[] = ["calibration", "estimate", "train", "study"];
+
+/** Opens the details the URL's fragment names (`#train-trn_…`, `#calibration-cal_…`, …). */
+function openFromHash(): void {
+  const m = /^#(calibration|estimate|train|study)-(.+)$/.exec(window.location.hash);
+  const kind = KINDS.find((k) => k === m?.[1]);
+  const id = m?.[2] ? decodeURIComponent(m[2]) : "";
+  if (kind && id && !(selected?.kind === kind && selected.id === id)) void choose(kind, id, true);
 }
 
 // ---------------------------------------------------------------- forms
@@ -996,7 +1490,7 @@ function start(): void {
     else sessionStorage.removeItem(KEY_STORAGE);
     keyInput.value = "";
     showKeyState();
-    void refreshAll();
+    void refreshAll().then(openFromHash);
   });
   $("key-forget").addEventListener("click", () => {
     sessionStorage.removeItem(KEY_STORAGE);
@@ -1006,8 +1500,20 @@ function start(): void {
   onSubmit("calibration-form", "cal-submit", submitCalibration);
   onSubmit("train-form", "train-submit", submitTrain);
   onSubmit("study-form", "study-submit", submitStudy);
+  const filter = $("train-filter") as HTMLFormElement;
+  filter.addEventListener("input", drawTrains);
+  filter.addEventListener("change", drawTrains);
+  filter.addEventListener("submit", (ev) => ev.preventDefault());
+  // After the reset has put the fields back.
+  filter.addEventListener("reset", () => window.setTimeout(drawTrains, 0));
+  window.addEventListener("hashchange", openFromHash);
+  let resizing = 0;
+  window.addEventListener("resize", () => {
+    window.cancelAnimationFrame(resizing);
+    resizing = window.requestAnimationFrame(() => redrawChart?.());
+  });
   showKeyState();
-  void refreshAll();
+  void refreshAll().then(openFromHash);
 }
 
 start();

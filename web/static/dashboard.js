@@ -569,6 +569,72 @@ function gridTable(head, rows, rowClass) {
     )
   );
 }
+function numbered(positions) {
+  const ps = [...new Set(positions)].sort((a, b) => a - b).map((p) => p + 1);
+  const runs = [];
+  for (let i = 0; i < ps.length; ) {
+    let j = i;
+    while (j + 1 < ps.length && ps[j + 1] === (ps[j] ?? 0) + 1) j++;
+    runs.push(j > i ? `${ps[i]}–${ps[j]}` : String(ps[i]));
+    i = j + 1;
+  }
+  return runs.join(", ");
+}
+function readWarning(w) {
+  if (typeof w !== "string") {
+    return {
+      key: w.code ? `code:${w.code}` : `text:${w.message}`,
+      message: w.message,
+      vehicles: w.vehicles ?? [],
+      axles: w.axles ?? [],
+      pairs: w.pairs ?? []
+    };
+  }
+  const out = { vehicles: [], axles: [], pairs: [] };
+  let message = w;
+  const v = /^vehicle (\d+) \([^)]*\): ([\s\S]*)$/.exec(message);
+  if (v) {
+    out.vehicles.push(Number(v[1]));
+    message = v[2] ?? "";
+  }
+  message = message.replace(/^axles (\d+)–(\d+)/, (_, a, b) => `axles ${Number(a) + 1}–${Number(b) + 1}`).replace(/^pair (\d+)/, (_, a) => `pair ${Number(a) + 1}`);
+  return { key: `text:${message}`, message, ...out };
+}
+var concernsText = (c) => [
+  ["vehicle", "vehicles", c.vehicles],
+  ["axle", "axles", c.axles],
+  ["pair", "pairs", c.pairs]
+].filter(([, , ps]) => ps.length > 0).map(([one, many, ps]) => `${new Set(ps).size === 1 ? one : many} ${numbered(ps)}`).join("; ");
+function warningList(ws) {
+  if (ws.length === 0) return el("span", { class: "warnings-none" }, "none");
+  const groups = /* @__PURE__ */ new Map();
+  for (const w of ws) {
+    const r = readWarning(w);
+    const byMessage = groups.get(r.key) ?? /* @__PURE__ */ new Map();
+    groups.set(r.key, byMessage);
+    const c = byMessage.get(r.message) ?? { vehicles: [], axles: [], pairs: [] };
+    byMessage.set(r.message, c);
+    c.vehicles.push(...r.vehicles);
+    c.axles.push(...r.axles);
+    c.pairs.push(...r.pairs);
+  }
+  const line = (message, c) => {
+    const what = concernsText(c);
+    return what ? `${message} — ${what}` : message;
+  };
+  return el(
+    "ul",
+    { class: "warnings" },
+    ...[...groups.entries()].map(([key, byMessage]) => {
+      const items = [...byMessage.entries()];
+      const li = el("li", { "data-key": key });
+      const first = items[0];
+      if (items.length === 1 && first) li.append(line(first[0], first[1]));
+      else li.append(key.replace(/^code:/, ""), el("ul", {}, ...items.map(([m, c]) => el("li", {}, line(m, c)))));
+      return li;
+    })
+  );
+}
 function say(text, error = false) {
   const m = $("message");
   m.textContent = text;
@@ -619,13 +685,21 @@ async function loadSites() {
         )
       )
     );
+  const filter = $("filter-site");
+  const keep = filter.value;
+  filter.replaceChildren(
+    el("option", { value: "" }, "all sites"),
+    el("option", { value: "-" }, "none (default site)"),
+    ...sites.map((s) => el("option", { value: s.id }, s.name))
+  );
+  filter.value = keep === "" || keep === "-" || sites.some((s) => s.id === keep) ? keep : "";
   for (const sel of document.querySelectorAll("select.site-select")) {
-    const keep = sel.value;
+    const keep2 = sel.value;
     sel.replaceChildren(
       el("option", { value: "" }, "none (default site)"),
       ...sites.map((s) => el("option", { value: s.id }, s.name))
     );
-    sel.value = sites.some((s) => s.id === keep) ? keep : "";
+    sel.value = sites.some((s) => s.id === keep2) ? keep2 : "";
   }
 }
 async function loadVehicles() {
@@ -661,16 +735,14 @@ function drawJobs(table, kind, all, empty, cells) {
     ...shown.map((j) => {
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": j.id, "data-status": j.status },
-        td(shortId(j.id), "id"),
+        { "data-id": j.id, "data-status": j.status },
+        idCell(kind, j.id),
         ...cells(j),
         td(j.status, `status-${j.status}`),
         progressCell(j),
         td(when(j.created_at))
       );
-      if (selected?.kind === kind && selected.id === j.id) tr.classList.add("selected");
-      tr.addEventListener("click", () => void choose(kind, j.id));
-      return tr;
+      return clickable(tr, kind, j.id);
     })
   );
 }
@@ -780,39 +852,102 @@ function vehicleChip(t, v) {
   chip.title = `${tonnes(v.estimate_n)} t, ${tonnes(v.min_n)}–${tonnes(v.max_n)} t` + (v.side_to_side ? `; ΔQ ${sideText(v.side_to_side)}` : "");
   return chip;
 }
-async function loadTrains() {
-  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+var ACTION_ORDER = ["over", "possibly", "unchecked", "ok"];
+function flatAlarms(t) {
+  const flats = t.flats;
+  return (flats ?? []).map((f) => f.alarm ?? "none");
+}
+function trainAction(t) {
+  const over = t.overloads?.over.length ?? 0;
+  const maybe = t.overloads?.possibly_over.length ?? 0;
+  const badly = t.imbalances?.over.length ?? 0;
+  const badlyMaybe = t.imbalances?.possibly_over.length ?? 0;
+  const alarms = flatAlarms(t);
+  const stop = alarms.filter((a) => a === "stop").length;
+  const plan = alarms.filter((a) => a === "plan").length;
+  const urgent = [
+    over > 0 ? `${over} over` : "",
+    badly > 0 ? `${badly} badly loaded` : "",
+    stop > 0 ? `${stop} flat${stop > 1 ? "s" : ""} to stop for` : ""
+  ].filter(Boolean);
+  const check = [
+    maybe > 0 ? `${maybe} possibly over` : "",
+    badlyMaybe > 0 ? `${badlyMaybe} possibly badly loaded` : "",
+    plan > 0 ? `${plan} flat${plan > 1 ? "s" : ""} to plan for` : ""
+  ].filter(Boolean);
+  if (urgent.length > 0) return { action: "over", text: `act: ${[...urgent, ...check].join(", ")}` };
+  if (check.length > 0) return { action: "possibly", text: `check: ${check.join(", ")}` };
+  if (!t.overloads) return { action: "unchecked", text: "not checked (no line category)" };
+  return { action: "ok", text: "ok" };
+}
+var trains = [];
+function idCell(kind, id) {
+  return el("td", { class: "id" }, el("a", { href: `#${kind}-${id}`, title: id }, shortId(id)));
+}
+function clickable(tr, kind, id) {
+  tr.classList.add("clickable");
+  if (selected?.kind === kind && selected.id === id) tr.classList.add("selected");
+  tr.addEventListener("click", (ev) => {
+    if (ev.target?.closest("a")) ev.preventDefault();
+    void choose(kind, id, true);
+  });
+  return tr;
+}
+function trainFilter() {
+  const v = (id) => $(id).value;
+  return { site: v("filter-site"), from: v("filter-from"), to: v("filter-to"), action: v("filter-action") };
+}
+function drawTrains() {
   const body = tbody("trains");
-  if (page.items.length === 0) {
+  const f = trainFilter();
+  const shown = trains.map((t) => ({ t, a: trainAction(t) })).filter(({ t, a }) => {
+    const day = t.created_at.slice(0, 10);
+    if (f.site === "-" ? t.site_id : f.site && t.site_id !== f.site) return false;
+    if (f.from && day < f.from) return false;
+    if (f.to && day > f.to) return false;
+    return !f.action || (f.action === "attention" ? a.action === "over" || a.action === "possibly" : a.action === f.action);
+  }).sort((x, y) => ACTION_ORDER.indexOf(x.a.action) - ACTION_ORDER.indexOf(y.a.action));
+  $("trains-count").textContent = trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains shown (filters act on these)`;
+  if (trains.length === 0) {
     emptyRow(body, "No trains weighed yet.");
     return;
   }
+  if (shown.length === 0) {
+    emptyRow(body, "No loaded train matches the filters.");
+    return;
+  }
   body.replaceChildren(
-    ...page.items.map((t) => {
+    ...shown.map(({ t, a }) => {
       const over = t.overloads?.over.length ?? 0;
-      const maybe = t.overloads?.possibly_over.length ?? 0;
       const badly = t.imbalances?.over.length ?? 0;
       const badlyMaybe = t.imbalances?.possibly_over.length ?? 0;
+      const status = td(a.text, `action action-${a.action}`);
+      if (a.action === "possibly" && wideIntervals(t)) {
+        status.append(el("span", { class: "hint-mark" }, "wide intervals: a site calibration would narrow them"));
+      }
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": t.id, "data-overloaded": String(over) },
-        td(shortId(t.id), "id"),
+        { "data-id": t.id, "data-overloaded": String(over), "data-action": a.action },
+        idCell("train", t.id),
         td(when(t.created_at)),
         td(t.site_id ? sites.find((s) => s.id === t.site_id)?.name ?? shortId(t.site_id) : "—"),
         td(t.line_category ?? "—"),
+        status,
         el("td", { class: "chips" }, ...t.vehicles.map((v) => vehicleChip(t, v))),
         td(String(t.train.axle_count), "num"),
         td(tonnes(t.train.estimate_n), "num"),
-        td(t.overloads ? `${over} over, ${maybe} possibly` : "not checked", over > 0 ? "status-failed" : ""),
         td(t.imbalances ? `${badly} badly loaded, ${badlyMaybe} possibly` : sidesUnchecked(t), badly > 0 ? "status-failed" : "")
       );
       tr.setAttribute("data-imbalanced", String(badly));
       if (over > 0) tr.classList.add("has-overload");
-      if (selected?.kind === "train" && selected.id === t.id) tr.classList.add("selected");
-      tr.addEventListener("click", () => void choose("train", t.id));
-      return tr;
+      return clickable(tr, "train", t.id);
     })
   );
+}
+async function loadTrains() {
+  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+  trains = page.items;
+  drawTrains();
 }
 async function loadEstimates() {
   const all = await allPages(
@@ -828,8 +963,8 @@ async function loadEstimates() {
     ...shown.map((e) => {
       const tr = el(
         "tr",
-        { class: "clickable", "data-id": e.id },
-        td(shortId(e.id), "id"),
+        { "data-id": e.id },
+        idCell("estimate", e.id),
         td(when(e.created_at)),
         td(shortId(e.calibration_id), "id"),
         td(e.speed_mps.toFixed(1), "num"),
@@ -837,8 +972,7 @@ async function loadEstimates() {
         td(kN(e.vehicle.estimate_n), "num"),
         td(`${kN(e.vehicle.min_n)}–${kN(e.vehicle.max_n)}`, "num")
       );
-      tr.addEventListener("click", () => void choose("estimate", e.id));
-      return tr;
+      return clickable(tr, "estimate", e.id);
     })
   );
 }
@@ -848,11 +982,18 @@ function markSelected() {
   const table = { calibration: "calibrations", estimate: "estimates", train: "trains", study: "studies" }[selected.kind];
   tbody(table).querySelector(`tr[data-id="${selected.id}"]`)?.classList.add("selected");
 }
+var scrollPending = false;
+var redrawChart = null;
 function showDetails(title, ...parts) {
+  redrawChart = null;
   $("details-title").textContent = title;
   $("details-empty").hidden = true;
   $("details").hidden = false;
   $("details-numbers").replaceChildren(...parts);
+  if (scrollPending) {
+    scrollPending = false;
+    $("details-section").scrollIntoView({ block: "start" });
+  }
 }
 function clearPlot() {
   const img = $("details-plot");
@@ -987,7 +1128,7 @@ function studyNumbers(j) {
   } else if (rep?.kind === "sensitivity") {
     rows.push(["cells, rows", `${rep.cells}, ${rep.rows.length}`]);
     rows.push(["dynamic load", rep.definition]);
-    if (rep.warnings.length > 0) rows.push(["warnings", rep.warnings.join("; ")]);
+    if (rep.warnings.length > 0) rows.push(["warnings", warningList(rep.warnings)]);
   }
   parts.unshift(kvTable(rows));
   if (j.error) parts.push(el("p", { class: "error" }, `${j.error.field ?? ""} ${j.error.message}`));
@@ -1078,11 +1219,200 @@ async function showEstimate(id) {
       ["speed m/s", e.speed_mps.toFixed(2)],
       ["vehicle kN", `${kN(e.vehicle.estimate_n)} (${kN(e.vehicle.min_n)}–${kN(e.vehicle.max_n)})`],
       ...sideRows(e),
-      ["warnings", e.warnings.join("; ") || "none"]
+      ["warnings", warningList(e.warnings)]
     ]),
     axleTable(e.axles)
   );
   await showPlot(`/v1/estimates/${encodeURIComponent(id)}/intervals.svg`, "Axle and vehicle loads with their intervals");
+}
+function positionsText(ps) {
+  const byName = /* @__PURE__ */ new Map();
+  for (const p of ps) {
+    const name = p.vehicle ?? "unidentified";
+    byName.set(name, [...byName.get(name) ?? [], p.position]);
+  }
+  return [...byName.entries()].map(([name, pos]) => `${numbered(pos)} ${name}`).join("; ") || "none";
+}
+var halfWidthRel = (x) => x.estimate_n > 0 ? (x.max_n - x.min_n) / 2 / x.estimate_n : NaN;
+var SITE_NARROWING = [7, 67];
+function siteCalibrated(t, v) {
+  const id = t.calibration_ids[v.calibration];
+  return jobs.find((j) => j.id === id)?.request.profile_source === "measured";
+}
+function wideIntervals(t) {
+  const possibly = new Set((t.overloads?.possibly_over ?? []).map((p) => p.position));
+  const vehicles = t.vehicles.filter((v) => possibly.has(v.position) && !siteCalibrated(t, v));
+  if (vehicles.length === 0) return null;
+  const axles = vehicles.flatMap(
+    (v) => t.axles.slice(v.first_axle, v.first_axle + v.axle_count).filter((a) => a.limit?.status === "possibly-over")
+  );
+  return { vehicles, axles };
+}
+var pctRange = (xs, digits = 1) => {
+  const ok2 = xs.filter(Number.isFinite);
+  if (ok2.length === 0) return "—";
+  const lo = (100 * Math.min(...ok2)).toFixed(digits);
+  const hi = (100 * Math.max(...ok2)).toFixed(digits);
+  return lo === hi ? `${lo} %` : `${lo}–${hi} %`;
+};
+function intervalHint(t) {
+  const wide = wideIntervals(t);
+  if (!wide) return null;
+  const axleRel = wide.axles.map(halfWidthRel);
+  const vehicleRel = wide.vehicles.map(halfWidthRel);
+  const [few, many] = SITE_NARROWING;
+  const rel = (axleRel.length > 0 ? axleRel : vehicleRel).filter(Number.isFinite);
+  const best = Math.min(...rel);
+  const worst = Math.max(...rel);
+  const settled = wide.axles.filter((a) => a.limit && Math.abs(a.estimate_n - a.limit.limit_n) > (a.max_n - a.min_n) / 2 / few).length;
+  const widths = axleRel.length > 0 ? `an axle's interval is ± ${pctRange(axleRel)} of its load (a vehicle's ± ${pctRange(vehicleRel)})` : `a vehicle's interval is ± ${pctRange(vehicleRel)} of its load`;
+  const decided = wide.axles.length > 0 ? `, which, if the estimates stayed where they are, would decide ${settled} of these ${wide.axles.length} straddling axles even at the smaller narrowing` : "";
+  const site = sites.find((s) => s.id === t.site_id);
+  const how = !site ? "It was weighed without a site: a site calibration needs a site with a measured profile (POST /v1/sites with measured_profile)." : site.measured_profile ? `${site.name} has a measured profile: a calibration there takes its profiles from it (profile source "measured", the default at such a site).` : `${site.name} has no measured profile yet: record one (the site's measured_profile), then calibrate there.`;
+  return el(
+    "p",
+    { class: "hint", id: "train-hint", "data-half-width-min-pct": (100 * best).toFixed(2), "data-half-width-max-pct": (100 * worst).toFixed(2) },
+    `${wide.vehicles.length} of ${t.vehicles.length} vehicles (${numbered(wide.vehicles.map((v) => v.position))}) are only possibly over: their intervals straddle the limit. With the class calibration they were weighed with, ${widths}. A site calibration, from a long enough record of the site's profile (±500 m there; ±40 m was too short), gave intervals ${few} to ${many} times narrower than a class calibration's at the same sites (docs/validation.md "Site calibration"): about ± ${pctRange([best / many, worst / few], 2)} here${decided}. ${how}`
+  );
+}
+var SVG_NS = "http://www.w3.org/2000/svg";
+function svg(tag, attrs, text) {
+  const e = document.createElementNS(SVG_NS, tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, String(v));
+  if (text !== void 0) e.textContent = text;
+  return e;
+}
+function niceTicks(lo, hi, count) {
+  const raw = (hi - lo) / Math.max(count, 1);
+  const mag = 10 ** Math.floor(Math.log10(raw));
+  const step = ([1, 2, 2.5, 5, 10].find((m) => m * mag >= raw) ?? 10) * mag;
+  const out = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Number(v.toPrecision(12)));
+  return out;
+}
+var STATUS_FILL = { over: "#c2281d", "possibly-over": "#e08a00", within: "#2c7bb6" };
+var ROW_PX = 22;
+var LINE_PX = 16;
+function drawChart(host, names, columns) {
+  const width = Math.max(320, Math.floor(host.parentElement?.clientWidth ?? 800));
+  host.replaceChildren();
+  host.setAttribute("width", String(width));
+  const texts = svg("g", { class: "names" });
+  host.append(texts);
+  let nameW = 0;
+  for (const n of names) {
+    const t = svg("text", { x: 0, y: 0, class: "label name" }, n);
+    texts.append(t);
+    nameW = Math.max(nameW, t.getComputedTextLength());
+  }
+  texts.replaceChildren();
+  const gap = 16;
+  const left = Math.ceil(nameW) + gap;
+  const colW = (width - left - gap * (columns.length - 1) - 8) / Math.max(columns.length, 1);
+  const headLines = 1 + Math.max(0, ...columns.map((c) => c.limits.length));
+  const top = headLines * LINE_PX + 6;
+  const plotH = names.length * ROW_PX;
+  const height = top + plotH + LINE_PX + 8;
+  host.setAttribute("height", String(height));
+  host.setAttribute("viewBox", `0 0 ${width} ${height}`);
+  names.forEach((n, i) => {
+    const y = top + i * ROW_PX + ROW_PX / 2 + 4;
+    host.append(svg("text", { x: 0, y, class: "label name", "data-row": i }, n));
+  });
+  columns.forEach((c, k) => {
+    const x0 = left + k * (colW + gap);
+    const values = c.bars.flatMap((b) => b ? [b[0], b[2]] : []).concat(c.limits.map((l) => l.value));
+    let lo = Math.min(...values);
+    let hi = Math.max(...values);
+    if (!Number.isFinite(lo)) [lo, hi] = [0, 1];
+    const pad = 0.05 * Math.max(hi - lo, Math.abs(hi) * 1e-3, 1e-9);
+    lo -= pad;
+    hi += pad;
+    const x = (v) => x0 + (v - lo) / (hi - lo) * colW;
+    host.append(svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title));
+    host.append(svg("rect", { x: x0, y: top, width: colW, height: plotH, fill: "#f7f9fa", stroke: "#d5dbe1" }));
+    c.limits.forEach((l, j) => {
+      const xl = x(l.value);
+      host.append(svg("line", { x1: xl, x2: xl, y1: top - 4, y2: top + plotH, stroke: "#c2281d", "stroke-dasharray": "6 3", class: "limit" }));
+      const label = svg("text", { x: xl + 3, y: (j + 2) * LINE_PX - 3, class: "label limit-label", fill: "#c2281d" }, l.label);
+      host.append(label);
+      const w = label.getComputedTextLength();
+      if (xl + 3 + w > x0 + colW) label.setAttribute("x", String(Math.max(x0, xl - 3 - w)));
+    });
+    c.bars.forEach((b, i) => {
+      if (!b) return;
+      const y = top + i * ROW_PX;
+      const fill = STATUS_FILL[c.status[i] ?? "within"] ?? "#2c7bb6";
+      host.append(
+        svg("rect", {
+          x: x(b[0]),
+          y: y + 5,
+          width: Math.max(1, x(b[2]) - x(b[0])),
+          height: ROW_PX - 10,
+          fill,
+          "fill-opacity": 0.45,
+          stroke: fill,
+          class: "bar",
+          "data-row": i,
+          "data-status": c.status[i] ?? "unchecked"
+        })
+      );
+      host.append(svg("line", { x1: x(b[1]), x2: x(b[1]), y1: y + 3, y2: y + ROW_PX - 3, stroke: "#111", "stroke-width": 2, class: "estimate" }));
+    });
+    const ticks = niceTicks(lo, hi, Math.max(2, Math.floor(colW / 70)));
+    let lastRight = -Infinity;
+    for (const v of ticks) {
+      const xv = x(v);
+      host.append(svg("line", { x1: xv, x2: xv, y1: top + plotH, y2: top + plotH + 4, stroke: "#5f6b76" }));
+      const t = svg("text", { x: xv, y: top + plotH + LINE_PX, "text-anchor": "middle", class: "label tick" }, c.tick(v));
+      host.append(t);
+      const w = t.getComputedTextLength();
+      if (xv - w / 2 < lastRight + 6 || xv + w / 2 > x0 + colW + gap / 2) t.remove();
+      else lastRight = xv + w / 2;
+    }
+  });
+}
+function trainChart(t) {
+  const host = svg("svg", { id: "train-chart", role: "img", "aria-label": "each vehicle's heaviest axle and side-to-side ratio with their intervals" });
+  const heaviest = t.vehicles.map((v) => {
+    const axles = t.axles.slice(v.first_axle, v.first_axle + v.axle_count);
+    return axles.reduce((m, a) => !m || a.max_n > m.max_n ? a : m, null);
+  });
+  const limit = t.axles.find((a) => a.limit)?.limit;
+  const t_ = (n) => n / 9806.65;
+  const columns = [
+    {
+      title: "heaviest axle (t): interval and estimate",
+      bars: heaviest.map((a) => a ? [t_(a.min_n), t_(a.estimate_n), t_(a.max_n)] : null),
+      status: heaviest.map((a) => a?.limit?.status),
+      limits: limit ? [{ value: t_(limit.limit_n), label: `EN 15528 ${limit.category}: ${t_(limit.limit_n).toFixed(1)} t per axle` }] : [],
+      tick: (v) => v.toFixed(1)
+    }
+  ];
+  const ratios = t.vehicles.map((v) => v.side_to_side ?? null);
+  const first = ratios.find((d) => d);
+  if (t.imbalances && first) {
+    const l = first.wheel_load_ratio_limit;
+    const r = (l - 1) / (l + 1);
+    columns.push({
+      title: "side to side ΔQ/(Q_L + Q_R) (%)",
+      bars: ratios.map((d) => d ? [100 * d.ratio_min, 100 * d.ratio, 100 * d.ratio_max] : null),
+      status: t.vehicles.map((v) => imbalanceStatus(t, v)),
+      limits: [
+        { value: -100 * r, label: `${l}:1 heavier right: −${(100 * r).toFixed(1)} %` },
+        { value: 100 * r, label: `${l}:1 heavier left: +${(100 * r).toFixed(1)} %` }
+      ],
+      tick: (v) => v.toFixed(0)
+    });
+  }
+  const names = t.vehicles.map((v) => `${v.position + 1} ${v.vehicle ?? "unidentified"}`);
+  const figure = el(
+    "figure",
+    { class: "chart" },
+    host,
+    el("figcaption", { class: "muted" }, "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within")
+  );
+  return { figure, draw: () => drawChart(host, names, columns) };
 }
 async function showTrain(id) {
   const t = ok(await api.GET("/v1/trains/{id}", { params: { path: { id } } }));
@@ -1119,38 +1449,60 @@ async function showTrain(id) {
       tr.setAttribute("data-imbalance", imbalanceStatus(t, v) ?? "unchecked");
     }
   });
-  const positions = (ps) => ps.map((p) => `${p.position + 1} ${p.vehicle ?? "?"}`).join(", ") || "none";
-  showDetails(
-    `Train ${shortId(t.id)}`,
+  const action = trainAction(t);
+  const chart = trainChart(t);
+  const apiPicture = el("button", { type: "button", id: "train-api-plot" }, "Show the API's picture (GET /v1/trains/{id}/intervals.svg)");
+  apiPicture.addEventListener("click", () => {
+    void showPlot(`/v1/trains/${encodeURIComponent(id)}/intervals.svg`, "The API's picture: axle and vehicle loads with their intervals").catch(report);
+  });
+  const parts = [
     kvTable([
       ["id", t.id],
+      ["status", action.text],
       ["created", when(t.created_at)],
+      ["site", t.site_id ? sites.find((s) => s.id === t.site_id)?.name ?? t.site_id : "none (default site)"],
       ["direction", t.direction],
       ["line category", t.line_category ?? "not checked"],
       ["train t", `${tonnes(t.train.estimate_n)} (${tonnes(t.train.min_n)}–${tonnes(t.train.max_n)})`],
       ["axles, vehicles", `${t.train.axle_count}, ${t.train.vehicle_count}`],
-      ["over", t.overloads ? positions(t.overloads.over) : "—"],
-      ["possibly over", t.overloads ? positions(t.overloads.possibly_over) : "—"],
-      ["badly loaded side to side", t.imbalances ? positions(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
-      ["possibly badly loaded", t.imbalances ? positions(t.imbalances.possibly_over) : "—"],
+      ["over", t.overloads ? positionsText(t.overloads.over) : "—"],
+      ["possibly over", t.overloads ? positionsText(t.overloads.possibly_over) : "—"],
+      ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
+      ["possibly badly loaded", t.imbalances ? positionsText(t.imbalances.possibly_over) : "—"],
       ["train ΔQ = L − R", t.train.side_to_side ? sideText(t.train.side_to_side) : "—"],
-      ["warnings", t.warnings.join("; ") || "none"]
-    ]),
-    vehicles
-  );
-  await showPlot(`/v1/trains/${encodeURIComponent(id)}/intervals.svg`, "Vehicle loads with their intervals against the line's limit");
+      ["warnings", warningList(t.warnings)]
+    ])
+  ];
+  const hint = intervalHint(t);
+  if (hint) parts.push(hint);
+  parts.push(chart.figure, vehicles, apiPicture);
+  clearPlot();
+  showDetails(`Train ${shortId(t.id)}`, ...parts);
+  chart.draw();
+  redrawChart = chart.draw;
 }
-async function choose(kind, id) {
+async function choose(kind, id, scroll = true) {
   selected = { kind, id };
+  scrollPending = scroll;
   markSelected();
+  if (window.location.hash !== `#${kind}-${id}`) history.replaceState(null, "", `#${kind}-${id}`);
   try {
     if (kind === "calibration") await showCalibration(id, true);
     else if (kind === "study") await showStudy(id, true);
     else if (kind === "estimate") await showEstimate(id);
     else await showTrain(id);
   } catch (e) {
+    selected = null;
+    markSelected();
     report(e);
   }
+}
+var KINDS = ["calibration", "estimate", "train", "study"];
+function openFromHash() {
+  const m = /^#(calibration|estimate|train|study)-(.+)$/.exec(window.location.hash);
+  const kind = KINDS.find((k) => k === m?.[1]);
+  const id = m?.[2] ? decodeURIComponent(m[2]) : "";
+  if (kind && id && !(selected?.kind === kind && selected.id === id)) void choose(kind, id, true);
 }
 function fields(form) {
   const out = {};
@@ -1307,7 +1659,7 @@ function start() {
     else sessionStorage.removeItem(KEY_STORAGE);
     keyInput.value = "";
     showKeyState();
-    void refreshAll();
+    void refreshAll().then(openFromHash);
   });
   $("key-forget").addEventListener("click", () => {
     sessionStorage.removeItem(KEY_STORAGE);
@@ -1317,7 +1669,18 @@ function start() {
   onSubmit("calibration-form", "cal-submit", submitCalibration);
   onSubmit("train-form", "train-submit", submitTrain);
   onSubmit("study-form", "study-submit", submitStudy);
+  const filter = $("train-filter");
+  filter.addEventListener("input", drawTrains);
+  filter.addEventListener("change", drawTrains);
+  filter.addEventListener("submit", (ev) => ev.preventDefault());
+  filter.addEventListener("reset", () => window.setTimeout(drawTrains, 0));
+  window.addEventListener("hashchange", openFromHash);
+  let resizing = 0;
+  window.addEventListener("resize", () => {
+    window.cancelAnimationFrame(resizing);
+    resizing = window.requestAnimationFrame(() => redrawChart?.());
+  });
   showKeyState();
-  void refreshAll();
+  void refreshAll().then(openFromHash);
 }
 start();
