@@ -35,7 +35,6 @@ use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use http_body::Body as HttpBody;
-use http_body_util::BodyExt;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpListener;
@@ -350,11 +349,38 @@ async fn handle(
     }
     let guard = PhaseGuard(phase);
     Ok(res.map(move |body| {
-        Body::new(body.map_frame(move |frame| {
-            let _answer_in_flight = &guard;
-            frame
-        }))
+        Body::new(AnswerBody {
+            inner: body,
+            _in_flight: guard,
+        })
     }))
+}
+
+/// An answer's body holding the connection's phase at "request" until hyper drops it; its size
+/// is the inner body's, so an answer of known length keeps its `Content-Length`.
+struct AnswerBody {
+    inner: Body,
+    _in_flight: PhaseGuard,
+}
+
+impl HttpBody for AnswerBody {
+    type Data = axum::body::Bytes;
+    type Error = axum::Error;
+
+    fn poll_frame(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<http_body::Frame<Self::Data>, Self::Error>>> {
+        Pin::new(&mut self.inner).poll_frame(cx)
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> http_body::SizeHint {
+        self.inner.size_hint()
+    }
 }
 
 /// A request's body under its deadline, telling [`handle`] whether it was read to its end and
