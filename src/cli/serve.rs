@@ -4,7 +4,7 @@ use railwim::service::http::{
     DEFAULT_BODY_TIMEOUT_MS, DEFAULT_HEADER_TIMEOUT_MS, DEFAULT_IDLE_TIMEOUT_MS, MAX_HEADER_BYTES,
     MAX_HEADERS, MAX_URI_BYTES,
 };
-use railwim::service::jobs::QueueConfig;
+use railwim::service::jobs::{QueueConfig, budget};
 use railwim::service::{DEFAULT_MAX_QUEUED, ServeConfig, extract::DEFAULT_MAX_BODY_BYTES, run as serve};
 
 use super::Failure;
@@ -79,6 +79,13 @@ Environment:
   RAILWIM_MAX_BODY_BYTES     request body limit [default: {DEFAULT_MAX_BODY_BYTES}]
   RAILWIM_MAX_QUEUED         queued jobs (calibrations and studies) beyond which a submission is
                              a 429 [default: {DEFAULT_MAX_QUEUED}]
+  RAILWIM_MAX_PAGE_BYTES     the most bytes a list's page holds [default: {page}]
+  RAILWIM_MAX_CALIBRATION_WORK
+                             a calibration's budget, profiles × speeds [default: {cal_work}]
+  RAILWIM_MAX_LAYOUT_WORK    a layout study's budget, (profiles + trials) × layouts × speeds
+                             × gaps [default: {layout_work}]
+  RAILWIM_MAX_DOCUMENT_BYTES the most bytes a stored document may be predicted to take
+                             [default: {doc}]
   RAILWIM_LEASE_MS           a running job's lease (replicas take over a lapsed one)
                              [default: {lease}]
   RAILWIM_SHUTDOWN_GRACE_MS  after SIGTERM, how long running jobs may finish before they are
@@ -87,6 +94,10 @@ Environment:
   RAILWIM_TEST_PROFILE_DELAY_MS, RAILWIM_TEST_PANIC_SEED
                              tests only, read only by a build with --features test-hooks",
         lease = q.lease.as_millis(),
+        page = railwim::service::routes::MAX_PAGE_BYTES,
+        cal_work = budget::CALIBRATION_WORK.default,
+        layout_work = budget::LAYOUT_WORK.default,
+        doc = budget::MAX_DOCUMENT_BYTES,
         grace = q.shutdown_grace.as_millis(),
     )
 }
