@@ -199,7 +199,7 @@ pub struct NoQuery {}
 
 /// `%XX` and `+` decoded (application/x-www-form-urlencoded); `None` when the result is not
 /// UTF-8.
-fn percent_decode(s: &str) -> Option<String> {
+pub(crate) fn percent_decode(s: &str) -> Option<String> {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
@@ -460,7 +460,7 @@ mod tests {
         assert_eq!(e.status().as_u16(), 400);
         assert_eq!(e.field.as_deref(), Some("sitee"));
         assert!(e.detail.contains("GET /x"), "{}", e.detail);
-        assert!(e.detail.contains("`site_id`, `limit`"), "{}", e.detail);
+        assert!(e.detail.contains("it takes `site_id` or `limit`"), "{}", e.detail);
         let e = parse_query::<Q>("GET /x", "limit=1&limit=2").unwrap_err();
         assert_eq!(e.field.as_deref(), Some("limit"));
         let e = parse_query::<NoQuery>("GET /y", "x").unwrap_err();

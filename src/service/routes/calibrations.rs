@@ -17,7 +17,7 @@ use crate::service::api::{
     NormalizedCalibration, ProfileSource,
 };
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiJson, ApiQuery, NoQuery, SitePage};
+use crate::service::extract::{ApiJson, ApiQuery, NoQuery, SitePage, percent_decode};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::budget::{CALIBRATION_WORK, check_document};
 use crate::service::store::{JobKind, JobRow};
@@ -293,7 +293,7 @@ pub struct PlotParams {
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]
-pub(crate) struct PictureKeys {
+pub struct PictureKeys {
     width: Option<String>,
     height: Option<String>,
 }
@@ -302,16 +302,30 @@ pub(crate) struct PictureKeys {
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]
-pub(crate) struct HistogramKeys {
+pub struct HistogramKeys {
     width: Option<String>,
     height: Option<String>,
     speed_mps: Option<String>,
 }
 
 /// A picture's query parameters; one that is not acceptable is a 400 naming it.
+/// The values are read percent-decoded, as every query's are (`height=%33%30%30` is 300).
 pub(crate) fn plot_query(uri: &axum::http::Uri) -> ApiResult<crate::plot::PlotQuery> {
-    crate::plot::PlotQuery::parse(uri.query().unwrap_or(""))
-        .map_err(|e| ApiError::bad_parameter(&e.field, e.message))
+    let decoded = uri
+        .query()
+        .unwrap_or("")
+        .split('&')
+        .map(|pair| {
+            let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
+            match (percent_decode(k), percent_decode(v)) {
+                (Some(k), Some(v)) if pair.contains('=') => format!("{k}={v}"),
+                (Some(k), Some(_)) => k,
+                _ => pair.to_string(),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("&");
+    crate::plot::PlotQuery::parse(&decoded).map_err(|e| ApiError::bad_parameter(&e.field, e.message))
 }
 
 /// An SVG picture as the response.
