@@ -808,8 +808,14 @@ mod tests {
         for (path, item) in doc["paths"].as_object().unwrap() {
             for (method, op) in item.as_object().unwrap() {
                 let name = op["operationId"].as_str().unwrap();
+                let mut statuses = std::collections::HashSet::new();
                 for kind in errors_of(name) {
                     let status = kind.status().as_u16().to_string();
+                    // One example per status: the first kind listed for it (errors_of puts the
+                    // query's 400 before a body's).
+                    if !statuses.insert(status.clone()) {
+                        continue;
+                    }
                     let ex =
                         &op["responses"][&status]["content"]["application/problem+json"]["example"];
                     assert_eq!(ex["status"], kind.status().as_u16(), "{method} {path}");
