@@ -453,7 +453,7 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
     assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("speeds_mps")), "{b}");
     assert!(detail(&b).contains("210000"), "{b}");
     assert!(detail(&b).contains("RAILWIM_MAX_CALIBRATION_WORK"), "{b}");
-    // At a two-rail site each wheel's samples are kept too: 10,000 profiles × 20 speeds × 4
+    // At a two-rail site each wheel's samples are kept too: 10,000 profiles × 20 speeds × 2
     // axles × 3 is past the stored document's cap, named at the vehicle's axles.
     let rails = svc.two_rail_site().await;
     let (s, _, b) = svc
@@ -464,7 +464,7 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
         )
         .await;
     assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("vehicle")), "{b}");
-    assert!(detail(&b).contains("2400000 numbers"), "{b}");
+    assert!(detail(&b).contains("1200000 numbers"), "{b}");
     // The layout study the probe ran for tens of minutes: profiles and trials at their most.
     let (s, _, b) = svc
         .post(
@@ -501,6 +501,12 @@ async fn a_large_body_is_refused_as_a_small_one_is() {
             &format!("axle_loads_n[{}]", n - 3),
         );
         assert!(detail(&b).contains("invalid type"), "{b}");
+        // Well typed: cut short it is not JSON (a 400); whole, the vehicle's two axles refuse
+        // the loads' count.
+        let loads = vec![json!(130000.0); n];
+        let body = json!({"vehicle": "freight-wagon", "track_class": 7, "speed_mps": 30.0,
+            "axle_loads_n": loads})
+        .to_string();
         let (s, b) = send(
             &svc,
             "POST",
@@ -510,11 +516,6 @@ async fn a_large_body_is_refused_as_a_small_one_is() {
         )
         .await;
         assert_eq!(s, StatusCode::BAD_REQUEST, "{b}");
-        // Well formed and typed: the vehicle's four axles refuse the loads' count.
-        let loads = vec![json!(130000.0); n];
-        let body = json!({"vehicle": "freight-wagon", "track_class": 7, "speed_mps": 30.0,
-            "axle_loads_n": loads})
-        .to_string();
         refused(
             "too many loads",
             send(&svc, "POST", "/v1/calibrations", Some("application/json"), &body).await,
