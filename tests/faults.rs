@@ -410,6 +410,19 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
         }
         let at = Duration::from_millis(150 + rng.below(1_200));
         std::thread::sleep(at);
+        // On a busy machine the first submission of a round may not be answered yet: the kill
+        // waits for one more calibration than the rounds before acknowledged (progress, not a
+        // time), so that every round kills a server with work in hand: `round` in all.
+        let want = round;
+        let mut waited = Duration::ZERO;
+        while acked.lock().unwrap().calibrations.len() < want {
+            assert!(
+                waited < Duration::from_secs(600),
+                "round {round}: no calibration acknowledged at all"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+            waited += Duration::from_millis(10);
+        }
         server.kill();
         stop.store(true, Ordering::Relaxed);
         for c in clients {
