@@ -16,9 +16,71 @@ pub fn rfc3339(ms: i64) -> String {
     humantime::format_rfc3339_millis(t).to_string()
 }
 
+/// An RFC 3339 date and time (`2026-12-23T10:00:00Z`, `2026-12-23T11:00:00.5+01:00`, a `t` or `z`
+/// in either case) as Unix milliseconds; `None` when it is not one, or before 1970. The offset is
+/// applied here; humantime reads the UTC part.
+pub fn parse_rfc3339_ms(text: &str) -> Option<i64> {
+    let t = text.trim();
+    // The offset: `Z`, or `±HH:MM` after the seconds (whose `-` is never the date's).
+    let (utc, offset_min) = if let Some(rest) = t.strip_suffix(['Z', 'z']) {
+        (rest.to_string(), 0i64)
+    } else {
+        let at = t.len().checked_sub(6)?;
+        let (rest, off) = (t.get(..at)?, t.get(at..)?);
+        let sign = match off.as_bytes().first()? {
+            b'+' => 1,
+            b'-' => -1,
+            _ => return None,
+        };
+        let (h, m) = off.get(1..)?.split_once(':')?;
+        if h.len() != 2 || m.len() != 2 {
+            return None;
+        }
+        let (h, m): (i64, i64) = (h.parse().ok()?, m.parse().ok()?);
+        if h > 23 || m > 59 {
+            return None;
+        }
+        (rest.to_string(), sign * (h * 60 + m))
+    };
+    if !utc.get(10..11)?.eq_ignore_ascii_case("t") {
+        return None;
+    }
+    let utc = format!("{}T{}Z", &utc[..10], &utc[11..]);
+    let t = humantime::parse_rfc3339(&utc).ok()?;
+    let ms = i64::try_from(t.duration_since(UNIX_EPOCH).ok()?.as_millis()).ok()?;
+    ms.checked_sub(offset_min * 60_000)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rfc3339_with_offsets() {
+        let z = parse_rfc3339_ms("2026-12-14T03:00:00Z");
+        assert_eq!(z, Some(1_797_217_200_000));
+        assert_eq!(parse_rfc3339_ms("2026-12-14T04:00:00+01:00"), z);
+        assert_eq!(parse_rfc3339_ms("2026-12-13T22:30:00-04:30"), z);
+        assert_eq!(parse_rfc3339_ms("2026-12-14t03:00:00z"), z);
+        assert_eq!(
+            parse_rfc3339_ms("2026-12-14T03:00:00.123Z"),
+            Some(1_797_217_200_123)
+        );
+        for bad in [
+            "2026-12-14",
+            "2026-12-14 03:00:00Z",
+            "2026-12-14T03:00:00",
+            "2026-12-14T03:00:00+1:00",
+            "2026-12-14T03:00:00+24:00",
+            "2026-13-14T03:00:00Z",
+            "yesterday",
+            "",
+            "1969-12-31T23:59:59Z",
+            "é",
+        ] {
+            assert_eq!(parse_rfc3339_ms(bad), None, "{bad}");
+        }
+    }
 
     #[test]
     fn rfc3339_known_instants() {

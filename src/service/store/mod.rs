@@ -160,6 +160,43 @@ pub struct VehicleRow {
     pub definition: String,
 }
 
+/// The filters of a list of trains (`GET /v1/trains`, `GET /v1/trains/export.csv`; docs/service.md
+/// "Trains for people"), all of them applied together.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TrainFilter {
+    /// Only the trains weighed at this site.
+    pub site_id: Option<String>,
+    /// Only the trains stored at or after this time (ms since the epoch).
+    pub from_ms: Option<i64>,
+    /// Only the trains stored at or before this time (ms since the epoch).
+    pub to_ms: Option<i64>,
+    /// Only the trains with any of these status bits (migration 0006: 1 over, 2 badly loaded,
+    /// 4 a wheel flat); 0: no status filter.
+    pub status_mask: i64,
+}
+
+impl TrainFilter {
+    /// The WHERE terms beyond the position and the site, with `placeholder(n)` giving the n-th
+    /// bound value's marker (`?` or `$n`), and the values to bind in that order: the time bounds
+    /// always (unbounded as the extreme integers), the mask only when there is one.
+    fn extra_terms(&self, mut placeholder: impl FnMut() -> String) -> (String, Vec<i64>) {
+        let mut sql = format!(
+            " AND created_ms >= {} AND created_ms <= {}",
+            placeholder(),
+            placeholder()
+        );
+        let mut values = vec![
+            self.from_ms.unwrap_or(i64::MIN),
+            self.to_ms.unwrap_or(i64::MAX),
+        ];
+        if self.status_mask != 0 {
+            sql.push_str(&format!(" AND (status_flags & {}) <> 0", placeholder()));
+            values.push(self.status_mask);
+        }
+        (sql, values)
+    }
+}
+
 /// A response body stored verbatim, with its paging position.
 #[derive(Debug, Clone, sqlx::FromRow)]
 pub struct BodyRow {
@@ -594,15 +631,15 @@ impl Store {
         self.text(Field::TrainBody, id).await
     }
 
-    /// Up to `limit` train bodies stored before position `before`, newest first; of one site
-    /// when `site_id` is given.
+    /// Up to `limit` train bodies stored before position `before`, newest first, that pass
+    /// `filter`.
     pub async fn list_trains(
         &self,
-        site_id: Option<&str>,
+        filter: &TrainFilter,
         before: i64,
         limit: i64,
     ) -> StoreResult<Vec<BodyRow>> {
-        on_engine!(self, s => s.list_trains(site_id, before, limit).await)
+        on_engine!(self, s => s.list_trains(filter, before, limit).await)
     }
 }
 

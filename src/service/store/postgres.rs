@@ -27,7 +27,7 @@ use tokio::task::JoinHandle;
 use super::group::{GroupCommit, GroupWriter, PendingInsert};
 use super::{
     BodyRow, ClaimedJob, Field, JobKind, JobOutcome, JobRef, JobRow, JobStatus, NewJob,
-    QueueCounts, SiteCalibrationRow, StoreError, StoreEvent, StoreResult, Table,
+    QueueCounts, SiteCalibrationRow, StoreError, StoreEvent, StoreResult, Table, TrainFilter,
 };
 
 /// The channel the `jobs` trigger notifies (migrations/postgres/0001_init.sql).
@@ -413,21 +413,36 @@ impl PgStore {
 
     pub async fn list_trains(
         &self,
-        site_id: Option<&str>,
+        filter: &TrainFilter,
         before: i64,
         limit: i64,
     ) -> StoreResult<Vec<BodyRow>> {
-        let q = match site_id {
-            Some(site) => sqlx::query_as(
-                "SELECT seq, body FROM trains WHERE site_id = $1 AND seq < $2 ORDER BY seq DESC LIMIT $3",
-            )
-            .bind(site),
-            None => sqlx::query_as(
-                "SELECT seq, body FROM trains WHERE seq < $1 ORDER BY seq DESC LIMIT $2",
-            ),
+        // As the SQLite engine's: the site's index or the primary key, the rest checked on the way.
+        let mut n = 0;
+        let mut next = || {
+            n += 1;
+            format!("${n}")
         };
-        q.bind(before)
-            .bind(limit)
+        let site = if filter.site_id.is_some() {
+            format!("site_id = {} AND ", next())
+        } else {
+            String::new()
+        };
+        let seq = next();
+        let (extra, values) = filter.extra_terms(&mut next);
+        let lim = next();
+        let sql = format!(
+            "SELECT seq, body FROM trains WHERE {site}seq < {seq}{extra} ORDER BY seq DESC LIMIT {lim}"
+        );
+        let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql));
+        if let Some(site) = &filter.site_id {
+            q = q.bind(site);
+        }
+        q = q.bind(before);
+        for v in values {
+            q = q.bind(v);
+        }
+        q.bind(limit)
             .fetch_all(&self.pool)
             .await
             .map_err(classify)

@@ -18,7 +18,7 @@ use tokio::task::JoinHandle;
 use super::group::{GroupCommit, GroupWriter, PendingInsert};
 use super::{
     BodyRow, ClaimedJob, Field, JobKind, JobOutcome, JobRef, JobRow, JobStatus, NewJob,
-    QueueCounts, SiteCalibrationRow, StoreError, StoreResult, Table,
+    QueueCounts, SiteCalibrationRow, StoreError, StoreResult, Table, TrainFilter,
 };
 use crate::service::clock::now_ms;
 
@@ -393,20 +393,30 @@ impl SqliteStore {
 
     pub async fn list_trains(
         &self,
-        site_id: Option<&str>,
+        filter: &TrainFilter,
         before: i64,
         limit: i64,
     ) -> StoreResult<Vec<BodyRow>> {
         // `trains_by_site` (migration 0004) serves the per-site list; the primary key the rest.
-        let q = match site_id {
-            Some(site) => sqlx::query_as(
-                "SELECT seq, body FROM trains WHERE site_id = ? AND seq < ? ORDER BY seq DESC LIMIT ?",
-            )
-            .bind(site),
-            None => sqlx::query_as("SELECT seq, body FROM trains WHERE seq < ? ORDER BY seq DESC LIMIT ?"),
+        // The other filters are checked on the rows these walk, newest first.
+        let site = if filter.site_id.is_some() {
+            "site_id = ? AND "
+        } else {
+            ""
         };
-        q.bind(before)
-            .bind(limit)
+        let (extra, values) = filter.extra_terms(|| "?".to_string());
+        let sql = format!(
+            "SELECT seq, body FROM trains WHERE {site}seq < ?{extra} ORDER BY seq DESC LIMIT ?"
+        );
+        let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql));
+        if let Some(site) = &filter.site_id {
+            q = q.bind(site);
+        }
+        q = q.bind(before);
+        for v in values {
+            q = q.bind(v);
+        }
+        q.bind(limit)
             .fetch_all(&self.pool)
             .await
             .map_err(classify)
