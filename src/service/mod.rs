@@ -246,6 +246,7 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             "/v1/trains",
             g(trains::list_trains).post(trains::create_train),
         )
+        .route("/v1/trains/export.csv", g(trains::export_trains))
         .route("/v1/trains/{id}", g(trains::get_train))
         .route("/v1/trains/{id}/intervals.svg", g(trains::train_intervals))
         .route(

@@ -71,6 +71,7 @@ use crate::wim::train::{
         routes::sites::get_site,
         routes::trains::create_train,
         routes::trains::list_trains,
+        routes::trains::export_trains,
         routes::trains::get_train,
         routes::trains::train_intervals,
         routes::studies::create_study,
@@ -306,7 +307,7 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
         "health" => &[&[Unavailable]],
         "list_track_classes" => &[READ],
         "list_vehicles" | "list_calibrations" | "list_estimates" | "list_sites" | "list_trains"
-        | "list_studies" => &[&[InvalidParameter], READ],
+        | "list_studies" | "export_trains" => &[&[InvalidParameter], READ],
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" | "get_site"
         | "get_train" | "get_study" => &[&[NotFound], READ],
         "cancel_calibration" | "cancel_study" => &[&[NotFound, Conflict], WRITE],

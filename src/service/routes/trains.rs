@@ -15,13 +15,14 @@ use crate::model::site::Site;
 use crate::model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use crate::service::AppState;
 use crate::service::api::{LoggerCsv, StoredTrain, TrainList, TrainQuery, TrainRequest};
-use crate::service::clock::{now_ms, rfc3339};
+use crate::service::clock::{now_ms, parse_rfc3339_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{
-    ApiJson, ApiQuery, NoQuery, SitePage, content_type, is_json, parse_query, read_limited, route_of,
+    ApiJson, ApiQuery, NoQuery, Page, content_type, encode_cursor, is_json, parse_query,
+    read_limited, route_of,
 };
 use crate::service::ids::new_id;
-use crate::service::store::Table;
+use crate::service::store::{Table, TrainFilter};
 use crate::wim::band::CalibrationDocument;
 use crate::wim::identify::Candidate;
 use crate::wim::logger::parse_logger_csv;
@@ -288,18 +289,294 @@ pub async fn get_train(
     stored_body(s.store.train_body(&id).await?, "train", &id)
 }
 
-/// Stored train estimates, newest first, of one site when `site_id` is given; each exactly as its
-/// `POST` returned it.
+/// The filters of the train lists (docs/service.md "Trains for people"), read strictly.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainListQuery {
+    limit: Option<String>,
+    cursor: Option<String>,
+    site_id: Option<String>,
+    from: Option<String>,
+    to: Option<String>,
+    status: Option<String>,
+}
+
+/// The status words of `?status=` and the bits migration 0006 gives them.
+const STATUS_BITS: [(&str, i64); 3] = [("over", 1), ("badly_loaded", 2), ("flat", 4)];
+
+impl TrainListQuery {
+    /// The store's filter: `from` and `to` RFC 3339 instants (inclusive, on the stored time),
+    /// `status` a comma-separated list of [`STATUS_BITS`]' words (any of them).
+    fn filter(&self) -> ApiResult<TrainFilter> {
+        let instant = |field: &str, v: &Option<String>| -> ApiResult<Option<i64>> {
+            v.as_deref()
+                .map(|t| {
+                    parse_rfc3339_ms(t).ok_or_else(|| {
+                        ApiError::bad_parameter(
+                            field,
+                            format!(
+                                "must be an RFC 3339 date and time such as 2026-12-23T00:00:00Z or 2026-12-23T01:00:00+01:00 (got {t:?})"
+                            ),
+                        )
+                    })
+                })
+                .transpose()
+        };
+        let from_ms = instant("from", &self.from)?;
+        let to_ms = instant("to", &self.to)?;
+        if let (Some(f), Some(t)) = (from_ms, to_ms)
+            && f > t
+        {
+            return Err(ApiError::bad_parameter(
+                "to",
+                "is before `from`: give an interval that ends after it starts",
+            ));
+        }
+        let mut status_mask = 0;
+        if let Some(words) = &self.status {
+            for w in words.split(',') {
+                let w = w.trim();
+                let bit = STATUS_BITS
+                    .iter()
+                    .find(|(name, _)| *name == w)
+                    .map(|&(_, bit)| bit)
+                    .ok_or_else(|| {
+                        ApiError::bad_parameter(
+                            "status",
+                            format!(
+                                "must be one or more of `over`, `badly_loaded`, `flat`, comma-separated (got {w:?})"
+                            ),
+                        )
+                    })?;
+                status_mask |= bit;
+            }
+        }
+        Ok(TrainFilter {
+            site_id: self.site_id.clone(),
+            from_ms,
+            to_ms,
+            status_mask,
+        })
+    }
+}
+
+/// The query parameters of the filtered train lists, for the OpenAPI document.
+#[derive(utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct TrainFilterParams {
+    /// Only the trains weighed at this site.
+    #[param(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
+    site_id: Option<String>,
+    /// Only the trains stored at or after this instant (RFC 3339).
+    #[param(example = "2026-12-01T00:00:00Z")]
+    from: Option<String>,
+    /// Only the trains stored at or before this instant (RFC 3339).
+    #[param(example = "2026-12-31T23:59:59.999Z")]
+    to: Option<String>,
+    /// Only the trains with any of these, comma-separated: `over` (a vehicle over the line
+    /// category), `badly_loaded` (a vehicle badly loaded side to side), `flat` (a wheel flat
+    /// listed).
+    #[param(example = "over,badly_loaded", pattern = "^(over|badly_loaded|flat)(,(over|badly_loaded|flat))*$")]
+    status: Option<String>,
+}
+
+/// Stored train estimates, newest first, that pass the filters given (site, stored time, status);
+/// each exactly as its `POST` returned it.
 #[utoipa::path(get, path = "/v1/trains", tag = "trains", operation_id = "list_trains",
-    params(super::PageParams, ("site_id" = Option<String>, Query, description = "Only the trains weighed at this site", example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")),
+    params(super::PageParams, TrainFilterParams),
     responses((status = 200, description = "A page of train estimates, newest first", body = TrainList)))]
-pub async fn list_trains(State(s): State<AppState>, q: SitePage) -> ApiResult<Response> {
-    let before = super::checked_after(&s, Table::Trains, &q.page, i64::MAX).await?;
+pub async fn list_trains(
+    State(s): State<AppState>,
+    ApiQuery(q): ApiQuery<TrainListQuery>,
+) -> ApiResult<Response> {
+    let page = Page::new(q.limit.as_deref(), q.cursor.as_deref())?;
+    let filter = q.filter()?;
+    let before = super::checked_after(&s, Table::Trains, &page, i64::MAX).await?;
     let rows = s
         .store
-        .list_trains(q.site_id.as_deref(), before, i64::from(q.page.limit) + 1)
+        .list_trains(&filter, before, i64::from(page.limit) + 1)
         .await?;
-    Ok(super::body_page(&rows, q.page.limit))
+    Ok(super::body_page(&rows, page.limit))
+}
+
+/// The most trains one export answer holds; more are on the next (the `Link` header).
+pub const EXPORT_MAX_TRAINS: u32 = 5000;
+/// How many stored trains an export reads at a time.
+const EXPORT_BATCH: i64 = 100;
+
+/// The query parameters of the export's paging, for the OpenAPI document.
+#[derive(utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ExportPageParams {
+    /// Trains per answer, 1 to 5000 (default 5000).
+    #[param(minimum = 1, maximum = 5000, example = 5000)]
+    limit: Option<u32>,
+    /// The cursor of the previous answer's `Link: <…>; rel="next"`; omitted for the newest trains.
+    #[param(example = "c12", pattern = "^(c-?[0-9]+)?$")]
+    cursor: Option<String>,
+}
+
+/// The trains that pass the filters, newest first, as CSV for people: one row per vehicle
+/// (docs/service.md "Trains for people"). Masses in tonnes (the estimate ÷ g), `position` from 0
+/// as in the API; a vehicle not weighed has empty masses. When more trains match than one answer
+/// holds, a `Link` header with `rel="next"` gives the next answer's address.
+#[utoipa::path(get, path = "/v1/trains/export.csv", tag = "trains", operation_id = "export_trains",
+    params(ExportPageParams, TrainFilterParams),
+    responses((status = 200, description = "One row per vehicle: train_id, recorded_at, position, vehicle, estimate_t, min_t, max_t, line_check, side_to_side, flat_alarm", content_type = "text/csv", body = String)))]
+pub async fn export_trains(
+    State(s): State<AppState>,
+    ApiQuery(q): ApiQuery<TrainListQuery>,
+    uri: axum::http::Uri,
+) -> ApiResult<Response> {
+    let limit = match q.limit.as_deref() {
+        None => EXPORT_MAX_TRAINS,
+        Some(v) => v
+            .parse::<u32>()
+            .ok()
+            .filter(|l| (1..=EXPORT_MAX_TRAINS).contains(l))
+            .ok_or_else(|| {
+                ApiError::bad_parameter(
+                    "limit",
+                    format!("must be an integer from 1 to {EXPORT_MAX_TRAINS} (got {v:?})"),
+                )
+            })?,
+    };
+    let page = Page::new(None, q.cursor.as_deref())?;
+    let filter = q.filter()?;
+    let mut before = super::checked_after(&s, Table::Trains, &page, i64::MAX).await?;
+    let mut csv = String::from(EXPORT_HEADER);
+    let (mut taken, mut more) = (0u32, false);
+    loop {
+        let want = EXPORT_BATCH.min(i64::from(limit - taken) + 1);
+        let rows = s.store.list_trains(&filter, before, want).await?;
+        let fetched = rows.len();
+        let room = (limit - taken) as usize;
+        more = fetched > room;
+        let rows: Vec<_> = rows.into_iter().take(room).collect();
+        let Some(last) = rows.last().map(|r| r.seq) else {
+            break;
+        };
+        taken += rows.len() as u32;
+        before = last;
+        let part = blocking(move || {
+            let mut out = String::new();
+            for r in &rows {
+                export_rows(&r.body, &mut out);
+            }
+            out
+        })
+        .await?;
+        csv.push_str(&part);
+        if more || taken == limit || (fetched as i64) < want {
+            break;
+        }
+    }
+    let mut res = Response::new(axum::body::Body::from(csv));
+    let h = res.headers_mut();
+    h.insert(
+        axum::http::header::CONTENT_TYPE,
+        axum::http::HeaderValue::from_static("text/csv; charset=utf-8; header=present"),
+    );
+    if more {
+        let next = next_export_link(&uri, &encode_cursor(before));
+        if let Ok(v) = axum::http::HeaderValue::from_str(&format!("<{next}>; rel=\"next\"")) {
+            h.insert(axum::http::header::LINK, v);
+        }
+    }
+    Ok(res)
+}
+
+/// The export's columns (docs/service.md "Trains for people").
+pub const EXPORT_HEADER: &str =
+    "train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm\r\n";
+
+/// The same address with its `cursor` replaced.
+fn next_export_link(uri: &axum::http::Uri, cursor: &str) -> String {
+    let kept: Vec<&str> = uri
+        .query()
+        .unwrap_or("")
+        .split('&')
+        .filter(|p| !p.is_empty() && !p.starts_with("cursor="))
+        .collect();
+    let mut q = kept.join("&");
+    if !q.is_empty() {
+        q.push('&');
+    }
+    format!("{}?{q}cursor={cursor}", uri.path())
+}
+
+/// The rows of one stored train: one per vehicle. A body that does not read as a train (never
+/// written by this service) gives none.
+pub fn export_rows(body: &str, out: &mut String) {
+    use serde_json::Value;
+    let Ok(train) = serde_json::from_str::<Value>(body) else {
+        return;
+    };
+    let text = |v: &Value| v.as_str().map(str::to_string).unwrap_or_default();
+    let id = text(&train["id"]);
+    let at = train
+        .get("recorded_at")
+        .and_then(Value::as_str)
+        .or_else(|| train["created_at"].as_str())
+        .unwrap_or_default()
+        .to_string();
+    let tonnes = |v: &Value| {
+        v.as_f64()
+            .map(|n| format!("{:.3}", n / G / 1000.0))
+            .unwrap_or_default()
+    };
+    let flats = train["flats"].as_array();
+    for v in train["vehicles"].as_array().into_iter().flatten() {
+        let position = v["position"].as_u64();
+        let flat_alarm = match flats {
+            // Not assessed: the train has no flats list (weighed before wheel flats were looked for).
+            None => String::new(),
+            Some(list) => {
+                let alarms = list
+                    .iter()
+                    .filter(|f| f["vehicle"].as_u64() == position)
+                    .filter_map(|f| f["alarm"].as_str());
+                ["stop", "plan"]
+                    .into_iter()
+                    .find(|worst| alarms.clone().any(|a| a == *worst))
+                    .unwrap_or("none")
+                    .to_string()
+            }
+        };
+        let fields = [
+            csv_field(&id),
+            csv_field(&at),
+            position.map(|p| p.to_string()).unwrap_or_default(),
+            csv_field(&text(&v["vehicle"])),
+            tonnes(&v["estimate_n"]),
+            tonnes(&v["min_n"]),
+            tonnes(&v["max_n"]),
+            csv_field(&text(&v["limit"]["status"])),
+            csv_field(&text(&v["side_to_side"]["imbalance"])),
+            flat_alarm,
+        ];
+        out.push_str(&fields.join(","));
+        out.push_str("\r\n");
+    }
+}
+
+/// g (m/s²), the standard gravity EN 15528's tonnes are counted in (docs/model.md §7.3).
+const G: f64 = 9.80665;
+
+/// A text field of the CSV (RFC 4180): quoted when it holds a comma, a quote or a line end; and a
+/// text a spreadsheet would run as a formula (`=`, `+`, `-`, `@`, a tab or a carriage return
+/// first) is prefixed with `'` so that it is shown, not run.
+fn csv_field(s: &str) -> String {
+    let s = if s.starts_with(['=', '+', '-', '@', '\t', '\r']) {
+        format!("'{s}")
+    } else {
+        s.to_string()
+    };
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s
+    }
 }
 
 /// A stored train's intervals as a picture (docs/plots.md): its axles as an estimate's are drawn,
