@@ -524,3 +524,206 @@ async fn a_large_body_is_refused_as_a_small_one_is() {
     }
     svc.stop().await;
 }
+
+/// `GET uri` as text: status, `Link` header, body.
+async fn get_text(svc: &Svc, uri: &str) -> (StatusCode, Option<String>, String) {
+    let req = Request::builder()
+        .uri(uri)
+        .body(Body::empty())
+        .expect("request");
+    let (s, headers, bytes) = svc.raw(req).await;
+    let link = headers
+        .get(header::LINK)
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_string);
+    (s, link, String::from_utf8(bytes).expect("utf-8"))
+}
+
+/// The trains a list answers, whole, every page followed.
+async fn trains_listed(svc: &Svc, query: &str) -> Vec<Value> {
+    let mut out = Vec::new();
+    let mut cursor = String::new();
+    loop {
+        let (s, page) = svc
+            .get(&format!("/v1/trains?limit=2{query}{cursor}"))
+            .await;
+        assert_eq!(s, StatusCode::OK, "{query}: {page}");
+        out.extend(page["items"].as_array().expect("items").iter().cloned());
+        match page["next_cursor"].as_str() {
+            Some(c) => cursor = format!("&cursor={c}"),
+            None => return out,
+        }
+    }
+}
+
+fn ids_of(trains: &[Value]) -> Vec<&str> {
+    trains.iter().filter_map(|t| t["id"].as_str()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
+    let svc = Svc::start(1, 0).await;
+    let here = site(&svc, "people", 4).await;
+    let there = site(&svc, "elsewhere", 4).await;
+    for s in [&here, &there] {
+        let cal = created(
+            &svc,
+            "/v1/calibrations",
+            json!({"site_id": s, "vehicle": "freight-wagon", "speed_mps": 30.0, "profiles": 4, "seed": 1}),
+        )
+        .await["id"]
+            .as_str()
+            .expect("id")
+            .to_string();
+        let job = svc.wait_for(&cal, &["succeeded", "failed"], LONG).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+    }
+    // Two wagons, the first at 23.5 t an axle: over category A's 16 t whatever its interval, and
+    // within E's 25 t only if the interval says so (it is not what is tested).
+    let mut trains = Vec::new();
+    for (s, category) in [(&here, Some("A")), (&here, Some("E")), (&here, None), (&there, Some("A"))] {
+        let sim = created(
+            &svc,
+            "/v1/simulations",
+            json!({"site_id": s, "speed_mps": 30.0, "profile": {"track_class": 7, "seed": 5},
+                "train": {"vehicles": [
+                    {"vehicle": "freight-wagon", "axle_loads_n": [230000.0, 230000.0]},
+                    {"vehicle": "freight-wagon"}]}}),
+        )
+        .await;
+        let mut req = json!({"site_id": s, "simulation_id": sim["id"]});
+        if let Some(c) = category {
+            req["line_category"] = json!(c);
+        }
+        trains.push(created(&svc, "/v1/trains", req).await);
+    }
+    let over = |t: &Value| {
+        t["overloads"]["over"]
+            .as_array()
+            .is_some_and(|o| !o.is_empty())
+    };
+    assert!(over(&trains[0]) && over(&trains[3]), "{}", trains[0]["overloads"]);
+    assert!(!over(&trains[2]), "weighed without a category: nothing is over");
+
+    // Every filter, against the same filter applied here to the whole list.
+    let all = trains_listed(&svc, "").await;
+    assert_eq!(all.len(), 4);
+    let newest_first: Vec<&str> = trains.iter().rev().filter_map(|t| t["id"].as_str()).collect();
+    assert_eq!(ids_of(&all), newest_first);
+    let at = |t: &Value| t["created_at"].as_str().unwrap_or("").to_string();
+    let from = at(&trains[1]);
+    let to = at(&trains[2]);
+    let cases: Vec<(String, Box<dyn Fn(&Value) -> bool>)> = vec![
+        ("&status=over".into(), Box::new(over)),
+        (
+            "&status=badly_loaded".into(),
+            Box::new(|t: &Value| {
+                t["imbalances"]["over"]
+                    .as_array()
+                    .is_some_and(|o| !o.is_empty())
+            }),
+        ),
+        ("&status=flat,over".into(), Box::new(over)),
+        (format!("&site_id={here}&status=over"), {
+            let here = here.clone();
+            Box::new(move |t: &Value| over(t) && t["site_id"] == here.as_str())
+        }),
+        (format!("&from={from}"), {
+            let from = from.clone();
+            Box::new(move |t: &Value| at(t) >= from)
+        }),
+        (format!("&from={from}&to={to}"), {
+            let (from, to) = (from.clone(), to.clone());
+            Box::new(move |t: &Value| at(t) >= from && at(t) <= to)
+        }),
+        ("&to=1970-01-02T00:00:00%2B01:00".into(), Box::new(|_: &Value| false)),
+    ];
+    for (query, keep) in &cases {
+        let want: Vec<&str> = all
+            .iter()
+            .filter(|t| keep(t))
+            .filter_map(|t| t["id"].as_str())
+            .collect();
+        assert_eq!(ids_of(&trains_listed(&svc, query).await), want, "{query}");
+    }
+    for (query, field) in [
+        ("status=overloaded", "status"),
+        ("status=over,", "status"),
+        ("from=yesterday", "from"),
+        ("to=2026-12-23", "to"),
+        (&*format!("from={to}&to=1970-01-01T00:00:00Z"), "to"),
+    ] {
+        for route in ["/v1/trains", "/v1/trains/export.csv"] {
+            let uri = format!("{route}?{query}");
+            refused(&uri, send(&svc, "GET", &uri, None, "").await, 400, field);
+        }
+    }
+
+    // The export: one row per vehicle, newest train first, masses in tonnes.
+    let (s, link, csv) = get_text(&svc, "/v1/trains/export.csv").await;
+    assert_eq!(s, StatusCode::OK, "{csv}");
+    assert_eq!(link, None, "one answer holds four trains");
+    let mut lines = csv.split("\r\n").filter(|l| !l.is_empty());
+    assert_eq!(
+        lines.next(),
+        Some("train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let expected: usize = all
+        .iter()
+        .map(|t| t["vehicles"].as_array().map_or(0, Vec::len))
+        .sum();
+    assert_eq!(rows.len(), expected);
+    let mut k = 0;
+    for t in &all {
+        for v in t["vehicles"].as_array().expect("vehicles") {
+            let row = &rows[k];
+            k += 1;
+            assert_eq!(row.len(), 10, "{row:?}");
+            assert_eq!(row[0], t["id"].as_str().expect("id"));
+            assert_eq!(row[1], at(t));
+            assert_eq!(row[2], v["position"].to_string());
+            assert_eq!(row[3], v["vehicle"].as_str().unwrap_or(""));
+            for (col, field) in [(4, "estimate_n"), (5, "min_n"), (6, "max_n")] {
+                let tonnes: f64 = row[col].parse().expect("tonnes");
+                let newtons = v[field].as_f64().expect("newtons");
+                assert!((tonnes - newtons / 9806.65).abs() <= 5e-4, "{row:?} {field}");
+            }
+            assert_eq!(row[7], v["limit"]["status"].as_str().unwrap_or(""));
+            assert_eq!(row[8], "", "a lumped site has no side-to-side verdict");
+        }
+    }
+    let heavy = &rows[rows.len() - 2];
+    assert_eq!(heavy[7], "over", "the first train's heavy wagon: {heavy:?}");
+
+    // Paged by one train: the `Link` of each answer leads to the next, and the rows add up.
+    let mut uri = "/v1/trains/export.csv?limit=1".to_string();
+    let mut paged = Vec::new();
+    for _ in 0..10 {
+        let (s, link, part) = get_text(&svc, &uri).await;
+        assert_eq!(s, StatusCode::OK, "{uri}: {part}");
+        paged.extend(part.split("\r\n").skip(1).filter(|l| !l.is_empty()).map(str::to_string));
+        match link {
+            Some(l) => {
+                uri = l
+                    .strip_prefix('<')
+                    .and_then(|l| l.split_once(">; rel=\"next\""))
+                    .map(|(u, _)| u.to_string())
+                    .expect("a Link to the next answer");
+            }
+            None => break,
+        }
+    }
+    let whole: Vec<String> = csv.split("\r\n").skip(1).filter(|l| !l.is_empty()).map(str::to_string).collect();
+    assert_eq!(paged, whole);
+    // Filtered as the list is.
+    let (_, _, only_over) = get_text(&svc, &format!("/v1/trains/export.csv?status=over&site_id={here}")).await;
+    let ids: std::collections::BTreeSet<&str> = only_over
+        .split("\r\n")
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .filter(|id| !id.is_empty())
+        .collect();
+    assert_eq!(ids.into_iter().collect::<Vec<_>>(), vec![trains[0]["id"].as_str().expect("id")]);
+    svc.stop().await;
+}
