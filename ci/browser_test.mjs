@@ -24,7 +24,7 @@
 //   SCREENSHOT_DIR (required), CHROMIUM (default /usr/bin/chromium), CAL_PROFILES (default 12),
 //   STEP_TIMEOUT_S (default 300, the longest wait of one step).
 import { createRequire } from "node:module";
-import { mkdtempSync, mkdirSync, rmSync } from "node:fs";
+import { mkdtempSync, mkdirSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
 
@@ -204,18 +204,42 @@ async function assetManagerView() {
   check((await row.getAttribute("data-action")) === (t.overloads.over.length > 0 ? "over" : "possibly"), "the class-6 train's status");
   console.log(`  order of the ${actions.length} trains: ${actions.join(", ")}`);
 
-  // Filters, in the page over the loaded trains: status, site, dates.
+  // Filters: the status in the page; the site and the dates asked of the server (the rows follow
+  // once its answer is drawn).
   await page.selectOption("#filter-action", "possibly");
   const possiblyRows = await page.locator("#trains tbody tr").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-action")));
   check(possiblyRows.every((a) => a === "possibly"), `status "check" shows ${possiblyRows}`);
   await page.selectOption("#filter-action", "");
   await page.selectOption("#filter-site", site.id);
-  const siteRows = await page.locator("#trains tbody tr").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-id")));
+  const rowIds = () => page.locator("#trains tbody tr[data-id]").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-id")));
+  await page.waitForFunction(
+    (id) => [...document.querySelectorAll("#trains tbody tr[data-id]")].map((r) => r.getAttribute("data-id")).join() === id,
+    t.id,
+    { timeout: 30000 },
+  ).catch(() => {});
+  const siteRows = await rowIds();
   check(JSON.stringify(siteRows) === JSON.stringify([t.id]), `the site filter shows [${siteRows}], want [${t.id}]`);
+
+  // Export CSV with the site chosen: the server's rows, one per vehicle of that site's train.
+  const [download] = await Promise.all([page.waitForEvent("download", { timeout: 30000 }), page.click("#trains-export")]);
+  const csv = readFileSync(await download.path(), "utf8").split("\r\n").filter((l) => l !== "");
+  check(
+    csv[0] === "train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm",
+    `the export's header is ${csv[0]}`,
+  );
+  const exported = csv.slice(1).map((l) => l.split(","));
+  check(exported.length === t.vehicles.length && exported.every((r) => r[0] === t.id), `the export holds ${exported.length} rows, want ${t.vehicles.length} of ${t.id}`);
+  const heaviest = t.vehicles.reduce((m, v) => Math.max(m, v.estimate_n), 0);
+  check(
+    exported.some((r) => Math.abs(Number(r[4]) - heaviest / 9806.65) < 6e-4),
+    "the export's masses are not the train's in tonnes",
+  );
+  console.log(`  export: ${download.suggestedFilename()}, ${exported.length} rows`);
+
   const day = t.created_at.slice(0, 10);
   const next = new Date(Date.parse(`${day}T00:00:00Z`) + 86400000).toISOString().slice(0, 10);
   await page.fill("#filter-from", next);
-  await page.locator("#trains td.empty", { hasText: "No loaded train matches" }).waitFor({ timeout: 5000 });
+  await page.locator("#trains td.empty", { hasText: "No train matches" }).waitFor({ timeout: 30000 });
   await page.fill("#filter-from", day);
   await page.fill("#filter-to", day);
   await row.waitFor({ timeout: 5000 });

@@ -573,6 +573,67 @@ function trainFilter(): { site: string; from: string; to: string; action: string
   return { site: v("filter-site"), from: v("filter-from"), to: v("filter-to"), action: v("filter-action") };
 }
 
+/**
+ * The server's export of the trains the filters choose (`GET /v1/trains/export.csv`,
+ * docs/service.md "Trains for people"): every stored train, not only the loaded ones, of the
+ * site chosen, between the days chosen (UTC, inclusive), and, for "act", with a vehicle over,
+ * badly loaded or a flat. "none (default site)" and the other statuses have no server filter:
+ * the export then holds every site's trains, or every status, and says so in its file name.
+ */
+function exportQuery(): { query: string; name: string } {
+  const f = trainFilter();
+  const q = new URLSearchParams();
+  const name: string[] = ["trains"];
+  if (f.site && f.site !== "-") {
+    q.set("site_id", f.site);
+    name.push(f.site);
+  }
+  if (f.from) {
+    q.set("from", `${f.from}T00:00:00Z`);
+    name.push(`from-${f.from}`);
+  }
+  if (f.to) {
+    q.set("to", `${f.to}T23:59:59.999Z`);
+    name.push(`to-${f.to}`);
+  }
+  if (f.action === "over") {
+    q.set("status", "over,badly_loaded,flat");
+    name.push("act");
+  }
+  const text = q.toString();
+  return { query: text ? `?${text}` : "", name: `${name.join("_")}.csv` };
+}
+
+/** Fetches the export with the key (a plain link cannot send it) and saves it as a file. */
+async function exportTrains(): Promise<void> {
+  const err = $("trains-export-error");
+  err.hidden = true;
+  const { query, name } = exportQuery();
+  const res = await fetch(`/v1/trains/export.csv${query}`, { headers: authHeaders() });
+  if (!res.ok) {
+    let detail = String(res.status);
+    try {
+      detail = problemText(await res.json(), res.status);
+    } catch {
+      // The status alone.
+    }
+    err.textContent = `Export failed: ${detail}`;
+    err.hidden = false;
+    return;
+  }
+  const more = res.headers.get("Link")?.includes('rel="next"') ?? false;
+  const url = URL.createObjectURL(await res.blob());
+  const a = el("a", { href: url, download: name });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  window.setTimeout(() => URL.revokeObjectURL(url), 10_000);
+  if (more) {
+    err.textContent = "The export holds the newest 5,000 trains only: narrow the dates for the rest.";
+    err.hidden = false;
+  }
+}
+
 function drawTrains(): void {
   const body = tbody("trains");
   const f = trainFilter();
@@ -588,13 +649,14 @@ function drawTrains(): void {
     // Those needing action first; newest first within each (the list comes newest first).
     .sort((x, y) => ACTION_ORDER.indexOf(x.a.action) - ACTION_ORDER.indexOf(y.a.action));
   $("trains-count").textContent =
-    trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains shown (filters act on these)`;
-  if (trains.length === 0) {
+    trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains of this site and these days shown`;
+  const filtered = f.site !== "" || f.from !== "" || f.to !== "" || f.action !== "";
+  if (trains.length === 0 && !filtered) {
     emptyRow(body, "No trains weighed yet.");
     return;
   }
   if (shown.length === 0) {
-    emptyRow(body, "No loaded train matches the filters.");
+    emptyRow(body, "No train matches the filters.");
     return;
   }
   body.replaceChildren(
@@ -626,11 +688,23 @@ function drawTrains(): void {
   );
 }
 
+/**
+ * The newest trains that pass the filters the server takes (site, days), so that an older train
+ * is found by its dates; "none (default site)" and the status are applied in the page.
+ */
 async function loadTrains(): Promise<void> {
-  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+  const f = trainFilter();
+  const query: { limit: number; site_id?: string; from?: string; to?: string } = { limit: SHOWN };
+  if (f.site && f.site !== "-") query.site_id = f.site;
+  if (f.from) query.from = `${f.from}T00:00:00Z`;
+  if (f.to) query.to = `${f.to}T23:59:59.999Z`;
+  const page = ok(await api.GET("/v1/trains", { params: { query } }));
   trains = page.items;
   drawTrains();
 }
+
+/** What the server filters on: a change of these loads the trains again. */
+const SERVER_FILTERS = new Set(["filter-site", "filter-from", "filter-to"]);
 
 async function loadEstimates(): Promise<void> {
   const all = await allPages(async (cursor) =>
@@ -1501,11 +1575,16 @@ function start(): void {
   onSubmit("train-form", "train-submit", submitTrain);
   onSubmit("study-form", "study-submit", submitStudy);
   const filter = $("train-filter") as HTMLFormElement;
-  filter.addEventListener("input", drawTrains);
-  filter.addEventListener("change", drawTrains);
+  const refilter = (ev: Event): void => {
+    const id = (ev.target as Element | null)?.id ?? "";
+    if (SERVER_FILTERS.has(id)) void loadTrains().catch(report);
+    else drawTrains();
+  };
+  filter.addEventListener("change", refilter);
   filter.addEventListener("submit", (ev) => ev.preventDefault());
+  $("trains-export").addEventListener("click", () => void exportTrains());
   // After the reset has put the fields back.
-  filter.addEventListener("reset", () => window.setTimeout(drawTrains, 0));
+  filter.addEventListener("reset", () => window.setTimeout(() => void loadTrains().catch(report), 0));
   window.addEventListener("hashchange", openFromHash);
   let resizing = 0;
   window.addEventListener("resize", () => {
