@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The measurements of docs/deploy.md, by hand (not a CI gate):
+# The measurements of docs/measurements.md, by hand (not a CI gate):
 #   1. SQLite's WAL under a sustained write burst: wrk, SCALE_CONNECTIONS (8) connections posting
 #      estimates for SCALE_BURST seconds (60), the -wal file's size sampled every second.
 #   2. Latency at a fixed offered rate: examples/fixed_rate.rs (open loop, latency from when each
@@ -135,7 +135,7 @@ prepare "$P1"
 # A fresh cluster has one WAL segment: until a checkpoint recycles used ones, each new 16 MiB
 # segment is created and zero-filled by the committing backend (wal_init_zero), a stall every few
 # seconds at this rate. A cluster in service recycles them at every checkpoint: the warm runs
-# follow the cold one and a CHECKPOINT (docs/deploy.md).
+# follow the cold one and a CHECKPOINT (docs/measurements.md).
 pg_checkpoint() { "$PGBIN/psql" -h 127.0.0.1 -p "$PGPORT" -U postgres -qAtc CHECKPOINT scale; }
 echo "PostgreSQL, one replica, cold (a fresh cluster):"
 "$LOADGEN" "$P1/v1/estimates" "$RATE" "$SECONDS_EACH" "$RAILWIM_CI_TMP/body.json" || true

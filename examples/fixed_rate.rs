@@ -1,4 +1,4 @@
-//! A fixed-rate (open-loop) HTTP load generator, the measurement of docs/deploy.md: request `i`
+//! A fixed-rate (open-loop) HTTP load generator, the measurement of docs/measurements.md: request `i`
 //! is due at `t0 + i / rate` whatever the answers before it did, and its latency is counted from
 //! when it was due, not from when a connection got round to sending it, so a stall shows as the
 //! queue it causes (the correction wrk2 makes for "coordinated omission"; wrk2 is not in Debian).

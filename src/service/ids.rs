@@ -8,7 +8,7 @@ use sha2::{Digest, Sha256};
 /// neighbour's. Unique without coordination and unguessable; the time it reveals is the row's
 /// creation time, which its body states anyway. Time-ordered, a new row's id lands at the end of
 /// each id index (one hot page per table) instead of on a random page of it: the pages a commit
-/// dirties, and so the WAL written per estimate, drop (docs/deploy.md). Paging never relies on id
+/// dirties, and so the WAL written per estimate, drop (docs/measurements.md). Paging never relies on id
 /// order (it uses the rows' `seq`).
 pub fn new_id(prefix: &str) -> String {
     let id = uuid::Uuid::new_v7(uuid::Timestamp::now(uuid::NoContext));

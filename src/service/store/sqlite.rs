@@ -552,7 +552,7 @@ impl SqliteStore {
 ///    commits back to back, leaves that to the one that does), and the writer's next commit
 ///    restarts the WAL from its start: the WAL stays one interval's writes long.
 ///
-/// Measured (docs/deploy.md): a TRUNCATE on the writer held every commit through the whole copy
+/// Measured (docs/measurements.md): a TRUNCATE on the writer held every commit through the whole copy
 /// and its fsyncs (p99 15 ms at 2,000 estimates/s), and so did SQLite's automatic checkpoint,
 /// run by the committing connection every 1,000 frames (every ~130 ms at that rate); step 1
 /// alone never let the WAL restart. The automatic checkpoint is therefore only a backstop
