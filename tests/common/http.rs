@@ -100,6 +100,47 @@ impl Server {
     /// Starts the binary on the database at `db_url` (SQLite or PostgreSQL) and waits until
     /// /health answers.
     pub fn start_url(db_url: &str, workers: usize, env: &[(&str, &str)], log: &Path) -> Server {
+        let s = Self::spawn(db_url, workers, env, log);
+        let t0 = Instant::now();
+        while http(s.addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "the server did not come up"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        s
+    }
+
+    /// Starts the binary on the database at `db_url` and waits until /health answers for as long
+    /// as the process runs (a start that migrates a large database takes what it takes); panics
+    /// with its log if it exits first.
+    pub fn start_url_while_alive(
+        db_url: &str,
+        workers: usize,
+        env: &[(&str, &str)],
+        log: &Path,
+    ) -> Server {
+        let mut s = Self::spawn(db_url, workers, env, log);
+        while http(s.addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
+            s.assert_alive(log);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        s
+    }
+
+    /// Panics, with the server's log, if the process has exited.
+    pub fn assert_alive(&mut self, log: &Path) {
+        if let Some(status) = self.child.try_wait().expect("wait") {
+            panic!(
+                "the server exited ({status}):\n{}",
+                std::fs::read_to_string(log).unwrap_or_default()
+            );
+        }
+    }
+
+    /// The binary started on `db_url`, not yet waited for.
+    fn spawn(db_url: &str, workers: usize, env: &[(&str, &str)], log: &Path) -> Server {
         let addr = free_addr();
         let log = std::fs::File::create(log).expect("log file");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_railwim"));
@@ -121,16 +162,7 @@ impl Server {
             cmd.env(k, v);
         }
         let child = cmd.spawn().expect("spawn railwim serve");
-        let s = Server { child, addr };
-        let t0 = Instant::now();
-        while http(addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "the server did not come up"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        s
+        Server { child, addr }
     }
 
     pub fn get(&self, path: &str) -> (u16, Value) {
