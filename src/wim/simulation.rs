@@ -18,6 +18,7 @@ use crate::model::track::{Track, TrackInput};
 use crate::model::train::{DEFAULT_VEHICLE_GAP_M, Direction, Train};
 use crate::model::unevenness::{GENERATOR, Harmonic, Profile, ProfileInput};
 use crate::model::vehicle::{LoadedVehicle, Vehicle, VehicleDef};
+use crate::wim::records::LoggerArtefacts;
 use crate::wim::train::PassageVehicle;
 
 /// The contact force is reported every 5 cm over the site and 10 m either side.
@@ -201,6 +202,30 @@ pub struct Passage {
     /// passage's own per-axle arrays are then the two rails' sums (what a lumped site reads).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rails: Option<RailPassages>,
+    /// The logger's artefacts on `signals` (docs/signals.md "Records with a logger's
+    /// artefacts"), as given with the seed they were drawn with; absent: the clean signals with
+    /// the gauge noise only. The readings, contact forces and loads stay the clean truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logger: Option<LoggerArtefacts>,
+}
+
+impl Passage {
+    /// The passage with `logger`'s artefacts applied to its raw signals (the truth it reports is
+    /// unchanged), drawn with the logger's seed or `noise_seed` + 1. Errors name `logger.…`.
+    pub fn with_logger(
+        mut self,
+        logger: &LoggerArtefacts,
+        noise_seed: u64,
+    ) -> Result<Self, InvalidInput> {
+        logger
+            .apply(&mut self.signals, noise_seed)
+            .map_err(|e| e.within("logger"))?;
+        self.logger = Some(LoggerArtefacts {
+            seed: Some(logger.resolved_seed(noise_seed)),
+            ..logger.clone()
+        });
+        Ok(self)
+    }
 }
 
 /// One rail's part of a two-rail passage.
@@ -386,6 +411,7 @@ fn run(
         direction: None,
         vehicles: None,
         rails: None,
+        logger: None,
     })
 }
 
@@ -526,6 +552,7 @@ fn run_two_rails(
         direction: None,
         vehicles: None,
         rails: Some(RailPassages { left, right }),
+        logger: None,
     })
 }
 
