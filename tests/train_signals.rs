@@ -602,20 +602,22 @@ fn csv_and_json_give_the_same_signals_and_reading() {
         read_signals(&from_csv).unwrap(),
         read_signals(&from_json).unwrap()
     );
-    // Another logger's layout: CRLF, spaces, a byte-order mark, times rounded to 0.1 µs.
+    // Another logger's layout: CRLF, spaces, a byte-order mark, times rounded to 0.1 µs. The
+    // values are ramps of railway size (tens of kN): a record whose pulses are not a railway's
+    // in its unit is refused (docs/signals.md "Records with a logger's artefacts").
     let mut other = String::from("\u{feff}t_s, left 1, left 2, left 3, left 4, left 5, left 6\r\n");
     for i in 0..200 {
         let t = 1.25 + i as f64 / 5000.0;
         other.push_str(&format!("{t:.7}"));
         for p in 0..6 {
-            other.push_str(&format!(", {}", (i * (p + 1)) as f64));
+            other.push_str(&format!(", {}", (500 * i * (p + 1)) as f64));
         }
         other.push_str("\r\n");
     }
     let s = parse_logger_csv(&other, &site).unwrap();
     assert_eq!(s.sample_rate_hz, 5000.0);
     assert_eq!(s.t0_s, 1.25);
-    assert_eq!(s.pairs[2].load_n[7], 21.0);
+    assert_eq!(s.pairs[2].load_n[7], 10_500.0);
     assert_eq!(s.pairs[5].x_m, site.pair_x_m[5]);
 }
 

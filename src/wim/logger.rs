@@ -1,13 +1,18 @@
 //! A site logger's CSV record (docs/signals.md "Logger CSV"): a header `t_s,<one column per
-//! pair>`, one row per sample, uniform times in seconds, pair signals in newtons; the pairs'
-//! positions come from the site, in its pair order (increasing x). At a two-rail site every pair
-//! column ends in `@left` or `@right` and each rail has one column per site pair.
+//! pair>`, one row per sample, uniform times in seconds, pair signals in newtons or in the unit
+//! the header declares (`pair_0@25.3m [kN]`); the pairs' positions come from the site, in its
+//! pair order (increasing x), and a position a column names must be its pair's. At a two-rail
+//! site every pair column ends in `@left` or `@right` (before any unit) and each rail has one
+//! column per site pair. A record whose pulses are not a railway's in its declared unit is
+//! refused (docs/signals.md "Records with a logger's artefacts").
 
-use super::signals::{MAX_RECORD_SAMPLES, MAX_SAMPLES_PER_PAIR};
+use super::signals::{MAX_RECORD_SAMPLES, MAX_SAMPLES_PER_PAIR, RAIL_POSITION_TOLERANCE_M};
 use super::simulation::{PairSignal, Signals};
 use crate::model::InvalidInput;
 use crate::model::rails::Rail;
 use crate::model::site::{Rails, Site, check_sample_rate};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
 
 /// The largest CSV accepted (bytes): a record at [`MAX_RECORD_SAMPLES`] written by
 /// [`write_logger_csv`] takes about 8 to 14 bytes a sample (six pairs of 1.5 million rows, a
@@ -31,7 +36,7 @@ pub const TIME_COLUMN: &str = "t_s";
 /// The rail a column name is tagged with: its name ends in `@left` or `@right` (ASCII case
 /// ignored); `None` for an untagged name.
 pub fn column_rail(name: &str) -> Option<Rail> {
-    let lower = name.trim().to_ascii_lowercase();
+    let lower = split_unit(name).0.to_ascii_lowercase();
     Rail::BOTH
         .into_iter()
         .find(|r| lower.ends_with(&format!("@{}", rail_name(*r))))
@@ -44,6 +49,76 @@ pub fn rail_name(rail: Rail) -> &'static str {
         Rail::Right => "right",
     }
 }
+
+/// The unit of a record's pair columns, as the header declares it in square brackets at the end
+/// of a column's name (`[N]`, `[kN]`, any case); no brackets: newtons.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+pub enum CsvUnit {
+    #[default]
+    #[serde(rename = "N")]
+    Newton,
+    #[serde(rename = "kN")]
+    Kilonewton,
+}
+
+impl CsvUnit {
+    /// Newtons per unit.
+    pub fn newtons(self) -> f64 {
+        match self {
+            CsvUnit::Newton => 1.0,
+            CsvUnit::Kilonewton => 1000.0,
+        }
+    }
+
+    /// The unit as a header writes it.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            CsvUnit::Newton => "N",
+            CsvUnit::Kilonewton => "kN",
+        }
+    }
+
+    /// `N` or `kN`, any case.
+    pub fn parse(text: &str) -> Option<CsvUnit> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "n" => Some(CsvUnit::Newton),
+            "kn" => Some(CsvUnit::Kilonewton),
+            _ => None,
+        }
+    }
+}
+
+/// A column name split into the name proper (trimmed) and its bracketed unit's text, if it ends
+/// with one: `pair_0@25.3m@left [kN]` → (`pair_0@25.3m@left`, `Some("kN")`).
+fn split_unit(name: &str) -> (&str, Option<&str>) {
+    let name = name.trim();
+    if let Some(rest) = name.strip_suffix(']')
+        && let Some(open) = rest.rfind('[')
+    {
+        return (rest[..open].trim_end(), Some(&rest[open + 1..]));
+    }
+    (name, None)
+}
+
+/// The position a column's name gives its pair, `…@25.3m` (before any rail tag and unit), if it
+/// names one.
+fn column_position(name: &str) -> Option<f64> {
+    let mut name = split_unit(name).0;
+    if column_rail(name).is_some()
+        && let Some(at) = name.rfind('@')
+    {
+        name = &name[..at];
+    }
+    let (_, tag) = name.rsplit_once('@')?;
+    let number = tag.strip_suffix('m').or_else(|| tag.strip_suffix('M'))?;
+    number.trim().parse::<f64>().ok().filter(|x| x.is_finite())
+}
+
+/// The lowest and highest plausible median pulse height of a railway record (N): an axle of 2 to
+/// 40 t loads a lumped pair with about 20 to 400 kN, a wheel on a two-rail site's pair with half
+/// that; 5 kN and 600 kN leave a margin of two to four either side, and a factor of 1000 (a kN
+/// record read as newtons, or newtons declared kN) lands far outside.
+pub const PLAUSIBLE_PULSE_N: [f64; 2] = [5_000.0, 600_000.0];
 
 /// One signal column of the header.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,9 +141,12 @@ impl Column {
     }
 }
 
-/// The header's columns, checked against the site's rails (docs/signals.md "Logger CSV"). A
-/// column that does not fit is named `csv.header[k]`, k counting the time column as 0.
-fn read_header(line: &str, site: &Site) -> Result<Vec<Column>, InvalidInput> {
+/// The header's columns and the record's unit, checked against the site's rails, pair count and
+/// pair positions (docs/signals.md "Logger CSV"). A column that does not fit is named
+/// `csv.header[k]`, k counting the time column as 0. Nothing is kept beyond the site's own
+/// columns: a header with more columns than the site has is refused when the first extra one is
+/// reached (its remaining names only counted), before any row is read.
+fn read_header(line: &str, site: &Site) -> Result<(Vec<Column>, CsvUnit), InvalidInput> {
     let mut names = line.split(',').map(str::trim);
     if names.next() != Some(TIME_COLUMN) {
         return Err(InvalidInput::new(
@@ -79,10 +157,54 @@ fn read_header(line: &str, site: &Site) -> Result<Vec<Column>, InvalidInput> {
         ));
     }
     let np = site.pairs();
-    let mut columns = Vec::new();
+    let capacity = match site.rails {
+        Rails::Lumped => np,
+        Rails::Both => 2 * np,
+    };
+    let mut columns = Vec::with_capacity(capacity);
     let mut per_rail = [0usize; 2];
-    for (i, name) in names.enumerate() {
+    // The record's unit and the column that first declared it.
+    let mut unit: Option<(CsvUnit, usize)> = None;
+    while let Some(name) = names.next() {
+        let i = columns.len();
         let k = i + 1;
+        if site.rails == Rails::Lumped && i == np {
+            let total = k + names.count();
+            return Err(InvalidInput::new(
+                "csv.header",
+                format!(
+                    "has {total} signal columns; the site has {np} gauge pairs (one column per pair, in the site's order)"
+                ),
+            ));
+        }
+        let column_unit = match split_unit(name).1 {
+            None => CsvUnit::Newton,
+            Some(text) => CsvUnit::parse(text).ok_or_else(|| {
+                InvalidInput::new(
+                    format!("csv.header[{k}]"),
+                    format!(
+                        "column {:?} declares the unit [{}]; a pair column is in [N] or [kN] (any case), or in newtons without brackets",
+                        truncate(name),
+                        truncate(text.trim())
+                    ),
+                )
+            })?,
+        };
+        match unit {
+            None => unit = Some((column_unit, k)),
+            Some((u, first)) if u != column_unit => {
+                return Err(InvalidInput::new(
+                    format!("csv.header[{k}]"),
+                    format!(
+                        "column {:?} is in {} where column {first} is in {}: a record's pair columns share one unit",
+                        truncate(name),
+                        column_unit.symbol(),
+                        u.symbol()
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
         let tag = column_rail(name);
         let column = match (site.rails, tag) {
             (Rails::Lumped, None) => Column {
@@ -129,8 +251,23 @@ fn read_header(line: &str, site: &Site) -> Result<Vec<Column>, InvalidInput> {
                 }
             }
         };
+        // A position in the name (`pair_0@25.3m`, as write_logger_csv writes it) must be the
+        // site's pair's: a record of another layout is refused, not read at the wrong places.
+        if let (Some(x), Some(&site_x)) = (column_position(name), site.pair_x_m.get(column.pair))
+            && (x - site_x).abs() > RAIL_POSITION_TOLERANCE_M
+        {
+            return Err(InvalidInput::new(
+                format!("csv.header[{k}]"),
+                format!(
+                    "column {:?} names x = {x} m; the site's pair {} is at {site_x} m (within {RAIL_POSITION_TOLERANCE_M} m): the record is of another layout",
+                    truncate(name),
+                    column.pair
+                ),
+            ));
+        }
         columns.push(column);
     }
+    let unit = unit.map_or(CsvUnit::Newton, |(u, _)| u);
     match site.rails {
         Rails::Lumped if columns.len() != np => Err(InvalidInput::new(
             "csv.header",
@@ -146,14 +283,111 @@ fn read_header(line: &str, site: &Site) -> Result<Vec<Column>, InvalidInput> {
                 per_rail[0], per_rail[1]
             ),
         )),
-        _ => Ok(columns),
+        _ => Ok((columns, unit)),
     }
 }
 
+/// The median of `values` (the upper one of an even count); 0 for none. Reorders `values`.
+fn median_in_place(values: &mut [f64]) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mid = values.len() / 2;
+    *values.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// A pair's typical pulse height (in the record's values): the median of the local maxima of
+/// |signal − baseline| that reach half the pair's tallest pulse, the baseline being the median of
+/// the pair's samples and both the maxima and the tallest taken on the 5-sample running median.
+///
+/// Why so: the pulses of a railway record cover a small part of it (a wheel is in a 0.25 m gap
+/// for a few per cent of the time a vehicle takes to pass, and a record may hold long quiet
+/// stretches), so the median sample is the quiet baseline, offset and drift included, and the
+/// distance from it is the pulse whichever way the pair is wired; a pulse as the reader finds it
+/// lasts at least 3 samples, so the running median keeps it and drops single-sample spikes; the
+/// median of the maxima above half the tallest is a heavy axle's height, not an impact's or a
+/// spike's, and not the noise's ripple on the baseline.
+pub fn pulse_height(samples: &[f64]) -> f64 {
+    let mut sorted = samples.to_vec();
+    let baseline = median_in_place(&mut sorted);
+    if samples.len() < 5 {
+        return samples
+            .iter()
+            .map(|v| (v - baseline).abs())
+            .fold(0.0, f64::max);
+    }
+    // The 5-sample running median of the distance from the baseline (reusing `sorted`).
+    sorted.clear();
+    sorted.extend(samples.windows(5).map(|w| {
+        let mut m = [w[0], w[1], w[2], w[3], w[4]].map(|v| (v - baseline).abs());
+        m.sort_by(f64::total_cmp);
+        m[2]
+    }));
+    let smooth = sorted;
+    let tallest = smooth.iter().copied().fold(0.0, f64::max);
+    if tallest <= 0.0 {
+        return 0.0;
+    }
+    let n = smooth.len();
+    let mut peaks: Vec<f64> = (0..n)
+        .filter(|&i| {
+            let v = smooth[i];
+            v >= 0.5 * tallest
+                && (i == 0 || v >= smooth[i - 1])
+                && (i + 1 == n || v > smooth[i + 1])
+        })
+        .map(|i| smooth[i])
+        .collect();
+    median_in_place(&mut peaks)
+}
+
+/// A record's median pulse height (N): the median over its pairs of [`pulse_height`].
+pub fn median_pulse_height(signals: &Signals) -> f64 {
+    let mut heights: Vec<f64> = signals
+        .pairs
+        .iter()
+        .map(|p| pulse_height(&p.load_n))
+        .collect();
+    median_in_place(&mut heights)
+}
+
+/// Refuses a record whose median pulse height (N, read in its declared `unit`) is not a railway
+/// record's ([`PLAUSIBLE_PULSE_N`]), naming `csv.header` and what unit it looks like.
+fn check_plausible(signals: &Signals, unit: CsvUnit) -> Result<(), InvalidInput> {
+    let h = median_pulse_height(signals);
+    let [lo, hi] = PLAUSIBLE_PULSE_N;
+    if (lo..=hi).contains(&h) {
+        return Ok(());
+    }
+    let declared = match unit {
+        CsvUnit::Newton => "newtons (no unit in brackets, or [N])",
+        CsvUnit::Kilonewton => "kN ([kN])",
+    };
+    let in_unit = h / unit.newtons();
+    let looks = if h < lo && (lo..=hi).contains(&(h * 1000.0)) && unit == CsvUnit::Newton {
+        "its values look like kN: declare the unit, e.g. \"pair_0 [kN]\"".to_string()
+    } else if h > hi && (lo..=hi).contains(&(h / 1000.0)) && unit == CsvUnit::Kilonewton {
+        "its values look like newtons: write [N] or no unit".to_string()
+    } else {
+        "its values look like neither N nor kN of railway axles".to_string()
+    };
+    Err(InvalidInput::new(
+        "csv.header",
+        format!(
+            "the record is in {declared} and its median pulse height is {in_unit:.4e} {} ({h:.4e} N), outside the {} to {} kN of railway wheels and axles: {looks}",
+            unit.symbol(),
+            lo / 1000.0,
+            hi / 1000.0
+        ),
+    ))
+}
+
 /// Reads a logger CSV into raw signals at the site's pairs (at a two-rail site its left pairs
-/// then its right pairs, tagged). Errors name `csv`, `csv.header`, the header's column
-/// (`csv.header[3]`) or the line and column (`csv.line[12].pair_3`, `csv.line[12].right.pair_3`,
-/// lines counted from 1 with the header).
+/// then its right pairs, tagged), in newtons whatever unit the header declares. Errors name
+/// `csv`, `csv.header` (the columns against the site, or a record implausible in its declared
+/// unit), the header's column (`csv.header[3]`: its rail, position or unit) or the line and
+/// column (`csv.line[12].pair_3`, `csv.line[12].right.pair_3`, lines counted from 1 with the
+/// header).
 pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput> {
     if text.len() > MAX_CSV_BYTES {
         return Err(InvalidInput::new(
@@ -173,11 +407,15 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
         return Err(InvalidInput::new("csv", "is empty: no header line"));
     };
     let header = header.trim_start_matches('\u{feff}');
-    let columns = read_header(header, site)?;
+    let (columns, unit) = read_header(header, site)?;
+    let scale = unit.newtons();
     let np = columns.len();
     let max_rows = MAX_SAMPLES_PER_PAIR.min(MAX_RECORD_SAMPLES / np.max(1));
     let mut times: Vec<f64> = Vec::new();
     let mut load: Vec<Vec<f64>> = vec![Vec::new(); np];
+    // The first cell beyond ±1e8 N: reported once the record is known to be in its unit (a
+    // record of newtons declared kN is named by its header, not by its first pulse's cell).
+    let mut out_of_range: Option<String> = None;
     for (number, line) in lines {
         if times.len() == max_rows {
             return Err(InvalidInput::new(
@@ -206,12 +444,9 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
         };
         times.push(cell(fields.next(), TIME_COLUMN)?);
         for c in &columns {
-            let v = cell(fields.next(), &c.field())?;
-            if v.abs() > 1e8 {
-                return Err(InvalidInput::new(
-                    format!("csv.line[{number}].{}", c.field()),
-                    "must be within ±1e8 N",
-                ));
+            let v = cell(fields.next(), &c.field())? * scale;
+            if out_of_range.is_none() && v.abs() > 1e8 {
+                out_of_range = Some(format!("csv.line[{number}].{}", c.field()));
             }
             load[c.slot].push(v);
         }
@@ -231,7 +466,7 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
     let slots = rails
         .iter()
         .flat_map(|&rail| site.pair_x_m.iter().map(move |&x_m| (rail, x_m)));
-    Ok(Signals {
+    let signals = Signals {
         sample_rate_hz: rate,
         t0_s: times[0],
         pairs: slots
@@ -243,7 +478,18 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
                 rail,
             })
             .collect(),
-    })
+    };
+    check_plausible(&signals, unit)?;
+    if let Some(at) = out_of_range {
+        return Err(InvalidInput::new(
+            at,
+            match unit {
+                CsvUnit::Newton => "must be within ±1e8 N".to_string(),
+                CsvUnit::Kilonewton => "must be within ±1e8 N (±1e5 kN)".to_string(),
+            },
+        ));
+    }
+    Ok(signals)
 }
 
 fn truncate(s: &str) -> String {
@@ -285,25 +531,38 @@ fn sample_rate(times: &[f64]) -> Result<f64, InvalidInput> {
 /// Writes raw signals as a logger CSV: `t_s` then one column `pair_<p>@<x>m` per pair (a
 /// rail-tagged pair: `pair_<p>@<x>m@left`, p counted on its rail), in the record's order, the
 /// times t0_s + i / rate, every number in Rust's shortest round-trip form so that
-/// [`parse_logger_csv`] reads the same samples back. Pairs of unequal length are written up to
-/// the shortest.
+/// [`parse_logger_csv`] reads the same samples back. Newtons, no unit in the header. Pairs of
+/// unequal length are written up to the shortest.
 pub fn write_logger_csv(signals: &Signals) -> String {
+    write_csv(signals, None)
+}
+
+/// [`write_logger_csv`] in `unit`, declared at the end of every pair column (`pair_0@25.3m [kN]`,
+/// `pair_0@25.3m@left [kN]`): read back, the samples are the record's to the rounding of the
+/// division by the unit.
+pub fn write_logger_csv_in(signals: &Signals, unit: CsvUnit) -> String {
+    write_csv(signals, Some(unit))
+}
+
+fn write_csv(signals: &Signals, unit: Option<CsvUnit>) -> String {
     let rows = signals
         .pairs
         .iter()
         .map(|p| p.load_n.len())
         .min()
         .unwrap_or(0);
+    let per_unit = unit.unwrap_or_default().newtons();
+    let suffix = unit.map_or(String::new(), |u| format!(" [{}]", u.symbol()));
     let mut out = String::with_capacity((rows + 1) * (signals.pairs.len() + 1) * 12);
     out.push_str(TIME_COLUMN);
     let mut per_rail = [0usize; 2];
     for (p, pair) in signals.pairs.iter().enumerate() {
         match pair.rail {
-            None => out.push_str(&format!(",pair_{p}@{}m", pair.x_m)),
+            None => out.push_str(&format!(",pair_{p}@{}m{suffix}", pair.x_m)),
             Some(r) => {
                 let q = per_rail[r.index()];
                 per_rail[r.index()] += 1;
-                out.push_str(&format!(",pair_{q}@{}m@{}", pair.x_m, rail_name(r)));
+                out.push_str(&format!(",pair_{q}@{}m@{}{suffix}", pair.x_m, rail_name(r)));
             }
         }
     }
@@ -313,7 +572,7 @@ pub fn write_logger_csv(signals: &Signals) -> String {
         let t = signals.t0_s + i as f64 / signals.sample_rate_hz;
         let _ = write!(out, "{t}");
         for pair in &signals.pairs {
-            let _ = write!(out, ",{}", pair.load_n[i]);
+            let _ = write!(out, ",{}", pair.load_n[i] / per_unit);
         }
         out.push('\n');
     }
