@@ -6,6 +6,8 @@ use railwim::model::InvalidInput;
 use railwim::model::unevenness::{ProfileInput, TrackClass};
 use railwim::model::vehicle::{Vehicle, VehicleDef};
 use railwim::plot::{Size, passage_signals, write_svg};
+use railwim::wim::logger::{CsvUnit, write_logger_csv_in};
+use railwim::wim::records::LoggerArtefacts;
 use railwim::wim::simulation::{
     DEFAULT_SAMPLE_RATE_HZ, Passage, SimulationSpec, TrainDocument, TrainSpec, simulate,
     simulate_train,
@@ -64,10 +66,44 @@ pub struct Args {
     /// printing the JSON (docs/plots.md)
     #[arg(long, value_name = "FILE")]
     svg: Option<String>,
+    /// Logger artefacts JSON file (docs/signals.md "Records with a logger's artefacts"): offset,
+    /// drift, hum, low-pass, quantum, spikes, dropouts, flipped pairs, cuts, applied to the raw
+    /// signals in that order; the readings and loads stay the clean truth
+    #[arg(long, value_name = "FILE")]
+    logger: Option<String>,
+    /// Also write the raw signals as the logger's CSV to FILE (docs/signals.md "Logger CSV")
+    #[arg(long, value_name = "FILE")]
+    csv: Option<String>,
+    /// The unit of the CSV's pair columns, declared in its header: N or kN [default: N]
+    #[arg(long = "csv-unit", value_name = "N|kN", value_parser = csv_unit, requires = "csv")]
+    csv_unit: Option<CsvUnit>,
+}
+
+/// `--csv-unit`: N or kN (any case).
+fn csv_unit(text: &str) -> Result<CsvUnit, String> {
+    CsvUnit::parse(text).ok_or_else(|| format!("{text:?} is not N or kN"))
+}
+
+/// What is written beside the JSON: the picture, the logger's CSV.
+struct Outputs {
+    svg: Option<String>,
+    csv: Option<(String, CsvUnit)>,
+    logger: Option<LoggerArtefacts>,
+    noise_seed: u64,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let setup = a.setup.resolve()?;
+    let out = Outputs {
+        svg: a.svg,
+        csv: a.csv.map(|f| (f, a.csv_unit.unwrap_or_default())),
+        logger: a
+            .logger
+            .as_deref()
+            .map(|f| read_json("logger", f))
+            .transpose()?,
+        noise_seed: a.noise_seed,
+    };
     let profile = match (a.class, a.profile) {
         (None, Some(p)) => read_json("profile", &p)?,
         (None, None)
@@ -118,7 +154,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
                 .unwrap_or_default();
             let train = doc.resolve(|n| train_vehicle(&dir, n))?;
             return print_with_svg(
-                &simulate_train(&TrainSpec {
+                simulate_train(&TrainSpec {
                     train,
                     speed_mps: a.speed,
                     profile,
@@ -128,7 +164,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
                     noise_n: a.noise_n,
                     noise_seed: a.noise_seed,
                 })?,
-                a.svg.as_deref(),
+                out,
             );
         }
         (Some(_), Some(_)) => {
@@ -154,15 +190,24 @@ pub fn run(a: Args) -> Result<(), Failure> {
         noise_n: a.noise_n,
         noise_seed: a.noise_seed,
     };
-    print_with_svg(&simulate(&spec)?, a.svg.as_deref())
+    print_with_svg(simulate(&spec)?, out)
 }
 
-/// The passage as JSON, and its signals' picture to `svg` when given.
-fn print_with_svg(passage: &Passage, svg: Option<&str>) -> Result<(), Failure> {
-    if let Some(path) = svg {
+/// The passage, its raw signals through the logger when one is given, as JSON; its signals'
+/// picture to `--svg` and its logger CSV to `--csv` when given.
+fn print_with_svg(passage: Passage, out: Outputs) -> Result<(), Failure> {
+    let passage = match &out.logger {
+        Some(l) => passage.with_logger(l, out.noise_seed)?,
+        None => passage,
+    };
+    if let Some(path) = &out.svg {
         write_svg(path, &passage_signals(&passage.signals, Size::default())?)?;
     }
-    print(passage)
+    if let Some((path, unit)) = &out.csv {
+        std::fs::write(path, write_logger_csv_in(&passage.signals, *unit))
+            .map_err(|e| Failure(format!("csv: cannot write {path}: {e}")))?;
+    }
+    print(&passage)
 }
 
 /// A train file's vehicle name: a preset, else a vehicle JSON file relative to the train file.

@@ -20,6 +20,7 @@ use crate::wim::estimate::warnings::SPEED_MISMATCH;
 use crate::wim::estimate::{
     Estimate, Estimator, LineCategory, LineClass, PassageDocument, PassageInput,
 };
+use crate::wim::records::LoggerArtefacts;
 use crate::wim::simulation::{Passage, Signals, TrainDocument};
 use crate::wim::site::SiteDocument;
 use crate::wim::study::{StudyReport, StudyRequest};
@@ -436,6 +437,11 @@ pub struct SimulationRequest {
     #[serde(default)]
     #[schema(minimum = 0, maximum = 9007199254740991_u64)]
     pub noise_seed: Option<u64>,
+    /// What the site's logger adds to the raw signals after the gauge noise (docs/signals.md
+    /// "Records with a logger's artefacts"); the passage's readings and loads stay the clean
+    /// truth, its `signals` carry the artefacts and `logger` echoes them with their seed.
+    #[serde(default)]
+    pub logger: Option<LoggerArtefacts>,
 }
 
 /// A stored synthetic passage: the `simulate` output plus `id`.
@@ -618,7 +624,8 @@ pub struct TrainRequest {
 }
 
 /// A logger's CSV file as a `text/csv` body (docs/signals.md "Logger CSV"): `t_s`, then
-/// one column per gauge pair of the site, in newtons; sent as the body's bytes.
+/// one column per gauge pair of the site, in newtons or in the unit each column's name ends with
+/// (`pair_0@25.3m [kN]`: `[N]` or `[kN]`); sent as the body's bytes.
 #[derive(ToSchema)]
 #[schema(value_type = String, format = Binary)]
 pub struct LoggerCsv(#[allow(dead_code)] String);

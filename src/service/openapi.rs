@@ -28,6 +28,7 @@ use crate::wim::estimate::{
     AxleEstimate, Estimate, Estimator, LimitCheck, LimitStatus, LineCategory, PassageInput,
     RawPassage, ReadingsPassage, VehicleEstimate,
 };
+use crate::wim::records::{Dropout, LoggerArtefacts};
 use crate::wim::simulation::{
     ContactForce, PairSignal, Passage, Signals, TrainDocument, TrainVehicleInput, VehicleRef,
 };
@@ -93,7 +94,7 @@ use crate::wim::train::{
         RunningGearEstimate, MassPerMetre, VehicleLimit, CovarianceBasis, OverloadSummary, VehiclePosition,
         Identification, LineClass, TrainInput, TrainPassage, LoggerCsv, StudyRequest, StudyReport, StudyJob,
         StudyList, SensitivitySpec, SensitivityReport, SensitivityRow, FactorEncoding, StudyTrain, ContactLevel,
-        LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint,
+        LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint, LoggerArtefacts, Dropout,
     )),
     tags(
         (name = "service", description = "Liveness"),

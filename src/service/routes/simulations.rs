@@ -40,6 +40,9 @@ pub async fn create_simulation(
     ApiJson(req): ApiJson<SimulationRequest>,
 ) -> ApiResult<Response> {
     check_seed("noise_seed", req.noise_seed.unwrap_or(0))?;
+    if let Some(seed) = req.logger.as_ref().and_then(|l| l.seed) {
+        check_seed("logger.seed", seed)?;
+    }
     if let ProfileInput::Synthetic { seed, .. } = &req.profile {
         check_seed("profile.seed", *seed)?;
     }
@@ -93,7 +96,8 @@ pub async fn create_simulation(
     let (speed_mps, profile) = (req.speed_mps, req.profile);
     let (noise_n, noise_seed) = (req.noise_n.unwrap_or(0.0), req.noise_seed.unwrap_or(0));
     let (axle_loads_n, wheel_loads_n) = (req.axle_loads_n, req.wheel_loads_n);
-    let run = move || match what {
+    let logger = req.logger;
+    let simulated = move || match what {
         What::Vehicle(vehicle) => simulate(&SimulationSpec {
             vehicle,
             axle_loads_n,
@@ -116,6 +120,14 @@ pub async fn create_simulation(
             noise_n,
             noise_seed,
         }),
+    };
+    // The logger's artefacts on the raw signals; the readings and loads stay the clean truth.
+    let run = move || {
+        let passage = simulated()?;
+        match &logger {
+            Some(l) => passage.with_logger(l, noise_seed),
+            None => Ok(passage),
+        }
     };
     // Simulations run in the request: bound how many at once, so that a burst of them cannot
     // starve the calibration workers of the cores.
