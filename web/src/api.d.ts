@@ -28,7 +28,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Calibration jobs in submission order, without their results (fetch one job for its result). */
+        /**
+         * Calibration jobs in submission order, without their results (fetch one job for its result);
+         *     only those made for one site (`site_id`) when it is given.
+         */
         get: operations["list_calibrations"];
         put?: never;
         /**
@@ -837,6 +840,21 @@ export interface components {
          * @enum {string}
          */
         Direction: "up" | "down";
+        /** @description One dropout: pair `pair` holds the value of its first sample for `ms` milliseconds. */
+        Dropout: {
+            /**
+             * @description Index into the record's pairs as `signals.pairs` lists them (at a two-rail site that list
+             *     holds both rails: the left rail's pairs, then the right rail's).
+             * @example 2
+             */
+            pair: number;
+            /**
+             * Format: double
+             * @description How long the channel holds (ms): round(ms · rate / 1000) samples, at least one.
+             * @example 40
+             */
+            ms: number;
+        };
         /** @description An estimate (docs/interface.md `estimate`). */
         Estimate: {
             estimator: components["schemas"]["Estimator"];
@@ -1238,9 +1256,104 @@ export interface components {
         /** @example D4 */
         LineClass: string;
         /**
+         * @description What a site's logger adds to the clean pair signals (docs/signals.md "Records with a logger's
+         *     artefacts"), applied in this order after the gauge noise. Every field is optional; an absent
+         *     one adds nothing (or takes the default written beside it).
+         * @example {
+         *       "drift_n": 5000,
+         *       "hum_n": 1000,
+         *       "lowpass_hz": 250,
+         *       "offset_n": 8000,
+         *       "quantum_n": 50
+         *     }
+         */
+        LoggerArtefacts: {
+            /**
+             * Format: double
+             * @description Each pair's constant baseline offset, drawn uniformly in ±offset_n (N).
+             * @example 8000
+             */
+            offset_n?: number | null;
+            /**
+             * Format: double
+             * @description Each pair's drift: a linear ramp from 0 at the first sample to a value drawn uniformly in
+             *     ±drift_n at the last (N).
+             * @example 5000
+             */
+            drift_n?: number | null;
+            /**
+             * Format: double
+             * @description Peak amplitude of the mains hum, a sine at `hum_hz` with a random phase per pair (N).
+             * @example 1000
+             */
+            hum_n?: number | null;
+            /**
+             * Format: double
+             * @description Frequency of the hum (Hz, default 50), below half the sample rate.
+             * @example 50
+             */
+            hum_hz?: number | null;
+            /**
+             * Format: double
+             * @description Cut-off of the amplifier's anti-alias filter (Hz): a 2nd-order Butterworth low-pass by the
+             *     bilinear transform with pre-warping, started in steady state on the first sample; below
+             *     half the sample rate. Absent: no filter.
+             * @example 250
+             */
+            lowpass_hz?: number | null;
+            /**
+             * Format: double
+             * @description The converter's resolution (N): every sample rounded to a multiple of it. Absent or 0:
+             *     no rounding.
+             * @example 50
+             */
+            quantum_n?: number | null;
+            /**
+             * @description Single-sample spikes per pair, each ±`spike_n` (random sign) at a random sample, no two
+             *     on the same sample of a pair.
+             * @example 3
+             */
+            spikes?: number | null;
+            /**
+             * Format: double
+             * @description Height of a spike (N, default 300000).
+             * @example 300000
+             */
+            spike_n?: number | null;
+            /** @description Channels that hold their value for a while, each at a random place. */
+            dropouts?: components["schemas"]["Dropout"][] | null;
+            /**
+             * @description Pairs wired the wrong way round (negated): indices into `signals.pairs` as listed (at a
+             *     two-rail site that list holds both rails), each at most once.
+             * @example [
+             *       3
+             *     ]
+             */
+            flip_pairs?: number[] | null;
+            /**
+             * Format: double
+             * @description The record starts this late (s): that many seconds of samples dropped at its start
+             *     (rounded to samples); `t0_s` moves with it.
+             * @example 0
+             */
+            cut_start_s?: number | null;
+            /**
+             * Format: double
+             * @description The record ends this early (s): that many seconds of samples dropped at its end.
+             * @example 0
+             */
+            cut_end_s?: number | null;
+            /**
+             * Format: int64
+             * @description Seed of the artefacts' random draws (default: the simulation's noise seed + 1).
+             */
+            seed?: number | null;
+        };
+        /**
          * Format: binary
          * @description A logger's CSV file as a `text/csv` body (docs/signals.md "Logger CSV"): `t_s`, then
-         *     one column per gauge pair of the site, in newtons; sent as the body's bytes.
+         *     one column per gauge pair of the site, in newtons or in the unit each column's name ends with
+         *     (`pair_0@25.3m [kN]`: `[N]` or `[kN]`); sent as the body's bytes.
          */
         LoggerCsv: string;
         /** @description A vehicle's mass per metre of its length over buffers (t/m), with its interval. */
@@ -1385,6 +1498,7 @@ export interface components {
             /** @description A train's vehicles and their axles in running order (absent for one vehicle). */
             vehicles?: components["schemas"]["PassageVehicle"][] | null;
             rails?: components["schemas"]["RailPassages"] | null;
+            logger?: components["schemas"]["LoggerArtefacts"] | null;
         };
         /** @description A passage: its readings, or raw signals from which axles, speed and readings are found. */
         PassageInput: components["schemas"]["ReadingsPassage"] | components["schemas"]["RawPassage"];
@@ -1935,6 +2049,7 @@ export interface components {
              * @description Seed of the noise (default 0), at most 2^53 − 1.
              */
             noise_seed?: number | null;
+            logger?: components["schemas"]["LoggerArtefacts"] | null;
         };
         /** @description A weighing site (docs/interface.md "Additions": sites). */
         SiteDocument: {
@@ -2879,6 +2994,24 @@ export interface operations {
                     "application/json": components["schemas"]["Health"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description The store does not answer */
             503: {
                 headers: {
@@ -2907,10 +3040,16 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
+                /**
+                 * @description Only the calibrations made for this site (their request's `site_id`)
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                site_id?: string;
             };
             header?: never;
             path?: never;
@@ -2989,7 +3128,7 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3105,7 +3244,7 @@ export interface operations {
                     "application/json": components["schemas"]["JobAccepted"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3183,7 +3322,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -3289,6 +3428,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["CalibrationJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -3444,6 +3601,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["CalibrationJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -3712,7 +3887,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -3772,7 +3948,7 @@ export interface operations {
                     "application/json": components["schemas"]["EstimateList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3907,7 +4083,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredEstimate"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -4020,7 +4196,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -4143,6 +4319,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["StoredEstimate"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -4430,7 +4624,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSimulation"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -4508,7 +4702,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -4655,6 +4849,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["StoredSimulation"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -4867,7 +5079,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -4887,7 +5100,7 @@ export interface operations {
                     "application/json": components["schemas"]["SiteList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5000,7 +5213,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSite"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5078,7 +5291,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -5167,6 +5380,24 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSite"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -5250,7 +5481,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -5270,7 +5502,7 @@ export interface operations {
                     "application/json": components["schemas"]["StudyList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5392,7 +5624,7 @@ export interface operations {
                     "application/json": components["schemas"]["JobAccepted"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5470,7 +5702,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -5578,6 +5810,24 @@ export interface operations {
                     "application/json": components["schemas"]["StudyJob"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -5674,6 +5924,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["StudyJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -5819,7 +6087,7 @@ export interface operations {
                     "image/svg+xml": string;
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5827,8 +6095,8 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
-                     *       "field": "limit",
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
                      *       "status": 400,
                      *       "title": "Invalid parameter",
                      *       "type": "urn:railwim:problem:invalid-parameter"
@@ -5946,6 +6214,24 @@ export interface operations {
                     "application/json": components["schemas"]["TrackClassList"];
                 };
             };
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
+                     *       "field": "limit",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -6012,7 +6298,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -6037,7 +6324,7 @@ export interface operations {
                     "application/json": components["schemas"]["TrainList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6117,8 +6404,7 @@ export interface operations {
             query?: {
                 /**
                  * @description With a CSV body: the site whose layout gives the pairs' positions (required); its
-                 *     calibrations are chosen from unless `calibration_ids` is given. With `GET`: only this
-                 *     site's trains.
+                 *     calibrations are chosen from unless `calibration_ids` is given.
                  * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
                  */
                 site_id?: string;
@@ -6161,7 +6447,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredTrain"];
                 };
             };
-            /** @description The body is not well-formed JSON; or, with a `text/csv` body, a query parameter is not acceptable (`site_id` missing, `confidence` not a number) */
+            /** @description The body is not well-formed JSON; or a query parameter is not acceptable (one the route does not take; with a `text/csv` body `site_id` missing, `confidence` not a number) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6266,7 +6552,7 @@ export interface operations {
                     "application/problem+json": components["schemas"]["Problem"];
                 };
             };
-            /** @description The body is not application/json */
+            /** @description The body is neither application/json nor text/csv */
             415: {
                 headers: {
                     [name: string]: unknown;
@@ -6274,7 +6560,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/trains takes application/json or text/csv, not \"application/x-www-form-urlencoded\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -6361,6 +6647,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["StoredTrain"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -6573,7 +6877,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -6593,7 +6898,7 @@ export interface operations {
                     "application/json": components["schemas"]["VehicleList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6705,7 +7010,7 @@ export interface operations {
                     "application/json": components["schemas"]["VehicleEntry"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6783,7 +7088,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -6870,6 +7175,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["VehicleEntry"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */

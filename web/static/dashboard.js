@@ -1329,7 +1329,10 @@ function drawChart(host, names, columns) {
     lo -= pad;
     hi += pad;
     const x = (v) => x0 + (v - lo) / (hi - lo) * colW;
-    host.append(svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title));
+    const title = svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title);
+    host.append(title);
+    for (let n = c.title.length; n > 4 && title.getComputedTextLength() > colW; n--) title.textContent = `${c.title.slice(0, n - 1)}…`;
+    if (title.textContent !== c.title) title.append(svg("title", {}, c.title));
     host.append(svg("rect", { x: x0, y: top, width: colW, height: plotH, fill: "#f7f9fa", stroke: "#d5dbe1" }));
     c.limits.forEach((l, j) => {
       const xl = x(l.value);
