@@ -191,7 +191,9 @@ fn assert_hardened(h: &HeaderMap, csp: &str, what: &str) {
 async fn every_answer_carries_the_security_headers() {
     let svc = Svc::start(false).await;
     // API answers, errors and refusals included: nosniff, no-store, nothing to load.
-    let cases: [(&str, &str, &[(&str, &str)], Option<Value>, u16); 6] = [
+    // (method, uri, headers, body, status)
+    type Case<'a> = (&'a str, &'a str, &'a [(&'a str, &'a str)], Option<Value>, u16);
+    let cases: [Case; 6] = [
         ("GET", "/v1/sites", &[], None, 200),
         ("POST", "/v1/sites", &[], Some(site()), 201),
         ("GET", "/v1/sites/site_0000", &[], None, 404),
