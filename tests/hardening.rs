@@ -17,7 +17,9 @@ use axum::http::{HeaderMap, Request, StatusCode, header};
 use common::http::Server;
 use common::svc::oneshot;
 use railwim::service::auth::Auth;
-use railwim::service::http::{API_CSP, DOCS_CSP, MAX_HEADER_BYTES, MAX_HEADERS, MAX_URI_BYTES, SVG_CSP};
+use railwim::service::http::{
+    API_CSP, DOCS_CSP, MAX_HEADER_BYTES, MAX_HEADERS, MAX_URI_BYTES, SVG_CSP,
+};
 use railwim::service::routes::dashboard;
 use railwim::service::{Options, ServiceHandle, app_with_options};
 use serde_json::{Value, json};
@@ -38,7 +40,8 @@ impl Svc {
         let url = format!("sqlite://{}", dir.path().join("hardening.db").display());
         let mut auth = Auth::none();
         if keys {
-            auth.add_list(&format!("write:{WRITE_KEY}"), "test").unwrap();
+            auth.add_list(&format!("write:{WRITE_KEY}"), "test")
+                .unwrap();
         }
         let opts = Options {
             auth,
@@ -111,7 +114,12 @@ async fn without_keys_only_loopback_host_names_are_served() {
     }
     // The absolute form names its host in the request line: that one counts too.
     let (s, h, b) = svc
-        .call("GET", "http://evil.example/v1/sites", &[("host", "localhost")], None)
+        .call(
+            "GET",
+            "http://evil.example/v1/sites",
+            &[("host", "localhost")],
+            None,
+        )
         .await;
     problem(s, &h, &b, 421);
     // Two Host headers: refused, whatever they say.
@@ -124,7 +132,9 @@ async fn without_keys_only_loopback_host_names_are_served() {
     let res = svc.router.clone().oneshot(req).await.unwrap();
     assert_eq!(res.status().as_u16(), 421);
     // Nothing of the refused POSTs was stored.
-    let (s, _, b) = svc.call("GET", "/v1/sites", &[("host", "localhost")], None).await;
+    let (s, _, b) = svc
+        .call("GET", "/v1/sites", &[("host", "localhost")], None)
+        .await;
     assert_eq!(s, StatusCode::OK);
     let v: Value = serde_json::from_slice(&b).unwrap();
     assert_eq!(v["items"], json!([]), "{v}");
@@ -148,7 +158,12 @@ async fn without_keys_only_loopback_host_names_are_served() {
                 (_, "/docs") => StatusCode::SEE_OTHER,
                 _ => StatusCode::OK,
             };
-            assert_eq!(s, want, "{host:?} {m} {uri}: {}", String::from_utf8_lossy(&b));
+            assert_eq!(
+                s,
+                want,
+                "{host:?} {m} {uri}: {}",
+                String::from_utf8_lossy(&b)
+            );
         }
     }
     svc.handle.shutdown().await;
@@ -192,7 +207,13 @@ async fn every_answer_carries_the_security_headers() {
     let svc = Svc::start(false).await;
     // API answers, errors and refusals included: nosniff, no-store, nothing to load.
     // (method, uri, headers, body, status)
-    type Case<'a> = (&'a str, &'a str, &'a [(&'a str, &'a str)], Option<Value>, u16);
+    type Case<'a> = (
+        &'a str,
+        &'a str,
+        &'a [(&'a str, &'a str)],
+        Option<Value>,
+        u16,
+    );
     let cases: [Case; 6] = [
         ("GET", "/v1/sites", &[], None, 200),
         ("POST", "/v1/sites", &[], Some(site()), 201),
@@ -219,15 +240,27 @@ async fn every_answer_carries_the_security_headers() {
         .await;
     assert_eq!(s, StatusCode::CREATED, "{}", String::from_utf8_lossy(&b));
     let sim: Value = serde_json::from_slice(&b).unwrap();
-    let uri = format!("/v1/simulations/{}/signals.svg", sim["id"].as_str().unwrap());
+    let uri = format!(
+        "/v1/simulations/{}/signals.svg",
+        sim["id"].as_str().unwrap()
+    );
     let (s, h, b) = svc.call("GET", &uri, &[], None).await;
     assert_eq!(s, StatusCode::OK);
-    assert!(h[header::CONTENT_TYPE].to_str().unwrap().starts_with("image/svg+xml"));
+    assert!(
+        h[header::CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .starts_with("image/svg+xml")
+    );
     assert!(b.starts_with(b"<svg") || b.starts_with(b"<?xml"));
     assert_hardened(&h, SVG_CSP, &uri);
     assert_eq!(h[header::CACHE_CONTROL], "no-store");
     // Swagger UI: its page and its files.
-    for uri in ["/docs/", "/docs/swagger-ui-bundle.js", "/docs/swagger-initializer.js"] {
+    for uri in [
+        "/docs/",
+        "/docs/swagger-ui-bundle.js",
+        "/docs/swagger-initializer.js",
+    ] {
         let (s, h, _) = svc.call("GET", uri, &[], None).await;
         assert_eq!(s, StatusCode::OK, "{uri}");
         assert_hardened(&h, DOCS_CSP, uri);
@@ -249,7 +282,13 @@ async fn the_heads_limits_answer_problem_json() {
     let path = |len: usize| format!("/v1/{}", "a".repeat(len - 4));
     let (s, h, b) = svc.call("GET", &path(MAX_URI_BYTES + 1), &[], None).await;
     let v = problem(s, &h, &b, 414);
-    assert!(v["detail"].as_str().unwrap().contains(&MAX_URI_BYTES.to_string()), "{v}");
+    assert!(
+        v["detail"]
+            .as_str()
+            .unwrap()
+            .contains(&MAX_URI_BYTES.to_string()),
+        "{v}"
+    );
     let (s, _, _) = svc.call("GET", &path(MAX_URI_BYTES), &[], None).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
     // One header field too many.
@@ -287,8 +326,16 @@ impl Raw {
 
     /// A problem+json answer of `status`; returns the document.
     fn problem(&self, status: u16) -> Value {
-        assert_eq!(self.status, status, "{}", String::from_utf8_lossy(&self.body));
-        assert_eq!(self.header("content-type"), Some("application/problem+json"));
+        assert_eq!(
+            self.status,
+            status,
+            "{}",
+            String::from_utf8_lossy(&self.body)
+        );
+        assert_eq!(
+            self.header("content-type"),
+            Some("application/problem+json")
+        );
         let v: Value = serde_json::from_slice(&self.body).expect("problem+json");
         assert_eq!(v["status"], status, "{v}");
         assert_eq!(self.header("x-content-type-options"), Some("nosniff"));
@@ -396,7 +443,8 @@ fn refusals_below_the_router_are_problem_json_too() {
     answers(&exchange(srv.addr, longer.as_bytes()))[0].problem(414);
     // 150 fields: over our limit, under hyper's; 300: over hyper's.
     for fields in [150, 300] {
-        let mut req = String::from("GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n");
+        let mut req =
+            String::from("GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n");
         for i in 0..fields {
             req.push_str(&format!("X-Extra-{i}: 1\r\n"));
         }
@@ -494,7 +542,11 @@ fn sigterm_lets_an_open_request_finish() {
         assert_eq!(s.read(&mut byte).unwrap(), 1, "closed before 100 Continue");
         seen.push(byte[0]);
     }
-    assert!(seen.starts_with(b"HTTP/1.1 100"), "{:?}", String::from_utf8_lossy(&seen));
+    assert!(
+        seen.starts_with(b"HTTP/1.1 100"),
+        "{:?}",
+        String::from_utf8_lossy(&seen)
+    );
     let term = Command::new("kill")
         .args(["-TERM", &srv.child.id().to_string()])
         .status()
@@ -543,13 +595,22 @@ fn serve_help_names_every_variable_and_the_loopback_rule() {
         "RAILWIM_BODY_TIMEOUT_MS",
         "RAILWIM_IDLE_TIMEOUT_MS",
     ] {
-        assert!(names.contains(expected), "{expected} not found in the source");
+        assert!(
+            names.contains(expected),
+            "{expected} not found in the source"
+        );
     }
     names.insert("RUST_LOG".to_string());
     for name in &names {
-        assert!(help.contains(name.as_str()), "serve --help does not name {name}:\n{help}");
+        assert!(
+            help.contains(name.as_str()),
+            "serve --help does not name {name}:\n{help}"
+        );
     }
     for phrase in ["loopback", "421", "408", "Authorization: Bearer"] {
-        assert!(help.contains(phrase), "serve --help does not say {phrase:?}:\n{help}");
+        assert!(
+            help.contains(phrase),
+            "serve --help does not say {phrase:?}:\n{help}"
+        );
     }
 }

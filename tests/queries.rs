@@ -102,7 +102,10 @@ async fn unknown_parameters_and_unreadable_values_are_400s_naming_them_on_every_
         "line_categroy",
     );
     assert!(detail(&b).contains("POST /v1/trains"), "{b}");
-    assert!(detail(&b).contains("`line_category`"), "lists what it takes: {b}");
+    assert!(
+        detail(&b).contains("`line_category`"),
+        "lists what it takes: {b}"
+    );
     let body = json!({"site_id": site_id, "simulation_id": sim["id"]}).to_string();
     refused(
         "typo, JSON",
@@ -160,7 +163,11 @@ async fn unknown_parameters_and_unreadable_values_are_400s_naming_them_on_every_
         ("GET", format!("/v1/sites/{site_id}?x"), "x"),
         ("GET", "/v1/estimates?site_id=s".to_string(), "site_id"),
         ("GET", "/v1/studies?site_id=s".to_string(), "site_id"),
-        ("GET", "/v1/trains?estimator=coherent".to_string(), "estimator"),
+        (
+            "GET",
+            "/v1/trains?estimator=coherent".to_string(),
+            "estimator",
+        ),
         ("GET", "/v1/calibrations?vehicle=x".to_string(), "vehicle"),
         ("GET", format!("/v1/simulations/{sim_id}?full=1"), "full"),
         (
@@ -174,7 +181,11 @@ async fn unknown_parameters_and_unreadable_values_are_400s_naming_them_on_every_
             "size",
         ),
         ("GET", "/v1/estimates?limit=1&limit=2".to_string(), "limit"),
-        ("DELETE", "/v1/calibrations/cal_x?force=1".to_string(), "force"),
+        (
+            "DELETE",
+            "/v1/calibrations/cal_x?force=1".to_string(),
+            "force",
+        ),
     ] {
         let b = refused(&uri, send(&svc, method, &uri, None, "").await, 400, field);
         assert_eq!(b["type"], "urn:railwim:problem:invalid-parameter", "{b}");
@@ -234,7 +245,10 @@ async fn a_415_names_the_media_types_the_route_takes() {
     );
     let (s, b) = send(&svc, "POST", "/v1/studies", Some("text/csv"), "{}").await;
     assert_eq!(s, StatusCode::UNSUPPORTED_MEDIA_TYPE, "{b}");
-    assert!(detail(&b).contains("POST /v1/studies takes application/json"), "{b}");
+    assert!(
+        detail(&b).contains("POST /v1/studies takes application/json"),
+        "{b}"
+    );
     svc.stop().await;
 }
 
@@ -260,7 +274,13 @@ async fn listed(svc: &Svc, uri: &str) -> Vec<String> {
 async fn filters_are_honoured_and_forged_cursors_refused_on_every_list() {
     let svc = Svc::start(1, 0).await;
     // Empty lists: no cursor can have been returned.
-    for list in ["/v1/sites", "/v1/estimates", "/v1/trains", "/v1/calibrations", "/v1/studies"] {
+    for list in [
+        "/v1/sites",
+        "/v1/estimates",
+        "/v1/trains",
+        "/v1/calibrations",
+        "/v1/studies",
+    ] {
         refused(
             list,
             send(&svc, "GET", &format!("{list}?cursor=c1"), None, "").await,
@@ -287,9 +307,18 @@ async fn filters_are_honoured_and_forged_cursors_refused_on_every_list() {
         svc.wait_for(&id, &["succeeded"], LONG).await;
         ids[[0, 1, 2, 0][k]].push(id);
     }
-    assert_eq!(listed(&svc, &format!("/v1/calibrations?site_id={a}")).await, ids[0]);
-    assert_eq!(listed(&svc, &format!("/v1/calibrations?site_id={b}")).await, ids[1]);
-    assert_eq!(listed(&svc, "/v1/calibrations?site_id=site_none").await, Vec::<String>::new());
+    assert_eq!(
+        listed(&svc, &format!("/v1/calibrations?site_id={a}")).await,
+        ids[0]
+    );
+    assert_eq!(
+        listed(&svc, &format!("/v1/calibrations?site_id={b}")).await,
+        ids[1]
+    );
+    assert_eq!(
+        listed(&svc, "/v1/calibrations?site_id=site_none").await,
+        Vec::<String>::new()
+    );
     let all = listed(&svc, "/v1/calibrations").await;
     assert_eq!(all.len(), 4, "{all:?}");
 
@@ -309,8 +338,13 @@ async fn filters_are_honoured_and_forged_cursors_refused_on_every_list() {
     // The catalogue's presets stand before its stored vehicles: their positions are 0 and below.
     let (s, page) = svc.get("/v1/vehicles?limit=1").await;
     assert_eq!(s, StatusCode::OK, "{page}");
-    let first = page["next_cursor"].as_str().expect("a second page").to_string();
-    let (s, page2) = svc.get(&format!("/v1/vehicles?limit=1&cursor={first}")).await;
+    let first = page["next_cursor"]
+        .as_str()
+        .expect("a second page")
+        .to_string();
+    let (s, page2) = svc
+        .get(&format!("/v1/vehicles?limit=1&cursor={first}"))
+        .await;
     assert_eq!(s, StatusCode::OK, "{page2}");
     assert_ne!(page["items"][0]["id"], page2["items"][0]["id"]);
     svc.stop().await;
@@ -365,7 +399,11 @@ async fn a_simulation_or_a_record_weighed_at_a_site_must_be_that_sites() {
     let at_six = simulation(&svc, json!({"site_id": six})).await;
     // Inline: the default site has six pairs at the same places; another track is softer.
     let inline = simulation(&svc, json!({})).await;
-    let soft = simulation(&svc, json!({"track": {"railpad": {"stiffness_n_per_m": 1.0e8, "damping_ns_per_m": 5.0e4}}})).await;
+    let soft = simulation(
+        &svc,
+        json!({"track": {"railpad": {"stiffness_n_per_m": 1.0e8, "damping_ns_per_m": 5.0e4}}}),
+    )
+    .await;
 
     let no_cal = "cal_not_looked_at";
     for (sim, site_id, ok) in [
@@ -379,7 +417,10 @@ async fn a_simulation_or_a_record_weighed_at_a_site_must_be_that_sites() {
     ] {
         let id = &sim["id"];
         let (s, _, b) = svc
-            .post("/v1/trains", json!({"site_id": site_id, "simulation_id": id}))
+            .post(
+                "/v1/trains",
+                json!({"site_id": site_id, "simulation_id": id}),
+            )
             .await;
         let (se, _, be) = svc
             .post(
@@ -392,8 +433,16 @@ async fn a_simulation_or_a_record_weighed_at_a_site_must_be_that_sites() {
             assert_eq!(b["field"], "calibration_ids", "{id} at {site_id}: {s} {b}");
             assert_ne!(be["field"], "simulation_id", "{id} at {site_id}: {se} {be}");
         } else {
-            assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("simulation_id")), "{b}");
-            assert_eq!((se, &be["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("simulation_id")), "{be}");
+            assert_eq!(
+                (s, &b["field"]),
+                (StatusCode::UNPROCESSABLE_ENTITY, &json!("simulation_id")),
+                "{b}"
+            );
+            assert_eq!(
+                (se, &be["field"]),
+                (StatusCode::UNPROCESSABLE_ENTITY, &json!("simulation_id")),
+                "{be}"
+            );
         }
     }
     let (_, trains) = svc.get("/v1/trains").await;
@@ -406,10 +455,18 @@ async fn a_simulation_or_a_record_weighed_at_a_site_must_be_that_sites() {
     let signals = sim["signals"].clone();
     assert_eq!(signals["pairs"].as_array().map(Vec::len), Some(12));
     let (s, _, b) = svc
-        .post("/v1/trains", json!({"site_id": rails_id, "signals": signals}))
+        .post(
+            "/v1/trains",
+            json!({"site_id": rails_id, "signals": signals}),
+        )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("calibration_ids")), "{b}");
-    let csv = write_logger_csv(&serde_json::from_value::<Signals>(signals.clone()).expect("signals"));
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("calibration_ids")),
+        "{b}"
+    );
+    let csv =
+        write_logger_csv(&serde_json::from_value::<Signals>(signals.clone()).expect("signals"));
     let (s, b) = send(
         &svc,
         "POST",
@@ -418,23 +475,41 @@ async fn a_simulation_or_a_record_weighed_at_a_site_must_be_that_sites() {
         &csv,
     )
     .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("calibration_ids")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("calibration_ids")),
+        "{b}"
+    );
     // The right rail's third pair moved, or the rails' tags dropped: not the site's record.
     let mut moved = signals.clone();
     moved["pairs"][8]["x_m"] = json!(moved["pairs"][8]["x_m"].as_f64().unwrap_or(0.0) + 0.1);
     let (s, _, b) = svc
         .post("/v1/trains", json!({"site_id": rails_id, "signals": moved}))
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("signals.pairs[8].x_m")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (
+            StatusCode::UNPROCESSABLE_ENTITY,
+            &json!("signals.pairs[8].x_m")
+        ),
+        "{b}"
+    );
     assert!(detail(&b).contains("right rail"), "{b}");
     let mut untagged = signals.clone();
     for p in untagged["pairs"].as_array_mut().expect("pairs") {
         p.as_object_mut().expect("pair").remove("rail");
     }
     let (s, _, b) = svc
-        .post("/v1/trains", json!({"site_id": rails_id, "signals": untagged}))
+        .post(
+            "/v1/trains",
+            json!({"site_id": rails_id, "signals": untagged}),
+        )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("signals.pairs")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("signals.pairs")),
+        "{b}"
+    );
     svc.stop().await;
 }
 
@@ -450,7 +525,11 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000}),
         )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("speeds_mps")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("speeds_mps")),
+        "{b}"
+    );
     assert!(detail(&b).contains("210000"), "{b}");
     assert!(detail(&b).contains("RAILWIM_MAX_CALIBRATION_WORK"), "{b}");
     // At a two-rail site each wheel's samples are kept too: 10,000 profiles × 20 speeds × 4
@@ -463,7 +542,11 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000}),
         )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("vehicle")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("vehicle")),
+        "{b}"
+    );
     assert!(detail(&b).contains("2400000 numbers"), "{b}");
     // The layout study the probe ran for tens of minutes: profiles and trials at their most.
     let (s, _, b) = svc
@@ -474,7 +557,11 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000, "trials": 10000}),
         )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("max_pairs")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("max_pairs")),
+        "{b}"
+    );
     assert!(detail(&b).contains("RAILWIM_MAX_LAYOUT_WORK"), "{b}");
     let (_, jobs) = svc.get("/v1/studies").await;
     assert_eq!(jobs["items"], json!([]));
@@ -496,7 +583,14 @@ async fn a_large_body_is_refused_as_a_small_one_is() {
         assert_eq!(body.len() > 256 * 1024, n > 8);
         let b = refused(
             "a string among the loads",
-            send(&svc, "POST", "/v1/calibrations", Some("application/json"), &body).await,
+            send(
+                &svc,
+                "POST",
+                "/v1/calibrations",
+                Some("application/json"),
+                &body,
+            )
+            .await,
             422,
             &format!("axle_loads_n[{}]", n - 3),
         );
@@ -517,7 +611,14 @@ async fn a_large_body_is_refused_as_a_small_one_is() {
         .to_string();
         refused(
             "too many loads",
-            send(&svc, "POST", "/v1/calibrations", Some("application/json"), &body).await,
+            send(
+                &svc,
+                "POST",
+                "/v1/calibrations",
+                Some("application/json"),
+                &body,
+            )
+            .await,
             422,
             "axle_loads_n",
         );

@@ -51,7 +51,11 @@ pub(crate) fn is_json(content_type: &str) -> bool {
 
 /// The route a request is for, as its errors name it: `POST /v1/trains` (the route's pattern,
 /// not the path with its ids).
-pub(crate) fn route_of(method: &axum::http::Method, uri: &axum::http::Uri, ext: &axum::http::Extensions) -> String {
+pub(crate) fn route_of(
+    method: &axum::http::Method,
+    uri: &axum::http::Uri,
+    ext: &axum::http::Extensions,
+) -> String {
     let path = ext
         .get::<axum::extract::MatchedPath>()
         .map_or_else(|| uri.path().to_string(), |m| m.as_str().to_string());
@@ -207,15 +211,13 @@ fn percent_decode(s: &str) -> Option<String> {
         let hex = |c: u8| (c as char).to_digit(16);
         match b[i] {
             b'+' => out.push(b' '),
-            b'%' if i + 2 < b.len() => {
-                match (hex(b[i + 1]), hex(b[i + 2])) {
-                    (Some(h), Some(l)) => {
-                        out.push((h * 16 + l) as u8);
-                        i += 2;
-                    }
-                    _ => out.push(b'%'),
+            b'%' if i + 2 < b.len() => match (hex(b[i + 1]), hex(b[i + 2])) {
+                (Some(h), Some(l)) => {
+                    out.push((h * 16 + l) as u8);
+                    i += 2;
                 }
-            }
+                _ => out.push(b'%'),
+            },
             c => out.push(c),
         }
         i += 1;
@@ -279,7 +281,10 @@ pub fn query_number(field: &str, value: Option<&str>, what: &str) -> Result<Opti
 
 /// A parameter's value as one of a type's words (an enum, a line category), read as the same
 /// word in a JSON body is: the refusal says what the type takes.
-pub fn query_word<T: DeserializeOwned>(field: &str, value: Option<&str>) -> Result<Option<T>, ApiError> {
+pub fn query_word<T: DeserializeOwned>(
+    field: &str,
+    value: Option<&str>,
+) -> Result<Option<T>, ApiError> {
     let Some(v) = value else { return Ok(None) };
     serde_json::from_value(serde_json::Value::String(v.to_string()))
         .map(Some)
@@ -498,14 +503,34 @@ mod tests {
         let p = |c: &str| Page::new(None, Some(c));
         assert_eq!(p("").unwrap().within(1, None, 7).unwrap(), 7);
         assert_eq!(p("c3").unwrap().within(1, Some(3), 0).unwrap(), 3);
-        for (c, first, last) in [("c4", 1, Some(3)), ("c0", 1, Some(3)), ("c-1", 1, Some(3)), ("c1", 1, None)] {
-            assert_eq!(p(c).unwrap().within(first, last, 0).unwrap_err().field.as_deref(), Some("cursor"), "{c}");
+        for (c, first, last) in [
+            ("c4", 1, Some(3)),
+            ("c0", 1, Some(3)),
+            ("c-1", 1, Some(3)),
+            ("c1", 1, None),
+        ] {
+            assert_eq!(
+                p(c).unwrap()
+                    .within(first, last, 0)
+                    .unwrap_err()
+                    .field
+                    .as_deref(),
+                Some("cursor"),
+                "{c}"
+            );
         }
         assert_eq!(p("c-1").unwrap().within(-2, Some(0), 0).unwrap(), -1);
         for bad in ["zz", "12", "c", "c1.5", "c99999999999999999999"] {
-            assert_eq!(p(bad).unwrap_err().field.as_deref(), Some("cursor"), "{bad}");
+            assert_eq!(
+                p(bad).unwrap_err().field.as_deref(),
+                Some("cursor"),
+                "{bad}"
+            );
         }
-        assert_eq!(Page::new(Some("0"), None).unwrap_err().field.as_deref(), Some("limit"));
+        assert_eq!(
+            Page::new(Some("0"), None).unwrap_err().field.as_deref(),
+            Some("limit")
+        );
     }
 
     #[tokio::test]

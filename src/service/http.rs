@@ -329,7 +329,10 @@ async fn handle(
                 ended.clone()
             },
             missed: missed.clone(),
-            inner: Box::pin(tower_http::timeout::DeadlineBody::new(body_timeout, incoming)),
+            inner: Box::pin(tower_http::timeout::DeadlineBody::new(
+                body_timeout,
+                incoming,
+            )),
         })
     });
     let docs = req.uri().path().starts_with("/docs");
@@ -578,7 +581,10 @@ impl<S: AsyncRead + AsyncWrite + Unpin> AsyncWrite for ConnIo<S> {
         // While a head is read, the only answer hyper can write is its own error answer: take
         // the writes one buffer at a time so that it is seen whole.
         if this.replacement.is_some() || this.phase.load(Ordering::SeqCst) == HEAD {
-            let first = bufs.iter().find(|b| !b.is_empty()).map_or(&[][..], |b| &b[..]);
+            let first = bufs
+                .iter()
+                .find(|b| !b.is_empty())
+                .map_or(&[][..], |b| &b[..]);
             return Pin::new(this).poll_write(cx, first);
         }
         Pin::new(&mut this.inner).poll_write_vectored(cx, bufs)
@@ -644,7 +650,11 @@ mod tests {
         let own = b"HTTP/1.1 400 Bad Request\r\ncontent-length: 0\r\ndate: Wed, 23 Dec 2026 21:00:00 GMT\r\n\r\n";
         assert_eq!(own_error_status(own), Some(StatusCode::BAD_REQUEST));
         let ours = problem_answer(StatusCode::BAD_REQUEST, "x".into());
-        assert_eq!(own_error_status(&ours), None, "a problem answer is not hyper's");
+        assert_eq!(
+            own_error_status(&ours),
+            None,
+            "a problem answer is not hyper's"
+        );
         assert_eq!(
             own_error_status(b"HTTP/1.1 200 OK\r\ncontent-length: 0\r\n\r\n"),
             None

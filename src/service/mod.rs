@@ -265,7 +265,10 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             extract::content_length_guard,
         ))
         // Outside the body guard: an unauthenticated client learns nothing but 401.
-        .layer(middleware::from_fn_with_state(auth.clone(), auth::require_key))
+        .layer(middleware::from_fn_with_state(
+            auth.clone(),
+            auth::require_key,
+        ))
         .layer(middleware::from_fn(error::problem_safety_net))
         .layer(middleware::from_fn(timeout))
         .layer(tower_http::trace::TraceLayer::new_for_http())

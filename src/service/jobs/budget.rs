@@ -105,9 +105,7 @@ pub fn check_document(what: &str, factors: &[(&str, u64)]) -> Result<(), ApiErro
 /// The product of `factors`, or the field at which the running product first passes `limit`
 /// and the whole product.
 fn over<'a>(limit: u64, factors: &[(&'a str, u64)]) -> Result<u64, (&'a str, u64)> {
-    let total = factors
-        .iter()
-        .fold(1u64, |n, &(_, k)| n.saturating_mul(k));
+    let total = factors.iter().fold(1u64, |n, &(_, k)| n.saturating_mul(k));
     let mut running = 1u64;
     for &(field, k) in factors {
         running = running.saturating_mul(k);
@@ -134,7 +132,10 @@ mod tests {
     #[test]
     fn the_field_named_is_where_the_product_passes() {
         assert_eq!(over(100, &[("a", 10), ("b", 10)]), Ok(100));
-        assert_eq!(over(100, &[("a", 10), ("b", 11), ("c", 1)]), Err(("b", 110)));
+        assert_eq!(
+            over(100, &[("a", 10), ("b", 11), ("c", 1)]),
+            Err(("b", 110))
+        );
         assert_eq!(over(100, &[("a", 101), ("b", 0)]), Err(("a", 0)));
         assert_eq!(over(10, &[("a", u64::MAX), ("b", 2)]), Err(("a", u64::MAX)));
     }
@@ -150,6 +151,9 @@ mod tests {
         assert_eq!(e.field.as_deref(), Some("speeds_mps"));
         assert!(e.detail.contains("60 units"), "{}", e.detail);
         assert!(e.detail.contains("budget of 50"), "{}", e.detail);
-        assert_eq!(b.check(&[("profiles", 10), ("speeds_mps", 5)]).ok(), Some(50));
+        assert_eq!(
+            b.check(&[("profiles", 10), ("speeds_mps", 5)]).ok(),
+            Some(50)
+        );
     }
 }

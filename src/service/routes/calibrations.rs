@@ -76,7 +76,11 @@ fn validate_calibration(
     let per_axle = if req.site.rails == Rails::Both { 3 } else { 1 };
     check_document(
         "the calibration's result",
-        &[profiles, speeds, ("vehicle", vehicle.axles.len() as u64 * per_axle)],
+        &[
+            profiles,
+            speeds,
+            ("vehicle", vehicle.axles.len() as u64 * per_axle),
+        ],
     )?;
     // The loads against the vehicle's axles (the model reads them only for the `vehicle`
     // method).

@@ -81,7 +81,11 @@ pub(crate) fn page_of<'a>(items: impl IntoIterator<Item = (i64, &'a str)>, limit
 }
 
 /// The body of [`page_of`] with the cap given.
-fn page_body<'a>(items: impl IntoIterator<Item = (i64, &'a str)>, limit: usize, cap: usize) -> String {
+fn page_body<'a>(
+    items: impl IntoIterator<Item = (i64, &'a str)>,
+    limit: usize,
+    cap: usize,
+) -> String {
     let mut body = String::from("{\"items\":[");
     let (mut taken, mut last, mut more) = (0usize, 0i64, false);
     for (position, text) in items {
@@ -172,7 +176,10 @@ mod tests {
             serde_json::from_str(&page_body(items.iter().copied(), limit, cap)).expect("JSON")
         };
         let all = page(10, 1 << 20);
-        assert_eq!(all, serde_json::json!({"items": [[1], [22], [333], [4444]]}));
+        assert_eq!(
+            all,
+            serde_json::json!({"items": [[1], [22], [333], [4444]]})
+        );
         assert_eq!(
             page(2, 1 << 20),
             serde_json::json!({"items": [[1], [22]], "next_cursor": "c2"})

@@ -7,6 +7,9 @@ use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::{PageParams, blocking, json_text, stored_body};
+use crate::model::rails::Rail;
+use crate::model::site::{Rails, Site};
+use crate::model::track::Track;
 use crate::service::AppState;
 use crate::service::api::{SiteList, StoredSite, stored_site};
 use crate::service::clock::now_ms;
@@ -14,9 +17,6 @@ use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::service::ids::new_id;
 use crate::service::store::Table;
-use crate::model::rails::Rail;
-use crate::model::site::{Rails, Site};
-use crate::model::track::Track;
 use crate::wim::logger::rail_name;
 use crate::wim::site::SiteDocument;
 
@@ -71,10 +71,7 @@ pub async fn get_site(
     responses((status = 200, description = "A page of sites", body = SiteList)))]
 pub async fn list_sites(State(s): State<AppState>, page: Page) -> ApiResult<Response> {
     let after = super::checked_after(&s, Table::Sites, &page, 0).await?;
-    let rows = s
-        .store
-        .list_sites(after, i64::from(page.limit) + 1)
-        .await?;
+    let rows = s.store.list_sites(after, i64::from(page.limit) + 1).await?;
     Ok(super::body_page(&rows, page.limit))
 }
 
@@ -214,7 +211,10 @@ pub(crate) async fn check_simulation_site(
     };
     if let Some(other) = &made.site_id {
         let theirs = resolve_site(s, other).await?;
-        return match (theirs.layout() == doc.layout(), theirs.track() == doc.track()) {
+        return match (
+            theirs.layout() == doc.layout(),
+            theirs.track() == doc.track(),
+        ) {
             (true, true) => Ok(()),
             (false, true) => Err(refuse(format!("at site {other:?}, on another layout"))),
             (true, false) => Err(refuse(format!("at site {other:?}, on another track"))),

@@ -15,8 +15,9 @@ use crate::model::vehicle::VehicleDef;
 use crate::service::AppState;
 use crate::service::api::{JobAccepted, JobStatus, StudyJob, StudyList};
 use crate::service::error::{ApiError, ApiResult};
-use crate::service::extract::{ApiQuery, JsonBytes, NoQuery, Page, parse_json, BLOCKING_PARSE_BYTES};
-use crate::wim::train::input::UniqueKeys;
+use crate::service::extract::{
+    ApiQuery, BLOCKING_PARSE_BYTES, JsonBytes, NoQuery, Page, parse_json,
+};
 use crate::service::ids::sha256_hex;
 use crate::service::jobs::budget::LAYOUT_WORK;
 use crate::service::store::{JobKind, JobRow};
@@ -24,6 +25,7 @@ use crate::wim::simulation::VehicleRef;
 use crate::wim::study::layout::LayoutSpec;
 use crate::wim::study::sensitivity::SensitivitySpec;
 use crate::wim::study::{StudyReport, StudyRequest};
+use crate::wim::train::input::UniqueKeys;
 
 /// The studies' place in the queue.
 pub(crate) const ROUTE: JobRoute = JobRoute {
