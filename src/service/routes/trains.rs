@@ -182,9 +182,8 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
         let layout =
             Site::from_input(&site.layout()).map_err(|e| ApiError::from(e.within("site")))?;
         let pairs = signals.pairs.iter().map(|p| (p.x_m, p.gap_m, p.rail));
-        check_record_layout(pairs, &layout).map_err(|(field, detail)| {
-            ApiError::invalid(&format!("signals.{field}"), detail)
-        })?;
+        check_record_layout(pairs, &layout)
+            .map_err(|(field, detail)| ApiError::invalid(&format!("signals.{field}"), detail))?;
     }
     Ok(Resolved {
         input,
