@@ -542,7 +542,11 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000}),
         )
         .await;
-    assert_eq!((s, &b["field"]), (StatusCode::UNPROCESSABLE_ENTITY, &json!("vehicle")), "{b}");
+    assert_eq!(
+        (s, &b["field"]),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("vehicle")),
+        "{b}"
+    );
     assert!(detail(&b).contains("1200000 numbers"), "{b}");
     // The layout study the probe ran for tens of minutes: profiles and trials at their most.
     let (s, _, b) = svc
@@ -642,9 +646,7 @@ async fn trains_listed(svc: &Svc, query: &str) -> Vec<Value> {
     let mut out = Vec::new();
     let mut cursor = String::new();
     loop {
-        let (s, page) = svc
-            .get(&format!("/v1/trains?limit=2{query}{cursor}"))
-            .await;
+        let (s, page) = svc.get(&format!("/v1/trains?limit=2{query}{cursor}")).await;
         assert_eq!(s, StatusCode::OK, "{query}: {page}");
         out.extend(page["items"].as_array().expect("items").iter().cloned());
         match page["next_cursor"].as_str() {
@@ -679,7 +681,12 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
     // Two wagons, the first at 23.5 t an axle: over category A's 16 t whatever its interval, and
     // within E's 25 t only if the interval says so (it is not what is tested).
     let mut trains = Vec::new();
-    for (s, category) in [(&here, Some("A")), (&here, Some("E")), (&here, None), (&there, Some("A"))] {
+    for (s, category) in [
+        (&here, Some("A")),
+        (&here, Some("E")),
+        (&here, None),
+        (&there, Some("A")),
+    ] {
         let sim = created(
             &svc,
             "/v1/simulations",
@@ -700,13 +707,24 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
             .as_array()
             .is_some_and(|o| !o.is_empty())
     };
-    assert!(over(&trains[0]) && over(&trains[3]), "{}", trains[0]["overloads"]);
-    assert!(!over(&trains[2]), "weighed without a category: nothing is over");
+    assert!(
+        over(&trains[0]) && over(&trains[3]),
+        "{}",
+        trains[0]["overloads"]
+    );
+    assert!(
+        !over(&trains[2]),
+        "weighed without a category: nothing is over"
+    );
 
     // Every filter, against the same filter applied here to the whole list.
     let all = trains_listed(&svc, "").await;
     assert_eq!(all.len(), 4);
-    let newest_first: Vec<&str> = trains.iter().rev().filter_map(|t| t["id"].as_str()).collect();
+    let newest_first: Vec<&str> = trains
+        .iter()
+        .rev()
+        .filter_map(|t| t["id"].as_str())
+        .collect();
     assert_eq!(ids_of(&all), newest_first);
     let at = |t: &Value| t["created_at"].as_str().unwrap_or("").to_string();
     let from = at(&trains[1]);
@@ -734,7 +752,10 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
             let (from, to) = (from.clone(), to.clone());
             Box::new(move |t: &Value| at(t) >= from && at(t) <= to)
         }),
-        ("&to=1970-01-02T00:00:00%2B01:00".into(), Box::new(|_: &Value| false)),
+        (
+            "&to=1970-01-02T00:00:00%2B01:00".into(),
+            Box::new(|_: &Value| false),
+        ),
     ];
     for (query, keep) in &cases {
         let want: Vec<&str> = all
@@ -764,7 +785,9 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
     let mut lines = csv.split("\r\n").filter(|l| !l.is_empty());
     assert_eq!(
         lines.next(),
-        Some("train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm")
+        Some(
+            "train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm"
+        )
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     let expected: usize = all
@@ -785,7 +808,10 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
             for (col, field) in [(4, "estimate_n"), (5, "min_n"), (6, "max_n")] {
                 let tonnes: f64 = row[col].parse().expect("tonnes");
                 let newtons = v[field].as_f64().expect("newtons");
-                assert!((tonnes - newtons / 9806.65).abs() <= 5e-4, "{row:?} {field}");
+                assert!(
+                    (tonnes - newtons / 9806.65).abs() <= 5e-4,
+                    "{row:?} {field}"
+                );
             }
             assert_eq!(row[7], v["limit"]["status"].as_str().unwrap_or(""));
             assert_eq!(row[8], "", "a lumped site has no side-to-side verdict");
@@ -800,7 +826,12 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
     for _ in 0..10 {
         let (s, link, part) = get_text(&svc, &uri).await;
         assert_eq!(s, StatusCode::OK, "{uri}: {part}");
-        paged.extend(part.split("\r\n").skip(1).filter(|l| !l.is_empty()).map(str::to_string));
+        paged.extend(
+            part.split("\r\n")
+                .skip(1)
+                .filter(|l| !l.is_empty())
+                .map(str::to_string),
+        );
         match link {
             Some(l) => {
                 uri = l
@@ -812,16 +843,28 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
             None => break,
         }
     }
-    let whole: Vec<String> = csv.split("\r\n").skip(1).filter(|l| !l.is_empty()).map(str::to_string).collect();
+    let whole: Vec<String> = csv
+        .split("\r\n")
+        .skip(1)
+        .filter(|l| !l.is_empty())
+        .map(str::to_string)
+        .collect();
     assert_eq!(paged, whole);
     // Filtered as the list is.
-    let (_, _, only_over) = get_text(&svc, &format!("/v1/trains/export.csv?status=over&site_id={here}")).await;
+    let (_, _, only_over) = get_text(
+        &svc,
+        &format!("/v1/trains/export.csv?status=over&site_id={here}"),
+    )
+    .await;
     let ids: std::collections::BTreeSet<&str> = only_over
         .split("\r\n")
         .skip(1)
         .filter_map(|l| l.split(',').next())
         .filter(|id| !id.is_empty())
         .collect();
-    assert_eq!(ids.into_iter().collect::<Vec<_>>(), vec![trains[0]["id"].as_str().expect("id")]);
+    assert_eq!(
+        ids.into_iter().collect::<Vec<_>>(),
+        vec![trains[0]["id"].as_str().expect("id")]
+    );
     svc.stop().await;
 }

@@ -5,7 +5,9 @@ use railwim::service::http::{
     MAX_HEADERS, MAX_URI_BYTES,
 };
 use railwim::service::jobs::{QueueConfig, budget};
-use railwim::service::{DEFAULT_MAX_QUEUED, ServeConfig, extract::DEFAULT_MAX_BODY_BYTES, run as serve};
+use railwim::service::{
+    DEFAULT_MAX_QUEUED, ServeConfig, extract::DEFAULT_MAX_BODY_BYTES, run as serve,
+};
 
 use super::Failure;
 

@@ -465,7 +465,11 @@ mod tests {
         assert_eq!(e.status().as_u16(), 400);
         assert_eq!(e.field.as_deref(), Some("sitee"));
         assert!(e.detail.contains("GET /x"), "{}", e.detail);
-        assert!(e.detail.contains("it takes `site_id` or `limit`"), "{}", e.detail);
+        assert!(
+            e.detail.contains("it takes `site_id` or `limit`"),
+            "{}",
+            e.detail
+        );
         let e = parse_query::<Q>("GET /x", "limit=1&limit=2").unwrap_err();
         assert_eq!(e.field.as_deref(), Some("limit"));
         let e = parse_query::<NoQuery>("GET /y", "x").unwrap_err();

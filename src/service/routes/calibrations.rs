@@ -329,7 +329,8 @@ pub(crate) fn plot_query(uri: &axum::http::Uri) -> ApiResult<crate::plot::PlotQu
         })
         .collect::<Vec<_>>()
         .join("&");
-    crate::plot::PlotQuery::parse(&decoded).map_err(|e| ApiError::bad_parameter(&e.field, e.message))
+    crate::plot::PlotQuery::parse(&decoded)
+        .map_err(|e| ApiError::bad_parameter(&e.field, e.message))
 }
 
 /// An SVG picture as the response.

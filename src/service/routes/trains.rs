@@ -362,6 +362,7 @@ impl TrainListQuery {
 /// The query parameters of the filtered train lists, for the OpenAPI document.
 #[derive(utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
+#[allow(dead_code)] // read by the OpenAPI document only; the handler reads `TrainListQuery`
 pub struct TrainFilterParams {
     /// Only the trains weighed at this site.
     #[param(example = "site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9")]
@@ -375,7 +376,10 @@ pub struct TrainFilterParams {
     /// Only the trains with any of these, comma-separated: `over` (a vehicle over the line
     /// category), `badly_loaded` (a vehicle badly loaded side to side), `flat` (a wheel flat
     /// listed).
-    #[param(example = "over,badly_loaded", pattern = "^(over|badly_loaded|flat)(,(over|badly_loaded|flat))*$")]
+    #[param(
+        example = "over,badly_loaded",
+        pattern = "^(over|badly_loaded|flat)(,(over|badly_loaded|flat))*$"
+    )]
     status: Option<String>,
 }
 
@@ -406,6 +410,7 @@ const EXPORT_BATCH: i64 = 100;
 /// The query parameters of the export's paging, for the OpenAPI document.
 #[derive(utoipa::IntoParams)]
 #[into_params(parameter_in = Query)]
+#[allow(dead_code)] // read by the OpenAPI document only; the handler reads `TrainListQuery`
 pub struct ExportPageParams {
     /// Trains per answer, 1 to 5000 (default 5000).
     #[param(minimum = 1, maximum = 5000, example = 5000)]
@@ -444,7 +449,8 @@ pub async fn export_trains(
     let filter = q.filter()?;
     let mut before = super::checked_after(&s, Table::Trains, &page, i64::MAX).await?;
     let mut csv = String::from(EXPORT_HEADER);
-    let (mut taken, mut more) = (0u32, false);
+    let mut taken = 0u32;
+    let mut more;
     loop {
         let want = EXPORT_BATCH.min(i64::from(limit - taken) + 1);
         let rows = s.store.list_trains(&filter, before, want).await?;
@@ -486,8 +492,7 @@ pub async fn export_trains(
 }
 
 /// The export's columns (docs/service.md "Trains for people").
-pub const EXPORT_HEADER: &str =
-    "train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm\r\n";
+pub const EXPORT_HEADER: &str = "train_id,recorded_at,position,vehicle,estimate_t,min_t,max_t,line_check,side_to_side,flat_alarm\r\n";
 
 /// The same address with its `cursor` replaced.
 fn next_export_link(uri: &axum::http::Uri, cursor: &str) -> String {

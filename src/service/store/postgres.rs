@@ -442,10 +442,7 @@ impl PgStore {
         for v in values {
             q = q.bind(v);
         }
-        q.bind(limit)
-            .fetch_all(&self.pool)
-            .await
-            .map_err(classify)
+        q.bind(limit).fetch_all(&self.pool).await.map_err(classify)
     }
 
     pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
