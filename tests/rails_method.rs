@@ -519,13 +519,14 @@ fn a_trains_side_to_side_difference_carries_the_covariance_across_vehicles() {
             vehicles: (0..parts.len()).map(|v| group(2 * v)).collect(),
             warnings: Vec::new(),
             rails: Some(rails),
+            record: None,
         }
     };
     let cals = [CalibrationDocument::from(cal.clone())];
     let o: TrainOptions = opts();
     let one = estimate_train(&cals, &train_of(&[&a]), &lookup, &o).unwrap();
     let single = estimate(&cal, &passage(20.0, &a), o).unwrap();
-    for (x, y) in one.axles.iter().zip(&single.axles) {
+    for (x, y) in one.axles.iter().flatten().zip(&single.axles) {
         assert_eq!(x.side_to_side, y.side_to_side);
         assert_eq!(x.wheels, y.wheels);
     }

@@ -22,7 +22,7 @@ use railwim::wim::stats::sample_std;
 use railwim::wim::train::coverage::{TrainCoverageSpec, TrainTruth, train_coverage};
 use railwim::wim::train::{
     CovarianceBasis, Direction, Identification, TrainAxles, TrainEstimate, TrainOptions,
-    TrainPassage, VehicleGroup, estimate_train,
+    TrainPassage, UnweighedReason, VehicleGroup, estimate_train,
 };
 
 const PAIRS: usize = 6;
@@ -108,6 +108,7 @@ fn train(names: &[&str], speed: f64, load: &dyn Fn(usize, usize) -> f64) -> Trai
         vehicles,
         warnings: Vec::new(),
         rails: None,
+        record: None,
     }
 }
 
@@ -145,7 +146,7 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
     let picked: Vec<(usize, CalibrationMethod)> = e
         .vehicles
         .iter()
-        .map(|v| (v.calibration, v.method))
+        .map(|v| (v.calibration.unwrap(), v.method.unwrap()))
         .collect();
     assert_eq!(
         picked,
@@ -156,7 +157,7 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
         ]
     );
     assert_eq!(e.vehicles[0].interpolated_between_mps, Some([15.0, 25.0]));
-    assert_eq!(e.vehicles[1].calibration_speed_mps, 18.0);
+    assert_eq!(e.vehicles[1].calibration_speed_mps, Some(18.0));
     assert!(
         e.warnings
             .iter()
@@ -170,19 +171,19 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
         &all,
         &train(&["freight-wagon", "alfa-pendular"], 30.0, &flat),
     );
-    assert_eq!(e.vehicles[0].calibration, 1);
-    assert_eq!(e.vehicles[1].calibration, 2);
+    assert_eq!(e.vehicles[0].calibration, Some(1));
+    assert_eq!(e.vehicles[1].calibration, Some(2));
     // Without a calibration of its type, the Alfa falls to the moving mass through M_r/M_s.
     let some = docs(&[c.wagon_20.clone().into(), c.mm_20.clone().into()]);
     let e = weigh(
         &some,
         &train(&["freight-wagon", "alfa-pendular"], 20.0, &flat),
     );
-    assert_eq!(e.vehicles[0].calibration, 0);
-    assert_eq!(e.vehicles[1].calibration, 1);
-    assert_eq!(e.vehicles[1].method, CalibrationMethod::MovingMass);
+    assert_eq!(e.vehicles[0].calibration, Some(0));
+    assert_eq!(e.vehicles[1].calibration, Some(1));
+    assert_eq!(e.vehicles[1].method, Some(CalibrationMethod::MovingMass));
     let r = 1711.0 / c.mm_20.unsprung_mass_kg[0];
-    for a in &e.axles[2..] {
+    for a in e.axles[2..].iter().flatten() {
         assert!((a.mass_ratio - r).abs() < 1e-12, "{}", a.mass_ratio);
     }
     // An unidentified vehicle: the moving mass with M_r = M_s assumed, flagged; null name.
@@ -192,16 +193,16 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
     let e = weigh(&some, &t);
     assert_eq!(e.vehicles[1].vehicle, None);
     assert!(e.vehicles[1].running_gears.is_empty());
-    assert!((e.axles[2].mass_ratio - 1.0).abs() < 1e-15);
+    assert!((e.axles[2].as_ref().unwrap().mass_ratio - 1.0).abs() < 1e-15);
     assert!(e.warnings.iter().any(|w| w.contains("M_r = M_s")));
 }
 
 #[test]
-fn a_vehicle_without_an_applicable_calibration_is_refused_naming_calibration_ids() {
+fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_none_refused() {
     let c = cals();
-    // Only the Alfa's calibration: the wagons are not judged by it.
+    // Only the Alfa's calibration: the wagons are not judged by it, but the Alfa is weighed.
     let only_alfa = docs(&[c.alfa_20.clone().into()]);
-    let err = estimate_train(
+    let e = estimate_train(
         &only_alfa,
         &train(
             &["freight-wagon", "alfa-pendular", "freight-wagon"],
@@ -211,24 +212,55 @@ fn a_vehicle_without_an_applicable_calibration_is_refused_naming_calibration_ids
         &lookup,
         &TrainOptions::default(),
     )
+    .unwrap();
+    assert!(!e.train.complete);
+    assert_eq!(
+        (e.train.vehicle_count, e.train.weighed_vehicle_count),
+        (3, 1)
+    );
+    assert_eq!((e.train.axle_count, e.train.weighed_axle_count), (8, 4));
+    for p in [0, 2] {
+        let v = &e.vehicles[p];
+        assert_eq!([v.estimate_n, v.min_n, v.max_n, v.k], [None; 4]);
+        let u = v.unweighed.as_ref().unwrap();
+        assert_eq!(u.reason, UnweighedReason::NoCalibration);
+        assert_eq!(u.measured_n.len(), 2);
+        let r = u.calibration_request.as_ref().unwrap();
+        assert_eq!(r["vehicle"], "freight-wagon");
+        assert_eq!(r["method"], "vehicle");
+        assert_eq!(r["seed"], c.alfa_20.seed);
+        let speeds: Vec<f64> = serde_json::from_value(r["speeds_mps"].clone()).unwrap();
+        assert!(speeds[0] <= 20.0 && 20.0 <= speeds[speeds.len() - 1]);
+    }
+    assert!(e.axles[..2].iter().chain(&e.axles[6..]).all(Option::is_none));
+    // The totals are the weighed vehicle's.
+    let alfa = &e.vehicles[1];
+    assert_eq!(alfa.unweighed, None);
+    assert_eq!(
+        [e.train.estimate_n, e.train.min_n, e.train.max_n].map(Some),
+        [alfa.estimate_n, alfa.min_n, alfa.max_n]
+    );
+    let grouped: Vec<&String> = e
+        .warnings
+        .iter()
+        .filter(|w| w.contains("not weighed"))
+        .collect();
+    assert_eq!(grouped.len(), 1, "{:?}", e.warnings);
+    assert!(grouped[0].starts_with("vehicles 0, 2 (freight-wagon)"), "{grouped:?}");
+    assert!(e.warnings.iter().any(|w| w.contains("incomplete")));
+
+    // Nothing weighable: one refusal, naming the type once, short.
+    let err = estimate_train(
+        &only_alfa,
+        &train(&["freight-wagon"; 10], 20.0, &flat),
+        &lookup,
+        &TrainOptions::default(),
+    )
     .unwrap_err();
     assert_eq!(err.field, "calibration_ids");
-    assert!(
-        err.message.contains("vehicle 0 (freight-wagon, axles 0–1"),
-        "{}",
-        err.message
-    );
-    assert!(
-        err.message.contains("vehicle 2 (freight-wagon, axles 6–7"),
-        "{}",
-        err.message
-    );
-    assert!(!err.message.contains("vehicle 1"), "{}", err.message);
-    assert!(
-        err.message.contains("calibrate freight-wagon"),
-        "{}",
-        err.message
-    );
+    assert_eq!(err.message.matches("freight-wagon").count(), 1, "{}", err.message);
+    assert!(err.message.contains("20.00 m/s ×10"), "{}", err.message);
+    assert!(err.message.len() < 400, "{}", err.message);
 
     // A calibration named like the wagon but of another wagon (7 m between its axles): the
     // wagon's own 6 m spacing does not match it, so it is not applied.
@@ -303,7 +335,7 @@ fn the_train_total_variance_is_the_variance_of_the_sum_over_the_paired_profiles(
     let indep: f64 = e
         .vehicles
         .iter()
-        .map(|v| ((v.max_n - v.min_n) / (2.0 * v.k)).powi(2))
+        .map(|v| ((v.max_n.unwrap() - v.min_n.unwrap()) / (2.0 * v.k.unwrap())).powi(2))
         .sum::<f64>()
         .sqrt();
     assert!(
@@ -318,7 +350,7 @@ fn the_train_total_variance_is_the_variance_of_the_sum_over_the_paired_profiles(
     let gsums: Vec<f64> = (0..n)
         .map(|p| c.alfa_20.samples_n[0][p] + c.alfa_20.samples_n[1][p])
         .collect();
-    let gsd = (g.max_n - g.min_n) / (2.0 * e.vehicles[1].k);
+    let gsd = (g.max_n - g.min_n) / (2.0 * e.vehicles[1].k.unwrap());
     assert!((gsd - sample_std(&gsums)).abs() < 1e-9 * gsd);
 }
 
@@ -360,17 +392,17 @@ fn a_train_of_one_vehicle_gives_the_single_vehicle_estimate() {
             },
         )
         .unwrap();
-        assert_eq!(e.axles, one.axles);
+        assert_eq!(e.axles, one.axles.iter().cloned().map(Some).collect::<Vec<_>>());
         let v = &e.vehicles[0];
         assert_eq!(
-            [v.estimate_n, v.min_n, v.max_n],
+            [v.estimate_n.unwrap(), v.min_n.unwrap(), v.max_n.unwrap()],
             [one.vehicle.estimate_n, one.vehicle.min_n, one.vehicle.max_n]
         );
         assert_eq!(
             [e.train.estimate_n, e.train.min_n, e.train.max_n],
             [one.vehicle.estimate_n, one.vehicle.min_n, one.vehicle.max_n]
         );
-        assert_eq!(v.k, one.k);
+        assert_eq!(v.k, Some(one.k));
     }
 }
 
@@ -389,7 +421,11 @@ fn calibrations_on_other_profiles_fall_back_to_the_full_correlation_bound() {
     assert!(e.warnings.iter().any(|w| w.contains("full correlation")));
     let sd = |lo: f64, hi: f64, k: f64| (hi - lo) / (2.0 * k);
     let total = sd(e.train.min_n, e.train.max_n, e.train.k);
-    let parts: f64 = e.vehicles.iter().map(|v| sd(v.min_n, v.max_n, v.k)).sum();
+    let parts: f64 = e
+        .vehicles
+        .iter()
+        .map(|v| sd(v.min_n.unwrap(), v.max_n.unwrap(), v.k.unwrap()))
+        .sum();
     assert!(
         (total - parts).abs() < 1e-9 * parts,
         "{total} vs Σσ {parts}"
@@ -401,7 +437,11 @@ fn calibrations_on_other_profiles_fall_back_to_the_full_correlation_bound() {
         &paired,
         &train(&["freight-wagon", "alfa-pendular"], 20.0, &flat),
     );
-    let ps: f64 = p.vehicles.iter().map(|v| sd(v.min_n, v.max_n, v.k)).sum();
+    let ps: f64 = p
+        .vehicles
+        .iter()
+        .map(|v| sd(v.min_n.unwrap(), v.max_n.unwrap(), v.k.unwrap()))
+        .sum();
     assert!(sd(p.train.min_n, p.train.max_n, p.train.k) < ps);
 }
 
@@ -429,9 +469,9 @@ fn the_mass_per_metre_verdict_reads_the_vehicle_interval_over_its_length() {
     for (v, w) in e.vehicles.iter().enumerate() {
         let m = w.mass_per_metre.unwrap();
         let tonnes = 2.0 * t_of(v);
-        assert!((w.estimate_n / GRAVITY_MPS2 / 1000.0 - tonnes).abs() < 1e-9);
+        assert!((w.estimate_n.unwrap() / GRAVITY_MPS2 / 1000.0 - tonnes).abs() < 1e-9);
         assert!((m.estimate_t_per_m - tonnes / 6.5).abs() < 1e-9);
-        assert!((m.max_t_per_m - w.max_n / GRAVITY_MPS2 / 1000.0 / 6.5).abs() < 1e-12);
+        assert!((m.max_t_per_m - w.max_n.unwrap() / GRAVITY_MPS2 / 1000.0 / 6.5).abs() < 1e-12);
         let l = w.limit.as_ref().unwrap();
         assert_eq!(l.mass_per_metre_limit_t_per_m, Some(6.4));
         assert_eq!(l.axle_status, LimitStatus::Within);

@@ -156,12 +156,17 @@ struct Bar {
     name: Option<String>,
 }
 
-fn axle_bars(axles: &[AxleEstimate], truth_n: Option<&[f64]>) -> Vec<Option<Bar>> {
+/// One bar per axle; an axle not weighed (`None`: a train's vehicle left unweighed) leaves its
+/// slot empty.
+fn axle_bars<'a>(
+    axles: impl IntoIterator<Item = Option<&'a AxleEstimate>>,
+    truth_n: Option<&[f64]>,
+) -> Vec<Option<Bar>> {
     axles
-        .iter()
+        .into_iter()
         .enumerate()
         .map(|(i, a)| {
-            Some(Bar {
+            a.map(|a| Bar {
                 estimate_n: a.estimate_n,
                 min_n: a.min_n,
                 max_n: a.max_n,
@@ -181,9 +186,9 @@ fn some_sides(slots: Vec<Option<Bar>>) -> Option<Vec<Option<Bar>>> {
 }
 
 /// The axle-load limit of the estimate's line category, as its axles' checks carry it.
-fn axle_limit(axles: &[AxleEstimate]) -> Vec<Limit> {
+fn axle_limit<'a>(axles: impl IntoIterator<Item = &'a AxleEstimate>) -> Vec<Limit> {
     axles
-        .iter()
+        .into_iter()
         .find_map(|a| a.limit.as_ref())
         .map(|l| Limit {
             value: l.limit_n,
@@ -270,7 +275,7 @@ pub fn estimate_intervals(est: &Estimate, truth: Option<&SimulatedLoads>, size: 
     let sides = axle_side_bars(&est.axles, sim);
     legend(&mut svg, h, truth.is_some(), sides.is_some());
     let mut areas = stacked(w, h, if sides.is_some() { 2 } else { 1 }).into_iter();
-    let bars = axle_bars(&est.axles, truth);
+    let bars = axle_bars(est.axles.iter().map(Some), truth);
     if let Some(area) = areas.next() {
         panel(
             &mut svg,
@@ -345,9 +350,9 @@ pub fn train_intervals(t: &TrainEstimate, truth: Option<&SimulatedLoads>, size: 
         panel(
             &mut svg,
             area,
-            &axle_bars(&t.axles, truth),
+            &axle_bars(t.axles.iter().map(Option::as_ref), truth),
             Axis::loads("axle", "axle", "static axle load (kN)", "axles"),
-            &axle_limit(&t.axles),
+            &axle_limit(t.axles.iter().flatten()),
         );
     }
     let overloads = t.overloads.clone().unwrap_or_default();
@@ -360,10 +365,11 @@ pub fn train_intervals(t: &TrainEstimate, truth: Option<&SimulatedLoads>, size: 
                 tr.get(v.first_axle..v.first_axle + v.axle_count)
                     .map(|s| s.iter().sum())
             });
+            // A vehicle left unweighed leaves its slot empty.
             Some(Bar {
-                estimate_n: v.estimate_n,
-                min_n: v.min_n,
-                max_n: v.max_n,
+                estimate_n: v.estimate_n?,
+                min_n: v.min_n?,
+                max_n: v.max_n?,
                 truth_n,
                 mark,
                 name: Some(v.vehicle.clone().unwrap_or_else(|| "unidentified".into())),

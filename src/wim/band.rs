@@ -32,6 +32,30 @@ pub const MAX_BAND_SPEEDS: usize = 64;
 /// (docs/validation.md "Speed bands"); 45 m/s stays below 90 % of the paper track's critical speed.
 pub const DEFAULT_BAND_SPEEDS_MPS: [f64; 9] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0];
 
+/// A band that covers `speed_mps`: the default band when the speed lies inside it, else 5 m/s
+/// steps from the multiple of 5 below the speed to the one above it (at least two speeds; for a
+/// speed under 5 m/s, its own 0.8× to 1.2×).
+pub fn covering_band(speed_mps: f64) -> Vec<f64> {
+    let (first, last) = (DEFAULT_BAND_SPEEDS_MPS[0], DEFAULT_BAND_SPEEDS_MPS[8]);
+    if (first..=last).contains(&speed_mps) {
+        return DEFAULT_BAND_SPEEDS_MPS.to_vec();
+    }
+    if speed_mps < first {
+        let round = |x: f64, up: bool| {
+            let c = x * 100.0;
+            (if up { c.ceil() } else { c.floor() }) / 100.0
+        };
+        return vec![
+            round(0.8 * speed_mps, false).max(0.01),
+            round(1.2 * speed_mps, true),
+        ];
+    }
+    let lo = (speed_mps / 5.0).floor() * 5.0;
+    let hi = ((speed_mps / 5.0).ceil() * 5.0).max(lo + 5.0);
+    let steps = ((hi - lo) / 5.0).round() as usize;
+    (0..=steps).map(|i| lo + 5.0 * i as f64).collect()
+}
+
 /// A band calibration (docs/interface.md "Speed band"): one single-speed calibration per speed,
 /// all on the same profiles.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]

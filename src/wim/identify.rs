@@ -4,7 +4,7 @@
 use super::estimate::AXLE_SPACING_TOLERANCE_M;
 use super::signals::read_signals;
 use super::simulation::Signals;
-use super::train::{Identification, TrainAxles, VehicleGroup};
+use super::train::{Identification, QUIET_M, RecordEdges, TrainAxles, VehicleGroup};
 use crate::model::InvalidInput;
 use crate::model::vehicle::VehicleDef;
 
@@ -201,6 +201,16 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
     let r = read_signals(signals)?;
     let vehicles = identify(&r.axle_positions_m, candidates);
     let (readings_n, rails) = (r.used_readings(), r.used_rail_readings());
+    let margins_m = record_margins(signals, &r.crossing_times_s, &r.axle_speeds_mps);
+    let cut = [0, 1].map(|end| {
+        let g = if end == 0 {
+            vehicles.first()
+        } else {
+            vehicles.last()
+        };
+        margins_m[end] < QUIET_M
+            && g.is_some_and(|g| is_cut(&r.axle_positions_m, g, end == 0, candidates))
+    });
     let mut warnings = r.warnings;
     for c in candidates.iter().filter(|c| c.axle_positions_m.len() < 2) {
         warnings.push(format!(
@@ -208,8 +218,13 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
             c.name
         ));
     }
-    for g in &vehicles {
+    let nv = vehicles.len();
+    for (pos, g) in vehicles.iter().enumerate() {
         let last = g.first_axle + g.axle_count - 1;
+        // A cut vehicle is said so by the weighing, not as unidentified.
+        if (pos == 0 && cut[0]) || (pos + 1 == nv && cut[1]) {
+            continue;
+        }
         match g.identification {
             Identification::Unidentified => warnings.push(format!(
                 "axles {}–{last} match no candidate's spacings: one unidentified vehicle",
@@ -234,5 +249,64 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
         rail_noise_from_signals: r.rail_reading_noise_n,
         vehicles,
         warnings,
+        record: Some(RecordEdges { margins_m, cut }),
+    })
+}
+
+/// The travel (m) from the record's first sample to its first pulse (the leading axle at the
+/// first pair it meets) and from its last pulse (the last axle at the last pair) to its last
+/// sample, each at that axle's fitted speed: the site centre's crossing times less (plus) half
+/// the site's length and half a gap.
+fn record_margins(signals: &Signals, crossing_times_s: &[f64], speeds_mps: &[f64]) -> [f64; 2] {
+    let xs = signals.pairs.iter().map(|p| p.x_m);
+    let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let gap = signals.pairs.iter().map(|p| p.gap_m).fold(0.0, f64::max);
+    let half = 0.5 * (hi - lo).max(0.0) + 0.5 * gap;
+    let samples = signals.pairs.iter().map(|p| p.load_n.len()).min().unwrap_or(0);
+    let t_end = signals.t0_s + samples.saturating_sub(1) as f64 / signals.sample_rate_hz;
+    let (Some(&t_first), Some(&t_last), Some(&v_first), Some(&v_last)) = (
+        crossing_times_s.first(),
+        crossing_times_s.last(),
+        speeds_mps.first(),
+        speeds_mps.last(),
+    ) else {
+        return [0.0, 0.0];
+    };
+    let start = v_first * (t_first - signals.t0_s) - half;
+    let end = v_last * (t_end - t_last) - half;
+    [start.max(0.0), end.max(0.0)]
+}
+
+/// Whether a group at the record's start (`at_start`) or end is a vehicle the record cuts
+/// (docs/signals.md "Incomplete trains"): it matches no whole candidate (unidentified), and it
+/// is one axle, or its spacings are the last (at the start) or first (at the end) spacings of a
+/// candidate with more axles, in either orientation, within [`AXLE_SPACING_TOLERANCE_M`]. Whether
+/// the record's edge is near is the caller's.
+fn is_cut(positions_m: &[f64], g: &VehicleGroup, at_start: bool, candidates: &[Candidate]) -> bool {
+    if g.identification != Identification::Unidentified {
+        return false;
+    }
+    if g.axle_count == 1 {
+        return true;
+    }
+    let Some(p) = positions_m.get(g.first_axle..g.first_axle + g.axle_count) else {
+        return false;
+    };
+    let d: Vec<f64> = p.windows(2).map(|w| w[0] - w[1]).collect();
+    patterns(candidates).iter().any(|pat| {
+        let s = &pat.spacings;
+        if s.len() <= d.len() {
+            return false;
+        }
+        let part = if at_start {
+            &s[s.len() - d.len()..]
+        } else {
+            &s[..d.len()]
+        };
+        part.iter()
+            .zip(&d)
+            .all(|(want, got)| (got - want).abs() <= AXLE_SPACING_TOLERANCE_M)
     })
 }

@@ -18,7 +18,7 @@ use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::service::ids::new_id;
 use crate::service::store::Table;
-use crate::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
+use crate::wim::band::{CalibrationDocument, covering_band};
 use crate::wim::calibration::CalibrationMethod;
 use crate::wim::estimate::{
     EstimateOptions, LineClass, PassageDocument, PassageInput, estimate_with,
@@ -125,30 +125,6 @@ async fn passage_speed(passage: &PassageInput) -> ApiResult<f64> {
         ));
     }
     Ok(v)
-}
-
-/// A band that covers `speed_mps`: the default band when the speed lies inside it, else 5 m/s
-/// steps from the multiple of 5 below the speed to the one above it (at least two speeds; for a
-/// speed under 5 m/s, its own 0.8× to 1.2×).
-fn covering_band(speed_mps: f64) -> Vec<f64> {
-    let (first, last) = (DEFAULT_BAND_SPEEDS_MPS[0], DEFAULT_BAND_SPEEDS_MPS[8]);
-    if (first..=last).contains(&speed_mps) {
-        return DEFAULT_BAND_SPEEDS_MPS.to_vec();
-    }
-    if speed_mps < first {
-        let round = |x: f64, up: bool| {
-            let c = x * 100.0;
-            (if up { c.ceil() } else { c.floor() }) / 100.0
-        };
-        return vec![
-            round(0.8 * speed_mps, false).max(0.01),
-            round(1.2 * speed_mps, true),
-        ];
-    }
-    let lo = (speed_mps / 5.0).floor() * 5.0;
-    let hi = ((speed_mps / 5.0).ceil() * 5.0).max(lo + 5.0);
-    let steps = ((hi - lo) / 5.0).round() as usize;
-    (0..=steps).map(|i| lo + 5.0 * i as f64).collect()
 }
 
 /// The site's succeeded calibration of train type `vehicle` that covers `speed_mps`

@@ -275,6 +275,7 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
                 vehicles: groups.clone(),
                 warnings: Vec::new(),
                 rails: None,
+                record: None,
             };
             let e = estimate_train(&cals, &train, &lookup, &opts)?;
             let truth: Vec<f64> = loads.iter().flatten().copied().collect();
@@ -283,22 +284,26 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
                 .axles
                 .iter()
                 .zip(&truth)
-                .filter(|(a, q)| inside(**q, a.min_n, a.max_n))
+                .filter(|(a, q)| a.as_ref().is_some_and(|a| inside(**q, a.min_n, a.max_n)))
                 .count();
             let mut vehicle_hits = 0;
             let (mut gear_hits, mut gears) = (0, 0);
             let mut var_independent = 0.0;
             for v in &e.vehicles {
+                // A vehicle left unweighed covers nothing: counted as a miss.
+                let (Some(lo), Some(hi), Some(k)) = (v.min_n, v.max_n, v.k) else {
+                    continue;
+                };
                 let q: f64 = truth[v.first_axle..v.first_axle + v.axle_count]
                     .iter()
                     .sum();
-                vehicle_hits += usize::from(inside(q, v.min_n, v.max_n));
+                vehicle_hits += usize::from(inside(q, lo, hi));
                 for g in &v.running_gears {
                     let q: f64 = g.axles.iter().map(|&i| truth[i]).sum();
                     gears += 1;
                     gear_hits += usize::from(inside(q, g.min_n, g.max_n));
                 }
-                let sd = (v.max_n - v.min_n) / (2.0 * v.k);
+                let sd = (hi - lo) / (2.0 * k);
                 var_independent += sd * sd;
             }
             let total: f64 = truth.iter().sum();

@@ -17,12 +17,12 @@ use std::borrow::Cow;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::{Identification, TrainAxles, VehicleGroup};
+use super::{Identification, QUIET_M, RecordEdges, TrainAxles, VehicleGroup};
 use crate::model::InvalidInput;
 use crate::model::train::{Direction, MAX_TRAIN_AXLES, MAX_TRAIN_VEHICLES};
 use crate::model::vehicle::Vehicle;
-use crate::wim::band::CalibrationDocument;
-use crate::wim::calibration::{Calibration, CalibrationMethod};
+use crate::wim::band::{CalibrationDocument, covering_band};
+use crate::wim::calibration::{Calibration, CalibrationMethod, ProfileSourceKind};
 use crate::wim::estimate::check::{calibration as check_calibration, options as check_options};
 use crate::wim::estimate::interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, sum_interval, sum_variance,
@@ -75,7 +75,38 @@ pub struct VehicleLimit {
     pub status: LimitStatus,
 }
 
-/// One vehicle of a weighed train (docs/interface.md "Estimating a train").
+/// Why a vehicle of a train was not weighed (docs/interface.md "Estimating a train").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum UnweighedReason {
+    /// The record starts or ends inside it: only some of its axles are in the record.
+    CutByRecord,
+    /// No calibration given applies to its type (and none of the moving mass).
+    NoCalibration,
+    /// Its type's only calibrations are bands that do not cover its speed.
+    SpeedOutsideBand,
+    /// It matched no catalogue vehicle (or several), and no moving-mass calibration is given.
+    Unidentified,
+}
+
+/// A vehicle left unweighed: why, what was read of it, and the calibration that would weigh it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct Unweighed {
+    pub reason: UnweighedReason,
+    /// What is missing, in words.
+    pub detail: String,
+    /// Each of its axles' mean reading P_dyn,w (N), running order: read, not weighed.
+    pub measured_n: Vec<f64>,
+    /// The `POST /v1/calibrations` body that would cover it (its type, the method and a band
+    /// over its speed; the track class, site, profiles and seed of the calibrations given, or
+    /// the train's `site_id` over REST); absent for a vehicle cut by the record.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub calibration_request: Option<serde_json::Value>,
+}
+
+/// One vehicle of a weighed train (docs/interface.md "Estimating a train"). A vehicle left
+/// unweighed has null totals, calibration and `k`, and says why in `unweighed`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct VehicleWeight {
     /// Its name; null when unidentified or ambiguous.
@@ -86,23 +117,25 @@ pub struct VehicleWeight {
     pub axle_count: usize,
     pub identification: Identification,
     pub candidates: Vec<String>,
-    /// The calibration it was judged by: its index in the calibrations given.
-    pub calibration: usize,
-    pub method: CalibrationMethod,
+    /// The calibration it was judged by: its index in the calibrations given; null when
+    /// unweighed.
+    pub calibration: Option<usize>,
+    pub method: Option<CalibrationMethod>,
     /// Its own speed: the mean of its axles' (m/s).
     pub speed_mps: f64,
     /// The calibration's speed; for a band, the speed it was interpolated at.
-    pub calibration_speed_mps: f64,
+    pub calibration_speed_mps: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interpolated_between_mps: Option<[f64; 2]>,
     /// The factor of its half-widths (coherent: k = t_{N−1} √(1 + 1/N); paper-eq7: z).
-    pub k: f64,
-    pub estimate_n: f64,
-    pub min_n: f64,
-    pub max_n: f64,
-    pub mean_axle_load_n: f64,
-    pub mean_axle_load_min_n: f64,
-    pub mean_axle_load_max_n: f64,
+    pub k: Option<f64>,
+    /// Its static load (N); null when unweighed, as are the interval and mean axle load.
+    pub estimate_n: Option<f64>,
+    pub min_n: Option<f64>,
+    pub max_n: Option<f64>,
+    pub mean_axle_load_n: Option<f64>,
+    pub mean_axle_load_min_n: Option<f64>,
+    pub mean_axle_load_max_n: Option<f64>,
     /// Its bogies (and single axles), when its definition is known.
     pub running_gears: Vec<RunningGearEstimate>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -114,16 +147,32 @@ pub struct VehicleWeight {
     /// Two-rail estimates: the vehicle's side-to-side difference (docs/model.md §9).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side_to_side: Option<SideToSide>,
+    /// Present when the vehicle was not weighed: why, and the calibration that would weigh it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unweighed: Option<Unweighed>,
 }
 
-/// The whole train.
+/// The whole train: its totals are over its weighed vehicles (a train of which none can be
+/// weighed is refused).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TrainTotal {
+    /// Whether the whole train was weighed: every vehicle weighed, and the record (when the train
+    /// was read from one) quiet for [`QUIET_M`] of travel before its first pulse and after its
+    /// last (false in trains stored before it was reported).
+    #[serde(default)]
+    pub complete: bool,
     pub estimate_n: f64,
     pub min_n: f64,
     pub max_n: f64,
+    /// Every axle in the record, weighed or not.
     pub axle_count: usize,
+    /// The axles of the weighed vehicles: what the totals and the mean axle load are over.
+    #[serde(default)]
+    pub weighed_axle_count: usize,
+    /// Every vehicle in the record, weighed or not.
     pub vehicle_count: usize,
+    #[serde(default)]
+    pub weighed_vehicle_count: usize,
     pub mean_axle_load_n: f64,
     pub mean_axle_load_min_n: f64,
     pub mean_axle_load_max_n: f64,
@@ -168,8 +217,9 @@ pub struct TrainEstimate {
     pub direction: Direction,
     /// σ_m used (N).
     pub reading_noise_n: f64,
-    /// All axles, running order.
-    pub axles: Vec<AxleEstimate>,
+    /// All axles, running order; null for an axle of a vehicle left unweighed (its reading is
+    /// in the vehicle's `unweighed.measured_n`).
+    pub axles: Vec<Option<AxleEstimate>>,
     pub vehicles: Vec<VehicleWeight>,
     pub train: TrainTotal,
     pub covariance: CovarianceBasis,
@@ -222,7 +272,10 @@ pub fn calibrations_pair(a: &Calibration, b: &Calibration) -> bool {
 /// nearest in speed, else a moving-mass one), every axle's interval, and the running gears,
 /// vehicles and train totalled with the covariance across vehicles (module doc). `lookup` gives a
 /// vehicle's definition by name (M_r, running gears, length over buffers). A vehicle that no
-/// calibration fits is refused, naming `calibration_ids`.
+/// calibration fits, or that the record cuts, is listed unweighed (`unweighed`: the reason and the
+/// calibration that would cover it) and the totals are over the others; a train of which no
+/// vehicle can be weighed is refused, naming `calibration_ids` (or `speed_mps`, when only bands'
+/// speeds are missing) and each missing type once.
 pub fn estimate_train(
     cals: &[CalibrationDocument],
     train: &TrainAxles,
@@ -253,25 +306,47 @@ pub fn estimate_train(
     let noise = gauge.axle_n;
     let mut warnings_out = train.warnings.clone();
 
-    // Choose every vehicle's calibration first, so that a refusal names all that lack one.
-    let mut chosen = Vec::with_capacity(train.vehicles.len());
-    let mut missing = Vec::new();
+    // Choose every vehicle's calibration first. A vehicle the record cuts, or that no calibration
+    // given fits, is left unweighed (its reason and the calibration that would cover it); only a
+    // train of which nothing can be weighed is refused, naming each missing type once.
+    let nv = train.vehicles.len();
+    let mut chosen: Vec<Result<Chosen, Missing>> = Vec::with_capacity(nv);
     for (pos, g) in train.vehicles.iter().enumerate() {
-        match choose(cals, train, g, lookup) {
-            Ok(c) => chosen.push(c),
-            Err(what) => missing.push(format!("vehicle {pos} ({what})")),
-        }
+        let cut = train.record.as_ref().and_then(|r| {
+            if pos == 0 && r.cut[0] {
+                Some("start")
+            } else if pos + 1 == nv && r.cut[1] {
+                Some("end")
+            } else {
+                None
+            }
+        });
+        chosen.push(match cut {
+            Some(end) => Err(Missing {
+                reason: UnweighedReason::CutByRecord,
+                detail: format!(
+                    "cut by the record's {end}: {} of its axles are in the record, matching the {} of a catalogue vehicle's spacings",
+                    g.axle_count,
+                    if end == "start" { "end" } else { "beginning" }
+                ),
+                request: None,
+                notes: Vec::new(),
+            }),
+            None => choose(cals, train, g, lookup),
+        });
     }
-    if !missing.is_empty() {
-        return Err(InvalidInput::new(
-            "calibration_ids",
-            format!("no calibration given applies to {}", missing.join("; ")),
-        ));
+    if chosen.iter().all(Result::is_err) {
+        return Err(nothing_weighed(train, &chosen));
     }
 
-    let mut axles = Vec::with_capacity(train.speeds_mps.len());
-    let mut judged = Vec::with_capacity(chosen.len());
+    let mut axles: Vec<Option<AxleEstimate>> = Vec::with_capacity(train.speeds_mps.len());
+    let mut judged: Vec<Option<Judged<'_>>> = Vec::with_capacity(nv);
     for (pos, (g, c)) in train.vehicles.iter().zip(&chosen).enumerate() {
+        let Ok(c) = c else {
+            axles.extend((0..g.axle_count).map(|_| None));
+            judged.push(None);
+            continue;
+        };
         let (m, mut w) = measured(train, g, &c.cal, lookup);
         let readings = axle_readings(&c.cal, &m).map_err(|e| in_vehicle(e, pos, g))?;
         let factors = Factors::new(&c.cal, opts.estimator, opts.confidence)
@@ -283,7 +358,7 @@ pub fn estimate_train(
             wh.attach(pos, &mut estimates, opts, factors);
         }
         w.extend(warnings::wheels_uncalibrated(m.rails.is_some(), &c.cal));
-        axles.extend(estimates);
+        axles.extend(estimates.into_iter().map(Some));
         let label = name_of(g).unwrap_or("unnamed");
         w.extend(c.warnings.iter().cloned());
         if c.between.is_none() {
@@ -293,19 +368,42 @@ pub fn estimate_train(
             w.into_iter()
                 .map(|s| format!("vehicle {pos} ({label}): {s}")),
         );
-        judged.push(Judged {
+        judged.push(Some(Judged {
             z: Standardized::of(Rows::axles(&c.cal)),
             chosen: c,
             readings,
             factors,
             wheels,
-        });
+        }));
     }
-    warnings_out.extend(warnings::inverted_eq7(opts.estimator, &axles));
+    let weighed_axles: Vec<AxleEstimate> = axles.iter().flatten().cloned().collect();
+    warnings_out.extend(warnings::inverted_eq7(opts.estimator, &weighed_axles));
+    // An axle outside what a railway axle can weigh is never judged within a limit.
+    let mut implausible = Vec::new();
+    for (i, a) in axles.iter_mut().enumerate() {
+        if let Some(a) = a
+            && !plausible_axle(a.estimate_n)
+        {
+            implausible.push(i);
+            if let Some(l) = a.limit.as_mut()
+                && l.status == LimitStatus::Within
+            {
+                l.status = LimitStatus::PossiblyOver;
+            }
+        }
+    }
+    if !implausible.is_empty() {
+        warnings_out.push(format!(
+            "axle(s) {} weigh below 0, under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible for a railway axle (a misread record, or readings of another unit); such an axle, and its vehicle, is judged possibly-over a line's limit, never within",
+            ranges(&implausible)
+        ));
+    }
 
-    // The terms of every axle, keyed by its vehicle and calibration axle.
+    // The terms of every weighed axle, keyed by its vehicle and calibration axle.
     let terms_of = |v: usize| -> Vec<Term<'_>> {
-        let j = &judged[v];
+        let Some(j) = judged[v].as_ref() else {
+            return Vec::new();
+        };
         let first = train.vehicles[v].first_axle;
         j.readings
             .iter()
@@ -316,15 +414,23 @@ pub fn estimate_train(
                     Rows::axles(&j.chosen.cal),
                     &j.z,
                     a,
-                    axles[first + i].estimate_n,
+                    axles[first + i].as_ref().map_or(0.0, |e| e.estimate_n),
                     noise,
                 )
             })
             .collect()
     };
 
-    let mut vehicles = Vec::with_capacity(judged.len());
+    let mut vehicles = Vec::with_capacity(nv);
+    let mut implausible_vehicles = Vec::new();
     for (pos, (g, j)) in train.vehicles.iter().zip(&judged).enumerate() {
+        let Some(j) = j else {
+            let Err(missing) = &chosen[pos] else {
+                continue;
+            };
+            vehicles.push(unweighed_vehicle(train, pos, g, missing));
+            continue;
+        };
         let terms = terms_of(pos);
         let sd = sum_variance(&terms).sqrt();
         let total = sum_interval(&terms, sd, opts.estimator, j.factors);
@@ -363,19 +469,30 @@ pub fn estimate_train(
                 max_t_per_m: t(total.max_n),
             }
         });
+        let n = g.axle_count as f64;
+        let vehicle_plausible = plausible_axle(total.estimate_n / n);
+        if !vehicle_plausible {
+            implausible_vehicles.push(pos);
+        }
         let limit = opts.line_category.map(|cat| {
             let axle_status = axles[g.first_axle..g.first_axle + g.axle_count]
                 .iter()
+                .flatten()
                 .filter_map(|a| a.limit.as_ref().map(|l| l.status))
                 .fold(LimitStatus::Within, LimitStatus::worst);
             let mpm =
                 mass_per_metre.and_then(|m| cat.check_mass_per_metre(m.min_t_per_m, m.max_t_per_m));
+            let status = mpm.map_or(axle_status, |s| axle_status.worst(s));
             VehicleLimit {
                 category: cat,
                 axle_status,
                 mass_per_metre_limit_t_per_m: cat.mass_per_metre_limit_t(),
                 mass_per_metre_status: mpm,
-                status: mpm.map_or(axle_status, |s| axle_status.worst(s)),
+                status: if vehicle_plausible {
+                    status
+                } else {
+                    status.worst(LimitStatus::PossiblyOver)
+                },
             }
         });
         if let Some(cat) = opts.line_category
@@ -387,7 +504,6 @@ pub fn estimate_train(
                 name_of(g).unwrap_or("unnamed")
             ));
         }
-        let n = g.axle_count as f64;
         let all: Vec<usize> = (0..g.axle_count).collect();
         let side_to_side = j
             .wheels
@@ -400,40 +516,50 @@ pub fn estimate_train(
             axle_count: g.axle_count,
             identification: g.identification,
             candidates: g.candidates.clone(),
-            calibration: j.chosen.index,
-            method: j.chosen.cal.method,
+            calibration: Some(j.chosen.index),
+            method: Some(j.chosen.cal.method),
             speed_mps: group_speed(train, g),
-            calibration_speed_mps: j.chosen.cal.speed_mps,
+            calibration_speed_mps: Some(j.chosen.cal.speed_mps),
             interpolated_between_mps: j.chosen.between,
-            k: j.factors.k,
-            estimate_n: total.estimate_n,
-            min_n: total.min_n,
-            max_n: total.max_n,
-            mean_axle_load_n: total.estimate_n / n,
-            mean_axle_load_min_n: total.min_n / n,
-            mean_axle_load_max_n: total.max_n / n,
+            k: Some(j.factors.k),
+            estimate_n: Some(total.estimate_n),
+            min_n: Some(total.min_n),
+            max_n: Some(total.max_n),
+            mean_axle_load_n: Some(total.estimate_n / n),
+            mean_axle_load_min_n: Some(total.min_n / n),
+            mean_axle_load_max_n: Some(total.max_n / n),
             running_gears,
             length_over_buffers_m: length,
             mass_per_metre,
             limit,
             side_to_side,
+            unweighed: None,
         });
     }
+    if !implausible_vehicles.is_empty() {
+        warnings_out.push(format!(
+            "vehicle(s) {} have a mean axle load below {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible; judged possibly-over a line's limit, never within",
+            ranges(&implausible_vehicles)
+        ));
+    }
 
-    // The train: within each set of calibrations that pair, the covariance across vehicles; across
-    // sets, the full-correlation bound.
+    // The train, over its weighed vehicles: within each set of calibrations that pair, the
+    // covariance across vehicles; across sets, the full-correlation bound.
+    let weighed: Vec<usize> = (0..nv).filter(|&v| judged[v].is_some()).collect();
+    let judged_at = |v: usize| judged[v].as_ref();
     let mut sets: Vec<Vec<usize>> = Vec::new();
-    for v in 0..judged.len() {
-        let cal = &judged[v].chosen.cal;
-        match sets
-            .iter_mut()
-            .find(|s| calibrations_pair(&judged[s[0]].chosen.cal, cal))
-        {
+    for &v in &weighed {
+        let Some(cal) = judged_at(v).map(|j| &j.chosen.cal) else {
+            continue;
+        };
+        match sets.iter_mut().find(|s| {
+            judged_at(s[0]).is_some_and(|j| calibrations_pair(&j.chosen.cal, cal))
+        }) {
             Some(s) => s.push(v),
             None => sets.push(vec![v]),
         }
     }
-    let all: Vec<Term<'_>> = (0..judged.len()).flat_map(terms_of).collect();
+    let all: Vec<Term<'_>> = weighed.iter().flat_map(|&v| terms_of(v)).collect();
     let sd: f64 = sets
         .iter()
         .map(|s| {
@@ -441,7 +567,7 @@ pub fn estimate_train(
             sum_variance(&t).sqrt()
         })
         .sum();
-    let covariance = if sets.len() == 1 {
+    let covariance = if sets.len() <= 1 {
         CovarianceBasis::Paired
     } else {
         warnings_out.push(format!(
@@ -450,62 +576,74 @@ pub fn estimate_train(
         ));
         CovarianceBasis::FullCorrelationBound
     };
-    let k_factors = judged
+    let Some(k_factors) = weighed
         .iter()
-        .map(|j| j.factors)
-        .fold(judged[0].factors, |a, b| if b.k > a.k { b } else { a });
+        .filter_map(|&v| judged_at(v).map(|j| j.factors))
+        .reduce(|a, b| if b.k > a.k { b } else { a })
+    else {
+        return Err(nothing_weighed(train, &chosen));
+    };
     let t = sum_interval(&all, sd, opts.estimator, k_factors);
-    // The train's side-to-side difference: every wheel of every vehicle, with the covariance
-    // across vehicles within each set that pairs and the full-correlation bound across sets, as
-    // the total; only when every vehicle was weighed per wheel.
-    let train_sides = judged.iter().all(|j| j.wheels.is_some()).then(|| {
-        let terms_of_wheels = |v: usize| -> Vec<Term<'_>> {
-            let local: Vec<usize> = (0..train.vehicles[v].axle_count).collect();
-            judged[v]
-                .wheels
-                .as_ref()
-                .map(|w| w.difference_terms(v, &local))
-                .unwrap_or_default()
-        };
-        let all: Vec<Term<'_>> = (0..judged.len()).flat_map(terms_of_wheels).collect();
-        // Vehicle v's wheel terms are keyed 2v and 2v + 1: within a set that pairs, one
-        // covariance; across sets, σ ≤ Σ σ_set.
-        let sds_of = |terms: &[Term<'_>], shift: f64| -> (f64, f64) {
-            sets.iter()
-                .map(|s| {
-                    let t: Vec<Term<'_>> = terms
-                        .iter()
-                        .filter(|t| s.contains(&(t.key.0 / 2)))
-                        .copied()
-                        .collect();
-                    paired_sds(&t, shift)
-                })
-                .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
-        };
-        side_to_side(
-            &all,
-            &sds_of,
-            t.estimate_n,
-            opts.estimator,
-            k_factors,
-            opts.wheel_load_ratio_limit,
-        )
-    });
-    let na = axles.len() as f64;
+    // The train's side-to-side difference: every wheel of every weighed vehicle, with the
+    // covariance across vehicles within each set that pairs and the full-correlation bound across
+    // sets, as the total; only when every weighed vehicle was weighed per wheel.
+    let train_sides = weighed
+        .iter()
+        .all(|&v| judged_at(v).is_some_and(|j| j.wheels.is_some()))
+        .then(|| {
+            let terms_of_wheels = |v: usize| -> Vec<Term<'_>> {
+                let local: Vec<usize> = (0..train.vehicles[v].axle_count).collect();
+                judged_at(v)
+                    .and_then(|j| j.wheels.as_ref())
+                    .map(|w| w.difference_terms(v, &local))
+                    .unwrap_or_default()
+            };
+            let all: Vec<Term<'_>> = weighed.iter().flat_map(|&v| terms_of_wheels(v)).collect();
+            // Vehicle v's wheel terms are keyed 2v and 2v + 1: within a set that pairs, one
+            // covariance; across sets, σ ≤ Σ σ_set.
+            let sds_of = |terms: &[Term<'_>], shift: f64| -> (f64, f64) {
+                sets.iter()
+                    .map(|s| {
+                        let t: Vec<Term<'_>> = terms
+                            .iter()
+                            .filter(|t| s.contains(&(t.key.0 / 2)))
+                            .copied()
+                            .collect();
+                        paired_sds(&t, shift)
+                    })
+                    .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
+            };
+            side_to_side(
+                &all,
+                &sds_of,
+                t.estimate_n,
+                opts.estimator,
+                k_factors,
+                opts.wheel_load_ratio_limit,
+            )
+        });
+    let na = weighed_axles.len() as f64;
+    let quiet = train.record.as_ref().map_or([true, true], RecordEdges::quiet);
+    let complete = weighed.len() == nv && quiet[0] && quiet[1];
     let train_total = TrainTotal {
+        complete,
         estimate_n: t.estimate_n,
         min_n: t.min_n,
         max_n: t.max_n,
         axle_count: axles.len(),
+        weighed_axle_count: weighed_axles.len(),
         vehicle_count: vehicles.len(),
+        weighed_vehicle_count: weighed.len(),
         mean_axle_load_n: t.estimate_n / na,
         mean_axle_load_min_n: t.min_n / na,
         mean_axle_load_max_n: t.max_n / na,
         k: k_factors.k,
         side_to_side: train_sides,
     };
-    check_finite(&axles, &vehicles, &t)?;
+    check_finite(&weighed_axles, &vehicles, &t)?;
+    warnings_out.extend(incomplete_warnings(train, &vehicles, complete));
 
+    // Overloads and imbalances are over the weighed vehicles (an unweighed one has no limit).
     let overloads = opts.line_category.map(|_| {
         let mut s = OverloadSummary::default();
         for v in &vehicles {
@@ -523,32 +661,36 @@ pub fn estimate_train(
     });
     // The vehicles whose wheelsets, running gears or own side-to-side difference is over or
     // possibly over the wheel-load ratio limit.
-    let imbalances = judged.iter().any(|j| j.wheels.is_some()).then(|| {
-        let mut s = OverloadSummary::default();
-        for v in &vehicles {
-            let worst = axles[v.first_axle..v.first_axle + v.axle_count]
-                .iter()
-                .filter_map(|a| a.side_to_side.as_ref())
-                .chain(
-                    v.running_gears
-                        .iter()
-                        .filter_map(|g| g.side_to_side.as_ref()),
-                )
-                .chain(v.side_to_side.as_ref())
-                .map(|d| d.imbalance)
-                .fold(LimitStatus::Within, LimitStatus::worst);
-            let r = VehiclePosition {
-                position: v.position,
-                vehicle: v.vehicle.clone(),
-            };
-            match worst {
-                LimitStatus::Over => s.over.push(r),
-                LimitStatus::PossiblyOver => s.possibly_over.push(r),
-                LimitStatus::Within => {}
+    let imbalances = weighed
+        .iter()
+        .any(|&v| judged_at(v).is_some_and(|j| j.wheels.is_some()))
+        .then(|| {
+            let mut s = OverloadSummary::default();
+            for v in vehicles.iter().filter(|v| v.unweighed.is_none()) {
+                let worst = axles[v.first_axle..v.first_axle + v.axle_count]
+                    .iter()
+                    .flatten()
+                    .filter_map(|a| a.side_to_side.as_ref())
+                    .chain(
+                        v.running_gears
+                            .iter()
+                            .filter_map(|g| g.side_to_side.as_ref()),
+                    )
+                    .chain(v.side_to_side.as_ref())
+                    .map(|d| d.imbalance)
+                    .fold(LimitStatus::Within, LimitStatus::worst);
+                let r = VehiclePosition {
+                    position: v.position,
+                    vehicle: v.vehicle.clone(),
+                };
+                match worst {
+                    LimitStatus::Over => s.over.push(r),
+                    LimitStatus::PossiblyOver => s.possibly_over.push(r),
+                    LimitStatus::Within => {}
+                }
             }
-        }
-        s
-    });
+            s
+        });
     Ok(TrainEstimate {
         estimator: opts.estimator,
         confidence: opts.confidence,
@@ -564,6 +706,245 @@ pub fn estimate_train(
         imbalances,
         warnings: warnings_out,
     })
+}
+
+/// The smallest and largest axle load a railway axle can plausibly weigh (t): an empty two-axle
+/// wagon's axle is about 6 t, a trolley's about 1 t; EN 15528's heaviest category is 25 t and no
+/// railway carries 40 t axles.
+pub const PLAUSIBLE_AXLE_MIN_T: f64 = 1.0;
+/// See [`PLAUSIBLE_AXLE_MIN_T`].
+pub const PLAUSIBLE_AXLE_MAX_T: f64 = 40.0;
+
+fn plausible_axle(estimate_n: f64) -> bool {
+    let t = estimate_n / GRAVITY_MPS2 / 1000.0;
+    (PLAUSIBLE_AXLE_MIN_T..=PLAUSIBLE_AXLE_MAX_T).contains(&t)
+}
+
+/// Indices as ranges: `0–3, 7, 9–10`.
+fn ranges(ix: &[usize]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < ix.len() {
+        let mut j = i;
+        while j + 1 < ix.len() && ix[j + 1] == ix[j] + 1 {
+            j += 1;
+        }
+        out.push(if i == j {
+            ix[i].to_string()
+        } else {
+            format!("{}–{}", ix[i], ix[j])
+        });
+        i = j + 1;
+    }
+    out.join(", ")
+}
+
+/// Why a vehicle was left unweighed, as the weighing found it.
+struct Missing {
+    reason: UnweighedReason,
+    detail: String,
+    request: Option<serde_json::Value>,
+    /// Why the calibrations given that were looked at do not apply, if any said why.
+    notes: Vec<String>,
+}
+
+/// An unweighed vehicle: its place, its axles' measured means, null totals and the reason.
+fn unweighed_vehicle(
+    train: &TrainAxles,
+    pos: usize,
+    g: &VehicleGroup,
+    missing: &Missing,
+) -> VehicleWeight {
+    let measured_n = train.readings_n[g.first_axle..g.first_axle + g.axle_count]
+        .iter()
+        .map(|r| r.iter().sum::<f64>() / r.len().max(1) as f64)
+        .collect();
+    VehicleWeight {
+        vehicle: name_of(g).map(str::to_string),
+        position: pos,
+        first_axle: g.first_axle,
+        axle_count: g.axle_count,
+        identification: g.identification,
+        candidates: g.candidates.clone(),
+        calibration: None,
+        method: None,
+        speed_mps: group_speed(train, g),
+        calibration_speed_mps: None,
+        interpolated_between_mps: None,
+        k: None,
+        estimate_n: None,
+        min_n: None,
+        max_n: None,
+        mean_axle_load_n: None,
+        mean_axle_load_min_n: None,
+        mean_axle_load_max_n: None,
+        running_gears: Vec::new(),
+        length_over_buffers_m: None,
+        mass_per_metre: None,
+        limit: None,
+        side_to_side: None,
+        unweighed: Some(Unweighed {
+            reason: missing.reason,
+            detail: missing.detail.clone(),
+            measured_n,
+            calibration_request: missing.request.clone(),
+        }),
+    }
+}
+
+/// A type as the refusals and warnings name it: its name, else what identification found.
+fn type_label(g: &VehicleGroup) -> String {
+    match name_of(g) {
+        Some(n) => n.to_string(),
+        None => format!(
+            "{} {}-axle vehicle",
+            match g.identification {
+                Identification::Ambiguous => "ambiguous",
+                _ => "unidentified",
+            },
+            g.axle_count
+        ),
+    }
+}
+
+/// The warnings of an incomplete train: which end of the record is too near it, and the
+/// unweighed vehicles grouped by reason and type (one sentence per group, not per vehicle).
+fn incomplete_warnings(
+    train: &TrainAxles,
+    vehicles: &[VehicleWeight],
+    complete: bool,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(r) = &train.record {
+        for (end, (m, side)) in r.margins_m.iter().zip(["begins", "ends"]).enumerate() {
+            if *m < QUIET_M {
+                out.push(format!(
+                    "the record {side} {m:.1} m of travel from the train's {} axle, less than the quiet margin of {QUIET_M} m: the train may go on beyond the record's {}",
+                    if end == 0 { "first" } else { "last" },
+                    if end == 0 { "start" } else { "end" }
+                ));
+            }
+        }
+    }
+    let mut groups: Vec<(UnweighedReason, String, Vec<usize>)> = Vec::new();
+    for v in vehicles {
+        let Some(u) = &v.unweighed else { continue };
+        let label = type_label(&train.vehicles[v.position]);
+        match groups
+            .iter_mut()
+            .find(|(r, l, _)| *r == u.reason && *l == label)
+        {
+            Some((_, _, p)) => p.push(v.position),
+            None => groups.push((u.reason, label, vec![v.position])),
+        }
+    }
+    for (reason, label, pos) in &groups {
+        let (speeds_lo, speeds_hi) = pos
+            .iter()
+            .map(|&p| vehicles[p].speed_mps)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        let why = match reason {
+            UnweighedReason::CutByRecord => "cut by the record (its axles inside are listed, not weighed)".to_string(),
+            UnweighedReason::NoCalibration => format!(
+                "no calibration given applies at {}; its calibration_request is what POST /v1/calibrations takes to cover it",
+                speed_range(speeds_lo, speeds_hi)
+            ),
+            UnweighedReason::SpeedOutsideBand => format!(
+                "its type's band does not cover {}; its calibration_request is a band that does",
+                speed_range(speeds_lo, speeds_hi)
+            ),
+            UnweighedReason::Unidentified => "not identified, and no moving-mass calibration is given to judge it by".to_string(),
+        };
+        out.push(format!(
+            "{} {} ({label}) not weighed: {why}",
+            if pos.len() == 1 { "vehicle" } else { "vehicles" },
+            ranges(pos)
+        ));
+    }
+    if !complete {
+        let weighed = vehicles.iter().filter(|v| v.unweighed.is_none()).count();
+        out.push(format!(
+            "the train is incomplete: its totals, overloads and imbalances are over the {weighed} weighed vehicle(s) of the {} in the record only, and say nothing of the others",
+            vehicles.len()
+        ));
+    }
+    out
+}
+
+fn speed_range(lo: f64, hi: f64) -> String {
+    if hi - lo < 0.005 {
+        format!("{lo:.2} m/s")
+    } else {
+        format!("{lo:.2}–{hi:.2} m/s")
+    }
+}
+
+/// The refusal of a train of which no vehicle can be weighed: each missing type once, with the
+/// speeds it ran at, short; naming `speed_mps` when every type lacks only a band covering its
+/// speed, `passage` when every vehicle is cut, else `calibration_ids`.
+fn nothing_weighed(train: &TrainAxles, chosen: &[Result<Chosen, Missing>]) -> InvalidInput {
+    let mut types: Vec<(String, UnweighedReason, f64, f64, usize, &[String])> = Vec::new();
+    for (g, c) in train.vehicles.iter().zip(chosen) {
+        let Err(m) = c else { continue };
+        if m.reason == UnweighedReason::CutByRecord {
+            continue;
+        }
+        let (label, v) = (type_label(g), group_speed(train, g));
+        match types.iter_mut().find(|t| t.0 == label) {
+            Some(t) => {
+                t.2 = t.2.min(v);
+                t.3 = t.3.max(v);
+                t.4 += 1;
+                if m.reason != UnweighedReason::SpeedOutsideBand {
+                    t.1 = m.reason;
+                }
+            }
+            None => types.push((label, m.reason, v, v, 1, &m.notes)),
+        }
+    }
+    if types.is_empty() {
+        return InvalidInput::new(
+            "passage",
+            "no vehicle lies wholly inside the record: nothing can be weighed",
+        );
+    }
+    let field = if types
+        .iter()
+        .all(|t| t.1 == UnweighedReason::SpeedOutsideBand)
+    {
+        "speed_mps"
+    } else {
+        "calibration_ids"
+    };
+    let list: Vec<String> = types
+        .iter()
+        .map(|(label, reason, lo, hi, n, notes)| {
+            format!(
+                "{label} at {}{}{}{}",
+                speed_range(*lo, *hi),
+                if *n > 1 { format!(" ×{n}") } else { String::new() },
+                if *reason == UnweighedReason::SpeedOutsideBand {
+                    " (outside its band)"
+                } else {
+                    ""
+                },
+                if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" [{}]", notes.join("; "))
+                }
+            )
+        })
+        .collect();
+    InvalidInput::new(
+        field,
+        format!(
+            "no vehicle can be weighed; no calibration given covers {}: calibrate each type (method vehicle, a band covering its speed), or give a moving-mass calibration",
+            list.join(", ")
+        ),
+    )
 }
 
 /// The group's train type: the one candidate of a given or identified group; none otherwise.
@@ -666,14 +1047,14 @@ fn vehicle_fits(cal: &Calibration, name: &str, m: &Measured) -> Result<Option<St
     match_vehicle(cal, m, Some(name)).map_err(|e| e.message)
 }
 
-/// The calibration that applies to the group at its speed (module doc); `Err` describes the
-/// vehicle and what to calibrate.
+/// The calibration that applies to the group at its speed (module doc); `Err` says why none does
+/// and what to calibrate.
 fn choose(
     cals: &[CalibrationDocument],
     train: &TrainAxles,
     g: &VehicleGroup,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
-) -> Result<Chosen, String> {
+) -> Result<Chosen, Missing> {
     let v = group_speed(train, g);
     let name = name_of(g);
     let mut notes = Vec::new();
@@ -705,6 +1086,8 @@ fn choose(
             warnings: w,
         })
     };
+    // Whether a band of the type fits the vehicle but not its speed.
+    let mut band_outside = false;
     if let Some(name) = name {
         // The probe's readings only carry the count; the spacings come from the group.
         let probe = |cal: &Calibration| {
@@ -724,11 +1107,14 @@ fn choose(
                                 return Ok(c);
                             }
                         }
-                        Ok(_) => notes.push(format!(
-                            "calibration {i} of {name} covers {}–{} m/s, not {v:.2} m/s",
-                            b.speeds_mps[0],
-                            b.speeds_mps[b.speeds_mps.len() - 1]
-                        )),
+                        Ok(_) => {
+                            band_outside = true;
+                            notes.push(format!(
+                                "calibration {i} of {name} covers {}–{} m/s, not {v:.2} m/s",
+                                b.speeds_mps[0],
+                                b.speeds_mps[b.speeds_mps.len() - 1]
+                            ))
+                        }
                         Err(why) if !why.is_empty() => {
                             notes.push(format!("calibration {i} does not fit: {why}"))
                         }
@@ -814,7 +1200,64 @@ fn choose(
     if !notes.is_empty() {
         what.push_str(&format!(" [{}]", notes.join("; ")));
     }
-    Err(what)
+    let (reason, request) = match name {
+        Some(n) => (
+            if band_outside {
+                UnweighedReason::SpeedOutsideBand
+            } else {
+                UnweighedReason::NoCalibration
+            },
+            calibration_request(cals, n, CalibrationMethod::Vehicle, v),
+        ),
+        None => (
+            UnweighedReason::Unidentified,
+            calibration_request(cals, MOVING_MASS, CalibrationMethod::MovingMass, v),
+        ),
+    };
+    Err(Missing {
+        reason,
+        detail: what,
+        request: Some(request),
+        notes,
+    })
+}
+
+/// The preset a moving-mass calibration is made of.
+const MOVING_MASS: &str = "moving-mass";
+
+/// The `POST /v1/calibrations` body that would cover a vehicle of type `vehicle` at `speed_mps`:
+/// the method and a band over the speed, on the profiles, track class and site of the first
+/// calibration given (so that its samples pair with theirs, docs/model.md §8). The service puts
+/// its `site_id` in place of the site when the train names one.
+fn calibration_request(
+    cals: &[CalibrationDocument],
+    vehicle: &str,
+    method: CalibrationMethod,
+    speed_mps: f64,
+) -> serde_json::Value {
+    let mut body = serde_json::json!({
+        "vehicle": vehicle,
+        "method": method,
+        "speeds_mps": covering_band(speed_mps),
+    });
+    let reference = cals.iter().find_map(|d| match d {
+        CalibrationDocument::Single(c) => Some(&**c),
+        CalibrationDocument::Band(b) => b.by_speed.first(),
+    });
+    if let Some(c) = reference {
+        body["track_class"] = c.track_class.into();
+        body["profiles"] = c.profiles.into();
+        body["seed"] = c.seed.into();
+        if let Ok(site) = serde_json::to_value(&c.site) {
+            body["site"] = site;
+        }
+        // A site calibration's source is the service's default at its site; a class one's is
+        // said, so that the new calibration's profiles pair with the others'.
+        if c.profile_source == ProfileSourceKind::Class {
+            body["profile_source"] = c.profile_source.as_str().into();
+        }
+    }
+    body
 }
 
 fn with_fallback_note(mut c: Chosen, name: Option<&str>) -> Chosen {
@@ -969,7 +1412,8 @@ fn check_finite(
         .chain(
             vehicles
                 .iter()
-                .flat_map(|v| [v.estimate_n, v.min_n, v.max_n]),
+                .flat_map(|v| [v.estimate_n, v.min_n, v.max_n])
+                .flatten(),
         )
         .chain([t.estimate_n, t.min_n, t.max_n]);
     if numbers.into_iter().any(|x| !x.is_finite()) {

@@ -63,6 +63,33 @@ pub struct TrainAxles {
     /// At a two-rail site: each rail's readings per axle (left, right; the pairs left out
     /// dropped); `readings_n` are then the two rails' sums (docs/model.md §9).
     pub rails: Option<[Vec<Vec<f64>>; 2]>,
+    /// Where the train lies against a raw record's ends; none for a passage given by its
+    /// readings (it has no record ends).
+    pub record: Option<RecordEdges>,
+}
+
+/// The travel that must lie between a record's edge and its first or last pulse for the train to
+/// be taken as wholly inside it (m; docs/signals.md "Incomplete trains"): a coupling gap is at
+/// most 100 m in a train file but 1–10 m in a real train, and no vehicle overhangs its end axle by
+/// more than a few metres, so 20 m of quiet record says that no axle of the same train was
+/// running just outside it.
+pub const QUIET_M: f64 = 20.0;
+
+/// A raw record's ends against its train (docs/signals.md "Incomplete trains").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordEdges {
+    /// The travel (m, at the fitted speed) from the record's first sample to its first pulse,
+    /// and from its last pulse to its last sample.
+    pub margins_m: [f64; 2],
+    /// Whether the first (last) vehicle group is a vehicle cut by the record's start (end).
+    pub cut: [bool; 2],
+}
+
+impl RecordEdges {
+    /// Whether the record starts (`[0]`) and ends (`[1]`) at least [`QUIET_M`] from the train.
+    pub fn quiet(&self) -> [bool; 2] {
+        self.margins_m.map(|m| m >= QUIET_M)
+    }
 }
 
 pub mod coverage;
@@ -72,8 +99,8 @@ pub mod passage;
 
 pub use estimate::{
     CovarianceBasis, MassPerMetre, OverloadSummary, RunningGearEstimate, TrainEstimate,
-    TrainOptions, TrainTotal, VehicleLimit, VehiclePosition, VehicleWeight, calibrations_pair,
-    estimate_train,
+    TrainOptions, TrainTotal, Unweighed, UnweighedReason, VehicleLimit, VehiclePosition,
+    VehicleWeight, calibrations_pair, estimate_train,
 };
 pub use input::{TrainInput, estimate_train_input};
 pub use passage::TrainPassage;

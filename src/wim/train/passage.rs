@@ -87,6 +87,7 @@ impl TrainPassage {
                     r.right.pair_readings_n.clone(),
                 ]
             }),
+            record: None,
         })
     }
 }
