@@ -164,6 +164,9 @@ async fn a_train_is_weighed_alike_from_a_simulation_json_signals_and_a_csv_recor
         library(&svc, &newest_first, &passage).await
     );
     assert_eq!(by_sim["direction"], "down");
+    // A passage has no record ends: every vehicle weighed is the whole train.
+    assert_eq!(by_sim["train"]["complete"], true);
+    assert_eq!(by_sim["train"]["weighed_vehicle_count"], 4);
     assert_eq!(by_sim["train"]["vehicle_count"], 4);
     assert_eq!(by_sim["train"]["axle_count"], 10);
     let (lo, hi) = (
@@ -292,10 +295,6 @@ async fn bad_trains_are_refused_naming_the_field_and_nothing_is_stored() {
             "site_id",
         ),
         (
-            json!({"calibration_ids": [f.cals[0]], "simulation_id": sim}),
-            "calibration_ids",
-        ),
-        (
             json!({"calibration_ids": [], "simulation_id": sim}),
             "calibration_ids",
         ),
@@ -392,5 +391,187 @@ async fn bad_trains_are_refused_naming_the_field_and_nothing_is_stored() {
     }
     let (_, all) = svc.get("/v1/trains").await;
     assert_eq!(all["items"], json!([]), "a refused train was stored");
+    svc.stop().await;
+}
+
+/// The sum of the weighed vehicles' `estimate_n` of a stored train, and how many there are.
+fn weighed_sum(t: &Value) -> (f64, usize) {
+    let v = t["vehicles"].as_array().expect("vehicles");
+    let w: Vec<f64> = v.iter().filter_map(|v| v["estimate_n"].as_f64()).collect();
+    (w.iter().sum(), w.len())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_train_with_an_uncalibrated_type_is_partly_weighed_and_one_with_none_refused_once() {
+    let svc = Svc::start(2, 0).await;
+    let f = fixture(&svc).await;
+    // Only the Alfa band: the Alfa is weighed, the three wagons are not.
+    let t = post_ok(
+        &svc,
+        "/v1/trains",
+        json!({"site_id": f.site, "calibration_ids": [f.cals[0]], "simulation_id": f.sim["id"]}),
+        StatusCode::CREATED,
+    )
+    .await;
+    assert_eq!(t["train"]["complete"], false, "{t}");
+    assert_eq!(t["train"]["vehicle_count"], 4);
+    assert_eq!(t["train"]["weighed_vehicle_count"], 1);
+    assert_eq!(t["train"]["axle_count"], 10);
+    assert_eq!(t["train"]["weighed_axle_count"], 4);
+    let (sum, n) = weighed_sum(&t);
+    assert_eq!(n, 1);
+    let total = t["train"]["estimate_n"].as_f64().expect("total");
+    assert!((total - sum).abs() <= 1e-9 * sum, "{total} vs {sum}");
+    assert!(t["vehicles"][0]["unweighed"].is_null(), "{t}");
+    for p in 1..4 {
+        let v = &t["vehicles"][p];
+        assert!(v["estimate_n"].is_null() && v["min_n"].is_null(), "{v}");
+        assert!(v["mean_axle_load_n"].is_null(), "{v}");
+        assert_eq!(v["unweighed"]["reason"], "no_calibration", "{v}");
+    }
+    assert!((4..10).all(|i| t["axles"][i].is_null()), "{t}");
+    let warned: Vec<&str> = t["warnings"]
+        .as_array()
+        .expect("warnings")
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|w| w.contains("not weighed"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{t}");
+    assert!(warned[0].starts_with("vehicles 1–3 (freight-wagon)"), "{warned:?}");
+    // Its calibration request is one the service takes: for the site, a band over the speed.
+    let req = t["vehicles"][1]["unweighed"]["calibration_request"].clone();
+    assert_eq!(req["site_id"], f.site.as_str(), "{req}");
+    assert_eq!(req["vehicle"], "freight-wagon", "{req}");
+    assert!(req.get("site").is_none() && req.get("track_class").is_none(), "{req}");
+    let (s, _, acc) = svc.post("/v1/calibrations", req).await;
+    assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
+
+    // Ten wagons and no calibration of theirs: one 422, each missing type once, short.
+    let ten: Vec<Value> = (0..10).map(|_| json!({"vehicle": "freight-wagon"})).collect();
+    let sim = post_ok(
+        &svc,
+        "/v1/simulations",
+        json!({"site_id": f.site, "speed_mps": 30.0, "profile": {"track_class": 7, "seed": 11},
+            "train": {"vehicles": ten}}),
+        StatusCode::CREATED,
+    )
+    .await;
+    let (s, _, b) = svc
+        .post(
+            "/v1/trains",
+            json!({"site_id": f.site, "calibration_ids": [f.cals[0]], "simulation_id": sim["id"]}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{b}");
+    assert_eq!(b["field"], "calibration_ids", "{b}");
+    let detail = b["detail"].as_str().expect("detail");
+    assert_eq!(detail.matches("freight-wagon").count(), 1, "{detail}");
+    assert!(detail.len() < 400, "{} chars: {detail}", detail.len());
+    svc.stop().await;
+}
+
+/// A pseudo-random baseline of a few tens of newtons: a logger's quiet record.
+fn quiet(n: usize, seed: u64) -> Vec<f64> {
+    let mut x = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 60.0
+        })
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_record_cut_inside_a_vehicle_weighs_the_vehicles_inside_and_says_it_is_incomplete() {
+    let svc = Svc::start(2, 0).await;
+    let f = fixture(&svc).await;
+    // Three wagons running up, the last one over category E (25 t per axle).
+    let sim = post_ok(
+        &svc,
+        "/v1/simulations",
+        json!({"site_id": f.site, "speed_mps": 30.0, "profile": {"track_class": 7, "seed": 11},
+            "noise_n": 30.0,
+            "train": {"vehicles": [
+                {"vehicle": "freight-wagon", "axle_loads_n": [150000.0, 150000.0]},
+                {"vehicle": "freight-wagon", "axle_loads_n": [150000.0, 150000.0]},
+                {"vehicle": "freight-wagon", "axle_loads_n": [300000.0, 300000.0]}]}}),
+        StatusCode::CREATED,
+    )
+    .await;
+    let signals: Signals = serde_json::from_value(sim["signals"].clone()).expect("signals");
+    let uri = format!(
+        "/v1/trains?site_id={}&calibration_ids={}&line_category=E",
+        f.site, f.cals[1]
+    );
+    // The whole record, with a second of quiet record before and after it: complete, the last
+    // wagon over.
+    let rate = signals.sample_rate_hz;
+    let pad = rate as usize;
+    let mut padded = signals.clone();
+    padded.t0_s -= pad as f64 / rate;
+    for (p, pair) in padded.pairs.iter_mut().enumerate() {
+        let mut v = quiet(pad, p as u64);
+        v.extend(&pair.load_n);
+        v.extend(quiet(pad, 100 + p as u64));
+        pair.load_n = v;
+    }
+    let (s, whole) = post_csv(&svc, &uri, &write_logger_csv(&padded)).await;
+    assert_eq!(s, StatusCode::CREATED, "{whole}");
+    assert_eq!(whole["train"]["complete"], true, "{whole}");
+    assert_eq!(whole["overloads"]["over"][0]["position"], 2, "{whole}");
+
+    // Cut at a line end after the last wagon's first axle has left the site and before its
+    // second reaches it.
+    let s_m: Vec<f64> = serde_json::from_value(sim["axle_positions_m"].clone()).expect("axles");
+    let xs: Vec<f64> = signals.pairs.iter().map(|p| p.x_m).collect();
+    let (x_lo, x_hi) = (xs[0], xs[xs.len() - 1]);
+    let v = 30.0;
+    let na = s_m.len();
+    let left = (x_hi + 0.5 - s_m[na - 2]) / v;
+    let arrives = (x_lo - 0.5 - s_m[na - 1]) / v;
+    assert!(left < arrives, "{left} {arrives}");
+    let keep = ((0.5 * (left + arrives) - signals.t0_s) * rate) as usize;
+    let mut cut = signals.clone();
+    for pair in cut.pairs.iter_mut() {
+        pair.load_n.truncate(keep);
+    }
+    let (s, t) = post_csv(&svc, &uri, &write_logger_csv(&cut)).await;
+    assert_eq!(s, StatusCode::CREATED, "{t}");
+    assert_eq!(t["train"]["complete"], false, "{t}");
+    assert_eq!(t["train"]["vehicle_count"], 3, "{t}");
+    assert_eq!(t["train"]["weighed_vehicle_count"], 2, "{t}");
+    let last = &t["vehicles"][2];
+    assert_eq!(last["unweighed"]["reason"], "cut_by_record", "{last}");
+    assert!(last["estimate_n"].is_null(), "{last}");
+    assert_eq!(last["axle_count"], 1, "{last}");
+    assert!(t["axles"][4].is_null(), "{t}");
+    let (sum, _) = weighed_sum(&t);
+    let total = t["train"]["estimate_n"].as_f64().expect("total");
+    assert!((total - sum).abs() <= 1e-9 * sum, "{total} vs {sum}");
+    // The overloaded wagon is not in `over`, and the warnings say why: the train is incomplete.
+    assert_eq!(t["overloads"]["over"], json!([]), "{t}");
+    let warnings: Vec<&str> = t["warnings"]
+        .as_array()
+        .expect("warnings")
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(
+        warnings.iter().any(|w| w.contains("the train is incomplete")),
+        "{warnings:?}"
+    );
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.starts_with("the record ends") && w.contains("end")),
+        "{warnings:?}"
+    );
+    assert!(
+        warnings.iter().any(|w| w.starts_with("vehicle 2 (")),
+        "{warnings:?}"
+    );
     svc.stop().await;
 }

@@ -41,8 +41,8 @@ use crate::wim::study::sensitivity::{
 use crate::wim::study::{StudyReport, StudyRequest};
 use crate::wim::train::{
     CovarianceBasis, Direction, Identification, MassPerMetre, OverloadSummary, PassageVehicle,
-    RunningGearEstimate, TrainEstimate, TrainInput, TrainPassage, TrainTotal, VehicleLimit,
-    VehiclePosition, VehicleWeight,
+    RunningGearEstimate, TrainEstimate, TrainInput, TrainPassage, TrainTotal, Unweighed,
+    UnweighedReason, VehicleLimit, VehiclePosition, VehicleWeight,
 };
 
 #[derive(OpenApi)]
@@ -93,7 +93,7 @@ use crate::wim::train::{
         RunningGearEstimate, MassPerMetre, VehicleLimit, CovarianceBasis, OverloadSummary, VehiclePosition,
         Identification, LineClass, TrainInput, TrainPassage, LoggerCsv, StudyRequest, StudyReport, StudyJob,
         StudyList, SensitivitySpec, SensitivityReport, SensitivityRow, FactorEncoding, StudyTrain, ContactLevel,
-        LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint,
+        LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint, Unweighed, UnweighedReason,
     )),
     tags(
         (name = "service", description = "Liveness"),

@@ -89,6 +89,12 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         opts,
     } = resolved;
     let (cal_ids, cals) = calibrations(&s, calibration_ids, site_id.as_deref()).await?;
+    // A vehicle left unweighed carries the calibration that would weigh it; at a named site
+    // that is a calibration for the site (its track, layout and class).
+    let site_class = match &site_id {
+        Some(id) => Some(resolve_site(&s, id).await?.track_class.is_some()),
+        None => None,
+    };
     let (candidates, vehicles) = catalogue(&s).await?;
     let id = new_id("trn");
     let now = now_ms();
@@ -99,7 +105,10 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
             let lookup = |name: &str| vehicles.iter().find(|v| v.name == name).cloned();
             let docs: Vec<CalibrationDocument> = cals.iter().map(|c| (**c).clone()).collect();
             pool.install(|| estimate_train_input(&input, &docs, &candidates, &lookup, &opts))
-                .map(|estimate| {
+                .map(|mut estimate| {
+                    if let (Some(site), Some(has_class)) = (&site_id, site_class) {
+                        for_site(&mut estimate, site, has_class);
+                    }
                     StoredTrain::new(id, site_id, simulation_id, cal_ids, rfc3339(now), estimate)
                 })
         })
@@ -114,6 +123,28 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         body,
         Some(&format!("/v1/trains/{id}")),
     ))
+}
+
+/// Each unweighed vehicle's calibration request made for the site `site_id`: the site in place
+/// of the layout (and of the track class, when the site has one), as `POST /v1/calibrations`
+/// takes a site's calibration.
+fn for_site(estimate: &mut crate::wim::train::TrainEstimate, site_id: &str, has_class: bool) {
+    for v in estimate.vehicles.iter_mut() {
+        let Some(req) = v
+            .unweighed
+            .as_mut()
+            .and_then(|u| u.calibration_request.as_mut())
+            .and_then(|r| r.as_object_mut())
+        else {
+            continue;
+        };
+        req.remove("site");
+        req.remove("track");
+        if has_class {
+            req.remove("track_class");
+        }
+        req.insert("site_id".into(), site_id.into());
+    }
 }
 
 async fn from_csv(s: &AppState, query: TrainQuery, req: Request) -> ApiResult<Resolved> {
