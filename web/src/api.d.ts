@@ -28,7 +28,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Calibration jobs in submission order, without their results (fetch one job for its result). */
+        /**
+         * Calibration jobs in submission order, without their results (fetch one job for its result);
+         *     only those made for one site (`site_id`) when it is given.
+         */
         get: operations["list_calibrations"];
         put?: never;
         /**
@@ -2532,8 +2535,11 @@ export interface components {
              * @description σ_m used (N).
              */
             reading_noise_n: number;
-            /** @description All axles, running order. */
-            axles: components["schemas"]["AxleEstimate"][];
+            /**
+             * @description All axles, running order; null for an axle of a vehicle left unweighed (its reading is
+             *     in the vehicle's `unweighed.measured_n`).
+             */
+            axles: (components["schemas"]["AxleEstimate"] | null)[];
             vehicles: components["schemas"]["VehicleWeight"][];
             train: components["schemas"]["TrainTotal"];
             covariance: components["schemas"]["CovarianceBasis"];
@@ -2631,16 +2637,30 @@ export interface components {
              */
             wheel_load_ratio_limit?: number | null;
         };
-        /** @description The whole train. */
+        /**
+         * @description The whole train: its totals are over its weighed vehicles (a train of which none can be
+         *     weighed is refused).
+         */
         TrainTotal: {
+            /**
+             * @description Whether the whole train was weighed: every vehicle weighed, and the record (when the train
+             *     was read from one) quiet for [`QUIET_M`] of travel before its first pulse and after its
+             *     last (false in trains stored before it was reported).
+             */
+            complete?: boolean;
             /** Format: double */
             estimate_n: number;
             /** Format: double */
             min_n: number;
             /** Format: double */
             max_n: number;
+            /** @description Every axle in the record, weighed or not. */
             axle_count: number;
+            /** @description The axles of the weighed vehicles: what the totals and the mean axle load are over. */
+            weighed_axle_count?: number;
+            /** @description Every vehicle in the record, weighed or not. */
             vehicle_count: number;
+            weighed_vehicle_count?: number;
             /** Format: double */
             mean_axle_load_n: number;
             /** Format: double */
@@ -2672,6 +2692,25 @@ export interface components {
              */
             gap_m?: number | null;
         };
+        /** @description A vehicle left unweighed: why, what was read of it, and the calibration that would weigh it. */
+        Unweighed: {
+            reason: components["schemas"]["UnweighedReason"];
+            /** @description What is missing, in words. */
+            detail: string;
+            /** @description Each of its axles' mean reading P_dyn,w (N), running order: read, not weighed. */
+            measured_n: number[];
+            /**
+             * @description The `POST /v1/calibrations` body that would cover it (its type, the method and a band
+             *     over its speed; the track class, site, profiles and seed of the calibrations given, or
+             *     the train's `site_id` over REST); absent for a vehicle cut by the record.
+             */
+            calibration_request?: Record<string, never> | null;
+        };
+        /**
+         * @description Why a vehicle of a train was not weighed (docs/interface.md "Estimating a train").
+         * @enum {string}
+         */
+        UnweighedReason: "cut_by_record" | "no_calibration" | "speed_outside_band" | "unidentified";
         /** @description A vehicle in the form of docs/model.md §2: bodies, suspensions, axles. */
         VehicleDef: {
             /** @example my-wagon */
@@ -2760,7 +2799,10 @@ export interface components {
          *     the vehicle itself (docs/model.md §2).
          */
         VehicleRef: string | components["schemas"]["VehicleDef"];
-        /** @description One vehicle of a weighed train (docs/interface.md "Estimating a train"). */
+        /**
+         * @description One vehicle of a weighed train (docs/interface.md "Estimating a train"). A vehicle left
+         *     unweighed has null totals, calibration and `k`, and says why in `unweighed`.
+         */
         VehicleWeight: {
             /** @description Its name; null when unidentified or ambiguous. */
             vehicle?: string | null;
@@ -2770,9 +2812,12 @@ export interface components {
             axle_count: number;
             identification: components["schemas"]["Identification"];
             candidates: string[];
-            /** @description The calibration it was judged by: its index in the calibrations given. */
-            calibration: number;
-            method: components["schemas"]["CalibrationMethod"];
+            /**
+             * @description The calibration it was judged by: its index in the calibrations given; null when
+             *     unweighed.
+             */
+            calibration?: number | null;
+            method?: components["schemas"]["CalibrationMethod"] | null;
             /**
              * Format: double
              * @description Its own speed: the mean of its axles' (m/s).
@@ -2782,25 +2827,28 @@ export interface components {
              * Format: double
              * @description The calibration's speed; for a band, the speed it was interpolated at.
              */
-            calibration_speed_mps: number;
+            calibration_speed_mps?: number | null;
             interpolated_between_mps?: number[] | null;
             /**
              * Format: double
              * @description The factor of its half-widths (coherent: k = t_{N−1} √(1 + 1/N); paper-eq7: z).
              */
-            k: number;
+            k?: number | null;
+            /**
+             * Format: double
+             * @description Its static load (N); null when unweighed, as are the interval and mean axle load.
+             */
+            estimate_n?: number | null;
             /** Format: double */
-            estimate_n: number;
+            min_n?: number | null;
             /** Format: double */
-            min_n: number;
+            max_n?: number | null;
             /** Format: double */
-            max_n: number;
+            mean_axle_load_n?: number | null;
             /** Format: double */
-            mean_axle_load_n: number;
+            mean_axle_load_min_n?: number | null;
             /** Format: double */
-            mean_axle_load_min_n: number;
-            /** Format: double */
-            mean_axle_load_max_n: number;
+            mean_axle_load_max_n?: number | null;
             /** @description Its bogies (and single axles), when its definition is known. */
             running_gears: components["schemas"]["RunningGearEstimate"][];
             /** Format: double */
@@ -2808,6 +2856,7 @@ export interface components {
             mass_per_metre?: components["schemas"]["MassPerMetre"] | null;
             limit?: components["schemas"]["VehicleLimit"] | null;
             side_to_side?: components["schemas"]["SideToSide"] | null;
+            unweighed?: components["schemas"]["Unweighed"] | null;
         };
         /** @description The wheels of a two-rail calibration. */
         WheelCalibration: {
@@ -2879,6 +2928,24 @@ export interface operations {
                     "application/json": components["schemas"]["Health"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description The store does not answer */
             503: {
                 headers: {
@@ -2907,10 +2974,16 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
+                /**
+                 * @description Only the calibrations made for this site (their request's `site_id`)
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                site_id?: string;
             };
             header?: never;
             path?: never;
@@ -2989,7 +3062,7 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3105,7 +3178,7 @@ export interface operations {
                     "application/json": components["schemas"]["JobAccepted"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3183,7 +3256,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -3289,6 +3362,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["CalibrationJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -3444,6 +3535,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["CalibrationJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -3712,7 +3821,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -3772,7 +3882,7 @@ export interface operations {
                     "application/json": components["schemas"]["EstimateList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -3907,7 +4017,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredEstimate"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -4020,7 +4130,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -4143,6 +4253,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["StoredEstimate"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -4430,7 +4558,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSimulation"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -4508,7 +4636,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -4655,6 +4783,24 @@ export interface operations {
                      *     }
                      */
                     "application/json": components["schemas"]["StoredSimulation"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -4867,7 +5013,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -4887,7 +5034,7 @@ export interface operations {
                     "application/json": components["schemas"]["SiteList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5000,7 +5147,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSite"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5078,7 +5225,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -5167,6 +5314,24 @@ export interface operations {
                     "application/json": components["schemas"]["StoredSite"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -5250,7 +5415,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -5270,7 +5436,7 @@ export interface operations {
                     "application/json": components["schemas"]["StudyList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5392,7 +5558,7 @@ export interface operations {
                     "application/json": components["schemas"]["JobAccepted"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5470,7 +5636,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -5578,6 +5744,24 @@ export interface operations {
                     "application/json": components["schemas"]["StudyJob"];
                 };
             };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -5674,6 +5858,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["StudyJob"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -5819,7 +6021,7 @@ export interface operations {
                     "image/svg+xml": string;
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -5827,8 +6029,8 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
-                     *       "field": "limit",
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
                      *       "status": 400,
                      *       "title": "Invalid parameter",
                      *       "type": "urn:railwim:problem:invalid-parameter"
@@ -5946,6 +6148,24 @@ export interface operations {
                     "application/json": components["schemas"]["TrackClassList"];
                 };
             };
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
+                     *       "field": "limit",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
             /** @description No API key, or one that is not configured (only when the server has keys) */
             401: {
                 headers: {
@@ -6012,7 +6232,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -6037,7 +6258,7 @@ export interface operations {
                     "application/json": components["schemas"]["TrainList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6117,8 +6338,7 @@ export interface operations {
             query?: {
                 /**
                  * @description With a CSV body: the site whose layout gives the pairs' positions (required); its
-                 *     calibrations are chosen from unless `calibration_ids` is given. With `GET`: only this
-                 *     site's trains.
+                 *     calibrations are chosen from unless `calibration_ids` is given.
                  * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
                  */
                 site_id?: string;
@@ -6161,7 +6381,7 @@ export interface operations {
                     "application/json": components["schemas"]["StoredTrain"];
                 };
             };
-            /** @description The body is not well-formed JSON; or, with a `text/csv` body, a query parameter is not acceptable (`site_id` missing, `confidence` not a number) */
+            /** @description The body is not well-formed JSON; or a query parameter is not acceptable (one the route does not take; with a `text/csv` body `site_id` missing, `confidence` not a number) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6266,7 +6486,7 @@ export interface operations {
                     "application/problem+json": components["schemas"]["Problem"];
                 };
             };
-            /** @description The body is not application/json */
+            /** @description The body is neither application/json nor text/csv */
             415: {
                 headers: {
                     [name: string]: unknown;
@@ -6274,7 +6494,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/trains takes application/json or text/csv, not \"application/x-www-form-urlencoded\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -6361,6 +6581,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["StoredTrain"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */
@@ -6573,7 +6811,8 @@ export interface operations {
                  */
                 limit?: number;
                 /**
-                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page.
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
                  * @example c12
                  */
                 cursor?: string;
@@ -6593,7 +6832,7 @@ export interface operations {
                     "application/json": components["schemas"]["VehicleList"];
                 };
             };
-            /** @description A query parameter is not acceptable */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6705,7 +6944,7 @@ export interface operations {
                     "application/json": components["schemas"]["VehicleEntry"];
                 };
             };
-            /** @description The body is not well-formed JSON */
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6783,7 +7022,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "the body must be application/json, not \"text/plain\"",
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
                      *       "status": 415,
                      *       "title": "Unsupported media type",
                      *       "type": "urn:railwim:problem:unsupported-media-type"
@@ -6870,6 +7109,24 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["VehicleEntry"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
                 };
             };
             /** @description No API key, or one that is not configured (only when the server has keys) */

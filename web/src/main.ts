@@ -108,7 +108,7 @@ function emptyRow(body: HTMLTableSectionElement, text: string): void {
 }
 
 const kN = (n: number): string => (n / 1000).toFixed(1);
-const tonnes = (n: number): string => (n / 9806.65).toFixed(2);
+const tonnes = (n: number | null | undefined): string => (n == null ? "—" : (n / 9806.65).toFixed(2));
 const shortId = (id: string): string => (id.length > 14 ? `${id.slice(0, 12)}…` : id);
 const when = (t: string | null | undefined): string => (t ? t.replace("T", " ").replace(/\.\d+Z$/, "Z") : "");
 
@@ -449,6 +449,8 @@ function limitClass(status: S["LimitStatus"] | undefined): string {
 
 /** The verdict on a vehicle: the train's overload summary, else the vehicle's own limit check. */
 function vehicleStatus(t: Train, v: S["VehicleWeight"]): S["LimitStatus"] | undefined {
+  // A vehicle left unweighed was not judged: never "within".
+  if (v.unweighed) return undefined;
   if (t.overloads) {
     if (t.overloads.over.some((p) => p.position === v.position)) return "over";
     if (t.overloads.possibly_over.some((p) => p.position === v.position)) return "possibly-over";
@@ -504,10 +506,33 @@ function vehicleChip(t: Train, v: S["VehicleWeight"]): HTMLElement {
   if (status === "possibly-over") chip.append(el("span", { class: "badge" }, "maybe"));
   if (side === "over") chip.append(el("span", { class: "badge side" }, "side"));
   if (side === "possibly-over") chip.append(el("span", { class: "badge side" }, "side?"));
+  if (v.unweighed) {
+    chip.classList.add("unweighed");
+    chip.setAttribute("data-unweighed", v.unweighed.reason);
+    chip.append(el("span", { class: "badge" }, "not weighed"));
+    chip.title = unweighedText(v.unweighed);
+    return chip;
+  }
   chip.title =
     `${tonnes(v.estimate_n)} t, ${tonnes(v.min_n)}–${tonnes(v.max_n)} t` +
     (v.side_to_side ? `; ΔQ ${sideText(v.side_to_side)}` : "");
   return chip;
+}
+
+/** Why a vehicle was not weighed, as the page says it: `not weighed: <reason>`. */
+function unweighedText(u: S["Unweighed"]): string {
+  return `not weighed: ${u.reason.replace(/_/g, " ")}`;
+}
+
+/** The calibration that would weigh an unweighed vehicle, offered as the body to post. */
+function calibrationOffer(u: S["Unweighed"]): HTMLElement {
+  if (!u.calibration_request) return el("span", { class: "muted" }, u.detail);
+  return el(
+    "details",
+    { class: "calibration-request" },
+    el("summary", {}, "calibration request (POST /v1/calibrations)"),
+    el("pre", {}, JSON.stringify(u.calibration_request, null, 2)),
+  );
 }
 
 /**
@@ -956,14 +981,18 @@ function positionsText(ps: S["VehiclePosition"][]): string {
 }
 
 /** Half-width of an interval as a fraction of its estimate. */
-const halfWidthRel = (x: { estimate_n: number; min_n: number; max_n: number }): number =>
-  x.estimate_n > 0 ? (x.max_n - x.min_n) / 2 / x.estimate_n : NaN;
+/** The half-width as a fraction of the estimate; NaN for a vehicle left unweighed (null totals). */
+const halfWidthRel = (x: { estimate_n?: number | null; min_n?: number | null; max_n?: number | null }): number =>
+  x.estimate_n != null && x.min_n != null && x.max_n != null && x.estimate_n > 0
+    ? (x.max_n - x.min_n) / 2 / x.estimate_n
+    : NaN;
 
 /** How much narrower docs/validation.md "Site calibration" measured a site calibration's intervals than a class calibration's at the same sites: 7 to 67 times. */
 const SITE_NARROWING = [7, 67] as const;
 
 /** Whether a vehicle was weighed with a site calibration (profiles from the site's measured profile). */
 function siteCalibrated(t: Train, v: S["VehicleWeight"]): boolean {
+  if (v.calibration == null) return false;
   const id = t.calibration_ids[v.calibration];
   return jobs.find((j) => j.id === id)?.request.profile_source === "measured";
 }
@@ -977,7 +1006,9 @@ function wideIntervals(t: Train): { vehicles: S["VehicleWeight"][]; axles: S["Ax
   const vehicles = t.vehicles.filter((v) => possibly.has(v.position) && !siteCalibrated(t, v));
   if (vehicles.length === 0) return null;
   const axles = vehicles.flatMap((v) =>
-    t.axles.slice(v.first_axle, v.first_axle + v.axle_count).filter((a) => a.limit?.status === "possibly-over"),
+    t.axles
+      .slice(v.first_axle, v.first_axle + v.axle_count)
+      .filter((a): a is S["AxleEstimate"] => a?.limit?.status === "possibly-over"),
   );
   return { vehicles, axles };
 }
@@ -1170,9 +1201,9 @@ function trainChart(t: Train): { figure: HTMLElement; draw: () => void } {
   const host = svg("svg", { id: "train-chart", role: "img", "aria-label": "each vehicle's heaviest axle and side-to-side ratio with their intervals" });
   const heaviest = t.vehicles.map((v) => {
     const axles = t.axles.slice(v.first_axle, v.first_axle + v.axle_count);
-    return axles.reduce<S["AxleEstimate"] | null>((m, a) => (!m || a.max_n > m.max_n ? a : m), null);
+    return axles.reduce<S["AxleEstimate"] | null>((m, a) => (a && (!m || a.max_n > m.max_n) ? a : m), null);
   });
-  const limit = t.axles.find((a) => a.limit)?.limit;
+  const limit = t.axles.find((a) => a?.limit)?.limit;
   const t_ = (n: number): number => n / 9806.65;
   const columns: ChartColumn[] = [
     {
@@ -1212,20 +1243,21 @@ function trainChart(t: Train): { figure: HTMLElement; draw: () => void } {
 async function showTrain(id: string): Promise<void> {
   const t = ok(await api.GET("/v1/trains/{id}", { params: { path: { id } } }));
   const sides = t.imbalances != null;
-  const head = ["#", "vehicle", "identified", "axles", "estimate t", "interval t", "mean axle t", "line check"];
+  const head = ["#", "vehicle", "identified", "axles", "estimate t", "interval t", "mean axle t", "line check", "not weighed"];
   if (sides) head.push("vehicle ΔQ = L − R", "side check (worst wheelset, bogie or vehicle)");
   const vehicles = gridTable(
     head,
     t.vehicles.map((v) => {
-      const row = [
+      const row: (string | Node)[] = [
         String(v.position + 1),
         v.vehicle ?? "?",
         v.identification,
         String(v.axle_count),
-        tonnes(v.estimate_n),
-        `${tonnes(v.min_n)}–${tonnes(v.max_n)}`,
+        v.unweighed ? unweighedText(v.unweighed) : tonnes(v.estimate_n),
+        v.unweighed ? "—" : `${tonnes(v.min_n)}–${tonnes(v.max_n)}`,
         tonnes(v.mean_axle_load_n),
-        vehicleStatus(t, v) ?? "not checked",
+        v.unweighed ? "not weighed" : (vehicleStatus(t, v) ?? "not checked"),
+        v.unweighed ? calibrationOffer(v.unweighed) : "—",
       ];
       if (sides) row.push(v.side_to_side ? sideText(v.side_to_side) : "—", imbalanceStatus(t, v) ?? "not checked");
       return row;
@@ -1260,6 +1292,12 @@ async function showTrain(id: string): Promise<void> {
       ["line category", t.line_category ?? "not checked"],
       ["train t", `${tonnes(t.train.estimate_n)} (${tonnes(t.train.min_n)}–${tonnes(t.train.max_n)})`],
       ["axles, vehicles", `${t.train.axle_count}, ${t.train.vehicle_count}`],
+      [
+        "weighed",
+        t.train.complete
+          ? "the whole train"
+          : `incomplete: ${t.train.weighed_vehicle_count} of ${t.train.vehicle_count} vehicles (${t.train.weighed_axle_count} axles); the totals and verdicts are over those only`,
+      ],
       ["over", t.overloads ? positionsText(t.overloads.over) : "—"],
       ["possibly over", t.overloads ? positionsText(t.overloads.possibly_over) : "—"],
       ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],

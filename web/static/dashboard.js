@@ -542,7 +542,7 @@ function emptyRow(body, text) {
   body.replaceChildren(el("tr", {}, el("td", { class: "empty", colspan: String(cols) }, text)));
 }
 var kN = (n) => (n / 1e3).toFixed(1);
-var tonnes = (n) => (n / 9806.65).toFixed(2);
+var tonnes = (n) => n == null ? "—" : (n / 9806.65).toFixed(2);
 var shortId = (id) => id.length > 14 ? `${id.slice(0, 12)}…` : id;
 var when = (t) => t ? t.replace("T", " ").replace(/\.\d+Z$/, "Z") : "";
 function kvTable(rows) {
@@ -806,6 +806,7 @@ function limitClass(status) {
   return "";
 }
 function vehicleStatus(t, v) {
+  if (v.unweighed) return void 0;
   if (t.overloads) {
     if (t.overloads.over.some((p) => p.position === v.position)) return "over";
     if (t.overloads.possibly_over.some((p) => p.position === v.position)) return "possibly-over";
@@ -849,8 +850,27 @@ function vehicleChip(t, v) {
   if (status === "possibly-over") chip.append(el("span", { class: "badge" }, "maybe"));
   if (side === "over") chip.append(el("span", { class: "badge side" }, "side"));
   if (side === "possibly-over") chip.append(el("span", { class: "badge side" }, "side?"));
+  if (v.unweighed) {
+    chip.classList.add("unweighed");
+    chip.setAttribute("data-unweighed", v.unweighed.reason);
+    chip.append(el("span", { class: "badge" }, "not weighed"));
+    chip.title = unweighedText(v.unweighed);
+    return chip;
+  }
   chip.title = `${tonnes(v.estimate_n)} t, ${tonnes(v.min_n)}–${tonnes(v.max_n)} t` + (v.side_to_side ? `; ΔQ ${sideText(v.side_to_side)}` : "");
   return chip;
+}
+function unweighedText(u) {
+  return `not weighed: ${u.reason.replace(/_/g, " ")}`;
+}
+function calibrationOffer(u) {
+  if (!u.calibration_request) return el("span", { class: "muted" }, u.detail);
+  return el(
+    "details",
+    { class: "calibration-request" },
+    el("summary", {}, "calibration request (POST /v1/calibrations)"),
+    el("pre", {}, JSON.stringify(u.calibration_request, null, 2))
+  );
 }
 var ACTION_ORDER = ["over", "possibly", "unchecked", "ok"];
 function flatAlarms(t) {
@@ -1233,9 +1253,10 @@ function positionsText(ps) {
   }
   return [...byName.entries()].map(([name, pos]) => `${numbered(pos)} ${name}`).join("; ") || "none";
 }
-var halfWidthRel = (x) => x.estimate_n > 0 ? (x.max_n - x.min_n) / 2 / x.estimate_n : NaN;
+var halfWidthRel = (x) => x.estimate_n != null && x.min_n != null && x.max_n != null && x.estimate_n > 0 ? (x.max_n - x.min_n) / 2 / x.estimate_n : NaN;
 var SITE_NARROWING = [7, 67];
 function siteCalibrated(t, v) {
+  if (v.calibration == null) return false;
   const id = t.calibration_ids[v.calibration];
   return jobs.find((j) => j.id === id)?.request.profile_source === "measured";
 }
@@ -1244,7 +1265,7 @@ function wideIntervals(t) {
   const vehicles = t.vehicles.filter((v) => possibly.has(v.position) && !siteCalibrated(t, v));
   if (vehicles.length === 0) return null;
   const axles = vehicles.flatMap(
-    (v) => t.axles.slice(v.first_axle, v.first_axle + v.axle_count).filter((a) => a.limit?.status === "possibly-over")
+    (v) => t.axles.slice(v.first_axle, v.first_axle + v.axle_count).filter((a) => a?.limit?.status === "possibly-over")
   );
   return { vehicles, axles };
 }
@@ -1329,7 +1350,10 @@ function drawChart(host, names, columns) {
     lo -= pad;
     hi += pad;
     const x = (v) => x0 + (v - lo) / (hi - lo) * colW;
-    host.append(svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title));
+    const title = svg("text", { x: x0, y: LINE_PX - 3, class: "label title" }, c.title);
+    host.append(title);
+    for (let n = c.title.length; n > 4 && title.getComputedTextLength() > colW; n--) title.textContent = `${c.title.slice(0, n - 1)}…`;
+    if (title.textContent !== c.title) title.append(svg("title", {}, c.title));
     host.append(svg("rect", { x: x0, y: top, width: colW, height: plotH, fill: "#f7f9fa", stroke: "#d5dbe1" }));
     c.limits.forEach((l, j) => {
       const xl = x(l.value);
@@ -1376,9 +1400,9 @@ function trainChart(t) {
   const host = svg("svg", { id: "train-chart", role: "img", "aria-label": "each vehicle's heaviest axle and side-to-side ratio with their intervals" });
   const heaviest = t.vehicles.map((v) => {
     const axles = t.axles.slice(v.first_axle, v.first_axle + v.axle_count);
-    return axles.reduce((m, a) => !m || a.max_n > m.max_n ? a : m, null);
+    return axles.reduce((m, a) => a && (!m || a.max_n > m.max_n) ? a : m, null);
   });
-  const limit = t.axles.find((a) => a.limit)?.limit;
+  const limit = t.axles.find((a) => a?.limit)?.limit;
   const t_ = (n) => n / 9806.65;
   const columns = [
     {
@@ -1417,7 +1441,7 @@ function trainChart(t) {
 async function showTrain(id) {
   const t = ok(await api.GET("/v1/trains/{id}", { params: { path: { id } } }));
   const sides = t.imbalances != null;
-  const head = ["#", "vehicle", "identified", "axles", "estimate t", "interval t", "mean axle t", "line check"];
+  const head = ["#", "vehicle", "identified", "axles", "estimate t", "interval t", "mean axle t", "line check", "not weighed"];
   if (sides) head.push("vehicle ΔQ = L − R", "side check (worst wheelset, bogie or vehicle)");
   const vehicles = gridTable(
     head,
@@ -1427,10 +1451,11 @@ async function showTrain(id) {
         v.vehicle ?? "?",
         v.identification,
         String(v.axle_count),
-        tonnes(v.estimate_n),
-        `${tonnes(v.min_n)}–${tonnes(v.max_n)}`,
+        v.unweighed ? unweighedText(v.unweighed) : tonnes(v.estimate_n),
+        v.unweighed ? "—" : `${tonnes(v.min_n)}–${tonnes(v.max_n)}`,
         tonnes(v.mean_axle_load_n),
-        vehicleStatus(t, v) ?? "not checked"
+        v.unweighed ? "not weighed" : vehicleStatus(t, v) ?? "not checked",
+        v.unweighed ? calibrationOffer(v.unweighed) : "—"
       ];
       if (sides) row.push(v.side_to_side ? sideText(v.side_to_side) : "—", imbalanceStatus(t, v) ?? "not checked");
       return row;
@@ -1465,6 +1490,10 @@ async function showTrain(id) {
       ["line category", t.line_category ?? "not checked"],
       ["train t", `${tonnes(t.train.estimate_n)} (${tonnes(t.train.min_n)}–${tonnes(t.train.max_n)})`],
       ["axles, vehicles", `${t.train.axle_count}, ${t.train.vehicle_count}`],
+      [
+        "weighed",
+        t.train.complete ? "the whole train" : `incomplete: ${t.train.weighed_vehicle_count} of ${t.train.vehicle_count} vehicles (${t.train.weighed_axle_count} axles); the totals and verdicts are over those only`
+      ],
       ["over", t.overloads ? positionsText(t.overloads.over) : "—"],
       ["possibly over", t.overloads ? positionsText(t.overloads.possibly_over) : "—"],
       ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
