@@ -566,6 +566,8 @@ function trainAction(t: Train): { action: Action; text: string } {
     maybe > 0 ? `${maybe} possibly over` : "",
     badlyMaybe > 0 ? `${badlyMaybe} possibly badly loaded` : "",
     plan > 0 ? `${plan} flat${plan > 1 ? "s" : ""} to plan for` : "",
+    // An incomplete train's verdicts are over its weighed vehicles only: never plainly "ok".
+    t.train.complete === false ? `incomplete (${t.train.weighed_vehicle_count} of ${t.train.vehicle_count} weighed)` : "",
   ].filter(Boolean);
   if (urgent.length > 0) return { action: "over", text: `act: ${[...urgent, ...check].join(", ")}` };
   if (check.length > 0) return { action: "possibly", text: `check: ${check.join(", ")}` };
