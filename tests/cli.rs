@@ -1116,11 +1116,17 @@ fn a_train_is_weighed_alike_from_its_signals_and_its_logger_file() {
     ]));
     assert_eq!(partly["train"]["complete"], false, "{partly}");
     assert_eq!(partly["train"]["weighed_vehicle_count"], 1, "{partly}");
-    assert_eq!(partly["train"]["estimate_n"], partly["vehicles"][0]["estimate_n"]);
+    assert_eq!(
+        partly["train"]["estimate_n"],
+        partly["vehicles"][0]["estimate_n"]
+    );
     for v in [1, 2] {
         let u = &partly["vehicles"][v]["unweighed"];
         assert_eq!(u["reason"], "no_calibration", "{partly}");
-        assert_eq!(u["calibration_request"]["vehicle"], "freight-wagon", "{partly}");
+        assert_eq!(
+            u["calibration_request"]["vehicle"], "freight-wagon",
+            "{partly}"
+        );
         assert!(partly["vehicles"][v]["estimate_n"].is_null());
     }
     // Nothing to weigh (every vehicle of a type no calibration covers): one line, each type once.
@@ -1130,7 +1136,13 @@ fn a_train_is_weighed_alike_from_its_signals_and_its_logger_file() {
     }
     std::fs::write(path("none.json"), none.to_string()).unwrap();
     fails_with(
-        &railwim(&["estimate", "--calibration", &alfa, "--passage", &path("none.json")]),
+        &railwim(&[
+            "estimate",
+            "--calibration",
+            &alfa,
+            "--passage",
+            &path("none.json"),
+        ]),
         "calibration: no vehicle can be weighed; no calibration given covers unknown-wagon at 30.00 m/s ×3",
     );
 }

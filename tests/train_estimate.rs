@@ -232,7 +232,12 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         let speeds: Vec<f64> = serde_json::from_value(r["speeds_mps"].clone()).unwrap();
         assert!(speeds[0] <= 20.0 && 20.0 <= speeds[speeds.len() - 1]);
     }
-    assert!(e.axles[..2].iter().chain(&e.axles[6..]).all(Option::is_none));
+    assert!(
+        e.axles[..2]
+            .iter()
+            .chain(&e.axles[6..])
+            .all(Option::is_none)
+    );
     // The totals are the weighed vehicle's.
     let alfa = &e.vehicles[1];
     assert_eq!(alfa.unweighed, None);
@@ -246,7 +251,10 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         .filter(|w| w.contains("not weighed"))
         .collect();
     assert_eq!(grouped.len(), 1, "{:?}", e.warnings);
-    assert!(grouped[0].starts_with("vehicles 0, 2 (freight-wagon)"), "{grouped:?}");
+    assert!(
+        grouped[0].starts_with("vehicles 0, 2 (freight-wagon)"),
+        "{grouped:?}"
+    );
     assert!(e.warnings.iter().any(|w| w.contains("incomplete")));
 
     // Nothing weighable: one refusal, naming the type once, short.
@@ -258,7 +266,12 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
     )
     .unwrap_err();
     assert_eq!(err.field, "calibration_ids");
-    assert_eq!(err.message.matches("freight-wagon").count(), 1, "{}", err.message);
+    assert_eq!(
+        err.message.matches("freight-wagon").count(),
+        1,
+        "{}",
+        err.message
+    );
     assert!(err.message.contains("20.00 m/s ×10"), "{}", err.message);
     assert!(err.message.len() < 400, "{}", err.message);
 
@@ -392,7 +405,10 @@ fn a_train_of_one_vehicle_gives_the_single_vehicle_estimate() {
             },
         )
         .unwrap();
-        assert_eq!(e.axles, one.axles.iter().cloned().map(Some).collect::<Vec<_>>());
+        assert_eq!(
+            e.axles,
+            one.axles.iter().cloned().map(Some).collect::<Vec<_>>()
+        );
         let v = &e.vehicles[0];
         assert_eq!(
             [v.estimate_n.unwrap(), v.min_n.unwrap(), v.max_n.unwrap()],
@@ -755,4 +771,77 @@ fn a_study_gap_outside_the_train_bounds_is_refused_naming_gap_m() {
     let alfa = Vehicle::preset("alfa-pendular").unwrap().axle_positions();
     assert_eq!(x[4], alfa[3] - 7.5);
     assert_eq!(x[5], x[4] - 6.0);
+}
+
+#[test]
+fn a_vehicle_outside_its_band_asks_for_a_band_over_its_speed() {
+    let c = cals();
+    // The wagon band covers 15–25 m/s; at 30 m/s the wagon is not weighed, the Alfa (by its
+    // 20 m/s calibration, with a warning) is.
+    let some = docs(&[c.wagon_band.clone().into(), c.alfa_20.clone().into()]);
+    let e = weigh(
+        &some,
+        &train(&["freight-wagon", "alfa-pendular"], 30.0, &flat),
+    );
+    let u = e.vehicles[0].unweighed.as_ref().unwrap();
+    assert_eq!(u.reason, UnweighedReason::SpeedOutsideBand);
+    let r = u.calibration_request.as_ref().unwrap();
+    let speeds: Vec<f64> = serde_json::from_value(r["speeds_mps"].clone()).unwrap();
+    assert!(
+        speeds[0] <= 30.0 && 30.0 <= speeds[speeds.len() - 1],
+        "{speeds:?}"
+    );
+    assert!(e.vehicles[1].unweighed.is_none());
+    // Only the band, only wagons: nothing to weigh, and it is the speed that is missing.
+    let err = estimate_train(
+        &docs(&[c.wagon_band.clone().into()]),
+        &train(&["freight-wagon"; 3], 30.0, &flat),
+        &lookup,
+        &TrainOptions::default(),
+    )
+    .unwrap_err();
+    assert_eq!(err.field, "speed_mps", "{}", err.message);
+    assert!(err.message.contains("outside its band"), "{}", err.message);
+}
+
+#[test]
+fn an_implausible_axle_is_never_judged_within_a_limit() {
+    let c = cals();
+    // Readings far below the dynamic part: negative estimates, which category E would call
+    // within 25 t.
+    let t = train(&["freight-wagon", "freight-wagon"], 20.0, &|v, _| {
+        if v == 0 { 150_000.0 } else { -50_000.0 }
+    });
+    let opts = TrainOptions {
+        line_category: Some("E".parse().unwrap()),
+        ..TrainOptions::default()
+    };
+    let e = estimate_train(&docs(&[c.wagon_20.clone().into()]), &t, &lookup, &opts).unwrap();
+    for a in e.axles[2..].iter().flatten() {
+        assert!(a.estimate_n < 0.0);
+        assert_eq!(a.limit.as_ref().unwrap().status, LimitStatus::PossiblyOver);
+    }
+    assert_eq!(
+        e.vehicles[1].limit.as_ref().unwrap().status,
+        LimitStatus::PossiblyOver
+    );
+    assert_eq!(
+        e.vehicles[0].limit.as_ref().unwrap().status,
+        LimitStatus::Within
+    );
+    let o = e.overloads.as_ref().unwrap();
+    assert_eq!(
+        o.possibly_over
+            .iter()
+            .map(|p| p.position)
+            .collect::<Vec<_>>(),
+        [1]
+    );
+    assert!(
+        e.warnings
+            .iter()
+            .any(|w| w.contains("axle(s) 2–3") && w.contains("implausible")),
+        "{:?}",
+        e.warnings
+    );
 }

@@ -438,17 +438,25 @@ async fn a_train_with_an_uncalibrated_type_is_partly_weighed_and_one_with_none_r
         .filter(|w| w.contains("not weighed"))
         .collect();
     assert_eq!(warned.len(), 1, "{t}");
-    assert!(warned[0].starts_with("vehicles 1–3 (freight-wagon)"), "{warned:?}");
+    assert!(
+        warned[0].starts_with("vehicles 1–3 (freight-wagon)"),
+        "{warned:?}"
+    );
     // Its calibration request is one the service takes: for the site, a band over the speed.
     let req = t["vehicles"][1]["unweighed"]["calibration_request"].clone();
     assert_eq!(req["site_id"], f.site.as_str(), "{req}");
     assert_eq!(req["vehicle"], "freight-wagon", "{req}");
-    assert!(req.get("site").is_none() && req.get("track_class").is_none(), "{req}");
+    assert!(
+        req.get("site").is_none() && req.get("track_class").is_none(),
+        "{req}"
+    );
     let (s, _, acc) = svc.post("/v1/calibrations", req).await;
     assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
 
     // Ten wagons and no calibration of theirs: one 422, each missing type once, short.
-    let ten: Vec<Value> = (0..10).map(|_| json!({"vehicle": "freight-wagon"})).collect();
+    let ten: Vec<Value> = (0..10)
+        .map(|_| json!({"vehicle": "freight-wagon"}))
+        .collect();
     let sim = post_ok(
         &svc,
         "/v1/simulations",
@@ -473,7 +481,9 @@ async fn a_train_with_an_uncalibrated_type_is_partly_weighed_and_one_with_none_r
 
 /// A pseudo-random baseline of a few tens of newtons: a logger's quiet record.
 fn quiet(n: usize, seed: u64) -> Vec<f64> {
-    let mut x = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     (0..n)
         .map(|_| {
             x = x
@@ -560,7 +570,9 @@ async fn a_record_cut_inside_a_vehicle_weighs_the_vehicles_inside_and_says_it_is
         .filter_map(Value::as_str)
         .collect();
     assert!(
-        warnings.iter().any(|w| w.contains("the train is incomplete")),
+        warnings
+            .iter()
+            .any(|w| w.contains("the train is incomplete")),
         "{warnings:?}"
     );
     assert!(

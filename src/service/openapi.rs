@@ -141,7 +141,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                 "create_site" => ("must be 1 to 100 characters", "name"),
                 "create_study" => ("must be greater than 0 (got -5)", "speeds_mps[2]"),
                 "create_train" => (
-                    "no calibration given applies to vehicle 2 (freight-wagon, axles 6–7, 30.01 m/s): calibrate freight-wagon (method vehicle, a band covering 30.01 m/s), or give a moving-mass calibration",
+                    "no vehicle can be weighed; no calibration given covers freight-wagon at 30.01 m/s ×3: calibrate each type (method vehicle, a band covering its speed), or give a moving-mass calibration",
                     "calibration_ids",
                 ),
                 _ => ("must be 1 to 8 (got 9)", "track_class"),

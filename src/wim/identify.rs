@@ -264,7 +264,12 @@ fn record_margins(signals: &Signals, crossing_times_s: &[f64], speeds_mps: &[f64
     });
     let gap = signals.pairs.iter().map(|p| p.gap_m).fold(0.0, f64::max);
     let half = 0.5 * (hi - lo).max(0.0) + 0.5 * gap;
-    let samples = signals.pairs.iter().map(|p| p.load_n.len()).min().unwrap_or(0);
+    let samples = signals
+        .pairs
+        .iter()
+        .map(|p| p.load_n.len())
+        .min()
+        .unwrap_or(0);
     let t_end = signals.t0_s + samples.saturating_sub(1) as f64 / signals.sample_rate_hz;
     let (Some(&t_first), Some(&t_last), Some(&v_first), Some(&v_last)) = (
         crossing_times_s.first(),

@@ -18,7 +18,8 @@ use crate::service::api::{LoggerCsv, StoredTrain, TrainList, TrainQuery, TrainRe
 use crate::service::clock::{now_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{
-    ApiJson, ApiQuery, NoQuery, SitePage, content_type, is_json, parse_query, read_limited, route_of,
+    ApiJson, ApiQuery, NoQuery, SitePage, content_type, is_json, parse_query, read_limited,
+    route_of,
 };
 use crate::service::ids::new_id;
 use crate::service::store::Table;
@@ -212,9 +213,8 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
         let layout =
             Site::from_input(&site.layout()).map_err(|e| ApiError::from(e.within("site")))?;
         let pairs = signals.pairs.iter().map(|p| (p.x_m, p.gap_m, p.rail));
-        check_record_layout(pairs, &layout).map_err(|(field, detail)| {
-            ApiError::invalid(&format!("signals.{field}"), detail)
-        })?;
+        check_record_layout(pairs, &layout)
+            .map_err(|(field, detail)| ApiError::invalid(&format!("signals.{field}"), detail))?;
     }
     Ok(Resolved {
         input,

@@ -552,9 +552,10 @@ pub fn estimate_train(
         let Some(cal) = judged_at(v).map(|j| &j.chosen.cal) else {
             continue;
         };
-        match sets.iter_mut().find(|s| {
-            judged_at(s[0]).is_some_and(|j| calibrations_pair(&j.chosen.cal, cal))
-        }) {
+        match sets
+            .iter_mut()
+            .find(|s| judged_at(s[0]).is_some_and(|j| calibrations_pair(&j.chosen.cal, cal)))
+        {
             Some(s) => s.push(v),
             None => sets.push(vec![v]),
         }
@@ -623,7 +624,10 @@ pub fn estimate_train(
             )
         });
     let na = weighed_axles.len() as f64;
-    let quiet = train.record.as_ref().map_or([true, true], RecordEdges::quiet);
+    let quiet = train
+        .record
+        .as_ref()
+        .map_or([true, true], RecordEdges::quiet);
     let complete = weighed.len() == nv && quiet[0] && quiet[1];
     let train_total = TrainTotal {
         complete,
@@ -846,7 +850,9 @@ fn incomplete_warnings(
                 (a.min(v), b.max(v))
             });
         let why = match reason {
-            UnweighedReason::CutByRecord => "cut by the record (its axles inside are listed, not weighed)".to_string(),
+            UnweighedReason::CutByRecord => {
+                "cut by the record (its axles inside are listed, not weighed)".to_string()
+            }
             UnweighedReason::NoCalibration => format!(
                 "no calibration given applies at {}; its calibration_request is what POST /v1/calibrations takes to cover it",
                 speed_range(speeds_lo, speeds_hi)
@@ -855,11 +861,17 @@ fn incomplete_warnings(
                 "its type's band does not cover {}; its calibration_request is a band that does",
                 speed_range(speeds_lo, speeds_hi)
             ),
-            UnweighedReason::Unidentified => "not identified, and no moving-mass calibration is given to judge it by".to_string(),
+            UnweighedReason::Unidentified => {
+                "not identified, and no moving-mass calibration is given to judge it by".to_string()
+            }
         };
         out.push(format!(
             "{} {} ({label}) not weighed: {why}",
-            if pos.len() == 1 { "vehicle" } else { "vehicles" },
+            if pos.len() == 1 {
+                "vehicle"
+            } else {
+                "vehicles"
+            },
             ranges(pos)
         ));
     }
@@ -924,7 +936,11 @@ fn nothing_weighed(train: &TrainAxles, chosen: &[Result<Chosen, Missing>]) -> In
             format!(
                 "{label} at {}{}{}{}",
                 speed_range(*lo, *hi),
-                if *n > 1 { format!(" ×{n}") } else { String::new() },
+                if *n > 1 {
+                    format!(" ×{n}")
+                } else {
+                    String::new()
+                },
                 if *reason == UnweighedReason::SpeedOutsideBand {
                     " (outside its band)"
                 } else {
