@@ -6511,7 +6511,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "no calibration given applies to vehicle 2 (freight-wagon, axles 6–7, 30.01 m/s): calibrate freight-wagon (method vehicle, a band covering 30.01 m/s), or give a moving-mass calibration",
+                     *       "detail": "no vehicle can be weighed; no calibration given covers freight-wagon at 30.01 m/s ×3: calibrate each type (method vehicle, a band covering its speed), or give a moving-mass calibration",
                      *       "field": "calibration_ids",
                      *       "status": 422,
                      *       "title": "Invalid value",
