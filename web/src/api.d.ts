@@ -2647,8 +2647,11 @@ export interface components {
              * @description σ_m used (N).
              */
             reading_noise_n: number;
-            /** @description All axles, running order. */
-            axles: components["schemas"]["AxleEstimate"][];
+            /**
+             * @description All axles, running order; null for an axle of a vehicle left unweighed (its reading is
+             *     in the vehicle's `unweighed.measured_n`).
+             */
+            axles: (components["schemas"]["AxleEstimate"] | null)[];
             vehicles: components["schemas"]["VehicleWeight"][];
             train: components["schemas"]["TrainTotal"];
             covariance: components["schemas"]["CovarianceBasis"];
@@ -2746,16 +2749,30 @@ export interface components {
              */
             wheel_load_ratio_limit?: number | null;
         };
-        /** @description The whole train. */
+        /**
+         * @description The whole train: its totals are over its weighed vehicles (a train of which none can be
+         *     weighed is refused).
+         */
         TrainTotal: {
+            /**
+             * @description Whether the whole train was weighed: every vehicle weighed, and the record (when the train
+             *     was read from one) quiet for [`QUIET_M`] of travel before its first pulse and after its
+             *     last (false in trains stored before it was reported).
+             */
+            complete?: boolean;
             /** Format: double */
             estimate_n: number;
             /** Format: double */
             min_n: number;
             /** Format: double */
             max_n: number;
+            /** @description Every axle in the record, weighed or not. */
             axle_count: number;
+            /** @description The axles of the weighed vehicles: what the totals and the mean axle load are over. */
+            weighed_axle_count?: number;
+            /** @description Every vehicle in the record, weighed or not. */
             vehicle_count: number;
+            weighed_vehicle_count?: number;
             /** Format: double */
             mean_axle_load_n: number;
             /** Format: double */
@@ -2787,6 +2804,25 @@ export interface components {
              */
             gap_m?: number | null;
         };
+        /** @description A vehicle left unweighed: why, what was read of it, and the calibration that would weigh it. */
+        Unweighed: {
+            reason: components["schemas"]["UnweighedReason"];
+            /** @description What is missing, in words. */
+            detail: string;
+            /** @description Each of its axles' mean reading P_dyn,w (N), running order: read, not weighed. */
+            measured_n: number[];
+            /**
+             * @description The `POST /v1/calibrations` body that would cover it (its type, the method and a band
+             *     over its speed; the track class, site, profiles and seed of the calibrations given, or
+             *     the train's `site_id` over REST); absent for a vehicle cut by the record.
+             */
+            calibration_request?: Record<string, never> | null;
+        };
+        /**
+         * @description Why a vehicle of a train was not weighed (docs/interface.md "Estimating a train").
+         * @enum {string}
+         */
+        UnweighedReason: "cut_by_record" | "no_calibration" | "speed_outside_band" | "unidentified";
         /** @description A vehicle in the form of docs/model.md §2: bodies, suspensions, axles. */
         VehicleDef: {
             /** @example my-wagon */
@@ -2875,7 +2911,10 @@ export interface components {
          *     the vehicle itself (docs/model.md §2).
          */
         VehicleRef: string | components["schemas"]["VehicleDef"];
-        /** @description One vehicle of a weighed train (docs/interface.md "Estimating a train"). */
+        /**
+         * @description One vehicle of a weighed train (docs/interface.md "Estimating a train"). A vehicle left
+         *     unweighed has null totals, calibration and `k`, and says why in `unweighed`.
+         */
         VehicleWeight: {
             /** @description Its name; null when unidentified or ambiguous. */
             vehicle?: string | null;
@@ -2885,9 +2924,12 @@ export interface components {
             axle_count: number;
             identification: components["schemas"]["Identification"];
             candidates: string[];
-            /** @description The calibration it was judged by: its index in the calibrations given. */
-            calibration: number;
-            method: components["schemas"]["CalibrationMethod"];
+            /**
+             * @description The calibration it was judged by: its index in the calibrations given; null when
+             *     unweighed.
+             */
+            calibration?: number | null;
+            method?: components["schemas"]["CalibrationMethod"] | null;
             /**
              * Format: double
              * @description Its own speed: the mean of its axles' (m/s).
@@ -2897,25 +2939,28 @@ export interface components {
              * Format: double
              * @description The calibration's speed; for a band, the speed it was interpolated at.
              */
-            calibration_speed_mps: number;
+            calibration_speed_mps?: number | null;
             interpolated_between_mps?: number[] | null;
             /**
              * Format: double
              * @description The factor of its half-widths (coherent: k = t_{N−1} √(1 + 1/N); paper-eq7: z).
              */
-            k: number;
+            k?: number | null;
+            /**
+             * Format: double
+             * @description Its static load (N); null when unweighed, as are the interval and mean axle load.
+             */
+            estimate_n?: number | null;
             /** Format: double */
-            estimate_n: number;
+            min_n?: number | null;
             /** Format: double */
-            min_n: number;
+            max_n?: number | null;
             /** Format: double */
-            max_n: number;
+            mean_axle_load_n?: number | null;
             /** Format: double */
-            mean_axle_load_n: number;
+            mean_axle_load_min_n?: number | null;
             /** Format: double */
-            mean_axle_load_min_n: number;
-            /** Format: double */
-            mean_axle_load_max_n: number;
+            mean_axle_load_max_n?: number | null;
             /** @description Its bogies (and single axles), when its definition is known. */
             running_gears: components["schemas"]["RunningGearEstimate"][];
             /** Format: double */
@@ -2923,6 +2968,7 @@ export interface components {
             mass_per_metre?: components["schemas"]["MassPerMetre"] | null;
             limit?: components["schemas"]["VehicleLimit"] | null;
             side_to_side?: components["schemas"]["SideToSide"] | null;
+            unweighed?: components["schemas"]["Unweighed"] | null;
         };
         /** @description The wheels of a two-rail calibration. */
         WheelCalibration: {
@@ -6577,7 +6623,7 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "no calibration given applies to vehicle 2 (freight-wagon, axles 6–7, 30.01 m/s): calibrate freight-wagon (method vehicle, a band covering 30.01 m/s), or give a moving-mass calibration",
+                     *       "detail": "no vehicle can be weighed; no calibration given covers freight-wagon at 30.01 m/s ×3: calibrate each type (method vehicle, a band covering its speed), or give a moving-mass calibration",
                      *       "field": "calibration_ids",
                      *       "status": 422,
                      *       "title": "Invalid value",
