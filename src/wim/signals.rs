@@ -239,9 +239,11 @@ fn running_median(x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The per-block medians of the samples `keep` admits, interpolated linearly between the
-/// blocks' centres (flat beyond the first and last); a block with too few admitted samples
-/// takes its neighbours'. `fallback` where no block has any.
+/// The per-block medians of the samples `keep` admits, each placed at the median position of
+/// those samples (a linear drift is then followed exactly, whichever samples a pulse took out),
+/// interpolated linearly between the blocks and continued along the end segments beyond the
+/// first and last; a block with too few admitted samples takes its neighbours'. `fallback`
+/// where no block has any.
 fn block_baseline(
     x: &[f64],
     block: usize,
@@ -251,24 +253,24 @@ fn block_baseline(
     let n = x.len();
     let blocks = n.div_ceil(block).max(1);
     let mut scratch = Vec::with_capacity(block);
-    let mut level: Vec<Option<f64>> = Vec::with_capacity(blocks);
+    let mut at = Vec::with_capacity(block);
+    let mut known: Vec<(f64, f64)> = Vec::with_capacity(blocks);
     for b in 0..blocks {
         let (lo, hi) = (b * block, ((b + 1) * block).min(n));
+        at.clear();
+        at.extend((lo..hi).filter(|&i| keep(i)));
+        if at.len() < 16.max((hi - lo) / 20) {
+            continue;
+        }
         scratch.clear();
-        scratch.extend((lo..hi).filter(|&i| keep(i)).map(|i| x[i]));
-        let enough = scratch.len() >= 16.max((hi - lo) / 20);
-        level.push(enough.then(|| median_in_place(&mut scratch)));
+        scratch.extend(at.iter().map(|&i| x[i]));
+        let position = if at.len() % 2 == 1 {
+            at[at.len() / 2] as f64
+        } else {
+            0.5 * (at[at.len() / 2 - 1] + at[at.len() / 2]) as f64
+        };
+        known.push((position, median_in_place(&mut scratch)));
     }
-    let known: Vec<(f64, f64)> = level
-        .iter()
-        .enumerate()
-        .filter_map(|(b, l)| {
-            l.map(|l| {
-                let (lo, hi) = (b * block, ((b + 1) * block).min(n));
-                (0.5 * (lo + hi) as f64, l)
-            })
-        })
-        .collect();
     if known.is_empty() {
         return fallback.to_vec();
     }
@@ -276,12 +278,12 @@ fn block_baseline(
     let mut k = 0;
     for i in 0..n {
         let t = i as f64;
-        while k + 1 < known.len() && known[k + 1].0 <= t {
+        while k + 2 < known.len() && known[k + 1].0 <= t {
             k += 1;
         }
         let (t0, l0) = known[k];
         out.push(match known.get(k + 1) {
-            Some(&(t1, l1)) if t > t0 => l0 + (l1 - l0) * (t - t0) / (t1 - t0),
+            Some(&(t1, l1)) if t1 > t0 => l0 + (l1 - l0) * (t - t0) / (t1 - t0),
             _ => l0,
         });
     }
@@ -521,10 +523,12 @@ fn line(points: &[(f64, f64)]) -> Option<(f64, f64)> {
 /// recurs at `need` pairs or more, and its pulses are then no other axle's.
 fn match_axles(pairs: &[MatchPair], sign: f64, need: usize, dt: f64, x_ref: f64) -> Matching {
     let mut taken: Vec<Vec<bool>> = pairs.iter().map(|p| vec![false; p.pulses.len()]).collect();
+    // A pulse in a dropout is no seed: its width is not the wheel's.
     let mut seeds: Vec<(usize, usize)> = pairs
         .iter()
         .enumerate()
         .flat_map(|(p, mp)| (0..mp.pulses.len()).map(move |k| (p, k)))
+        .filter(|&(p, k)| !pairs[p].pulses[k].dropout)
         .collect();
     seeds.sort_by(|&(p, k), &(q, l)| {
         let a = pairs[p].pulses[k].height_n / pairs[p].height_n.max(f64::MIN_POSITIVE);
@@ -593,6 +597,20 @@ fn match_axles(pairs: &[MatchPair], sign: f64, need: usize, dt: f64, x_ref: f64)
             continue;
         }
         let (a, b) = fit.unwrap_or((seed.centre_s - sign * w0 * x0, sign * w0));
+        // One wheel: its pulses last gap / v where its line says v (most of them; a pulse in a
+        // dropout or disturbed is left out later).
+        let wheel_like = found
+            .iter()
+            .enumerate()
+            .filter_map(|(q, k)| k.map(|k| (q, k)))
+            .filter(|&(q, k)| {
+                let w = pairs[q].pulses[k].width_s / pairs[q].gap_m;
+                (w - b.abs()).abs() <= WIDTH_TOLERANCE * b.abs()
+            })
+            .count();
+        if wheel_like < need {
+            continue;
+        }
         for &(x, t) in &points {
             out.rss += (t - a - b * x).powi(2);
         }
