@@ -141,7 +141,7 @@ else
   # Imported under a temporary name and tagged last, so an interrupted run leaves no base behind.
   tar -C "$root" -c . | "${PODMAN[@]}" import --quiet - "$BASE-partial-$$" >/dev/null
   "${PODMAN[@]}" tag "$BASE-partial-$$" "$BASE"
-  "${PODMAN[@]}" untag "$BASE-partial-$$"
+  "${PODMAN[@]}" untag "$BASE" "$BASE-partial-$$"  # that one name only (no name: every name)
   rm -rf "$root"
   step "base image $BASE made in $((SECONDS - t0)) s"
 fi
@@ -242,9 +242,9 @@ state=$("${PODMAN[@]}" inspect --format '{{.State.Health.Status}}' "$NAME")
 [ "$state" = healthy ] || fail_with_logs "health state is '$state' after a passing check"
 step "HEALTHCHECK: ${out:-passed}, state $state"
 
-# The smallest calibration docs/interface.md allows: one profile.
+# The smallest calibration an estimate can use: two profiles (its interval needs a Std).
 http POST /v1/calibrations write \
-  '{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 1, "seed": 1}'
+  '{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 2, "seed": 1}'
 expect 202 "POST /v1/calibrations with the write key"
 cal=$(json id)
 step "POST /v1/calibrations (write key): 202, $cal $(json status)"
@@ -319,7 +319,7 @@ compose() {
 compose_down() {
   compose down -v -t 15 || true
   "${PODMAN[@]}" network rm -f "${PROJECT}_default" >/dev/null 2>&1 || true
-  "${PODMAN[@]}" untag localhost/railwim:latest >/dev/null 2>&1 || true
+  "${PODMAN[@]}" untag localhost/railwim:latest localhost/railwim:latest >/dev/null 2>&1 || true
 }
 trap 'compose_down; cleanup' EXIT
 step "podman-compose up railwim (docker/compose.yaml) on $URL"
@@ -328,7 +328,7 @@ wait_healthy "docker/compose.yaml"
 ro=$("${PODMAN[@]}" inspect --format '{{.HostConfig.ReadonlyRootfs}} {{.HostConfig.Tmpfs}}' "$NAME")
 case "$ro" in "true "*"/tmp"*) ;; *) fail_with_logs "compose's container is not read-only with a tmpfs /tmp: $ro" ;; esac
 http POST /v1/calibrations write \
-  '{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 1, "seed": 2}'
+  '{"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40, "profiles": 2, "seed": 2}'
 expect 202 "POST /v1/calibrations to compose's service with the write key"
 http GET /v1/calibrations
 expect 401 "GET /v1/calibrations from compose's service without a key"
