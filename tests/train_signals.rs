@@ -235,6 +235,18 @@ fn expected_groups(freight: &[&str]) -> Vec<VehicleGroup> {
 /// Positions within `tol` plus 1e-4 of the distance: the speed from a 3 m site is good to about
 /// 1e-4 (the profile shifts each pair's pulse times alike for every axle), and a 1 km train's
 /// rear axle's position carries that relative error.
+/// One axle's readings in a train against the same vehicle's read alone: the same pairs read,
+/// each within 20 N (the baseline of each record is taken from its own quiet samples).
+fn assert_close(got: &[Option<f64>], want: &[Option<f64>], axle: usize) {
+    assert_eq!(got.len(), want.len(), "axle {axle}");
+    for (g, w) in got.iter().zip(want) {
+        match (g, w) {
+            (Some(g), Some(w)) => assert!((g - w).abs() < 20.0, "axle {axle}: {g} vs {w}"),
+            _ => assert_eq!(g, w, "axle {axle}"),
+        }
+    }
+}
+
 fn assert_positions(r: &SignalReading, truth: &[f64], tol: f64) {
     assert_eq!(r.axle_positions_m.len(), truth.len());
     for (j, (got, want)) in r.axle_positions_m.iter().zip(truth).enumerate() {
@@ -403,8 +415,11 @@ fn superposed_train_readings_equal_each_vehicles_own_readings() {
         let alone = singles
             .entry(p.vehicle.clone())
             .or_insert_with(|| read_signals(&p.signals).unwrap());
+        // Equal but for the baseline (docs/signals.md "Pulses", step 3): the median of the quiet
+        // samples, which in the train hold the neighbours' rail-inertia dips, not the vehicle's
+        // alone: some newtons (under 20 N).
         for (k, want) in alone.readings_n.iter().enumerate() {
-            assert_eq!(&r.readings_n[first + k], want, "axle {}", first + k);
+            assert_close(&r.readings_n[first + k], want, first + k);
         }
         // Its crossing times, delayed by the vehicle's shift.
         for (k, want) in alone.crossing_times_s.iter().enumerate() {
@@ -460,7 +475,9 @@ fn an_empty_wagon_behind_loaded_stock_is_seen() {
     assert_eq!(r.readings_n.len(), 6);
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
     let alone = read_signals(&empty.signals).unwrap();
-    assert_eq!(r.readings_n[2..4], alone.readings_n[..]);
+    for (k, want) in alone.readings_n.iter().enumerate() {
+        assert_close(&r.readings_n[2 + k], want, 2 + k);
+    }
     for (got, want) in alone.readings_n.iter().zip(&empty.pair_readings_n) {
         for (g, w) in got.iter().zip(want) {
             let g = g.unwrap();

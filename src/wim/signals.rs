@@ -141,7 +141,8 @@ pub const PULSE_DETECTION_FRACTION: f64 = 0.08;
 pub const PULSE_DETECTION_NOISE_FACTOR: f64 = 6.0;
 
 /// The fastest wheel a pulse is taken for (m/s, 360 km/h): a wheel spends at least gap / this in
-/// a pair's gap (2.5 ms in a 0.25 m gap), so a shorter run is not a wheel (docs/signals.md).
+/// a pair's gap (2.5 ms in a 0.25 m gap); a pulse of less than half that (a gauge's effective gap
+/// may be shorter than its nominal one) is not a wheel (docs/signals.md).
 pub const MAX_WHEEL_SPEED_MPS: f64 = 100.0;
 
 /// The samples of the running median that takes spikes out (docs/signals.md "Spikes"): a spike
@@ -403,7 +404,7 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     drop(y);
     drop(m);
     let detect = (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
-    let min_width = gap_m / MAX_WHEEL_SPEED_MPS * rate;
+    let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
     let dt = 1.0 / rate;
     let mut pulses = Vec::new();
     let mut run: Vec<f64> = Vec::new();
@@ -516,11 +517,85 @@ fn line(points: &[(f64, f64)]) -> Option<(f64, f64)> {
     })
 }
 
+/// One axle's pulses as one attempt from a seed found them.
+struct Attempt {
+    found: Vec<Option<usize>>,
+    points: Vec<(f64, f64)>,
+    /// The line t = α + β x through them, once two positions are matched.
+    fit: Option<(f64, f64)>,
+}
+
+/// Looks for seed `(p0, k0)`'s axle at the other pairs, nearest first, from a prior slowness
+/// (s/m) known within the factors `range` until two positions are matched, then on the line
+/// through the matched pulses within [`MATCH_TOLERANCE_M`] of travel.
+fn attempt(
+    pairs: &[MatchPair],
+    taken: &[Vec<bool>],
+    (p0, k0): (usize, usize),
+    sign: f64,
+    prior: f64,
+    range: (f64, f64),
+    dt: f64,
+) -> Attempt {
+    let seed = pairs[p0].pulses[k0];
+    let x0 = pairs[p0].x_m;
+    let mut found = vec![None; pairs.len()];
+    found[p0] = Some(k0);
+    let mut points = vec![(x0, seed.centre_s)];
+    let mut order: Vec<usize> = (0..pairs.len()).filter(|&q| q != p0).collect();
+    order.sort_by(|&a, &b| {
+        (pairs[a].x_m - x0)
+            .abs()
+            .total_cmp(&(pairs[b].x_m - x0).abs())
+            .then(a.cmp(&b))
+    });
+    let mut fit: Option<(f64, f64)> = None;
+    for q in order {
+        let xq = pairs[q].x_m;
+        let d = sign * (xq - x0);
+        let (predicted, lo, hi) = match fit {
+            Some((a, b)) => {
+                let t = a + b * xq;
+                let tol = MATCH_TOLERANCE_M * b.abs() + 2.0 * dt;
+                (t, t - tol, t + tol)
+            }
+            None => {
+                // d·prior·range bounds the travel time; the tolerance of travel either side.
+                let tol = MATCH_TOLERANCE_M * prior + 2.0 * dt;
+                let (a, b) = (d * prior * range.0, d * prior * range.1);
+                (
+                    seed.centre_s + d * prior,
+                    seed.centre_s + a.min(b) - tol,
+                    seed.centre_s + a.max(b) + tol,
+                )
+            }
+        };
+        let list = pairs[q].pulses;
+        let at = list.partition_point(|p| p.centre_s < lo);
+        let best = (at..list.len())
+            .take_while(|&k| list[k].centre_s <= hi)
+            .filter(|&k| !taken[q][k])
+            .min_by(|&a, &b| {
+                (list[a].centre_s - predicted)
+                    .abs()
+                    .total_cmp(&(list[b].centre_s - predicted).abs())
+            });
+        if let Some(k) = best {
+            found[q] = Some(k);
+            points.push((xq, list[k].centre_s));
+            fit = line(&points).filter(|&(_, b)| b * sign > 0.0).or(fit);
+        }
+    }
+    Attempt { found, points, fit }
+}
+
 /// Finds the axles for one direction (`sign` +1: toward increasing x): every candidate, tallest
-/// (against its pair's height) first, seeds an axle; its pulse is looked for at the other pairs,
-/// nearest first, where the axle's line t(x) puts it (from the seed's width, gap / v, until two
-/// positions are matched), within [`MATCH_TOLERANCE_M`] of travel; an axle is kept when it
-/// recurs at `need` pairs or more, and its pulses are then no other axle's.
+/// (against its pair's height) first, seeds an axle; its pulse is looked for at the other pairs
+/// ([`attempt`]) from two priors on its speed, the seed's own width (the wheel spends gap / v in
+/// the gap, known within a factor of 3: a gauge's effective gap is not exactly its nominal one)
+/// and the slowness of the axle already found nearest in time (within 2 s, within 25 %: a train
+/// changes speed by at most 3 m/s in 2 s), the attempt that matches more pulses kept. An axle is
+/// kept when it recurs at `need` pairs or more, and its pulses are then no other axle's.
 fn match_axles(pairs: &[MatchPair], sign: f64, need: usize, dt: f64, x_ref: f64) -> Matching {
     let mut taken: Vec<Vec<bool>> = pairs.iter().map(|p| vec![false; p.pulses.len()]).collect();
     // A pulse in a dropout is no seed: its width is not the wheel's.
@@ -542,79 +617,40 @@ fn match_axles(pairs: &[MatchPair], sign: f64, need: usize, dt: f64, x_ref: f64)
         matched: 0,
         rss: 0.0,
     };
-    let mut order: Vec<usize> = Vec::with_capacity(pairs.len());
-    let mut points: Vec<(f64, f64)> = Vec::with_capacity(pairs.len());
+    // The axles found so far: their seed's time and their slowness.
+    let mut known: Vec<(f64, f64)> = Vec::new();
     for (p0, k0) in seeds {
         if taken[p0][k0] {
             continue;
         }
         let seed = pairs[p0].pulses[k0];
-        let x0 = pairs[p0].x_m;
-        // The seed's slowness (s/m): the wheel spends width in the gap.
-        let w0 = seed.width_s / pairs[p0].gap_m;
-        let mut found = vec![None; pairs.len()];
-        found[p0] = Some(k0);
-        points.clear();
-        points.push((x0, seed.centre_s));
-        order.clear();
-        order.extend((0..pairs.len()).filter(|&q| q != p0));
-        order.sort_by(|&a, &b| {
-            (pairs[a].x_m - x0)
-                .abs()
-                .total_cmp(&(pairs[b].x_m - x0).abs())
-                .then(a.cmp(&b))
-        });
-        let mut fit = None;
-        for &q in &order {
-            let xq = pairs[q].x_m;
-            let (predicted, slowness, spread) = match fit {
-                Some((a, b)) => (a + b * xq, f64::abs(b), 0.0),
-                None => (
-                    seed.centre_s + sign * w0 * (xq - x0),
-                    w0,
-                    0.25 * w0 * (xq - x0).abs(),
-                ),
-            };
-            let tol = MATCH_TOLERANCE_M * slowness + spread + 2.0 * dt;
-            let list = pairs[q].pulses;
-            let at = list.partition_point(|p| p.centre_s < predicted - tol);
-            let best = (at..list.len())
-                .take_while(|&k| list[k].centre_s <= predicted + tol)
-                .filter(|&k| !taken[q][k])
-                .min_by(|&a, &b| {
-                    (list[a].centre_s - predicted)
-                        .abs()
-                        .total_cmp(&(list[b].centre_s - predicted).abs())
-                });
-            if let Some(k) = best {
-                found[q] = Some(k);
-                points.push((xq, list[k].centre_s));
-                fit = line(&points).filter(|&(_, b)| b * sign > 0.0).or(fit);
+        let own = seed.width_s / pairs[p0].gap_m;
+        let mut best = attempt(pairs, &taken, (p0, k0), sign, own, (1.0 / 3.0, 3.0), dt);
+        let near = known
+            .iter()
+            .filter(|k| (k.0 - seed.centre_s).abs() < 2.0)
+            .min_by(|a, b| {
+                (a.0 - seed.centre_s)
+                    .abs()
+                    .total_cmp(&(b.0 - seed.centre_s).abs())
+            });
+        if let Some(&(_, slowness)) = near {
+            let other = attempt(pairs, &taken, (p0, k0), sign, slowness, (0.75, 1.25), dt);
+            if other.points.len() > best.points.len() {
+                best = other;
             }
         }
-        let count = found.iter().flatten().count();
+        let count = best.points.len();
         if count < need {
             continue;
         }
-        let (a, b) = fit.unwrap_or((seed.centre_s - sign * w0 * x0, sign * w0));
-        // One wheel: its pulses last gap / v where its line says v (most of them; a pulse in a
-        // dropout or disturbed is left out later).
-        let wheel_like = found
-            .iter()
-            .enumerate()
-            .filter_map(|(q, k)| k.map(|k| (q, k)))
-            .filter(|&(q, k)| {
-                let w = pairs[q].pulses[k].width_s / pairs[q].gap_m;
-                (w - b.abs()).abs() <= WIDTH_TOLERANCE * b.abs()
-            })
-            .count();
-        if wheel_like < need {
-            continue;
-        }
-        for &(x, t) in &points {
+        let (a, b) = best
+            .fit
+            .unwrap_or((seed.centre_s - sign * own * pairs[p0].x_m, sign * own));
+        for &(x, t) in &best.points {
             out.rss += (t - a - b * x).powi(2);
         }
-        for (q, k) in found.iter().enumerate() {
+        for (q, k) in best.found.iter().enumerate() {
             if let Some(k) = *k {
                 taken[q][k] = true;
             }
@@ -622,7 +658,8 @@ fn match_axles(pairs: &[MatchPair], sign: f64, need: usize, dt: f64, x_ref: f64)
         out.matched += count;
         out.centre_s.push(a + b * x_ref);
         out.lines.push((a, b));
-        out.axles.push(found);
+        known.push((seed.centre_s, b.abs()));
+        out.axles.push(best.found);
     }
     // Running order: by the time each axle crosses the reference position.
     let mut idx: Vec<usize> = (0..out.axles.len()).collect();
