@@ -80,7 +80,8 @@ fn cals() -> &'static [CalibrationDocument] {
                         &CalibrationSpec {
                             vehicle: Vehicle::preset(name).unwrap(),
                             axle_loads_n: None,
-                            track_class: TrackClass::parse("track_class", i64::from(CLASS)).unwrap(),
+                            track_class: TrackClass::parse("track_class", i64::from(CLASS))
+                                .unwrap(),
                             speed_mps: SPEED_MPS,
                             profiles: 16,
                             seed: 1,
@@ -124,7 +125,10 @@ fn check_against_truth(r: &SignalReading, p: &Passage, tol: f64, min_readings: u
         assert!((g - w).abs() < 0.02, "position {g} vs {w}");
     }
     for (j, (got, want)) in r.readings_n.iter().zip(&p.pair_readings_n).enumerate() {
-        assert!(got.iter().flatten().count() >= min_readings, "axle {j}: {got:?}");
+        assert!(
+            got.iter().flatten().count() >= min_readings,
+            "axle {j}: {got:?}"
+        );
         for (g, w) in got.iter().zip(want) {
             if let Some(g) = g {
                 assert!((g - w).abs() / w < tol, "axle {j}: {g} vs {w}");
@@ -217,7 +221,11 @@ fn a_record_negative_on_every_pair_is_flipped_and_read_as_the_clean_one() {
         .iter_mut()
         .for_each(|pair| pair.load_n.iter_mut().for_each(|v| *v = -*v));
     let r = read_signals(&s).unwrap();
-    assert!(has_warning(&r, "the whole record is negative"), "{:?}", r.warnings);
+    assert!(
+        has_warning(&r, "the whole record is negative"),
+        "{:?}",
+        r.warnings
+    );
     assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
     assert_eq!(r.readings_n, clean.readings_n);
     assert_eq!(r.axle_positions_m, clean.axle_positions_m);
@@ -255,7 +263,11 @@ fn a_pulse_missing_at_one_pair_leaves_out_that_reading_only() {
     check_against_truth(&r, p, 5e-3, 5);
     assert_eq!(r.readings_n[axle][pair], None);
     assert_eq!(
-        r.readings_n.iter().flatten().filter(|v| v.is_none()).count(),
+        r.readings_n
+            .iter()
+            .flatten()
+            .filter(|v| v.is_none())
+            .count(),
         1
     );
     assert!(
@@ -289,8 +301,18 @@ fn light_axles_behind_loaded_stock_on_rough_track_are_seen() {
         seed: 6,
     };
     let p = simulate_train(&s).unwrap();
-    let lightest = p.pair_readings_n.iter().flatten().copied().fold(f64::INFINITY, f64::min);
-    let tallest = p.pair_readings_n.iter().flatten().copied().fold(0.0, f64::max);
+    let lightest = p
+        .pair_readings_n
+        .iter()
+        .flatten()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let tallest = p
+        .pair_readings_n
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0, f64::max);
     assert!(lightest < 0.25 * tallest, "{lightest} of {tallest}");
     let r = read_signals(&p.signals).unwrap();
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
@@ -339,7 +361,11 @@ fn a_dropout_leaves_out_the_pulses_it_holds_never_interpolated() {
     let r = read_signals(&s).unwrap();
     check_against_truth(&r, p, 5e-3, 5);
     assert_eq!(r.readings_n[2][1], None);
-    assert!(has_warning(&r, "pair 1: the pulse of axle(s) 2"), "{:?}", r.warnings);
+    assert!(
+        has_warning(&r, "pair 1: the pulse of axle(s) 2"),
+        "{:?}",
+        r.warnings
+    );
     assert!(has_warning(&r, "dropout"), "{:?}", r.warnings);
     // The other readings are the clean record's (the baseline under the held stretch is taken
     // from fewer quiet samples: a few newtons).
@@ -390,4 +416,3 @@ fn a_record_of_noise_alone_is_refused_naming_signals() {
     assert!(e.message.contains("no train"), "{e:?}");
     assert!(!e.message.contains('\n'));
 }
-

@@ -332,7 +332,11 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     let inverted = down > up;
     let sign = if inverted { -1.0 } else { 1.0 };
     // Second baseline: the blocks' medians of the quiet samples only (away from every pulse).
-    let m1: Vec<f64> = med.iter().zip(&rough).map(|(m, b)| sign * (m - b)).collect();
+    let m1: Vec<f64> = med
+        .iter()
+        .zip(&rough)
+        .map(|(m, b)| sign * (m - b))
+        .collect();
     let busy = busy_mask(&m1, 0.05 * up.max(down));
     drop(m1);
     let base = block_baseline(&med, block, |i| !busy[i], &rough);
@@ -403,7 +407,8 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
         .collect();
     drop(y);
     drop(m);
-    let detect = (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
+    let detect =
+        (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
     let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
     let dt = 1.0 / rate;
     let mut pulses = Vec::new();
@@ -456,9 +461,7 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
         let a = ((up + 0.25 * width).ceil() as usize).clamp(start, end - 1);
         let b = ((down - 0.25 * width).floor() as usize).clamp(a, end - 1);
         let central = &c[a..=b];
-        let dropout = held
-            .iter()
-            .any(|&(h0, h1)| h0 < end + 2 && start < h1 + 2);
+        let dropout = held.iter().any(|&(h0, h1)| h0 < end + 2 && start < h1 + 2);
         pulses.push(Pulse {
             centre_s: 0.5 * (up + down) * dt,
             width_s: width * dt,
@@ -1217,7 +1220,9 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         let (sum, k) = grid
             .iter()
             .filter_map(|row| row[q])
-            .fold((0usize, 0usize), |(s, k), pl| (s + pl.samples_averaged, k + 1));
+            .fold((0usize, 0usize), |(s, k), pl| {
+                (s + pl.samples_averaged, k + 1)
+            });
         let avg = sum as f64 / k.max(1) as f64;
         var[layout.group(p)] += analyses[p].baseline_std_n.powi(2) / avg.max(1.0);
         count[layout.group(p)] += 1;
@@ -1427,7 +1432,9 @@ mod tests {
         assert_eq!(r.axle_positions_m.len(), 4);
         assert_eq!(r.readings_n[2][4], None);
         assert!(
-            r.warnings.iter().any(|w| w == "pair 4: no pulse for axle(s) 2 (those readings left out)"),
+            r.warnings
+                .iter()
+                .any(|w| w == "pair 4: no pulse for axle(s) 2 (those readings left out)"),
             "{:?}",
             r.warnings
         );
