@@ -293,7 +293,7 @@ pub struct PlotParams {
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]
-pub(crate) struct PictureKeys {
+pub struct PictureKeys {
     width: Option<String>,
     height: Option<String>,
 }
@@ -302,7 +302,7 @@ pub(crate) struct PictureKeys {
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]
-pub(crate) struct HistogramKeys {
+pub struct HistogramKeys {
     width: Option<String>,
     height: Option<String>,
     speed_mps: Option<String>,

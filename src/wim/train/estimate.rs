@@ -325,9 +325,8 @@ pub fn estimate_train(
             Some(end) => Err(Missing {
                 reason: UnweighedReason::CutByRecord,
                 detail: format!(
-                    "cut by the record's {end}: {} of its axles are in the record, matching the {} of a catalogue vehicle's spacings",
-                    g.axle_count,
-                    if end == "start" { "end" } else { "beginning" }
+                    "cut by the record's {end}: {} of its axles are in the record (listed, not weighed)",
+                    g.axle_count
                 ),
                 request: None,
                 notes: Vec::new(),
@@ -897,23 +896,40 @@ fn speed_range(lo: f64, hi: f64) -> String {
 /// speeds it ran at, short; naming `speed_mps` when every type lacks only a band covering its
 /// speed, `passage` when every vehicle is cut, else `calibration_ids`.
 fn nothing_weighed(train: &TrainAxles, chosen: &[Result<Chosen, Missing>]) -> InvalidInput {
-    let mut types: Vec<(String, UnweighedReason, f64, f64, usize, &[String])> = Vec::new();
+    /// One missing type: its label, the worst reason, its speeds' range, its vehicles, the
+    /// first vehicle's notes.
+    struct Type<'a> {
+        label: String,
+        reason: UnweighedReason,
+        lo: f64,
+        hi: f64,
+        n: usize,
+        notes: &'a [String],
+    }
+    let mut types: Vec<Type<'_>> = Vec::new();
     for (g, c) in train.vehicles.iter().zip(chosen) {
         let Err(m) = c else { continue };
         if m.reason == UnweighedReason::CutByRecord {
             continue;
         }
         let (label, v) = (type_label(g), group_speed(train, g));
-        match types.iter_mut().find(|t| t.0 == label) {
+        match types.iter_mut().find(|t| t.label == label) {
             Some(t) => {
-                t.2 = t.2.min(v);
-                t.3 = t.3.max(v);
-                t.4 += 1;
+                t.lo = t.lo.min(v);
+                t.hi = t.hi.max(v);
+                t.n += 1;
                 if m.reason != UnweighedReason::SpeedOutsideBand {
-                    t.1 = m.reason;
+                    t.reason = m.reason;
                 }
             }
-            None => types.push((label, m.reason, v, v, 1, &m.notes)),
+            None => types.push(Type {
+                label,
+                reason: m.reason,
+                lo: v,
+                hi: v,
+                n: 1,
+                notes: &m.notes,
+            }),
         }
     }
     if types.is_empty() {
@@ -924,7 +940,7 @@ fn nothing_weighed(train: &TrainAxles, chosen: &[Result<Chosen, Missing>]) -> In
     }
     let field = if types
         .iter()
-        .all(|t| t.1 == UnweighedReason::SpeedOutsideBand)
+        .all(|t| t.reason == UnweighedReason::SpeedOutsideBand)
     {
         "speed_mps"
     } else {
@@ -932,27 +948,36 @@ fn nothing_weighed(train: &TrainAxles, chosen: &[Result<Chosen, Missing>]) -> In
     };
     let list: Vec<String> = types
         .iter()
-        .map(|(label, reason, lo, hi, n, notes)| {
-            format!(
-                "{label} at {}{}{}{}",
-                speed_range(*lo, *hi),
-                if *n > 1 {
-                    format!(" ×{n}")
-                } else {
-                    String::new()
-                },
-                if *reason == UnweighedReason::SpeedOutsideBand {
-                    " (outside its band)"
-                } else {
-                    ""
-                },
-                if notes.is_empty() {
-                    String::new()
-                } else {
-                    format!(" [{}]", notes.join("; "))
-                }
-            )
-        })
+        .map(
+            |Type {
+                 label,
+                 reason,
+                 lo,
+                 hi,
+                 n,
+                 notes,
+             }| {
+                format!(
+                    "{label} at {}{}{}{}",
+                    speed_range(*lo, *hi),
+                    if *n > 1 {
+                        format!(" ×{n}")
+                    } else {
+                        String::new()
+                    },
+                    if *reason == UnweighedReason::SpeedOutsideBand {
+                        " (outside its band)"
+                    } else {
+                        ""
+                    },
+                    if notes.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" [{}]", notes.join("; "))
+                    }
+                )
+            },
+        )
         .collect();
     InvalidInput::new(
         field,
