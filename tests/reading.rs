@@ -155,6 +155,9 @@ fn check_intervals(signals: &railwim::wim::simulation::Signals, p: &Passage) {
     .unwrap();
     assert_eq!(e.axles.len(), p.static_axle_loads_n.len());
     for (j, (a, truth)) in e.axles.iter().zip(&p.static_axle_loads_n).enumerate() {
+        let a = a
+            .as_ref()
+            .unwrap_or_else(|| panic!("axle {j} is not weighed: {:?}", e.warnings));
         assert!(
             a.min_n <= *truth && *truth <= a.max_n,
             "axle {j}: {truth} outside [{}, {}]",
