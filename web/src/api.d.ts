@@ -333,8 +333,8 @@ export interface paths {
             cookie?: never;
         };
         /**
-         * Stored train estimates, newest first, of one site when `site_id` is given; each exactly as its
-         *     `POST` returned it.
+         * Stored train estimates, newest first, that pass the filters given (site, stored time, status);
+         *     each exactly as its `POST` returned it.
          */
         get: operations["list_trains"];
         put?: never;
@@ -343,6 +343,28 @@ export interface paths {
          *     covariance across vehicles (docs/model.md §8), and stores the result.
          */
         post: operations["create_train"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/v1/trains/export.csv": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * The trains that pass the filters, newest first, as CSV for people: one row per vehicle
+         *     (docs/service.md "Trains for people"). Masses in tonnes (the estimate ÷ g), `position` from 0
+         *     as in the API; a vehicle not weighed has empty masses. When more trains match than one answer
+         *     holds, a `Link` header with `rel="next"` gives the next answer's address.
+         */
+        get: operations["export_trains"];
+        put?: never;
+        post?: never;
         delete?: never;
         options?: never;
         head?: never;
@@ -6350,10 +6372,27 @@ export interface operations {
                  */
                 cursor?: string;
                 /**
-                 * @description Only the trains weighed at this site
+                 * @description Only the trains weighed at this site.
                  * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
                  */
                 site_id?: string;
+                /**
+                 * @description Only the trains stored at or after this instant (RFC 3339).
+                 * @example 2026-12-01T00:00:00Z
+                 */
+                from?: string;
+                /**
+                 * @description Only the trains stored at or before this instant (RFC 3339).
+                 * @example 2026-12-31T23:59:59.999Z
+                 */
+                to?: string;
+                /**
+                 * @description Only the trains with any of these, comma-separated: `over` (a vehicle over the line
+                 *     category), `badly_loaded` (a vehicle badly loaded side to side), `flat` (a wheel flat
+                 *     listed).
+                 * @example over,badly_loaded
+                 */
+                status?: string;
             };
             header?: never;
             path?: never;
@@ -6628,6 +6667,132 @@ export interface operations {
                      *       "status": 422,
                      *       "title": "Invalid value",
                      *       "type": "urn:railwim:problem:invalid-value"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    export_trains: {
+        parameters: {
+            query?: {
+                /**
+                 * @description Trains per answer, 1 to 5000 (default 5000).
+                 * @example 5000
+                 */
+                limit?: number;
+                /**
+                 * @description The cursor of the previous answer's `Link: <…>; rel="next"`; omitted for the newest trains.
+                 * @example c12
+                 */
+                cursor?: string;
+                /**
+                 * @description Only the trains weighed at this site.
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                site_id?: string;
+                /**
+                 * @description Only the trains stored at or after this instant (RFC 3339).
+                 * @example 2026-12-01T00:00:00Z
+                 */
+                from?: string;
+                /**
+                 * @description Only the trains stored at or before this instant (RFC 3339).
+                 * @example 2026-12-31T23:59:59.999Z
+                 */
+                to?: string;
+                /**
+                 * @description Only the trains with any of these, comma-separated: `over` (a vehicle over the line
+                 *     category), `badly_loaded` (a vehicle badly loaded side to side), `flat` (a wheel flat
+                 *     listed).
+                 * @example over,badly_loaded
+                 */
+                status?: string;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description One row per vehicle: train_id, recorded_at, position, vehicle, estimate_t, min_t, max_t, line_check, side_to_side, flat_alarm */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/csv": string;
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
                      *     }
                      */
                     "application/problem+json": components["schemas"]["Problem"];

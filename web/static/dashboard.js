@@ -919,6 +919,56 @@ function trainFilter() {
   const v = (id) => $(id).value;
   return { site: v("filter-site"), from: v("filter-from"), to: v("filter-to"), action: v("filter-action") };
 }
+function exportQuery() {
+  const f = trainFilter();
+  const q = new URLSearchParams();
+  const name = ["trains"];
+  if (f.site && f.site !== "-") {
+    q.set("site_id", f.site);
+    name.push(f.site);
+  }
+  if (f.from) {
+    q.set("from", `${f.from}T00:00:00Z`);
+    name.push(`from-${f.from}`);
+  }
+  if (f.to) {
+    q.set("to", `${f.to}T23:59:59.999Z`);
+    name.push(`to-${f.to}`);
+  }
+  if (f.action === "over") {
+    q.set("status", "over,badly_loaded,flat");
+    name.push("act");
+  }
+  const text = q.toString();
+  return { query: text ? `?${text}` : "", name: `${name.join("_")}.csv` };
+}
+async function exportTrains() {
+  const err = $("trains-export-error");
+  err.hidden = true;
+  const { query, name } = exportQuery();
+  const res = await fetch(`/v1/trains/export.csv${query}`, { headers: authHeaders() });
+  if (!res.ok) {
+    let detail = String(res.status);
+    try {
+      detail = problemText(await res.json(), res.status);
+    } catch {
+    }
+    err.textContent = `Export failed: ${detail}`;
+    err.hidden = false;
+    return;
+  }
+  const more = res.headers.get("Link")?.includes('rel="next"') ?? false;
+  const url = URL.createObjectURL(await res.blob());
+  const a = el("a", { href: url, download: name });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  window.setTimeout(() => URL.revokeObjectURL(url), 1e4);
+  if (more) {
+    err.textContent = "The export holds the newest 5,000 trains only: narrow the dates for the rest.";
+    err.hidden = false;
+  }
+}
 function drawTrains() {
   const body = tbody("trains");
   const f = trainFilter();
@@ -929,13 +979,14 @@ function drawTrains() {
     if (f.to && day > f.to) return false;
     return !f.action || (f.action === "attention" ? a.action === "over" || a.action === "possibly" : a.action === f.action);
   }).sort((x, y) => ACTION_ORDER.indexOf(x.a.action) - ACTION_ORDER.indexOf(y.a.action));
-  $("trains-count").textContent = trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains shown (filters act on these)`;
-  if (trains.length === 0) {
+  $("trains-count").textContent = trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains of this site and these days shown`;
+  const filtered = f.site !== "" || f.from !== "" || f.to !== "" || f.action !== "";
+  if (trains.length === 0 && !filtered) {
     emptyRow(body, "No trains weighed yet.");
     return;
   }
   if (shown.length === 0) {
-    emptyRow(body, "No loaded train matches the filters.");
+    emptyRow(body, "No train matches the filters.");
     return;
   }
   body.replaceChildren(
@@ -967,10 +1018,16 @@ function drawTrains() {
   );
 }
 async function loadTrains() {
-  const page = ok(await api.GET("/v1/trains", { params: { query: { limit: SHOWN } } }));
+  const f = trainFilter();
+  const query = { limit: SHOWN };
+  if (f.site && f.site !== "-") query.site_id = f.site;
+  if (f.from) query.from = `${f.from}T00:00:00Z`;
+  if (f.to) query.to = `${f.to}T23:59:59.999Z`;
+  const page = ok(await api.GET("/v1/trains", { params: { query } }));
   trains = page.items;
   drawTrains();
 }
+var SERVER_FILTERS = /* @__PURE__ */ new Set(["filter-site", "filter-from", "filter-to"]);
 async function loadEstimates() {
   const all = await allPages(
     async (cursor) => ok(await api.GET("/v1/estimates", { params: { query: { limit: 500, cursor } } }))
@@ -1701,10 +1758,15 @@ function start() {
   onSubmit("train-form", "train-submit", submitTrain);
   onSubmit("study-form", "study-submit", submitStudy);
   const filter = $("train-filter");
-  filter.addEventListener("input", drawTrains);
-  filter.addEventListener("change", drawTrains);
+  const refilter = (ev) => {
+    const id = ev.target?.id ?? "";
+    if (SERVER_FILTERS.has(id)) void loadTrains().catch(report);
+    else drawTrains();
+  };
+  filter.addEventListener("change", refilter);
   filter.addEventListener("submit", (ev) => ev.preventDefault());
-  filter.addEventListener("reset", () => window.setTimeout(drawTrains, 0));
+  $("trains-export").addEventListener("click", () => void exportTrains());
+  filter.addEventListener("reset", () => window.setTimeout(() => void loadTrains().catch(report), 0));
   window.addEventListener("hashchange", openFromHash);
   let resizing = 0;
   window.addEventListener("resize", () => {
