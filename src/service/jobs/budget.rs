@@ -144,7 +144,7 @@ mod tests {
     fn a_refusal_names_the_field_and_the_budget() {
         let b = Budget {
             what: "units",
-            env: "RAILWIM_TEST_NO_SUCH_BUDGET",
+            env: "NO_SUCH_BUDGET_VARIABLE_IN_TESTS",
             default: 50,
         };
         let e = b.check(&[("profiles", 10), ("speeds_mps", 6)]).unwrap_err();
