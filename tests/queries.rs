@@ -557,9 +557,12 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000, "trials": 10000}),
         )
         .await;
+    // (profiles + trials) 20,000 × 736 candidate layouts is 14.7 million, under the budget; the
+    // five speeds take it to 73.6 million: the refusal names the field where the product passes.
+    assert!(detail(&b).contains("73600000"), "{b}");
     assert_eq!(
         (s, &b["field"]),
-        (StatusCode::UNPROCESSABLE_ENTITY, &json!("max_pairs")),
+        (StatusCode::UNPROCESSABLE_ENTITY, &json!("speeds_mps")),
         "{b}"
     );
     assert!(detail(&b).contains("RAILWIM_MAX_LAYOUT_WORK"), "{b}");
