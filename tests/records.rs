@@ -195,7 +195,6 @@ fn assert_weighed_through(label: &str, artefacts: serde_json::Value) {
 }
 
 #[test]
-#[ignore = "today's reading path reads pulses against zero, not against a baseline removed per pair: the pairs' mean offset goes into every reading (logger seeds 3 and 4 put an axle outside its interval)"]
 fn a_baseline_offset_of_8_kn_per_pair_is_weighed() {
     assert_weighed_through("offset ±8 kN", json!({"offset_n": 8000.0}));
 }
