@@ -659,6 +659,9 @@ async fn trains_listed(svc: &Svc, query: &str) -> Vec<Value> {
     }
 }
 
+/// Which trains a filter keeps, as the test itself judges it.
+type Keep = Box<dyn Fn(&Value) -> bool>;
+
 fn ids_of(trains: &[Value]) -> Vec<&str> {
     trains.iter().filter_map(|t| t["id"].as_str()).collect()
 }
@@ -732,7 +735,7 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
     let at = |t: &Value| t["created_at"].as_str().unwrap_or("").to_string();
     let from = at(&trains[1]);
     let to = at(&trains[2]);
-    let cases: Vec<(String, Box<dyn Fn(&Value) -> bool>)> = vec![
+    let cases: Vec<(String, Keep)> = vec![
         ("&status=over".into(), Box::new(over)),
         (
             "&status=badly_loaded".into(),
