@@ -811,19 +811,22 @@ mod tests {
         for (path, item) in doc["paths"].as_object().unwrap() {
             for (method, op) in item.as_object().unwrap() {
                 let name = op["operationId"].as_str().unwrap();
-                let mut statuses = std::collections::HashSet::new();
-                for kind in errors_of(name) {
+                // One example per status: it must be one of the kinds that status stands for.
+                let kinds = errors_of(name);
+                for kind in &kinds {
                     let status = kind.status().as_u16().to_string();
-                    // One example per status: the first kind listed for it (errors_of puts the
-                    // query's 400 before a body's).
-                    if !statuses.insert(status.clone()) {
-                        continue;
-                    }
                     let ex =
                         &op["responses"][&status]["content"]["application/problem+json"]["example"];
+                    let of_status: Vec<&ProblemKind> = kinds
+                        .iter()
+                        .filter(|k| k.status() == kind.status())
+                        .collect();
+                    let shown = of_status
+                        .iter()
+                        .find(|k| ex["type"] == k.problem_type())
+                        .unwrap_or_else(|| panic!("{method} {path} {status}: {}", ex["type"]));
                     assert_eq!(ex["status"], kind.status().as_u16(), "{method} {path}");
-                    assert_eq!(ex["type"], kind.problem_type(), "{method} {path}");
-                    assert_eq!(ex["title"], kind.title(), "{method} {path}");
+                    assert_eq!(ex["title"], shown.title(), "{method} {path}");
                     seen += 1;
                 }
             }
