@@ -255,7 +255,7 @@ async function assetManagerView() {
   await detailsOf(t.id);
   await page.locator("#train-chart text.name").first().waitFor();
   const after = await detailsPlace();
-  check(after.top >= 0 && after.top < after.height, `after opening, the details' top is at ${after.top} px (viewport ${after.height} px)`);
+  check(after.top > -1 && after.top < after.height, `after opening, the details' top is at ${after.top} px (viewport ${after.height} px)`);
   check(new URL(page.url()).hash === `#train-${t.id}`, `the URL's fragment is ${new URL(page.url()).hash}`);
   console.log(`  details' top at ${Math.round(before.top)} px before opening, ${Math.round(after.top)} px after`);
 
@@ -314,7 +314,7 @@ async function assetManagerView() {
   await detailsOf(t.id);
   await page.locator("#train-chart text.name").first().waitFor();
   const linked = await detailsPlace();
-  check(linked.top >= 0 && linked.top < linked.height, `opened from its link, the details' top is at ${linked.top} px`);
+  check(linked.top > -1 && linked.top < linked.height, `opened from its link, the details' top is at ${linked.top} px`);
   console.log(`  #train-${t.id.slice(0, 12)}… opened the details at ${Math.round(linked.top)} px`);
 }
 
@@ -447,7 +447,8 @@ try {
       check(JSON.stringify(markedRows) === JSON.stringify(OVER), `marked overloaded in the details: [${markedRows}], want [${OVER}]`);
       // Opened by the page, the details are scrolled into view.
       const place = await detailsPlace();
-      check(place.top >= 0 && place.top < place.height, `the details' top is at ${place.top} px, outside the ${place.height} px viewport`);
+      // Scrolled into view: at the top, to within a pixel (scrollIntoView lands on sub-pixel positions).
+      check(place.top > -1 && place.top < place.height, `the details' top is at ${place.top} px, outside the ${place.height} px viewport`);
       // And the API's own verdict, asked directly with the key, is the same.
       const res = await fetch(`${BASE_URL}/v1/trains/${trainId}`, { headers: KEY ? { Authorization: `Bearer ${KEY}` } : {} });
       const t = await res.json();
