@@ -337,19 +337,7 @@ struct SitePageQuery {
 impl Page {
     /// A page from the values of `limit` and `cursor`.
     pub fn new(limit: Option<&str>, cursor: Option<&str>) -> Result<Page, ApiError> {
-        let limit = match limit {
-            None => DEFAULT_LIMIT,
-            Some(value) => value
-                .parse::<u32>()
-                .ok()
-                .filter(|l| (1..=MAX_LIMIT).contains(l))
-                .ok_or_else(|| {
-                    ApiError::bad_parameter(
-                        "limit",
-                        format!("must be an integer from 1 to {MAX_LIMIT} (got {value:?})"),
-                    )
-                })?,
-        };
+        let limit = limit_param(limit, DEFAULT_LIMIT, MAX_LIMIT)?;
         let after = match cursor {
             // An empty cursor is the first page, as an absent one.
             None | Some("") => None,
@@ -368,6 +356,24 @@ impl Page {
             Some(_) => Err(bad_cursor()),
         }
     }
+}
+
+/// A `limit` parameter: `default` when absent, else an integer from 1 to `max` (a `400` naming
+/// `limit` otherwise). Lists and the train export read it alike.
+pub fn limit_param(value: Option<&str>, default: u32, max: u32) -> Result<u32, ApiError> {
+    let Some(value) = value else {
+        return Ok(default);
+    };
+    value
+        .parse::<u32>()
+        .ok()
+        .filter(|l| (1..=max).contains(l))
+        .ok_or_else(|| {
+            ApiError::bad_parameter(
+                "limit",
+                format!("must be an integer from 1 to {max} (got {value:?})"),
+            )
+        })
 }
 
 fn bad_cursor() -> ApiError {

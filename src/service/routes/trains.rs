@@ -18,8 +18,8 @@ use crate::service::api::{LoggerCsv, StoredTrain, TrainList, TrainQuery, TrainRe
 use crate::service::clock::{now_ms, parse_rfc3339_ms, rfc3339};
 use crate::service::error::{ApiError, ApiResult};
 use crate::service::extract::{
-    ApiJson, ApiQuery, NoQuery, Page, content_type, encode_cursor, is_json, parse_query,
-    read_limited, route_of,
+    ApiJson, ApiQuery, NoQuery, Page, content_type, encode_cursor, is_json, limit_param,
+    parse_query, read_limited, route_of,
 };
 use crate::service::ids::new_id;
 use crate::service::store::{Table, TrainFilter};
@@ -463,19 +463,7 @@ pub async fn export_trains(
     ApiQuery(q): ApiQuery<TrainListQuery>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
-    let limit = match q.limit.as_deref() {
-        None => EXPORT_MAX_TRAINS,
-        Some(v) => v
-            .parse::<u32>()
-            .ok()
-            .filter(|l| (1..=EXPORT_MAX_TRAINS).contains(l))
-            .ok_or_else(|| {
-                ApiError::bad_parameter(
-                    "limit",
-                    format!("must be an integer from 1 to {EXPORT_MAX_TRAINS} (got {v:?})"),
-                )
-            })?,
-    };
+    let limit = limit_param(q.limit.as_deref(), EXPORT_MAX_TRAINS, EXPORT_MAX_TRAINS)?;
     let page = Page::new(None, q.cursor.as_deref())?;
     let filter = q.filter()?;
     let mut before = super::checked_after(&s, Table::Trains, &page, i64::MAX).await?;
