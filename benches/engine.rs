@@ -158,6 +158,7 @@ fn engine(c: &mut Criterion) {
             ..SiteInput::default()
         }),
         sample_rate_hz: None,
+        logger: None,
         measured_profile: Some(railwim::wim::site::MeasuredProfile {
             spacing_m: 0.25,
             unevenness_m: (0..4401).map(|i| record.at(0.25 * i as f64)).collect(),

@@ -14,7 +14,7 @@
 //   7. an asset manager's view of ten class-6 wagons near the limit, measured on the page: the
 //      trains sorted by status and filtered, the page and every card within their width at 1280
 //      and 1024 px, the chart's labels apart, vehicles numbered from 1 and named in full, one
-//      warning item per distinct message, the wide-intervals note with its half-width, and the
+//      warning item per code, the wide-intervals note with its half-width, and the
 //      details in view when opened by a click or by their link (#train-<id>);
 //   8. the key travelled only in the Authorization header; no CSP violation or page error.
 // Screenshots (PNG) of each step go to the directory printed as `screenshots: DIR`.
@@ -165,8 +165,8 @@ async function chartLabelsApart() {
 const NEAR = Array.from({ length: 10 }, (_, i) => 214000 + 1000 * i);
 const CATEGORY = "D4";
 
-/** A legacy warning string's message without its 0-based "vehicle N (name): " prefix, or an object's code. */
-const warningKey = (w) => (typeof w === "string" ? w.replace(/^vehicle \d+ \([^)]*\): /, "") : (w.code ?? w.message));
+/** A warning's group key: its code (the dashboard shows one item per code). */
+const warningKey = (w) => w.code;
 
 async function assetManagerView() {
   const site = await apiCall("POST", "/v1/sites", { name: "class 6 km 41.7", track_class: 6 });
@@ -277,12 +277,14 @@ async function assetManagerView() {
   const zero = text.match(/\b(vehicles?|axles?|pairs?) 0\b/);
   check(!zero, `the page says "${zero?.[0]}"`);
 
-  // Warnings: one item per distinct message, naming the vehicles it concerns from 1.
+  // Warnings: one item per code, naming the vehicles it concerns from 1. The API joins what says
+  // the same of several vehicles into one warning listing them.
   const items = await page.locator("#details-numbers ul.warnings > li").allTextContents();
   const distinct = new Set(t.warnings.map(warningKey));
-  check(items.length === distinct.size, `${items.length} warning items for ${distinct.size} distinct messages (${t.warnings.length} warnings)`);
-  const lengthWarned = t.warnings.filter((w) => /length over buffers is unknown/.test(typeof w === "string" ? w : w.message)).length;
-  if (lengthWarned === t.vehicles.length) {
+  check(items.length === distinct.size, `${items.length} warning items for ${distinct.size} distinct codes (${t.warnings.length} warnings)`);
+  const lengthWarned = t.warnings.filter((w) => w.code === "length_over_buffers_unknown");
+  check(lengthWarned.length <= 1, `${lengthWarned.length} length-over-buffers warnings: the API did not join them`);
+  if (lengthWarned[0]?.vehicles?.length === t.vehicles.length) {
     check(items.some((i) => /length over buffers is unknown.*vehicles 1–10$/.test(i)), `no warning item names vehicles 1–10: ${items.join(" | ")}`);
   }
   console.log(`  ${t.warnings.length} warnings shown as ${items.length} item(s): ${items.map((i) => i.slice(-40)).join(" | ")}`);

@@ -2,6 +2,7 @@
 //! made at the off-grid speeds themselves, coverage at off-grid speeds against grid speeds,
 //! refusal outside the band, and a `vehicle` calibration refusing another train type.
 
+use railwim::model::warning::WarningCode;
 use std::process::{Command, Output};
 
 use railwim::model::site::{ReadingModel, SiteInput};
@@ -258,11 +259,17 @@ fn outside_the_band_an_estimate_is_refused_naming_speed_mps() {
     .unwrap();
     assert_eq!(e.interpolated_between_mps, Some([20.0, 30.0]));
     assert_eq!(e.calibration_speed_mps, 24.0);
-    assert!(!e.warnings.iter().any(|w| w.contains("more than 10 %")));
+    assert!(
+        !e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::SpeedMismatch)
+    );
     // A single-speed calibration keeps its speed-mismatch warning.
     let e = estimate(&b.by_speed[0], &passage(24.0), Default::default()).unwrap();
     assert!(
-        e.warnings.iter().any(|w| w.contains("more than 10 %")),
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::SpeedMismatch),
         "{:?}",
         e.warnings
     );
@@ -342,7 +349,7 @@ fn a_vehicle_calibration_refuses_another_train_type() {
         assert!(
             e.warnings
                 .iter()
-                .all(|w| !w.contains("only its axle count")),
+                .all(|w| w.code != WarningCode::AxleSpacingsUnchecked),
             "{:?}",
             e.warnings
         );
@@ -398,7 +405,8 @@ fn raw_signals_must_match_every_axle_spacing_within_5_cm() {
     assert!(
         e.warnings
             .iter()
-            .any(|w| w.contains("predates recorded axle positions")),
+            .any(|w| w.code == WarningCode::AxleSpacingsUnchecked
+                && w.message.contains("predates recorded axle positions")),
         "{:?}",
         e.warnings
     );

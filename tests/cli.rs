@@ -1146,3 +1146,33 @@ fn a_train_is_weighed_alike_from_its_signals_and_its_logger_file() {
         "calibration: no vehicle can be weighed; no calibration given covers unknown-wagon at 30.00 m/s ×3",
     );
 }
+
+/// A simulation's input outside what rail vehicles carry is simulated as asked, with a coded
+/// warning naming the axles (0-based), and nothing more for plausible ones.
+#[test]
+fn an_implausible_axle_load_is_simulated_with_a_coded_warning() {
+    let sim = |loads: &str| {
+        json(&railwim(&[
+            "simulate",
+            "--vehicle",
+            "freight-wagon",
+            "--speed",
+            "20",
+            "--class",
+            "7",
+            "--axle-loads-n",
+            loads,
+        ]))
+    };
+    // 45 t and 0.5 t: both outside 1–40 t.
+    let p = sim("441299,4903");
+    assert_eq!(
+        p["warnings"],
+        serde_json::json!([{"code": "implausible_axle_load",
+            "message": p["warnings"][0]["message"], "axles": [0, 1]}]),
+        "{}",
+        p["warnings"]
+    );
+    let p = sim("150000,120000");
+    assert_eq!(p["warnings"], serde_json::json!([]), "{}", p["warnings"]);
+}

@@ -6,6 +6,7 @@ use railwim::model::track::TrackInput;
 use railwim::model::unevenness::TrackClass;
 use railwim::model::unevenness::{CLASS_A, GENERATOR, ProfileInput};
 use railwim::model::vehicle::Vehicle;
+use railwim::model::warning::WarningCode;
 use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::coverage::{CoverageSpec, MAX_TRIALS, coverage};
 use railwim::wim::estimate::{
@@ -483,14 +484,16 @@ fn dead_saturated_and_noisy_pairs_are_left_out() {
     let e = estimate(&cal, &raw, EstimateOptions::default()).unwrap();
     assert_eq!(e.axles.len(), 4);
     assert!(e.axles.iter().all(|a| a.readings == 3), "{:?}", e.axles);
-    for what in [
-        "pair 1 left out: dead",
-        "pair 3 left out: saturated",
-        "pair 4 left out: noisy",
+    for (code, pair) in [
+        (WarningCode::PairDead, 1),
+        (WarningCode::PairSaturated, 3),
+        (WarningCode::PairNoisy, 4),
     ] {
         assert!(
-            e.warnings.iter().any(|w| w.starts_with(what)),
-            "{what}: {:?}",
+            e.warnings
+                .iter()
+                .any(|w| w.code == code && w.pairs == [pair]),
+            "{code:?}: {:?}",
             e.warnings
         );
     }
@@ -508,7 +511,11 @@ fn a_passage_far_from_the_calibration_speed_is_flagged() {
         rails: None,
     });
     let e = estimate(&cal, &p, EstimateOptions::default()).unwrap();
-    assert!(e.warnings.iter().any(|w| w.contains("more than 10 %")));
+    assert!(
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::SpeedMismatch)
+    );
 }
 
 #[test]

@@ -8,6 +8,7 @@ use railwim::model::track::TrackInput;
 use railwim::model::train::{Direction, Train};
 use railwim::model::unevenness::TrackClass;
 use railwim::model::vehicle::{LoadedVehicle, Vehicle};
+use railwim::model::warning::WarningCode;
 use railwim::wim::band::calibrate_band;
 use railwim::wim::calibration::{
     Calibration, CalibrationMethod, CalibrationModel, CalibrationSpec, calibrate,
@@ -361,7 +362,9 @@ fn lumped_and_two_rail_halves_meet_as_the_axles() {
             .all(|a| a.wheels.is_none() && a.side_to_side.is_none())
     );
     assert!(
-        e.warnings.iter().any(|w| w.contains("two-rail")),
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::WheelsUncalibrated),
         "{:?}",
         e.warnings
     );
@@ -465,14 +468,41 @@ fn six_pairs_per_rail_tell_a_10_percent_offset_from_none() {
     );
 }
 
-/// The numbers of docs/validation.md "Two rails".
+/// The numbers of docs/validation.md "Two rails", asserted as that section states them: on every
+/// class, each coverage at least 0.95 (less the binomial band) and at most 0.99; with no offset, the wheelset's ΔQ
+/// interval excludes 0 about as often as it fails to cover (a false alarm rate near 0.05); at a
+/// 10 % offset the vehicle's ΔQ interval excludes 0 in nearly every trial.
 #[test]
 #[ignore = "heavy: run with --ignored --nocapture (docs/validation.md \"Two rails\")"]
 fn rail_coverage_heavy() {
     for class in [4, 5, 6, 7] {
-        study(class, SideOffset::Uniform(0.15), 2000, 400);
-        study(class, SideOffset::Fixed(0.0), 1000, 400);
-        study(class, SideOffset::Fixed(0.10), 1000, 400);
+        let r = study(class, SideOffset::Uniform(0.15), 2000, 400);
+        let b = band(r.axle_intervals);
+        for (what, c) in [
+            ("wheel", r.wheel_coverage),
+            ("ΔQ", r.difference_coverage),
+            ("ratio", r.ratio_coverage),
+            ("vehicle ΔQ", r.vehicle_difference_coverage),
+        ] {
+            // At least what is claimed (within the binomial band), and not so wide as to be
+            // useless: the measured 0.96–0.97 is conservative, as the section says.
+            assert!(
+                c >= 0.95 - b && c <= 0.99,
+                "class {class}, {what}: {c} outside [0.95 − {b:.3}, 0.99]"
+            );
+        }
+        let none = study(class, SideOffset::Fixed(0.0), 1000, 400);
+        assert!(
+            none.difference_excludes_zero <= 0.05 + band(none.axle_intervals),
+            "class {class}: false alarms {}",
+            none.difference_excludes_zero
+        );
+        let ten = study(class, SideOffset::Fixed(0.10), 1000, 400);
+        assert!(
+            ten.vehicle_difference_excludes_zero >= 0.99,
+            "class {class}: a 10 % offset seen in {} of trials",
+            ten.vehicle_difference_excludes_zero
+        );
     }
 }
 

@@ -8,6 +8,7 @@ use railwim::model::track::TrackInput;
 use railwim::model::train::{Direction, Train};
 use railwim::model::unevenness::{HarmonicInput, ProfileInput};
 use railwim::model::vehicle::{LoadedVehicle, Vehicle};
+use railwim::model::warning::WarningCode;
 use railwim::wim::identify::read_train;
 use railwim::wim::logger::{parse_logger_csv, write_logger_csv};
 use railwim::wim::signals::read_signals;
@@ -371,14 +372,13 @@ fn a_dead_gauge_on_the_right_rail_drops_only_the_right_wheels_there() {
     s.pairs[dead].load_n.iter_mut().for_each(|v| *v *= 0.001);
     let r = read_signals(&s).unwrap();
     assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
-    let x = s.pairs[dead].x_m;
-    assert!(
-        r.warnings[0].starts_with(&format!(
-            "pair {dead} (right rail at x = {x} m) left out: dead"
-        )),
+    assert_eq!(
+        r.warnings[0].code,
+        WarningCode::PairDead,
         "{}",
         r.warnings[0]
     );
+    assert_eq!(r.warnings[0].pairs, [dead], "{}", r.warnings[0]);
     let [left, right] = r.used_rail_readings().unwrap();
     let lumped = r.used_readings();
     for j in 0..both.pair_readings_n.len() {

@@ -3,6 +3,7 @@
 //! against the truth (axle count, positions, readings, the warnings) and, with a calibration,
 //! every true axle load inside its 95 % interval.
 
+use railwim::model::warning::WarningCode;
 use std::ops::Range;
 use std::sync::OnceLock;
 
@@ -167,8 +168,11 @@ fn check_intervals(signals: &railwim::wim::simulation::Signals, p: &Passage) {
     }
 }
 
-fn has_warning(r: &SignalReading, what: &str) -> bool {
-    r.warnings.iter().any(|w| w.contains(what))
+/// Whether the reading warns `code` about exactly these pairs and axles.
+fn has_warning(r: &SignalReading, code: WarningCode, pairs: &[usize], axles: &[usize]) -> bool {
+    r.warnings
+        .iter()
+        .any(|w| w.code == code && w.pairs == pairs && w.axles == axles)
 }
 
 #[test]
@@ -225,7 +229,7 @@ fn a_record_negative_on_every_pair_is_flipped_and_read_as_the_clean_one() {
         .for_each(|pair| pair.load_n.iter_mut().for_each(|v| *v = -*v));
     let r = read_signals(&s).unwrap();
     assert!(
-        has_warning(&r, "the whole record is negative"),
+        has_warning(&r, WarningCode::RecordInverted, &[], &[]),
         "{:?}",
         r.warnings
     );
@@ -242,7 +246,7 @@ fn one_pair_wired_backwards_is_flipped_with_a_warning() {
     s.pairs[2].load_n.iter_mut().for_each(|v| *v = -*v);
     let r = read_signals(&s).unwrap();
     assert!(
-        has_warning(&r, "pair 2 is wired the other way round"),
+        has_warning(&r, WarningCode::PairInverted, &[2], &[]),
         "{:?}",
         r.warnings
     );
@@ -274,7 +278,7 @@ fn a_pulse_missing_at_one_pair_leaves_out_that_reading_only() {
         1
     );
     assert!(
-        has_warning(&r, &format!("pair {pair}: no pulse for axle(s) {axle}")),
+        has_warning(&r, WarningCode::PulseMissing, &[pair], &[axle]),
         "{:?}",
         r.warnings
     );
@@ -365,11 +369,10 @@ fn a_dropout_leaves_out_the_pulses_it_holds_never_interpolated() {
     check_against_truth(&r, p, 5e-3, 5);
     assert_eq!(r.readings_n[2][1], None);
     assert!(
-        has_warning(&r, "pair 1: the pulse of axle(s) 2"),
+        has_warning(&r, WarningCode::PulseInDropout, &[1], &[2]),
         "{:?}",
         r.warnings
     );
-    assert!(has_warning(&r, "dropout"), "{:?}", r.warnings);
     // The other readings are the clean record's (the baseline under the held stretch is taken
     // from fewer quiet samples: a few newtons).
     for (j, (a, b)) in r.readings_n.iter().zip(&clean.readings_n).enumerate() {

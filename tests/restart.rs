@@ -323,7 +323,12 @@ fn a_kept_database_migrates_and_serves() {
         );
         let job = server.get_ok(&format!("/v1/studies/{study}"));
         assert_eq!(job["status"], "succeeded", "{name}: {job}");
-        assert_eq!(job_fields(&job), job_fields(&manifest["study"]), "{name}");
+        // Its warnings were stored as strings: they are served as `unclassified` objects.
+        assert_eq!(
+            job_fields(&job),
+            job_fields(&coded_warnings(&manifest["study"])),
+            "{name}"
+        );
         let s = server.get_ok(&format!("/v1/simulations/{sim}"));
         let key = &manifest["simulation"];
         for field in ["id", "site_id", "vehicle"] {
@@ -386,5 +391,34 @@ fn a_kept_database_migrates_and_serves() {
             .collect();
         assert_eq!(listed, expected_migrations, "{name}: _sqlx_migrations");
         assert!(applied.iter().all(|m| m.3), "{name}: a migration failed");
+    }
+}
+
+/// `v` with every warning string of a row stored before warnings had codes as the service serves
+/// it: `{"code": "unclassified", "message": the string}` (docs/interface.md "Warnings").
+fn coded_warnings(v: &Value) -> Value {
+    match v {
+        Value::Object(m) => Value::Object(
+            m.iter()
+                .map(|(k, x)| {
+                    let x = match (k.as_str(), x) {
+                        ("warnings", Value::Array(ws)) => Value::Array(
+                            ws.iter()
+                                .map(|w| match w {
+                                    Value::String(t) => {
+                                        serde_json::json!({"code": "unclassified", "message": t})
+                                    }
+                                    other => other.clone(),
+                                })
+                                .collect(),
+                        ),
+                        _ => coded_warnings(x),
+                    };
+                    (k.clone(), x)
+                })
+                .collect(),
+        ),
+        Value::Array(a) => Value::Array(a.iter().map(coded_warnings).collect()),
+        other => other.clone(),
     }
 }

@@ -5,6 +5,7 @@
 //! study of the bias a class calibration leaves at one site (docs/validation.md "Site
 //! calibration").
 
+use railwim::model::warning::WarningCode;
 use std::f64::consts::PI;
 
 use railwim::model::site::{ReadingModel, SiteInput};
@@ -263,7 +264,7 @@ fn inputs_that_do_not_fit_together_are_refused_naming_the_field() {
     assert!(
         cal.warnings
             .iter()
-            .any(|w| w.contains("beyond the gauge pairs"))
+            .any(|w| w.code == WarningCode::MeasuredProfileShort)
     );
 
     // The source a site implies.
@@ -274,6 +275,7 @@ fn inputs_that_do_not_fit_together_are_refused_naming_the_field() {
         layout: None,
         sample_rate_hz: None,
         measured_profile: None,
+        logger: None,
     };
     assert_eq!(
         ProfileSource::of_site("profile_source", None, &doc).unwrap(),
@@ -452,16 +454,31 @@ fn a_site_calibration_removes_the_bias_a_class_calibration_leaves_at_one_site() 
 }
 
 /// The table of docs/validation.md "Site calibration" (release: `cargo test --release --test
-/// site_calibration -- --ignored --nocapture`).
+/// site_calibration -- --ignored --nocapture`), asserted as that section reads it: a short record
+/// leaves the site calibration biased and too narrow (it covers far below 0.95), a long one
+/// centres it (RMS bias under a fifth of the class calibration's at every σ_e, less bias at 25 of
+/// 30 sites or more) and, once σ_e is 0.1 mm or more, covers 0.9 or more with intervals narrower
+/// than the class calibration's.
 #[test]
-#[ignore]
+#[ignore = "heavy: run with --release --ignored --nocapture (docs/validation.md \"Site calibration\")"]
 fn site_calibration_study_over_error_sizes() {
     for margin in [40.0, 200.0] {
         eprintln!("record ± {margin} m");
-        summarise(7, 0.1e-3, &study(7, 0.1e-3, margin, 30, 10, 50));
+        let (_, [_, site_cov, ..]) = summarise(7, 0.1e-3, &study(7, 0.1e-3, margin, 30, 10, 50));
+        assert!(site_cov < 0.5, "± {margin} m: site coverage {site_cov}");
     }
     eprintln!("record ± 500 m");
     for sigma in [0.0, 0.05e-3, 0.1e-3, 0.2e-3, 0.5e-3] {
-        summarise(7, sigma, &study(7, sigma, 500.0, 30, 10, 50));
+        let (better, [_, site_cov, class_hw, site_hw, class_rms, site_rms]) =
+            summarise(7, sigma, &study(7, sigma, 500.0, 30, 10, 50));
+        assert!(better >= 25, "σ_e {sigma}: less biased at {better} of 30");
+        assert!(
+            site_rms < 0.2 * class_rms,
+            "σ_e {sigma}: RMS bias {site_rms} vs {class_rms}"
+        );
+        if sigma >= 0.1e-3 {
+            assert!(site_cov >= 0.9, "σ_e {sigma}: site coverage {site_cov}");
+            assert!(site_hw < class_hw, "σ_e {sigma}: {site_hw} vs {class_hw}");
+        }
     }
 }

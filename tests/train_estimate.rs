@@ -3,6 +3,7 @@
 //! single-vehicle estimate, the full-correlation bound, the mass-per-metre verdict and the
 //! measured coverage.
 
+use railwim::model::warning::WarningCode;
 use std::sync::OnceLock;
 
 use railwim::model::site::{ReadingModel, SiteInput};
@@ -161,7 +162,7 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
     assert!(
         e.warnings
             .iter()
-            .any(|w| w.starts_with("vehicle 1 (alfa-pendular)") && w.contains("more than 10 %")),
+            .any(|w| w.code == WarningCode::SpeedMismatch && w.vehicles == [1]),
         "{:?}",
         e.warnings
     );
@@ -194,7 +195,11 @@ fn each_vehicle_is_judged_by_the_calibration_that_applies_at_its_speed() {
     assert_eq!(e.vehicles[1].vehicle, None);
     assert!(e.vehicles[1].running_gears.is_empty());
     assert!((e.axles[2].as_ref().unwrap().mass_ratio - 1.0).abs() < 1e-15);
-    assert!(e.warnings.iter().any(|w| w.contains("M_r = M_s")));
+    assert!(
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::UnsprungMassAssumed && w.vehicles == [1])
+    );
 }
 
 #[test]
@@ -245,17 +250,22 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         [e.train.estimate_n, e.train.min_n, e.train.max_n].map(Some),
         [alfa.estimate_n, alfa.min_n, alfa.max_n]
     );
-    let grouped: Vec<&String> = e
+    let grouped: Vec<_> = e
         .warnings
         .iter()
-        .filter(|w| w.contains("not weighed"))
+        .filter(|w| w.code == WarningCode::VehicleUnweighed)
         .collect();
     assert_eq!(grouped.len(), 1, "{:?}", e.warnings);
+    assert_eq!(grouped[0].vehicles, [0, 2], "{grouped:?}");
     assert!(
-        grouped[0].starts_with("vehicles 0, 2 (freight-wagon)"),
+        grouped[0].message.contains("(freight-wagon)"),
         "{grouped:?}"
     );
-    assert!(e.warnings.iter().any(|w| w.contains("incomplete")));
+    assert!(
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::TrainIncomplete)
+    );
 
     // Nothing weighable: one refusal, naming the type once, short.
     let err = estimate_train(
@@ -434,7 +444,11 @@ fn calibrations_on_other_profiles_fall_back_to_the_full_correlation_bound() {
         &train(&["freight-wagon", "alfa-pendular"], 20.0, &flat),
     );
     assert_eq!(e.covariance, CovarianceBasis::FullCorrelationBound);
-    assert!(e.warnings.iter().any(|w| w.contains("full correlation")));
+    assert!(
+        e.warnings
+            .iter()
+            .any(|w| w.code == WarningCode::CalibrationsUnpaired)
+    );
     let sd = |lo: f64, hi: f64, k: f64| (hi - lo) / (2.0 * k);
     let total = sd(e.train.min_n, e.train.max_n, e.train.k);
     let parts: f64 = e
@@ -516,7 +530,7 @@ fn the_mass_per_metre_verdict_reads_the_vehicle_interval_over_its_length() {
     assert!(
         e.warnings
             .iter()
-            .any(|w| w.contains("length over buffers is unknown"))
+            .any(|w| w.code == WarningCode::LengthOverBuffersUnknown)
     );
 }
 
@@ -840,7 +854,7 @@ fn an_implausible_axle_is_never_judged_within_a_limit() {
     assert!(
         e.warnings
             .iter()
-            .any(|w| w.contains("axle(s) 2–3") && w.contains("implausible")),
+            .any(|w| w.code == WarningCode::ImplausibleAxleLoad && w.axles == [2, 3]),
         "{:?}",
         e.warnings
     );

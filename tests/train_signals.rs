@@ -12,6 +12,7 @@ use railwim::model::track::TrackInput;
 use railwim::model::train::Direction;
 use railwim::model::unevenness::ProfileInput;
 use railwim::model::vehicle::{Attachment, Suspension, Vehicle, VehicleDef};
+use railwim::model::warning::WarningCode;
 use railwim::wim::estimate::AXLE_SPACING_TOLERANCE_M;
 use railwim::wim::identify::{Candidate, identify, read_train};
 use railwim::wim::logger::{MAX_CSV_BYTES, parse_logger_csv, write_logger_csv};
@@ -329,7 +330,7 @@ fn a_mixed_train_is_identified_with_one_stranger_and_an_ambiguous_type() {
         train
             .warnings
             .iter()
-            .any(|w| w.starts_with("axles 9–10 match no candidate")),
+            .any(|w| w.code == WarningCode::Unidentified && w.axles == [9, 10]),
         "{:?}",
         train.warnings
     );

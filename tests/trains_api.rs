@@ -430,16 +430,19 @@ async fn a_train_with_an_uncalibrated_type_is_partly_weighed_and_one_with_none_r
         assert_eq!(v["unweighed"]["reason"], "no_calibration", "{v}");
     }
     assert!((4..10).all(|i| t["axles"][i].is_null()), "{t}");
-    let warned: Vec<&str> = t["warnings"]
+    // The unweighed vehicles are one warning listing them.
+    let warned: Vec<&Value> = t["warnings"]
         .as_array()
         .expect("warnings")
         .iter()
-        .filter_map(Value::as_str)
-        .filter(|w| w.contains("not weighed"))
+        .filter(|w| w["code"] == "vehicle_unweighed")
         .collect();
     assert_eq!(warned.len(), 1, "{t}");
+    assert_eq!(warned[0]["vehicles"], json!([1, 2, 3]), "{t}");
     assert!(
-        warned[0].starts_with("vehicles 1–3 (freight-wagon)"),
+        warned[0]["message"]
+            .as_str()
+            .is_some_and(|m| m.starts_with("not weighed (freight-wagon)")),
         "{warned:?}"
     );
     // Its calibration request is one the service takes: for the site, a band over the speed.
@@ -563,26 +566,20 @@ async fn a_record_cut_inside_a_vehicle_weighs_the_vehicles_inside_and_says_it_is
     assert!((total - sum).abs() <= 1e-9 * sum, "{total} vs {sum}");
     // The overloaded wagon is not in `over`, and the warnings say why: the train is incomplete.
     assert_eq!(t["overloads"]["over"], json!([]), "{t}");
-    let warnings: Vec<&str> = t["warnings"]
-        .as_array()
-        .expect("warnings")
-        .iter()
-        .filter_map(Value::as_str)
-        .collect();
+    let warnings = t["warnings"].as_array().expect("warnings");
+    let has = |code: &str| warnings.iter().any(|w| w["code"] == code);
+    assert!(has("train_incomplete"), "{warnings:?}");
     assert!(
-        warnings
-            .iter()
-            .any(|w| w.contains("the train is incomplete")),
+        warnings.iter().any(|w| w["code"] == "record_edge"
+            && w["message"]
+                .as_str()
+                .is_some_and(|m| m.starts_with("the record ends"))),
         "{warnings:?}"
     );
     assert!(
-        warnings
-            .iter()
-            .any(|w| w.starts_with("the record ends") && w.contains("end")),
-        "{warnings:?}"
-    );
-    assert!(
-        warnings.iter().any(|w| w.starts_with("vehicle 2 (")),
+        warnings.iter().any(|w| w["vehicles"]
+            .as_array()
+            .is_some_and(|v| v.contains(&json!(2)))),
         "{warnings:?}"
     );
     svc.stop().await;

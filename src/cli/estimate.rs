@@ -11,7 +11,8 @@ use railwim::wim::estimate::{
     EstimateOptions, Estimator, LineClass, PassageDocument, estimate_document,
 };
 use railwim::wim::identify::{Candidate, read_train};
-use railwim::wim::logger::parse_logger_csv;
+use railwim::wim::logger::parse_site_logger_csv;
+use railwim::wim::site::SiteDocument;
 use railwim::wim::train::input::{candidates_with_calibrations, train_axles};
 use railwim::wim::train::{TrainInput, estimate_train};
 
@@ -120,7 +121,12 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
         .resolve()?;
         let site = Site::from_input(&setup.site).map_err(|e| e.within("site"))?;
-        TrainInput::Signals(parse_logger_csv(&text, &site)?)
+        let logger = setup
+            .document
+            .as_ref()
+            .map(SiteDocument::logger_info)
+            .unwrap_or_default();
+        TrainInput::Signals(parse_site_logger_csv(&text, &site, &logger)?)
     } else {
         if a.site.is_some() {
             return Err(Failure(

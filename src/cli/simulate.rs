@@ -128,7 +128,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
     };
     // The rate given, else the site's logger's, else the default; both is refused.
-    let from_site = setup.document.as_ref().and_then(|d| d.sample_rate_hz);
+    let from_site = setup.document.as_ref().and_then(|d| d.sample_rate());
     let sample_rate_hz = match (a.sample_rate_hz, from_site) {
         (Some(_), Some(_)) => {
             return Err(Failure(

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 use super::InvalidInput;
 use super::linalg::CMatrix;
+use crate::model::warning::Warning;
 // The speed rule lives with the critical speed; re-exported here, where passages use it.
 pub use super::track::{CRITICAL_SPEED_WARNING_FRACTION, check_speed};
 use super::track::{MovingReceptance, Quantity, SpectralGrid, Track, XiField};
@@ -215,7 +216,7 @@ pub struct PassageSetup {
     pub static_gap_inertia_at_offsets: Vec<C>,
     pub static_gap_inertia: Option<XiField>,
     pub harmonics: Vec<HarmonicResponse>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     pub solve: Solve,
     pub pairs: AxlePairs,
     pub windows: Vec<Window>,
@@ -275,7 +276,7 @@ pub(super) struct Layout {
     pub windows: Vec<Window>,
     /// ξ = s_j − s_l of the kept pairs, in pair order.
     pub offsets: Vec<f64>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// One harmonic's load-independent pieces: per model given, the window couplings

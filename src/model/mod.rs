@@ -14,6 +14,7 @@ pub mod track;
 pub mod train;
 pub mod unevenness;
 pub mod vehicle;
+pub mod warning;
 
 use std::fmt;
 

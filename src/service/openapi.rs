@@ -21,6 +21,7 @@ use crate::model::track::{
 };
 use crate::model::unevenness::{HarmonicInput, ProfileInput};
 use crate::model::vehicle::{Attachment, Axle, Body, Suspension, VehicleDef};
+use crate::model::warning::{Warning, WarningCode};
 use crate::wim::band::{BandCalibration, CalibrationDocument};
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::estimate::LineClass;
@@ -28,6 +29,7 @@ use crate::wim::estimate::{
     AxleEstimate, Estimate, Estimator, LimitCheck, LimitStatus, LineCategory, PassageInput,
     RawPassage, ReadingsPassage, VehicleEstimate,
 };
+use crate::wim::logger::{CsvUnit, LoggerInfo};
 use crate::wim::records::{Dropout, LoggerArtefacts};
 use crate::wim::simulation::{
     ContactForce, PairSignal, Passage, Signals, TrainDocument, TrainVehicleInput, VehicleRef,
@@ -96,7 +98,7 @@ use crate::wim::train::{
         Identification, LineClass, TrainInput, TrainPassage, LoggerCsv, StudyRequest, StudyReport, StudyJob,
         StudyList, SensitivitySpec, SensitivityReport, SensitivityRow, FactorEncoding, StudyTrain, ContactLevel,
         LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint, LoggerArtefacts, Dropout,
-        Unweighed, UnweighedReason,
+        Unweighed, UnweighedReason, Warning, WarningCode, LoggerInfo, CsvUnit,
     )),
     tags(
         (name = "service", description = "Liveness"),

@@ -24,6 +24,7 @@ use crate::model::unevenness::{
     GENERATOR, Spectrum, TrackClass, UncertainProfile, cross_level_stream,
 };
 use crate::model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, Vehicle};
+use crate::model::warning::{Warning, WarningCode};
 use num_complex::Complex64 as C;
 
 use super::site::{MeasuredProfile, SiteDocument};
@@ -124,7 +125,7 @@ pub struct Calibration {
     #[serde(default)]
     pub critical_speed_mps: f64,
     #[serde(default)]
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// The train type's axle positions from the leading axle (m): what a passage's axle spacings
     /// are matched against (docs/model.md §8). Absent in calibrations stored before it was
     /// recorded; those are matched by axle count only, with a warning.
@@ -296,7 +297,7 @@ pub struct CalibrationModel {
     /// The fixed part of every profile (a site's measured harmonics) and the streams' offset.
     fixed: Option<Vec<C>>,
     stream_offset: u64,
-    warnings: Vec<String>,
+    warnings: Vec<Warning>,
 }
 
 impl CalibrationModel {
@@ -489,7 +490,7 @@ pub struct ProfileSample {
 fn check_record_covers_site(
     m: &MeasuredProfile,
     site: &Site,
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<Warning>,
 ) -> Result<(), InvalidInput> {
     let (lo, hi) = (m.start_m, m.end_m());
     if !(lo <= site.start_m && site.end_m <= hi) {
@@ -503,9 +504,12 @@ fn check_record_covers_site(
     }
     let margin = (site.start_m - lo).min(hi - site.end_m);
     if margin < MEASURED_MARGIN_M {
-        warnings.push(format!(
-            "the measured profile reaches only {margin:.1} m beyond the gauge pairs (fewer than \
-             {MEASURED_MARGIN_M} m): beyond its ends the site calibration repeats the record"
+        warnings.push(Warning::new(
+            WarningCode::MeasuredProfileShort,
+            format!(
+                "the measured profile reaches only {margin:.1} m beyond the gauge pairs (fewer than \
+                 {MEASURED_MARGIN_M} m): beyond its ends the site calibration repeats the record"
+            ),
         ));
     }
     Ok(())
@@ -632,7 +636,10 @@ impl CalibrationModel {
                 let mut w = model.setup.warnings.clone();
                 w.extend(model.warnings.iter().cloned());
                 if n < 2 {
-                    w.push("one profile: Std is undefined and reported as 0; the coherent estimator refuses an interval from it (t with 0 degrees of freedom)".into());
+                    w.push(Warning::new(
+                        WarningCode::OneProfile,
+                        "one profile: Std is undefined and reported as 0; the coherent estimator refuses an interval from it (t with 0 degrees of freedom)",
+                    ));
                 }
                 w
             },

@@ -7,6 +7,7 @@ use super::simulation::Signals;
 use super::train::{Identification, QUIET_M, RecordEdges, TrainAxles, VehicleGroup};
 use crate::model::InvalidInput;
 use crate::model::vehicle::VehicleDef;
+use crate::model::warning::{Warning, WarningCode};
 
 /// A vehicle type a group of axles may be: its name and its axle positions (leading 0, negative
 /// behind, as `VehicleDef::axle_positions`).
@@ -213,9 +214,12 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
     });
     let mut warnings = r.warnings;
     for c in candidates.iter().filter(|c| c.axle_positions_m.len() < 2) {
-        warnings.push(format!(
-            "candidate {} has one axle: it has no spacing to be identified by and was not matched",
-            c.name
+        warnings.push(Warning::new(
+            WarningCode::CandidateOneAxle,
+            format!(
+                "candidate {} has one axle: it has no spacing to be identified by and was not matched",
+                c.name
+            ),
         ));
     }
     let nv = vehicles.len();
@@ -226,15 +230,25 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
             continue;
         }
         match g.identification {
-            Identification::Unidentified => warnings.push(format!(
-                "axles {}–{last} match no candidate's spacings: one unidentified vehicle",
-                g.first_axle
-            )),
-            Identification::Ambiguous => warnings.push(format!(
-                "axles {}–{last} match several candidates ({}): which one cannot be told from the spacings",
-                g.first_axle,
-                g.candidates.join(", ")
-            )),
+            Identification::Unidentified => warnings.push(
+                Warning::new(
+                    WarningCode::Unidentified,
+                    "its axles match no candidate's spacings: one unidentified vehicle",
+                )
+                .vehicles([pos])
+                .axles(g.first_axle..=last),
+            ),
+            Identification::Ambiguous => warnings.push(
+                Warning::new(
+                    WarningCode::Ambiguous,
+                    format!(
+                        "its axles match several candidates ({}): which one cannot be told from the spacings",
+                        g.candidates.join(", ")
+                    ),
+                )
+                .vehicles([pos])
+                .axles(g.first_axle..=last),
+            ),
             Identification::Given | Identification::Identified => {}
         }
     }

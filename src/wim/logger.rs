@@ -88,6 +88,67 @@ impl CsvUnit {
     }
 }
 
+/// What a site knows of its logger (docs/interface.md "What a site knows of its logger"): the
+/// unit its CSV columns are in when the header says none, its sample rate, and its anti-alias
+/// low-pass. The reader uses what it is told and still checks what it is not: a header that
+/// declares another unit, or times of another rate, is refused naming them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LoggerInfo {
+    /// The anti-alias low-pass's cut-off (Hz), below half the sample rate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 250.0)]
+    pub lowpass_hz: Option<f64>,
+    /// The unit of the logger's pair columns: those without brackets are read in it, and a
+    /// column declaring another is refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<CsvUnit>,
+    /// The logger's sample rate (Hz), 100 to 100,000: a record's times must give it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 5000.0)]
+    pub sample_rate_hz: Option<f64>,
+}
+
+/// How far a record's rate may be from the site logger's: its clock's tolerance, well inside what
+/// would move a pulse (0.1 %).
+pub const SAMPLE_RATE_TOLERANCE: f64 = 1e-3;
+
+impl LoggerInfo {
+    /// Checks the fields (named under `logger`) against the site's own `sample_rate_hz`, if it
+    /// gives one.
+    pub fn validate(&self, site_rate_hz: Option<f64>) -> Result<(), InvalidInput> {
+        if let Some(r) = self.sample_rate_hz {
+            check_sample_rate("logger.sample_rate_hz", r)?;
+            if let Some(site) = site_rate_hz
+                && (r / site - 1.0).abs() > SAMPLE_RATE_TOLERANCE
+            {
+                return Err(InvalidInput::new(
+                    "logger.sample_rate_hz",
+                    format!(
+                        "is {r} Hz where the site's sample_rate_hz is {site} Hz: give one, or the same"
+                    ),
+                ));
+            }
+        }
+        if let Some(f) = self.lowpass_hz {
+            let rate = self
+                .sample_rate_hz
+                .or(site_rate_hz)
+                .unwrap_or(super::simulation::DEFAULT_SAMPLE_RATE_HZ);
+            if !f.is_finite() || f <= 0.0 || f >= rate / 2.0 {
+                return Err(InvalidInput::new(
+                    "logger.lowpass_hz",
+                    format!(
+                        "must be above 0 and below half the sample rate ({} Hz; got {f})",
+                        rate / 2.0
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A column name split into the name proper (trimmed) and its bracketed unit's text, if it ends
 /// with one: `pair_0@25.3m@left [kN]` → (`pair_0@25.3m@left`, `Some("kN")`).
 fn split_unit(name: &str) -> (&str, Option<&str>) {
@@ -146,7 +207,11 @@ impl Column {
 /// `csv.header[k]`, k counting the time column as 0. Nothing is kept beyond the site's own
 /// columns: a header with more columns than the site has is refused when the first extra one is
 /// reached (its remaining names only counted), before any row is read.
-fn read_header(line: &str, site: &Site) -> Result<(Vec<Column>, CsvUnit), InvalidInput> {
+fn read_header(
+    line: &str,
+    site: &Site,
+    logger: &LoggerInfo,
+) -> Result<(Vec<Column>, CsvUnit), InvalidInput> {
     let mut names = line.split(',').map(str::trim);
     if names.next() != Some(TIME_COLUMN) {
         return Err(InvalidInput::new(
@@ -178,7 +243,7 @@ fn read_header(line: &str, site: &Site) -> Result<(Vec<Column>, CsvUnit), Invali
             ));
         }
         let column_unit = match split_unit(name).1 {
-            None => CsvUnit::Newton,
+            None => logger.unit.unwrap_or(CsvUnit::Newton),
             Some(text) => CsvUnit::parse(text).ok_or_else(|| {
                 InvalidInput::new(
                     format!("csv.header[{k}]"),
@@ -190,6 +255,19 @@ fn read_header(line: &str, site: &Site) -> Result<(Vec<Column>, CsvUnit), Invali
                 )
             })?,
         };
+        if let Some(site_unit) = logger.unit
+            && site_unit != column_unit
+        {
+            return Err(InvalidInput::new(
+                format!("csv.header[{k}]"),
+                format!(
+                    "column {:?} is in {}; the site's logger records in {} (its logger.unit): a record of another logger, or a header to correct",
+                    truncate(name),
+                    column_unit.symbol(),
+                    site_unit.symbol()
+                ),
+            ));
+        }
         match unit {
             None => unit = Some((column_unit, k)),
             Some((u, first)) if u != column_unit => {
@@ -389,6 +467,16 @@ fn check_plausible(signals: &Signals, unit: CsvUnit) -> Result<(), InvalidInput>
 /// column (`csv.line[12].pair_3`, `csv.line[12].right.pair_3`, lines counted from 1 with the
 /// header).
 pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput> {
+    parse_site_logger_csv(text, site, &LoggerInfo::default())
+}
+
+/// [`parse_logger_csv`] at a site that knows its logger ([`LoggerInfo`]): columns without a unit
+/// are in the logger's, and the record must be in that unit and at that rate.
+pub fn parse_site_logger_csv(
+    text: &str,
+    site: &Site,
+    logger: &LoggerInfo,
+) -> Result<Signals, InvalidInput> {
     if text.len() > MAX_CSV_BYTES {
         return Err(InvalidInput::new(
             "csv",
@@ -407,7 +495,7 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
         return Err(InvalidInput::new("csv", "is empty: no header line"));
     };
     let header = header.trim_start_matches('\u{feff}');
-    let (columns, unit) = read_header(header, site)?;
+    let (columns, unit) = read_header(header, site, logger)?;
     let scale = unit.newtons();
     let np = columns.len();
     let max_rows = MAX_SAMPLES_PER_PAIR.min(MAX_RECORD_SAMPLES / np.max(1));
@@ -458,6 +546,16 @@ pub fn parse_logger_csv(text: &str, site: &Site) -> Result<Signals, InvalidInput
         }
     }
     let rate = sample_rate(&times)?;
+    if let Some(r) = logger.sample_rate_hz
+        && (rate / r - 1.0).abs() > SAMPLE_RATE_TOLERANCE
+    {
+        return Err(InvalidInput::new(
+            "csv.t_s",
+            format!(
+                "the times give {rate:.1} Hz; the site's logger records at {r} Hz (its logger.sample_rate_hz): a record of another logger, or times to correct"
+            ),
+        ));
+    }
     // The record's pairs: the site's, or at a two-rail site its left pairs then its right.
     let rails: Vec<Option<Rail>> = match site.rails {
         Rails::Lumped => vec![None],
@@ -577,4 +675,69 @@ fn write_csv(signals: &Signals, unit: Option<CsvUnit>) -> String {
         out.push('\n');
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::site::SiteInput;
+
+    /// A record at the default six-pair site: 2000 samples at `rate`, every pair a 100 kN pulse
+    /// (in kN when `kn`) of 20 samples at a time shifted by pair, in columns named with `unit`.
+    fn csv(rate: f64, kn: bool, unit: &str) -> String {
+        let mut out = String::from(TIME_COLUMN);
+        for p in 0..6 {
+            out.push_str(&format!(",pair_{p}{unit}"));
+        }
+        out.push('\n');
+        for i in 0..2000 {
+            out.push_str(&format!("{}", i as f64 / rate));
+            for p in 0..6 {
+                let on = (900 + 10 * p..920 + 10 * p).contains(&i);
+                let v = if on { 100_000.0 } else { 0.0 };
+                out.push_str(&format!(",{}", if kn { v / 1000.0 } else { v }));
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    fn site() -> Site {
+        Site::from_input(&SiteInput::default()).expect("the default site")
+    }
+
+    #[test]
+    fn a_site_logger_in_kn_reads_columns_without_a_unit_in_kn() {
+        let kn = LoggerInfo {
+            unit: Some(CsvUnit::Kilonewton),
+            ..LoggerInfo::default()
+        };
+        let s = parse_site_logger_csv(&csv(5000.0, true, ""), &site(), &kn).expect("read");
+        let newtons = parse_logger_csv(&csv(5000.0, false, ""), &site()).expect("read");
+        assert_eq!(s, newtons);
+        // The same kN values read as newtons by a site that says nothing: not a railway record.
+        let e = parse_logger_csv(&csv(5000.0, true, ""), &site()).unwrap_err();
+        assert_eq!(e.field, "csv.header", "{e:?}");
+        // A column that declares another unit than the site's logger is refused, named.
+        let e = parse_site_logger_csv(&csv(5000.0, false, " [N]"), &site(), &kn).unwrap_err();
+        assert_eq!(e.field, "csv.header[1]", "{e:?}");
+        assert!(e.message.contains("logger.unit"), "{e:?}");
+        // A column that declares the site's unit is read as declared.
+        let declared = parse_site_logger_csv(&csv(5000.0, true, " [kN]"), &site(), &kn);
+        assert_eq!(declared.expect("read"), newtons);
+    }
+
+    #[test]
+    fn a_record_at_another_rate_than_the_site_logger_is_refused_naming_the_times() {
+        let at = |r: f64| LoggerInfo {
+            sample_rate_hz: Some(r),
+            ..LoggerInfo::default()
+        };
+        let text = csv(2000.0, false, "");
+        let s = parse_site_logger_csv(&text, &site(), &at(2000.0)).expect("read");
+        assert!((s.sample_rate_hz - 2000.0).abs() < 1e-6);
+        let e = parse_site_logger_csv(&text, &site(), &at(5000.0)).unwrap_err();
+        assert_eq!(e.field, "csv.t_s", "{e:?}");
+        assert!(e.message.contains("5000 Hz"), "{e:?}");
+    }
 }

@@ -13,6 +13,7 @@ use crate::model::InvalidInput;
 use crate::model::rails::Rail;
 use crate::model::site::check_sample_rate;
 use crate::model::train::{Direction, MAX_TRAIN_AXLES};
+use crate::model::warning::{Warning, WarningCode};
 use rayon::prelude::*;
 
 /// The most samples per pair an uploaded record may hold: 400 s at 5 kHz.
@@ -75,7 +76,7 @@ pub struct SignalReading {
     pub reading_noise_n: f64,
     /// A two-rail record's per-reading noise on each rail (N).
     pub rail_reading_noise_n: Option<[f64; 2]>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// Each axle's readings at the positions read (the pairs left out dropped).
@@ -111,18 +112,6 @@ struct Layout {
 }
 
 impl Layout {
-    /// A pair as a warning names it.
-    fn label(&self, signals: &Signals, p: usize) -> String {
-        match &self.rails {
-            None => format!("pair {p}"),
-            Some(r) => format!(
-                "pair {p} ({} rail at x = {} m)",
-                rail_name(r[p].0),
-                signals.pairs[p].x_m
-            ),
-        }
-    }
-
     /// Which typical height a pair is judged against: its rail's (two rails may carry unequal
     /// wheel loads), or the record's.
     fn group(&self, p: usize) -> usize {
@@ -892,15 +881,6 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
     ))
 }
 
-/// A list of axle numbers for a warning: the first ten, then how many more.
-fn axle_list(list: &[usize]) -> String {
-    let mut s: Vec<String> = list.iter().take(10).map(|j| j.to_string()).collect();
-    if list.len() > 10 {
-        s.push(format!("… ({} in all)", list.len()));
-    }
-    s.join(", ")
-}
-
 /// Reads axles, direction, speeds, positions and readings out of raw pair signals: one vehicle
 /// or a whole train (up to [`MAX_TRAIN_AXLES`] axles), either direction, one lumped pair per
 /// position or both rails' pairs (docs/signals.md).
@@ -955,20 +935,27 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     let mut inverted = Vec::new();
     for (p, a) in analyses.iter().enumerate() {
         let typical = typical[layout.group(p)];
-        let name = layout.label(signals, p);
         let h = a.height_n;
+        let left_out = |code, message: String| Warning::new(code, message).pairs([p]);
         if h < 0.2 * typical {
-            warnings.push(format!(
-                "{name} left out: dead (pulse height {h:.0} N against {typical:.0} N at the others)"
+            warnings.push(left_out(
+                WarningCode::PairDead,
+                format!(
+                    "left out: dead (pulse height {h:.0} N against {typical:.0} N at the others)"
+                ),
             ));
         } else if a.saturated {
-            warnings.push(format!(
-                "{name} left out: saturated (its maximum is held flat)"
+            warnings.push(left_out(
+                WarningCode::PairSaturated,
+                "left out: saturated (its maximum is held flat)".into(),
             ));
         } else if a.baseline_std_n > 0.05 * typical {
-            warnings.push(format!(
-                "{name} left out: noisy (baseline σ {:.0} N is over 5 % of the pulse height)",
-                a.baseline_std_n
+            warnings.push(left_out(
+                WarningCode::PairNoisy,
+                format!(
+                    "left out: noisy (baseline σ {:.0} N is over 5 % of the pulse height)",
+                    a.baseline_std_n
+                ),
             ));
         } else {
             usable[p] = true;
@@ -979,17 +966,18 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     }
     let n_usable = usable.iter().filter(|u| **u).count();
     if !inverted.is_empty() && inverted.len() == n_usable && n_usable > 1 {
+        warnings.push(Warning::new(
+            WarningCode::RecordInverted,
+            "the whole record is negative (every pair's pulses point down: the logger's sign is reversed): read flipped",
+        ));
+    } else if !inverted.is_empty() {
         warnings.push(
-            "the whole record is negative (every pair's pulses point down: the logger's sign is reversed): read flipped"
-                .to_string(),
+            Warning::new(
+                WarningCode::PairInverted,
+                "wired the other way round (its pulses point down): read flipped",
+            )
+            .pairs(inverted.iter().copied()),
         );
-    } else {
-        for &p in &inverted {
-            warnings.push(format!(
-                "{} is wired the other way round (its pulses point down): read flipped",
-                layout.label(signals, p)
-            ));
-        }
     }
     let pair_ids: Vec<usize> = (0..analyses.len()).filter(|&p| usable[p]).collect();
     if pair_ids.len() < 2 {
@@ -1045,14 +1033,17 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     let mut grid: Vec<Vec<Option<Pulse>>> = vec![vec![None; pair_ids.len()]; axles];
     let mut used_pairs: Vec<usize> = Vec::new();
     for (q, &p) in pair_ids.iter().enumerate() {
-        let name = layout.label(signals, p);
         let pulses = &analyses[p].pulses;
         let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[q]).collect();
         let seen = found.iter().flatten().count();
         if 2 * seen < axles {
-            warnings.push(format!(
-                "{name} left out: its pulses match only {seen} of the {axles} axles the other pairs see"
-            ));
+            warnings.push(
+                Warning::new(
+                    WarningCode::PairUnmatched,
+                    format!("left out: its pulses match only {seen} of the {axles} axles the other pairs see"),
+                )
+                .pairs([p]),
+            );
             continue;
         }
         let (mut missing, mut held, mut wide, mut order) = (vec![], vec![], vec![], vec![]);
@@ -1093,33 +1084,45 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
                 grid[j][q] = Some(pulse);
             }
         }
+        let at_pair = |code, message: String, axles: &[usize]| {
+            Warning::new(code, message)
+                .pairs([p])
+                .axles(axles.iter().copied())
+        };
         if !missing.is_empty() {
-            warnings.push(format!(
-                "{name}: no pulse for axle(s) {} (those readings left out)",
-                axle_list(&missing)
+            warnings.push(at_pair(
+                WarningCode::PulseMissing,
+                "no pulse for these axles: those readings left out".into(),
+                &missing,
             ));
         }
         if !held.is_empty() {
-            warnings.push(format!(
-                "{name}: the pulse of axle(s) {} falls in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
-                axle_list(&held),
-                1e3 * analyses[p]
-                    .held_s
-                    .iter()
-                    .map(|h| h.1 - h.0)
-                    .fold(0.0, f64::max)
+            warnings.push(at_pair(
+                WarningCode::PulseInDropout,
+                format!(
+                    "the pulses of these axles fall in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
+                    1e3 * analyses[p]
+                        .held_s
+                        .iter()
+                        .map(|h| h.1 - h.0)
+                        .fold(0.0, f64::max)
+                ),
+                &held,
             ));
         }
         if !wide.is_empty() {
-            warnings.push(format!(
-                "{name}: the pulse of axle(s) {} is not as wide as at the other pairs: those readings left out",
-                axle_list(&wide)
+            warnings.push(at_pair(
+                WarningCode::PulseWidth,
+                "the pulses of these axles are not as wide as at the other pairs: those readings left out".into(),
+                &wide,
             ));
         }
         if !order.is_empty() {
-            warnings.push(format!(
-                "{name}: the pulse of axle(s) {} is out of running order: those readings left out",
-                axle_list(&order)
+            warnings.push(at_pair(
+                WarningCode::PulseOrder,
+                "the pulses of these axles are out of running order: those readings left out"
+                    .into(),
+                &order,
             ));
         }
         let taken: Vec<usize> = found.iter().flatten().copied().collect();
@@ -1131,9 +1134,13 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             })
             .count();
         if stray > 0 {
-            warnings.push(format!(
-                "{name}: {stray} pulse(s) recur at no other pair (not an axle): ignored"
-            ));
+            warnings.push(
+                Warning::new(
+                    WarningCode::StrayPulses,
+                    format!("{stray} pulse(s) recur at no other pair (not an axle): ignored"),
+                )
+                .pairs([p]),
+            );
         }
         used_pairs.push(q);
     }
@@ -1200,9 +1207,12 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         axle_speeds_mps.iter().sum::<f64>() / axles as f64
     };
     if kin.acceleration_mps2.abs() > PLAUSIBLE_ACCELERATION_MPS2 {
-        warnings.push(format!(
-            "the fitted acceleration {:.2} m/s² is beyond {PLAUSIBLE_ACCELERATION_MPS2} m/s²: not a gently accelerating train; the speeds and positions may be off",
-            kin.acceleration_mps2
+        warnings.push(Warning::new(
+            WarningCode::ImplausibleAcceleration,
+            format!(
+                "the fitted acceleration {:.2} m/s² is beyond {PLAUSIBLE_ACCELERATION_MPS2} m/s²: not a gently accelerating train; the speeds and positions may be off",
+                kin.acceleration_mps2
+            ),
         ));
     }
     let s0 = kin.intercepts_m[0];
@@ -1267,7 +1277,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         pairs_used: used.iter().map(|&(_, p)| p).collect(),
         reading_noise_n,
         rail_reading_noise_n,
-        warnings,
+        warnings: crate::model::warning::joined(warnings),
     })
 }
 
@@ -1434,7 +1444,7 @@ mod tests {
         assert!(
             r.warnings
                 .iter()
-                .any(|w| w == "pair 4: no pulse for axle(s) 2 (those readings left out)"),
+                .any(|w| w.code == WarningCode::PulseMissing && w.pairs == [4] && w.axles == [2]),
             "{:?}",
             r.warnings
         );

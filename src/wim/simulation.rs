@@ -1,6 +1,7 @@
 //! A synthetic passage: a vehicle or a train over the site on a profile (docs/model.md §5–6, §8),
 //! as `simulate` prints it and `POST /v1/simulations` stores it.
 
+use crate::model::warning::{Warning, WarningCode};
 use num_complex::Complex64 as C;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -191,7 +192,7 @@ pub struct Passage {
     pub p_dyn_n: Vec<f64>,
     pub signals: Signals,
     pub critical_speed_mps: f64,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// A train's direction (absent for one vehicle: it runs up).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub direction: Option<Direction>,
@@ -407,7 +408,12 @@ fn run(
                 .collect(),
         },
         critical_speed_mps: track.critical_speed(),
-        warnings: setup.warnings.clone(),
+        warnings: setup
+            .warnings
+            .iter()
+            .cloned()
+            .chain(implausible_loads(&train.axle_loads()))
+            .collect(),
         direction: None,
         vehicles: None,
         rails: None,
@@ -465,7 +471,13 @@ fn run_two_rails(
         true,
     )?;
     let phasors = setup.phasors(&frame_profile)?;
-    let warnings = setup.rail(Rail::Left).warnings.clone();
+    let warnings: Vec<Warning> = setup
+        .rail(Rail::Left)
+        .warnings
+        .iter()
+        .cloned()
+        .chain(implausible_loads(&train.axle_loads()))
+        .collect();
     let mut noise = noise_stream(opts.noise_seed);
     // Per site rail: its passage and its pairs' records (site pair order).
     let mut rails: [Option<(RailPassage, Vec<Vec<f64>>)>; 2] = [None, None];
@@ -595,4 +607,22 @@ fn contact_force_over_site(
         })
         .collect();
     ContactForce { x_m, force_n }
+}
+
+/// A simulation's axle loads outside what rail vehicles carry are simulated, with a warning: the
+/// record is then no railway record, and an estimate of it is flagged the same way.
+fn implausible_loads(loads_n: &[f64]) -> Option<Warning> {
+    use crate::wim::train::estimate::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T, plausible_axle};
+    let axles: Vec<usize> = (0..loads_n.len())
+        .filter(|&j| !plausible_axle(loads_n[j]))
+        .collect();
+    (!axles.is_empty()).then(|| {
+        Warning::new(
+            WarningCode::ImplausibleAxleLoad,
+            format!(
+                "these axles load the rail with under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: no railway axle does (simulated as asked)"
+            ),
+        )
+        .axles(axles)
+    })
 }

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use super::logger::LoggerInfo;
 use crate::model::site::{Site, SiteInput, check_sample_rate};
 use crate::model::track::{Track, TrackInput};
 use crate::model::unevenness::{
@@ -125,6 +126,10 @@ pub struct SiteDocument {
     /// The recording car's vertical profile of the site, if measured.
     #[serde(default)]
     pub measured_profile: Option<MeasuredProfile>,
+    /// What the site knows of its logger: the unit of its CSV columns, its rate, its low-pass
+    /// (docs/signals.md "What a site knows of its logger").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub logger: Option<LoggerInfo>,
 }
 
 impl SiteDocument {
@@ -151,7 +156,21 @@ impl SiteDocument {
         if let Some(m) = &self.measured_profile {
             m.profile()?;
         }
+        if let Some(l) = &self.logger {
+            l.validate(self.sample_rate_hz)?;
+        }
         Ok(())
+    }
+
+    /// The logger's sample rate as the site gives it: `sample_rate_hz`, or its logger's.
+    pub fn sample_rate(&self) -> Option<f64> {
+        self.sample_rate_hz
+            .or(self.logger.and_then(|l| l.sample_rate_hz))
+    }
+
+    /// What the site knows of its logger (nothing, by default).
+    pub fn logger_info(&self) -> LoggerInfo {
+        self.logger.unwrap_or_default()
     }
 
     pub fn track(&self) -> TrackInput {
@@ -190,6 +209,24 @@ mod tests {
             (
                 serde_json::json!({"name": "a", "sample_rate_hz": 10.0}),
                 "sample_rate_hz",
+            ),
+            (
+                serde_json::json!({"name": "a", "sample_rate_hz": 2000.0,
+                    "logger": {"sample_rate_hz": 5000.0}}),
+                "logger.sample_rate_hz",
+            ),
+            (
+                serde_json::json!({"name": "a", "logger": {"sample_rate_hz": 50.0}}),
+                "logger.sample_rate_hz",
+            ),
+            (
+                serde_json::json!({"name": "a", "sample_rate_hz": 2000.0,
+                    "logger": {"lowpass_hz": 1000.0}}),
+                "logger.lowpass_hz",
+            ),
+            (
+                serde_json::json!({"name": "a", "logger": {"lowpass_hz": -1.0}}),
+                "logger.lowpass_hz",
             ),
             (
                 serde_json::json!({"name": "a", "measured_profile":

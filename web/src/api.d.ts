@@ -664,7 +664,7 @@ export interface components {
             site?: components["schemas"]["SiteInput"];
             /** Format: double */
             critical_speed_mps?: number;
-            warnings?: string[];
+            warnings?: components["schemas"]["Warning"][];
             /**
              * @description The train type's axle positions from the leading axle (m): what a passage's axle spacings
              *     are matched against (docs/model.md §8). Absent in calibrations stored before it was
@@ -857,6 +857,12 @@ export interface components {
          */
         CovarianceBasis: "paired" | "full-correlation-bound";
         /**
+         * @description The unit of a record's pair columns, as the header declares it in square brackets at the end
+         *     of a column's name (`[N]`, `[kN]`, any case); no brackets: newtons.
+         * @enum {string}
+         */
+        CsvUnit: "N" | "kN";
+        /**
          * @description Which way a train runs along the line (docs/model.md §8 "Direction"): `up` toward increasing
          *     x, `down` toward decreasing x. Axles are always numbered in running order, leading axle first.
          * @enum {string}
@@ -924,7 +930,7 @@ export interface components {
              *     in two-rail estimates (docs/model.md §9).
              */
             running_gears?: components["schemas"]["RunningGearSides"][] | null;
-            warnings: string[];
+            warnings: components["schemas"]["Warning"][];
         };
         EstimateList: {
             /** @description Each exactly as its `POST` returned it. */
@@ -1378,6 +1384,27 @@ export interface components {
          *     (`pair_0@25.3m [kN]`: `[N]` or `[kN]`); sent as the body's bytes.
          */
         LoggerCsv: string;
+        /**
+         * @description What a site knows of its logger (docs/interface.md "What a site knows of its logger"): the
+         *     unit its CSV columns are in when the header says none, its sample rate, and its anti-alias
+         *     low-pass. The reader uses what it is told and still checks what it is not: a header that
+         *     declares another unit, or times of another rate, is refused naming them.
+         */
+        LoggerInfo: {
+            /**
+             * Format: double
+             * @description The anti-alias low-pass's cut-off (Hz), below half the sample rate.
+             * @example 250
+             */
+            lowpass_hz?: number | null;
+            unit?: components["schemas"]["CsvUnit"] | null;
+            /**
+             * Format: double
+             * @description The logger's sample rate (Hz), 100 to 100,000: a record's times must give it.
+             * @example 5000
+             */
+            sample_rate_hz?: number | null;
+        };
         /** @description A vehicle's mass per metre of its length over buffers (t/m), with its interval. */
         MassPerMetre: {
             /** Format: double */
@@ -1515,7 +1542,7 @@ export interface components {
             signals: components["schemas"]["Signals"];
             /** Format: double */
             critical_speed_mps: number;
-            warnings: string[];
+            warnings: components["schemas"]["Warning"][];
             direction?: components["schemas"]["Direction"] | null;
             /** @description A train's vehicles and their axles in running order (absent for one vehicle). */
             vehicles?: components["schemas"]["PassageVehicle"][] | null;
@@ -1761,7 +1788,7 @@ export interface components {
             generator: string;
             /** @description The spec as run. */
             spec: components["schemas"]["SensitivitySpec"];
-            warnings: string[];
+            warnings: components["schemas"]["Warning"][];
         };
         /**
          * @description One passage of the study: a cell's factor values (as the correlation encodes them), its
@@ -2095,6 +2122,7 @@ export interface components {
              */
             sample_rate_hz?: number | null;
             measured_profile?: components["schemas"]["MeasuredProfile"] | null;
+            logger?: components["schemas"]["LoggerInfo"] | null;
         };
         /** @description The site layout (docs/interface.md "Site"; defaults as shown there). */
         SiteInput: {
@@ -2249,6 +2277,7 @@ export interface components {
              */
             sample_rate_hz?: number | null;
             measured_profile?: components["schemas"]["MeasuredProfile"] | null;
+            logger?: components["schemas"]["LoggerInfo"] | null;
             /** @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9 */
             id: string;
         };
@@ -2327,7 +2356,7 @@ export interface components {
             generator: string;
             /** @description The spec as run. */
             spec: components["schemas"]["SensitivitySpec"];
-            warnings: string[];
+            warnings: components["schemas"]["Warning"][];
         } | {
             /** @enum {string} */
             kind: "layout";
@@ -2680,7 +2709,7 @@ export interface components {
             line_category?: components["schemas"]["LineClass"] | null;
             overloads?: components["schemas"]["OverloadSummary"] | null;
             imbalances?: components["schemas"]["OverloadSummary"] | null;
-            warnings: string[];
+            warnings: components["schemas"]["Warning"][];
         };
         /**
          * @description A train passage: raw signals `{sample_rate_hz, pairs}` (its axles and vehicles found from the
@@ -2992,6 +3021,32 @@ export interface components {
             side_to_side?: components["schemas"]["SideToSide"] | null;
             unweighed?: components["schemas"]["Unweighed"] | null;
         };
+        /**
+         * @description One warning: a code, a message, and what it concerns (0-based).
+         * @example {
+         *       "code": "speed_mismatch",
+         *       "message": "the passage's speed 36.00 m/s is more than 10 % from the calibration's 40.00 m/s",
+         *       "vehicles": [
+         *         0,
+         *         2
+         *       ]
+         *     }
+         */
+        Warning: {
+            code: components["schemas"]["WarningCode"];
+            message: string;
+            /** @description Vehicle positions in running order (0-based). */
+            vehicles?: number[];
+            /** @description Axle indices in the record (0-based). */
+            axles?: number[];
+            /** @description Gauge pair indices into `signals.pairs` (0-based). */
+            pairs?: number[];
+        };
+        /**
+         * @description Every warning railwim gives (docs/interface.md's table under "Warnings" says what each means).
+         * @enum {string}
+         */
+        WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "unclassified";
         /** @description The wheels of a two-rail calibration. */
         WheelCalibration: {
             left: components["schemas"]["WheelStats"];

@@ -151,43 +151,21 @@ function numbered(positions: Iterable<number>): string {
   return runs.join(", ");
 }
 
-/**
- * A warning as the API gives it: today a string; soon an object with a stable code, the message
- * for people and the positions it concerns (0-based).
- */
-type Warning =
-  | string
-  | { code?: string | null; message: string; vehicles?: number[] | null; axles?: number[] | null; pairs?: number[] | null };
+/** A warning as the API gives it: a stable code, the message for people, what it concerns (0-based). */
+type Warning = S["Warning"];
 
 /** What a warning concerns, 0-based as in the API. */
 type Concerns = { vehicles: number[]; axles: number[]; pairs: number[] };
 
-/**
- * A warning split into its message and what it concerns. Today's strings carry a 0-based prefix
- * ("vehicle 5 (freight-wagon): …", "axles 0–1 match …", "pair 3 left out …"): the vehicle goes to
- * the list it concerns, and the axles or pair left in the text are renumbered from 1.
- */
+/** A warning's group key (its code), message and what it concerns. */
 function readWarning(w: Warning): { key: string; message: string } & Concerns {
-  if (typeof w !== "string") {
-    return {
-      key: w.code ? `code:${w.code}` : `text:${w.message}`,
-      message: w.message,
-      vehicles: w.vehicles ?? [],
-      axles: w.axles ?? [],
-      pairs: w.pairs ?? [],
-    };
-  }
-  const out: Concerns = { vehicles: [], axles: [], pairs: [] };
-  let message = w;
-  const v = /^vehicle (\d+) \([^)]*\): ([\s\S]*)$/.exec(message);
-  if (v) {
-    out.vehicles.push(Number(v[1]));
-    message = v[2] ?? "";
-  }
-  message = message
-    .replace(/^axles (\d+)–(\d+)/, (_, a: string, b: string) => `axles ${Number(a) + 1}–${Number(b) + 1}`)
-    .replace(/^pair (\d+)/, (_, a: string) => `pair ${Number(a) + 1}`);
-  return { key: `text:${message}`, message, ...out };
+  return {
+    key: `code:${w.code}`,
+    message: w.message,
+    vehicles: w.vehicles ?? [],
+    axles: w.axles ?? [],
+    pairs: w.pairs ?? [],
+  };
 }
 
 const concernsText = (c: Concerns): string =>
@@ -203,7 +181,7 @@ const concernsText = (c: Concerns): string =>
     .join("; ");
 
 /**
- * The warnings grouped: one item per code (or, without one, per message), naming every vehicle,
+ * The warnings grouped: one item per code, naming every vehicle,
  * axle and pair it concerns, from 1 ("… — vehicles 1–10"); a code whose messages differ lists them
  * under it. "none" when there are none.
  */

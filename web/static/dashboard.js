@@ -581,24 +581,13 @@ function numbered(positions) {
   return runs.join(", ");
 }
 function readWarning(w) {
-  if (typeof w !== "string") {
-    return {
-      key: w.code ? `code:${w.code}` : `text:${w.message}`,
-      message: w.message,
-      vehicles: w.vehicles ?? [],
-      axles: w.axles ?? [],
-      pairs: w.pairs ?? []
-    };
-  }
-  const out = { vehicles: [], axles: [], pairs: [] };
-  let message = w;
-  const v = /^vehicle (\d+) \([^)]*\): ([\s\S]*)$/.exec(message);
-  if (v) {
-    out.vehicles.push(Number(v[1]));
-    message = v[2] ?? "";
-  }
-  message = message.replace(/^axles (\d+)–(\d+)/, (_, a, b) => `axles ${Number(a) + 1}–${Number(b) + 1}`).replace(/^pair (\d+)/, (_, a) => `pair ${Number(a) + 1}`);
-  return { key: `text:${message}`, message, ...out };
+  return {
+    key: `code:${w.code}`,
+    message: w.message,
+    vehicles: w.vehicles ?? [],
+    axles: w.axles ?? [],
+    pairs: w.pairs ?? []
+  };
 }
 var concernsText = (c) => [
   ["vehicle", "vehicles", c.vehicles],

@@ -6,13 +6,14 @@ use std::sync::{Mutex, OnceLock};
 
 use super::{Ballast, Track};
 use crate::model::InvalidInput;
+use crate::model::warning::{Warning, WarningCode};
 
 /// Above this fraction of the critical speed a result carries a warning (docs/model.md §1).
 pub const CRITICAL_SPEED_WARNING_FRACTION: f64 = 0.7;
 
 /// Checks a passage speed against the track: > 0 and below the critical speed. Returns the
 /// warnings that go with an accepted speed.
-pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, InvalidInput> {
+pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<Warning>, InvalidInput> {
     if !speed_mps.is_finite() || speed_mps <= 0.0 {
         return Err(InvalidInput::new(
             "speed_mps",
@@ -28,10 +29,13 @@ pub fn check_speed(track: &Track, speed_mps: f64) -> Result<Vec<String>, Invalid
     }
     let mut warnings = Vec::new();
     if speed_mps > CRITICAL_SPEED_WARNING_FRACTION * v_cr {
-        warnings.push(format!(
-            "speed {speed_mps} m/s is above {:.0} % of the track's critical speed ({v_cr:.1} m/s): \
-             the track response is strongly amplified",
-            CRITICAL_SPEED_WARNING_FRACTION * 100.0
+        warnings.push(Warning::new(
+            WarningCode::NearCriticalSpeed,
+            format!(
+                "speed {speed_mps} m/s is above {:.0} % of the track's critical speed ({v_cr:.1} m/s): \
+                 the track response is strongly amplified",
+                CRITICAL_SPEED_WARNING_FRACTION * 100.0
+            ),
         ));
     }
     Ok(warnings)

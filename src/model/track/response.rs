@@ -8,6 +8,7 @@ use num_complex::Complex64 as C;
 use serde::{Deserialize, Serialize};
 
 use super::{MovingReceptance, Quantity, SpectralGrid, Track, TrackInput, check_speed};
+use crate::model::warning::Warning;
 use crate::model::{InvalidInput, require_finite};
 
 /// The largest load frequency |F| a response is computed for (Hz): above any a passage excites
@@ -45,7 +46,7 @@ pub struct TrackResponse {
     /// V(ξ) as [re, im] (N/N).
     pub shear_n_per_n: Vec<[f64; 2]>,
     pub critical_speed_mps: f64,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 impl TrackResponseRequest {

@@ -89,7 +89,7 @@ pub async fn create_simulation(
             (
                 doc.layout(),
                 doc.track(),
-                doc.sample_rate_hz.unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
+                doc.sample_rate().unwrap_or(DEFAULT_SAMPLE_RATE_HZ),
             )
         }
     };

@@ -25,7 +25,7 @@ use crate::service::ids::new_id;
 use crate::service::store::{Table, TrainFilter};
 use crate::wim::band::CalibrationDocument;
 use crate::wim::identify::Candidate;
-use crate::wim::logger::parse_logger_csv;
+use crate::wim::logger::parse_site_logger_csv;
 use crate::wim::simulation::Signals;
 use crate::wim::train::{TrainInput, TrainOptions, estimate_train_input};
 
@@ -157,11 +157,12 @@ async fn from_csv(s: &AppState, query: TrainQuery, req: Request) -> ApiResult<Re
     })?;
     let site = resolve_site(s, &site_id).await?;
     let layout = Site::from_input(&site.layout()).map_err(|e| ApiError::from(e.within("site")))?;
+    let logger = site.logger_info();
     let bytes = read_limited(req.into_body(), s.max_body_bytes).await?;
     let signals: Signals = blocking(move || {
         let text = std::str::from_utf8(&bytes)
             .map_err(|e| ApiError::invalid("csv", format!("is not UTF-8 text: {e}")))?;
-        Ok::<_, ApiError>(parse_logger_csv(text, &layout)?)
+        Ok::<_, ApiError>(parse_site_logger_csv(text, &layout, &logger)?)
     })
     .await??;
     Ok(Resolved {

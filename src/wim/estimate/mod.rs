@@ -18,6 +18,7 @@ use super::band::CalibrationRef;
 use super::calibration::{Calibration, CalibrationMethod};
 use crate::model::InvalidInput;
 use crate::model::rails::Rail;
+use crate::model::warning::Warning;
 use interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, axle_interval, sum_interval, sum_variances,
     vehicle_interval,
@@ -199,7 +200,7 @@ pub struct Estimate {
     /// in two-rail estimates (docs/model.md §9).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub running_gears: Option<Vec<RunningGearSides>>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// A running gear of a two-rail estimate: its axles and side-to-side difference.

@@ -10,6 +10,7 @@ use utoipa::ToSchema;
 use super::{MAX_READING_N, MAX_SPEED_MPS, MAX_UNSPRUNG_MASS_KG};
 use crate::model::InvalidInput;
 use crate::model::rails::Rail;
+use crate::model::warning::{Warning, WarningCode};
 use crate::wim::calibration::{Calibration, CalibrationMethod};
 use crate::wim::signals::read_signals;
 use crate::wim::simulation::Signals;
@@ -145,7 +146,7 @@ pub(crate) struct Measured<'a> {
     pub noise_from_signals: Option<f64>,
     /// A two-rail record's per-reading noise on each rail, found in its quiet parts (N).
     pub rail_noise_from_signals: Option<[f64; 2]>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// At a two-rail site: each rail's readings per axle (`Rail::index`: left, right), the
     /// pairs left out dropped. `readings` are then the sums at the positions where both rails'
     /// pairs read.
@@ -423,7 +424,7 @@ pub(crate) fn match_vehicle(
     cal: &Calibration,
     m: &Measured,
     passage_vehicle: Option<&str>,
-) -> Result<Option<String>, InvalidInput> {
+) -> Result<Option<Warning>, InvalidInput> {
     if cal.method != CalibrationMethod::Vehicle {
         return Ok(None);
     }
@@ -441,16 +442,22 @@ pub(crate) fn match_vehicle(
     let na = m.readings.len();
     let Some(found) = &m.axle_positions_m else {
         return Ok(passage_vehicle.is_none().then(|| {
-            format!(
-                "the passage names no train type and carries no axle positions: only its axle count ({na}) was matched against the calibration's {}",
-                cal.vehicle
+            Warning::new(
+                WarningCode::AxleSpacingsUnchecked,
+                format!(
+                    "the passage names no train type and carries no axle positions: only its axle count ({na}) was matched against the calibration's {}",
+                    cal.vehicle
+                ),
             )
         }));
     };
     let Some(expected) = &cal.axle_positions_m else {
-        return Ok(Some(format!(
-            "the calibration predates recorded axle positions: only the passage's axle count ({na}) was matched against {}, not its axle spacings",
-            cal.vehicle
+        return Ok(Some(Warning::new(
+            WarningCode::AxleSpacingsUnchecked,
+            format!(
+                "the calibration predates recorded axle positions: only the passage's axle count ({na}) was matched against {}, not its axle spacings",
+                cal.vehicle
+            ),
         )));
     };
     let spacings = |p: &[f64]| -> Vec<f64> { p.windows(2).map(|w| (w[1] - w[0]).abs()).collect() };

@@ -11,9 +11,9 @@
 //! multiply–add per harmonic and reading. Groups run in parallel (rayon); every profile is a pure
 //! function of (seed, index), so the report is bit-identical whatever the thread count.
 
-use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
+use crate::model::warning::{Warning, WarningCode, Warnings};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -545,7 +545,7 @@ pub struct SensitivityReport {
     pub generator: String,
     /// The spec as run.
     pub spec: SensitivitySpec,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// One factor's encoding.
@@ -633,7 +633,7 @@ struct Group {
 /// A row with its place in the report's order.
 type Keyed = ((usize, usize, usize, usize, usize, u32), SensitivityRow);
 /// A set-up's rows and its warnings.
-type GroupRows = (Vec<Keyed>, Vec<String>);
+type GroupRows = (Vec<Keyed>, Vec<Warning>);
 
 /// Runs the study: the full factorial of the spec's values. `progress(done, total)` is called as
 /// cells finish (total = [`SensitivitySpec::cells`]); returning `false` cancels at the next
@@ -693,11 +693,11 @@ pub fn sensitivity(
         return Err(WimError::Cancelled);
     }
     let mut keyed = Vec::with_capacity(total * grid.profiles as usize);
-    let mut warnings = BTreeSet::new();
+    let mut warnings: Vec<Warning> = Vec::new();
     for r in per_group {
         let (rows, w) = r?;
         keyed.extend(rows);
-        warnings.extend(w);
+        warnings.extend_joined(w);
     }
     keyed.sort_by_key(|(k, _)| *k);
     let rows: Vec<SensitivityRow> = keyed.into_iter().map(|(_, r)| r).collect();
@@ -711,11 +711,11 @@ pub fn sensitivity(
         rows.iter().map(|r| r.dynamic_load_n).collect(),
     ];
     let correlation = correlation_matrix(&columns);
-    let mut warnings: Vec<String> = warnings.into_iter().collect();
     for (name, row) in FACTORS.iter().zip(&correlation) {
         if row.iter().all(Option::is_none) {
-            warnings.push(format!(
-                "{name} takes one value only: its correlations are undefined (null)"
+            warnings.push(Warning::new(
+                WarningCode::StudySetting,
+                format!("{name} takes one value only: its correlations are undefined (null)"),
             ));
         }
     }
@@ -725,11 +725,11 @@ pub fn sensitivity(
         .any(|c| c.get() == TrackClass::MAX)
         && grid.contact.iter().any(|&c| c != ContactLevel::Est)
     {
-        warnings.push(
+        warnings.push(Warning::new(
+            WarningCode::StudySetting,
             "class 8 (A = 0) has no dynamic load: its din+ and din- are K_h,est (Table 4 stops \
-             at class 7)"
-                .into(),
-        );
+             at class 7)",
+        ));
     }
     Ok(SensitivityReport {
         factors: FACTORS.iter().map(|s| s.to_string()).collect(),

@@ -14,6 +14,7 @@
 
 use std::borrow::Cow;
 
+use crate::model::warning::{Warning, WarningCode, Warnings};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -232,7 +233,7 @@ pub struct TrainEstimate {
     /// gear or the vehicle) is over the wheel-load ratio limit, or possibly over.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imbalances: Option<OverloadSummary>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 /// The calibration chosen for one vehicle, at its speed.
@@ -240,7 +241,7 @@ struct Chosen {
     index: usize,
     cal: Calibration,
     between: Option<[f64; 2]>,
-    warnings: Vec<String>,
+    warnings: Vec<Warning>,
 }
 
 /// One vehicle, judged.
@@ -358,15 +359,11 @@ pub fn estimate_train(
         }
         w.extend(warnings::wheels_uncalibrated(m.rails.is_some(), &c.cal));
         axles.extend(estimates.into_iter().map(Some));
-        let label = name_of(g).unwrap_or("unnamed");
         w.extend(c.warnings.iter().cloned());
         if c.between.is_none() {
             w.extend(warnings::speed(m.speed_mps, c.cal.speed_mps));
         }
-        warnings_out.extend(
-            w.into_iter()
-                .map(|s| format!("vehicle {pos} ({label}): {s}")),
-        );
+        warnings_out.extend_joined(w.into_iter().map(|w| w.in_vehicle(pos)));
         judged.push(Some(Judged {
             z: Standardized::of(Rows::axles(&c.cal)),
             chosen: c,
@@ -376,7 +373,7 @@ pub fn estimate_train(
         }));
     }
     let weighed_axles: Vec<AxleEstimate> = axles.iter().flatten().cloned().collect();
-    warnings_out.extend(warnings::inverted_eq7(opts.estimator, &weighed_axles));
+    warnings_out.extend_joined(warnings::inverted_eq7(opts.estimator, &weighed_axles));
     // An axle outside what a railway axle can weigh is never judged within a limit.
     let mut implausible = Vec::new();
     for (i, a) in axles.iter_mut().enumerate() {
@@ -392,10 +389,15 @@ pub fn estimate_train(
         }
     }
     if !implausible.is_empty() {
-        warnings_out.push(format!(
-            "axle(s) {} weigh below 0, under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible for a railway axle (a misread record, or readings of another unit); such an axle, and its vehicle, is judged possibly-over a line's limit, never within",
-            ranges(&implausible)
-        ));
+        warnings_out.push_joined(
+            Warning::new(
+                WarningCode::ImplausibleAxleLoad,
+                format!(
+                    "these axles weigh below 0, under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible for a railway axle (a misread record, or readings of another unit); such an axle, and its vehicle, is judged possibly-over a line's limit, never within"
+                ),
+            )
+            .axles(implausible),
+        );
     }
 
     // The terms of every weighed axle, keyed by its vehicle and calibration axle.
@@ -498,10 +500,15 @@ pub fn estimate_train(
             && cat.per_metre.is_some()
             && length.is_none()
         {
-            warnings_out.push(format!(
-                "vehicle {pos} ({}): its length over buffers is unknown, so its mass per metre is not checked against {cat}",
-                name_of(g).unwrap_or("unnamed")
-            ));
+            warnings_out.push_joined(
+                Warning::new(
+                    WarningCode::LengthOverBuffersUnknown,
+                    format!(
+                        "its length over buffers is unknown, so its mass per metre is not checked against {cat}"
+                    ),
+                )
+                .vehicles([pos]),
+            );
         }
         let all: Vec<usize> = (0..g.axle_count).collect();
         let side_to_side = j
@@ -536,10 +543,15 @@ pub fn estimate_train(
         });
     }
     if !implausible_vehicles.is_empty() {
-        warnings_out.push(format!(
-            "vehicle(s) {} have a mean axle load below {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible; judged possibly-over a line's limit, never within",
-            ranges(&implausible_vehicles)
-        ));
+        warnings_out.push_joined(
+            Warning::new(
+                WarningCode::ImplausibleAxleLoad,
+                format!(
+                    "these vehicles have a mean axle load below {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible; judged possibly-over a line's limit, never within"
+                ),
+            )
+            .vehicles(implausible_vehicles),
+        );
     }
 
     // The train, over its weighed vehicles: within each set of calibrations that pair, the
@@ -570,9 +582,12 @@ pub fn estimate_train(
     let covariance = if sets.len() <= 1 {
         CovarianceBasis::Paired
     } else {
-        warnings_out.push(format!(
-            "the vehicles' calibrations are on {} different sets of profiles (class, seed, profile count, generator, profile source, site or track differ), so their samples do not pair: the train's interval uses the bound of full correlation across those sets (σ of the sum ≤ Σ σ); calibrate every train type on the same profiles for the covariance across vehicles",
-            sets.len()
+        warnings_out.push_joined(Warning::new(
+            WarningCode::CalibrationsUnpaired,
+            format!(
+                "the vehicles' calibrations are on {} different sets of profiles (class, seed, profile count, generator, profile source, site or track differ), so their samples do not pair: the train's interval uses the bound of full correlation across those sets (σ of the sum ≤ Σ σ); calibrate every train type on the same profiles for the covariance across vehicles",
+                sets.len()
+            ),
         ));
         CovarianceBasis::FullCorrelationBound
     };
@@ -644,7 +659,7 @@ pub fn estimate_train(
         side_to_side: train_sides,
     };
     check_finite(&weighed_axles, &vehicles, &t)?;
-    warnings_out.extend(incomplete_warnings(train, &vehicles, complete));
+    warnings_out.extend_joined(incomplete_warnings(train, &vehicles, complete));
 
     // Overloads and imbalances are over the weighed vehicles (an unweighed one has no limit).
     let overloads = opts.line_category.map(|_| {
@@ -718,28 +733,9 @@ pub const PLAUSIBLE_AXLE_MIN_T: f64 = 1.0;
 /// See [`PLAUSIBLE_AXLE_MIN_T`].
 pub const PLAUSIBLE_AXLE_MAX_T: f64 = 40.0;
 
-fn plausible_axle(estimate_n: f64) -> bool {
+pub(crate) fn plausible_axle(estimate_n: f64) -> bool {
     let t = estimate_n / GRAVITY_MPS2 / 1000.0;
     (PLAUSIBLE_AXLE_MIN_T..=PLAUSIBLE_AXLE_MAX_T).contains(&t)
-}
-
-/// Indices as ranges: `0–3, 7, 9–10`.
-fn ranges(ix: &[usize]) -> String {
-    let mut out: Vec<String> = Vec::new();
-    let mut i = 0;
-    while i < ix.len() {
-        let mut j = i;
-        while j + 1 < ix.len() && ix[j + 1] == ix[j] + 1 {
-            j += 1;
-        }
-        out.push(if i == j {
-            ix[i].to_string()
-        } else {
-            format!("{}–{}", ix[i], ix[j])
-        });
-        i = j + 1;
-    }
-    out.join(", ")
 }
 
 /// Why a vehicle was left unweighed, as the weighing found it.
@@ -816,15 +812,18 @@ fn incomplete_warnings(
     train: &TrainAxles,
     vehicles: &[VehicleWeight],
     complete: bool,
-) -> Vec<String> {
+) -> Vec<Warning> {
     let mut out = Vec::new();
     if let Some(r) = &train.record {
         for (end, (m, side)) in r.margins_m.iter().zip(["begins", "ends"]).enumerate() {
             if *m < QUIET_M {
-                out.push(format!(
-                    "the record {side} {m:.1} m of travel from the train's {} axle, less than the quiet margin of {QUIET_M} m: the train may go on beyond the record's {}",
-                    if end == 0 { "first" } else { "last" },
-                    if end == 0 { "start" } else { "end" }
+                out.push(Warning::new(
+                    WarningCode::RecordEdge,
+                    format!(
+                        "the record {side} {m:.1} m of travel from the train's {} axle, less than the quiet margin of {QUIET_M} m: the train may go on beyond the record's {}",
+                        if end == 0 { "first" } else { "last" },
+                        if end == 0 { "start" } else { "end" }
+                    ),
                 ));
             }
         }
@@ -864,21 +863,22 @@ fn incomplete_warnings(
                 "not identified, and no moving-mass calibration is given to judge it by".to_string()
             }
         };
-        out.push(format!(
-            "{} {} ({label}) not weighed: {why}",
-            if pos.len() == 1 {
-                "vehicle"
-            } else {
-                "vehicles"
-            },
-            ranges(pos)
-        ));
+        out.push(
+            Warning::new(
+                WarningCode::VehicleUnweighed,
+                format!("not weighed ({label}): {why}"),
+            )
+            .vehicles(pos.iter().copied()),
+        );
     }
     if !complete {
         let weighed = vehicles.iter().filter(|v| v.unweighed.is_none()).count();
-        out.push(format!(
-            "the train is incomplete: its totals, overloads and imbalances are over the {weighed} weighed vehicle(s) of the {} in the record only, and say nothing of the others",
-            vehicles.len()
+        out.push(Warning::new(
+            WarningCode::TrainIncomplete,
+            format!(
+                "the train is incomplete: its totals, overloads and imbalances are over the {weighed} weighed vehicle(s) of the {} in the record only, and say nothing of the others",
+                vehicles.len()
+            ),
         ));
     }
     out
@@ -1025,7 +1025,7 @@ fn measured<'a>(
     g: &VehicleGroup,
     cal: &Calibration,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
-) -> (Measured<'a>, Vec<String>) {
+) -> (Measured<'a>, Vec<Warning>) {
     let r = g.first_axle..g.first_axle + g.axle_count;
     let def = name_of(g)
         .and_then(lookup)
@@ -1035,9 +1035,12 @@ fn measured<'a>(
         (Some(m), _) => Some(m[r.clone()].to_vec()),
         (None, Some(d)) => Some(d.unsprung_masses()),
         (None, None) if cal.method == CalibrationMethod::MovingMass => {
-            w.push(format!(
-                "its unsprung mass is unknown (no definition and none in the passage): M_r = M_s = {} kg of the moving-mass calibration is assumed, so its interval does not carry its own unsprung mass",
-                cal.unsprung_mass_kg[0]
+            w.push(Warning::new(
+                WarningCode::UnsprungMassAssumed,
+                format!(
+                    "its unsprung mass is unknown (no definition and none in the passage): M_r = M_s = {} kg of the moving-mass calibration is assumed, so its interval does not carry its own unsprung mass",
+                    cal.unsprung_mass_kg[0]
+                ),
             ));
             Some(vec![cal.unsprung_mass_kg[0]; g.axle_count])
         }
@@ -1074,7 +1077,7 @@ fn group_positions(train: &TrainAxles, g: &VehicleGroup) -> Option<Vec<f64>> {
 
 /// Whether a `vehicle`-method calibration applies to the group of type `name`: its train type,
 /// axle count and spacings (`match_vehicle`, docs/model.md §8). `Err` says why not.
-fn vehicle_fits(cal: &Calibration, name: &str, m: &Measured) -> Result<Option<String>, String> {
+fn vehicle_fits(cal: &Calibration, name: &str, m: &Measured) -> Result<Option<Warning>, String> {
     if cal.method != CalibrationMethod::Vehicle || cal.vehicle != name {
         return Err(String::new());
     }
@@ -1119,7 +1122,7 @@ fn choose(
     let covers = |speeds: &[f64]| {
         speeds.first().is_some_and(|&a| a <= v) && speeds.last().is_some_and(|&b| v <= b)
     };
-    let band_at = |i: usize, b: &crate::wim::band::BandCalibration, w: Vec<String>| {
+    let band_at = |i: usize, b: &crate::wim::band::BandCalibration, w: Vec<Warning>| {
         b.at(v).ok().map(|(cal, between)| Chosen {
             index: i,
             cal,
@@ -1135,7 +1138,7 @@ fn choose(
             let (m, _) = measured(train, g, cal, lookup);
             vehicle_fits(cal, name, &m)
         };
-        let mut nearest: Option<(usize, f64, Vec<String>)> = None;
+        let mut nearest: Option<(usize, f64, Vec<Warning>)> = None;
         for (i, doc) in cals.iter().enumerate().filter(|(i, _)| usable[*i]) {
             match doc {
                 CalibrationDocument::Band(b) => {
@@ -1183,7 +1186,7 @@ fn choose(
                 index: i,
                 cal: (**c).clone(),
                 between: None,
-                warnings: notes.into_iter().chain(w).collect(),
+                warnings: notes_as_warnings(&notes).chain(w).collect(),
             });
         }
     }
@@ -1194,7 +1197,7 @@ fn choose(
             CalibrationDocument::Band(b)
                 if b.method == CalibrationMethod::MovingMass && covers(&b.speeds_mps) =>
             {
-                if let Some(c) = band_at(i, b, notes.clone()) {
+                if let Some(c) = band_at(i, b, notes_as_warnings(&notes).collect()) {
                     return Ok(with_fallback_note(c, name));
                 }
             }
@@ -1215,7 +1218,7 @@ fn choose(
                 index: i,
                 cal: (**c).clone(),
                 between: None,
-                warnings: notes,
+                warnings: notes_as_warnings(&notes).collect(),
             },
             name,
         ));
@@ -1302,17 +1305,28 @@ fn calibration_request(
 }
 
 fn with_fallback_note(mut c: Chosen, name: Option<&str>) -> Chosen {
-    c.warnings.push(match name {
-        Some(n) => format!(
-            "no vehicle-method calibration of {n} applies: judged by the moving-mass calibration {}, which under-covers real vehicles (docs/model.md §7.2)",
-            c.index
-        ),
-        None => format!(
-            "not identified: judged by the moving-mass calibration {} through M_r/M_s, and flagged",
-            c.index
-        ),
-    });
+    c.warnings.push(Warning::new(
+        WarningCode::MovingMassFallback,
+        match name {
+            Some(n) => format!(
+                "no vehicle-method calibration of {n} applies: judged by the moving-mass calibration {}, which under-covers real vehicles (docs/model.md §7.2)",
+                c.index
+            ),
+            None => format!(
+                "not identified: judged by the moving-mass calibration {} through M_r/M_s, and flagged",
+                c.index
+            ),
+        },
+    ));
     c
+}
+
+/// Why the calibrations looked at and passed over do not apply, as the warnings of the one
+/// chosen.
+fn notes_as_warnings(notes: &[String]) -> impl Iterator<Item = Warning> + '_ {
+    notes
+        .iter()
+        .map(|n| Warning::new(WarningCode::CalibrationNotApplicable, n.clone()))
 }
 
 /// A train's phase-1 axles, consistent: 1 to `MAX_TRAIN_AXLES` axles with one speed, reading

@@ -1,6 +1,7 @@
 //! Whole trains (docs/model.md §8): the types that phase 1 of a train (its axles, speeds and
 //! vehicles) hands to the weighing.
 
+use crate::model::warning::Warning;
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -59,7 +60,7 @@ pub struct TrainAxles {
     /// A two-rail record's σ_m on each rail, found in its quiet parts (N).
     pub rail_noise_from_signals: Option<[f64; 2]>,
     pub vehicles: Vec<VehicleGroup>,
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
     /// At a two-rail site: each rail's readings per axle (left, right; the pairs left out
     /// dropped); `readings_n` are then the two rails' sums (docs/model.md §9).
     pub rails: Option<[Vec<Vec<f64>>; 2]>,
