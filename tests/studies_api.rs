@@ -560,21 +560,20 @@ fn a_study_killed_mid_run_finishes_after_a_restart() {
     second.kill();
 }
 
-/// How long the default grid takes as a job (the full factorial, 1,728 cells): a measurement,
-/// not a check, run by hand (`-- --ignored --nocapture`).
+/// How long the default grid takes as a job (the full factorial, 1,728 cells), run by hand
+/// (`-- --ignored --nocapture`): it asserts that the job succeeds with every cell done, and prints
+/// the time (no time limit: the machines are noisy).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore]
+#[ignore = "heavy: a measurement of the default grid's run time (docs/studies.md)"]
 async fn measure_the_default_sensitivity_grid_as_a_job() {
     let svc = Svc::start(1, 0).await;
     let t0 = Instant::now();
     let id = submit(&svc, json!({"kind": "sensitivity"})).await;
-    let t = Instant::now();
     let job = loop {
         let (_, job) = svc.get(&format!("/v1/studies/{id}")).await;
         if ["succeeded", "failed"].contains(&job["status"].as_str().unwrap_or("")) {
             break job;
         }
-        assert!(t.elapsed() < Duration::from_secs(1800), "{job}");
         tokio::time::sleep(Duration::from_millis(100)).await;
     };
     assert_eq!(job["status"], "succeeded", "{job}");
