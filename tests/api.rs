@@ -7,7 +7,7 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use axum::body::Body;
 use axum::http::{Method, Request, StatusCode, header};
@@ -19,8 +19,6 @@ use tower::ServiceExt;
 fn calibration(seed: u64, profiles: u32) -> Value {
     json!({"vehicle": "alfa-pendular", "track_class": 7, "speed_mps": 40.0, "profiles": profiles, "seed": seed})
 }
-
-const LONG: Duration = Duration::from_secs(90);
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn walk_through_calibrate_simulate_estimate() {
@@ -35,7 +33,7 @@ async fn walk_through_calibrate_simulate_estimate() {
         format!("/v1/calibrations/{id}").as_str()
     );
 
-    let job = svc.wait_for(&id, &["succeeded", "failed"], LONG).await;
+    let job = svc.wait_for(&id, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
     assert_eq!(job["progress"], json!({"done": 50, "total": 50}));
     let result = &job["result"];
@@ -227,13 +225,13 @@ async fn cancellation_of_running_and_queued_jobs() {
     );
 
     // a runs, b waits behind it.
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let (_, job) = svc.get(&format!("/v1/calibrations/{a}")).await;
         if job["status"] == "running" && job["progress"]["done"].as_i64().unwrap_or(0) > 0 {
             break;
         }
-        assert!(t0.elapsed() < LONG, "{job}");
+        stall.watch(common::job_state(&job), "the job");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     let (_, jb) = svc.get(&format!("/v1/calibrations/{b}")).await;
@@ -264,7 +262,7 @@ async fn cancellation_of_running_and_queued_jobs() {
     // the end.
     let (_, _, c) = svc.post("/v1/calibrations", calibration(13, 1)).await;
     let c = c["id"].as_str().unwrap().to_string();
-    let jc = svc.wait_for(&c, &["succeeded", "failed"], LONG).await;
+    let jc = svc.wait_for(&c, &["succeeded", "failed"]).await;
     assert_eq!(jc["status"], "succeeded", "{jc}");
     let (_, ja) = svc.get(&format!("/v1/calibrations/{a}")).await;
     assert_eq!(
@@ -803,7 +801,7 @@ async fn catalogue_and_paging() {
         .await;
     assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
     let job = svc
-        .wait_for(acc["id"].as_str().unwrap(), &["succeeded", "failed"], LONG)
+        .wait_for(acc["id"].as_str().unwrap(), &["succeeded", "failed"])
         .await;
     assert_eq!(job["status"], "succeeded", "{job}");
     assert_eq!(job["result"]["unsprung_mass_kg"], json!([1500.0]));

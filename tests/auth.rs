@@ -8,7 +8,7 @@ mod common;
 
 use std::net::{SocketAddr, TcpListener};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use axum::Router;
 use axum::http::{HeaderMap, StatusCode, header};
@@ -269,12 +269,10 @@ fn with_keys_it_listens_on_the_network_and_asks_for_them() {
         .spawn()
         .unwrap();
     let addr: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
-    let t0 = Instant::now();
     while get(addr, "/health", None).map(|r| r.status).ok() != Some(200) {
         if let Some(st) = child.try_wait().unwrap() {
             panic!("the server exited: {st}");
         }
-        assert!(t0.elapsed() < Duration::from_secs(30), "no /health");
         std::thread::sleep(Duration::from_millis(20));
     }
     let r = get(addr, "/v1/track-classes", None).unwrap();

@@ -5,15 +5,12 @@
 
 mod common;
 
-use std::time::Duration;
-
 use axum::http::StatusCode;
 use common::svc::Svc;
 use railwim::wim::band::{CalibrationDocument, DEFAULT_BAND_SPEEDS_MPS};
 use railwim::wim::estimate::{EstimateOptions, PassageDocument, estimate_document};
 use serde_json::{Value, json};
 
-const LONG: Duration = Duration::from_secs(300);
 const PROFILES: u32 = 5;
 
 async fn create_site(svc: &Svc) -> String {
@@ -39,7 +36,7 @@ async fn submit(svc: &Svc, req: Value) -> (StatusCode, String) {
 }
 
 async fn succeeded(svc: &Svc, id: &str) -> Value {
-    let job = svc.wait_for(id, &["succeeded", "failed"], LONG).await;
+    let job = svc.wait_for(id, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
     job
 }

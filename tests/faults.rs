@@ -184,7 +184,7 @@ async fn full_and_read_only_store_are_503_and_recover() {
     let (s, _, acc) = svc.call(Method::POST, "/v1/calibrations", Some(cal)).await;
     assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
     let id = acc["id"].as_str().unwrap().to_string();
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let (_, _, j) = svc
             .call(Method::GET, &format!("/v1/calibrations/{id}"), None)
@@ -193,7 +193,7 @@ async fn full_and_read_only_store_are_503_and_recover() {
             break;
         }
         assert!(j["status"] != "failed", "{j}");
-        assert!(t0.elapsed() < Duration::from_secs(60), "{j}");
+        stall.watch(common::job_state(&j), &id);
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     svc.stop().await;
@@ -282,7 +282,7 @@ fn worker_panic_fails_the_job_and_the_server_keeps_serving() {
     let (s, bad) = server.post("/v1/calibrations", calibration(666, 20));
     assert_eq!(s, 202, "{bad}");
     let bad_id = bad["id"].as_str().unwrap().to_string();
-    let job = server.wait_status(&bad_id, &["failed", "succeeded"], Duration::from_secs(60));
+    let job = server.wait_status(&bad_id, &["failed", "succeeded"]);
     assert_eq!(job["status"], "failed", "{job}");
     let msg = job["error"]["message"].as_str().unwrap_or("");
     assert!(msg.contains("panicked"), "{job}");
@@ -290,11 +290,7 @@ fn worker_panic_fails_the_job_and_the_server_keeps_serving() {
     // The process is alive and its worker takes the next job.
     let (s, good) = server.post("/v1/calibrations", calibration(7, 20));
     assert_eq!(s, 202, "{good}");
-    let job = server.wait_status(
-        good["id"].as_str().unwrap(),
-        &["failed", "succeeded"],
-        Duration::from_secs(60),
-    );
+    let job = server.wait_status(good["id"].as_str().unwrap(), &["failed", "succeeded"]);
     assert_eq!(job["status"], "succeeded", "{job}");
     let (s, sim) = server.post("/v1/simulations", simulation(3));
     assert_eq!(s, 201, "{sim}");
@@ -354,7 +350,7 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
     let (s, base) = server.post("/v1/calibrations", calibration(1_000_000, 10));
     assert_eq!(s, 202, "{base}");
     let base_id = base["id"].as_str().unwrap().to_string();
-    server.wait_status(&base_id, &["succeeded"], Duration::from_secs(60));
+    server.wait_status(&base_id, &["succeeded"]);
     let (s, sim) = server.post("/v1/simulations", simulation(1));
     assert_eq!(s, 201, "{sim}");
     let sim_id = sim["id"].as_str().unwrap().to_string();
@@ -466,11 +462,7 @@ fn sigkill_at_random_moments_loses_no_acknowledged_job() {
     let a = acked.lock().unwrap();
     let mut retried = 0;
     for id in &a.calibrations {
-        let j = server.wait_status(
-            id,
-            &["succeeded", "failed", "cancelled"],
-            Duration::from_secs(90),
-        );
+        let j = server.wait_status(id, &["succeeded", "failed", "cancelled"]);
         assert_eq!(j["status"], "succeeded", "{j}");
         retried += usize::from(j["attempts"].as_i64().unwrap_or(0) >= 2);
     }

@@ -16,8 +16,6 @@ use common::svc::{Svc, oneshot};
 use roxmltree::{Document, Node};
 use serde_json::{Value, json};
 
-const LONG: Duration = Duration::from_secs(300);
-
 fn parse(svg: &str) -> Document<'_> {
     Document::parse(svg).unwrap_or_else(|e| panic!("not XML: {e}"))
 }
@@ -220,7 +218,7 @@ async fn pictures_over_rest_are_drawn_from_the_stored_results() {
     let (s, ct, body) = get_svg(&svc, &format!("/v1/calibrations/{cal_id}/histogram.svg")).await;
     assert_eq!(s, StatusCode::CONFLICT, "{body}");
     assert!(ct.starts_with("application/problem+json"));
-    let job = svc.wait_for(&cal_id, &["succeeded", "failed"], LONG).await;
+    let job = svc.wait_for(&cal_id, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
 
     // The histogram, at the size asked for.
@@ -454,7 +452,7 @@ async fn two_rail_pictures_show_the_side_to_side_ratios_and_mark_the_badly_loade
     )
     .await;
     let job = svc
-        .wait_for(acc["id"].as_str().unwrap(), &["succeeded", "failed"], LONG)
+        .wait_for(acc["id"].as_str().unwrap(), &["succeeded", "failed"])
         .await;
     assert_eq!(job["status"], "succeeded", "{job}");
     // Two wagons of 160 kN per axle: the first loaded evenly, the second 60/40 side to side (a
@@ -568,7 +566,7 @@ async fn two_rail_pictures_show_the_side_to_side_ratios_and_mark_the_badly_loade
 }
 
 async fn wait_study(svc: &Svc, id: &str) -> Value {
-    let t0 = std::time::Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let (s, job) = svc.get(&format!("/v1/studies/{id}")).await;
         assert_eq!(s, StatusCode::OK, "{job}");
@@ -577,7 +575,7 @@ async fn wait_study(svc: &Svc, id: &str) -> Value {
             Some("failed" | "cancelled") => panic!("study {id}: {job}"),
             _ => {}
         }
-        assert!(t0.elapsed() < LONG, "study {id} stuck: {job}");
+        stall.watch(common::job_state(&job), &format!("study {id}"));
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }

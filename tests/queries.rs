@@ -8,16 +8,12 @@
 
 mod common;
 
-use std::time::Duration;
-
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use common::svc::{Svc, json_body};
 use railwim::wim::logger::write_logger_csv;
 use railwim::wim::simulation::Signals;
 use serde_json::{Value, json};
-
-const LONG: Duration = Duration::from_secs(300);
 
 /// `method uri` with a body of `content_type` (none when `None`) as raw text.
 async fn send(
@@ -304,7 +300,7 @@ async fn filters_are_honoured_and_forged_cursors_refused_on_every_list() {
             .as_str()
             .expect("id")
             .to_string();
-        svc.wait_for(&id, &["succeeded"], LONG).await;
+        svc.wait_for(&id, &["succeeded"]).await;
         ids[[0, 1, 2, 0][k]].push(id);
     }
     assert_eq!(
@@ -681,7 +677,7 @@ async fn trains_for_people_filter_by_site_time_and_status_and_export_as_csv() {
             .as_str()
             .expect("id")
             .to_string();
-        let job = svc.wait_for(&cal, &["succeeded", "failed"], LONG).await;
+        let job = svc.wait_for(&cal, &["succeeded", "failed"]).await;
         assert_eq!(job["status"], "succeeded", "{job}");
     }
     // Two wagons, the first at 23.5 t an axle: over category A's 16 t whatever its interval, and

@@ -5,14 +5,10 @@
 
 mod common;
 
-use std::time::Duration;
-
 use axum::http::StatusCode;
 use common::svc::Svc;
 use railwim::model::vehicle::Vehicle;
 use serde_json::{Value, json};
-
-const LONG: Duration = Duration::from_secs(300);
 
 async fn post_ok(svc: &Svc, uri: &str, body: Value, want: StatusCode) -> Value {
     let (s, _, v) = svc.post(uri, body).await;
@@ -43,7 +39,7 @@ async fn a_two_rail_site_weighs_each_wheel_and_the_side_to_side_difference() {
         .await;
     assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
     let cal = acc["id"].as_str().expect("id").to_string();
-    let job = svc.wait_for(&cal, &["succeeded", "failed"], LONG).await;
+    let job = svc.wait_for(&cal, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
     let wheels = &job["result"]["wheels"];
     assert_eq!(

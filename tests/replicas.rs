@@ -13,7 +13,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::http::{Server, http};
 use serde_json::{Value, json};
@@ -77,7 +77,7 @@ fn three_replicas_one_killed_lose_nothing_and_run_each_job_once() {
     );
     assert_eq!(s, 201, "{sim}");
     let sim_id = sim["id"].as_str().unwrap().to_string();
-    first.wait_status(&cal_id, &["succeeded"], Duration::from_secs(60));
+    first.wait_status(&cal_id, &["succeeded"]);
 
     // The clients: each takes the next piece of work and sends it to the next live replica; an
     // answer that never came (the killed replica) acknowledges nothing.
@@ -135,7 +135,7 @@ fn three_replicas_one_killed_lose_nothing_and_run_each_job_once() {
 
     // The kill: once a quarter of the work is acknowledged, the moment replica 2 is running a
     // calibration (it logged more starts than successes).
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let acked = acked_jobs.lock().unwrap().len() + acked_estimates.lock().unwrap().len();
         let log = std::fs::read_to_string(&logs[2]).unwrap_or_default();
@@ -145,12 +145,10 @@ fn three_replicas_one_killed_lose_nothing_and_run_each_job_once() {
         {
             break;
         }
-        // A liveness guard, not a timing bound: generous, since a machine loaded by a parallel
-        // build (seen: load average 11.7) took over 120 s to get a quarter of the work through.
-        assert!(
-            t0.elapsed() < Duration::from_secs(300),
-            "the run never got going"
-        );
+        // A liveness guard, not a timing bound: it trips only when nothing is acknowledged for
+        // a long while (a machine loaded by a parallel build, load average 11.7, took over 120 s
+        // to get a quarter of the work through).
+        stall.watch(acked, "the run never got going");
         std::thread::sleep(Duration::from_millis(5));
     }
     killed.store(true, Ordering::Relaxed);
@@ -175,11 +173,7 @@ fn three_replicas_one_killed_lose_nothing_and_run_each_job_once() {
     // re-queued when its lease expires).
     let live = replicas[0].as_ref().expect("replica 0");
     for id in &jobs {
-        let j = live.wait_status(
-            id,
-            &["succeeded", "failed", "cancelled"],
-            Duration::from_secs(300),
-        );
+        let j = live.wait_status(id, &["succeeded", "failed", "cancelled"]);
         assert_eq!(j["status"], "succeeded", "{id}: {j}");
     }
     // Every acknowledged estimate is stored as its POST answered it, on either replica.

@@ -6,15 +6,15 @@
 mod common;
 
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::http::Server;
 use serde_json::{Value, json};
 
 /// Waits until every job has succeeded (a failed or cancelled one fails the test).
-fn wait_all_succeeded(server: &Server, ids: &[String], timeout: Duration) {
+fn wait_all_succeeded(server: &Server, ids: &[String]) {
     for id in ids {
-        let j = server.wait_status(id, &["succeeded", "failed", "cancelled"], timeout);
+        let j = server.wait_status(id, &["succeeded", "failed", "cancelled"]);
         assert_eq!(j["status"], "succeeded", "{id} ended {j}");
     }
 }
@@ -39,15 +39,7 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
         ids.push(v["id"].as_str().unwrap().to_string());
     }
     // As soon as the first job has succeeded: a stored simulation and an estimate with it.
-    let t0 = Instant::now();
-    while first.job(&ids[0])["status"] != "succeeded" {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "{}",
-            first.job(&ids[0])
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    first.wait_status(&ids[0], &["succeeded"]);
     let (s, sim) = first.post(
         "/v1/simulations",
         json!({"vehicle": "freight-wagon", "speed_mps": 25.0, "profile": {"track_class": 6, "seed": 9}}),
@@ -59,6 +51,7 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
     );
     assert_eq!(s, 201, "{est}");
     // Then the kill, the moment a job is seen running with some profiles done.
+    let mut stall = common::Stall::default();
     let (done_before, running_id) = loop {
         let jobs: Vec<Value> = ids.iter().map(|id| first.job(id)).collect();
         let running = jobs
@@ -72,9 +65,9 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
                 .collect();
             break (done, r["id"].as_str().unwrap().to_string());
         }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "no job ran: {jobs:?}"
+        stall.watch(
+            jobs.iter().map(common::job_state).collect::<Vec<_>>(),
+            "no job ran",
         );
         std::thread::sleep(Duration::from_millis(10));
     };
@@ -89,7 +82,7 @@ fn sigkill_mid_run_then_restart_loses_nothing() {
         &dir.path().join("second.log"),
     );
     // Every acknowledged job reaches succeeded; the one killed mid-run was taken up again.
-    wait_all_succeeded(&second, &ids, Duration::from_secs(120));
+    wait_all_succeeded(&second, &ids);
     let again = second.job(&running_id);
     assert!(again["attempts"].as_i64().unwrap() >= 2, "{again}");
     assert_eq!(again["progress"], json!({"done": 80, "total": 80}));
@@ -122,9 +115,13 @@ fn sigterm_requeues_the_running_job_and_exits_cleanly() {
     let (s, v) = server.post("/v1/calibrations", calibration(42, 400));
     assert_eq!(s, 202, "{v}");
     let id = v["id"].as_str().unwrap().to_string();
-    let t0 = Instant::now();
-    while server.job(&id)["status"] != "running" {
-        assert!(t0.elapsed() < Duration::from_secs(30));
+    let mut stall = common::Stall::default();
+    loop {
+        let job = server.job(&id);
+        if job["status"] == "running" {
+            break;
+        }
+        stall.watch(common::job_state(&job), "the job never ran");
         std::thread::sleep(Duration::from_millis(10));
     }
     let pid = server.child.id().to_string();
@@ -133,15 +130,14 @@ fn sigterm_requeues_the_running_job_and_exits_cleanly() {
         .status()
         .expect("kill -TERM");
     assert!(term.success());
-    let t0 = Instant::now();
+    // Shutting down, the server writes its log (the re-queue, the close): it is watched.
+    let mut stall = common::Stall::default();
     let status = loop {
         if let Some(st) = server.child.try_wait().expect("wait") {
             break st;
         }
-        assert!(
-            t0.elapsed() < Duration::from_secs(20),
-            "no exit after SIGTERM"
-        );
+        let written = std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0);
+        stall.watch(written, "no exit after SIGTERM");
         std::thread::sleep(Duration::from_millis(20));
     };
     assert!(status.success(), "exit status {status}");
@@ -155,7 +151,7 @@ fn sigterm_requeues_the_running_job_and_exits_cleanly() {
         &[("RAILWIM_TEST_PROFILE_DELAY_MS", "0")],
         &dir.path().join("term2.log"),
     );
-    wait_all_succeeded(&second, std::slice::from_ref(&id), Duration::from_secs(120));
+    wait_all_succeeded(&second, std::slice::from_ref(&id));
     assert_eq!(second.job(&id)["attempts"], 2);
     second.kill();
 }

@@ -4,13 +4,9 @@
 
 mod common;
 
-use std::time::Duration;
-
 use axum::http::{StatusCode, header};
 use common::svc::Svc;
 use serde_json::{Value, json};
-
-const LONG: Duration = Duration::from_secs(90);
 
 /// A site that differs from every default: its own track (railpads), class, layout and logger
 /// rate, so that a request that ignored the site would give other numbers.
@@ -82,7 +78,7 @@ async fn calibrate(svc: &Svc, req: Value) -> Value {
         "{s} {acc}"
     );
     let id = acc["id"].as_str().expect("id").to_string();
-    let job = svc.wait_for(&id, &["succeeded", "failed"], LONG).await;
+    let job = svc.wait_for(&id, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
     job
 }

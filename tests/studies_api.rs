@@ -21,8 +21,6 @@ use railwim::wim::no_progress;
 use railwim::wim::study::{StudyReport, StudyRequest};
 use serde_json::{Value, json};
 
-const LONG: Duration = Duration::from_secs(120);
-
 /// A small sensitivity study: 2 speeds × 2 classes × 1 train × 2 contact levels × 1 railpad = 8
 /// cells, two passage set-ups.
 fn small_sensitivity(seed: u64) -> Value {
@@ -47,14 +45,14 @@ fn library_report(body: &Value) -> Value {
 }
 
 async fn wait_for_study(svc: &Svc, id: &str, states: &[&str]) -> Value {
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let (s, job) = svc.get(&format!("/v1/studies/{id}")).await;
         assert_eq!(s, StatusCode::OK, "{job}");
         if states.contains(&job["status"].as_str().unwrap_or("")) {
             return job;
         }
-        assert!(t0.elapsed() < LONG, "study {id} stuck: {job}");
+        stall.watch(common::job_state(&job), &format!("study {id}"));
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }
@@ -240,7 +238,7 @@ async fn calibrations_and_studies_are_apart() {
     assert!(cal.starts_with("cal_"));
     let job = wait_for_study(&svc, &study, &["succeeded", "failed"]).await;
     assert_eq!(job["status"], "succeeded", "{job}");
-    let c = svc.wait_for(&cal, &["succeeded", "failed"], LONG).await;
+    let c = svc.wait_for(&cal, &["succeeded", "failed"]).await;
     assert_eq!(c["status"], "succeeded", "{c}");
 
     let ids = |list: &Value| -> Vec<String> {
@@ -295,14 +293,14 @@ async fn studies_cancel_running_and_queued() {
     let b = submit(&svc, slow.clone()).await;
 
     // a runs, b waits behind it.
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let (_, job) = svc.get(&format!("/v1/studies/{a}")).await;
         if job["status"] == "running" && job["progress"]["done"].as_i64().unwrap_or(0) > 0 {
             assert_eq!(job["progress"]["total"], 36);
             break;
         }
-        assert!(t0.elapsed() < LONG, "{job}");
+        stall.watch(common::job_state(&job), "the job");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     let (_, jb) = svc.get(&format!("/v1/studies/{b}")).await;
@@ -528,13 +526,13 @@ fn a_study_killed_mid_run_finishes_after_a_restart() {
     let (s, acc) = first.post("/v1/studies", body.clone());
     assert_eq!(s, 202, "{acc}");
     let id = acc["id"].as_str().unwrap().to_string();
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     loop {
         let job = first.get_ok(&format!("/v1/studies/{id}"));
         if job["status"] == "running" && job["progress"]["done"].as_i64().unwrap_or(0) > 0 {
             break;
         }
-        assert!(t0.elapsed() < LONG, "{job}");
+        stall.watch(common::job_state(&job), "the job");
         std::thread::sleep(Duration::from_millis(10));
     }
     first.kill();
@@ -544,13 +542,13 @@ fn a_study_killed_mid_run_finishes_after_a_restart() {
         &[("RAILWIM_TEST_PROFILE_DELAY_MS", "0")],
         &dir.path().join("second.log"),
     );
-    let t0 = Instant::now();
+    let mut stall = common::Stall::default();
     let job = loop {
         let job = second.get_ok(&format!("/v1/studies/{id}"));
         if ["succeeded", "failed", "cancelled"].contains(&job["status"].as_str().unwrap_or("")) {
             break job;
         }
-        assert!(t0.elapsed() < LONG, "{job}");
+        stall.watch(common::job_state(&job), "the job");
         std::thread::sleep(Duration::from_millis(20));
     };
     assert_eq!(job["status"], "succeeded", "{job}");

@@ -6,8 +6,6 @@
 
 mod common;
 
-use std::time::Duration;
-
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use common::svc::{Svc, json_body};
@@ -18,8 +16,6 @@ use railwim::wim::logger::write_logger_csv;
 use railwim::wim::simulation::Signals;
 use railwim::wim::train::{TrainInput, TrainOptions, estimate_train_input};
 use serde_json::{Value, json};
-
-const LONG: Duration = Duration::from_secs(300);
 
 async fn post_ok(svc: &Svc, uri: &str, body: Value, want: StatusCode) -> Value {
     let (s, _, v) = svc.post(uri, body).await;
@@ -68,7 +64,7 @@ async fn fixture(svc: &Svc) -> Fixture {
         let (s, _, acc) = svc.post("/v1/calibrations", req).await;
         assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
         let id = acc["id"].as_str().expect("id").to_string();
-        let job = svc.wait_for(&id, &["succeeded", "failed"], LONG).await;
+        let job = svc.wait_for(&id, &["succeeded", "failed"]).await;
         assert_eq!(job["status"], "succeeded", "{job}");
         cals.push(id);
     }

@@ -5,7 +5,7 @@ use std::net::{SocketAddr, TcpListener};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::OnceLock;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
 
@@ -16,7 +16,7 @@ fn agent() -> &'static ureq::Agent {
         ureq::Agent::config_builder()
             .http_status_as_error(false)
             .timeout_connect(Some(Duration::from_secs(2)))
-            .timeout_global(Some(Duration::from_secs(30)))
+            .timeout_global(Some(Duration::from_secs(300)))
             .build()
             .new_agent()
     })
@@ -100,13 +100,16 @@ impl Server {
     /// Starts the binary on the database at `db_url` (SQLite or PostgreSQL) and waits until
     /// /health answers.
     pub fn start_url(db_url: &str, workers: usize, env: &[(&str, &str)], log: &Path) -> Server {
-        let s = Self::spawn(db_url, workers, env, log);
-        let t0 = Instant::now();
+        let mut s = Self::spawn(db_url, workers, env, log);
+        // As long as the process lives it may still be starting (migrations on a busy machine):
+        // wait on it, not on a clock.
         while http(s.addr, "GET", "/health", None).map(|r| r.0).ok() != Some(200) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "the server did not come up"
-            );
+            if let Some(st) = s.child.try_wait().expect("the server's status") {
+                panic!(
+                    "the server exited before /health answered ({st}): {}",
+                    std::fs::read_to_string(log).unwrap_or_default()
+                );
+            }
             std::thread::sleep(Duration::from_millis(20));
         }
         s
@@ -185,15 +188,17 @@ impl Server {
         http(self.addr, "POST", path, Some(&body)).expect("POST")
     }
 
-    pub fn wait_status(&self, id: &str, states: &[&str], timeout: Duration) -> Value {
-        let t0 = Instant::now();
+    /// Polls a calibration until it reaches one of `states`, for as long as it makes progress
+    /// ([`super::Stall`]).
+    pub fn wait_status(&self, id: &str, states: &[&str]) -> Value {
+        let mut stall = super::Stall::default();
         loop {
             let (s, j) = self.get(&format!("/v1/calibrations/{id}"));
             assert_eq!(s, 200, "{j}");
             if states.contains(&j["status"].as_str().unwrap_or("")) {
                 return j;
             }
-            assert!(t0.elapsed() < timeout, "{id} stuck: {j}");
+            stall.watch(super::job_state(&j), id);
             std::thread::sleep(Duration::from_millis(30));
         }
     }

@@ -7,6 +7,52 @@ pub mod pg;
 pub mod svc;
 
 use num_complex::Complex64 as C;
+use std::time::{Duration, Instant};
+
+/// How long what a test waits on may stand still before the test fails: a liveness guard, not a
+/// time budget. A busy machine makes a job slow, not still.
+pub const STALL: Duration = Duration::from_secs(300);
+
+/// Waits on progress, not on the clock: fails only when what it watches has not changed for
+/// [`STALL`], however long the whole wait takes.
+pub struct Stall<T> {
+    last: Option<T>,
+    since: Instant,
+}
+
+impl<T> Default for Stall<T> {
+    fn default() -> Self {
+        Self {
+            last: None,
+            since: Instant::now(),
+        }
+    }
+}
+
+impl<T: PartialEq + std::fmt::Debug> Stall<T> {
+    /// Notes the state now; panics naming `what` when it has stood still for [`STALL`].
+    pub fn watch(&mut self, state: T, what: &str) {
+        if self.last.as_ref() != Some(&state) {
+            self.last = Some(state);
+            self.since = Instant::now();
+        } else if self.since.elapsed() > STALL {
+            panic!(
+                "{what}: no progress for {} s (state {:?})",
+                STALL.as_secs(),
+                self.last
+            );
+        }
+    }
+}
+
+/// A job's observable progress (its status and the progress counters), what [`Stall`] watches
+/// while a test waits on a calibration or a study.
+pub fn job_state(job: &serde_json::Value) -> (String, serde_json::Value) {
+    (
+        job["status"].as_str().unwrap_or("").to_string(),
+        job["progress"].clone(),
+    )
+}
 
 /// All roots of the polynomial Σ c[i] zⁱ (c[last] ≠ 0) by Aberth–Ehrlich iteration, polished.
 pub fn polynomial_roots(c: &[C]) -> Vec<C> {

@@ -1,7 +1,7 @@
 //! One request through the service's router in-process (`tower::ServiceExt::oneshot`), for the
 //! tests that do not need a real socket.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use axum::Router;
 use axum::body::Body;
@@ -133,16 +133,17 @@ impl Svc {
         site
     }
 
-    /// Polls a calibration until it reaches one of `states`.
-    pub async fn wait_for(&self, id: &str, states: &[&str], timeout: Duration) -> Value {
-        let t0 = Instant::now();
+    /// Polls a calibration until it reaches one of `states`, for as long as it makes progress
+    /// ([`super::Stall`]).
+    pub async fn wait_for(&self, id: &str, states: &[&str]) -> Value {
+        let mut stall = super::Stall::default();
         loop {
             let (s, job) = self.get(&format!("/v1/calibrations/{id}")).await;
             assert_eq!(s, StatusCode::OK, "{job}");
             if states.contains(&job["status"].as_str().unwrap_or("")) {
                 return job;
             }
-            assert!(t0.elapsed() < timeout, "job {id} stuck: {job}");
+            stall.watch(super::job_state(&job), id);
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     }
