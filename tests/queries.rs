@@ -147,6 +147,33 @@ async fn unknown_parameters_and_unreadable_values_are_400s_naming_them_on_every_
         400,
         "confidence",
     );
+    // The quiet margin: a word is a 400, a travel outside 0–1000 m a 422, both naming it.
+    refused(
+        "quiet_m",
+        send(
+            &svc,
+            "POST",
+            &format!("/v1/trains?site_id={site_id}&quiet_m=long"),
+            Some("text/csv"),
+            &csv,
+        )
+        .await,
+        400,
+        "quiet_m",
+    );
+    refused(
+        "quiet_m",
+        send(
+            &svc,
+            "POST",
+            &format!("/v1/trains?site_id={site_id}&quiet_m=-5"),
+            Some("text/csv"),
+            &csv,
+        )
+        .await,
+        422,
+        "quiet_m",
+    );
 
     // Every route: lists, reads by id, pictures, the health check, submissions.
     let sim_id = sim["id"].as_str().expect("id");

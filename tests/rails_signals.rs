@@ -15,6 +15,7 @@ use railwim::wim::signals::read_signals;
 use railwim::wim::simulation::{
     Passage, Signals, SimulationSpec, TrainSpec, simulate, simulate_train,
 };
+use railwim::wim::train::QUIET_M;
 
 const SPEED: f64 = 30.0;
 const RATE: f64 = 5000.0;
@@ -350,7 +351,7 @@ fn both_rails_raw_signals_read_back_each_wheel() {
         }
     }
     // A train reading of the same record carries the rails' readings.
-    let t = read_train(&both.signals, &[]).unwrap();
+    let t = read_train(&both.signals, &[], QUIET_M).unwrap();
     assert_eq!(t.rails, r.used_rail_readings());
     assert_eq!(t.readings_n, r.used_readings());
 }

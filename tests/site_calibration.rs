@@ -346,7 +346,7 @@ fn study(
         confidence: 0.95,
         noise_n: Some(0.0),
         line_category: None,
-        wheel_load_ratio_limit: railwim::wim::estimate::DEFAULT_WHEEL_LOAD_RATIO_LIMIT,
+        ..EstimateOptions::default()
     };
     (0..sites)
         .map(|site| {

@@ -18,7 +18,7 @@ use railwim::wim::identify::{Candidate, identify, read_train};
 use railwim::wim::logger::{MAX_CSV_BYTES, parse_logger_csv, write_logger_csv};
 use railwim::wim::signals::{MAX_RECORD_SAMPLES, SignalReading, read_signals};
 use railwim::wim::simulation::{PairSignal, Passage, Signals, SimulationSpec, simulate};
-use railwim::wim::train::{Identification, VehicleGroup};
+use railwim::wim::train::{Identification, QUIET_M, VehicleGroup};
 
 const GAP_M: f64 = 5.0;
 
@@ -321,7 +321,7 @@ fn a_mixed_train_is_identified_with_one_stranger_and_an_ambiguous_type() {
         identify(&t.positions_m, &candidates()),
         expected_groups(&["freight-wagon"])
     );
-    let train = read_train(&t.signals, &candidates()).unwrap();
+    let train = read_train(&t.signals, &candidates(), QUIET_M).unwrap();
     assert_eq!(train.vehicles, expected_groups(&["freight-wagon"]));
     assert_eq!(train.direction, Direction::Up);
     assert_eq!(train.readings_n.len(), 20);
@@ -341,7 +341,7 @@ fn a_mixed_train_is_identified_with_one_stranger_and_an_ambiguous_type() {
         name: "freight-wagon-b".into(),
         axle_positions_m: vec![0.0, -6.0 + 0.8 * AXLE_SPACING_TOLERANCE_M],
     });
-    let train = read_train(&t.signals, &more).unwrap();
+    let train = read_train(&t.signals, &more, QUIET_M).unwrap();
     assert_eq!(
         train.vehicles,
         expected_groups(&["freight-wagon", "freight-wagon-b"])
@@ -450,6 +450,7 @@ fn superposed_train_readings_equal_each_vehicles_own_readings() {
             Candidate::from_vehicle(&tri_wagon()),
             Candidate::from_vehicle(&preset("alfa-pendular")),
         ],
+        QUIET_M,
     )
     .unwrap();
     assert_eq!(train.vehicles.len(), 60);
@@ -509,7 +510,7 @@ fn a_noisy_train_is_still_read_and_identified() {
             .iter_mut()
             .for_each(|v| *v += 400.0 * noise.next_normal());
     }
-    let train = read_train(&t.signals, &candidates()).unwrap();
+    let train = read_train(&t.signals, &candidates(), QUIET_M).unwrap();
     assert_eq!(train.vehicles, expected_groups(&["freight-wagon"]));
     let got = train.axle_positions_m.as_ref().unwrap();
     for (g, w) in got.iter().zip(&t.positions_m) {
@@ -834,4 +835,24 @@ fn a_light_pulse_with_a_ramped_flank_reads_its_plateau() {
             assert!((0.0..=1000.0).contains(v), "{v}");
         }
     }
+}
+
+/// `quiet_m` is the weighing's: a record is quiet at an end when its margin there (the travel
+/// from the record's edge to the nearest pulse) is at least `quiet_m`, whatever that margin is.
+#[test]
+fn the_quiet_margin_is_the_one_asked_for() {
+    let t = superpose(&mixed_train(), 20.0, 5000.0);
+    let at = |q: f64| {
+        read_train(&t.signals, &candidates(), q)
+            .unwrap()
+            .record
+            .expect("a raw record has edges")
+    };
+    let margins = at(QUIET_M).margins_m;
+    assert!(margins.iter().all(|m| *m > 0.5), "{margins:?}");
+    for (end, &m) in margins.iter().enumerate() {
+        assert!(at(m - 0.25).quiet()[end], "end {end}: margin {m}");
+        assert!(!at(m + 0.25).quiet()[end], "end {end}: margin {m}");
+    }
+    assert_eq!(at(0.0).quiet(), [true, true]);
 }

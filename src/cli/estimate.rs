@@ -14,7 +14,7 @@ use railwim::wim::identify::{Candidate, read_train};
 use railwim::wim::logger::parse_site_logger_csv;
 use railwim::wim::site::SiteDocument;
 use railwim::wim::train::input::{candidates_with_calibrations, train_axles};
-use railwim::wim::train::{TrainInput, estimate_train};
+use railwim::wim::train::{QUIET_M, TrainInput, estimate_train};
 
 use super::{Failure, SetupArgs, print, read_json, read_text};
 
@@ -57,6 +57,10 @@ pub struct Args {
     /// gear or vehicle is flagged as badly loaded
     #[arg(long = "wheel-load-ratio-limit", value_name = "RATIO", default_value_t = EstimateOptions::default().wheel_load_ratio_limit, allow_hyphen_values = true)]
     wheel_load_ratio_limit: f64,
+    /// A train's raw record: the travel (m) of quiet record that must lie beyond its first and
+    /// last pulse for it to be complete, 0 to 1000
+    #[arg(long = "quiet-m", value_name = "METRES", default_value_t = EstimateOptions::default().quiet_m, allow_hyphen_values = true)]
+    quiet_m: f64,
     /// Also write the intervals (axles; a train's vehicles too) as an SVG picture to FILE,
     /// besides printing the JSON; a `simulate` output's static loads are drawn as the truth
     /// (docs/plots.md)
@@ -88,6 +92,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         noise_n: a.noise_n,
         line_category: a.line_category,
         wheel_load_ratio_limit: a.wheel_load_ratio_limit,
+        quiet_m: a.quiet_m,
     };
     let cals: Vec<CalibrationDocument> = a
         .calibration
@@ -158,7 +163,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         serde_json::from_value(value)
             .map_err(|e| Failure(format!("passage: invalid {}: {e}", a.passage)))?
     };
-    let axles = train_axles(&input, &candidates)?;
+    let axles = train_axles(&input, &candidates, opts.quiet_m)?;
     let lookup = |name: &str| vehicles.iter().find(|v| v.name == name).cloned();
     // The library names the calibrations as the service does (`calibration_ids`); here they are
     // the `--calibration` files.
@@ -187,5 +192,5 @@ fn one_vehicle(value: &serde_json::Value, candidates: &[Candidate]) -> Result<bo
         // Not raw signals either: today's estimate names what is wrong with it.
         return Ok(true);
     };
-    Ok(read_train(&signals, candidates).map_or(true, |t| t.vehicles.len() <= 1))
+    Ok(read_train(&signals, candidates, QUIET_M).map_or(true, |t| t.vehicles.len() <= 1))
 }

@@ -621,6 +621,11 @@ pub struct TrainRequest {
     #[serde(default)]
     #[schema(example = 1.25, exclusive_minimum = 1.0)]
     pub wheel_load_ratio_limit: Option<f64>,
+    /// A raw record: the travel (m) of quiet record beyond the train's first and last pulse for
+    /// it to be complete, 0 to 1000 (default 20; docs/signals.md "Incomplete trains").
+    #[serde(default)]
+    #[schema(example = 20.0, minimum = 0.0, maximum = 1000.0)]
+    pub quiet_m: Option<f64>,
 }
 
 /// A logger's CSV file as a `text/csv` body (docs/signals.md "Logger CSV"): `t_s`, then
@@ -660,6 +665,10 @@ pub struct TrainQuery {
     /// With a CSV body: the wheel-load ratio limit (> 1, default 1.25).
     #[param(value_type = Option<f64>)]
     pub wheel_load_ratio_limit: Option<String>,
+    /// With a CSV body: the quiet travel beyond the train for it to be complete (m, 0 to 1000,
+    /// default 20).
+    #[param(value_type = Option<f64>)]
+    pub quiet_m: Option<String>,
 }
 
 impl TrainRequest {
@@ -670,6 +679,7 @@ impl TrainRequest {
             self.noise_n,
             self.line_category,
             self.wheel_load_ratio_limit,
+            self.quiet_m,
         )
     }
 }
@@ -688,6 +698,7 @@ impl TrainQuery {
                 "wheel_load_ratio_limit",
                 self.wheel_load_ratio_limit.is_some(),
             ),
+            ("quiet_m", self.quiet_m.is_some()),
         ]
         .into_iter()
         .find_map(|(name, given)| given.then_some(name))
@@ -721,6 +732,11 @@ impl TrainQuery {
                 self.wheel_load_ratio_limit.as_deref(),
                 "a number greater than 1",
             )?,
+            query_number(
+                "quiet_m",
+                self.quiet_m.as_deref(),
+                "a travel in metres, 0 to 1000",
+            )?,
         )
     }
 }
@@ -731,15 +747,21 @@ fn train_options(
     noise_n: Option<f64>,
     line_category: Option<LineClass>,
     wheel_load_ratio_limit: Option<f64>,
+    quiet_m: Option<f64>,
 ) -> Result<TrainOptions, ApiError> {
     let d = TrainOptions::default();
-    Ok(TrainOptions {
+    let opts = TrainOptions {
         estimator: estimator.unwrap_or(d.estimator),
         confidence: confidence.unwrap_or(d.confidence),
         noise_n,
         line_category,
         wheel_load_ratio_limit: wheel_load_ratio_limit.unwrap_or(d.wheel_load_ratio_limit),
-    })
+        quiet_m: quiet_m.unwrap_or(d.quiet_m),
+    };
+    // Checked before anything is looked up: a value out of range is the request's fault, named
+    // before the calibrations it would choose from are.
+    crate::wim::estimate::check::options(&opts)?;
+    Ok(opts)
 }
 
 /// A stored train estimate: the `estimate` output of a train plus `id` and what it was computed

@@ -4,7 +4,7 @@
 use super::estimate::AXLE_SPACING_TOLERANCE_M;
 use super::signals::read_signals;
 use super::simulation::Signals;
-use super::train::{Identification, QUIET_M, RecordEdges, TrainAxles, VehicleGroup};
+use super::train::{Identification, RecordEdges, TrainAxles, VehicleGroup};
 use crate::model::InvalidInput;
 use crate::model::vehicle::VehicleDef;
 use crate::model::warning::{Warning, WarningCode};
@@ -197,7 +197,15 @@ pub fn identify(axle_positions_m: &[f64], candidates: &[Candidate]) -> Vec<Vehic
 /// The readings are those of the used pairs (of a two-rail record, the sums where both rails'
 /// pairs read, and each rail's in `rails`); the unsprung masses are left to the caller (they
 /// come from the identified vehicles or the passage).
-pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAxles, InvalidInput> {
+///
+/// `quiet_m` is the travel of quiet record that must lie beyond the train at each end for it to be
+/// wholly inside ([`QUIET_M`] by default): a vehicle nearer an end that does not fit a candidate
+/// whole is taken as cut by the record.
+pub fn read_train(
+    signals: &Signals,
+    candidates: &[Candidate],
+    quiet_m: f64,
+) -> Result<TrainAxles, InvalidInput> {
     check_candidates(candidates)?;
     let r = read_signals(signals)?;
     let vehicles = identify(&r.axle_positions_m, candidates);
@@ -209,7 +217,7 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
         } else {
             vehicles.last()
         };
-        margins_m[end] < QUIET_M
+        margins_m[end] < quiet_m
             && g.is_some_and(|g| is_cut(&r.axle_positions_m, g, end == 0, candidates))
     });
     let mut warnings = r.warnings;
@@ -263,7 +271,11 @@ pub fn read_train(signals: &Signals, candidates: &[Candidate]) -> Result<TrainAx
         rail_noise_from_signals: r.rail_reading_noise_n,
         vehicles,
         warnings,
-        record: Some(RecordEdges { margins_m, cut }),
+        record: Some(RecordEdges {
+            margins_m,
+            cut,
+            quiet_m,
+        }),
     })
 }
 

@@ -2799,6 +2799,13 @@ export interface components {
              * @example 1.25
              */
             wheel_load_ratio_limit?: number | null;
+            /**
+             * Format: double
+             * @description A raw record: the travel (m) of quiet record beyond the train's first and last pulse for
+             *     it to be complete, 0 to 1000 (default 20; docs/signals.md "Incomplete trains").
+             * @example 20
+             */
+            quiet_m?: number | null;
         };
         /**
          * @description The whole train: its totals are over its weighed vehicles (a train of which none can be
@@ -2807,7 +2814,8 @@ export interface components {
         TrainTotal: {
             /**
              * @description Whether the whole train was weighed: every vehicle weighed, and the record (when the train
-             *     was read from one) quiet for [`QUIET_M`] of travel before its first pulse and after its
+             *     was read from one) quiet for `quiet_m` ([`super::QUIET_M`] by default) of travel before its first
+             *     pulse and after its
              *     last (false in trains stored before it was reported).
              */
             complete?: boolean;
@@ -6563,6 +6571,11 @@ export interface operations {
                 line_category?: components["schemas"]["LineClass"];
                 /** @description With a CSV body: the wheel-load ratio limit (> 1, default 1.25). */
                 wheel_load_ratio_limit?: number;
+                /**
+                 * @description With a CSV body: the quiet travel beyond the train for it to be complete (m, 0 to 1000,
+                 *     default 20).
+                 */
+                quiet_m?: number;
             };
             header?: never;
             path?: never;

@@ -274,6 +274,7 @@ pub async fn create_estimate(
         wheel_load_ratio_limit: req
             .wheel_load_ratio_limit
             .unwrap_or(defaults.wheel_load_ratio_limit),
+        ..defaults
     };
     let id = new_id("est");
     let now = now_ms();

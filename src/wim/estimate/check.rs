@@ -4,6 +4,7 @@
 use super::{EstimateOptions, MAX_NOISE_N};
 use crate::model::{InvalidInput, require_non_negative};
 use crate::wim::calibration::{Calibration, WheelCalibration, check_profiles};
+use crate::wim::train::{MAX_QUIET_M, QUIET_M};
 
 /// A calibration whose per-axle lists agree, whose samples are its `profiles` draws, and whose
 /// numbers are finite (masses positive, spreads non-negative).
@@ -123,6 +124,15 @@ pub(crate) fn options(opts: &EstimateOptions) -> Result<(), InvalidInput> {
             "wheel_load_ratio_limit",
             format!(
                 "must be a finite wheel-load ratio Q_max/Q_min greater than 1 (got {l}; the default is 1.25)"
+            ),
+        ));
+    }
+    let q = opts.quiet_m;
+    if !q.is_finite() || !(0.0..=MAX_QUIET_M).contains(&q) {
+        return Err(InvalidInput::new(
+            "quiet_m",
+            format!(
+                "must be a travel of 0 to {MAX_QUIET_M} m of quiet record beyond the train (got {q}; the default is {QUIET_M} m)"
             ),
         ));
     }

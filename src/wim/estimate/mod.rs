@@ -75,6 +75,10 @@ pub struct EstimateOptions {
     /// a two-rail estimate flags an imbalance (docs/model.md §9; default
     /// [`DEFAULT_WHEEL_LOAD_RATIO_LIMIT`]).
     pub wheel_load_ratio_limit: f64,
+    /// A train read from a raw record: the travel (m) of quiet record that must lie beyond its
+    /// first and last pulse for it to be complete (default [`crate::wim::train::QUIET_M`],
+    /// docs/signals.md "Incomplete trains"). One vehicle's estimate does not use it.
+    pub quiet_m: f64,
 }
 
 /// The default imbalance limit: a wheel-load ratio of 1.25:1 within a wheelset, the common
@@ -89,6 +93,7 @@ impl Default for EstimateOptions {
             noise_n: None,
             line_category: None,
             wheel_load_ratio_limit: DEFAULT_WHEEL_LOAD_RATIO_LIMIT,
+            quiet_m: crate::wim::train::QUIET_M,
         }
     }
 }

@@ -18,7 +18,7 @@ use crate::model::warning::{Warning, WarningCode, Warnings};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::{Identification, QUIET_M, RecordEdges, TrainAxles, VehicleGroup};
+use super::{Identification, RecordEdges, TrainAxles, VehicleGroup};
 use crate::model::InvalidInput;
 use crate::model::train::{Direction, MAX_TRAIN_AXLES, MAX_TRAIN_VEHICLES};
 use crate::model::vehicle::Vehicle;
@@ -158,7 +158,8 @@ pub struct VehicleWeight {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct TrainTotal {
     /// Whether the whole train was weighed: every vehicle weighed, and the record (when the train
-    /// was read from one) quiet for [`QUIET_M`] of travel before its first pulse and after its
+    /// was read from one) quiet for `quiet_m` ([`super::QUIET_M`] by default) of travel before its first
+    /// pulse and after its
     /// last (false in trains stored before it was reported).
     #[serde(default)]
     pub complete: bool,
@@ -816,12 +817,13 @@ fn incomplete_warnings(
     let mut out = Vec::new();
     if let Some(r) = &train.record {
         for (end, (m, side)) in r.margins_m.iter().zip(["begins", "ends"]).enumerate() {
-            if *m < QUIET_M {
+            if *m < r.quiet_m {
                 out.push(Warning::new(
                     WarningCode::RecordEdge,
                     format!(
-                        "the record {side} {m:.1} m of travel from the train's {} axle, less than the quiet margin of {QUIET_M} m: the train may go on beyond the record's {}",
+                        "the record {side} {m:.1} m of travel from the train's {} axle, less than the quiet margin of {} m: the train may go on beyond the record's {}",
                         if end == 0 { "first" } else { "last" },
+                        r.quiet_m,
                         if end == 0 { "start" } else { "end" }
                     ),
                 ));

@@ -194,10 +194,11 @@ pub fn candidates_with_calibrations(
 pub fn train_axles(
     input: &TrainInput,
     candidates: &[Candidate],
+    quiet_m: f64,
 ) -> Result<TrainAxles, InvalidInput> {
     match input {
         TrainInput::Passage(p) => p.axles(),
-        TrainInput::Signals(s) => read_train(s, candidates),
+        TrainInput::Signals(s) => read_train(s, candidates, quiet_m),
     }
 }
 
@@ -210,7 +211,8 @@ pub fn estimate_train_input(
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
     opts: &TrainOptions,
 ) -> Result<TrainEstimate, InvalidInput> {
+    crate::wim::estimate::check::options(opts)?;
     let candidates = candidates_with_calibrations(catalogue, cals);
-    let axles = train_axles(input, &candidates)?;
+    let axles = train_axles(input, &candidates, opts.quiet_m)?;
     estimate_train(cals, &axles, lookup, opts)
 }

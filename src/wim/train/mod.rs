@@ -73,8 +73,12 @@ pub struct TrainAxles {
 /// be taken as wholly inside it (m; docs/signals.md "Incomplete trains"): a coupling gap is at
 /// most 100 m in a train file but 1–10 m in a real train, and no vehicle overhangs its end axle by
 /// more than a few metres, so 20 m of quiet record says that no axle of the same train was
-/// running just outside it.
+/// running just outside it. The default of the weighing's `quiet_m` option.
 pub const QUIET_M: f64 = 20.0;
+
+/// The largest `quiet_m` a weighing takes (m): a record that must be quiet for a kilometre is
+/// asking for another train's gap.
+pub const MAX_QUIET_M: f64 = 1000.0;
 
 /// A raw record's ends against its train (docs/signals.md "Incomplete trains").
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,12 +88,14 @@ pub struct RecordEdges {
     pub margins_m: [f64; 2],
     /// Whether the first (last) vehicle group is a vehicle cut by the record's start (end).
     pub cut: [bool; 2],
+    /// The quiet travel the record was read with (m; [`QUIET_M`] by default).
+    pub quiet_m: f64,
 }
 
 impl RecordEdges {
-    /// Whether the record starts (`[0]`) and ends (`[1]`) at least [`QUIET_M`] from the train.
+    /// Whether the record starts (`[0]`) and ends (`[1]`) at least `quiet_m` from the train.
     pub fn quiet(&self) -> [bool; 2] {
-        self.margins_m.map(|m| m >= QUIET_M)
+        self.margins_m.map(|m| m >= self.quiet_m)
     }
 }
 
