@@ -741,6 +741,7 @@ mod tests {
             sample_rate_hz: 2000.0,
             noise_n: 0.0,
             noise_seed: 1,
+            margin_m: 1.0,
         };
         for rail in Rail::BOTH {
             let view = two.rail(rail);

@@ -419,6 +419,9 @@ pub fn noise_stream(seed: u64) -> UniformStream {
     UniformStream::new(seed, NOISE_STREAM)
 }
 
+/// The longest quiet margin a synthetic record may have at either end (m).
+pub const MAX_RECORD_MARGIN_M: f64 = 1000.0;
+
 /// Options of a synthetic pair-signal record.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SignalOptions {
@@ -426,6 +429,9 @@ pub struct SignalOptions {
     /// Standard deviation of Gaussian noise added to every sample (N).
     pub noise_n: f64,
     pub noise_seed: u64,
+    /// Travel (m) the record runs before the leading wheel reaches the first pair's gap and
+    /// after the last wheel has left the last pair's: the record's quiet margin at each end.
+    pub margin_m: f64,
 }
 
 impl SignalOptions {
@@ -434,6 +440,13 @@ impl SignalOptions {
         let n = require_non_negative("noise_n", self.noise_n)?;
         if n > 1e6 {
             return Err(InvalidInput::new("noise_n", "must be at most 1e6 N"));
+        }
+        let m = require_non_negative("margin_m", self.margin_m)?;
+        if m > MAX_RECORD_MARGIN_M {
+            return Err(InvalidInput::new(
+                "margin_m",
+                format!("must be at most {MAX_RECORD_MARGIN_M} m"),
+            ));
         }
         Ok(())
     }
@@ -462,8 +475,8 @@ pub const MAX_SAMPLES_PER_RECORD: usize = 6 * MAX_SAMPLES_PER_PAIR;
 
 /// Synthesises the pair signals of a passage (docs/model.md §6): each sample is the load of the wheels
 /// inside the pair's gap minus the rail inertia over the gap, plus optional Gaussian noise. The
-/// record runs from 1 m before the leading wheel reaches the first pair's gap until 1 m after the
-/// last wheel has left the last one. The noise is the record's stream ([`noise_stream`] of the
+/// record runs from `margin_m` of travel before the leading wheel reaches the first pair's gap
+/// until `margin_m` after the last wheel has left the last one. The noise is the record's stream ([`noise_stream`] of the
 /// noise seed), pair after pair.
 pub fn pair_signals(
     setup: &PassageSetup,
@@ -510,8 +523,8 @@ pub fn pair_signals_continuing(
     let s_last = s.last().copied().unwrap_or(0.0);
     let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
     let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
-    let t0 = (x_first - half_gap - 1.0) / v;
-    let t1 = (x_last + half_gap + 1.0 - s_last) / v;
+    let t0 = (x_first - half_gap - opts.margin_m) / v;
+    let t1 = (x_last + half_gap + opts.margin_m - s_last) / v;
     let dt = 1.0 / opts.sample_rate_hz;
     let n = ((t1 - t0) / dt).ceil() as usize + 1;
     if n > MAX_SAMPLES_PER_PAIR {

@@ -19,12 +19,18 @@ use crate::model::train::{DEFAULT_VEHICLE_GAP_M, Direction, Train};
 use crate::model::unevenness::{GENERATOR, Harmonic, Profile, ProfileInput};
 use crate::model::vehicle::{LoadedVehicle, Vehicle, VehicleDef};
 use crate::wim::records::LoggerArtefacts;
-use crate::wim::train::PassageVehicle;
+use crate::wim::train::{PassageVehicle, QUIET_M};
 
 /// The contact force is reported every 5 cm over the site and 10 m either side.
 pub const CONTACT_FORCE_STEP_M: f64 = 0.05;
 pub const CONTACT_FORCE_MARGIN_M: f64 = 10.0;
 pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
+
+/// The travel a simulated record runs before the leading wheel reaches the first pair and after
+/// the last wheel has left the last pair (m): the reader's quiet margin [`QUIET_M`] and 1 m more,
+/// so that a simulated train read back from its signals is complete (docs/signals.md "Incomplete
+/// trains") whatever the rounding of its fitted speed and pulse times.
+pub const RECORD_MARGIN_M: f64 = QUIET_M + 1.0;
 
 /// What to simulate; the vehicle is already resolved (preset or catalogue entry).
 #[derive(Debug, Clone)]
@@ -270,6 +276,7 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
         sample_rate_hz: spec.sample_rate_hz,
         noise_n: spec.noise_n,
         noise_seed: spec.noise_seed,
+        margin_m: RECORD_MARGIN_M,
     };
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
@@ -296,6 +303,7 @@ pub fn simulate_train(spec: &TrainSpec) -> Result<Passage, InvalidInput> {
         sample_rate_hz: spec.sample_rate_hz,
         noise_n: spec.noise_n,
         noise_seed: spec.noise_seed,
+        margin_m: RECORD_MARGIN_M,
     };
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
