@@ -1,7 +1,9 @@
 //! Records with a logger's artefacts (docs/signals.md "Records with a logger's artefacts"): the
 //! generator against independent truths, the CSV units and the plausibility refusal, and each
 //! benign artefact weighed through today's reading path with every true axle load inside its
-//! interval.
+//! interval; every artefact at once at its typical size, and the coverage of axle, vehicle,
+//! train, wheel and ΔQ intervals through them (docs/validation.md "Field records"); and a
+//! simulated train read back complete from its record (docs/signals.md "Incomplete trains").
 
 mod common;
 
@@ -9,12 +11,16 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::OnceLock;
 
-use railwim::model::site::{Site, SiteInput};
+use railwim::model::rails::Rail;
+use railwim::model::site::{Rails, Site, SiteInput};
 use railwim::model::track::TrackInput;
-use railwim::model::unevenness::{ProfileInput, TrackClass};
-use railwim::model::vehicle::Vehicle;
+use railwim::model::train::{DEFAULT_VEHICLE_GAP_M, Direction, Train};
+use railwim::model::unevenness::{ProfileInput, TrackClass, UniformStream};
+use railwim::model::vehicle::{LoadedVehicle, Vehicle};
+use railwim::wim::band::CalibrationDocument;
 use railwim::wim::calibration::{Calibration, CalibrationMethod, CalibrationSpec, calibrate};
 use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate};
+use railwim::wim::identify::{Candidate, read_train};
 use railwim::wim::logger::{
     CsvUnit, median_pulse_height, parse_logger_csv, write_logger_csv, write_logger_csv_in,
 };
@@ -22,7 +28,12 @@ use railwim::wim::no_progress;
 use railwim::wim::records::{
     DEFAULT_SPIKE_N, LoggerArtefacts, butterworth_coefficients, butterworth_lowpass,
 };
-use railwim::wim::simulation::{PairSignal, Passage, Signals, SimulationSpec, simulate};
+use railwim::wim::simulation::{
+    PairSignal, Passage, RECORD_MARGIN_M, Signals, SimulationSpec, TrainSpec, simulate,
+    simulate_train,
+};
+use railwim::wim::train::{QUIET_M, TrainInput, TrainOptions, estimate_train_input};
+use rayon::prelude::*;
 use serde_json::json;
 
 // ---------------------------------------------------------------------------------------------
@@ -810,4 +821,508 @@ async fn a_simulation_request_takes_a_logger() {
     let (s, _, e) = svc.post("/v1/simulations", unknown).await;
     assert!(s.is_client_error(), "{e}");
     svc.stop().await;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Coverage through every artefact at once (docs/validation.md "Field records"): each trial a
+// fresh profile, gauge noise and logger draw, the record read from its raw signals.
+
+/// The study's site, speed and class: the weighing tests' (30 m/s, class 6), 5 kHz, 200 N of
+/// gauge noise.
+const STUDY_CLASS: u8 = 6;
+
+/// The lumped train of the study: an Alfa Pendular and three freight wagons.
+const STUDY_TRAIN: [&str; 4] = [
+    "alfa-pendular",
+    "freight-wagon",
+    "freight-wagon",
+    "freight-wagon",
+];
+
+/// The two-rail site's vehicle.
+const STUDY_TWO_RAIL_VEHICLE: &str = "alfa-pendular";
+
+/// The seeds of trial `t` start at these (noise, profile, logger, loads and pairs): apart from
+/// each other and from the calibrations' seed.
+const TRIAL_SEEDS: [u64; 4] = [100_000, 200_000, 300_000, 400_000];
+
+/// The two-rail passage's noise, profile and logger seeds are the lumped train's plus this.
+const TWO_RAIL_SEEDS: u64 = 1_000_000;
+
+/// Every artefact at its typical size (docs/signals.md "Records with a logger's artefacts"), on
+/// a record of `pairs` pairs: the dropout's and the flipped pair drawn from `pick`.
+fn combined_artefacts(pairs: usize, seed: u64, pick: &mut UniformStream) -> LoggerArtefacts {
+    let mut draw = || ((pick.next_f64() * pairs as f64) as usize).min(pairs - 1);
+    let (dropout, flip) = (draw(), draw());
+    let all = json!({
+        "offset_n": 8000.0, "drift_n": 5000.0, "hum_n": 1000.0, "hum_hz": 50.0,
+        "lowpass_hz": 250.0, "quantum_n": 50.0, "spikes": 5, "spike_n": 300_000.0,
+        "dropouts": [{"pair": dropout, "ms": 40.0}], "flip_pairs": [flip], "seed": seed
+    });
+    logger(all)
+}
+
+fn study_calibration(vehicle: &str, rails: Rails, profiles: u32) -> Calibration {
+    calibrate(
+        &CalibrationSpec {
+            vehicle: Vehicle::preset(vehicle).expect("preset"),
+            axle_loads_n: None,
+            track_class: TrackClass::parse("track_class", STUDY_CLASS.into()).expect("class"),
+            speed_mps: SPEED_MPS,
+            profiles,
+            seed: 7,
+            method: CalibrationMethod::Vehicle,
+            site: SiteInput {
+                rails,
+                ..SiteInput::default()
+            },
+            track: TrackInput::default(),
+        },
+        &no_progress,
+    )
+    .expect("calibrates")
+}
+
+/// Hits and trials of one quantity.
+#[derive(Debug, Default, Clone, Copy)]
+struct Tally {
+    hits: usize,
+    n: usize,
+}
+
+impl Tally {
+    fn add(&mut self, hit: bool) {
+        self.hits += usize::from(hit);
+        self.n += 1;
+    }
+
+    fn merge(self, o: Tally) -> Tally {
+        Tally {
+            hits: self.hits + o.hits,
+            n: self.n + o.n,
+        }
+    }
+
+    fn rate(&self) -> f64 {
+        self.hits as f64 / self.n.max(1) as f64
+    }
+
+    /// The Wilson score interval of the rate at 95 %.
+    fn range(&self) -> (f64, f64) {
+        let (n, p, z) = (self.n.max(1) as f64, self.rate(), 1.959_964);
+        let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+        let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+        (centre - half, centre + half)
+    }
+}
+
+/// The study's tallies: per axle, vehicle and train (lumped train), per wheel, wheelset ΔQ and
+/// axle (two-rail site), and the trials refused at either.
+#[derive(Debug, Default, Clone, Copy)]
+struct Study {
+    axle: Tally,
+    vehicle: Tally,
+    train: Tally,
+    wheel: Tally,
+    delta_q: Tally,
+    two_rail_axle: Tally,
+    refused_train: usize,
+    refused_two_rail: usize,
+}
+
+impl Study {
+    fn merge(self, o: Study) -> Study {
+        Study {
+            axle: self.axle.merge(o.axle),
+            vehicle: self.vehicle.merge(o.vehicle),
+            train: self.train.merge(o.train),
+            wheel: self.wheel.merge(o.wheel),
+            delta_q: self.delta_q.merge(o.delta_q),
+            two_rail_axle: self.two_rail_axle.merge(o.two_rail_axle),
+            refused_train: self.refused_train + o.refused_train,
+            refused_two_rail: self.refused_two_rail + o.refused_two_rail,
+        }
+    }
+
+    fn rows(&self) -> [(&'static str, Tally); 6] {
+        [
+            ("axle", self.axle),
+            ("vehicle", self.vehicle),
+            ("train", self.train),
+            ("wheel (two rails)", self.wheel),
+            ("wheelset ΔQ (two rails)", self.delta_q),
+            ("axle (two rails)", self.two_rail_axle),
+        ]
+    }
+
+    fn report(&self, trials: u64) -> String {
+        let mut out = format!(
+            "{trials} trials; refused: {} lumped, {} two-rail\n",
+            self.refused_train, self.refused_two_rail
+        );
+        for (name, t) in self.rows() {
+            let (lo, hi) = t.range();
+            out.push_str(&format!(
+                "{name:<26} {:>6} / {:>6} = {:.4}  (95 % range {lo:.4}–{hi:.4})\n",
+                t.hits,
+                t.n,
+                t.rate()
+            ));
+        }
+        out
+    }
+}
+
+struct StudySetup {
+    train_cals: Vec<CalibrationDocument>,
+    two_rail_cal: Calibration,
+    presets: Vec<Vehicle>,
+}
+
+impl StudySetup {
+    fn new(profiles: u32) -> Self {
+        let train_cals = ["alfa-pendular", "freight-wagon"]
+            .iter()
+            .map(|v| {
+                CalibrationDocument::Single(Box::new(study_calibration(v, Rails::Lumped, profiles)))
+            })
+            .collect();
+        StudySetup {
+            train_cals,
+            two_rail_cal: study_calibration(STUDY_TWO_RAIL_VEHICLE, Rails::Both, profiles),
+            presets: ["alfa-pendular", "freight-wagon"]
+                .iter()
+                .filter_map(|n| Vehicle::preset(n))
+                .collect(),
+        }
+    }
+
+    /// Trial `t`: the lumped train and the two-rail vehicle, each on its own fresh profile, noise
+    /// and artefacts, read from their raw signals and weighed.
+    fn trial(&self, t: u64) -> Study {
+        let [noise, profile, logger_seed, pick] = TRIAL_SEEDS.map(|s| s + t);
+        let mut pick = UniformStream::new(pick, 0);
+        let mut study = Study::default();
+        // Random static loads 0.7–1.1 × nominal per axle, as the coverage studies draw them.
+        let scale = |pick: &mut UniformStream| 0.7 + 0.4 * pick.next_f64();
+        // The lumped train.
+        let vehicles: Vec<(LoadedVehicle, f64)> = STUDY_TRAIN
+            .iter()
+            .map(|name| {
+                let v = Vehicle::preset(name).expect("preset");
+                let loads: Vec<f64> = v
+                    .static_loads()
+                    .iter()
+                    .map(|q| q * scale(&mut pick))
+                    .collect();
+                (
+                    LoadedVehicle::with_loads(v, Some(&loads), None).expect("loads"),
+                    DEFAULT_VEHICLE_GAP_M,
+                )
+            })
+            .collect();
+        let spec = TrainSpec {
+            train: Train::new(vehicles, Direction::Up).expect("train"),
+            speed_mps: SPEED_MPS,
+            profile: ProfileInput::Synthetic {
+                track_class: STUDY_CLASS,
+                seed: profile,
+            },
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: NOISE_N,
+            noise_seed: noise,
+        };
+        let p = simulate_train(&spec).expect("simulates");
+        let artefacts = combined_artefacts(p.signals.pairs.len(), logger_seed, &mut pick);
+        let p = p.with_logger(&artefacts, noise).expect("artefacts apply");
+        let catalogue: Vec<Candidate> = self
+            .presets
+            .iter()
+            .map(|v| Candidate::from_vehicle(v))
+            .collect();
+        let lookup = |name: &str| self.presets.iter().find(|v| v.name == name).cloned();
+        let truth = &p.static_axle_loads_n;
+        match estimate_train_input(
+            &TrainInput::Signals(p.signals.clone()),
+            &self.train_cals,
+            &catalogue,
+            &lookup,
+            &TrainOptions::default(),
+        ) {
+            Ok(e) if e.axles.len() == truth.len() => {
+                for (a, q) in e.axles.iter().zip(truth) {
+                    study
+                        .axle
+                        .add(a.as_ref().is_some_and(|a| a.min_n <= *q && *q <= a.max_n));
+                }
+                let groups = p.vehicles.as_deref().unwrap_or_default();
+                for g in groups {
+                    let q: f64 = truth[g.first_axle..g.first_axle + g.axle_count]
+                        .iter()
+                        .sum();
+                    // The vehicle read at the same axles, weighed, its interval holding q.
+                    let hit = e.vehicles.iter().any(|w| {
+                        w.first_axle == g.first_axle
+                            && w.axle_count == g.axle_count
+                            && matches!((w.min_n, w.max_n), (Some(lo), Some(hi)) if lo <= q && q <= hi)
+                    });
+                    study.vehicle.add(hit);
+                }
+                let q: f64 = truth.iter().sum();
+                study.train.add(
+                    e.train.weighed_axle_count == truth.len()
+                        && e.train.min_n <= q
+                        && q <= e.train.max_n,
+                );
+            }
+            other => {
+                // Refused, or read with another axle count: every quantity of the trial missed.
+                let why = match other {
+                    Ok(e) => format!(
+                        "{} axles read of {}: {:?}",
+                        e.axles.len(),
+                        truth.len(),
+                        e.warnings
+                    ),
+                    Err(e) => e.to_string(),
+                };
+                eprintln!("trial {t}, lumped train not weighed: {why}");
+                study.refused_train += 1;
+                for _ in truth {
+                    study.axle.add(false);
+                }
+                for _ in STUDY_TRAIN {
+                    study.vehicle.add(false);
+                }
+                study.train.add(false);
+            }
+        }
+        // The two-rail site: wheel loads Q (1 ± ε)/2, ε uniform in ±10 % per axle.
+        let v = Vehicle::preset(STUDY_TWO_RAIL_VEHICLE).expect("preset");
+        let wheels: Vec<f64> = v
+            .static_loads()
+            .iter()
+            .flat_map(|q| {
+                let q = q * scale(&mut pick);
+                let e = 0.1 * (2.0 * pick.next_f64() - 1.0);
+                [0.5 * q * (1.0 + e), 0.5 * q * (1.0 - e)]
+            })
+            .collect();
+        let spec = SimulationSpec {
+            vehicle: v,
+            axle_loads_n: None,
+            wheel_loads_n: Some(wheels),
+            speed_mps: SPEED_MPS,
+            profile: ProfileInput::Synthetic {
+                track_class: STUDY_CLASS,
+                seed: profile + TWO_RAIL_SEEDS,
+            },
+            site: SiteInput {
+                rails: Rails::Both,
+                ..SiteInput::default()
+            },
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: NOISE_N,
+            noise_seed: noise + TWO_RAIL_SEEDS,
+        };
+        let p = simulate(&spec).expect("simulates");
+        let artefacts = combined_artefacts(
+            p.signals.pairs.len(),
+            logger_seed + TWO_RAIL_SEEDS,
+            &mut pick,
+        );
+        let p = p.with_logger(&artefacts, noise).expect("artefacts apply");
+        let rails = p.rails.as_ref().expect("two rails");
+        let (left, right) = (
+            &rails.get(Rail::Left).static_wheel_loads_n,
+            &rails.get(Rail::Right).static_wheel_loads_n,
+        );
+        let inside = |lo: f64, q: f64, hi: f64| lo <= q && q <= hi;
+        let est = estimate(
+            &self.two_rail_cal,
+            &PassageInput::Raw(RawPassage {
+                signals: p.signals.clone(),
+                unsprung_mass_kg: None,
+            }),
+            EstimateOptions::default(),
+        );
+        match est {
+            Ok(e) if e.axles.len() == left.len() => {
+                for (j, a) in e.axles.iter().enumerate() {
+                    let (l, r) = (left[j], right[j]);
+                    study.two_rail_axle.add(inside(a.min_n, l + r, a.max_n));
+                    match (&a.wheels, &a.side_to_side) {
+                        (Some(w), Some(d)) => {
+                            study.wheel.add(inside(w.left.min_n, l, w.left.max_n));
+                            study.wheel.add(inside(w.right.min_n, r, w.right.max_n));
+                            study.delta_q.add(inside(d.min_n, l - r, d.max_n));
+                        }
+                        _ => {
+                            study.wheel.add(false);
+                            study.wheel.add(false);
+                            study.delta_q.add(false);
+                        }
+                    }
+                }
+            }
+            _ => {
+                study.refused_two_rail += 1;
+                for _ in left {
+                    study.two_rail_axle.add(false);
+                    study.wheel.add(false);
+                    study.wheel.add(false);
+                    study.delta_q.add(false);
+                }
+            }
+        }
+        study
+    }
+
+    fn run(&self, trials: u64) -> Study {
+        (0..trials)
+            .into_par_iter()
+            .map(|t| self.trial(t))
+            .reduce(Study::default, Study::merge)
+    }
+}
+
+/// A handful of trials, for every run of the tests: every trial weighed (none refused, every
+/// axle and vehicle read), and coverage no broken reading path reaches (an offset left in, a
+/// flipped pair read as negative, a spike read as an axle would each miss most intervals).
+#[test]
+fn combined_artefacts_at_their_typical_sizes_are_weighed_and_covered() {
+    let trials = 6;
+    let study = StudySetup::new(50).run(trials);
+    let report = study.report(trials);
+    eprintln!("{report}");
+    assert_eq!(study.refused_train + study.refused_two_rail, 0, "{report}");
+    for (name, t, floor) in [
+        ("axle", study.axle, 0.8),
+        ("vehicle", study.vehicle, 0.75),
+        ("train", study.train, 0.5),
+        ("wheel", study.wheel, 0.8),
+        ("ΔQ", study.delta_q, 0.75),
+    ] {
+        assert!(
+            t.rate() >= floor,
+            "{name}: {:.3} < {floor}\n{report}",
+            t.rate()
+        );
+    }
+}
+
+/// The study of docs/validation.md "Field records": 1000-profile calibrations and `HEAVY_TRIALS`
+/// trials, each coverage at least 0.93.
+/// `cargo test --release --features test-hooks --test records combined_artefacts_coverage_heavy -- --ignored --nocapture`
+#[test]
+#[ignore = "heavy: 2000 trials of a 4-vehicle train and a two-rail passage through every artefact (minutes in release)"]
+fn combined_artefacts_coverage_heavy() {
+    const HEAVY_TRIALS: u64 = 2000;
+    let t0 = std::time::Instant::now();
+    let study = StudySetup::new(1000).run(HEAVY_TRIALS);
+    let report = study.report(HEAVY_TRIALS);
+    eprintln!("{report}(in {:.0} s)", t0.elapsed().as_secs_f64());
+    for (name, t) in study.rows() {
+        assert!(t.rate() >= 0.93, "{name}: {:.4} < 0.93\n{report}", t.rate());
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// A simulated record's quiet margins (docs/signals.md "Incomplete trains").
+
+/// A simulated train read back from its raw record is complete: the record runs
+/// `RECORD_MARGIN_M` beyond the first and last pulses, more than the reader's `QUIET_M`. Cut by
+/// `cut_end_s` inside the train, it is not, and the cut wagon is not weighed.
+#[test]
+fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
+    let setup = StudySetup::new(50);
+    let train = Train::new(
+        STUDY_TRAIN
+            .iter()
+            .map(|name| {
+                (
+                    LoadedVehicle::new(Vehicle::preset(name).expect("preset")),
+                    DEFAULT_VEHICLE_GAP_M,
+                )
+            })
+            .collect(),
+        Direction::Up,
+    )
+    .expect("train");
+    let p = simulate_train(&TrainSpec {
+        train,
+        speed_mps: SPEED_MPS,
+        profile: ProfileInput::Synthetic {
+            track_class: STUDY_CLASS,
+            seed: 3,
+        },
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+        sample_rate_hz: 5000.0,
+        noise_n: NOISE_N,
+        noise_seed: NOISE_SEED,
+    })
+    .expect("simulates");
+    let catalogue: Vec<Candidate> = setup
+        .presets
+        .iter()
+        .map(|v| Candidate::from_vehicle(v))
+        .collect();
+    let lookup = |name: &str| setup.presets.iter().find(|v| v.name == name).cloned();
+    let weigh = |signals: &Signals| {
+        estimate_train_input(
+            &TrainInput::Signals(signals.clone()),
+            &setup.train_cals,
+            &catalogue,
+            &lookup,
+            &TrainOptions::default(),
+        )
+        .expect("weighed")
+    };
+    let edges = |signals: &Signals| {
+        read_train(signals, &catalogue)
+            .expect("reads")
+            .record
+            .expect("a raw record has edges")
+    };
+    // The clean record and the same with every artefact but a cut: complete at both ends.
+    let mut pick = UniformStream::new(1, 0);
+    let artefacts = combined_artefacts(p.signals.pairs.len(), 5, &mut pick);
+    let with_artefacts = p.clone().with_logger(&artefacts, 0).expect("applies");
+    for (label, signals) in [
+        ("clean", &p.signals),
+        ("artefacts", &with_artefacts.signals),
+    ] {
+        let r = edges(signals);
+        assert_eq!(
+            r.quiet(),
+            [true, true],
+            "{label}: margins {:?}",
+            r.margins_m
+        );
+        for m in r.margins_m {
+            assert!(
+                (m - RECORD_MARGIN_M).abs() < 0.5,
+                "{label}: margin {m} m, simulated {RECORD_MARGIN_M} m"
+            );
+        }
+        let e = weigh(signals);
+        assert!(e.train.complete, "{label}: {:?}", e.warnings);
+        assert_eq!(e.train.weighed_vehicle_count, STUDY_TRAIN.len());
+    }
+    // Cut 10 m of travel inside the train: the last wagon's rear axle never reaches the site.
+    let cut_s = (RECORD_MARGIN_M + 10.0) / SPEED_MPS;
+    let cut = p
+        .clone()
+        .with_logger(&logger(json!({"cut_end_s": cut_s})), 0)
+        .expect("applies");
+    let r = edges(&cut.signals);
+    assert_eq!(r.quiet(), [true, false], "margins {:?}", r.margins_m);
+    let e = weigh(&cut.signals);
+    assert!(!e.train.complete, "{:?}", e.warnings);
+    assert!(e.train.weighed_vehicle_count < STUDY_TRAIN.len());
+    assert!(QUIET_M < RECORD_MARGIN_M);
 }
