@@ -70,8 +70,10 @@ pub struct SignalReading {
     pub rail_readings_n: Option<[Vec<Vec<Option<f64>>>; 2]>,
     /// The pairs used (indices into the record's pairs).
     pub pairs_used: Vec<usize>,
-    /// Per-reading noise estimated from the signals' quiet parts: σ_baseline / √(samples averaged);
-    /// of a two-rail record, that of the sums in `readings_n` (the two rails' in quadrature).
+    /// Per-reading noise estimated from the signals' quiet parts: σ_baseline / √(samples
+    /// averaged), or the spread of means over that many quiet samples where larger (noise
+    /// correlated over a reading); of a two-rail record, that of the sums in `readings_n` (the
+    /// two rails' in quadrature).
     pub reading_noise_n: f64,
     /// A two-rail record's per-reading noise on each rail (N).
     pub rail_reading_noise_n: Option<[f64; 2]>,
@@ -193,6 +195,8 @@ struct PairAnalysis {
     /// The tallest pulse (the maximum of the running median, baseline removed) (N).
     height_n: f64,
     baseline_std_n: f64,
+    /// The spread of means over a reading's number of quiet samples (N): [`window_mean_std`].
+    reading_std_n: f64,
     saturated: bool,
     /// Its pulses point down: the pair is wired the other way round (flipped).
     inverted: bool,
@@ -311,6 +315,31 @@ fn busy_mask(m: &[f64], level: f64) -> Vec<bool> {
         busy[a..b].iter_mut().for_each(|v| *v = true);
     }
     busy
+}
+
+/// The robust spread (1.4826 × the median absolute deviation) of the means of `w` consecutive
+/// samples of `c` over non-overlapping windows wholly inside its quiet stretches (`busy` false);
+/// 0 with fewer than 16 such windows.
+fn window_mean_std(c: &[f64], busy: &[bool], w: usize) -> f64 {
+    if w == 0 {
+        return 0.0;
+    }
+    let mut means = Vec::new();
+    let mut i = 0;
+    while i + w <= c.len() {
+        if let Some(k) = busy[i..i + w].iter().rposition(|&b| b) {
+            i += k + 1;
+            continue;
+        }
+        means.push(c[i..i + w].iter().sum::<f64>() / w as f64);
+        i += w;
+    }
+    if means.len() < 16 {
+        return 0.0;
+    }
+    let centre = median_in_place(&mut means);
+    let mut dev: Vec<f64> = means.iter().map(|m| (m - centre).abs()).collect();
+    1.4826 * median_in_place(&mut dev)
 }
 
 /// Reads one pair's raw samples (docs/signals.md): the spikes taken out by the 5-sample running
@@ -471,10 +500,20 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
             dropout,
         });
     }
+    // The noise of one reading as readings are taken (a mean over a pulse's central half): the
+    // spread of the means of as many consecutive quiet samples. For white noise it is
+    // σ/√(samples); noise correlated over a reading, which first differences hardly see (mains
+    // hum, noise shaped by the amplifier's low-pass), it counts at its real size.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.samples_averaged).collect();
+    window.sort_unstable();
+    let reading_std_n = window
+        .get(window.len() / 2)
+        .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
     PairAnalysis {
         pulses,
         height_n: height,
         baseline_std_n,
+        reading_std_n,
         saturated,
         inverted,
         held_s: held
@@ -1224,7 +1263,8 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
                 (s + pl.samples_averaged, k + 1)
             });
         let avg = sum as f64 / k.max(1) as f64;
-        var[layout.group(p)] += analyses[p].baseline_std_n.powi(2) / avg.max(1.0);
+        let white = analyses[p].baseline_std_n.powi(2) / avg.max(1.0);
+        var[layout.group(p)] += white.max(analyses[p].reading_std_n.powi(2));
         count[layout.group(p)] += 1;
     }
     let (readings_n, rail_readings_n, reading_noise_n, rail_reading_noise_n) = match &layout.rails {
