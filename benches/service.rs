@@ -158,11 +158,13 @@ fn wait_succeeded(c: &mut Conn, id: &str) {
     }
 }
 
-/// `POST /v1/trains` with a logger CSV body: a 60-wagon freight train (120 axles, 655 m) at
-/// 40 m/s, six pairs at 5 kHz, weighed at a site by a wagon calibration; sequential calls, so the
-/// figure is one request's latency (parse, read, identify, weigh, store). Returns the axle count,
-/// the CSV size (MB) and p50/max (ms).
-fn train_csv_latency(c: &mut Conn) -> (usize, f64, (f64, f64)) {
+/// The site and the wagon calibration the train requests are weighed at.
+struct TrainSite {
+    site: String,
+    cal_id: String,
+}
+
+fn train_site(c: &mut Conn) -> TrainSite {
     let (s, site) = c.json(
         "POST",
         "/v1/sites",
@@ -175,23 +177,47 @@ fn train_csv_latency(c: &mut Conn) -> (usize, f64, (f64, f64)) {
     assert_eq!(s, 202, "{acc}");
     let cal_id = acc["id"].as_str().expect("id").to_string();
     wait_succeeded(c, &cal_id);
+    TrainSite { site, cal_id }
+}
+
+/// The logger artefacts of the second train request, every one at its typical size
+/// (docs/validation.md "Field records"): offset, drift, hum, the 250 Hz low-pass, quantisation,
+/// spikes, a dropout and a pair wired backwards.
+fn bench_logger() -> Value {
+    json!({"offset_n": 8000.0, "drift_n": 5000.0, "hum_n": 1000.0, "hum_hz": 50.0,
+           "lowpass_hz": 250.0, "quantum_n": 50.0, "spikes": 5, "spike_n": 300000.0,
+           "dropouts": [{"pair": 3, "ms": 40.0}], "flip_pairs": [2], "seed": 1})
+}
+
+/// `POST /v1/trains` with a logger CSV body: a 60-wagon freight train (120 axles, 655 m) at
+/// 40 m/s, six pairs at 5 kHz, weighed at a site by a wagon calibration; sequential calls, so the
+/// figure is one request's latency (parse, read, identify, weigh, store). `logger`: the record
+/// simulated with those artefacts (`POST /v1/simulations` `"logger"`). Returns the axle count,
+/// the CSV size (MB), p50/max (ms) and the weighed axles of the first answer.
+fn train_csv_latency(
+    c: &mut Conn,
+    at: &TrainSite,
+    logger: Option<Value>,
+) -> (usize, f64, (f64, f64), usize) {
     let vehicles: Vec<Value> = (0..60)
         .map(|_| json!({"vehicle": "freight-wagon"}))
         .collect();
-    let (s, sim) = c.json(
-        "POST",
-        "/v1/simulations",
-        Some(
-            &json!({"site_id": site, "speed_mps": 40.0, "profile": {"track_class": 7, "seed": 3},
-                     "noise_n": 50.0, "train": {"vehicles": vehicles}}),
-        ),
-    );
+    let mut req = json!({"site_id": at.site, "speed_mps": 40.0, "profile": {"track_class": 7, "seed": 3},
+                         "noise_n": 50.0, "train": {"vehicles": vehicles}});
+    if let Some(l) = logger {
+        req["logger"] = l;
+    }
+    let (s, sim) = c.json("POST", "/v1/simulations", Some(&req));
     assert_eq!(s, 201, "{sim}");
     let signals: railwim::wim::simulation::Signals =
         serde_json::from_value(sim["signals"].clone()).expect("signals");
     let csv = railwim::wim::logger::write_logger_csv(&signals);
-    let path = format!("/v1/trains?site_id={site}&calibration_ids={cal_id}");
-    let latency = time_calls(10, |_| {
+    let path = format!(
+        "/v1/trains?site_id={}&calibration_ids={}",
+        at.site, at.cal_id
+    );
+    let mut weighed = 0;
+    let latency = time_calls(10, |i| {
         let (s, body) = c.call_as("POST", &path, "text/csv", Some(&csv));
         assert_eq!(
             s,
@@ -199,9 +225,13 @@ fn train_csv_latency(c: &mut Conn) -> (usize, f64, (f64, f64)) {
             "{}",
             String::from_utf8_lossy(&body[..body.len().min(400)])
         );
+        if i == 0 {
+            let t: Value = serde_json::from_slice(&body).unwrap_or(Value::Null);
+            weighed = t["train"]["weighed_axle_count"].as_u64().unwrap_or(0) as usize;
+        }
     });
     let axles = sim["static_axle_loads_n"].as_array().map_or(0, Vec::len);
-    (axles, csv.len() as f64 / 1e6, latency)
+    (axles, csv.len() as f64 / 1e6, latency, weighed)
 }
 
 fn main() {
@@ -242,7 +272,9 @@ fn main() {
 
     let rest = load(addr, &body);
     let rest_interactive = interactive(&mut c, 1_000);
-    let (train_axles, csv_mb, train_csv) = train_csv_latency(&mut c);
+    let train_at = train_site(&mut c);
+    let train_clean = train_csv_latency(&mut c, &train_at, None);
+    let train_logger = train_csv_latency(&mut c, &train_at, Some(bench_logger()));
 
     // Keep both workers busy for the whole run: a queue of large calibrations (one of 10,000
     // profiles takes a fraction of a second in release, so a hundred of them).
@@ -275,10 +307,15 @@ fn main() {
         c.json("DELETE", &format!("/v1/calibrations/{id}"), None);
     }
 
-    println!(
-        "POST /v1/trains, a {train_axles}-axle train as a {csv_mb:.1} MB CSV body, at rest: p50 {:.0} ms, max {:.0} ms (10 sequential calls)\n",
-        train_csv.0, train_csv.1
-    );
+    for (name, (axles, mb, (p50, max), weighed)) in [
+        ("clean record", train_clean),
+        ("record with logger artefacts", train_logger),
+    ] {
+        println!(
+            "POST /v1/trains, a {axles}-axle train as a {mb:.1} MB CSV body, {name}, at rest: p50 {p50:.0} ms, max {max:.0} ms (10 sequential calls; {weighed} axles weighed)"
+        );
+    }
+    println!();
     println!(
         "estimate requests: POST /v1/estimates, {CLIENTS} keep-alive clients on loopback, 2 cores shared"
     );
