@@ -1324,5 +1324,5 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
     let e = weigh(&cut.signals);
     assert!(!e.train.complete, "{:?}", e.warnings);
     assert!(e.train.weighed_vehicle_count < STUDY_TRAIN.len());
-    assert!(QUIET_M < RECORD_MARGIN_M);
+    const { assert!(QUIET_M < RECORD_MARGIN_M) };
 }

@@ -429,8 +429,9 @@ pub struct SignalOptions {
     /// Standard deviation of Gaussian noise added to every sample (N).
     pub noise_n: f64,
     pub noise_seed: u64,
-    /// Travel (m) the record runs before the leading wheel reaches the first pair's gap and
-    /// after the last wheel has left the last pair's: the record's quiet margin at each end.
+    /// Travel (m) the record runs at least before the leading wheel reaches the first pair's
+    /// gap and after the last wheel has left the last pair's: the record's quiet margin at each
+    /// end. Beyond 1 m it is added in whole samples ([`pair_signals`]).
     pub margin_m: f64,
 }
 
@@ -475,8 +476,9 @@ pub const MAX_SAMPLES_PER_RECORD: usize = 6 * MAX_SAMPLES_PER_PAIR;
 
 /// Synthesises the pair signals of a passage (docs/model.md §6): each sample is the load of the wheels
 /// inside the pair's gap minus the rail inertia over the gap, plus optional Gaussian noise. The
-/// record runs from `margin_m` of travel before the leading wheel reaches the first pair's gap
-/// until `margin_m` after the last wheel has left the last one. The noise is the record's stream ([`noise_stream`] of the
+/// record runs from at least `margin_m` of travel before the leading wheel reaches the first
+/// pair's gap until at least `margin_m` after the last wheel has left the last one: 1 m, then as
+/// many whole samples as reach `margin_m`, so that the samples lie where a 1 m margin puts them. The noise is the record's stream ([`noise_stream`] of the
 /// noise seed), pair after pair.
 pub fn pair_signals(
     setup: &PassageSetup,
@@ -523,10 +525,14 @@ pub fn pair_signals_continuing(
     let s_last = s.last().copied().unwrap_or(0.0);
     let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
     let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
-    let t0 = (x_first - half_gap - opts.margin_m) / v;
-    let t1 = (x_last + half_gap + opts.margin_m - s_last) / v;
+    // 1 m either side, then whole samples more up to `margin_m`: the samples keep the times
+    // relative to the wheels that a 1 m margin gives them (a record's sample lands on a gap's
+    // edge, where rounding decides in or out, only where it did with 1 m).
     let dt = 1.0 / opts.sample_rate_hz;
-    let n = ((t1 - t0) / dt).ceil() as usize + 1;
+    let extra = ((opts.margin_m - 1.0).max(0.0) / (v * dt)).ceil();
+    let t0 = (x_first - half_gap - 1.0) / v - extra * dt;
+    let t1 = (x_last + half_gap + 1.0 - s_last) / v;
+    let n = ((t1 - t0) / dt).ceil() as usize + 1 + extra as usize;
     if n > MAX_SAMPLES_PER_PAIR {
         return Err(InvalidInput::new(
             "sample_rate_hz",
