@@ -1283,7 +1283,7 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
         .expect("weighed")
     };
     let edges = |signals: &Signals| {
-        read_train(signals, &catalogue)
+        read_train(signals, &catalogue, QUIET_M)
             .expect("reads")
             .record
             .expect("a raw record has edges")
