@@ -92,7 +92,7 @@ impl CsvUnit {
 /// unit its CSV columns are in when the header says none, its sample rate, and its anti-alias
 /// low-pass. The reader uses what it is told and still checks what it is not: a header that
 /// declares another unit, or times of another rate, is refused naming them.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct LoggerInfo {
     /// The anti-alias low-pass's cut-off (Hz), below half the sample rate.
@@ -107,6 +107,31 @@ pub struct LoggerInfo {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schema(example = 5000.0)]
     pub sample_rate_hz: Option<f64>,
+}
+
+/// Read from a JSON object only: serde's derive would also take an array of the fields in order
+/// (`[null, null]`), which the document's schema does not allow.
+impl<'de> Deserialize<'de> for LoggerInfo {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Fields {
+            #[serde(default)]
+            lowpass_hz: Option<f64>,
+            #[serde(default)]
+            unit: Option<CsvUnit>,
+            #[serde(default)]
+            sample_rate_hz: Option<f64>,
+        }
+        let object = serde_json::Map::<String, serde_json::Value>::deserialize(d)?;
+        let f: Fields = serde_json::from_value(serde_json::Value::Object(object))
+            .map_err(serde::de::Error::custom)?;
+        Ok(LoggerInfo {
+            lowpass_hz: f.lowpass_hz,
+            unit: f.unit,
+            sample_rate_hz: f.sample_rate_hz,
+        })
+    }
 }
 
 /// How far a record's rate may be from the site logger's: its clock's tolerance, well inside what
@@ -725,6 +750,20 @@ mod tests {
         // A column that declares the site's unit is read as declared.
         let declared = parse_site_logger_csv(&csv(5000.0, true, " [kN]"), &site(), &kn);
         assert_eq!(declared.expect("read"), newtons);
+    }
+
+    #[test]
+    fn a_site_logger_is_an_object_of_known_fields() {
+        let read = |v: serde_json::Value| serde_json::from_value::<LoggerInfo>(v);
+        assert!(read(serde_json::json!([null, null])).is_err());
+        assert!(read(serde_json::json!({"lowpass": 250})).is_err());
+        let l = read(serde_json::json!({"unit": "kN", "lowpass_hz": 250.0})).expect("read");
+        assert_eq!(l.unit, Some(CsvUnit::Kilonewton));
+        assert_eq!(l.lowpass_hz, Some(250.0));
+        assert_eq!(
+            read(serde_json::json!({})).expect("empty"),
+            LoggerInfo::default()
+        );
     }
 
     #[test]
