@@ -463,8 +463,8 @@ pub struct PairSignals {
     pub load_n: Vec<Vec<f64>>,
 }
 
-/// The most samples per pair a synthetic record may hold: 750,000 covers a 1.5 km train at
-/// 10 m/s (36 km/h) and 5 kHz (about 150 s), the 1.3 km train of 120 two-axle wagons down to
+/// The most samples per pair a synthetic record may hold: 750,000 covers 150 s at 5 kHz, a
+/// 1.45 km train at 10 m/s (36 km/h) with the record's 21 m quiet margins, the 1.3 km train of 120 two-axle wagons down to
 /// 9 m/s, a 4-axle coach at 1 m/s; six pairs of it are about 4.5 million samples, a simulation's
 /// JSON of about 90 MB (docs/numerics.md "Trains").
 pub const MAX_SAMPLES_PER_PAIR: usize = 750_000;
