@@ -87,16 +87,6 @@ pub enum WarningCode {
     Unclassified,
 }
 
-impl WarningCode {
-    /// The code as it is written in JSON.
-    pub fn as_str(self) -> String {
-        serde_json::to_value(self)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_default()
-    }
-}
-
 /// One warning: a code, a message, and what it concerns (0-based).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, ToSchema)]
 #[schema(example = json!({"code": "speed_mismatch", "message": "the passage's speed 36.00 m/s is more than 10 % from the calibration's 40.00 m/s", "vehicles": [0, 2]}))]
@@ -361,14 +351,5 @@ mod tests {
                 "{c} is not in docs/interface.md"
             );
         }
-    }
-
-    #[test]
-    fn every_code_has_its_json_name() {
-        assert_eq!(
-            WarningCode::LengthOverBuffersUnknown.as_str(),
-            "length_over_buffers_unknown"
-        );
-        assert_eq!(WarningCode::Unclassified.as_str(), "unclassified");
     }
 }
