@@ -44,7 +44,7 @@ if (!BASE_URL || !SHOTS) {
 mkdirSync(SHOTS, { recursive: true });
 console.log(`screenshots: ${SHOTS}`);
 
-// EN 15528 category D: 22.5 t per axle, 22.5 × 1000 × 9.80665 N (src/wim/estimate/limit.rs).
+// EN 15528 category D: 22.5 t per axle, 22.5 × 1000 × 9.80665 N (crates/wim/src/estimate/limit.rs).
 const LINE = "D";
 const LIMIT_N = 22.5 * 1000 * 9.80665;
 // A two-axle freight wagon: light (16.3 t, 17.3 t), heavy (25.5 t per axle, 3 t over), light.

@@ -296,7 +296,7 @@ def main():
     for j, a in enumerate(est3.axles):
         ql, qr = wheel_loads[2 * j], wheel_loads[2 * j + 1]
         # One passage is one draw: a 95 % interval misses now and then (coverage itself is
-        # measured in tests/rails_method.rs). Here each estimate must lie within two half-widths
+        # measured in tests/method/rails_method.rs). Here each estimate must lie within two half-widths
         # of the truth, which a correct interval fails about once in 10^4 draws, a wrong one at once.
         for side, w, q in (("left", a.wheels.left, ql), ("right", a.wheels.right, qr)):
             if not (w.min_n <= w.estimate_n <= w.max_n and abs(w.estimate_n - q) <= (w.max_n - w.min_n)):

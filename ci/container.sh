@@ -56,20 +56,25 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 step "$(podman --version), $(buildah --version | cut -d' ' -f1-3), $(runc --version | head -n 1)"
 
-# ---- the Dockerfile's dependency layer stubs every target Cargo.toml declares --------------------
-# Cargo refuses a manifest whose [[bench]]/[[test]] files are missing, and the build stage cannot be
-# built here (no Rust image): this keeps its stub list from falling behind Cargo.toml.
+# ---- the Dockerfile's dependency layer stubs every crate and target the manifests declare -------
+# Cargo refuses a workspace whose member manifests are missing, or a manifest whose [[bench]] and
+# [[test]] files are missing, and the build stage cannot be built here (no Rust image): this keeps
+# the stage's lists from falling behind the manifests.
 python3 - docker/Dockerfile <<'PY' || die "docker/Dockerfile's dependency layer lacks stubs (above)"
-import sys, tomllib
+import glob, sys, tomllib
 manifest = tomllib.load(open("Cargo.toml", "rb"))
 dockerfile = open(sys.argv[1]).read()
-lacking = [f"{d}/{t['name']}" for kind, d in (("bench", "benches"), ("test", "tests"))
+lacking = [f"{t.get('path', d + '/' + t['name'] + '.rs')}" for kind, d in (("bench", "benches"), ("test", "tests"))
            for t in manifest.get(kind, []) if f"{d}/{t['name']}" not in dockerfile]
+members = sorted(m for pattern in manifest["workspace"]["members"] for m in glob.glob(pattern))
+stubbed = next((line.split("for c in ")[1].split(";")[0].split() for line in dockerfile.splitlines() if "for c in " in line), [])
+lacking += [f"{m}/Cargo.toml" for m in members
+            if f"COPY {m}/Cargo.toml {m}/" not in dockerfile or f"{m.split('/')[-1]}" not in stubbed]
 for path in lacking:
-    print(f"container: Cargo.toml declares {path}.rs, which the build stage does not stub", file=sys.stderr)
+    print(f"container: the workspace declares {path}, which the build stage does not copy or stub", file=sys.stderr)
 sys.exit(1 if lacking else 0)
 PY
-step "the build stage stubs every [[bench]] and [[test]] of Cargo.toml"
+step "the build stage copies every crate's manifest and stubs every target of the manifests"
 
 # ---- docker/compose.yaml: secrets from files, a tmpfs for every read-only root ------------------
 # No postgres image can be pulled here, so the PostgreSQL profile is checked as written (the

@@ -16,21 +16,28 @@ ARG RUNTIME_BASE=debian:trixie-slim
 FROM rust:1.95-slim-trixie AS build
 WORKDIR /src
 
-# Dependency layer: the manifests with stub sources, so that editing src/ rebuilds only railwim
-# and not the few hundred crates under it. Cargo refuses a manifest whose declared [[bench]] and
-# [[test]] targets have no file, so each gets a stub; they stay for the real build below, which
-# compiles only the binary (ci/container.sh checks that this list covers Cargo.toml's targets).
+# Dependency layer: the manifests with stub sources, so that editing the sources rebuilds only
+# railwim's crates and not the few hundred under them. Cargo refuses a manifest whose declared
+# targets have no file, so each crate gets a stub lib.rs and each [[bench]] a stub; they stay for
+# the real build below, which compiles only the binary (ci/container.sh checks that this covers
+# the workspace's crates and Cargo.toml's benches).
 COPY Cargo.toml Cargo.lock ./
-RUN mkdir -p src benches tests \
+COPY crates/model/Cargo.toml crates/model/
+COPY crates/wim/Cargo.toml crates/wim/
+COPY crates/plot/Cargo.toml crates/plot/
+COPY crates/service/Cargo.toml crates/service/
+RUN mkdir -p src benches \
  && echo 'fn main() {}' > src/main.rs \
  && touch src/lib.rs \
- && for t in benches/engine benches/service tests/restart tests/restart_pg; do echo 'fn main() {}' > "$t.rs"; done \
+ && for c in model wim plot service; do mkdir -p "crates/$c/src" && touch "crates/$c/src/lib.rs"; done \
+ && for t in benches/engine benches/service; do echo 'fn main() {}' > "$t.rs"; done \
  && cargo build --release --locked --bin railwim \
- && rm -rf src target/release/.fingerprint/railwim-* target/release/deps/railwim-* target/release/deps/librailwim-*
+ && rm -rf src crates/*/src target/release/.fingerprint/railwim* target/release/deps/railwim* target/release/deps/librailwim*
 
-# The real sources. The fingerprints of the stub were removed above, so COPY's old mtimes cannot
+# The real sources. The fingerprints of the stubs were removed above, so COPY's old mtimes cannot
 # make cargo believe the stub build is current.
 COPY src src
+COPY crates crates
 COPY migrations migrations
 # The dashboard's page and compiled script, included in the binary (docs/dashboard.md).
 COPY web/static web/static

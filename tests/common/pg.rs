@@ -1,14 +1,14 @@
-//! A throw-away PostgreSQL cluster for the tests, and the choice of engine a test binary runs on.
+//! A throw-away PostgreSQL cluster for the tests, and the choice of engine a test runs on.
 //!
-//! A test binary whose crate name ends in `_pg` (`tests/api_pg.rs`, `tests/restart_pg.rs`: the
-//! same tests as `tests/api.rs` and `tests/restart.rs`, included by `#[path]`) runs every service
-//! it starts on PostgreSQL, one fresh database per test, in a cluster of its own: `initdb` on a
-//! temp directory (as the `postgres` user when the tests run as root: initdb refuses root),
+//! A test under `pg::` (tests/service/main.rs: the tests of `api`, `queries`, `restart` and
+//! `studies_api` again, the same source included by `#[path]`) runs every service it starts on
+//! PostgreSQL, one fresh database per test, in a cluster of the test process: `initdb` on a temp
+//! directory (as the `postgres` user when the tests run as root: initdb refuses root),
 //! `pg_ctl start` on a loopback port with its socket in that directory, and a detached watchdog
 //! that stops the cluster and removes the directory once the test process is gone (however it
-//! ends). Without PostgreSQL's binaries (`/usr/lib/postgresql/*/bin/initdb`) such a binary prints
-//! a loud SKIP and passes, unless `RAILWIM_REQUIRE_POSTGRES=1` (CI sets it), which makes the
-//! absence a failure.
+//! ends). Without PostgreSQL's binaries (`/usr/lib/postgresql/*/bin/initdb`) each such test says
+//! SKIPPED, counted, and passes ([`skipped`]), unless `RAILWIM_REQUIRE_POSTGRES=1` (CI sets it),
+//! which makes the absence a failure.
 
 use std::io::Write;
 use std::net::TcpListener;
@@ -17,9 +17,43 @@ use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Whether this test binary runs its services on PostgreSQL (its crate name ends in `_pg`).
+/// Whether this test runs its services on PostgreSQL: its path starts with `pg::`. The test
+/// harness names each test's thread after the test's path.
 pub fn on_postgres() -> bool {
-    env!("CARGO_CRATE_NAME").ends_with("_pg")
+    std::thread::current()
+        .name()
+        .is_some_and(|n| n.starts_with("pg::"))
+}
+
+fn required() -> bool {
+    std::env::var("RAILWIM_REQUIRE_POSTGRES").is_ok_and(|v| v == "1")
+}
+
+/// Whether this test is to be skipped: it runs on PostgreSQL (its path starts with `pg::`), and
+/// PostgreSQL is not installed. Says SKIPPED with the test's name and how many were skipped so
+/// far. With `RAILWIM_REQUIRE_POSTGRES=1` a missing PostgreSQL fails the test instead.
+pub fn skipped() -> bool {
+    on_postgres() && skipped_without_postgres()
+}
+
+/// Whether a test that always needs PostgreSQL (replicas) is to be skipped: as [`skipped`].
+pub fn skipped_without_postgres() -> bool {
+    static SKIPPED: AtomicU64 = AtomicU64::new(0);
+    if find_bin().is_some() {
+        return false;
+    }
+    assert!(
+        !required(),
+        "RAILWIM_REQUIRE_POSTGRES=1 but PostgreSQL is not installed (no /usr/lib/postgresql/*/bin/initdb; apt-get install -y postgresql)"
+    );
+    let n = SKIPPED.fetch_add(1, Ordering::Relaxed) + 1;
+    // Straight to stderr: the test harness captures only print!/eprint!.
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED {}: PostgreSQL is not installed (no /usr/lib/postgresql/*/bin/initdb; apt-get install -y postgresql, or set RAILWIM_REQUIRE_POSTGRES=1 to make this a failure) [{n} skipped so far]",
+        std::thread::current().name().unwrap_or("a test")
+    );
+    true
 }
 
 /// A running cluster: where its client programs are and the port it listens on.
@@ -148,32 +182,19 @@ fn start(bin: PathBuf) -> Result<Cluster, String> {
     Ok(Cluster { bin, port, dir })
 }
 
-/// The cluster of this test process, started on first use. Without PostgreSQL installed, prints
-/// a loud SKIP and ends the test process with success (every test of a PostgreSQL binary needs
-/// it), unless `RAILWIM_REQUIRE_POSTGRES=1`.
+/// The cluster of this test process, started on first use. A test that needs it has asked
+/// [`skipped`] first.
 pub fn cluster() -> &'static Cluster {
     static CLUSTER: OnceLock<Result<Cluster, String>> = OnceLock::new();
     let c = CLUSTER.get_or_init(|| match find_bin() {
         Some(bin) => start(bin),
-        None => Err(String::new()),
+        None => Err(
+            "PostgreSQL is not installed (no /usr/lib/postgresql/*/bin/initdb; apt-get install -y postgresql)"
+                .into(),
+        ),
     });
     match c {
         Ok(c) => c,
-        Err(e) if e.is_empty() => {
-            let required = std::env::var("RAILWIM_REQUIRE_POSTGRES").is_ok_and(|v| v == "1");
-            assert!(
-                !required,
-                "RAILWIM_REQUIRE_POSTGRES=1 but PostgreSQL is not installed (no /usr/lib/postgresql/*/bin/initdb; apt-get install -y postgresql)"
-            );
-            // Straight to stderr: the test harness captures only print!/eprint!.
-            let _ = writeln!(
-                std::io::stderr(),
-                "\n\n*** SKIP: {}: PostgreSQL is not installed (no /usr/lib/postgresql/*/bin/initdb), so none of these tests ran. \
-                 Install it (apt-get install -y postgresql) or set RAILWIM_REQUIRE_POSTGRES=1 to make this a failure. ***\n",
-                env!("CARGO_CRATE_NAME")
-            );
-            std::process::exit(0);
-        }
         Err(e) => panic!("could not start a PostgreSQL cluster: {e}"),
     }
 }
@@ -209,7 +230,7 @@ pub fn fresh_database(tag: &str) -> String {
     format!("postgres://postgres@127.0.0.1:{}/{name}", c.port)
 }
 
-/// A database URL for a test: a fresh PostgreSQL database in a `_pg` binary, else a SQLite file
+/// A database URL for a test: a fresh PostgreSQL database for a test under `pg::`, else a SQLite file
 /// `file` in `dir`.
 pub fn test_db(dir: &Path, file: &str) -> String {
     if on_postgres() {

@@ -49,8 +49,8 @@ pub fn json_body(uri: &str, bytes: &[u8]) -> Value {
     }
 }
 
-/// A service on a fresh database (a SQLite file in a temp dir, or a PostgreSQL database in a `_pg`
-/// test binary), driven in-process, with real workers.
+/// A service on a fresh database (a SQLite file in a temp dir, or a PostgreSQL database for a test
+/// under `pg::`), driven in-process, with real workers.
 pub struct Svc {
     pub router: Router,
     handle: Option<ServiceHandle>,
@@ -62,7 +62,7 @@ impl Svc {
     /// job is surely queued or running when the test acts on it.
     pub async fn start(workers: usize, profile_delay_ms: u64) -> Svc {
         let dir = tempfile::tempdir().expect("temp dir");
-        // SQLite, or a fresh PostgreSQL database in a `_pg` test binary (common/pg.rs).
+        // SQLite, or a fresh PostgreSQL database for a test under `pg::` (common/pg.rs).
         let url = super::pg::test_db(dir.path(), "api.db");
         #[allow(unused_mut)]
         let mut cfg = QueueConfig {

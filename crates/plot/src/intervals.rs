@@ -1,0 +1,856 @@
+//! An estimate's or a train's intervals: per axle a bar from `min_n` to `max_n` with a tick at
+//! `estimate_n`; where the passage was simulated, the simulated static load as a ring; the line
+//! category's EN 15528 axle-load limit as a horizontal line; and for a train one bar per vehicle
+//! (its total), the vehicles over the limit and possibly over it marked by colour and by a text
+//! label. A two-rail estimate adds a panel of side-to-side ratios ΔQ/(Q_L + Q_R), per axle for
+//! one vehicle and per vehicle for a train, against the wheel-load ratio limit, the badly loaded
+//! marked the same way (docs/plots.md).
+
+use super::{Area, FONT_PX, Scale, Size, Svg, px, tick_target, ticks};
+use railwim_wim::estimate::{AxleEstimate, Estimate, LimitStatus, SideToSide};
+use railwim_wim::train::TrainEstimate;
+
+/// How a bar is marked against the line's limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    Within,
+    PossiblyOver,
+    Over,
+}
+
+impl Mark {
+    fn of(status: Option<LimitStatus>) -> Self {
+        match status {
+            Some(LimitStatus::Over) => Self::Over,
+            Some(LimitStatus::PossiblyOver) => Self::PossiblyOver,
+            _ => Self::Within,
+        }
+    }
+
+    fn colour(self) -> &'static str {
+        match self {
+            Self::Within => "#4a7fb5",
+            Self::PossiblyOver => "#e08214",
+            Self::Over => "#c2281d",
+        }
+    }
+
+    /// The text beside a marked bar of a load (`None` within the limit).
+    pub fn label(self) -> Option<&'static str> {
+        self.label_in(Quantity::Load)
+    }
+
+    /// The text beside a marked bar of `quantity` (`None` within the limit).
+    fn label_in(self, quantity: Quantity) -> Option<&'static str> {
+        match (self, quantity) {
+            (Self::Within, _) => None,
+            (Self::PossiblyOver, Quantity::Load) => Some("possibly overloaded"),
+            (Self::Over, Quantity::Load) => Some("overloaded"),
+            (Self::PossiblyOver, Quantity::SideRatio) => Some("possibly badly loaded"),
+            (Self::Over, Quantity::SideRatio) => Some("badly loaded"),
+        }
+    }
+
+    fn short(self) -> Option<&'static str> {
+        match self {
+            Self::Within => None,
+            Self::PossiblyOver => Some("?"),
+            Self::Over => Some("!"),
+        }
+    }
+
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::Within => "within",
+            Self::PossiblyOver => "possibly-over",
+            Self::Over => "over",
+        }
+    }
+}
+
+/// What a simulated passage was loaded with, read from its document (a stored simulation, a
+/// `simulate` output): the pictures' truth, drawn as rings.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+pub struct SimulatedLoads {
+    /// Per axle (N).
+    pub static_axle_loads_n: Vec<f64>,
+    /// A two-rail passage's static wheel loads, per rail and axle (N).
+    #[serde(default)]
+    pub rails: Option<SimulatedRails>,
+}
+
+/// Every part optional: a passage of readings has `rails` without wheel loads, which is no truth
+/// rather than a document the axles' truth is lost with.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+pub struct SimulatedRails {
+    #[serde(default)]
+    pub left: SimulatedRail,
+    #[serde(default)]
+    pub right: SimulatedRail,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+pub struct SimulatedRail {
+    #[serde(default)]
+    pub static_wheel_loads_n: Vec<f64>,
+}
+
+impl SimulatedLoads {
+    /// The axle loads, when there is one per axle of an `axles`-axle estimate.
+    fn axles(&self, axles: usize) -> Option<&[f64]> {
+        Some(self.static_axle_loads_n.as_slice()).filter(|t| t.len() == axles)
+    }
+
+    /// The side-to-side ratio (ΣQ_L − ΣQ_R)/(ΣQ_L + ΣQ_R) over the axles `range`, when both
+    /// rails have a wheel load for each of them.
+    fn side_ratio(&self, range: std::ops::Range<usize>) -> Option<f64> {
+        let r = self.rails.as_ref()?;
+        let l: f64 = r.left.static_wheel_loads_n.get(range.clone())?.iter().sum();
+        let rr: f64 = r.right.static_wheel_loads_n.get(range)?.iter().sum();
+        Some((l - rr) / (l + rr)).filter(|v| v.is_finite())
+    }
+}
+
+/// What a panel's bars are: static loads (N, drawn in kN) or side-to-side ratios ΔQ/(Q_L + Q_R)
+/// (drawn in %).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quantity {
+    Load,
+    SideRatio,
+}
+
+impl Quantity {
+    /// A value as drawn.
+    fn scale(self, v: f64) -> f64 {
+        match self {
+            Self::Load => v / 1000.0,
+            Self::SideRatio => 100.0 * v,
+        }
+    }
+
+    /// The drawn unit in the marks' `data-…` attributes (`data-min-kn`, `data-min-pct`).
+    fn attr(self) -> &'static str {
+        match self {
+            Self::Load => "kn",
+            Self::SideRatio => "pct",
+        }
+    }
+}
+
+/// A horizontal limit line of a panel, in the bars' own unit (N, or a ratio), with its label.
+#[derive(Debug, Clone, PartialEq)]
+struct Limit {
+    value: f64,
+    label: String,
+}
+
+/// One bar of an interval panel (N, or a ratio in a side-to-side panel).
+#[derive(Debug, Clone, PartialEq)]
+struct Bar {
+    estimate_n: f64,
+    min_n: f64,
+    max_n: f64,
+    truth_n: Option<f64>,
+    mark: Mark,
+    /// A name written over the bar (a vehicle's).
+    name: Option<String>,
+}
+
+/// One bar per axle; an axle not weighed (`None`: a train's vehicle left unweighed) leaves its
+/// slot empty.
+fn axle_bars<'a>(
+    axles: impl IntoIterator<Item = Option<&'a AxleEstimate>>,
+    truth_n: Option<&[f64]>,
+) -> Vec<Option<Bar>> {
+    axles
+        .into_iter()
+        .enumerate()
+        .map(|(i, a)| {
+            a.map(|a| Bar {
+                estimate_n: a.estimate_n,
+                min_n: a.min_n,
+                max_n: a.max_n,
+                truth_n: truth_n.and_then(|t| t.get(i).copied()),
+                mark: Mark::of(a.limit.as_ref().map(|l| l.status)),
+                name: None,
+            })
+        })
+        .collect()
+}
+
+/// A side-to-side panel's slots, `None` when no slot has a difference (a lumped estimate: no
+/// panel); a slot without one (a vehicle judged by a lumped calibration in a two-rail train) is
+/// left empty.
+fn some_sides(slots: Vec<Option<Bar>>) -> Option<Vec<Option<Bar>>> {
+    slots.iter().any(Option::is_some).then_some(slots)
+}
+
+/// The axle-load limit of the estimate's line category, as its axles' checks carry it.
+fn axle_limit<'a>(axles: impl IntoIterator<Item = &'a AxleEstimate>) -> Vec<Limit> {
+    axles
+        .into_iter()
+        .find_map(|a| a.limit.as_ref())
+        .map(|l| Limit {
+            value: l.limit_n,
+            label: format!(
+                "EN 15528 {:?}: {:.1} t per axle ({:.1} kN)",
+                l.category,
+                l.limit_n / 1000.0 / railwim_wim::estimate::GRAVITY_MPS2,
+                l.limit_n / 1000.0
+            ),
+        })
+        .into_iter()
+        .collect()
+}
+
+/// A side-to-side difference as a bar of its ratio ΔQ/(Q_L + Q_R), marked by its verdict, with
+/// the simulated ratio where known. Unnamed: a train's vehicles are named in the panel above, and
+/// the room over the bar is the mark's.
+fn side_bar(d: &SideToSide, mark: Mark, truth: Option<f64>) -> Bar {
+    Bar {
+        estimate_n: d.ratio,
+        min_n: d.ratio_min,
+        max_n: d.ratio_max,
+        truth_n: truth,
+        mark,
+        name: None,
+    }
+}
+
+/// The wheel-load ratio limit L as the two ratio lines ±(L − 1)/(L + 1) it stands for
+/// (docs/model.md §9), from the first difference that carries it.
+fn side_limits<'a>(mut sides: impl Iterator<Item = &'a SideToSide>) -> Vec<Limit> {
+    let Some(l) = sides.next().map(|d| d.wheel_load_ratio_limit) else {
+        return Vec::new();
+    };
+    let r = (l - 1.0) / (l + 1.0);
+    [(r, "left"), (-r, "right")]
+        .into_iter()
+        .map(|(value, side)| Limit {
+            value,
+            label: format!(
+                "{l}:1 heavier {side}: {}{:.1} %",
+                if value < 0.0 { "−" } else { "+" },
+                100.0 * r
+            ),
+        })
+        .collect()
+}
+
+/// The side-to-side panel's bars of one vehicle's axles (a two-rail estimate; `None` for a
+/// lumped one), with the simulated ratios where known.
+fn axle_side_bars(
+    axles: &[AxleEstimate],
+    truth: Option<&SimulatedLoads>,
+) -> Option<Vec<Option<Bar>>> {
+    let known = truth.filter(|t| t.axles(axles.len()).is_some());
+    some_sides(
+        axles
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                a.side_to_side.as_ref().map(|d| {
+                    let truth = known.and_then(|t| t.side_ratio(i..i + 1));
+                    side_bar(d, Mark::of(Some(d.imbalance)), truth)
+                })
+            })
+            .collect(),
+    )
+}
+
+/// The intervals picture of one vehicle's estimate; `truth`, the loads the passage was simulated
+/// with, is drawn when it has one value per axle.
+pub fn estimate_intervals(est: &Estimate, truth: Option<&SimulatedLoads>, size: Size) -> String {
+    let sim = truth;
+    let truth = sim.and_then(|t| t.axles(est.axles.len()));
+    let title = format!(
+        "estimate: {} axles at {:.2} m/s, {} intervals at {} %",
+        est.axles.len(),
+        est.speed_mps,
+        estimator_name(est.estimator),
+        est.confidence * 100.0
+    );
+    let mut svg = Svg::new(size, &title);
+    let (w, h) = (f64::from(size.width), f64::from(size.height));
+    let sides = axle_side_bars(&est.axles, sim);
+    legend(&mut svg, h, truth.is_some(), sides.is_some());
+    let mut areas = stacked(w, h, if sides.is_some() { 2 } else { 1 }).into_iter();
+    let bars = axle_bars(est.axles.iter().map(Some), truth);
+    if let Some(area) = areas.next() {
+        panel(
+            &mut svg,
+            area,
+            &bars,
+            Axis::loads("axle", "axle", "static axle load (kN)", "axles"),
+            &axle_limit(&est.axles),
+        );
+    }
+    if let (Some(bars), Some(area)) = (sides, areas.next()) {
+        panel(
+            &mut svg,
+            area,
+            &bars,
+            Axis::sides("axle-side", "axle", "axles: side to side"),
+            &side_limits(est.axles.iter().filter_map(|a| a.side_to_side.as_ref())),
+        );
+    }
+    svg.finish()
+}
+
+/// `n` panels stacked from the title down to the legend, each of the same height.
+fn stacked(w: f64, h: f64, n: usize) -> Vec<Area> {
+    let top = FONT_PX + 12.0;
+    let each = (h - top - LEGEND_PX) / n.max(1) as f64;
+    (0..n)
+        .map(|i| Area {
+            x: 0.0,
+            y: top + i as f64 * each,
+            w,
+            h: each,
+        })
+        .collect()
+}
+
+/// The intervals picture of a weighed train: its axles, then its vehicles' totals (and at a
+/// two-rail site their side-to-side ratios); `truth` as for [`estimate_intervals`].
+pub fn train_intervals(t: &TrainEstimate, truth: Option<&SimulatedLoads>, size: Size) -> String {
+    let sim = truth.filter(|s| s.axles(t.axles.len()).is_some());
+    let truth = sim.map(|s| s.static_axle_loads_n.as_slice());
+    let title = format!(
+        "train: {} vehicles, {} axles, {} intervals at {} %{}",
+        t.vehicles.len(),
+        t.axles.len(),
+        estimator_name(t.estimator),
+        t.confidence * 100.0,
+        t.line_category
+            .map(|c| format!(", line category {c}"))
+            .unwrap_or_default()
+    );
+    let mut svg = Svg::new(size, &title);
+    let (w, h) = (f64::from(size.width), f64::from(size.height));
+    // A two-rail train: each vehicle's side-to-side ratio, marked by the train's imbalance summary
+    // (the worst of its wheelsets, running gears and the vehicle).
+    let sides = t.imbalances.as_ref().and_then(|summary| {
+        some_sides(
+            t.vehicles
+                .iter()
+                .map(|v| {
+                    v.side_to_side.as_ref().map(|d| {
+                        let axles = v.first_axle..v.first_axle + v.axle_count;
+                        let truth = sim.and_then(|s| s.side_ratio(axles));
+                        side_bar(d, position_mark(summary, v.position), truth)
+                    })
+                })
+                .collect(),
+        )
+    });
+    legend(&mut svg, h, truth.is_some(), sides.is_some());
+    let mut areas = stacked(w, h, if sides.is_some() { 3 } else { 2 }).into_iter();
+    if let Some(area) = areas.next() {
+        panel(
+            &mut svg,
+            area,
+            &axle_bars(t.axles.iter().map(Option::as_ref), truth),
+            Axis::loads("axle", "axle", "static axle load (kN)", "axles"),
+            &axle_limit(t.axles.iter().flatten()),
+        );
+    }
+    let overloads = t.overloads.clone().unwrap_or_default();
+    let vehicles: Vec<Option<Bar>> = t
+        .vehicles
+        .iter()
+        .map(|v| {
+            let mark = position_mark(&overloads, v.position);
+            let truth_n = truth.and_then(|tr| {
+                tr.get(v.first_axle..v.first_axle + v.axle_count)
+                    .map(|s| s.iter().sum())
+            });
+            // A vehicle left unweighed leaves its slot empty.
+            Some(Bar {
+                estimate_n: v.estimate_n?,
+                min_n: v.min_n?,
+                max_n: v.max_n?,
+                truth_n,
+                mark,
+                name: Some(v.vehicle.clone().unwrap_or_else(|| "unidentified".into())),
+            })
+        })
+        .collect();
+    if let Some(area) = areas.next() {
+        panel(
+            &mut svg,
+            area,
+            &vehicles,
+            Axis::loads(
+                "vehicle",
+                "vehicle (position in the train)",
+                "vehicle load (kN)",
+                "vehicles: total static load",
+            ),
+            &[],
+        );
+    }
+    if let (Some(bars), Some(area)) = (sides, areas.next()) {
+        panel(
+            &mut svg,
+            area,
+            &bars,
+            Axis::sides(
+                "vehicle-side",
+                "vehicle (position in the train)",
+                "vehicles: side to side (the vehicle's wheels)",
+            ),
+            &side_limits(t.vehicles.iter().filter_map(|v| v.side_to_side.as_ref())),
+        );
+    }
+    svg.finish()
+}
+
+/// A vehicle's mark in a summary of the vehicles over a limit and possibly over it.
+fn position_mark(summary: &railwim_wim::train::OverloadSummary, position: usize) -> Mark {
+    if summary.over.iter().any(|o| o.position == position) {
+        Mark::Over
+    } else if summary.possibly_over.iter().any(|o| o.position == position) {
+        Mark::PossiblyOver
+    } else {
+        Mark::Within
+    }
+}
+
+/// A panel's axes and words: what its bars are, and their titles.
+struct Axis<'a> {
+    quantity: Quantity,
+    /// Goes into each mark's `data-kind`.
+    kind: &'a str,
+    x_title: &'a str,
+    y_title: &'a str,
+    title: &'a str,
+}
+
+impl<'a> Axis<'a> {
+    fn loads(kind: &'a str, x_title: &'a str, y_title: &'a str, title: &'a str) -> Self {
+        Self {
+            quantity: Quantity::Load,
+            kind,
+            x_title,
+            y_title,
+            title,
+        }
+    }
+
+    fn sides(kind: &'a str, x_title: &'a str, title: &'a str) -> Self {
+        Self {
+            quantity: Quantity::SideRatio,
+            kind,
+            x_title,
+            y_title: "ΔQ/(Q_L + Q_R) (%)",
+            title,
+        }
+    }
+}
+
+fn estimator_name(e: railwim_wim::estimate::Estimator) -> &'static str {
+    match e {
+        railwim_wim::estimate::Estimator::Coherent => "coherent",
+        railwim_wim::estimate::Estimator::PaperEq7 => "paper-eq7",
+    }
+}
+
+/// The legend: two lines at the foot of the picture (the space [`LEGEND_PX`] keeps).
+fn legend(svg: &mut Svg, h: f64, truth: bool, sides: bool) {
+    let first = if truth {
+        "bar: interval min–max; tick: estimate; ring: simulated static load"
+    } else {
+        "bar: interval min–max; tick: estimate"
+    };
+    let second = if sides {
+        "red “overloaded”, “badly loaded” (!): over the limit; orange “possibly …” (?): straddles it"
+    } else {
+        "red “overloaded” (!): over the limit; orange “possibly overloaded” (?): straddles it"
+    };
+    svg.text(
+        8.0,
+        h - 8.0 - FONT_PX,
+        "start",
+        first,
+        &[("class", "legend".into())],
+    );
+    svg.text(8.0, h - 6.0, "start", second, &[("class", "legend".into())]);
+}
+
+/// The height the legend takes (px).
+const LEGEND_PX: f64 = 2.0 * FONT_PX + 12.0;
+
+/// One panel of bars, numbered 1… along x (an empty slot has no bar), with its limit lines.
+fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &[Limit]) {
+    let Axis {
+        quantity,
+        kind,
+        x_title,
+        y_title,
+        title,
+    } = axis;
+    let area = panel.inner();
+    let n = bars.len().max(1);
+    let kn = |v: f64| quantity.scale(v);
+    let unit = quantity.attr();
+    let (attr_min, attr_max, attr_value) = (
+        format!("data-min-{unit}"),
+        format!("data-max-{unit}"),
+        format!("data-value-{unit}"),
+    );
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for b in bars.iter().flatten() {
+        for v in [Some(b.min_n), Some(b.max_n), Some(b.estimate_n), b.truth_n]
+            .into_iter()
+            .flatten()
+        {
+            lo = lo.min(kn(v));
+            hi = hi.max(kn(v));
+        }
+    }
+    for l in limits {
+        lo = lo.min(kn(l.value));
+        hi = hi.max(kn(l.value));
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    // Headroom above the bars for the names and the marks.
+    let head = 0.3 * (hi - lo).max(hi.abs() * 1e-3);
+    let (y_domain, y_ticks) = ticks(lo, hi + head, tick_target(area.h).min(6));
+    let y = Scale::new(y_domain, (area.y + area.h, area.y));
+    let x = Scale::new((0.5, n as f64 + 0.5), (area.x, area.x + area.w));
+    let slot = area.w / n as f64;
+    let every = ((24.0 / slot).ceil() as usize).max(1);
+    let x_ticks: Vec<(f64, String)> = (1..=bars.len())
+        .filter(|i| (i - 1) % every == 0)
+        .map(|i| (i as f64, i.to_string()))
+        .collect();
+    svg.panel_title(area, title);
+    svg.axes(area, &x, &x_ticks, x_title, &y, &y_ticks, y_title);
+    for l in limits {
+        let yl = y.map(kn(l.value));
+        svg.line(
+            (area.x, yl),
+            (area.x + area.w, yl),
+            &[
+                ("class", "limit".into()),
+                ("data-kind", kind.into()),
+                (attr_value.as_str(), kn(l.value).to_string()),
+                ("stroke", "#c2281d".into()),
+                ("stroke-width", "1.2".into()),
+                ("stroke-dasharray", "6 3".into()),
+            ],
+        );
+        svg.text(
+            area.x + area.w - 4.0,
+            yl - 4.0,
+            "end",
+            &l.label,
+            &[("class", "limit-label".into()), ("fill", "#c2281d".into())],
+        );
+    }
+    let bar_w = (0.45 * slot).clamp(2.0, 40.0);
+    for (i, b) in bars.iter().enumerate() {
+        let Some(b) = b else { continue };
+        let cx = x.map(i as f64 + 1.0);
+        let (y_top, y_bottom) = (y.map(kn(b.max_n)), y.map(kn(b.min_n)));
+        let (y_top, y_bottom) = (y_top.min(y_bottom), y_top.max(y_bottom));
+        let colour = b.mark.colour();
+        let common = |class: &str| {
+            vec![
+                ("class", class.to_string()),
+                ("data-kind", kind.to_string()),
+                ("data-index", i.to_string()),
+            ]
+        };
+        let mut rect = common("interval");
+        rect.extend([
+            (attr_min.as_str(), kn(b.min_n).to_string()),
+            (attr_max.as_str(), kn(b.max_n).to_string()),
+            ("data-status", b.mark.as_str().to_string()),
+            ("x", px(cx - 0.5 * bar_w)),
+            ("y", px(y_top)),
+            ("width", px(bar_w)),
+            ("height", px((y_bottom - y_top).max(1.0))),
+            ("fill", colour.to_string()),
+            ("fill-opacity", "0.45".to_string()),
+            ("stroke", colour.to_string()),
+        ]);
+        svg.element("rect", &rect);
+        let mut est = common("estimate");
+        est.extend([
+            (attr_value.as_str(), kn(b.estimate_n).to_string()),
+            ("stroke", "#111".to_string()),
+            ("stroke-width", "2".to_string()),
+        ]);
+        let ye = y.map(kn(b.estimate_n));
+        svg.line((cx - 0.6 * bar_w, ye), (cx + 0.6 * bar_w, ye), &est);
+        if let Some(t) = b.truth_n {
+            let mut ring = common("truth");
+            ring.extend([
+                (attr_value.as_str(), kn(t).to_string()),
+                ("cx", px(cx)),
+                ("cy", px(y.map(kn(t)))),
+                ("r", px((0.3 * bar_w).clamp(2.5, 6.0))),
+                ("fill", "none".to_string()),
+                ("stroke", "#1a9641".to_string()),
+                ("stroke-width", "2".to_string()),
+            ]);
+            svg.element("circle", &ring);
+        }
+        let label = if slot >= 90.0 {
+            b.mark.label_in(quantity)
+        } else {
+            b.mark.short()
+        };
+        if let Some(text) = label {
+            let mut attrs = common("mark");
+            attrs.extend([
+                ("data-status", b.mark.as_str().to_string()),
+                ("fill", colour.to_string()),
+                ("font-weight", "bold".to_string()),
+            ]);
+            svg.text(cx, y_top - 5.0, "middle", text, &attrs);
+        }
+        if let Some(name) = &b.name {
+            let fit = ((slot - 4.0) / (0.6 * FONT_PX)).floor().max(1.0) as usize;
+            let shown: String = if name.chars().count() > fit {
+                let mut s: String = name.chars().take(fit.saturating_sub(1).max(1)).collect();
+                s.push('…');
+                s
+            } else {
+                name.clone()
+            };
+            let mut attrs = common("name");
+            attrs.push(("data-name", name.clone()));
+            svg.text(cx, area.y + FONT_PX + 2.0, "middle", &shown, &attrs);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::{axis, by_class, num, parse, texts};
+    use super::*;
+    use railwim_wim::estimate::LineCategory;
+
+    fn axle(estimate: f64, half: f64, limit: Option<LineCategory>) -> AxleEstimate {
+        let (min, max) = (estimate - half, estimate + half);
+        AxleEstimate {
+            measured_n: estimate,
+            estimate_n: estimate,
+            min_n: min,
+            max_n: max,
+            readings: 6,
+            readings_std_n: 0.0,
+            unsprung_mass_kg: 1000.0,
+            mass_ratio: 1.0,
+            limit: limit.map(|c| c.check(min, max)),
+            wheels: None,
+            side_to_side: None,
+        }
+    }
+
+    fn estimate(axles: Vec<AxleEstimate>) -> Estimate {
+        let n = axles.len();
+        Estimate {
+            estimator: railwim_wim::estimate::Estimator::Coherent,
+            confidence: 0.95,
+            z: 1.96,
+            k: 2.03,
+            speed_mps: 40.0,
+            vehicle: railwim_wim::estimate::VehicleEstimate {
+                estimate_n: axles.iter().map(|a| a.estimate_n).sum(),
+                min_n: 0.0,
+                max_n: 0.0,
+                side_to_side: None,
+            },
+            axles,
+            axle_positions_m: Some(vec![0.0; n]),
+            reading_noise_n: 0.0,
+            calibration_speed_mps: 40.0,
+            interpolated_between_mps: None,
+            running_gears: None,
+            warnings: vec![],
+        }
+    }
+
+    #[test]
+    fn truth_rings_lie_inside_the_bars_that_cover_them_and_the_limit_is_at_its_load() {
+        let l = LineCategory::C.limit_n();
+        let est = estimate(vec![
+            axle(150_000.0, 2_000.0, Some(LineCategory::C)),
+            axle(l + 500.0, 2_000.0, Some(LineCategory::C)),
+            axle(l + 10_000.0, 2_000.0, Some(LineCategory::C)),
+        ]);
+        // Truths: inside the first two intervals, outside the third.
+        let truth = [151_000.0, l - 1_000.0, l + 5_000.0];
+        let sim = SimulatedLoads {
+            static_axle_loads_n: truth.to_vec(),
+            rails: None,
+        };
+        let svg = estimate_intervals(&est, Some(&sim), Size::new(600, 400).unwrap());
+        let doc = parse(&svg);
+        let bars = by_class(&doc, "interval");
+        let rings = by_class(&doc, "truth");
+        assert_eq!((bars.len(), rings.len()), (3, 3));
+        let y = axis(&doc, "ytick", 0, "y1");
+        for (i, (b, r)) in bars.iter().zip(&rings).enumerate() {
+            let (top, bottom) = (num(b, "y"), num(b, "y") + num(b, "height"));
+            let cy = num(r, "cy");
+            let inside = top <= cy && cy <= bottom;
+            let covers = est.axles[i].min_n <= truth[i] && truth[i] <= est.axles[i].max_n;
+            assert_eq!(inside, covers, "axle {i}: {top} {cy} {bottom}");
+            // The bar spans y(max) to y(min) on the drawn axis.
+            assert!((top - y(est.axles[i].max_n / 1000.0)).abs() < 0.02);
+            assert!((bottom - y(est.axles[i].min_n / 1000.0)).abs() < 0.02);
+            assert!((cy - y(truth[i] / 1000.0)).abs() < 0.02);
+        }
+        let limit = by_class(&doc, "limit")[0];
+        assert!((num(&limit, "y1") - y(l / 1000.0)).abs() < 0.02);
+        // 20 t × g.
+        assert!((num(&limit, "data-value-kn") - 20.0 * 9.80665).abs() < 1e-9);
+        // Within, possibly over, over: the marks follow the line check.
+        let marks: Vec<_> = by_class(&doc, "mark")
+            .iter()
+            .map(|m| m.attribute("data-status").unwrap().to_string())
+            .collect();
+        assert_eq!(marks, ["possibly-over", "over"]);
+        let t = texts(&doc);
+        assert!(t.iter().any(|s| s == "static axle load (kN)"));
+        assert!(t.iter().any(|s| s == "axle"));
+    }
+
+    /// A side-to-side difference of ratio `ratio` ± `half` against the limit 1.25:1, judged as
+    /// the estimate judges it (docs/model.md §9).
+    fn side(ratio: f64, half: f64) -> SideToSide {
+        let (lo, hi) = (ratio - half, ratio + half);
+        let (abs_lo, abs_hi) = if lo > 0.0 {
+            (lo, hi)
+        } else if hi < 0.0 {
+            (-hi, -lo)
+        } else {
+            (0.0, hi.max(-lo))
+        };
+        SideToSide {
+            difference_n: ratio * 200_000.0,
+            min_n: lo * 200_000.0,
+            max_n: hi * 200_000.0,
+            ratio,
+            ratio_min: lo,
+            ratio_max: hi,
+            wheel_load_ratio: (1.0 + ratio.abs()) / (1.0 - ratio.abs()),
+            wheel_load_ratio_limit: 1.25,
+            imbalance: LimitStatus::of_interval(abs_lo, abs_hi, 0.25 / 2.25),
+        }
+    }
+
+    #[test]
+    fn a_two_rail_estimate_draws_its_side_to_side_ratios_against_the_wheel_load_ratio_limit() {
+        // Within, straddling the limit 0.25/2.25 = 11.1 %, beyond it, and beyond it heavier right.
+        let sides = [
+            side(0.02, 0.01),
+            side(0.11, 0.02),
+            side(0.20, 0.02),
+            side(-0.15, 0.02),
+        ];
+        let est = estimate(
+            sides
+                .iter()
+                .map(|d| AxleEstimate {
+                    side_to_side: Some(d.clone()),
+                    ..axle(200_000.0, 2_000.0, None)
+                })
+                .collect(),
+        );
+        let svg = estimate_intervals(&est, None, Size::new(800, 500).unwrap());
+        let doc = parse(&svg);
+        let of_kind = |class: &str, kind: &str| -> Vec<_> {
+            by_class(&doc, class)
+                .into_iter()
+                .filter(|n| n.attribute("data-kind") == Some(kind))
+                .collect()
+        };
+        // The loads' panel as before, the ratios' below it.
+        assert_eq!(of_kind("interval", "axle").len(), 4);
+        let bars = of_kind("interval", "axle-side");
+        assert_eq!(bars.len(), 4);
+        let y = axis(&doc, "ytick", 1, "y1");
+        for (b, d) in bars.iter().zip(&sides) {
+            assert!((num(b, "data-min-pct") - 100.0 * d.ratio_min).abs() < 1e-9);
+            assert!((num(b, "data-max-pct") - 100.0 * d.ratio_max).abs() < 1e-9);
+            let (top, bottom) = (num(b, "y"), num(b, "y") + num(b, "height"));
+            assert!((top - y(100.0 * d.ratio_max)).abs() < 0.02, "{top}");
+            assert!((bottom - y(100.0 * d.ratio_min)).abs() < 0.02, "{bottom}");
+        }
+        // The limit as the two ratios ±(L − 1)/(L + 1) it stands for, on the ratios' axis.
+        let limits = of_kind("limit", "axle-side");
+        let r = 100.0 * 0.25 / 2.25;
+        let values: Vec<f64> = limits.iter().map(|l| num(l, "data-value-pct")).collect();
+        assert!(
+            (values[0] - r).abs() < 1e-9 && (values[1] + r).abs() < 1e-9,
+            "{values:?}"
+        );
+        for l in &limits {
+            assert!((num(l, "y1") - y(num(l, "data-value-pct"))).abs() < 0.02);
+        }
+        // The marks follow each difference's verdict, in words of a side-to-side check.
+        let marks: Vec<_> = of_kind("mark", "axle-side")
+            .iter()
+            .map(|m| (m.attribute("data-status").unwrap(), m.text().unwrap_or("")))
+            .collect();
+        assert_eq!(
+            marks,
+            [
+                ("possibly-over", "possibly badly loaded"),
+                ("over", "badly loaded"),
+                ("over", "badly loaded")
+            ]
+        );
+        assert!(texts(&doc).iter().any(|t| t == "ΔQ/(Q_L + Q_R) (%)"));
+        // A lumped estimate has one panel and no ratios.
+        let lumped = estimate(vec![axle(200_000.0, 2_000.0, None); 2]);
+        let svg = estimate_intervals(&lumped, None, Size::default());
+        let doc = parse(&svg);
+        assert!(
+            by_class(&doc, "interval")
+                .iter()
+                .all(|b| b.attribute("data-kind") == Some("axle"))
+        );
+    }
+
+    #[test]
+    fn a_slot_without_a_difference_is_left_empty_and_no_axles_draw_no_ratio_panel() {
+        let mut axles = vec![axle(200_000.0, 2_000.0, None); 3];
+        axles[2].side_to_side = Some(side(0.2, 0.02));
+        let svg = estimate_intervals(&estimate(axles), None, Size::default());
+        let doc = parse(&svg);
+        let sides: Vec<_> = by_class(&doc, "interval")
+            .into_iter()
+            .filter(|b| b.attribute("data-kind") == Some("axle-side"))
+            .map(|b| b.attribute("data-index").unwrap().to_string())
+            .collect();
+        assert_eq!(sides, ["2"]);
+        let svg = estimate_intervals(&estimate(vec![]), None, Size::default());
+        let doc = parse(&svg);
+        assert!(by_class(&doc, "interval").is_empty());
+        assert!(!texts(&doc).iter().any(|t| t.contains("side to side")));
+    }
+
+    #[test]
+    fn without_a_truth_of_every_axle_no_ring_is_drawn() {
+        let est = estimate(vec![axle(150_000.0, 2_000.0, None); 2]);
+        let sim = SimulatedLoads {
+            static_axle_loads_n: vec![1.0],
+            rails: None,
+        };
+        let svg = estimate_intervals(&est, Some(&sim), Size::default());
+        let doc = parse(&svg);
+        assert!(by_class(&doc, "truth").is_empty());
+        assert!(by_class(&doc, "limit").is_empty());
+        assert_eq!(by_class(&doc, "estimate").len(), 2);
+    }
+}

@@ -1,0 +1,40 @@
+//! The two faces' integration tests, one binary: the REST service in process and as the real
+//! binary (restarts, replicas), the command line, the pictures and the dashboard's routes.
+//!
+//! The tests of [`api`], [`queries`], [`restart`] and [`studies_api`] run twice: here on SQLite,
+//! and again in [`pg`] on a fresh database of a throw-away PostgreSQL cluster
+//! (tests/common/pg.rs). Where PostgreSQL is not installed, each test of [`pg`] says SKIPPED and
+//! passes, unless `RAILWIM_REQUIRE_POSTGRES=1` (CI sets it), which makes that a failure.
+
+#![allow(
+    clippy::duplicate_mod,
+    reason = "pg/ includes four of these modules again, to run the same tests on PostgreSQL"
+)]
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod api;
+mod auth;
+mod bands_api;
+mod cli;
+mod dashboard;
+mod faults;
+mod hardening;
+mod plots;
+mod queries;
+mod rails_api;
+mod replicas;
+#[cfg(feature = "test-hooks")]
+mod restart;
+mod sites;
+mod spread_sites;
+mod studies_api;
+mod trains_api;
+
+mod pg;
+
+#[test]
+fn tests_outside_pg_run_on_sqlite() {
+    assert!(!common::pg::on_postgres());
+}

@@ -1,0 +1,18 @@
+//! The tests of `api`, `queries`, `restart` and `studies_api` again, every service on
+//! PostgreSQL: a test whose path starts with `pg::` runs on it (`common::pg::on_postgres`).
+
+#[path = "../api.rs"]
+mod api;
+#[path = "../queries.rs"]
+mod queries;
+#[cfg(feature = "test-hooks")]
+#[path = "../restart.rs"]
+mod restart;
+#[path = "../studies_api.rs"]
+mod studies_api;
+
+/// The engine is chosen by the test's path: a guard that the choice works.
+#[test]
+fn tests_here_run_on_postgres() {
+    assert!(crate::common::pg::on_postgres());
+}
