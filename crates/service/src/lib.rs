@@ -1,6 +1,6 @@
 //! The REST service (docs/architecture.md, top floor): axum routes ([`routes`], one module per
 //! resource), the store ([`store`], all SQL), the calibration job queue and its workers
-//! ([`jobs`]), problem+json errors and the OpenAPI document. The only async code of the crate.
+//! ([`jobs`]), problem+json errors and the OpenAPI document. The only async code of the workspace.
 //!
 //! Choices where docs/interface.md is silent (ids, paging, idempotency, cancellation, leases, limits)
 //! are written down in docs/service.md.
