@@ -20,7 +20,7 @@ use railwim::wim::estimate::{EstimateOptions, PassageInput, RawPassage, estimate
 use railwim::wim::identify::Candidate;
 use railwim::wim::no_progress;
 use railwim::wim::simulation::{SimulationSpec, TrainSpec, simulate, simulate_train};
-use railwim::wim::train::{TrainInput, TrainOptions, estimate_train_input};
+use railwim::wim::train::{TrainInput, estimate_train_input};
 
 fn alfa_spec(speed: f64) -> SimulationSpec {
     SimulationSpec {
@@ -318,7 +318,7 @@ fn engine(c: &mut Criterion) {
                         &cals,
                         &catalogue,
                         &lookup,
-                        &TrainOptions::default(),
+                        &EstimateOptions::default(),
                     )
                     .unwrap()
                 })

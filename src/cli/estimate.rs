@@ -7,14 +7,12 @@ use railwim::model::site::Site;
 use railwim::model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim::plot::{SimulatedLoads, Size, estimate_intervals, train_intervals, write_svg};
 use railwim::wim::band::CalibrationDocument;
-use railwim::wim::estimate::{
-    EstimateOptions, Estimator, LineClass, PassageDocument, estimate_document,
-};
+use railwim::wim::estimate::{PassageDocument, WeighingOptions, estimate_document};
 use railwim::wim::identify::{Candidate, read_train};
 use railwim::wim::logger::parse_site_logger_csv;
 use railwim::wim::site::SiteDocument;
 use railwim::wim::train::input::{candidates_with_calibrations, train_axles};
-use railwim::wim::train::{QUIET_M, TrainInput, estimate_train};
+use railwim::wim::train::{TrainInput, estimate_train};
 
 use super::{Failure, SetupArgs, print, read_json, read_text};
 
@@ -40,38 +38,13 @@ pub struct Args {
     /// calibrations' train types; repeatable
     #[arg(long = "vehicle-file", value_name = "FILE")]
     vehicle_files: Vec<String>,
-    /// Interval estimator
-    #[arg(long, value_enum, default_value_t = Estimator::default())]
-    estimator: Estimator,
-    /// Confidence level of the intervals, in (0, 1)
-    #[arg(long, default_value_t = EstimateOptions::default().confidence, allow_hyphen_values = true)]
-    confidence: f64,
-    /// Gauge noise per reading σ_m (N) [default: from raw signals' quiet parts, else 0]
-    #[arg(long = "noise-n", value_name = "SIGMA", allow_hyphen_values = true)]
-    noise_n: Option<f64>,
-    /// EN 15528 line category: A 16 t … E 25 t per axle, any case; with the mass-per-metre class
-    /// (D4: 22.5 t and 8.0 t/m) each vehicle's mass per metre too
-    #[arg(long = "line-category", value_name = "CATEGORY", value_parser = line_class)]
-    line_category: Option<LineClass>,
-    /// Two-rail sites: the wheel-load ratio Q_max/Q_min (> 1) beyond which a wheelset, running
-    /// gear or vehicle is flagged as badly loaded
-    #[arg(long = "wheel-load-ratio-limit", value_name = "RATIO", default_value_t = EstimateOptions::default().wheel_load_ratio_limit, allow_hyphen_values = true)]
-    wheel_load_ratio_limit: f64,
-    /// A train's raw record: the travel (m) of quiet record that must lie beyond its first and
-    /// last pulse for it to be complete, 0 to 1000
-    #[arg(long = "quiet-m", value_name = "METRES", default_value_t = EstimateOptions::default().quiet_m, allow_hyphen_values = true)]
-    quiet_m: f64,
+    #[command(flatten)]
+    weighing: WeighingOptions,
     /// Also write the intervals (axles; a train's vehicles too) as an SVG picture to FILE,
     /// besides printing the JSON; a `simulate` output's static loads are drawn as the truth
     /// (docs/plots.md)
     #[arg(long, value_name = "FILE")]
     svg: Option<String>,
-}
-
-fn line_class(s: &str) -> Result<LineClass, String> {
-    s.to_ascii_uppercase()
-        .parse::<LineClass>()
-        .map_err(|e| e.to_string())
 }
 
 /// A logger CSV file: named `.csv`, or text whose first field is `t_s`.
@@ -86,14 +59,7 @@ fn is_csv(path: &str, text: &str) -> bool {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let opts = EstimateOptions {
-        estimator: a.estimator,
-        confidence: a.confidence,
-        noise_n: a.noise_n,
-        line_category: a.line_category,
-        wheel_load_ratio_limit: a.wheel_load_ratio_limit,
-        quiet_m: a.quiet_m,
-    };
+    let opts = a.weighing.resolve().map_err(Failure::from)?;
     let cals: Vec<CalibrationDocument> = a
         .calibration
         .iter()
@@ -144,7 +110,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         // A `simulate` output carries the static loads it simulated: the picture's truth.
         truth = serde::Deserialize::deserialize(&value).ok();
         let is_train = value.get("vehicles").is_some();
-        if !is_train && cals.len() == 1 && one_vehicle(&value, &candidates)? {
+        if !is_train && cals.len() == 1 && one_vehicle(&value, &candidates, opts.quiet_m)? {
             // One vehicle and one calibration: today's estimate, with its `vehicle` total.
             let passage: PassageDocument = serde_json::from_value(value)
                 .map_err(|e| Failure(format!("passage: invalid {}: {e}", a.passage)))?;
@@ -184,7 +150,11 @@ pub fn run(a: Args) -> Result<(), Failure> {
 
 /// Whether a JSON passage is one vehicle's: a readings passage without `vehicles`, or raw
 /// signals whose axles form one vehicle group.
-fn one_vehicle(value: &serde_json::Value, candidates: &[Candidate]) -> Result<bool, Failure> {
+fn one_vehicle(
+    value: &serde_json::Value,
+    candidates: &[Candidate],
+    quiet_m: f64,
+) -> Result<bool, Failure> {
     if value.get("pair_readings_n").is_some() {
         return Ok(true);
     }
@@ -192,5 +162,5 @@ fn one_vehicle(value: &serde_json::Value, candidates: &[Candidate]) -> Result<bo
         // Not raw signals either: today's estimate names what is wrong with it.
         return Ok(true);
     };
-    Ok(read_train(&signals, candidates, QUIET_M).map_or(true, |t| t.vehicles.len() <= 1))
+    Ok(read_train(&signals, candidates, quiet_m).map_or(true, |t| t.vehicles.len() <= 1))
 }

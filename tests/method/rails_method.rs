@@ -512,9 +512,8 @@ fn rail_coverage_heavy() {
 #[test]
 fn a_trains_side_to_side_difference_carries_the_covariance_across_vehicles() {
     use railwim::wim::band::CalibrationDocument;
-    use railwim::wim::train::{
-        Identification, TrainAxles, TrainOptions, VehicleGroup, estimate_train,
-    };
+    use railwim::wim::estimate::EstimateOptions;
+    use railwim::wim::train::{Identification, TrainAxles, VehicleGroup, estimate_train};
     let s = spec("freight-wagon", 7, 20.0, 40, Rails::Both);
     let cal = calibrate(&s, &no_progress).unwrap();
     let base = CalibrationModel::new(&s).unwrap();
@@ -553,7 +552,7 @@ fn a_trains_side_to_side_difference_carries_the_covariance_across_vehicles() {
         }
     };
     let cals = [CalibrationDocument::from(cal.clone())];
-    let o: TrainOptions = opts();
+    let o: EstimateOptions = opts();
     let one = estimate_train(&cals, &train_of(&[&a]), &lookup, &o).unwrap();
     let single = estimate(&cal, &passage(20.0, &a), o).unwrap();
     for (x, y) in one.axles.iter().flatten().zip(&single.axles) {

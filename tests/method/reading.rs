@@ -14,11 +14,12 @@ use railwim::model::unevenness::{ProfileInput, TrackClass, UniformStream};
 use railwim::model::vehicle::{LoadedVehicle, Vehicle};
 use railwim::wim::band::CalibrationDocument;
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
+use railwim::wim::estimate::EstimateOptions;
 use railwim::wim::identify::Candidate;
 use railwim::wim::no_progress;
 use railwim::wim::signals::{SignalReading, read_signals};
 use railwim::wim::simulation::{Passage, TrainSpec, simulate_train};
-use railwim::wim::train::{TrainInput, TrainOptions, estimate_train_input};
+use railwim::wim::train::{TrainInput, estimate_train_input};
 
 const SPEED_MPS: f64 = 30.0;
 const CLASS: u8 = 6;
@@ -151,7 +152,7 @@ fn check_intervals(signals: &railwim::wim::simulation::Signals, p: &Passage) {
         cals(),
         &catalogue,
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap();
     assert_eq!(e.axles.len(), p.static_axle_loads_n.len());

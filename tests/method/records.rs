@@ -32,7 +32,7 @@ use railwim::wim::simulation::{
     PairSignal, Passage, RECORD_MARGIN_M, Signals, SimulationSpec, TrainSpec, simulate,
     simulate_train,
 };
-use railwim::wim::train::{QUIET_M, TrainInput, TrainOptions, estimate_train_input};
+use railwim::wim::train::{QUIET_M, TrainInput, estimate_train_input};
 use rayon::prelude::*;
 use serde_json::json;
 
@@ -1049,7 +1049,7 @@ impl StudySetup {
             &self.train_cals,
             &catalogue,
             &lookup,
-            &TrainOptions::default(),
+            &EstimateOptions::default(),
         ) {
             Ok(e) if e.axles.len() == truth.len() => {
                 for (a, q) in e.axles.iter().zip(truth) {
@@ -1278,7 +1278,7 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
             &setup.train_cals,
             &catalogue,
             &lookup,
-            &TrainOptions::default(),
+            &EstimateOptions::default(),
         )
         .expect("weighed")
     };

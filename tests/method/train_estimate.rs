@@ -22,8 +22,8 @@ use railwim::wim::simulation::{TrainSpec, simulate_train};
 use railwim::wim::stats::sample_std;
 use railwim::wim::train::coverage::{TrainCoverageSpec, TrainTruth, train_coverage};
 use railwim::wim::train::{
-    CovarianceBasis, Direction, Identification, TrainAxles, TrainEstimate, TrainOptions,
-    TrainPassage, UnweighedReason, VehicleGroup, estimate_train,
+    CovarianceBasis, Direction, Identification, TrainAxles, TrainEstimate, TrainPassage,
+    UnweighedReason, VehicleGroup, estimate_train,
 };
 
 const PAIRS: usize = 6;
@@ -118,7 +118,7 @@ fn docs(list: &[CalibrationDocument]) -> Vec<CalibrationDocument> {
 }
 
 fn weigh(cals: &[CalibrationDocument], t: &TrainAxles) -> TrainEstimate {
-    estimate_train(cals, t, &lookup, &TrainOptions::default()).unwrap()
+    estimate_train(cals, t, &lookup, &EstimateOptions::default()).unwrap()
 }
 
 fn flat(_: usize, _: usize) -> f64 {
@@ -215,7 +215,7 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
             &flat,
         ),
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap();
     assert!(!e.train.complete);
@@ -272,7 +272,7 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         &only_alfa,
         &train(&["freight-wagon"; 10], 20.0, &flat),
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap_err();
     assert_eq!(err.field, "calibration_ids");
@@ -302,7 +302,7 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         &docs(&[impostor.into()]),
         &train(&["freight-wagon"], 20.0, &flat),
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap_err();
     assert_eq!(err.field, "calibration_ids");
@@ -317,7 +317,7 @@ fn a_vehicle_without_an_applicable_calibration_is_left_unweighed_and_a_train_of_
         &docs(&[c.wagon_20.clone().into()]),
         &t,
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap_err();
     assert_eq!(err.field, "calibration_ids");
@@ -408,10 +408,10 @@ fn a_train_of_one_vehicle_gives_the_single_vehicle_estimate() {
             &docs(&[cal.clone().into()]),
             &t,
             &lookup,
-            &TrainOptions {
+            &EstimateOptions {
                 estimator,
                 noise_n: Some(300.0),
-                ..TrainOptions::default()
+                ..EstimateOptions::default()
             },
         )
         .unwrap();
@@ -491,9 +491,9 @@ fn the_mass_per_metre_verdict_reads_the_vehicle_interval_over_its_length() {
     let t = train(&["freight-wagon", "freight-wagon"], 20.0, &|v, a| {
         t_of(v) * 1000.0 * GRAVITY_MPS2 + wagon.p_dyn_n[a]
     });
-    let opts = TrainOptions {
+    let opts = EstimateOptions {
         line_category: Some("E2".parse().unwrap()),
-        ..TrainOptions::default()
+        ..EstimateOptions::default()
     };
     let e = estimate_train(&docs(&[c.wagon_band.clone().into()]), &t, &long, &opts).unwrap();
     for (v, w) in e.vehicles.iter().enumerate() {
@@ -811,7 +811,7 @@ fn a_vehicle_outside_its_band_asks_for_a_band_over_its_speed() {
         &docs(&[c.wagon_band.clone().into()]),
         &train(&["freight-wagon"; 3], 30.0, &flat),
         &lookup,
-        &TrainOptions::default(),
+        &EstimateOptions::default(),
     )
     .unwrap_err();
     assert_eq!(err.field, "speed_mps", "{}", err.message);
@@ -826,9 +826,9 @@ fn an_implausible_axle_is_never_judged_within_a_limit() {
     let t = train(&["freight-wagon", "freight-wagon"], 20.0, &|v, _| {
         if v == 0 { 150_000.0 } else { -50_000.0 }
     });
-    let opts = TrainOptions {
+    let opts = EstimateOptions {
         line_category: Some("E".parse().unwrap()),
-        ..TrainOptions::default()
+        ..EstimateOptions::default()
     };
     let e = estimate_train(&docs(&[c.wagon_20.clone().into()]), &t, &lookup, &opts).unwrap();
     for a in e.axles[2..].iter().flatten() {

@@ -161,6 +161,40 @@ async fn walk_through_calibrate_simulate_estimate() {
     assert_eq!(page2["items"][0], est2);
     assert!(page2.get("next_cursor").is_none());
 
+    // A full EN 15528 class, as a train takes it: the axles are checked against its letter, and
+    // the mass per metre a single vehicle cannot know is said to be unchecked.
+    let (s, _, est3) = svc
+        .post(
+            "/v1/estimates",
+            json!({"calibration_id": id, "simulation_id": sim_id, "confidence": 0.9, "line_category": "D4"}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::CREATED, "{est3}");
+    for (a, b) in est3["axles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(est2["axles"].as_array().unwrap())
+    {
+        assert_eq!(a["limit"]["category"], "D", "{a}");
+        assert_eq!(a["estimate_n"], b["estimate_n"]);
+    }
+    let unchecked: Vec<&Value> = est3["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|w| w["code"] == "length_over_buffers_unknown")
+        .collect();
+    assert_eq!(unchecked.len(), 1, "{}", est3["warnings"]);
+    assert!(
+        !est2["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w["code"] == "length_over_buffers_unknown"),
+        "a class without the digit has nothing unchecked"
+    );
+
     let (s, list) = svc.get("/v1/calibrations").await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(list["items"].as_array().map(Vec::len), Some(1));

@@ -11,10 +11,11 @@ use axum::http::{Request, StatusCode, header};
 use common::svc::{Svc, json_body};
 use railwim::model::vehicle::Vehicle;
 use railwim::wim::band::CalibrationDocument;
+use railwim::wim::estimate::EstimateOptions;
 use railwim::wim::identify::Candidate;
 use railwim::wim::logger::write_logger_csv;
 use railwim::wim::simulation::Signals;
-use railwim::wim::train::{TrainInput, TrainOptions, estimate_train_input};
+use railwim::wim::train::{TrainInput, estimate_train_input};
 use serde_json::{Value, json};
 
 async fn post_ok(svc: &Svc, uri: &str, body: Value, want: StatusCode) -> Value {
@@ -104,8 +105,14 @@ async fn library(svc: &Svc, cals: &[String], input: &TrainInput) -> Value {
         .map(|v| Candidate::from_vehicle(v))
         .collect();
     let lookup = |name: &str| vehicles.iter().find(|v| v.name == name).cloned();
-    let est = estimate_train_input(input, &docs, &catalogue, &lookup, &TrainOptions::default())
-        .expect("the library weighs the train");
+    let est = estimate_train_input(
+        input,
+        &docs,
+        &catalogue,
+        &lookup,
+        &EstimateOptions::default(),
+    )
+    .expect("the library weighs the train");
     serde_json::to_value(est).expect("json")
 }
 

@@ -994,10 +994,11 @@ export interface components {
             confidence?: number | null;
             /**
              * Format: double
-             * @description σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
+             * @description σ_m, the per-reading gauge noise (N), 0 to 1e6; default: from raw signals' quiet parts,
+             *     or 0.
              */
             noise_n?: number | null;
-            line_category?: components["schemas"]["LineCategory"] | null;
+            line_category?: components["schemas"]["LineClass"] | null;
             /**
              * Format: double
              * @description Two-rail sites: the wheel-load ratio Q_max/Q_min (> 1) beyond which a wheelset, running
@@ -2100,7 +2101,7 @@ export interface components {
             noise_seed?: number | null;
             logger?: components["schemas"]["LoggerArtefacts"] | null;
         };
-        /** @description A weighing site (docs/interface.md "Additions": sites). */
+        /** @description A weighing site (docs/interface.md "Sites"). */
         SiteDocument: {
             /**
              * @description A name for people (1 to 100 characters).
@@ -2788,7 +2789,8 @@ export interface components {
             confidence?: number | null;
             /**
              * Format: double
-             * @description σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
+             * @description σ_m, the per-reading gauge noise (N), 0 to 1e6; default: from raw signals' quiet parts,
+             *     or 0.
              */
             noise_n?: number | null;
             line_category?: components["schemas"]["LineClass"] | null;
@@ -6565,7 +6567,7 @@ export interface operations {
                 estimator?: components["schemas"]["Estimator"];
                 /** @description With a CSV body: strictly between 0 and 1 (default 0.95). */
                 confidence?: number;
-                /** @description With a CSV body: σ_m (N). */
+                /** @description With a CSV body: σ_m (N), 0 to 1e6. */
                 noise_n?: number;
                 /** @description With a CSV body: the EN 15528 line category. */
                 line_category?: components["schemas"]["LineClass"];

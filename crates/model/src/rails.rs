@@ -52,6 +52,7 @@ pub enum Rail {
 impl Rail {
     pub const BOTH: [Rail; 2] = [Rail::Left, Rail::Right];
 
+    /// The rail's name as JSON, a record's column tags and a logger's CSV spell it.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Left => "left",

@@ -18,13 +18,13 @@ use railwim_wim::calibration::{
 };
 use railwim_wim::estimate::warnings::SPEED_MISMATCH;
 use railwim_wim::estimate::{
-    Estimate, Estimator, LineCategory, LineClass, PassageDocument, PassageInput,
+    Estimate, EstimateOptions, Estimator, LineClass, PassageDocument, PassageInput, WeighingOptions,
 };
 use railwim_wim::records::LoggerArtefacts;
 use railwim_wim::simulation::{Passage, Signals, TrainDocument};
 use railwim_wim::site::SiteDocument;
 use railwim_wim::study::{StudyReport, StudyRequest};
-use railwim_wim::train::{TrainEstimate, TrainInput, TrainOptions};
+use railwim_wim::train::{TrainEstimate, TrainInput};
 
 /// `GET /health`.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
@@ -161,7 +161,7 @@ pub struct CalibrationRequest {
     pub profile_source: Option<ProfileSource>,
 }
 
-/// Where a calibration's profiles come from (docs/interface.md "Additions": sites): the
+/// Where a calibration's profiles come from (docs/interface.md "Sites"): the
 /// library's own names.
 pub use railwim_wim::calibration::ProfileSourceKind as ProfileSource;
 
@@ -495,13 +495,16 @@ pub struct EstimateRequest {
     #[serde(default)]
     #[schema(example = 0.95, exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
     pub confidence: Option<f64>,
-    /// σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
+    /// σ_m, the per-reading gauge noise (N), 0 to 1e6; default: from raw signals' quiet parts,
+    /// or 0.
     #[serde(default)]
-    #[schema(minimum = 0.0)]
+    #[schema(minimum = 0.0, maximum = 1e6)]
     pub noise_n: Option<f64>,
-    /// EN 15528 line category to check each axle against.
+    /// EN 15528 line category (`A`–`E`, or with a mass-per-metre class such as `D4`): each axle is
+    /// checked against the letter's limit. A single vehicle's mass per metre is not checked (a
+    /// train's is), and a class with the digit says so in a warning.
     #[serde(default)]
-    pub line_category: Option<LineCategory>,
+    pub line_category: Option<LineClass>,
     /// Two-rail sites: the wheel-load ratio Q_max/Q_min (> 1) beyond which a wheelset, running
     /// gear or vehicle is flagged as badly loaded (default 1.25, docs/model.md §9).
     #[serde(default)]
@@ -608,9 +611,10 @@ pub struct TrainRequest {
     #[serde(default)]
     #[schema(example = 0.95, exclusive_minimum = 0.0, exclusive_maximum = 1.0)]
     pub confidence: Option<f64>,
-    /// σ_m, the per-reading gauge noise (N); default: from raw signals' quiet parts, or 0.
+    /// σ_m, the per-reading gauge noise (N), 0 to 1e6; default: from raw signals' quiet parts,
+    /// or 0.
     #[serde(default)]
-    #[schema(minimum = 0.0)]
+    #[schema(minimum = 0.0, maximum = 1e6)]
     pub noise_n: Option<f64>,
     /// EN 15528 line category: `A`–`E` checks axle loads; with the mass-per-metre digit (`D4`)
     /// each vehicle's mass per metre too.
@@ -656,8 +660,8 @@ pub struct TrainQuery {
     /// With a CSV body: strictly between 0 and 1 (default 0.95).
     #[param(value_type = Option<f64>)]
     pub confidence: Option<String>,
-    /// With a CSV body: σ_m (N).
-    #[param(value_type = Option<f64>)]
+    /// With a CSV body: σ_m (N), 0 to 1e6.
+    #[param(value_type = Option<f64>, minimum = 0.0, maximum = 1e6)]
     pub noise_n: Option<String>,
     /// With a CSV body: the EN 15528 line category.
     #[param(value_type = Option<LineClass>)]
@@ -671,16 +675,32 @@ pub struct TrainQuery {
     pub quiet_m: Option<String>,
 }
 
+impl EstimateRequest {
+    /// The weighing options it gives (docs/interface.md "Weighing options").
+    pub fn weighing(&self) -> WeighingOptions {
+        WeighingOptions {
+            estimator: self.estimator,
+            confidence: self.confidence,
+            noise_n: self.noise_n,
+            line_category: self.line_category,
+            wheel_load_ratio_limit: self.wheel_load_ratio_limit,
+            quiet_m: None,
+        }
+    }
+}
+
 impl TrainRequest {
-    pub fn options(&self) -> Result<TrainOptions, ApiError> {
-        train_options(
-            self.estimator,
-            self.confidence,
-            self.noise_n,
-            self.line_category,
-            self.wheel_load_ratio_limit,
-            self.quiet_m,
-        )
+    /// The weighing options it gives, resolved (defaults, ranges).
+    pub fn options(&self) -> Result<EstimateOptions, ApiError> {
+        Ok(WeighingOptions {
+            estimator: self.estimator,
+            confidence: self.confidence,
+            noise_n: self.noise_n,
+            line_category: self.line_category,
+            wheel_load_ratio_limit: self.wheel_load_ratio_limit,
+            quiet_m: self.quiet_m,
+        }
+        .resolve()?)
     }
 }
 
@@ -716,52 +736,30 @@ impl TrainQuery {
 
     /// The weighing's options; a value that does not read is a `400` naming its parameter (the
     /// ranges are the library's, a `422` as in a JSON body).
-    pub fn options(&self) -> Result<TrainOptions, ApiError> {
+    pub fn options(&self) -> Result<EstimateOptions, ApiError> {
         use crate::extract::{query_number, query_word};
-        train_options(
-            query_word("estimator", self.estimator.as_deref())?,
-            query_number(
+        Ok(WeighingOptions {
+            estimator: query_word("estimator", self.estimator.as_deref())?,
+            confidence: query_number(
                 "confidence",
                 self.confidence.as_deref(),
                 "a number strictly between 0 and 1",
             )?,
-            query_number("noise_n", self.noise_n.as_deref(), "a number of newtons")?,
-            query_word("line_category", self.line_category.as_deref())?,
-            query_number(
+            noise_n: query_number("noise_n", self.noise_n.as_deref(), "a number of newtons")?,
+            line_category: query_word("line_category", self.line_category.as_deref())?,
+            wheel_load_ratio_limit: query_number(
                 "wheel_load_ratio_limit",
                 self.wheel_load_ratio_limit.as_deref(),
                 "a number greater than 1",
             )?,
-            query_number(
+            quiet_m: query_number(
                 "quiet_m",
                 self.quiet_m.as_deref(),
                 "a travel in metres, 0 to 1000",
             )?,
-        )
+        }
+        .resolve()?)
     }
-}
-
-fn train_options(
-    estimator: Option<Estimator>,
-    confidence: Option<f64>,
-    noise_n: Option<f64>,
-    line_category: Option<LineClass>,
-    wheel_load_ratio_limit: Option<f64>,
-    quiet_m: Option<f64>,
-) -> Result<TrainOptions, ApiError> {
-    let d = TrainOptions::default();
-    let opts = TrainOptions {
-        estimator: estimator.unwrap_or(d.estimator),
-        confidence: confidence.unwrap_or(d.confidence),
-        noise_n,
-        line_category,
-        wheel_load_ratio_limit: wheel_load_ratio_limit.unwrap_or(d.wheel_load_ratio_limit),
-        quiet_m: quiet_m.unwrap_or(d.quiet_m),
-    };
-    // Checked before anything is looked up: a value out of range is the request's fault, named
-    // before the calibrations it would choose from are.
-    railwim_wim::estimate::check::options(&opts)?;
-    Ok(opts)
 }
 
 /// A stored train estimate: the `estimate` output of a train plus `id` and what it was computed

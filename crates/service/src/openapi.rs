@@ -778,6 +778,26 @@ mod tests {
             (f64::from(TrackClass::MIN), f64::from(TrackClass::MAX))
         );
         assert_eq!(site["name"]["maxLength"], MAX_SITE_NAME_CHARS);
+        for request in ["EstimateRequest", "TrainRequest"] {
+            assert_eq!(
+                bounds(&schemas[request]["properties"]["noise_n"]),
+                (0.0, railwim_wim::estimate::MAX_NOISE_N),
+                "{request}"
+            );
+        }
+        let params = doc["paths"]["/v1/trains"]["post"]["parameters"]
+            .as_array()
+            .unwrap();
+        let noise = params.iter().find(|p| p["name"] == "noise_n").unwrap();
+        assert_eq!(
+            bounds(&noise["schema"]),
+            (0.0, railwim_wim::estimate::MAX_NOISE_N)
+        );
+        let train = &schemas["TrainRequest"]["properties"];
+        assert_eq!(
+            train["calibration_ids"]["maxItems"],
+            crate::routes::MAX_CALIBRATIONS_CHOSEN_FROM
+        );
         assert_eq!(site["name"]["minLength"], 1);
         for path in [
             "/v1/vehicles",

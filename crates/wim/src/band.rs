@@ -12,11 +12,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::calibration::check_calibration;
 use super::calibration::{
     Calibration, CalibrationMethod, CalibrationSpec, ProfileSource, WheelCalibration, WheelStats,
     calibrate_with_profiles,
 };
-use super::estimate::check_calibration;
 use super::stats::{mean, sample_std};
 use super::{Progress, WimError};
 use railwim_model::InvalidInput;
@@ -243,7 +243,7 @@ pub fn at_speed(e: InvalidInput, i: usize) -> InvalidInput {
 impl BandCalibration {
     /// The band's own consistency: its speeds, one calibration per speed at that speed, and all of
     /// them on the same profiles of the same train type (else their samples would not pair up).
-    /// Each single-speed document's own checks are the estimate's (`check::calibration`).
+    /// Each single-speed document's own checks are the estimate's (`calibration::check_calibration`).
     pub fn check(&self) -> Result<(), InvalidInput> {
         check_speeds("calibration.speeds_mps", &self.speeds_mps)?;
         if self.by_speed.len() != self.speeds_mps.len() {

@@ -38,15 +38,7 @@ pub fn column_rail(name: &str) -> Option<Rail> {
     let lower = split_unit(name).0.to_ascii_lowercase();
     Rail::BOTH
         .into_iter()
-        .find(|r| lower.ends_with(&format!("@{}", rail_name(*r))))
-}
-
-/// A rail's name as the record and the CSV spell it (its serde name).
-pub fn rail_name(rail: Rail) -> &'static str {
-    match rail {
-        Rail::Left => "left",
-        Rail::Right => "right",
-    }
+        .find(|r| lower.ends_with(&format!("@{}", r.as_str())))
 }
 
 /// The unit of a record's pair columns, as the header declares it in square brackets at the end
@@ -223,7 +215,7 @@ impl Column {
     fn field(&self) -> String {
         match self.rail {
             None => format!("pair_{}", self.pair),
-            Some(r) => format!("{}.pair_{}", rail_name(r), self.pair),
+            Some(r) => format!("{}.pair_{}", r.as_str(), self.pair),
         }
     }
 }
@@ -322,7 +314,7 @@ fn read_header(
                     format!(
                         "column {:?} is tagged with the {} rail; the site reads one lumped pair per position (its rails are \"lumped\"): untagged column names only",
                         truncate(name),
-                        rail_name(r)
+                        r.as_str()
                     ),
                 ));
             }
@@ -343,7 +335,7 @@ fn read_header(
                         format!(
                             "column {:?} is one {} rail column too many; the site has {np} gauge pairs on each rail",
                             truncate(name),
-                            rail_name(r)
+                            r.as_str()
                         ),
                     ));
                 }
@@ -686,7 +678,7 @@ fn write_csv(signals: &Signals, unit: Option<CsvUnit>) -> String {
             Some(r) => {
                 let q = per_rail[r.index()];
                 per_rail[r.index()] += 1;
-                out.push_str(&format!(",pair_{q}@{}m@{}{suffix}", pair.x_m, rail_name(r)));
+                out.push_str(&format!(",pair_{q}@{}m@{}{suffix}", pair.x_m, r.as_str()));
             }
         }
     }

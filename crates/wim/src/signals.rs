@@ -7,7 +7,6 @@
 //! tagged with its rail) is read on all its pairs and gives each rail's wheel readings and, where
 //! both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
 
-use super::logger::rail_name;
 use super::simulation::Signals;
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
@@ -964,7 +963,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
                 None => "no wheel pulse found in the signals".to_string(),
                 Some(_) => format!(
                     "no wheel pulse found in the {} rail's signals",
-                    rail_name(Rail::BOTH[g])
+                    Rail::BOTH[g].as_str()
                 ),
             },
         ));
@@ -1199,7 +1198,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             "passage.pairs",
             format!(
                 "every {} rail pair was left out (see the warnings): its wheels cannot be read",
-                rail_name(r)
+                r.as_str()
             ),
         ));
     }

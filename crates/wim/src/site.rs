@@ -1,4 +1,4 @@
-//! A weighing site as an operator describes it (docs/interface.md "Additions", docs/model.md §8):
+//! A weighing site as an operator describes it (docs/interface.md "Sites", docs/model.md §8):
 //! its track, its track class, its gauge layout, its logger's sample rate and, from the recording
 //! car, its measured vertical profile with the measurement's uncertainty. The CLI's `--site FILE`
 //! and `POST /v1/sites` take this one document; calibrations, simulations and estimates that name
@@ -102,7 +102,7 @@ fn rename_profile_field(mut e: InvalidInput, parent: &str) -> InvalidInput {
     e
 }
 
-/// A weighing site (docs/interface.md "Additions": sites).
+/// A weighing site (docs/interface.md "Sites").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]

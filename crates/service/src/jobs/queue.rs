@@ -204,14 +204,14 @@ impl Queue {
             .await;
         if let Err(e) = r {
             // The lease will expire and the job run again: nothing is lost but time.
-            tracing::error!(job = %job.id, error = %e, "could not store the outcome of a {}", job.kind.noun());
+            tracing::error!(job = %job.id, error = %e, "could not store the outcome of a {}", job.kind.as_str());
         }
     }
 
     /// running → queued (a graceful shutdown hands the job to the next start).
     pub async fn requeue(&self, job: &Claim) {
         if let Err(e) = self.store.requeue_job(&job.id, &job.lease).await {
-            tracing::error!(job = %job.id, error = %e, "could not re-queue a {}; its lease will expire", job.kind.noun());
+            tracing::error!(job = %job.id, error = %e, "could not re-queue a {}; its lease will expire", job.kind.as_str());
         }
     }
 

@@ -287,7 +287,7 @@ async fn supervise(
     #[cfg_attr(not(feature = "test-hooks"), allow(unused_variables))] panic: bool,
     shutdown: &mut watch::Receiver<bool>,
 ) {
-    let noun = job.kind.noun();
+    let noun = job.kind.as_str();
     let done = Arc::new(AtomicUsize::new(0));
     let stop = Arc::new(AtomicBool::new(false));
     q.track(&job.id, stop.clone());

@@ -1,12 +1,15 @@
 //! `/v1/calibrations`: Monte Carlo calibrations, queued as background jobs. This module also
 //! maps the store's job rows to the REST resource.
 
+use std::sync::Arc;
+
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::catalogue::resolve_vehicle;
 use super::jobs::{JobRoute, job_parts};
+use super::pictures::{PlotParams, plot_query, svg_response};
 use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
 use crate::AppState;
@@ -15,7 +18,7 @@ use crate::api::{
     NormalizedCalibration, ProfileSource,
 };
 use crate::error::{ApiError, ApiResult};
-use crate::extract::{ApiJson, ApiQuery, NoQuery, SitePage, percent_decode};
+use crate::extract::{ApiJson, ApiQuery, NoQuery, SitePage};
 use crate::ids::sha256_hex;
 use crate::jobs::budget::{CALIBRATION_WORK, check_document};
 use crate::store::{JobKind, JobRow};
@@ -28,11 +31,68 @@ use railwim_wim::site::SiteDocument;
 /// The calibrations' place in the queue.
 pub(crate) const ROUTE: JobRoute = JobRoute {
     kind: JobKind::Calibration,
-    noun: "calibration",
     path: "/v1/calibrations",
 };
 
 /// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
+/// A succeeded calibration, parsed once and kept: results never change once stored.
+pub(crate) async fn succeeded_calibration(
+    s: &AppState,
+    id: &str,
+) -> ApiResult<Arc<CalibrationDocument>> {
+    if let Some(c) = s.calibrations.get(id) {
+        return Ok(c);
+    }
+    let job = s
+        .store
+        .job_outcome(id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("calibration", id))?;
+    let result = match (job.status, job.result) {
+        (JobStatus::Succeeded, Some(r)) => r,
+        (status, _) => {
+            return Err(ApiError::conflict(format!(
+                "calibration {id} is {}: an estimate needs a succeeded calibration",
+                status.as_str()
+            ))
+            .with_field("calibration_id"));
+        }
+    };
+    let cal: CalibrationDocument = blocking(move || serde_json::from_str(&result))
+        .await?
+        .map_err(ApiError::internal)?;
+    Ok(s.calibrations.insert(id, cal))
+}
+
+/// Refuses an estimate at a site with a calibration made for another track or layout: the
+/// calibration's statistics belong to the site it simulated (docs/model.md §7). A calibration
+/// that named the same site passes; one that spelled out the same track and layout does too.
+pub(crate) async fn check_calibration_site(
+    s: &AppState,
+    calibration_id: &str,
+    site_id: &str,
+) -> ApiResult<()> {
+    let doc = resolve_site(s, site_id).await?;
+    let row = ROUTE.row(s, calibration_id).await?;
+    let req: NormalizedCalibration =
+        serde_json::from_str(&row.request).map_err(ApiError::internal)?;
+    if req.site_id.as_deref() == Some(site_id) {
+        return Ok(());
+    }
+    let what = match (req.site == doc.layout(), req.track == doc.track()) {
+        (true, true) => return Ok(()),
+        (false, true) => "layout",
+        (true, false) => "track",
+        (false, false) => "track and layout",
+    };
+    Err(ApiError::invalid(
+        "calibration_id",
+        format!(
+            "calibration {calibration_id} was made for another {what} than site {site_id:?}'s: calibrate for the site (site_id) first"
+        ),
+    ))
+}
+
 /// lists do.
 fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String> {
     let p = job_parts::<NormalizedCalibration, CalibrationDocument>(row, with_result)?;
@@ -280,28 +340,6 @@ pub async fn cancel_calibration(
     json_body(StatusCode::OK, &fetch_job(&s, &id, false).await?, None)
 }
 
-/// `?width=&height=` of the pictures, as documented (read by [`railwim_plot::PlotQuery`]).
-#[derive(utoipa::IntoParams)]
-#[into_params(parameter_in = Query)]
-#[allow(dead_code)]
-pub struct PlotParams {
-    /// The picture's width in pixels, 200 to 4000 (default 800).
-    #[param(minimum = 200, maximum = 4000, example = 800)]
-    width: Option<u32>,
-    /// The picture's height in pixels, 200 to 4000 (default 500).
-    #[param(minimum = 200, maximum = 4000, example = 500)]
-    height: Option<u32>,
-}
-
-/// The parameters a picture takes (its values read by [`plot_query`]): any other is a `400`.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-#[allow(dead_code)]
-pub struct PictureKeys {
-    width: Option<String>,
-    height: Option<String>,
-}
-
 /// The parameters a calibration's histogram takes: a picture's and `speed_mps`.
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -310,39 +348,6 @@ pub struct HistogramKeys {
     width: Option<String>,
     height: Option<String>,
     speed_mps: Option<String>,
-}
-
-/// A picture's query parameters; one that is not acceptable is a 400 naming it.
-/// The values are read percent-decoded, as every query's are (`height=%33%30%30` is 300).
-pub(crate) fn plot_query(uri: &axum::http::Uri) -> ApiResult<railwim_plot::PlotQuery> {
-    let decoded = uri
-        .query()
-        .unwrap_or("")
-        .split('&')
-        .map(|pair| {
-            let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
-            match (percent_decode(k), percent_decode(v)) {
-                (Some(k), Some(v)) if pair.contains('=') => format!("{k}={v}"),
-                (Some(k), Some(_)) => k,
-                _ => pair.to_string(),
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("&");
-    railwim_plot::PlotQuery::parse(&decoded)
-        .map_err(|e| ApiError::bad_parameter(&e.field, e.message))
-}
-
-/// An SVG picture as the response.
-pub(crate) fn svg_response(svg: String) -> Response {
-    use axum::http::{HeaderValue, header};
-    use axum::response::IntoResponse;
-    let mut res = (StatusCode::OK, svg).into_response();
-    res.headers_mut().insert(
-        header::CONTENT_TYPE,
-        HeaderValue::from_static("image/svg+xml"),
-    );
-    res
 }
 
 /// A calibration's samples as a picture (docs/plots.md): per axle, the histogram of its
@@ -372,7 +377,7 @@ pub async fn calibration_histogram(
             job.status.as_str()
         )));
     }
-    let cal = super::estimates::succeeded_calibration(&s, &id).await?;
+    let cal = succeeded_calibration(&s, &id).await?;
     let svg = blocking(move || {
         railwim_plot::calibration_histogram(&cal, q.speed_mps, q.size)
             .map_err(|e| ApiError::bad_parameter(&e.field, e.message))

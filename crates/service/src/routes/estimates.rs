@@ -10,47 +10,16 @@ use super::catalogue::resolve_vehicle;
 use super::sites::resolve_site;
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::AppState;
-use crate::api::{EstimateList, EstimateRequest, JobStatus, NormalizedCalibration, StoredEstimate};
+use crate::api::{EstimateList, EstimateRequest, NormalizedCalibration, StoredEstimate};
 use crate::clock::{now_ms, rfc3339};
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::ids::new_id;
 use crate::store::Table;
-use railwim_wim::band::{CalibrationDocument, covering_band};
+use railwim_wim::band::covering_band;
 use railwim_wim::calibration::CalibrationMethod;
-use railwim_wim::estimate::{
-    EstimateOptions, LineClass, PassageDocument, PassageInput, estimate_with,
-};
+use railwim_wim::estimate::{PassageDocument, PassageInput, estimate_with};
 use railwim_wim::signals::read_signals;
-
-/// A succeeded calibration, parsed once and kept: results never change once stored.
-pub(crate) async fn succeeded_calibration(
-    s: &AppState,
-    id: &str,
-) -> ApiResult<Arc<CalibrationDocument>> {
-    if let Some(c) = s.calibrations.get(id) {
-        return Ok(c);
-    }
-    let job = s
-        .store
-        .job_outcome(id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("calibration", id))?;
-    let result = match (job.status, job.result) {
-        (JobStatus::Succeeded, Some(r)) => r,
-        (status, _) => {
-            return Err(ApiError::conflict(format!(
-                "calibration {id} is {}: an estimate needs a succeeded calibration",
-                status.as_str()
-            ))
-            .with_field("calibration_id"));
-        }
-    };
-    let cal: CalibrationDocument = blocking(move || serde_json::from_str(&result))
-        .await?
-        .map_err(ApiError::internal)?;
-    Ok(s.calibrations.insert(id, cal))
-}
 
 /// A stored one-vehicle simulation's passage, parsed once and kept (simulations never change);
 /// a train simulation is refused, naming `simulation_id`.
@@ -74,37 +43,8 @@ async fn simulation_passage(s: &AppState, sim: &str) -> ApiResult<Arc<PassageDoc
     Ok(s.passages.insert(sim, doc))
 }
 
-/// Refuses an estimate at a site with a calibration made for another track or layout: the
-/// calibration's statistics belong to the site it simulated (docs/model.md §7). A calibration
-/// that named the same site passes; one that spelled out the same track and layout does too.
-pub(crate) async fn check_calibration_site(
-    s: &AppState,
-    calibration_id: &str,
-    site_id: &str,
-) -> ApiResult<()> {
-    let doc = resolve_site(s, site_id).await?;
-    let row = super::calibrations::ROUTE.row(s, calibration_id).await?;
-    let req: NormalizedCalibration =
-        serde_json::from_str(&row.request).map_err(ApiError::internal)?;
-    if req.site_id.as_deref() == Some(site_id) {
-        return Ok(());
-    }
-    let what = match (req.site == doc.layout(), req.track == doc.track()) {
-        (true, true) => return Ok(()),
-        (false, true) => "layout",
-        (true, false) => "track",
-        (false, false) => "track and layout",
-    };
-    Err(ApiError::invalid(
-        "calibration_id",
-        format!(
-            "calibration {calibration_id} was made for another {what} than site {site_id:?}'s: calibrate for the site (site_id) first"
-        ),
-    ))
-}
-
 /// How many of a site's calibrations of one train type the pick looks through, newest first.
-const PICK_LOOKS_AT: i64 = 256;
+const PICK_LOOKS_AT: i64 = super::MAX_CALIBRATIONS_CHOSEN_FROM as i64;
 
 /// The passage's measured speed, as the estimate will read it: a readings passage's own
 /// `speed_mps`, or the speed the library fits to raw signals.
@@ -202,6 +142,8 @@ pub async fn create_estimate(
     _: ApiQuery<NoQuery>,
     ApiJson(req): ApiJson<EstimateRequest>,
 ) -> ApiResult<Response> {
+    // Checked before anything is looked up, as a train's options are.
+    let opts = req.weighing().resolve()?;
     let doc: Arc<PassageDocument> = match (req.passage, &req.simulation_id) {
         (Some(p), None) => Arc::new(p),
         (None, Some(sim)) => {
@@ -241,7 +183,7 @@ pub async fn create_estimate(
     let calibration_id = match (req.calibration_id, &req.site_id) {
         (Some(id), site) => {
             if let Some(site_id) = site {
-                check_calibration_site(&s, &id, site_id).await?;
+                super::calibrations::check_calibration_site(&s, &id, site_id).await?;
             }
             id
         }
@@ -262,18 +204,7 @@ pub async fn create_estimate(
             ));
         }
     };
-    let cal = succeeded_calibration(&s, &calibration_id).await?;
-    let defaults = EstimateOptions::default();
-    let opts = EstimateOptions {
-        estimator: req.estimator.unwrap_or(defaults.estimator),
-        confidence: req.confidence.unwrap_or(defaults.confidence),
-        noise_n: req.noise_n,
-        line_category: req.line_category.map(LineClass::from),
-        wheel_load_ratio_limit: req
-            .wheel_load_ratio_limit
-            .unwrap_or(defaults.wheel_load_ratio_limit),
-        ..defaults
-    };
+    let cal = super::calibrations::succeeded_calibration(&s, &calibration_id).await?;
     let id = new_id("est");
     let now = now_ms();
     // Readings are weighed in microseconds, on the request's own thread (a hop to the blocking
@@ -345,15 +276,15 @@ pub async fn list_estimates(State(s): State<AppState>, page: Page) -> ApiResult<
 /// static load as a ring; with a line category, its EN 15528 axle-load limit as a line.
 #[utoipa::path(get, path = "/v1/estimates/{id}/intervals.svg", tag = "estimates", operation_id = "get_estimate_intervals",
     params(("id" = String, Path, description = "The estimate id", example = "est_5e6f7a8b9c0d1e2f3a4b"),
-        super::calibrations::PlotParams),
+        super::pictures::PlotParams),
     responses((status = 200, description = "The intervals, axle by axle", content_type = "image/svg+xml", body = String)))]
 pub async fn estimate_intervals(
     State(s): State<AppState>,
     Path(id): Path<String>,
-    _: ApiQuery<super::calibrations::PictureKeys>,
+    _: ApiQuery<super::pictures::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
-    let q = super::calibrations::plot_query(&uri)?;
+    let q = super::pictures::plot_query(&uri)?;
     let body = s.store.estimate_body(&id).await?;
     let (stored, truth) =
         super::simulations::pictured(&s, body, "estimate", &id, |e: &StoredEstimate| {
@@ -364,5 +295,5 @@ pub async fn estimate_intervals(
         railwim_plot::estimate_intervals(&stored.estimate, truth.as_ref(), q.size)
     })
     .await?;
-    Ok(super::calibrations::svg_response(svg))
+    Ok(super::pictures::svg_response(svg))
 }

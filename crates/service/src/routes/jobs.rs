@@ -18,9 +18,8 @@ use crate::store::{JobKind, JobRow};
 
 /// A job resource: its kind in the queue, the noun its messages use and its collection's path.
 pub(crate) struct JobRoute {
+    /// Its `as_str` ("calibration", "study") names the resource in a `404` or `409`'s detail.
     pub kind: JobKind,
-    /// "calibration", "study": the resource in a `404` or `409`'s detail.
-    pub noun: &'static str,
     /// "/v1/calibrations": the `Location` of a job is this, `/`, its id.
     pub path: &'static str,
 }
@@ -129,7 +128,7 @@ impl JobRoute {
         s.store
             .job_of(self.kind, id)
             .await?
-            .ok_or_else(|| ApiError::not_found(self.noun, id))
+            .ok_or_else(|| ApiError::not_found(self.kind.as_str(), id))
     }
 
     /// A page of jobs in submission order, without their results, each as `resource` makes it
@@ -172,11 +171,11 @@ impl JobRoute {
     /// a `409` for one that has already ended otherwise.
     pub async fn cancel(&self, s: &AppState, id: &str) -> ApiResult<()> {
         match s.queue.cancel_of(self.kind, id).await? {
-            None => Err(ApiError::not_found(self.noun, id)),
+            None => Err(ApiError::not_found(self.kind.as_str(), id)),
             Some(JobStatus::Cancelled) => Ok(()),
             Some(other) => Err(ApiError::conflict(format!(
                 "{} {id} has already {}; only a queued or running job can be cancelled",
-                self.noun,
+                self.kind.as_str(),
                 other.as_str()
             ))),
         }

@@ -8,6 +8,7 @@ pub mod dashboard;
 pub mod estimates;
 pub mod health;
 pub mod jobs;
+pub mod pictures;
 pub mod simulations;
 pub mod sites;
 pub mod studies;
@@ -190,6 +191,10 @@ pub(crate) async fn blocking<T: Send + 'static>(
 /// The largest seed the API takes: 2^53 − 1, the largest integer a JavaScript client (a
 /// dashboard) reads back exactly from JSON.
 pub const MAX_SEED: u64 = (1 << 53) - 1;
+
+/// How many calibrations one weighing chooses from: a train's `calibration_ids` (1 to this), or
+/// the newest of a site's calibrations that an estimate or a train looks through.
+pub const MAX_CALIBRATIONS_CHOSEN_FROM: usize = 256;
 
 pub(crate) fn check_seed(field: &str, seed: u64) -> Result<(), ApiError> {
     if seed > MAX_SEED {

@@ -285,19 +285,19 @@ pub(crate) async fn simulated_loads(s: &AppState, id: &str) -> ApiResult<Option<
 /// load against time, and each axle's pulse as the signal reading finds it.
 #[utoipa::path(get, path = "/v1/simulations/{id}/signals.svg", tag = "simulations", operation_id = "get_simulation_signals",
     params(("id" = String, Path, description = "The simulation id", example = "sim_0c1d2e3f4a5b6c7d8e9f"),
-        super::calibrations::PlotParams),
+        super::pictures::PlotParams),
     responses((status = 200, description = "The pair signals with their pulses", content_type = "image/svg+xml", body = String)))]
 pub async fn simulation_signals(
     State(s): State<AppState>,
     Path(id): Path<String>,
-    _: ApiQuery<super::calibrations::PictureKeys>,
+    _: ApiQuery<super::pictures::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     #[derive(serde::Deserialize)]
     struct Stored {
         signals: railwim_wim::simulation::Signals,
     }
-    let q = super::calibrations::plot_query(&uri)?;
+    let q = super::pictures::plot_query(&uri)?;
     let body = s
         .store
         .simulation_body(&id)
@@ -308,7 +308,7 @@ pub async fn simulation_signals(
         railwim_plot::passage_signals(&stored.signals, q.size).map_err(ApiError::internal)
     })
     .await??;
-    Ok(super::calibrations::svg_response(svg))
+    Ok(super::pictures::svg_response(svg))
 }
 
 /// A simulation's stored body within the cap on a stored document (docs/service.md "Limits"):

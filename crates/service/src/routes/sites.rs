@@ -1,4 +1,4 @@
-//! `/v1/sites`: weighing sites (docs/interface.md "Additions": sites), checked once when posted and
+//! `/v1/sites`: weighing sites (docs/interface.md "Sites"), checked once when posted and
 //! stored as returned; requests that name a `site_id` take their track, class, layout and sample
 //! rate from here ([`resolve_site`], [`SiteFields`]).
 
@@ -17,7 +17,6 @@ use crate::store::Table;
 use railwim_model::rails::Rail;
 use railwim_model::site::{Rails, Site};
 use railwim_model::track::Track;
-use railwim_wim::logger::rail_name;
 use railwim_wim::site::SiteDocument;
 
 /// Adds a site: its document is checked once (every field, the measured profile included) and
@@ -132,11 +131,11 @@ pub(crate) fn check_record_layout(
             .filter(|(_, p)| p.2 == rail)
             .map(|(i, p)| (i, p.0, p.1))
             .collect();
-        let which = rail.map_or(String::new(), |r| format!(" on the {} rail", rail_name(r)));
+        let which = rail.map_or(String::new(), |r| format!(" on the {} rail", r.as_str()));
         if on_rail.len() != np {
             let tagged = match rail {
                 None => "untagged (the site's rails are \"lumped\")".to_string(),
-                Some(r) => format!("tagged \"{}\"", rail_name(r)),
+                Some(r) => format!("tagged \"{}\"", r.as_str()),
             };
             return Err((
                 "pairs".into(),

@@ -28,7 +28,6 @@ use railwim_wim::train::input::UniqueKeys;
 /// The studies' place in the queue.
 pub(crate) const ROUTE: JobRoute = JobRoute {
     kind: JobKind::Study,
-    noun: "study",
     path: "/v1/studies",
 };
 
@@ -186,15 +185,15 @@ pub async fn get_study(
 /// of pairs. A job that has not succeeded has no report: `409`.
 #[utoipa::path(get, path = "/v1/studies/{id}/plot.svg", tag = "studies", operation_id = "get_study_plot",
     params(("id" = String, Path, description = "The job id", example = "std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6"),
-        super::calibrations::PlotParams),
+        super::pictures::PlotParams),
     responses((status = 200, description = "The study's picture", content_type = "image/svg+xml", body = String)))]
 pub async fn study_plot(
     State(s): State<AppState>,
     Path(id): Path<String>,
-    _: ApiQuery<super::calibrations::PictureKeys>,
+    _: ApiQuery<super::pictures::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
-    let q = super::calibrations::plot_query(&uri)?;
+    let q = super::pictures::plot_query(&uri)?;
     let job = fetch_study(&s, &id, true).await?;
     let Some(report) = job.result.filter(|_| job.status == JobStatus::Succeeded) else {
         return Err(ApiError::conflict(format!(
@@ -208,7 +207,7 @@ pub async fn study_plot(
         railwim_plot::study_plot(&report, q.size).map_err(|e| ApiError::internal(e.message))
     })
     .await??;
-    Ok(super::calibrations::svg_response(svg))
+    Ok(super::pictures::svg_response(svg))
 }
 
 /// Study jobs in submission order, without their reports (fetch one job for its report).

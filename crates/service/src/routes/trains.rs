@@ -8,7 +8,7 @@ use axum::extract::{FromRequest, Path, Request, State};
 use axum::http::StatusCode;
 use axum::response::Response;
 
-use super::estimates::succeeded_calibration;
+use super::calibrations::succeeded_calibration;
 use super::sites::{check_record_layout, check_simulation_site, resolve_site};
 use super::{blocking, json_text, stored_body};
 use crate::AppState;
@@ -24,13 +24,14 @@ use crate::store::{Table, TrainFilter};
 use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim_wim::band::CalibrationDocument;
+use railwim_wim::estimate::EstimateOptions;
 use railwim_wim::identify::Candidate;
 use railwim_wim::logger::parse_site_logger_csv;
 use railwim_wim::simulation::Signals;
-use railwim_wim::train::{TrainInput, TrainOptions, estimate_train_input};
+use railwim_wim::train::{TrainInput, estimate_train_input};
 
 /// How many of a site's calibrations a train weighed there chooses from, newest first.
-const SITE_CALIBRATIONS_LOOKED_AT: i64 = 256;
+const SITE_CALIBRATIONS_LOOKED_AT: i64 = super::MAX_CALIBRATIONS_CHOSEN_FROM as i64;
 /// How many user vehicles of the catalogue identification compares a train's axles with.
 const CATALOGUE_LOOKED_AT: i64 = 1000;
 
@@ -40,7 +41,7 @@ struct Resolved {
     site_id: Option<String>,
     simulation_id: Option<String>,
     calibration_ids: Option<Vec<String>>,
-    opts: TrainOptions,
+    opts: EstimateOptions,
 }
 
 /// Whether a `Content-Type` is `text/csv` (parameters, a charset, allowed).
@@ -243,7 +244,7 @@ async fn calibrations(
             }
             if let Some(site) = site_id {
                 for (i, id) in ids.iter().enumerate() {
-                    super::estimates::check_calibration_site(s, id, site)
+                    super::calibrations::check_calibration_site(s, id, site)
                         .await
                         .map_err(|e| e.with_field(format!("calibration_ids[{i}]")))?;
                 }
@@ -608,15 +609,15 @@ fn csv_field(s: &str) -> String {
 /// it marked by colour and by a text label.
 #[utoipa::path(get, path = "/v1/trains/{id}/intervals.svg", tag = "trains", operation_id = "get_train_intervals",
     params(("id" = String, Path, description = "The train id", example = "trn_5e6f7a8b9c0d4e1f8a2b3c4d5e6f7a8b"),
-        super::calibrations::PlotParams),
+        super::pictures::PlotParams),
     responses((status = 200, description = "The intervals of the axles and the vehicles", content_type = "image/svg+xml", body = String)))]
 pub async fn train_intervals(
     State(s): State<AppState>,
     Path(id): Path<String>,
-    _: ApiQuery<super::calibrations::PictureKeys>,
+    _: ApiQuery<super::pictures::PictureKeys>,
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
-    let q = super::calibrations::plot_query(&uri)?;
+    let q = super::pictures::plot_query(&uri)?;
     let body = s.store.train_body(&id).await?;
     let (stored, truth) =
         super::simulations::pictured(&s, body, "train", &id, |t: &StoredTrain| {
@@ -626,5 +627,5 @@ pub async fn train_intervals(
     let svg =
         blocking(move || railwim_plot::train_intervals(&stored.estimate, truth.as_ref(), q.size))
             .await?;
-    Ok(super::calibrations::svg_response(svg))
+    Ok(super::pictures::svg_response(svg))
 }

@@ -51,7 +51,7 @@ pub enum JobKind {
 }
 
 impl JobKind {
-    /// The stored name (migration 0005).
+    /// The stored name (migration 0005), also how a message names one.
     pub const fn as_str(self) -> &'static str {
         match self {
             JobKind::Calibration => "calibration",
@@ -64,14 +64,6 @@ impl JobKind {
         match self {
             JobKind::Calibration => "cal",
             JobKind::Study => "std",
-        }
-    }
-
-    /// How a message names one.
-    pub const fn noun(self) -> &'static str {
-        match self {
-            JobKind::Calibration => "calibration",
-            JobKind::Study => "study",
         }
     }
 }

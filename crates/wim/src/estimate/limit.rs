@@ -132,6 +132,13 @@ impl std::fmt::Display for LineClass {
     }
 }
 
+impl LineClass {
+    /// As [`FromStr`](std::str::FromStr), in any case (`d4`): what the command line takes.
+    pub fn parse_any_case(s: &str) -> Result<Self, railwim_model::InvalidInput> {
+        s.to_ascii_uppercase().parse()
+    }
+}
+
 impl TryFrom<String> for LineClass {
     type Error = railwim_model::InvalidInput;
     fn try_from(s: String) -> Result<Self, Self::Error> {

@@ -28,8 +28,6 @@ use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
 use railwim_model::warning::Warning;
 
-pub(crate) use check::calibration as check_calibration;
-
 pub use super::stats::normal_quantile;
 pub use limit::{GRAVITY_MPS2, LimitCheck, LimitStatus, LineCategory, LineClass, MASS_PER_METRE_T};
 pub use passage::{
@@ -94,6 +92,73 @@ impl Default for EstimateOptions {
             wheel_load_ratio_limit: DEFAULT_WHEEL_LOAD_RATIO_LIMIT,
             quiet_m: crate::train::QUIET_M,
         }
+    }
+}
+
+/// The weighing options as a request gives them, each one optional: the one type that a single
+/// estimate's request, a train's request (its JSON body and its query), and `railwim estimate`
+/// fill in (docs/interface.md "Weighing options"). [`WeighingOptions::resolve`] applies the
+/// defaults and checks the ranges, once, for every face. The doc comments are the command
+/// line's help.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "clap", derive(clap::Args))]
+pub struct WeighingOptions {
+    /// Interval estimator [default: coherent]
+    #[cfg_attr(feature = "clap", arg(long, value_enum))]
+    pub estimator: Option<Estimator>,
+    /// Confidence level of the intervals, in (0, 1) [default: 0.95]
+    #[cfg_attr(feature = "clap", arg(long, allow_hyphen_values = true))]
+    pub confidence: Option<f64>,
+    /// Gauge noise per reading σ_m (N) [default: from raw signals' quiet parts, else 0]
+    #[cfg_attr(
+        feature = "clap",
+        arg(long = "noise-n", value_name = "SIGMA", allow_hyphen_values = true)
+    )]
+    pub noise_n: Option<f64>,
+    /// EN 15528 line category: A 16 t … E 25 t per axle, any case; with the mass-per-metre class
+    /// (D4: 22.5 t and 8.0 t/m) each vehicle of a train whose length over buffers is known too
+    #[cfg_attr(
+        feature = "clap",
+        arg(long = "line-category", value_name = "CATEGORY", value_parser = LineClass::parse_any_case)
+    )]
+    pub line_category: Option<LineClass>,
+    /// Two-rail sites: the wheel-load ratio Q_max/Q_min (> 1) beyond which a wheelset, running
+    /// gear or vehicle is flagged as badly loaded [default: 1.25]
+    #[cfg_attr(
+        feature = "clap",
+        arg(
+            long = "wheel-load-ratio-limit",
+            value_name = "RATIO",
+            allow_hyphen_values = true
+        )
+    )]
+    pub wheel_load_ratio_limit: Option<f64>,
+    /// A train's raw record: the travel (m) of quiet record that must lie beyond its first and
+    /// last pulse for it to be complete, 0 to 1000 [default: 20]
+    #[cfg_attr(
+        feature = "clap",
+        arg(long = "quiet-m", value_name = "METRES", allow_hyphen_values = true)
+    )]
+    pub quiet_m: Option<f64>,
+}
+
+impl WeighingOptions {
+    /// The options with their defaults, checked: a value out of range is refused naming its
+    /// field (before any calibration is looked up).
+    pub fn resolve(self) -> Result<EstimateOptions, InvalidInput> {
+        let d = EstimateOptions::default();
+        let opts = EstimateOptions {
+            estimator: self.estimator.unwrap_or(d.estimator),
+            confidence: self.confidence.unwrap_or(d.confidence),
+            noise_n: self.noise_n,
+            line_category: self.line_category,
+            wheel_load_ratio_limit: self
+                .wheel_load_ratio_limit
+                .unwrap_or(d.wheel_load_ratio_limit),
+            quiet_m: self.quiet_m.unwrap_or(d.quiet_m),
+        };
+        check::options(&opts)?;
+        Ok(opts)
     }
 }
 
@@ -306,7 +371,7 @@ fn estimate_measured(
     opts: EstimateOptions,
     between: Option<[f64; 2]>,
 ) -> Result<Estimate, InvalidInput> {
-    check::calibration(cal)?;
+    crate::calibration::check_calibration(cal)?;
     let factors = Factors::new(cal, opts.estimator, opts.confidence)?;
     let matched = match_vehicle(cal, &m, passage_vehicle)?;
     let readings = axle_readings(cal, &m)?;
@@ -377,6 +442,7 @@ fn estimate_measured(
         )
         .chain(warnings::inverted_eq7(opts.estimator, &axles))
         .chain(warnings::wheels_uncalibrated(m.rails.is_some(), cal))
+        .chain(warnings::per_metre_unchecked(opts.line_category))
         .collect();
     Ok(Estimate {
         estimator: opts.estimator,
@@ -577,5 +643,87 @@ impl JudgedWheels<'_> {
             a.wheels = Some(self.wheel_estimates(j));
             a.side_to_side = Some(self.sides(which, &[j], a.estimate_n, opts, f));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weighing_options_given_none_are_the_defaults() {
+        let opts = WeighingOptions::default().resolve().unwrap();
+        assert_eq!(opts, EstimateOptions::default());
+        assert_eq!(opts.confidence, 0.95);
+        assert_eq!(opts.wheel_load_ratio_limit, DEFAULT_WHEEL_LOAD_RATIO_LIMIT);
+        assert_eq!(opts.quiet_m, crate::train::QUIET_M);
+        assert_eq!(opts.estimator, Estimator::Coherent);
+    }
+
+    #[test]
+    fn weighing_options_keep_what_is_given_and_refuse_naming_the_field() {
+        let given = WeighingOptions {
+            estimator: Some(Estimator::PaperEq7),
+            confidence: Some(0.9),
+            noise_n: Some(150.0),
+            line_category: Some("D4".parse().unwrap()),
+            wheel_load_ratio_limit: Some(1.5),
+            quiet_m: Some(0.0),
+        };
+        let opts = given.resolve().unwrap();
+        assert_eq!(opts.estimator, Estimator::PaperEq7);
+        assert_eq!((opts.confidence, opts.noise_n), (0.9, Some(150.0)));
+        assert_eq!(opts.line_category.map(|c| c.to_string()), Some("D4".into()));
+        assert_eq!((opts.wheel_load_ratio_limit, opts.quiet_m), (1.5, 0.0));
+        let bad = [
+            (
+                "confidence",
+                WeighingOptions {
+                    confidence: Some(1.0),
+                    ..given
+                },
+            ),
+            (
+                "noise_n",
+                WeighingOptions {
+                    noise_n: Some(-1.0),
+                    ..given
+                },
+            ),
+            (
+                "noise_n",
+                WeighingOptions {
+                    noise_n: Some(2.0 * MAX_NOISE_N),
+                    ..given
+                },
+            ),
+            (
+                "wheel_load_ratio_limit",
+                WeighingOptions {
+                    wheel_load_ratio_limit: Some(1.0),
+                    ..given
+                },
+            ),
+            (
+                "quiet_m",
+                WeighingOptions {
+                    quiet_m: Some(1001.0),
+                    ..given
+                },
+            ),
+        ];
+        for (field, w) in bad {
+            assert_eq!(w.resolve().unwrap_err().field, field);
+        }
+    }
+
+    #[test]
+    fn the_command_line_reads_a_line_category_in_any_case() {
+        assert_eq!(LineClass::parse_any_case("d4").unwrap().to_string(), "D4");
+        assert!("d4".parse::<LineClass>().is_err());
+        assert_eq!(
+            LineClass::parse_any_case("x").unwrap_err().field,
+            "line_category"
+        );
     }
 }

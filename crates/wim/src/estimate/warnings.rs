@@ -1,6 +1,6 @@
 //! What an estimate says about itself without refusing it.
 
-use super::{AxleEstimate, Estimator};
+use super::{AxleEstimate, Estimator, LineClass};
 use crate::calibration::Calibration;
 use railwim_model::warning::{Warning, WarningCode};
 
@@ -28,6 +28,21 @@ pub(crate) fn inverted_eq7(estimator: Estimator, axles: &[AxleEstimate]) -> Opti
              Eq. 7 as printed does not widen with Std",
         )
     })
+}
+
+/// A single vehicle's estimate given a line category with a mass-per-metre class (`D4`): its
+/// axles are checked against the letter; its mass per metre is not, since one vehicle's estimate
+/// does not know its length over buffers (a train's does, from its identified vehicles).
+pub(crate) fn per_metre_unchecked(category: Option<LineClass>) -> Option<Warning> {
+    let c = category?;
+    let limit_t = c.mass_per_metre_limit_t()?;
+    Some(Warning::new(
+        WarningCode::LengthOverBuffersUnknown,
+        format!(
+            "line category {c}: the axles are checked against {} t; the mass per metre ({limit_t} t/m) is not, since a single vehicle's estimate does not know its length over buffers (weigh it as a train)",
+            c.axle.limit_t()
+        ),
+    ))
 }
 
 /// A two-rail passage judged by a lumped calibration: its axles only.

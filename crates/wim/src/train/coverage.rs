@@ -11,11 +11,12 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::estimate::{TrainOptions, estimate_train};
+use super::estimate::estimate_train;
 use super::{Direction, Identification, TrainAxles, VehicleGroup};
 use crate::band::CalibrationDocument;
 use crate::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
 use crate::coverage::{LOAD_STREAM_OFFSET, MAX_TRIALS, TRIAL_STREAM_OFFSET};
+use crate::estimate::EstimateOptions;
 use crate::simulation::mirrored_profile;
 use crate::{WimError, no_progress};
 use railwim_model::InvalidInput;
@@ -238,10 +239,10 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
     }
     let na = first;
     let lookup = |name: &str| types.iter().find(|t| t.name == name).cloned();
-    let opts = TrainOptions {
+    let opts = EstimateOptions {
         confidence: spec.confidence,
         noise_n: Some(spec.noise_n),
-        ..TrainOptions::default()
+        ..EstimateOptions::default()
     };
 
     let outcomes: Result<Vec<Outcome>, InvalidInput> = (0..u64::from(spec.trials))

@@ -19,8 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{Identification, RecordEdges, TrainAxles, VehicleGroup};
 use crate::band::{CalibrationDocument, covering_band};
+use crate::calibration::check_calibration;
 use crate::calibration::{Calibration, CalibrationMethod, ProfileSourceKind};
-use crate::estimate::check::{calibration as check_calibration, options as check_options};
+use crate::estimate::check::options as check_options;
 use crate::estimate::interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, sum_interval, sum_variance,
 };
@@ -33,9 +34,6 @@ use crate::estimate::{
 use railwim_model::InvalidInput;
 use railwim_model::train::{Direction, MAX_TRAIN_AXLES, MAX_TRAIN_VEHICLES};
 use railwim_model::vehicle::Vehicle;
-
-/// Options of a train estimate: those of one vehicle's (the full EN 15528 category included).
-pub type TrainOptions = EstimateOptions;
 
 /// A running gear's (or any sum's) estimate and interval.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -292,7 +290,7 @@ pub fn estimate_train(
     cals: &[CalibrationDocument],
     train: &TrainAxles,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
-    opts: &TrainOptions,
+    opts: &EstimateOptions,
 ) -> Result<TrainEstimate, InvalidInput> {
     check_options(opts)?;
     check_train(train)?;

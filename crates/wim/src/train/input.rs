@@ -4,9 +4,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{TrainAxles, TrainEstimate, TrainOptions, TrainPassage, estimate_train};
+use super::{TrainAxles, TrainEstimate, TrainPassage, estimate_train};
 use crate::band::CalibrationDocument;
 use crate::calibration::CalibrationMethod;
+use crate::estimate::EstimateOptions;
 use crate::identify::{Candidate, read_train};
 use crate::simulation::Signals;
 use railwim_model::InvalidInput;
@@ -209,7 +210,7 @@ pub fn estimate_train_input(
     cals: &[CalibrationDocument],
     catalogue: &[Candidate],
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
-    opts: &TrainOptions,
+    opts: &EstimateOptions,
 ) -> Result<TrainEstimate, InvalidInput> {
     crate::estimate::check::options(opts)?;
     let candidates = candidates_with_calibrations(catalogue, cals);

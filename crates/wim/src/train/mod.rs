@@ -107,9 +107,9 @@ pub mod input;
 pub mod passage;
 
 pub use estimate::{
-    CovarianceBasis, MassPerMetre, OverloadSummary, RunningGearEstimate, TrainEstimate,
-    TrainOptions, TrainTotal, Unweighed, UnweighedReason, VehicleLimit, VehiclePosition,
-    VehicleWeight, calibrations_pair, estimate_train,
+    CovarianceBasis, MassPerMetre, OverloadSummary, RunningGearEstimate, TrainEstimate, TrainTotal,
+    Unweighed, UnweighedReason, VehicleLimit, VehiclePosition, VehicleWeight, calibrations_pair,
+    estimate_train,
 };
 pub use input::{TrainInput, estimate_train_input};
 pub use passage::TrainPassage;
