@@ -943,81 +943,9 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             "no train in the record: no pair shows a wheel pulse standing out of its noise",
         ));
     }
-    // The site's typical height is the median over pairs (over each rail's pairs on a two-rail
-    // record: the rails' wheel loads may differ); a pair far below it is dead.
-    let groups = if layout.rails.is_some() { 2 } else { 1 };
-    let typical: Vec<f64> = (0..groups)
-        .map(|g| {
-            let mut sorted_h: Vec<f64> = (0..analyses.len())
-                .filter(|&p| layout.group(p) == g)
-                .map(|p| analyses[p].height_n)
-                .collect();
-            sorted_h.sort_by(f64::total_cmp);
-            percentile(&sorted_h, 0.5)
-        })
-        .collect();
-    if let Some(g) = typical.iter().position(|&t| t.is_nan() || t <= 0.0) {
-        return Err(InvalidInput::new(
-            "passage.pairs",
-            match layout.rails {
-                None => "no wheel pulse found in the signals".to_string(),
-                Some(_) => format!(
-                    "no wheel pulse found in the {} rail's signals",
-                    Rail::BOTH[g].as_str()
-                ),
-            },
-        ));
-    }
+    let typical = typical_heights(&analyses, &layout)?;
     let mut warnings = Vec::new();
-    let mut usable = vec![false; analyses.len()];
-    let mut inverted = Vec::new();
-    for (p, a) in analyses.iter().enumerate() {
-        let typical = typical[layout.group(p)];
-        let h = a.height_n;
-        let left_out = |code, message: String| Warning::new(code, message).pairs([p]);
-        if h < 0.2 * typical {
-            warnings.push(left_out(
-                WarningCode::PairDead,
-                format!(
-                    "left out: dead (pulse height {h:.0} N against {typical:.0} N at the others)"
-                ),
-            ));
-        } else if a.saturated {
-            warnings.push(left_out(
-                WarningCode::PairSaturated,
-                "left out: saturated (its maximum is held flat)".into(),
-            ));
-        } else if a.baseline_std_n > 0.05 * typical {
-            warnings.push(left_out(
-                WarningCode::PairNoisy,
-                format!(
-                    "left out: noisy (baseline σ {:.0} N is over 5 % of the pulse height)",
-                    a.baseline_std_n
-                ),
-            ));
-        } else {
-            usable[p] = true;
-            if a.inverted {
-                inverted.push(p);
-            }
-        }
-    }
-    let n_usable = usable.iter().filter(|u| **u).count();
-    if !inverted.is_empty() && inverted.len() == n_usable && n_usable > 1 {
-        warnings.push(Warning::new(
-            WarningCode::RecordInverted,
-            "the whole record is negative (every pair's pulses point down: the logger's sign is reversed): read flipped",
-        ));
-    } else if !inverted.is_empty() {
-        warnings.push(
-            Warning::new(
-                WarningCode::PairInverted,
-                "wired the other way round (its pulses point down): read flipped",
-            )
-            .pairs(inverted.iter().copied()),
-        );
-    }
-    let pair_ids: Vec<usize> = (0..analyses.len()).filter(|&p| usable[p]).collect();
+    let pair_ids = usable_pairs(&analyses, &layout, &typical, &mut warnings);
     if pair_ids.len() < 2 {
         return Err(InvalidInput::new(
             "passage.pairs",
@@ -1066,121 +994,20 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             format!("the pairs see {axles} axles: a train has at most {MAX_TRAIN_AXLES}"),
         ));
     }
-    // Per used pair: which axles' pulses it read; a pulse in a dropout, of another width than
-    // the axle's at the other pairs, or out of running order is left out.
+    // Per used pair: which axles' pulses it read.
     let mut grid: Vec<Vec<Option<Pulse>>> = vec![vec![None; pair_ids.len()]; axles];
     let mut used_pairs: Vec<usize> = Vec::new();
     for (q, &p) in pair_ids.iter().enumerate() {
-        let pulses = &analyses[p].pulses;
-        let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[q]).collect();
-        let seen = found.iter().flatten().count();
-        if 2 * seen < axles {
-            warnings.push(
-                Warning::new(
-                    WarningCode::PairUnmatched,
-                    format!("left out: its pulses match only {seen} of the {axles} axles the other pairs see"),
-                )
-                .pairs([p]),
-            );
-            continue;
-        }
-        let (mut missing, mut held, mut wide, mut order) = (vec![], vec![], vec![], vec![]);
-        let mut last_t = f64::NEG_INFINITY;
-        for (j, f) in found.iter().enumerate() {
-            let Some(k) = *f else {
-                // Where the axle's line puts its pulse: inside a held value, a dropout.
-                let (a, b) = matching.lines[j];
-                let t = a + b * mpairs[q].x_m;
-                let half = 0.5 * b.abs() * mpairs[q].gap_m + 2.0 * dt;
-                if analyses[p]
-                    .held_s
-                    .iter()
-                    .any(|&(h0, h1)| h0 - half < t && t < h1 + half)
-                {
-                    held.push(j);
-                } else {
-                    missing.push(j);
-                }
-                continue;
-            };
-            let pulse = pulses[k];
-            let mut widths: Vec<f64> = matching.axles[j]
-                .iter()
-                .enumerate()
-                .filter_map(|(r, k)| k.map(|k| mpairs[r].pulses[k].width_s / mpairs[r].gap_m))
-                .collect();
-            let typical_w = median_in_place(&mut widths);
-            let w = pulse.width_s / mpairs[q].gap_m;
-            if pulse.dropout {
-                held.push(j);
-            } else if (w - typical_w).abs() > WIDTH_TOLERANCE * typical_w {
-                wide.push(j);
-            } else if pulse.centre_s <= last_t {
-                order.push(j);
-            } else {
-                last_t = pulse.centre_s;
-                grid[j][q] = Some(pulse);
-            }
-        }
-        let at_pair = |code, message: String, axles: &[usize]| {
-            Warning::new(code, message)
-                .pairs([p])
-                .axles(axles.iter().copied())
+        let read = PairRead {
+            q,
+            p,
+            analysis: &analyses[p],
+            mpairs: &mpairs,
+            dt,
         };
-        if !missing.is_empty() {
-            warnings.push(at_pair(
-                WarningCode::PulseMissing,
-                "no pulse for these axles: those readings left out".into(),
-                &missing,
-            ));
+        if read_pair_pulses(read, &matching, &mut grid, &mut warnings) {
+            used_pairs.push(q);
         }
-        if !held.is_empty() {
-            warnings.push(at_pair(
-                WarningCode::PulseInDropout,
-                format!(
-                    "the pulses of these axles fall in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
-                    1e3 * analyses[p]
-                        .held_s
-                        .iter()
-                        .map(|h| h.1 - h.0)
-                        .fold(0.0, f64::max)
-                ),
-                &held,
-            ));
-        }
-        if !wide.is_empty() {
-            warnings.push(at_pair(
-                WarningCode::PulseWidth,
-                "the pulses of these axles are not as wide as at the other pairs: those readings left out".into(),
-                &wide,
-            ));
-        }
-        if !order.is_empty() {
-            warnings.push(at_pair(
-                WarningCode::PulseOrder,
-                "the pulses of these axles are out of running order: those readings left out"
-                    .into(),
-                &order,
-            ));
-        }
-        let taken: Vec<usize> = found.iter().flatten().copied().collect();
-        let stray = pulses
-            .iter()
-            .enumerate()
-            .filter(|(k, pl)| {
-                !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * analyses[p].height_n
-            })
-            .count();
-        if stray > 0 {
-            warnings.push(
-                Warning::new(
-                    WarningCode::StrayPulses,
-                    format!("{stray} pulse(s) recur at no other pair (not an axle): ignored"),
-                )
-                .pairs([p]),
-            );
-        }
-        used_pairs.push(q);
     }
     if used_pairs.len() < 2 {
         return Err(InvalidInput::new(
@@ -1206,6 +1033,272 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         Direction::Up => 1.0,
         Direction::Down => -1.0,
     };
+    let motion = axle_motion(signals, &grid, &used, sign * x_centre, sign, &mut warnings)?;
+    let r = readings_and_noise(&grid, &used, &analyses, &layout, signals.pairs.len());
+    Ok(SignalReading {
+        direction,
+        speed_mps: motion.speed_mps,
+        acceleration_mps2: motion.acceleration_mps2,
+        axle_speeds_mps: motion.axle_speeds_mps,
+        crossing_times_s: motion.crossing_times_s,
+        axle_positions_m: motion.axle_positions_m,
+        readings_n: r.readings_n,
+        rail_readings_n: r.rail_readings_n,
+        pairs_used: used.iter().map(|&(_, p)| p).collect(),
+        reading_noise_n: r.reading_noise_n,
+        rail_reading_noise_n: r.rail_reading_noise_n,
+        warnings: railwim_model::warning::joined(warnings),
+    })
+}
+
+/// The site's typical pulse height: the median over pairs (over each rail's pairs on a two-rail
+/// record, whose rails' wheel loads may differ). A pair far below it is dead.
+fn typical_heights(analyses: &[PairAnalysis], layout: &Layout) -> Result<Vec<f64>, InvalidInput> {
+    let groups = if layout.rails.is_some() { 2 } else { 1 };
+    let typical: Vec<f64> = (0..groups)
+        .map(|g| {
+            let mut sorted_h: Vec<f64> = (0..analyses.len())
+                .filter(|&p| layout.group(p) == g)
+                .map(|p| analyses[p].height_n)
+                .collect();
+            sorted_h.sort_by(f64::total_cmp);
+            percentile(&sorted_h, 0.5)
+        })
+        .collect();
+    if let Some(g) = typical.iter().position(|&t| t.is_nan() || t <= 0.0) {
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            match layout.rails {
+                None => "no wheel pulse found in the signals".to_string(),
+                Some(_) => format!(
+                    "no wheel pulse found in the {} rail's signals",
+                    Rail::BOTH[g].as_str()
+                ),
+            },
+        ));
+    }
+    Ok(typical)
+}
+
+/// The pairs a reading can use: not dead, saturated or noisy (each left out with a warning). A
+/// pair whose pulses point down is read flipped, with a warning (one for the whole record when
+/// every usable pair is inverted).
+fn usable_pairs(
+    analyses: &[PairAnalysis],
+    layout: &Layout,
+    typical: &[f64],
+    warnings: &mut Vec<Warning>,
+) -> Vec<usize> {
+    let mut usable = vec![false; analyses.len()];
+    let mut inverted = Vec::new();
+    for (p, a) in analyses.iter().enumerate() {
+        let typical = typical[layout.group(p)];
+        let h = a.height_n;
+        let left_out = |code, message: String| Warning::new(code, message).pairs([p]);
+        if h < 0.2 * typical {
+            warnings.push(left_out(
+                WarningCode::PairDead,
+                format!(
+                    "left out: dead (pulse height {h:.0} N against {typical:.0} N at the others)"
+                ),
+            ));
+        } else if a.saturated {
+            warnings.push(left_out(
+                WarningCode::PairSaturated,
+                "left out: saturated (its maximum is held flat)".into(),
+            ));
+        } else if a.baseline_std_n > 0.05 * typical {
+            warnings.push(left_out(
+                WarningCode::PairNoisy,
+                format!(
+                    "left out: noisy (baseline σ {:.0} N is over 5 % of the pulse height)",
+                    a.baseline_std_n
+                ),
+            ));
+        } else {
+            usable[p] = true;
+            if a.inverted {
+                inverted.push(p);
+            }
+        }
+    }
+    let n_usable = usable.iter().filter(|u| **u).count();
+    if !inverted.is_empty() && inverted.len() == n_usable && n_usable > 1 {
+        warnings.push(Warning::new(
+            WarningCode::RecordInverted,
+            "the whole record is negative (every pair's pulses point down: the logger's sign is reversed): read flipped",
+        ));
+    } else if !inverted.is_empty() {
+        warnings.push(
+            Warning::new(
+                WarningCode::PairInverted,
+                "wired the other way round (its pulses point down): read flipped",
+            )
+            .pairs(inverted.iter().copied()),
+        );
+    }
+    (0..analyses.len()).filter(|&p| usable[p]).collect()
+}
+
+/// One usable pair as the axles' matching sees it: its index among the usable pairs (`q`) and in
+/// the record (`p`).
+#[derive(Clone, Copy)]
+struct PairRead<'a> {
+    q: usize,
+    p: usize,
+    analysis: &'a PairAnalysis,
+    mpairs: &'a [MatchPair<'a>],
+    dt: f64,
+}
+
+/// Which axles' pulses one pair read, into `grid[axle][q]`: a pulse in a dropout, of another width
+/// than the axle's at the other pairs, or out of running order is left out, and a pair that
+/// matches under half the axles is left out whole (false), each with a warning.
+fn read_pair_pulses(
+    read: PairRead<'_>,
+    matching: &Matching,
+    grid: &mut [Vec<Option<Pulse>>],
+    warnings: &mut Vec<Warning>,
+) -> bool {
+    let PairRead {
+        q,
+        p,
+        analysis,
+        mpairs,
+        dt,
+    } = read;
+    let axles = matching.axles.len();
+    let pulses = &analysis.pulses;
+    let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[q]).collect();
+    let seen = found.iter().flatten().count();
+    if 2 * seen < axles {
+        warnings.push(
+                Warning::new(
+                    WarningCode::PairUnmatched,
+                    format!("left out: its pulses match only {seen} of the {axles} axles the other pairs see"),
+                )
+                .pairs([p]),
+            );
+        return false;
+    }
+    let (mut missing, mut held, mut wide, mut order) = (vec![], vec![], vec![], vec![]);
+    let mut last_t = f64::NEG_INFINITY;
+    for (j, f) in found.iter().enumerate() {
+        let Some(k) = *f else {
+            // Where the axle's line puts its pulse: inside a held value, a dropout.
+            let (a, b) = matching.lines[j];
+            let t = a + b * mpairs[q].x_m;
+            let half = 0.5 * b.abs() * mpairs[q].gap_m + 2.0 * dt;
+            if analysis
+                .held_s
+                .iter()
+                .any(|&(h0, h1)| h0 - half < t && t < h1 + half)
+            {
+                held.push(j);
+            } else {
+                missing.push(j);
+            }
+            continue;
+        };
+        let pulse = pulses[k];
+        let mut widths: Vec<f64> = matching.axles[j]
+            .iter()
+            .enumerate()
+            .filter_map(|(r, k)| k.map(|k| mpairs[r].pulses[k].width_s / mpairs[r].gap_m))
+            .collect();
+        let typical_w = median_in_place(&mut widths);
+        let w = pulse.width_s / mpairs[q].gap_m;
+        if pulse.dropout {
+            held.push(j);
+        } else if (w - typical_w).abs() > WIDTH_TOLERANCE * typical_w {
+            wide.push(j);
+        } else if pulse.centre_s <= last_t {
+            order.push(j);
+        } else {
+            last_t = pulse.centre_s;
+            grid[j][q] = Some(pulse);
+        }
+    }
+    let at_pair = |code, message: String, axles: &[usize]| {
+        Warning::new(code, message)
+            .pairs([p])
+            .axles(axles.iter().copied())
+    };
+    if !missing.is_empty() {
+        warnings.push(at_pair(
+            WarningCode::PulseMissing,
+            "no pulse for these axles: those readings left out".into(),
+            &missing,
+        ));
+    }
+    if !held.is_empty() {
+        warnings.push(at_pair(
+                WarningCode::PulseInDropout,
+                format!(
+                    "the pulses of these axles fall in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
+                    1e3 * analysis
+                        .held_s
+                        .iter()
+                        .map(|h| h.1 - h.0)
+                        .fold(0.0, f64::max)
+                ),
+                &held,
+            ));
+    }
+    if !wide.is_empty() {
+        warnings.push(at_pair(
+                WarningCode::PulseWidth,
+                "the pulses of these axles are not as wide as at the other pairs: those readings left out".into(),
+                &wide,
+            ));
+    }
+    if !order.is_empty() {
+        warnings.push(at_pair(
+            WarningCode::PulseOrder,
+            "the pulses of these axles are out of running order: those readings left out".into(),
+            &order,
+        ));
+    }
+    let taken: Vec<usize> = found.iter().flatten().copied().collect();
+    let stray = pulses
+        .iter()
+        .enumerate()
+        .filter(|(k, pl)| {
+            !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * analysis.height_n
+        })
+        .count();
+    if stray > 0 {
+        warnings.push(
+            Warning::new(
+                WarningCode::StrayPulses,
+                format!("{stray} pulse(s) recur at no other pair (not an axle): ignored"),
+            )
+            .pairs([p]),
+        );
+    }
+    true
+}
+
+/// What the used pulses say of the axles' motion: each axle's speed and crossing time from the
+/// kinematic fit, the mean speed, and the axle positions (a warning when the fitted acceleration
+/// is beyond a train's).
+struct AxleMotion {
+    speed_mps: f64,
+    acceleration_mps2: f64,
+    axle_speeds_mps: Vec<f64>,
+    crossing_times_s: Vec<f64>,
+    axle_positions_m: Vec<f64>,
+}
+
+fn axle_motion(
+    signals: &Signals,
+    grid: &[Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    u_centre: f64,
+    sign: f64,
+    warnings: &mut Vec<Warning>,
+) -> Result<AxleMotion, InvalidInput> {
+    let axles = grid.len();
     let obs: Vec<Vec<(f64, f64)>> = grid
         .iter()
         .map(|row| {
@@ -1221,7 +1314,6 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         ));
     }
     let kin = fit_kinematics(&obs)?;
-    let u_centre = sign * x_centre;
     let mut axle_speeds_mps = Vec::with_capacity(axles);
     let mut crossing_times_s = Vec::with_capacity(axles);
     for j in 0..axles {
@@ -1255,16 +1347,44 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
     }
     let s0 = kin.intercepts_m[0];
     let axle_positions_m = kin.intercepts_m.iter().map(|s| s - s0).collect();
-    let mut pair_readings: Vec<Vec<Option<f64>>> = vec![vec![None; signals.pairs.len()]; axles];
+    Ok(AxleMotion {
+        speed_mps,
+        acceleration_mps2: kin.acceleration_mps2,
+        axle_speeds_mps,
+        crossing_times_s,
+        axle_positions_m,
+    })
+}
+
+/// Each axle's readings per pair (`None`: not read there), per rail on a two-rail record, and
+/// the per-reading gauge noise (N), per rail too.
+struct Readings {
+    readings_n: Vec<Vec<Option<f64>>>,
+    rail_readings_n: Option<[Vec<Vec<Option<f64>>>; 2]>,
+    reading_noise_n: f64,
+    rail_reading_noise_n: Option<[f64; 2]>,
+}
+
+/// Each axle's readings at the used pairs (per rail on a two-rail record, the axle's being the sum
+/// of its wheels'), and the per-reading gauge noise from the used pairs' baselines.
+fn readings_and_noise(
+    grid: &[Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    analyses: &[PairAnalysis],
+    layout: &Layout,
+    n_pairs: usize,
+) -> Readings {
+    let axles = grid.len();
+    let mut pair_readings: Vec<Vec<Option<f64>>> = vec![vec![None; n_pairs]; axles];
     for (j, row) in grid.iter().enumerate() {
-        for &(q, p) in &used {
+        for &(q, p) in used {
             pair_readings[j][p] = row[q].map(|pl| pl.reading_n);
         }
     }
     // Per-reading noise from the baseline of the used pairs (of each rail's).
     let mut var = [0.0; 2];
     let mut count = [0usize; 2];
-    for &(q, p) in &used {
+    for &(q, p) in used {
         let (sum, k) = grid
             .iter()
             .filter_map(|row| row[q])
@@ -1304,20 +1424,12 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             (sums, Some(per_rail), noise[0].hypot(noise[1]), Some(noise))
         }
     };
-    Ok(SignalReading {
-        direction,
-        speed_mps,
-        acceleration_mps2: kin.acceleration_mps2,
-        axle_speeds_mps,
-        crossing_times_s,
-        axle_positions_m,
+    Readings {
         readings_n,
         rail_readings_n,
-        pairs_used: used.iter().map(|&(_, p)| p).collect(),
         reading_noise_n,
         rail_reading_noise_n,
-        warnings: railwim_model::warning::joined(warnings),
-    })
+    }
 }
 
 #[cfg(test)]

@@ -551,25 +551,10 @@ fn measure(
 ) -> Result<Measured, WimError> {
     let spec = &plan.spec;
     let cribs: Vec<u32> = (0..spec.max_cribs).collect();
-    let layout_input = |c: &[u32]| SiteInput {
-        gap_m: gap,
-        ..spec.site.with_cribs(c.to_vec())
-    };
-    let cal_spec = |site: SiteInput| CalibrationSpec {
-        vehicle: plan.vehicle.clone(),
-        axle_loads_n: spec.axle_loads_n.clone(),
-        track_class: plan.track_class,
-        speed_mps: speed,
-        profiles: spec.profiles,
-        seed: spec.seed,
-        method: CalibrationMethod::Vehicle,
-        site,
-        track: spec.track.clone(),
-    };
     // The model on a one-pair site of this gap (the set-up depends on the gap, never on the
     // pairs); the candidate site holds a pair in every crib (more than a site may: read only).
-    let model = CalibrationModel::new(&cal_spec(layout_input(&[0])))?;
-    let base = Site::from_input(&layout_input(&[0]))?;
+    let model = CalibrationModel::new(&calibration_spec(plan, speed, gap, &[0]))?;
+    let base = Site::from_input(&layout_input(spec, gap, &[0]))?;
     let d = spec.site.sleeper_spacing_m;
     let all = Site {
         pair_x_m: cribs
@@ -636,6 +621,20 @@ fn measure(
         line_category: None,
         ..EstimateOptions::default()
     };
+    let at = AtSpeed {
+        plan,
+        speed,
+        gap,
+        model: &model,
+        cal_readings: &cal_readings,
+        trials: &trials,
+        dynamics: &dynamics,
+        k,
+        sigma_m: &sigma_m,
+        var_a: &var_a,
+        static_n: &static_n,
+        opts,
+    };
     let measured: Vec<Option<Result<LayoutMeasure, WimError>>> = plan
         .layouts
         .par_iter()
@@ -643,81 +642,14 @@ fn measure(
             if stop() {
                 return None;
             }
-            let r = (|| {
-                let subset = |r: &[Vec<f64>]| -> Vec<Vec<f64>> {
-                    r.iter()
-                        .map(|a| cribs.iter().map(|&c| a[c as usize]).collect())
-                        .collect()
-                };
-                // The layout's calibration, assembled as `calibrate` assembles it from the
-                // mean of each axle's readings at the layout's pairs.
-                let samples: Vec<ProfileSample> = cal_readings
-                    .iter()
-                    .map(|r| ProfileSample {
-                        axles: subset(r)
-                            .iter()
-                            .map(|a| a.iter().sum::<f64>() / a.len() as f64)
-                            .collect(),
-                        wheels: None,
-                    })
-                    .collect();
-                let cal = model.calibration(
-                    &cal_spec(layout_input(cribs)),
-                    ProfileSourceKind::Class,
-                    &samples,
-                );
-                let held: Vec<Trial> = trials
-                    .iter()
-                    .map(|t| Trial {
-                        truth: t.truth.clone(),
-                        readings: subset(&t.readings),
-                    })
-                    .collect();
-                let cov = estimator_coverage(&cal, &held, speed, opts)?;
-                let half = cov.mean_width_pct / 200.0;
-                let n = cribs.len() as f64;
-                let noise = spec.noise_n * spec.noise_n / n;
-                // Σᵢ Σⱼ ρ(xᵢ − xⱼ) / n², measured and analytic.
-                let (mut rho_m, mut rho_a) = (0.0, 0.0);
-                for &a in cribs {
-                    for &b in cribs {
-                        let s = a.abs_diff(b) as usize;
-                        rho_m += dynamics.correlation[s].measured;
-                        rho_a += dynamics.correlation[s].analytic;
-                    }
-                }
-                // The measured ρ is averaged per separation from finitely many held-out
-                // profiles, which need not make a positive definite matrix: with few profiles
-                // the double sum can fall below zero, a variance of the mean of (about) zero.
-                // The spectrum's ρ is positive definite; the clamp only absorbs rounding there.
-                let predicted = mean(
-                    &(0..axles)
-                        .map(|j| {
-                            k * (sigma_m[j] * rho_m.max(0.0) / (n * n) + noise).sqrt() / static_n[j]
-                        })
-                        .collect::<Vec<_>>(),
-                );
-                let analytic = mean(
-                    &(0..axles)
-                        .map(|j| {
-                            k * (var_a[j] * rho_a.max(0.0) / (n * n) + noise).sqrt() / static_n[j]
-                        })
-                        .collect::<Vec<_>>(),
-                );
-                Ok((
-                    half,
-                    cov.axle_coverage,
-                    cov.axle_intervals,
-                    predicted,
-                    analytic,
-                ))
-            })();
+            let r = at.measure_layout(cribs);
             tick().then_some(r)
         })
         .collect();
     if stop() {
         return Err(WimError::Cancelled);
     }
+
     let mut out = Measured {
         half: Vec::new(),
         predicted: Vec::new(),
@@ -736,6 +668,132 @@ fn measure(
         out.analytic.push(analytic);
     }
     Ok(out)
+}
+
+/// A candidate layout's site: the study's site with pairs in `cribs`, at the pair gap `gap`.
+fn layout_input(spec: &LayoutSpec, gap: f64, cribs: &[u32]) -> SiteInput {
+    SiteInput {
+        gap_m: gap,
+        ..spec.site.with_cribs(cribs.to_vec())
+    }
+}
+
+/// A candidate layout's calibration request, as `calibrate` would take it.
+fn calibration_spec(plan: &LayoutPlan, speed: f64, gap: f64, cribs: &[u32]) -> CalibrationSpec {
+    let spec = &plan.spec;
+    CalibrationSpec {
+        vehicle: plan.vehicle.clone(),
+        axle_loads_n: spec.axle_loads_n.clone(),
+        track_class: plan.track_class,
+        speed_mps: speed,
+        profiles: spec.profiles,
+        seed: spec.seed,
+        method: CalibrationMethod::Vehicle,
+        site: layout_input(spec, gap, cribs),
+        track: spec.track.clone(),
+    }
+}
+
+/// What every candidate layout at one speed and gap shares: the model, every calibration
+/// profile's and held-out trial's readings at every crib, and the spreads the prediction needs.
+struct AtSpeed<'a> {
+    plan: &'a LayoutPlan,
+    speed: f64,
+    gap: f64,
+    model: &'a CalibrationModel,
+    /// readings[axle][crib] of every calibration profile.
+    cal_readings: &'a [Vec<Vec<f64>>],
+    trials: &'a [Trial],
+    dynamics: &'a SpeedDynamics,
+    /// The prediction factor of the confidence and profile count.
+    k: f64,
+    /// σ² of one pair's dynamic reading per axle: measured on the held-out profiles, analytic.
+    sigma_m: &'a [f64],
+    var_a: &'a [f64],
+    static_n: &'a [f64],
+    opts: EstimateOptions,
+}
+
+impl AtSpeed<'_> {
+    fn calibration_spec(&self, cribs: &[u32]) -> CalibrationSpec {
+        calibration_spec(self.plan, self.speed, self.gap, cribs)
+    }
+
+    /// One layout (pairs in `cribs`): its calibration's measured half-width and coverage on the
+    /// held-out trials, and the half-width the correlation predicts (measured, analytic).
+    fn measure_layout(&self, cribs: &[u32]) -> Result<LayoutMeasure, WimError> {
+        let subset = |r: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            r.iter()
+                .map(|a| cribs.iter().map(|&c| a[c as usize]).collect())
+                .collect()
+        };
+        // The layout's calibration, assembled as `calibrate` assembles it from the
+        // mean of each axle's readings at the layout's pairs.
+        let samples: Vec<ProfileSample> = self
+            .cal_readings
+            .iter()
+            .map(|r| ProfileSample {
+                axles: subset(r)
+                    .iter()
+                    .map(|a| a.iter().sum::<f64>() / a.len() as f64)
+                    .collect(),
+                wheels: None,
+            })
+            .collect();
+        let cal = self.model.calibration(
+            &self.calibration_spec(cribs),
+            ProfileSourceKind::Class,
+            &samples,
+        );
+        let held: Vec<Trial> = self
+            .trials
+            .iter()
+            .map(|t| Trial {
+                truth: t.truth.clone(),
+                readings: subset(&t.readings),
+            })
+            .collect();
+        let cov = estimator_coverage(&cal, &held, self.speed, self.opts)?;
+        let half = cov.mean_width_pct / 200.0;
+        let n = cribs.len() as f64;
+        let noise = self.plan.spec.noise_n * self.plan.spec.noise_n / n;
+        // Σᵢ Σⱼ ρ(xᵢ − xⱼ) / n², measured and analytic.
+        let (mut rho_m, mut rho_a) = (0.0, 0.0);
+        for &a in cribs {
+            for &b in cribs {
+                let s = a.abs_diff(b) as usize;
+                rho_m += self.dynamics.correlation[s].measured;
+                rho_a += self.dynamics.correlation[s].analytic;
+            }
+        }
+        // The measured ρ is averaged per separation from finitely many held-out
+        // profiles, which need not make a positive definite matrix: with few profiles
+        // the double sum can fall below zero, a variance of the mean of (about) zero.
+        // The spectrum's ρ is positive definite; the clamp only absorbs rounding there.
+        let predicted = mean(
+            &(0..self.static_n.len())
+                .map(|j| {
+                    self.k * (self.sigma_m[j] * rho_m.max(0.0) / (n * n) + noise).sqrt()
+                        / self.static_n[j]
+                })
+                .collect::<Vec<_>>(),
+        );
+        let analytic = mean(
+            &(0..self.static_n.len())
+                .map(|j| {
+                    self.k * (self.var_a[j] * rho_a.max(0.0) / (n * n) + noise).sqrt()
+                        / self.static_n[j]
+                })
+                .collect::<Vec<_>>(),
+        );
+        Ok((
+            half,
+            cov.axle_coverage,
+            cov.axle_intervals,
+            predicted,
+            analytic,
+        ))
+    }
 }
 
 /// The variance density of axle j's dynamic reading per harmonic: wₙ = ½ aₙ² |Aₙ|² (the reading

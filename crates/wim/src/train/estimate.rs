@@ -292,21 +292,7 @@ pub fn estimate_train(
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
     opts: &EstimateOptions,
 ) -> Result<TrainEstimate, InvalidInput> {
-    check_options(opts)?;
-    check_train(train)?;
-    if cals.is_empty() {
-        return Err(InvalidInput::new(
-            "calibration_ids",
-            "lists no calibration: give one per train type (or a moving-mass calibration)",
-        ));
-    }
-    for (i, c) in cals.iter().enumerate() {
-        let checked = match c {
-            CalibrationDocument::Single(c) => check_calibration(c),
-            CalibrationDocument::Band(b) => b.check(),
-        };
-        checked.map_err(|e| e.within(&format!("calibration_ids[{i}]")))?;
-    }
+    check_inputs(cals, train, opts)?;
     let gauge = GaugeNoise::of(
         opts.noise_n,
         train.noise_from_signals,
@@ -316,98 +302,16 @@ pub fn estimate_train(
     let noise = gauge.axle_n;
     let mut warnings_out = train.warnings.clone();
 
-    // Choose every vehicle's calibration first. A vehicle the record cuts, or that no calibration
-    // given fits, is left unweighed (its reason and the calibration that would cover it); only a
-    // train of which nothing can be weighed is refused, naming each missing type once.
-    let nv = train.vehicles.len();
-    let mut chosen: Vec<Result<Chosen, Missing>> = Vec::with_capacity(nv);
-    for (pos, g) in train.vehicles.iter().enumerate() {
-        let cut = train.record.as_ref().and_then(|r| {
-            if pos == 0 && r.cut[0] {
-                Some("start")
-            } else if pos + 1 == nv && r.cut[1] {
-                Some("end")
-            } else {
-                None
-            }
-        });
-        chosen.push(match cut {
-            Some(end) => Err(Missing {
-                reason: UnweighedReason::CutByRecord,
-                detail: format!(
-                    "cut by the record's {end}: {} of its axles are in the record (listed, not weighed)",
-                    g.axle_count
-                ),
-                request: None,
-                notes: Vec::new(),
-            }),
-            None => choose(cals, train, g, lookup),
-        });
-    }
+    // Every vehicle's calibration is chosen first; only a train of which nothing can be weighed
+    // is refused, naming each missing type once.
+    let chosen = choose_all(cals, train, lookup);
     if chosen.iter().all(Result::is_err) {
         return Err(nothing_weighed(train, &chosen));
     }
-
-    let mut axles: Vec<Option<AxleEstimate>> = Vec::with_capacity(train.speeds_mps.len());
-    let mut judged: Vec<Option<Judged<'_>>> = Vec::with_capacity(nv);
-    for (pos, (g, c)) in train.vehicles.iter().zip(&chosen).enumerate() {
-        let Ok(c) = c else {
-            axles.extend((0..g.axle_count).map(|_| None));
-            judged.push(None);
-            continue;
-        };
-        let (m, mut w) = measured(train, g, &c.cal, lookup);
-        let readings = axle_readings(&c.cal, &m).map_err(|e| in_vehicle(e, pos, g))?;
-        let factors = Factors::new(&c.cal, opts.estimator, opts.confidence)
-            .map_err(|e| e.within(&format!("calibration_ids[{}]", c.index)))?;
-        let mut estimates = axle_estimates(&c.cal, &readings, opts, factors, noise);
-        let wheels = judge_wheels(&c.cal, &readings, m.rails(), opts, factors, gauge.rails_n)
-            .map_err(|e| in_vehicle(e, pos, g))?;
-        if let Some(wh) = &wheels {
-            wh.attach(pos, &mut estimates, opts, factors);
-        }
-        w.extend(warnings::wheels_uncalibrated(m.rails.is_some(), &c.cal));
-        axles.extend(estimates.into_iter().map(Some));
-        w.extend(c.warnings.iter().cloned());
-        if c.between.is_none() {
-            w.extend(warnings::speed(m.speed_mps, c.cal.speed_mps));
-        }
-        warnings_out.extend_joined(w.into_iter().map(|w| w.in_vehicle(pos)));
-        judged.push(Some(Judged {
-            z: Standardized::of(Rows::axles(&c.cal)),
-            chosen: c,
-            readings,
-            factors,
-            wheels,
-        }));
-    }
+    let (mut axles, judged) = judge_all(train, &chosen, lookup, opts, &gauge, &mut warnings_out)?;
     let weighed_axles: Vec<AxleEstimate> = axles.iter().flatten().cloned().collect();
     warnings_out.extend_joined(warnings::inverted_eq7(opts.estimator, &weighed_axles));
-    // An axle outside what a railway axle can weigh is never judged within a limit.
-    let mut implausible = Vec::new();
-    for (i, a) in axles.iter_mut().enumerate() {
-        if let Some(a) = a
-            && !plausible_axle(a.estimate_n)
-        {
-            implausible.push(i);
-            if let Some(l) = a.limit.as_mut()
-                && l.status == LimitStatus::Within
-            {
-                l.status = LimitStatus::PossiblyOver;
-            }
-        }
-    }
-    if !implausible.is_empty() {
-        warnings_out.push_joined(
-            Warning::new(
-                WarningCode::ImplausibleAxleLoad,
-                format!(
-                    "these axles weigh below 0, under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible for a railway axle (a misread record, or readings of another unit); such an axle, and its vehicle, is judged possibly-over a line's limit, never within"
-                ),
-            )
-            .axles(implausible),
-        );
-    }
+    warnings_out.extend_joined(flag_implausible_axles(&mut axles));
 
     // The terms of every weighed axle, keyed by its vehicle and calibration axle.
     let terms_of = |v: usize| -> Vec<Term<'_>> {
@@ -431,126 +335,102 @@ pub fn estimate_train(
             .collect()
     };
 
-    let mut vehicles = Vec::with_capacity(nv);
-    let mut implausible_vehicles = Vec::new();
-    for (pos, (g, j)) in train.vehicles.iter().zip(&judged).enumerate() {
-        let Some(j) = j else {
-            let Err(missing) = &chosen[pos] else {
-                continue;
-            };
-            vehicles.push(unweighed_vehicle(train, pos, g, missing));
-            continue;
-        };
-        let terms = terms_of(pos);
-        let sd = sum_variance(&terms).sqrt();
-        let total = sum_interval(&terms, sd, opts.estimator, j.factors);
-        let def = name_of(g)
-            .and_then(lookup)
-            .filter(|d| d.axles.len() == g.axle_count);
-        let running_gears = def
-            .as_ref()
-            .map(|d| {
-                d.running_gears()
-                    .into_iter()
-                    .map(|gear| {
-                        let t: Vec<Term<'_>> = gear.iter().map(|&i| terms[i]).collect();
-                        let e =
-                            sum_interval(&t, sum_variance(&t).sqrt(), opts.estimator, j.factors);
-                        RunningGearEstimate {
-                            axles: gear.iter().map(|i| g.first_axle + i).collect(),
-                            estimate_n: e.estimate_n,
-                            min_n: e.min_n,
-                            max_n: e.max_n,
-                            side_to_side: j
-                                .wheels
-                                .as_ref()
-                                .map(|w| w.sides(pos, &gear, e.estimate_n, opts, j.factors)),
-                        }
-                    })
-                    .collect()
+    let vehicles = weigh_all(
+        train,
+        &chosen,
+        &judged,
+        &terms_of,
+        &axles,
+        lookup,
+        opts,
+        &mut warnings_out,
+    );
+    let Some((train_total, covariance, k_factors, t)) = train_total(
+        train,
+        &judged,
+        &terms_of,
+        [axles.len(), weighed_axles.len(), vehicles.len()],
+        opts,
+        &mut warnings_out,
+    ) else {
+        return Err(nothing_weighed(train, &chosen));
+    };
+    check_finite(&weighed_axles, &vehicles, &t)?;
+    warnings_out.extend_joined(incomplete_warnings(train, &vehicles, train_total.complete));
+
+    // Overloads and imbalances are over the weighed vehicles (an unweighed one has no limit).
+    let overloads = opts
+        .line_category
+        .map(|_| summarize(&vehicles, |v| v.limit.as_ref().map(|l| l.status)));
+    let imbalances = judged
+        .iter()
+        .any(|j| j.as_ref().is_some_and(|j| j.wheels.is_some()))
+        .then(|| {
+            summarize(&vehicles, |v| {
+                v.unweighed.is_none().then(|| worst_imbalance(v, &axles))
             })
-            .unwrap_or_default();
-        let length = def.as_ref().and_then(|d| d.length_over_buffers_m);
-        let mass_per_metre = length.map(|l| {
-            let t = |n: f64| n / GRAVITY_MPS2 / 1000.0 / l;
-            MassPerMetre {
-                estimate_t_per_m: t(total.estimate_n),
-                min_t_per_m: t(total.min_n),
-                max_t_per_m: t(total.max_n),
+        });
+    Ok(TrainEstimate {
+        estimator: opts.estimator,
+        confidence: opts.confidence,
+        z: k_factors.z,
+        direction: train.direction,
+        reading_noise_n: noise,
+        axles,
+        vehicles,
+        train: train_total,
+        covariance,
+        line_category: opts.line_category,
+        overloads,
+        imbalances,
+        warnings: warnings_out,
+    })
+}
+
+/// Every vehicle in running order: the weighed ones by [`weigh_vehicle`], the others as
+/// unweighed (their reason); a warning for the vehicles whose mass per metre the line category
+/// cannot check, and one for those whose mean axle load no railway vehicle has.
+#[allow(clippy::too_many_arguments)]
+fn weigh_all<'t>(
+    train: &TrainAxles,
+    chosen: &[Result<Chosen, Missing>],
+    judged: &[Option<Judged<'_>>],
+    terms_of: &dyn Fn(usize) -> Vec<Term<'t>>,
+    axles: &[Option<AxleEstimate>],
+    lookup: &dyn Fn(&str) -> Option<Vehicle>,
+    opts: &EstimateOptions,
+    warnings_out: &mut Vec<Warning>,
+) -> Vec<VehicleWeight> {
+    let mut vehicles = Vec::with_capacity(train.vehicles.len());
+    for (pos, (g, j)) in train.vehicles.iter().zip(judged).enumerate() {
+        match (j, &chosen[pos]) {
+            (Some(j), _) => {
+                let v = weigh_vehicle(train, pos, j, &terms_of(pos), axles, lookup, opts);
+                if let Some(cat) = opts.line_category
+                    && cat.per_metre.is_some()
+                    && v.length_over_buffers_m.is_none()
+                {
+                    warnings_out.push_joined(
+                        Warning::new(
+                            WarningCode::LengthOverBuffersUnknown,
+                            format!(
+                                "its length over buffers is unknown, so its mass per metre is not checked against {cat}"
+                            ),
+                        )
+                        .vehicles([pos]),
+                    );
+                }
+                vehicles.push(v);
             }
-        });
-        let n = g.axle_count as f64;
-        let vehicle_plausible = plausible_axle(total.estimate_n / n);
-        if !vehicle_plausible {
-            implausible_vehicles.push(pos);
+            (None, Err(missing)) => vehicles.push(unweighed_vehicle(train, pos, g, missing)),
+            (None, Ok(_)) => {}
         }
-        let limit = opts.line_category.map(|cat| {
-            let axle_status = axles[g.first_axle..g.first_axle + g.axle_count]
-                .iter()
-                .flatten()
-                .filter_map(|a| a.limit.as_ref().map(|l| l.status))
-                .fold(LimitStatus::Within, LimitStatus::worst);
-            let mpm =
-                mass_per_metre.and_then(|m| cat.check_mass_per_metre(m.min_t_per_m, m.max_t_per_m));
-            let status = mpm.map_or(axle_status, |s| axle_status.worst(s));
-            VehicleLimit {
-                category: cat,
-                axle_status,
-                mass_per_metre_limit_t_per_m: cat.mass_per_metre_limit_t(),
-                mass_per_metre_status: mpm,
-                status: if vehicle_plausible {
-                    status
-                } else {
-                    status.worst(LimitStatus::PossiblyOver)
-                },
-            }
-        });
-        if let Some(cat) = opts.line_category
-            && cat.per_metre.is_some()
-            && length.is_none()
-        {
-            warnings_out.push_joined(
-                Warning::new(
-                    WarningCode::LengthOverBuffersUnknown,
-                    format!(
-                        "its length over buffers is unknown, so its mass per metre is not checked against {cat}"
-                    ),
-                )
-                .vehicles([pos]),
-            );
-        }
-        let all: Vec<usize> = (0..g.axle_count).collect();
-        let side_to_side = j
-            .wheels
-            .as_ref()
-            .map(|w| w.sides(pos, &all, total.estimate_n, opts, j.factors));
-        vehicles.push(VehicleWeight {
-            vehicle: name_of(g).map(str::to_string),
-            position: pos,
-            first_axle: g.first_axle,
-            axle_count: g.axle_count,
-            identification: g.identification,
-            candidates: g.candidates.clone(),
-            calibration: Some(j.chosen.index),
-            method: Some(j.chosen.cal.method),
-            speed_mps: group_speed(train, g),
-            calibration_speed_mps: Some(j.chosen.cal.speed_mps),
-            interpolated_between_mps: j.chosen.between,
-            k: Some(j.factors.k),
-            estimate_n: Some(total.estimate_n),
-            min_n: Some(total.min_n),
-            max_n: Some(total.max_n),
-            mean_axle_load_n: Some(total.estimate_n / n),
-            mean_axle_load_min_n: Some(total.min_n / n),
-            mean_axle_load_max_n: Some(total.max_n / n),
-            running_gears,
-            length_over_buffers_m: length,
-            mass_per_metre,
-            limit,
-            side_to_side,
-            unweighed: None,
-        });
     }
+    let implausible_vehicles: Vec<usize> = vehicles
+        .iter()
+        .filter(|v| v.mean_axle_load_n.is_some_and(|n| !plausible_axle(n)))
+        .map(|v| v.position)
+        .collect();
     if !implausible_vehicles.is_empty() {
         warnings_out.push_joined(
             Warning::new(
@@ -562,24 +442,24 @@ pub fn estimate_train(
             .vehicles(implausible_vehicles),
         );
     }
+    vehicles
+}
 
-    // The train, over its weighed vehicles: within each set of calibrations that pair, the
-    // covariance across vehicles; across sets, the full-correlation bound.
-    let weighed: Vec<usize> = (0..nv).filter(|&v| judged[v].is_some()).collect();
-    let judged_at = |v: usize| judged[v].as_ref();
-    let mut sets: Vec<Vec<usize>> = Vec::new();
-    for &v in &weighed {
-        let Some(cal) = judged_at(v).map(|j| &j.chosen.cal) else {
-            continue;
-        };
-        match sets
-            .iter_mut()
-            .find(|s| judged_at(s[0]).is_some_and(|j| calibrations_pair(&j.chosen.cal, cal)))
-        {
-            Some(s) => s.push(v),
-            None => sets.push(vec![v]),
-        }
-    }
+/// The train's total over its weighed vehicles (`counts`: its axles, weighed axles and
+/// vehicles): within each set of calibrations that pair, the covariance across vehicles; across
+/// sets, the full-correlation bound (with a warning). Also how the total was formed, the factors
+/// of its interval and the interval itself; `None` when nothing is weighed.
+fn train_total<'t>(
+    train: &TrainAxles,
+    judged: &[Option<Judged<'_>>],
+    terms_of: &dyn Fn(usize) -> Vec<Term<'t>>,
+    counts: [usize; 3],
+    opts: &EstimateOptions,
+    warnings_out: &mut Vec<Warning>,
+) -> Option<(TrainTotal, CovarianceBasis, Factors, VehicleEstimate)> {
+    let [axle_count, weighed_axle_count, vehicle_count] = counts;
+    let weighed: Vec<usize> = (0..judged.len()).filter(|&v| judged[v].is_some()).collect();
+    let sets = pairing_sets(&weighed, judged);
     let all: Vec<Term<'_>> = weighed.iter().flat_map(|&v| terms_of(v)).collect();
     let sd: f64 = sets
         .iter()
@@ -600,139 +480,385 @@ pub fn estimate_train(
         ));
         CovarianceBasis::FullCorrelationBound
     };
-    let Some(k_factors) = weighed
+    let k_factors = weighed
         .iter()
-        .filter_map(|&v| judged_at(v).map(|j| j.factors))
-        .reduce(|a, b| if b.k > a.k { b } else { a })
-    else {
-        return Err(nothing_weighed(train, &chosen));
-    };
+        .filter_map(|&v| judged[v].as_ref().map(|j| j.factors))
+        .reduce(|a, b| if b.k > a.k { b } else { a })?;
     let t = sum_interval(&all, sd, opts.estimator, k_factors);
-    // The train's side-to-side difference: every wheel of every weighed vehicle, with the
-    // covariance across vehicles within each set that pairs and the full-correlation bound across
-    // sets, as the total; only when every weighed vehicle was weighed per wheel.
-    let train_sides = weighed
-        .iter()
-        .all(|&v| judged_at(v).is_some_and(|j| j.wheels.is_some()))
-        .then(|| {
-            let terms_of_wheels = |v: usize| -> Vec<Term<'_>> {
-                let local: Vec<usize> = (0..train.vehicles[v].axle_count).collect();
-                judged_at(v)
-                    .and_then(|j| j.wheels.as_ref())
-                    .map(|w| w.difference_terms(v, &local))
-                    .unwrap_or_default()
-            };
-            let all: Vec<Term<'_>> = weighed.iter().flat_map(|&v| terms_of_wheels(v)).collect();
-            // Vehicle v's wheel terms are keyed 2v and 2v + 1: within a set that pairs, one
-            // covariance; across sets, σ ≤ Σ σ_set.
-            let sds_of = |terms: &[Term<'_>], shift: f64| -> (f64, f64) {
-                sets.iter()
-                    .map(|s| {
-                        let t: Vec<Term<'_>> = terms
-                            .iter()
-                            .filter(|t| s.contains(&(t.key.0 / 2)))
-                            .copied()
-                            .collect();
-                        paired_sds(&t, shift)
-                    })
-                    .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
-            };
-            side_to_side(
-                &all,
-                &sds_of,
-                t.estimate_n,
-                opts.estimator,
-                k_factors,
-                opts.wheel_load_ratio_limit,
-            )
-        });
-    let na = weighed_axles.len() as f64;
+    let na = weighed_axle_count as f64;
     let quiet = train
         .record
         .as_ref()
         .map_or([true, true], RecordEdges::quiet);
-    let complete = weighed.len() == nv && quiet[0] && quiet[1];
+    let complete = weighed.len() == judged.len() && quiet[0] && quiet[1];
     let train_total = TrainTotal {
         complete,
         estimate_n: t.estimate_n,
         min_n: t.min_n,
         max_n: t.max_n,
-        axle_count: axles.len(),
-        weighed_axle_count: weighed_axles.len(),
-        vehicle_count: vehicles.len(),
+        axle_count,
+        weighed_axle_count,
+        vehicle_count,
         weighed_vehicle_count: weighed.len(),
         mean_axle_load_n: t.estimate_n / na,
         mean_axle_load_min_n: t.min_n / na,
         mean_axle_load_max_n: t.max_n / na,
         k: k_factors.k,
-        side_to_side: train_sides,
+        side_to_side: train_side_to_side(train, judged, &sets, t.estimate_n, k_factors, opts),
     };
-    check_finite(&weighed_axles, &vehicles, &t)?;
-    warnings_out.extend_joined(incomplete_warnings(train, &vehicles, complete));
+    Some((train_total, covariance, k_factors, t))
+}
 
-    // Overloads and imbalances are over the weighed vehicles (an unweighed one has no limit).
-    let overloads = opts.line_category.map(|_| {
-        let mut s = OverloadSummary::default();
-        for v in &vehicles {
-            let r = VehiclePosition {
-                position: v.position,
-                vehicle: v.vehicle.clone(),
-            };
-            match v.limit.as_ref().map(|l| l.status) {
-                Some(LimitStatus::Over) => s.over.push(r),
-                Some(LimitStatus::PossiblyOver) => s.possibly_over.push(r),
-                _ => {}
+/// What a train estimate refuses before it weighs: options out of range, axles that are not a
+/// train's, no calibration, or one that does not hold together (named by its index).
+fn check_inputs(
+    cals: &[CalibrationDocument],
+    train: &TrainAxles,
+    opts: &EstimateOptions,
+) -> Result<(), InvalidInput> {
+    check_options(opts)?;
+    check_train(train)?;
+    if cals.is_empty() {
+        return Err(InvalidInput::new(
+            "calibration_ids",
+            "lists no calibration: give one per train type (or a moving-mass calibration)",
+        ));
+    }
+    for (i, c) in cals.iter().enumerate() {
+        let checked = match c {
+            CalibrationDocument::Single(c) => check_calibration(c),
+            CalibrationDocument::Band(b) => b.check(),
+        };
+        checked.map_err(|e| e.within(&format!("calibration_ids[{i}]")))?;
+    }
+    Ok(())
+}
+
+/// Every vehicle's calibration at its speed. A vehicle the record cuts, or that no calibration
+/// given fits, is left unweighed: its reason and the calibration that would cover it.
+fn choose_all(
+    cals: &[CalibrationDocument],
+    train: &TrainAxles,
+    lookup: &dyn Fn(&str) -> Option<Vehicle>,
+) -> Vec<Result<Chosen, Missing>> {
+    let nv = train.vehicles.len();
+    train
+        .vehicles
+        .iter()
+        .enumerate()
+        .map(|(pos, g)| {
+            let cut = train.record.as_ref().and_then(|r| {
+                if pos == 0 && r.cut[0] {
+                    Some("start")
+                } else if pos + 1 == nv && r.cut[1] {
+                    Some("end")
+                } else {
+                    None
+                }
+            });
+            match cut {
+                Some(end) => Err(Missing {
+                    reason: UnweighedReason::CutByRecord,
+                    detail: format!(
+                        "cut by the record's {end}: {} of its axles are in the record (listed, not weighed)",
+                        g.axle_count
+                    ),
+                    request: None,
+                    notes: Vec::new(),
+                }),
+                None => choose(cals, train, g, lookup),
+            }
+        })
+        .collect()
+}
+
+/// Every axle of the train (`None`: its vehicle is unweighed), and every vehicle judged.
+type JudgedTrain<'a> = (Vec<Option<AxleEstimate>>, Vec<Option<Judged<'a>>>);
+
+/// Every axle of the vehicles with a calibration weighed (phase 3), and their wheels judged at a
+/// two-rail site; an unweighed vehicle's axles are `None`. Each vehicle's own warnings go to
+/// `warnings_out`, placed at the vehicle.
+fn judge_all<'a>(
+    train: &TrainAxles,
+    chosen: &'a [Result<Chosen, Missing>],
+    lookup: &dyn Fn(&str) -> Option<Vehicle>,
+    opts: &EstimateOptions,
+    gauge: &GaugeNoise,
+    warnings_out: &mut Vec<Warning>,
+) -> Result<JudgedTrain<'a>, InvalidInput> {
+    let mut axles: Vec<Option<AxleEstimate>> = Vec::with_capacity(train.speeds_mps.len());
+    let mut judged: Vec<Option<Judged<'a>>> = Vec::with_capacity(chosen.len());
+    for (pos, (g, c)) in train.vehicles.iter().zip(chosen).enumerate() {
+        let Ok(c) = c else {
+            axles.extend((0..g.axle_count).map(|_| None));
+            judged.push(None);
+            continue;
+        };
+        let (m, mut w) = measured(train, g, &c.cal, lookup);
+        let readings = axle_readings(&c.cal, &m).map_err(|e| in_vehicle(e, pos, g))?;
+        let factors = Factors::new(&c.cal, opts.estimator, opts.confidence)
+            .map_err(|e| e.within(&format!("calibration_ids[{}]", c.index)))?;
+        let mut estimates = axle_estimates(&c.cal, &readings, opts, factors, gauge.axle_n);
+        let wheels = judge_wheels(&c.cal, &readings, m.rails(), opts, factors, gauge.rails_n)
+            .map_err(|e| in_vehicle(e, pos, g))?;
+        if let Some(wh) = &wheels {
+            wh.attach(pos, &mut estimates, opts, factors);
+        }
+        w.extend(warnings::wheels_uncalibrated(m.rails.is_some(), &c.cal));
+        axles.extend(estimates.into_iter().map(Some));
+        w.extend(c.warnings.iter().cloned());
+        if c.between.is_none() {
+            w.extend(warnings::speed(m.speed_mps, c.cal.speed_mps));
+        }
+        warnings_out.extend_joined(w.into_iter().map(|w| w.in_vehicle(pos)));
+        judged.push(Some(Judged {
+            z: Standardized::of(Rows::axles(&c.cal)),
+            chosen: c,
+            readings,
+            factors,
+            wheels,
+        }));
+    }
+    Ok((axles, judged))
+}
+
+/// An axle outside what a railway axle can weigh is never judged within a limit: such axles'
+/// `within` becomes `possibly-over`, and one warning lists them.
+fn flag_implausible_axles(axles: &mut [Option<AxleEstimate>]) -> Option<Warning> {
+    let mut implausible = Vec::new();
+    for (i, a) in axles.iter_mut().enumerate() {
+        if let Some(a) = a
+            && !plausible_axle(a.estimate_n)
+        {
+            implausible.push(i);
+            if let Some(l) = a.limit.as_mut()
+                && l.status == LimitStatus::Within
+            {
+                l.status = LimitStatus::PossiblyOver;
             }
         }
-        s
-    });
-    // The vehicles whose wheelsets, running gears or own side-to-side difference is over or
-    // possibly over the wheel-load ratio limit.
-    let imbalances = weighed
-        .iter()
-        .any(|&v| judged_at(v).is_some_and(|j| j.wheels.is_some()))
-        .then(|| {
-            let mut s = OverloadSummary::default();
-            for v in vehicles.iter().filter(|v| v.unweighed.is_none()) {
-                let worst = axles[v.first_axle..v.first_axle + v.axle_count]
-                    .iter()
-                    .flatten()
-                    .filter_map(|a| a.side_to_side.as_ref())
-                    .chain(
-                        v.running_gears
-                            .iter()
-                            .filter_map(|g| g.side_to_side.as_ref()),
-                    )
-                    .chain(v.side_to_side.as_ref())
-                    .map(|d| d.imbalance)
-                    .fold(LimitStatus::Within, LimitStatus::worst);
-                let r = VehiclePosition {
-                    position: v.position,
-                    vehicle: v.vehicle.clone(),
-                };
-                match worst {
-                    LimitStatus::Over => s.over.push(r),
-                    LimitStatus::PossiblyOver => s.possibly_over.push(r),
-                    LimitStatus::Within => {}
-                }
-            }
-            s
-        });
-    Ok(TrainEstimate {
-        estimator: opts.estimator,
-        confidence: opts.confidence,
-        z: k_factors.z,
-        direction: train.direction,
-        reading_noise_n: noise,
-        axles,
-        vehicles,
-        train: train_total,
-        covariance,
-        line_category: opts.line_category,
-        overloads,
-        imbalances,
-        warnings: warnings_out,
+    }
+    (!implausible.is_empty()).then(|| {
+        Warning::new(
+            WarningCode::ImplausibleAxleLoad,
+            format!(
+                "these axles weigh below 0, under {PLAUSIBLE_AXLE_MIN_T} t or over {PLAUSIBLE_AXLE_MAX_T} t: implausible for a railway axle (a misread record, or readings of another unit); such an axle, and its vehicle, is judged possibly-over a line's limit, never within"
+            ),
+        )
+        .axles(implausible)
     })
+}
+
+/// One weighed vehicle: its total from its axles' `terms` (with the covariance across its axles),
+/// its running gears, its mass per metre when its length over buffers is known, its EN 15528
+/// judgement, and its side-to-side difference at a two-rail site.
+fn weigh_vehicle(
+    train: &TrainAxles,
+    pos: usize,
+    j: &Judged<'_>,
+    terms: &[Term<'_>],
+    axles: &[Option<AxleEstimate>],
+    lookup: &dyn Fn(&str) -> Option<Vehicle>,
+    opts: &EstimateOptions,
+) -> VehicleWeight {
+    let g = &train.vehicles[pos];
+    let total = sum_interval(terms, sum_variance(terms).sqrt(), opts.estimator, j.factors);
+    let def = name_of(g)
+        .and_then(lookup)
+        .filter(|d| d.axles.len() == g.axle_count);
+    let running_gears = def
+        .as_ref()
+        .map(|d| {
+            d.running_gears()
+                .into_iter()
+                .map(|gear| {
+                    let t: Vec<Term<'_>> = gear.iter().map(|&i| terms[i]).collect();
+                    let e = sum_interval(&t, sum_variance(&t).sqrt(), opts.estimator, j.factors);
+                    RunningGearEstimate {
+                        axles: gear.iter().map(|i| g.first_axle + i).collect(),
+                        estimate_n: e.estimate_n,
+                        min_n: e.min_n,
+                        max_n: e.max_n,
+                        side_to_side: j
+                            .wheels
+                            .as_ref()
+                            .map(|w| w.sides(pos, &gear, e.estimate_n, opts, j.factors)),
+                    }
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let length = def.as_ref().and_then(|d| d.length_over_buffers_m);
+    let mass_per_metre = length.map(|l| {
+        let t = |n: f64| n / GRAVITY_MPS2 / 1000.0 / l;
+        MassPerMetre {
+            estimate_t_per_m: t(total.estimate_n),
+            min_t_per_m: t(total.min_n),
+            max_t_per_m: t(total.max_n),
+        }
+    });
+    let n = g.axle_count as f64;
+    let vehicle_plausible = plausible_axle(total.estimate_n / n);
+    let limit = opts.line_category.map(|cat| {
+        let axle_status = axles[g.first_axle..g.first_axle + g.axle_count]
+            .iter()
+            .flatten()
+            .filter_map(|a| a.limit.as_ref().map(|l| l.status))
+            .fold(LimitStatus::Within, LimitStatus::worst);
+        let mpm =
+            mass_per_metre.and_then(|m| cat.check_mass_per_metre(m.min_t_per_m, m.max_t_per_m));
+        let status = mpm.map_or(axle_status, |s| axle_status.worst(s));
+        VehicleLimit {
+            category: cat,
+            axle_status,
+            mass_per_metre_limit_t_per_m: cat.mass_per_metre_limit_t(),
+            mass_per_metre_status: mpm,
+            status: if vehicle_plausible {
+                status
+            } else {
+                status.worst(LimitStatus::PossiblyOver)
+            },
+        }
+    });
+    let all: Vec<usize> = (0..g.axle_count).collect();
+    let side_to_side = j
+        .wheels
+        .as_ref()
+        .map(|w| w.sides(pos, &all, total.estimate_n, opts, j.factors));
+    VehicleWeight {
+        vehicle: name_of(g).map(str::to_string),
+        position: pos,
+        first_axle: g.first_axle,
+        axle_count: g.axle_count,
+        identification: g.identification,
+        candidates: g.candidates.clone(),
+        calibration: Some(j.chosen.index),
+        method: Some(j.chosen.cal.method),
+        speed_mps: group_speed(train, g),
+        calibration_speed_mps: Some(j.chosen.cal.speed_mps),
+        interpolated_between_mps: j.chosen.between,
+        k: Some(j.factors.k),
+        estimate_n: Some(total.estimate_n),
+        min_n: Some(total.min_n),
+        max_n: Some(total.max_n),
+        mean_axle_load_n: Some(total.estimate_n / n),
+        mean_axle_load_min_n: Some(total.min_n / n),
+        mean_axle_load_max_n: Some(total.max_n / n),
+        running_gears,
+        length_over_buffers_m: length,
+        mass_per_metre,
+        limit,
+        side_to_side,
+        unweighed: None,
+    }
+}
+
+/// The weighed vehicles in sets whose calibrations' samples pair ([`calibrations_pair`]).
+fn pairing_sets(weighed: &[usize], judged: &[Option<Judged<'_>>]) -> Vec<Vec<usize>> {
+    let cal_of = |v: usize| judged[v].as_ref().map(|j| &j.chosen.cal);
+    let mut sets: Vec<Vec<usize>> = Vec::new();
+    for &v in weighed {
+        let Some(cal) = cal_of(v) else {
+            continue;
+        };
+        match sets
+            .iter_mut()
+            .find(|s| cal_of(s[0]).is_some_and(|c| calibrations_pair(c, cal)))
+        {
+            Some(s) => s.push(v),
+            None => sets.push(vec![v]),
+        }
+    }
+    sets
+}
+
+/// The train's side-to-side difference: every wheel of every weighed vehicle, with the covariance
+/// across vehicles within each set that pairs and the full-correlation bound across sets, as the
+/// total; only when every weighed vehicle was weighed per wheel.
+fn train_side_to_side(
+    train: &TrainAxles,
+    judged: &[Option<Judged<'_>>],
+    sets: &[Vec<usize>],
+    total_n: f64,
+    k_factors: Factors,
+    opts: &EstimateOptions,
+) -> Option<SideToSide> {
+    let weighed: Vec<&Judged<'_>> = judged.iter().flatten().collect();
+    if !weighed.iter().all(|j| j.wheels.is_some()) {
+        return None;
+    }
+    let all: Vec<Term<'_>> = judged
+        .iter()
+        .enumerate()
+        .filter_map(|(v, j)| j.as_ref().map(|j| (v, j)))
+        .flat_map(|(v, j)| {
+            let local: Vec<usize> = (0..train.vehicles[v].axle_count).collect();
+            j.wheels
+                .as_ref()
+                .map(|w| w.difference_terms(v, &local))
+                .unwrap_or_default()
+        })
+        .collect();
+    // Vehicle v's wheel terms are keyed 2v and 2v + 1: within a set that pairs, one covariance;
+    // across sets, σ ≤ Σ σ_set.
+    let sds_of = |terms: &[Term<'_>], shift: f64| -> (f64, f64) {
+        sets.iter()
+            .map(|s| {
+                let t: Vec<Term<'_>> = terms
+                    .iter()
+                    .filter(|t| s.contains(&(t.key.0 / 2)))
+                    .copied()
+                    .collect();
+                paired_sds(&t, shift)
+            })
+            .fold((0.0, 0.0), |acc, x| (acc.0 + x.0, acc.1 + x.1))
+    };
+    Some(side_to_side(
+        &all,
+        &sds_of,
+        total_n,
+        opts.estimator,
+        k_factors,
+        opts.wheel_load_ratio_limit,
+    ))
+}
+
+/// The worst side-to-side judgement of a weighed vehicle: any of its wheelsets, running gears,
+/// or the vehicle's own.
+fn worst_imbalance(v: &VehicleWeight, axles: &[Option<AxleEstimate>]) -> LimitStatus {
+    axles[v.first_axle..v.first_axle + v.axle_count]
+        .iter()
+        .flatten()
+        .filter_map(|a| a.side_to_side.as_ref())
+        .chain(
+            v.running_gears
+                .iter()
+                .filter_map(|g| g.side_to_side.as_ref()),
+        )
+        .chain(v.side_to_side.as_ref())
+        .map(|d| d.imbalance)
+        .fold(LimitStatus::Within, LimitStatus::worst)
+}
+
+/// The vehicles over, and possibly over, by `status` (none: not judged), in running order: the
+/// one summary of overloads and of imbalances.
+fn summarize(
+    vehicles: &[VehicleWeight],
+    status: impl Fn(&VehicleWeight) -> Option<LimitStatus>,
+) -> OverloadSummary {
+    let mut s = OverloadSummary::default();
+    for v in vehicles {
+        let r = || VehiclePosition {
+            position: v.position,
+            vehicle: v.vehicle.clone(),
+        };
+        match status(v) {
+            Some(LimitStatus::Over) => s.over.push(r()),
+            Some(LimitStatus::PossiblyOver) => s.possibly_over.push(r()),
+            _ => {}
+        }
+    }
+    s
 }
 
 /// The smallest and largest axle load a railway axle can plausibly weigh (t): an empty two-axle
