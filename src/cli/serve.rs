@@ -5,6 +5,7 @@ use railwim::service::http::{
     MAX_HEADERS, MAX_URI_BYTES,
 };
 use railwim::service::jobs::{QueueConfig, budget};
+use railwim::service::retention::MAX_RETAIN_DAYS;
 use railwim::service::{
     DEFAULT_MAX_QUEUED, ServeConfig, extract::DEFAULT_MAX_BODY_BYTES, run as serve,
 };
@@ -28,6 +29,10 @@ pub struct Args {
     /// Concurrent calibration workers, 1 to 64 [default: one per core]
     #[arg(long, value_name = "N", allow_hyphen_values = true)]
     workers: Option<usize>,
+    /// Delete trains, simulations and estimates stored more than N days ago (1 to 36500), at
+    /// start and hourly, and give the space back [default: keep everything]
+    #[arg(long = "retain-days", value_name = "N", allow_hyphen_values = true)]
+    retain_days: Option<i64>,
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
@@ -40,10 +45,20 @@ pub fn run(a: Args) -> Result<(), Failure> {
             )));
         }
     };
+    let retain_days = match a.retain_days {
+        None => None,
+        Some(d) if (1..=i64::from(MAX_RETAIN_DAYS)).contains(&d) => u32::try_from(d).ok(),
+        Some(d) => {
+            return Err(Failure(format!(
+                "retain_days: must be 1 to {MAX_RETAIN_DAYS} days (got {d})"
+            )));
+        }
+    };
     serve(ServeConfig {
         db_url: a.db,
         addr: a.addr,
         workers,
+        retain_days,
     })
     .map_err(Failure)
 }

@@ -109,6 +109,19 @@ impl Svc {
         (status, headers, json_body(uri, &bytes))
     }
 
+    /// The running service's store.
+    pub fn store(&self) -> &railwim::service::store::Store {
+        &self.handle.as_ref().expect("a running service").store
+    }
+
+    /// A `DELETE`: its status and body bytes (a `204` has none).
+    pub async fn delete(&self, uri: &str) -> (StatusCode, Vec<u8>) {
+        let (s, _, b) = self
+            .raw(Request::delete(uri).body(Body::empty()).expect("request"))
+            .await;
+        (s, b)
+    }
+
     pub async fn get(&self, uri: &str) -> (StatusCode, Value) {
         let (s, _, v) = self.call(Method::GET, uri, None).await;
         (s, v)

@@ -195,6 +195,34 @@ async fn walk_through_calibrate_simulate_estimate() {
         "a class without the digit has nothing unchecked"
     );
 
+    // Deleted, an estimate is gone. The simulation it was weighed from can go too: the estimates
+    // made from it stay as they were returned.
+    let est3_id = est3["id"].as_str().expect("id");
+    assert_eq!(
+        svc.delete(&format!("/v1/estimates/{est3_id}")).await.0,
+        StatusCode::NO_CONTENT
+    );
+    assert_eq!(
+        svc.get(&format!("/v1/estimates/{est3_id}")).await.0,
+        StatusCode::NOT_FOUND
+    );
+    assert_eq!(
+        svc.delete(&format!("/v1/simulations/{sim_id}")).await.0,
+        StatusCode::NO_CONTENT
+    );
+    let est2_id = est2["id"].as_str().expect("id");
+    assert_eq!(
+        svc.get(&format!("/v1/estimates/{est2_id}")).await,
+        (StatusCode::OK, est2.clone())
+    );
+    let (s, _, gone) = svc
+        .post(
+            "/v1/estimates",
+            json!({"calibration_id": id, "simulation_id": sim_id}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::NOT_FOUND, "{gone}");
+
     let (s, list) = svc.get("/v1/calibrations").await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(list["items"].as_array().map(Vec::len), Some(1));

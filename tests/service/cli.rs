@@ -1176,3 +1176,20 @@ fn an_implausible_axle_load_is_simulated_with_a_coded_warning() {
     let p = sim("150000,120000");
     assert_eq!(p["warnings"], serde_json::json!([]), "{}", p["warnings"]);
 }
+
+#[test]
+fn serve_refuses_a_retention_out_of_range_naming_it_before_it_opens_a_database() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = format!("sqlite://{}", dir.path().join("never.db").display());
+    for days in ["0", "-3", "36501"] {
+        let out = railwim(&["serve", "--db", &db, "--retain-days", days]);
+        assert!(!out.status.success(), "--retain-days {days}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("retain_days: must be 1 to 36500 days"),
+            "{err}"
+        );
+    }
+    assert!(!dir.path().join("never.db").exists());
+}

@@ -247,6 +247,24 @@ async fn a_train_is_weighed_alike_from_a_simulation_json_signals_and_a_csv_recor
     let (_, all) = svc.get("/v1/trains").await;
     assert_eq!(all["items"].as_array().map(Vec::len), Some(3));
     assert_eq!(all["items"][1]["id"], by_json["id"]);
+
+    // Deleted, a train is gone from its resource, the lists and the export.
+    assert_eq!(
+        svc.delete(&format!("/v1/trains/{id}")).await.0,
+        StatusCode::NO_CONTENT
+    );
+    assert_eq!(
+        svc.get(&format!("/v1/trains/{id}")).await.0,
+        StatusCode::NOT_FOUND
+    );
+    let (_, all) = svc.get("/v1/trains").await;
+    let left: Vec<&Value> = all["items"]
+        .as_array()
+        .expect("items")
+        .iter()
+        .map(|t| &t["id"])
+        .collect();
+    assert_eq!(left, [&by_json["id"], &by_sim["id"]]);
     svc.stop().await;
 }
 

@@ -122,7 +122,8 @@ export interface paths {
         get: operations["get_estimate"];
         put?: never;
         post?: never;
-        delete?: never;
+        /** Deletes a stored estimate (docs/deploy.md "Retention"). */
+        delete: operations["delete_estimate"];
         options?: never;
         head?: never;
         patch?: never;
@@ -180,7 +181,11 @@ export interface paths {
         get: operations["get_simulation"];
         put?: never;
         post?: never;
-        delete?: never;
+        /**
+         * Deletes a stored simulation (docs/deploy.md "Retention"); estimates and trains weighed from it
+         *     keep their bodies.
+         */
+        delete: operations["delete_simulation"];
         options?: never;
         head?: never;
         patch?: never;
@@ -382,7 +387,8 @@ export interface paths {
         get: operations["get_train"];
         put?: never;
         post?: never;
-        delete?: never;
+        /** Deletes a stored train estimate (docs/deploy.md "Retention"). */
+        delete: operations["delete_train"];
         options?: never;
         head?: never;
         patch?: never;
@@ -4546,6 +4552,137 @@ export interface operations {
             };
         };
     };
+    delete_estimate: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The estimate id
+                 * @example est_5e6f7a8b9c0d1e2f3a4b
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Deleted */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no estimate with id \"est_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
     get_estimate_intervals: {
         parameters: {
             query?: {
@@ -5016,6 +5153,137 @@ export interface operations {
                      *       "status": 401,
                      *       "title": "Unauthorized",
                      *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no simulation with id \"sim_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    delete_simulation: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The simulation id
+                 * @example sim_0c1d2e3f4a5b6c7d8e9f
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Deleted */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
                      *     }
                      */
                     "application/problem+json": components["schemas"]["Problem"];
@@ -6962,6 +7230,137 @@ export interface operations {
                      *       "status": 401,
                      *       "title": "Unauthorized",
                      *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no train with id \"trn_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    delete_train: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The train id
+                 * @example trn_5e6f7a8b9c0d4e1f8a2b3c4d5e6f7a8b
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Deleted */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
                      *     }
                      */
                     "application/problem+json": components["schemas"]["Problem"];

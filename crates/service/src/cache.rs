@@ -3,7 +3,8 @@
 //!
 //! Only immutable rows are cached, so a replica's copy is never stale and nothing a request's
 //! correctness needs lives only in one process: a miss reads the store, as every other replica
-//! does. The bound is crude: at [`MAX_ENTRIES`] the map is forgotten whole (a re-read is cheap;
+//! does. A deleted simulation is forgotten by the replica that deletes it; another replica may
+//! weigh it from its copy (the same data) until that copy is forgotten. The bound is crude: at [`MAX_ENTRIES`] the map is forgotten whole (a re-read is cheap;
 //! few documents are hot at once).
 
 use std::collections::HashMap;
@@ -29,6 +30,13 @@ impl<T> Default for DocumentCache<T> {
 impl<T> DocumentCache<T> {
     pub fn get(&self, id: &str) -> Option<Arc<T>> {
         self.map.lock().ok().and_then(|m| m.get(id).cloned())
+    }
+
+    /// Forgets the document `id` (it was deleted).
+    pub fn remove(&self, id: &str) {
+        if let Ok(mut m) = self.map.lock() {
+            m.remove(id);
+        }
     }
 
     /// Keeps `doc` under `id` and hands it back.

@@ -15,6 +15,7 @@ pub mod http;
 pub mod ids;
 pub mod jobs;
 pub mod openapi;
+pub mod retention;
 pub mod routes;
 pub mod store;
 
@@ -46,6 +47,8 @@ pub struct ServeConfig {
     pub addr: String,
     /// Concurrent calibrations (default: one per core).
     pub workers: usize,
+    /// Delete trains, simulations and estimates older than this many days (`None`: keep all).
+    pub retain_days: Option<u32>,
 }
 
 /// A request that takes longer than this is answered 503 (its blocking work, if any, runs on).
@@ -226,7 +229,10 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             g(calibrations::calibration_histogram),
         )
         .route("/v1/simulations", post(simulations::create_simulation))
-        .route("/v1/simulations/{id}", g(simulations::get_simulation))
+        .route(
+            "/v1/simulations/{id}",
+            g(simulations::get_simulation).delete(simulations::delete_simulation),
+        )
         .route(
             "/v1/simulations/{id}/signals.svg",
             g(simulations::simulation_signals),
@@ -235,7 +241,10 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             "/v1/estimates",
             g(estimates::list_estimates).post(estimates::create_estimate),
         )
-        .route("/v1/estimates/{id}", g(estimates::get_estimate))
+        .route(
+            "/v1/estimates/{id}",
+            g(estimates::get_estimate).delete(estimates::delete_estimate),
+        )
         .route(
             "/v1/estimates/{id}/intervals.svg",
             g(estimates::estimate_intervals),
@@ -247,7 +256,10 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             g(trains::list_trains).post(trains::create_train),
         )
         .route("/v1/trains/export.csv", g(trains::export_trains))
-        .route("/v1/trains/{id}", g(trains::get_train))
+        .route(
+            "/v1/trains/{id}",
+            g(trains::get_train).delete(trains::delete_train),
+        )
         .route("/v1/trains/{id}/intervals.svg", g(trains::train_intervals))
         .route(
             "/v1/studies",
@@ -391,6 +403,10 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
             idle_timeout_ms = timeouts.idle.as_millis() as u64,
             "railwim serving"
         );
+        let retention = config.retain_days.map(|days| {
+            tracing::info!(retain_days = days, "retention: trains, simulations and estimates older than this are deleted, hourly");
+            tokio::spawn(retention::run(handle.store.clone(), days))
+        });
         let stopper = handle.workers.stopper();
         http::serve(listener, router, timeouts, async move {
             shutdown_signal().await;
@@ -401,6 +417,9 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
             let _ = stopper.send(true);
         })
         .await;
+        if let Some(r) = retention {
+            r.abort();
+        }
         handle.shutdown().await;
         tracing::info!("stopped");
         Ok(())

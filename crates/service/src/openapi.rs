@@ -64,10 +64,12 @@ use railwim_wim::train::{
         routes::calibrations::calibration_histogram,
         routes::simulations::create_simulation,
         routes::simulations::get_simulation,
+        routes::simulations::delete_simulation,
         routes::simulations::simulation_signals,
         routes::estimates::create_estimate,
         routes::estimates::list_estimates,
         routes::estimates::get_estimate,
+        routes::estimates::delete_estimate,
         routes::estimates::estimate_intervals,
         routes::sites::create_site,
         routes::sites::list_sites,
@@ -76,6 +78,7 @@ use railwim_wim::train::{
         routes::trains::list_trains,
         routes::trains::export_trains,
         routes::trains::get_train,
+        routes::trains::delete_train,
         routes::trains::train_intervals,
         routes::studies::create_study,
         routes::studies::list_studies,
@@ -180,10 +183,16 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
         NotFound => {
             let detail = match op {
                 "get_vehicle" => "no vehicle with id \"veh_0000\"",
-                "get_simulation" | "get_simulation_signals" => "no simulation with id \"sim_0000\"",
-                "get_estimate" | "get_estimate_intervals" => "no estimate with id \"est_0000\"",
+                "get_simulation" | "get_simulation_signals" | "delete_simulation" => {
+                    "no simulation with id \"sim_0000\""
+                }
+                "get_estimate" | "get_estimate_intervals" | "delete_estimate" => {
+                    "no estimate with id \"est_0000\""
+                }
                 "get_site" => "no site with id \"site_0000\"",
-                "get_train" | "get_train_intervals" => "no train with id \"trn_0000\"",
+                "get_train" | "get_train_intervals" | "delete_train" => {
+                    "no train with id \"trn_0000\""
+                }
                 "get_study" | "cancel_study" | "get_study_plot" => "no study with id \"std_0000\"",
                 _ => "no calibration with id \"cal_0000\"",
             };
@@ -315,6 +324,7 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" | "get_site"
         | "get_train" | "get_study" => &[&[NotFound], READ],
         "cancel_calibration" | "cancel_study" => &[&[NotFound, Conflict], WRITE],
+        "delete_simulation" | "delete_estimate" | "delete_train" => &[&[NotFound], WRITE],
         // The pictures (docs/plots.md): `?width=&height=`, the id, and a calibration that has not
         // succeeded.
         "get_calibration_histogram" | "get_study_plot" => {

@@ -1,4 +1,4 @@
-//! The tests of `api`, `queries`, `restart` and `studies_api` again, every service on
+//! The tests of `api`, `queries`, `restart`, `retention` and `studies_api` again, every service on
 //! PostgreSQL: a test whose path starts with `pg::` runs on it (`common::pg::on_postgres`).
 
 #[path = "../api.rs"]
@@ -8,6 +8,8 @@ mod queries;
 #[cfg(feature = "test-hooks")]
 #[path = "../restart.rs"]
 mod restart;
+#[path = "../retention.rs"]
+mod retention;
 #[path = "../studies_api.rs"]
 mod studies_api;
 

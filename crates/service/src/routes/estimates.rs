@@ -258,6 +258,18 @@ pub async fn get_estimate(
     stored_body(s.store.estimate_body(&id).await?, "estimate", &id)
 }
 
+/// Deletes a stored estimate (docs/deploy.md "Retention").
+#[utoipa::path(delete, path = "/v1/estimates/{id}", tag = "estimates", operation_id = "delete_estimate",
+    params(("id" = String, Path, description = "The estimate id", example = "est_5e6f7a8b9c0d1e2f3a4b")),
+    responses((status = 204, description = "Deleted")))]
+pub async fn delete_estimate(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
+    super::delete_document(&s, crate::store::Table::Estimates, "estimate", &id).await
+}
+
 /// Stored estimates in the order they were made, each exactly as its `POST` returned it.
 #[utoipa::path(get, path = "/v1/estimates", tag = "estimates", operation_id = "list_estimates",
     params(PageParams),

@@ -45,6 +45,21 @@ pub(crate) fn json_body<T: serde::Serialize>(
 }
 
 /// A stored body by id, sent as it was first returned; `what` names the resource in a 404.
+/// Deletes a stored document (a simulation, an estimate, a train): `204` with no body, or `404`
+/// naming it. What was made from it stays (an estimate of a deleted simulation keeps its body).
+pub(crate) async fn delete_document(
+    s: &crate::AppState,
+    table: crate::store::Table,
+    what: &str,
+    id: &str,
+) -> ApiResult<Response> {
+    if s.store.delete_document(table, id).await? {
+        Ok(StatusCode::NO_CONTENT.into_response())
+    } else {
+        Err(ApiError::not_found(what, id))
+    }
+}
+
 pub(crate) fn stored_body(body: Option<String>, what: &str, id: &str) -> ApiResult<Response> {
     match body {
         Some(body) => Ok(json_text(

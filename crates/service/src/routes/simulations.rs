@@ -178,6 +178,20 @@ pub async fn get_simulation(
     stored_body(s.store.simulation_body(&id).await?, "simulation", &id)
 }
 
+/// Deletes a stored simulation (docs/deploy.md "Retention"); estimates and trains weighed from it
+/// keep their bodies.
+#[utoipa::path(delete, path = "/v1/simulations/{id}", tag = "simulations", operation_id = "delete_simulation",
+    params(("id" = String, Path, description = "The simulation id", example = "sim_0c1d2e3f4a5b6c7d8e9f")),
+    responses((status = 204, description = "Deleted")))]
+pub async fn delete_simulation(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
+    s.passages.remove(&id);
+    super::delete_document(&s, crate::store::Table::Simulations, "simulation", &id).await
+}
+
 /// A simulation's subject: one vehicle, or a train whose vehicles are resolved.
 enum What {
     Vehicle(Vehicle),

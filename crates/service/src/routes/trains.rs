@@ -321,6 +321,18 @@ pub async fn get_train(
     stored_body(s.store.train_body(&id).await?, "train", &id)
 }
 
+/// Deletes a stored train estimate (docs/deploy.md "Retention").
+#[utoipa::path(delete, path = "/v1/trains/{id}", tag = "trains", operation_id = "delete_train",
+    params(("id" = String, Path, description = "The train id", example = "trn_5e6f7a8b9c0d4e1f8a2b3c4d5e6f7a8b")),
+    responses((status = 204, description = "Deleted")))]
+pub async fn delete_train(
+    State(s): State<AppState>,
+    Path(id): Path<String>,
+    _: ApiQuery<NoQuery>,
+) -> ApiResult<Response> {
+    super::delete_document(&s, crate::store::Table::Trains, "train", &id).await
+}
+
 /// The filters of the train lists (docs/service.md "Trains for people"), read strictly.
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]

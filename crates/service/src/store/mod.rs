@@ -376,6 +376,30 @@ impl Store {
         on_engine!(self, s => s.list_texts(field, after, limit).await)
     }
 
+    // --- deletion and retention ----------------------------------------------------------------
+
+    /// Deletes the document `id` of `table` (a simulation, an estimate, a train); whether there
+    /// was one.
+    pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
+        on_engine!(self, s => s.delete_document(table, id).await)
+    }
+
+    /// Deletes the documents of `table` stored before `before_ms` (ms since the epoch); how many.
+    pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
+        on_engine!(self, s => s.delete_older_than(table, before_ms).await)
+    }
+
+    /// After deletions: SQLite gives the free pages back to the file system (incremental
+    /// vacuum), PostgreSQL makes them reusable (VACUUM; its files do not shrink).
+    pub async fn reclaim_space(&self) -> StoreResult<()> {
+        on_engine!(self, s => s.reclaim_space().await)
+    }
+
+    /// The database's size in bytes.
+    pub async fn size_bytes(&self) -> StoreResult<i64> {
+        on_engine!(self, s => s.size_bytes().await)
+    }
+
     // --- vehicles ------------------------------------------------------------------------------
 
     pub async fn insert_vehicle(

@@ -273,6 +273,50 @@ impl PgStore {
         .map_err(classify)
     }
 
+    /// Deletes the row `id` of `table`; whether there was one.
+    pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
+        let name = table.name();
+        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "DELETE FROM {name} WHERE id = $1"
+        )))
+        .bind(id)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?;
+        Ok(done.rows_affected() > 0)
+    }
+
+    /// Deletes the rows of `table` stored before `before_ms`; how many.
+    pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
+        let name = table.name();
+        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "DELETE FROM {name} WHERE created_ms < $1"
+        )))
+        .bind(before_ms)
+        .execute(&self.pool)
+        .await
+        .map_err(classify)?;
+        Ok(done.rows_affected())
+    }
+
+    /// Makes the space of deleted rows reusable now: a plain VACUUM of the retained tables, what
+    /// autovacuum does later (it does not shrink the files; new rows reuse the space).
+    pub async fn reclaim_space(&self) -> StoreResult<()> {
+        sqlx::query("VACUUM trains, simulations, estimates")
+            .execute(&self.pool)
+            .await
+            .map_err(classify)?;
+        Ok(())
+    }
+
+    /// The database's size in bytes (`pg_database_size`).
+    pub async fn size_bytes(&self) -> StoreResult<i64> {
+        sqlx::query_scalar("SELECT pg_database_size(current_database())")
+            .fetch_one(&self.pool)
+            .await
+            .map_err(classify)
+    }
+
     /// Up to `limit` rows of `field`'s table after position `after`, in `seq` order.
     pub async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
     where

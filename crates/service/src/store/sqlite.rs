@@ -9,8 +9,8 @@ use std::time::Duration;
 
 use sqlx::query::Query;
 use sqlx::sqlite::{
-    SqliteArguments, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow,
-    SqliteSynchronous,
+    SqliteArguments, SqliteAutoVacuum, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions,
+    SqliteRow, SqliteSynchronous,
 };
 use sqlx::{Sqlite, SqlitePool};
 use tokio::task::JoinHandle;
@@ -131,6 +131,9 @@ impl Drop for SqliteStore {
     }
 }
 
+/// `PRAGMA auto_vacuum`'s value for INCREMENTAL.
+const INCREMENTAL_AUTO_VACUUM: i64 = 2;
+
 impl SqliteStore {
     /// Opens (creating if missing) and migrates the database at a sqlx SQLite URL, and starts the
     /// periodic WAL checkpoint (on a tokio runtime).
@@ -144,6 +147,10 @@ impl SqliteStore {
             // NORMAL in WAL mode is durable against a process crash (only a power cut can lose
             // the last commits), at a fraction of FULL's fsyncs.
             .synchronous(SqliteSynchronous::Normal)
+            // Incremental auto-vacuum, so that deleted rows' pages can be given back to the file
+            // system (`reclaim_space`); a new database takes it before its first table, one made
+            // before it by one full VACUUM below.
+            .auto_vacuum(SqliteAutoVacuum::Incremental)
             .busy_timeout(BUSY_TIMEOUT)
             // After a checkpoint, SQLite truncates a WAL larger than this (64 MiB).
             .pragma("journal_size_limit", "67108864")
@@ -176,6 +183,22 @@ impl SqliteStore {
             .run(&writer)
             .await
             .map_err(|e| format!("--db {db_url}: migration failed: {e}"))?;
+        // A database made before incremental auto-vacuum keeps its old mode until one full
+        // VACUUM (outside a transaction) rebuilds it: once, here.
+        let mode: i64 = sqlx::query_scalar("PRAGMA auto_vacuum")
+            .fetch_one(&writer)
+            .await
+            .map_err(|e| format!("--db {db_url}: {e}"))?;
+        if mode != INCREMENTAL_AUTO_VACUUM {
+            tracing::info!(
+                db = db_url,
+                "switching the database to incremental auto-vacuum (one VACUUM)"
+            );
+            sqlx::query("VACUUM")
+                .execute(&writer)
+                .await
+                .map_err(|e| format!("--db {db_url}: VACUUM: {e}"))?;
+        }
         let pool = if memory {
             writer.clone()
         } else {
@@ -266,6 +289,54 @@ impl SqliteStore {
         .fetch_all(&self.pool)
         .await
         .map_err(classify)
+    }
+
+    /// Deletes the row `id` of `table`; whether there was one.
+    pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
+        let name = table.name();
+        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "DELETE FROM {name} WHERE id = ?"
+        )))
+        .bind(id);
+        Ok(self.affected(q).await? > 0)
+    }
+
+    /// Deletes the rows of `table` stored before `before_ms`; how many.
+    pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
+        let name = table.name();
+        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "DELETE FROM {name} WHERE created_ms < ?"
+        )))
+        .bind(before_ms);
+        self.affected(q).await
+    }
+
+    /// Gives the pages of deleted rows back to the file system: the database is in incremental
+    /// auto-vacuum mode ([`SqliteStore::open`]), so this moves the free pages to the end and
+    /// truncates them, and the checkpoint that follows shrinks the file.
+    pub async fn reclaim_space(&self) -> StoreResult<()> {
+        sqlx::query("PRAGMA incremental_vacuum")
+            .execute(&self.writer)
+            .await
+            .map_err(classify)?;
+        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)")
+            .execute(&self.writer)
+            .await
+            .map_err(classify)?;
+        Ok(())
+    }
+
+    /// The database's size in bytes: its pages (free ones included) times the page size.
+    pub async fn size_bytes(&self) -> StoreResult<i64> {
+        let pages: i64 = sqlx::query_scalar("PRAGMA page_count")
+            .fetch_one(&self.writer)
+            .await
+            .map_err(classify)?;
+        let size: i64 = sqlx::query_scalar("PRAGMA page_size")
+            .fetch_one(&self.writer)
+            .await
+            .map_err(classify)?;
+        Ok(pages * size)
     }
 
     // --- jobs: the resources ------------------------------------------------------------------
