@@ -834,10 +834,19 @@ async fn catalogue_and_paging() {
 
     let mut posted = Vec::new();
     for i in 0..4 {
-        let def = json!({"name": format!("wheelset-{i}"),
+        let mut def = json!({"name": format!("wheelset-{i}"),
                          "axles": [{"x_m": 0.0, "unsprung_mass_kg": 1500.0 + f64::from(i), "static_load_n": 150000.0}]});
+        if i == 3 {
+            def["length_over_buffers_m"] = json!(3.5);
+        }
         let (s, h, v) = svc.post("/v1/vehicles", def).await;
         assert_eq!(s, StatusCode::CREATED, "{v}");
+        // Everything the definition gave is read back, its length over buffers included.
+        assert_eq!(
+            v.get("length_over_buffers_m"),
+            (i == 3).then(|| json!(3.5)).as_ref(),
+            "{v}"
+        );
         let id = v["id"].as_str().unwrap().to_string();
         assert_eq!(h[header::LOCATION], format!("/v1/vehicles/{id}").as_str());
         assert_eq!(v["preset"], false);

@@ -2936,6 +2936,12 @@ export interface components {
             bodies: components["schemas"]["Body"][];
             suspensions: components["schemas"]["Suspension"][];
             axles: components["schemas"]["Axle"][];
+            /**
+             * Format: double
+             * @description Length over buffers (m), when the definition gives it.
+             * @example 26.9
+             */
+            length_over_buffers_m?: number | null;
         };
         VehicleEstimate: {
             /** Format: double */

@@ -79,6 +79,10 @@ pub struct VehicleEntry {
     pub bodies: Vec<Body>,
     pub suspensions: Vec<Suspension>,
     pub axles: Vec<Axle>,
+    /// Length over buffers (m), when the definition gives it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 26.9, nullable)]
+    pub length_over_buffers_m: Option<f64>,
 }
 
 impl VehicleEntry {
@@ -90,6 +94,7 @@ impl VehicleEntry {
             bodies: def.bodies,
             suspensions: def.suspensions,
             axles: def.axles,
+            length_over_buffers_m: def.length_over_buffers_m,
         }
     }
 }
