@@ -17,12 +17,8 @@ pub const MAX_RETAIN_DAYS: u32 = 36_500;
 
 const DAY_MS: i64 = 86_400_000;
 
-/// The tables retention deletes from, and what each holds.
-pub const RETAINED: [(Table, &str); 3] = [
-    (Table::Trains, "trains"),
-    (Table::Simulations, "simulations"),
-    (Table::Estimates, "estimates"),
-];
+/// The tables retention deletes from.
+pub const RETAINED: [Table; 3] = [Table::Trains, Table::Simulations, Table::Estimates];
 
 /// What one pass deleted, per [`RETAINED`] table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -38,8 +34,8 @@ impl Deleted {
 /// space back.
 pub async fn retain_before(store: &Store, before_ms: i64) -> StoreResult<Deleted> {
     let mut deleted = Deleted::default();
-    for (i, (table, _)) in RETAINED.iter().enumerate() {
-        deleted.0[i] = store.delete_older_than(*table, before_ms).await?;
+    for (i, table) in RETAINED.into_iter().enumerate() {
+        deleted.0[i] = store.delete_older_than(table, before_ms).await?;
     }
     if deleted.total() > 0 {
         store.reclaim_space().await?;
