@@ -11,7 +11,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** Liveness and the depth of the calibration queue. */
+        /**
+         * Liveness and the depth of the job queue (calibrations and studies, of every process on the
+         *     database).
+         */
         get: operations["health"];
         put?: never;
         post?: never;
@@ -1085,7 +1088,7 @@ export interface components {
             /** @description `ok` while the store answers. */
             status: string;
             version: string;
-            /** @description Concurrent calibrations this process runs. */
+            /** @description Jobs (calibrations and studies) this process runs at once (`--workers`). */
             workers: number;
             queue: components["schemas"]["QueueDepth"];
         };
@@ -1636,12 +1639,12 @@ export interface components {
         QueueDepth: {
             /**
              * Format: int64
-             * @description Calibrations waiting for a worker.
+             * @description Jobs (calibrations and studies) waiting for a worker, in the whole database.
              */
             queued: number;
             /**
              * Format: int64
-             * @description Calibrations being computed.
+             * @description Jobs being computed, by any process on the database.
              */
             running: number;
         };

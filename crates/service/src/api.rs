@@ -33,16 +33,16 @@ pub struct Health {
     /// `ok` while the store answers.
     pub status: String,
     pub version: String,
-    /// Concurrent calibrations this process runs.
+    /// Jobs (calibrations and studies) this process runs at once (`--workers`).
     pub workers: usize,
     pub queue: QueueDepth,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct QueueDepth {
-    /// Calibrations waiting for a worker.
+    /// Jobs (calibrations and studies) waiting for a worker, in the whole database.
     pub queued: i64,
-    /// Calibrations being computed.
+    /// Jobs being computed, by any process on the database.
     pub running: i64,
 }
 
@@ -566,16 +566,6 @@ pub struct SiteList {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "c12")]
     pub next_cursor: Option<String>,
-}
-
-/// A stored site body as its document: the body is the document plus its `id`, checked when it
-/// was posted (the routes and the workers read sites back through this one function).
-pub fn stored_site(body: &str) -> Result<SiteDocument, serde_json::Error> {
-    let mut v: serde_json::Value = serde_json::from_str(body)?;
-    if let Some(o) = v.as_object_mut() {
-        o.remove("id");
-    }
-    serde_json::from_value::<SiteDocument>(v)
 }
 
 // --- trains --------------------------------------------------------------------------------------

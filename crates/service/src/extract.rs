@@ -70,8 +70,8 @@ pub(crate) fn content_type(headers: &HeaderMap) -> Option<&str> {
 }
 
 /// Bodies above this many bytes are parsed on tokio's blocking pool rather than on the request's
-/// async thread (docs/service.md "Limits"): a 15 MB study takes about 0.45 s to parse, which would
-/// stall every other request that thread serves.
+/// async thread (docs/service.md "Limits"; docs/validation.md "The service, measured"): a 15 MB
+/// study takes about 0.45 s to parse, which would stall every other request that thread serves.
 pub const BLOCKING_PARSE_BYTES: usize = 256 * 1024;
 
 /// A JSON body. Rejections: 415 (not JSON, naming the media type the route takes), 413 (over the

@@ -20,7 +20,7 @@ pub struct Budget {
 }
 
 /// A calibration solves each profile at each speed: profiles × speeds. 200,000 is a
-/// 10,000-profile calibration over 20 speeds (measured in docs/service.md "Limits").
+/// 10,000-profile calibration over 20 speeds (docs/service.md "Limits").
 pub const CALIBRATION_WORK: Budget = Budget {
     what: "profile solutions (profiles × speeds)",
     env: "RAILWIM_MAX_CALIBRATION_WORK",
@@ -41,7 +41,7 @@ pub const LAYOUT_WORK: Budget = Budget {
 pub const MAX_DOCUMENT_BYTES: u64 = 16 * 1024 * 1024;
 
 /// Bytes one stored number takes in JSON, as a prediction: a calibration of 2.56 million
-/// samples stores 48 MB, 18.75 bytes a number (docs/service.md "Limits").
+/// samples stores 48 MB, 18.75 bytes a number (docs/validation.md "The service, measured").
 pub const BYTES_PER_NUMBER: u64 = 20;
 
 fn env_u64(name: &str) -> Option<u64> {

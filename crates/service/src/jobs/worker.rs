@@ -13,7 +13,7 @@ use tokio::task::JoinHandle;
 use tokio::time::Instant;
 
 use super::queue::{Claim, Queue};
-use crate::api::{NormalizedCalibration, ProfileSource, stored_site};
+use crate::api::{NormalizedCalibration, ProfileSource};
 use crate::store::{JobKind, StoreEvent};
 use railwim_model::vehicle::Vehicle;
 use railwim_wim::band::{CalibrationDocument, calibrate_band_with};
@@ -212,17 +212,17 @@ async fn calibration_work(q: &Arc<Queue>, job: &Claim) -> Option<(Work, bool)> {
     // A site calibration runs on the site's measured profile: read the site the request named
     // (sites are immutable, so it is the one the submission checked).
     let site = match (&request.site_id, request.profile_source) {
-        (Some(id), ProfileSource::Measured) => match q.store.site_body(id).await {
-            Ok(Some(body)) => match stored_site(&body) {
-                Ok(doc) => Some(doc),
-                Err(e) => {
-                    let message = format!("the stored site {id:?} cannot be read: {e}");
-                    q.fail(job, message, Some("site_id".into())).await;
-                    return None;
-                }
-            },
+        (Some(id), ProfileSource::Measured) => match q.store.site(id).await {
+            Ok(Some(doc)) => Some(doc),
             Ok(None) => {
                 let message = format!("the site {id:?} is not in the store");
+                q.fail(job, message, Some("site_id".into())).await;
+                return None;
+            }
+            Err(e) if e.transient.is_none() => {
+                // Not a condition that goes away (the stored site cannot be read): retrying
+                // would only fail again.
+                let message = format!("the stored site {id:?} cannot be read: {e}");
                 q.fail(job, message, Some("site_id".into())).await;
                 return None;
             }

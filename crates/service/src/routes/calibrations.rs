@@ -8,7 +8,7 @@ use axum::http::StatusCode;
 use axum::response::Response;
 
 use super::catalogue::resolve_vehicle;
-use super::jobs::{JobRoute, job_parts};
+use super::jobs::JobRoute;
 use super::pictures::{PlotParams, plot_query, svg_response};
 use super::sites::{given_by_site, resolve_site};
 use super::{PageParams, blocking, check_seed, json_body};
@@ -21,7 +21,7 @@ use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery, SitePage};
 use crate::ids::sha256_hex;
 use crate::jobs::budget::{CALIBRATION_WORK, check_document};
-use crate::store::{JobKind, JobRow};
+use crate::store::{Job, JobKind};
 use railwim_model::site::Rails;
 use railwim_model::vehicle::Vehicle;
 use railwim_wim::band::{CalibrationDocument, at_speed, check_speeds};
@@ -34,7 +34,6 @@ pub(crate) const ROUTE: JobRoute = JobRoute {
     path: "/v1/calibrations",
 };
 
-/// A stored job as the REST resource; `with_result` false leaves the (large) result out, as
 /// A succeeded calibration, parsed once and kept: results never change once stored.
 pub(crate) async fn succeeded_calibration(
     s: &AppState,
@@ -43,24 +42,18 @@ pub(crate) async fn succeeded_calibration(
     if let Some(c) = s.calibrations.get(id) {
         return Ok(c);
     }
-    let job = s
+    let (status, doc) = s
         .store
-        .job_outcome(id)
+        .calibration_outcome(id)
         .await?
         .ok_or_else(|| ApiError::not_found("calibration", id))?;
-    let result = match (job.status, job.result) {
-        (JobStatus::Succeeded, Some(r)) => r,
-        (status, _) => {
-            return Err(ApiError::conflict(format!(
-                "calibration {id} is {}: an estimate needs a succeeded calibration",
-                status.as_str()
-            ))
-            .with_field("calibration_id"));
-        }
+    let Some(cal) = doc else {
+        return Err(ApiError::conflict(format!(
+            "calibration {id} is {}: an estimate needs a succeeded calibration",
+            status.as_str()
+        ))
+        .with_field("calibration_id"));
     };
-    let cal: CalibrationDocument = blocking(move || serde_json::from_str(&result))
-        .await?
-        .map_err(ApiError::internal)?;
     Ok(s.calibrations.insert(id, cal))
 }
 
@@ -73,9 +66,10 @@ pub(crate) async fn check_calibration_site(
     site_id: &str,
 ) -> ApiResult<()> {
     let doc = resolve_site(s, site_id).await?;
-    let row = ROUTE.row(s, calibration_id).await?;
-    let req: NormalizedCalibration =
-        serde_json::from_str(&row.request).map_err(ApiError::internal)?;
+    let req = ROUTE
+        .job::<NormalizedCalibration, serde::de::IgnoredAny>(s, calibration_id, false)
+        .await?
+        .request;
     if req.site_id.as_deref() == Some(site_id) {
         return Ok(());
     }
@@ -93,10 +87,9 @@ pub(crate) async fn check_calibration_site(
     ))
 }
 
-/// lists do.
-fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String> {
-    let p = job_parts::<NormalizedCalibration, CalibrationDocument>(row, with_result)?;
-    Ok(CalibrationJob {
+/// A calibration job as the REST resource (a list's jobs come without their results).
+fn job_resource(p: Job<NormalizedCalibration, CalibrationDocument>) -> CalibrationJob {
+    CalibrationJob {
         id: p.id,
         status: p.status,
         progress: p.progress,
@@ -108,7 +101,7 @@ fn job_resource(row: JobRow, with_result: bool) -> Result<CalibrationJob, String
         updated_at: p.updated_at,
         started_at: p.started_at,
         finished_at: p.finished_at,
-    })
+    }
 }
 
 /// Every check of a calibration, made before it is queued so that bad input is a 422 now rather
@@ -299,7 +292,7 @@ pub async fn create_calibration(
 }
 
 async fn fetch_job(s: &AppState, id: &str, with_result: bool) -> ApiResult<CalibrationJob> {
-    job_resource(ROUTE.row(s, id).await?, with_result).map_err(ApiError::internal)
+    Ok(job_resource(ROUTE.job(s, id, with_result).await?))
 }
 
 /// A calibration job: status, progress, the normalized request, and the result once it succeeded.
@@ -366,15 +359,15 @@ pub async fn calibration_histogram(
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = plot_query(&uri)?;
-    let job = s
+    let status = s
         .store
-        .job_outcome(&id)
+        .job_status_of(JobKind::Calibration, &id)
         .await?
         .ok_or_else(|| ApiError::not_found("calibration", &id))?;
-    if job.status != JobStatus::Succeeded {
+    if status != JobStatus::Succeeded {
         return Err(ApiError::conflict(format!(
             "calibration {id} is {}: its histogram needs a succeeded calibration",
-            job.status.as_str()
+            status.as_str()
         )));
     }
     let cal = succeeded_calibration(&s, &id).await?;

@@ -60,9 +60,8 @@ pub async fn list_vehicles(State(s): State<AppState>, page: Page) -> ApiResult<R
     // One more than the page, to know whether there is a next page.
     let wanted = (page.limit as usize + 1).saturating_sub(items.len());
     if wanted > 0 {
-        for row in s.store.list_vehicles(after.max(0), wanted as i64).await? {
-            let definition = serde_json::from_str(&row.definition).map_err(ApiError::internal)?;
-            items.push((row.seq, VehicleEntry::new(row.id, false, definition)));
+        for v in s.store.vehicles(after.max(0), wanted as i64).await? {
+            items.push((v.seq, VehicleEntry::new(v.id, false, v.definition)));
         }
     }
     let mut texts = Vec::with_capacity(items.len());
@@ -127,13 +126,7 @@ async fn lookup_vehicle(s: &AppState, id: &str) -> ApiResult<Option<(bool, Vehic
     if let Some(def) = VehicleDef::preset(id) {
         return Ok(Some((true, def)));
     }
-    match s.store.vehicle_definition(id).await? {
-        Some(d) => Ok(Some((
-            false,
-            serde_json::from_str(&d).map_err(ApiError::internal)?,
-        ))),
-        None => Ok(None),
-    }
+    Ok(s.store.vehicle(id).await?.map(|def| (false, def)))
 }
 
 /// The vehicle a request names, checked once here (a stored definition was checked when it was

@@ -10,12 +10,13 @@ use super::catalogue::resolve_vehicle;
 use super::sites::resolve_site;
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::AppState;
-use crate::api::{EstimateList, EstimateRequest, NormalizedCalibration, StoredEstimate};
+use crate::api::{EstimateList, EstimateRequest, StoredEstimate};
 use crate::clock::{now_ms, rfc3339};
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::ids::new_id;
 use crate::store::Table;
+use crate::store::{Field, StoredReadings};
 use railwim_wim::band::covering_band;
 use railwim_wim::calibration::CalibrationMethod;
 use railwim_wim::estimate::{PassageDocument, PassageInput, estimate_with};
@@ -27,19 +28,20 @@ async fn simulation_passage(s: &AppState, sim: &str) -> ApiResult<Arc<PassageDoc
     if let Some(p) = s.passages.get(sim) {
         return Ok(p);
     }
-    let readings = s
+    let doc = match s
         .store
-        .simulation_readings(sim)
+        .simulation_passage(sim)
         .await?
-        .ok_or_else(|| ApiError::not_found("simulation", sim))?;
-    if is_train(&readings)? {
-        return Err(ApiError::invalid(
-            "simulation_id",
-            format!("{sim} is a train simulation: weigh it with POST /v1/trains"),
-        ));
-    }
-    // A row stored before simulations kept their train type reads back without it.
-    let doc: PassageDocument = serde_json::from_str(&readings).map_err(ApiError::internal)?;
+        .ok_or_else(|| ApiError::not_found("simulation", sim))?
+    {
+        StoredReadings::Vehicle(doc) => *doc,
+        StoredReadings::Train => {
+            return Err(ApiError::invalid(
+                "simulation_id",
+                format!("{sim} is a train simulation: weigh it with POST /v1/trains"),
+            ));
+        }
+    };
     Ok(s.passages.insert(sim, doc))
 }
 
@@ -77,16 +79,10 @@ async fn pick_calibration(
     speed_mps: f64,
 ) -> ApiResult<String> {
     resolve_site(s, site_id).await?;
-    let rows = s
+    let parsed = s
         .store
-        .site_calibrations(site_id, vehicle, PICK_LOOKS_AT)
+        .site_calibration_requests(site_id, vehicle, PICK_LOOKS_AT)
         .await?;
-    let mut parsed = Vec::with_capacity(rows.len());
-    for row in rows {
-        let req: NormalizedCalibration =
-            serde_json::from_str(&row.request).map_err(ApiError::internal)?;
-        parsed.push((row.id, req));
-    }
     let covering = |method: Option<CalibrationMethod>| {
         parsed
             .iter()
@@ -116,17 +112,6 @@ async fn pick_calibration(
     ))
     .with_field("calibration_id")
     .with_calibration_request(body))
-}
-
-/// Whether a stored simulation's readings are a train's (they list its `vehicles`).
-fn is_train(readings: &str) -> ApiResult<bool> {
-    #[derive(serde::Deserialize)]
-    struct Probe {
-        #[serde(default)]
-        vehicles: Option<serde::de::IgnoredAny>,
-    }
-    let probe: Probe = serde_json::from_str(readings).map_err(ApiError::internal)?;
-    Ok(probe.vehicles.is_some())
 }
 
 /// Estimates the static loads of a passage with a succeeded calibration (paper Eq. 7, docs/model.md
@@ -297,9 +282,9 @@ pub async fn estimate_intervals(
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = super::pictures::plot_query(&uri)?;
-    let body = s.store.estimate_body(&id).await?;
+    let stored = s.store.document(Field::EstimateBody, &id).await?;
     let (stored, truth) =
-        super::simulations::pictured(&s, body, "estimate", &id, |e: &StoredEstimate| {
+        super::simulations::pictured(&s, stored, "estimate", &id, |e: &StoredEstimate| {
             e.simulation_id.as_deref()
         })
         .await?;

@@ -1,4 +1,4 @@
-//! `GET /health`: liveness and the depth of the calibration queue.
+//! `GET /health`: liveness and the depth of the job queue.
 
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -10,7 +10,8 @@ use crate::api::{Health, QueueDepth};
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiQuery, NoQuery};
 
-/// Liveness and the depth of the calibration queue.
+/// Liveness and the depth of the job queue (calibrations and studies, of every process on the
+/// database).
 #[utoipa::path(get, path = "/health", tag = "service", operation_id = "health",
     responses((status = 200, description = "The service and its store answer", body = Health)))]
 pub async fn health(State(s): State<AppState>, _: ApiQuery<NoQuery>) -> ApiResult<Response> {

@@ -9,12 +9,11 @@ use serde::de::DeserializeOwned;
 
 use super::{blocking, json_body};
 use crate::AppState;
-use crate::api::{JobAccepted, JobError, JobProgress, JobStatus};
-use crate::clock::rfc3339;
+use crate::api::{JobAccepted, JobStatus};
 use crate::error::{ApiError, ApiResult};
 use crate::extract::Page;
 use crate::jobs::Submitted;
-use crate::store::{JobKind, JobRow};
+use crate::store::{Job, JobKind};
 
 /// A job resource: its kind in the queue, the noun its messages use and its collection's path.
 pub(crate) struct JobRoute {
@@ -22,63 +21,6 @@ pub(crate) struct JobRoute {
     pub kind: JobKind,
     /// "/v1/calibrations": the `Location` of a job is this, `/`, its id.
     pub path: &'static str,
-}
-
-/// A stored job row read back: the parts every job resource has, with its request and (when
-/// asked for and present) its result parsed as the resource's own types.
-pub(crate) struct JobParts<Req, Res> {
-    pub id: String,
-    pub status: JobStatus,
-    pub progress: JobProgress,
-    pub request: Req,
-    pub result: Option<Res>,
-    pub error: Option<JobError>,
-    pub attempts: i64,
-    pub created_at: String,
-    pub updated_at: String,
-    pub started_at: Option<String>,
-    pub finished_at: Option<String>,
-}
-
-/// A stored row as its parts; `with_result` false leaves the (large) result unread, as lists do.
-/// A row that does not parse is the store's fault (its message names the job), not the caller's.
-pub(crate) fn job_parts<Req: DeserializeOwned, Res: DeserializeOwned>(
-    row: JobRow,
-    with_result: bool,
-) -> Result<JobParts<Req, Res>, String> {
-    let id = row.id;
-    let request: Req =
-        serde_json::from_str(&row.request).map_err(|e| format!("job {id}: stored request: {e}"))?;
-    let result = match (with_result, row.result) {
-        (true, Some(r)) => Some(
-            serde_json::from_str::<Res>(&r).map_err(|e| format!("job {id}: stored result: {e}"))?,
-        ),
-        _ => None,
-    };
-    // An error that is not the JSON form (written by hand, or by an older version) is kept as
-    // its message.
-    let error = row.error.map(|e| {
-        serde_json::from_str::<JobError>(&e).unwrap_or(JobError {
-            message: e,
-            field: None,
-        })
-    });
-    Ok(JobParts {
-        id,
-        status: row.status,
-        progress: JobProgress {
-            done: row.progress_done,
-            total: row.progress_total,
-        },
-        request,
-        result,
-        error,
-        attempts: row.attempts,
-        created_at: rfc3339(row.created_ms),
-        updated_at: rfc3339(row.updated_ms),
-        started_at: row.started_ms.map(rfc3339),
-        finished_at: row.finished_ms.map(rfc3339),
-    })
 }
 
 impl JobRoute {
@@ -123,10 +65,20 @@ impl JobRoute {
         }
     }
 
-    /// The stored row of job `id`, or a `404` naming the resource.
-    pub async fn row(&self, s: &AppState, id: &str) -> ApiResult<JobRow> {
+    /// Job `id` with its request and (with `with_result`) its result as the resource's types, or
+    /// a `404` naming the resource.
+    pub async fn job<Req, Res>(
+        &self,
+        s: &AppState,
+        id: &str,
+        with_result: bool,
+    ) -> ApiResult<Job<Req, Res>>
+    where
+        Req: DeserializeOwned,
+        Res: DeserializeOwned + Send + 'static,
+    {
         s.store
-            .job_of(self.kind, id)
+            .job(self.kind, id, with_result)
             .await?
             .ok_or_else(|| ApiError::not_found(self.kind.as_str(), id))
     }
@@ -134,13 +86,18 @@ impl JobRoute {
     /// A page of jobs in submission order, without their results, each as `resource` makes it
     /// (a page of [`super::page_of`]); of one site when `site_id` is given. The cursor must be a
     /// position this kind of job has reached.
-    pub async fn list<T: serde::Serialize>(
+    pub async fn list<Req, Res, T>(
         &self,
         s: &AppState,
         page: &Page,
         site_id: Option<&str>,
-        resource: fn(JobRow, bool) -> Result<T, String>,
-    ) -> ApiResult<Response> {
+        resource: fn(Job<Req, Res>) -> T,
+    ) -> ApiResult<Response>
+    where
+        Req: DeserializeOwned,
+        Res: DeserializeOwned + Send + 'static,
+        T: serde::Serialize,
+    {
         let after = match page.after {
             None => 0,
             Some(_) => {
@@ -148,17 +105,16 @@ impl JobRoute {
                 page.within(1, last, 0)?
             }
         };
-        let rows = s
+        let jobs = s
             .store
-            .list_jobs_of(self.kind, site_id, after, i64::from(page.limit) + 1)
+            .jobs::<Req, Res>(self.kind, site_id, after, i64::from(page.limit) + 1)
             .await?;
-        let mut items = Vec::with_capacity(rows.len());
-        for row in rows {
-            let seq = row.seq;
-            let item = resource(row, false).map_err(ApiError::internal)?;
+        let mut items = Vec::with_capacity(jobs.len());
+        for job in jobs {
+            let seq = job.seq;
             items.push((
                 seq,
-                serde_json::to_string(&item).map_err(ApiError::internal)?,
+                serde_json::to_string(&resource(job)).map_err(ApiError::internal)?,
             ));
         }
         Ok(super::page_of(

@@ -44,7 +44,6 @@ pub(crate) fn json_body<T: serde::Serialize>(
     Ok(json_text(status, body, location))
 }
 
-/// A stored body by id, sent as it was first returned; `what` names the resource in a 404.
 /// Deletes a stored document (a simulation, an estimate, a train): `204` with no body, or `404`
 /// naming it. What was made from it stays (an estimate of a deleted simulation keeps its body).
 pub(crate) async fn delete_document(
@@ -60,56 +59,11 @@ pub(crate) async fn delete_document(
     }
 }
 
+/// A stored body by id, sent as it was first returned; `what` names the resource in a 404.
 pub(crate) fn stored_body(body: Option<String>, what: &str, id: &str) -> ApiResult<Response> {
     match body {
-        Some(body) => Ok(json_text(
-            StatusCode::OK,
-            coded_warnings(&body).into_owned(),
-            None,
-        )),
+        Some(body) => Ok(json_text(StatusCode::OK, body, None)),
         None => Err(ApiError::not_found(what, id)),
-    }
-}
-
-/// A stored body as it is served: byte for byte, but for a row written before warnings had codes,
-/// whose warning strings are served as `{"code": "unclassified", "message": …}` (docs/interface.md
-/// "Warnings"). Only such a row is parsed: compact JSON shows it by `"warnings":["`.
-pub(crate) fn coded_warnings(body: &str) -> std::borrow::Cow<'_, str> {
-    use std::borrow::Cow;
-    if !body.contains("\"warnings\":[\"") {
-        return Cow::Borrowed(body);
-    }
-    fn walk(v: &mut serde_json::Value) {
-        match v {
-            serde_json::Value::Object(m) => {
-                for (k, item) in m.iter_mut() {
-                    if k == "warnings"
-                        && let serde_json::Value::Array(ws) = item
-                    {
-                        for w in ws.iter_mut() {
-                            if let serde_json::Value::String(text) = w {
-                                let warning = railwim_model::warning::Warning::new(
-                                    railwim_model::warning::WarningCode::Unclassified,
-                                    std::mem::take(text),
-                                );
-                                *w = serde_json::to_value(warning).unwrap_or_default();
-                            }
-                        }
-                    } else {
-                        walk(item);
-                    }
-                }
-            }
-            serde_json::Value::Array(a) => a.iter_mut().for_each(walk),
-            _ => {}
-        }
-    }
-    match serde_json::from_str::<serde_json::Value>(body) {
-        Ok(mut v) => {
-            walk(&mut v);
-            serde_json::to_string(&v).map_or(Cow::Borrowed(body), Cow::Owned)
-        }
-        Err(_) => Cow::Borrowed(body),
     }
 }
 
@@ -171,12 +125,7 @@ fn page_body<'a>(
 
 /// A page of stored bodies ([`page_of`]).
 pub(crate) fn body_page(rows: &[BodyRow], limit: u32) -> Response {
-    let bodies: Vec<std::borrow::Cow<'_, str>> =
-        rows.iter().map(|r| coded_warnings(&r.body)).collect();
-    page_of(
-        rows.iter().zip(&bodies).map(|(r, b)| (r.seq, b.as_ref())),
-        limit,
-    )
+    page_of(rows.iter().map(|r| (r.seq, r.body.as_str())), limit)
 }
 
 /// The position a document list pages after: the cursor checked against the table's positions
@@ -239,22 +188,6 @@ pub struct PageParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_row_stored_before_warnings_had_codes_serves_them_as_unclassified() {
-        let old = r#"{"a":1,"warnings":["vehicle 0 (w): far"],"by_speed":[{"warnings":["x"]}]}"#;
-        let v: serde_json::Value = serde_json::from_str(&coded_warnings(old)).expect("JSON");
-        assert_eq!(
-            v,
-            serde_json::json!({"a": 1,
-                "warnings": [{"code": "unclassified", "message": "vehicle 0 (w): far"}],
-                "by_speed": [{"warnings": [{"code": "unclassified", "message": "x"}]}]})
-        );
-        // A row with coded warnings (or none) is served byte for byte.
-        let new =
-            r#"{"warnings":[{"code":"speed_mismatch","message":"m"}],"name":"\"warnings\":[\"x"}"#;
-        assert!(matches!(coded_warnings(new), std::borrow::Cow::Borrowed(_)));
-    }
 
     #[test]
     fn a_page_ends_at_its_limit_or_before_the_item_that_would_pass_its_cap() {

@@ -15,6 +15,7 @@ use crate::clock::now_ms;
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery};
 use crate::ids::new_id;
+use crate::store::Field;
 use railwim_model::InvalidInput;
 use railwim_model::train::Train;
 use railwim_model::unevenness::ProfileInput;
@@ -265,17 +266,14 @@ fn stored_readings(passage: &Passage) -> Result<String, serde_json::Error> {
 /// A stored estimate or train for a picture: its body (`None`: a 404 naming `what`) parsed on the
 /// blocking pool, and the static axle loads of the simulation it was weighed from
 /// (`simulation_id`), the truth the picture rings.
-pub(crate) async fn pictured<T: serde::de::DeserializeOwned + Send + 'static>(
+pub(crate) async fn pictured<T>(
     s: &AppState,
-    body: Option<String>,
+    stored: Option<T>,
     what: &str,
     id: &str,
     simulation_id: fn(&T) -> Option<&str>,
 ) -> ApiResult<(T, Option<SimulatedLoads>)> {
-    let body = body.ok_or_else(|| ApiError::not_found(what, id))?;
-    let stored: T = blocking(move || serde_json::from_str(&body))
-        .await?
-        .map_err(ApiError::internal)?;
+    let stored = stored.ok_or_else(|| ApiError::not_found(what, id))?;
     let truth = match simulation_id(&stored) {
         Some(sim) => simulated_loads(s, sim).await?,
         None => None,
@@ -286,13 +284,7 @@ pub(crate) async fn pictured<T: serde::de::DeserializeOwned + Send + 'static>(
 /// The loads stored simulation `id` was simulated with (its axles', and at a two-rail site its
 /// wheels'); `None` when it is no longer there.
 pub(crate) async fn simulated_loads(s: &AppState, id: &str) -> ApiResult<Option<SimulatedLoads>> {
-    let Some(body) = s.store.simulation_body(id).await? else {
-        return Ok(None);
-    };
-    let truth: SimulatedLoads = blocking(move || serde_json::from_str(&body))
-        .await?
-        .map_err(ApiError::internal)?;
-    Ok(Some(truth))
+    Ok(s.store.document(Field::SimulationBody, id).await?)
 }
 
 /// A stored passage's pair signals as a picture (docs/plots.md): one panel per gauge pair, its
@@ -312,13 +304,12 @@ pub async fn simulation_signals(
         signals: railwim_wim::simulation::Signals,
     }
     let q = super::pictures::plot_query(&uri)?;
-    let body = s
+    let stored: Stored = s
         .store
-        .simulation_body(&id)
+        .document(Field::SimulationBody, &id)
         .await?
         .ok_or_else(|| ApiError::not_found("simulation", &id))?;
     let svg = blocking(move || {
-        let stored: Stored = serde_json::from_str(&body).map_err(ApiError::internal)?;
         railwim_plot::passage_signals(&stored.signals, q.size).map_err(ApiError::internal)
     })
     .await??;

@@ -8,11 +8,12 @@ use axum::response::Response;
 
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::AppState;
-use crate::api::{SiteList, StoredSite, stored_site};
+use crate::api::{SiteList, StoredSite};
 use crate::clock::now_ms;
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery, Page};
 use crate::ids::new_id;
+use crate::store::Field;
 use crate::store::Table;
 use railwim_model::rails::Rail;
 use railwim_model::site::{Rails, Site};
@@ -77,12 +78,9 @@ pub async fn list_sites(State(s): State<AppState>, page: Page) -> ApiResult<Resp
 /// The site a request names, read back from the store. Unknown is a 422 on `site_id`: the body
 /// is wrong, not the URL.
 pub(crate) async fn resolve_site(s: &AppState, id: &str) -> ApiResult<SiteDocument> {
-    let body = s.store.site_body(id).await?.ok_or_else(|| {
+    s.store.site(id).await?.ok_or_else(|| {
         ApiError::invalid("site_id", format!("{id:?} is not the id of a stored site"))
-    })?;
-    blocking(move || stored_site(&body))
-        .await?
-        .map_err(ApiError::internal)
+    })
 }
 
 /// A request that names a site and also gives a field the site gives is refused naming that
@@ -188,14 +186,11 @@ pub(crate) async fn check_simulation_site(
         #[serde(default)]
         rail: Option<Rail>,
     }
-    let body = s
+    let made: Made = s
         .store
-        .simulation_body(simulation_id)
+        .document(Field::SimulationBody, simulation_id)
         .await?
         .ok_or_else(|| ApiError::not_found("simulation", simulation_id))?;
-    let made: Made = blocking(move || serde_json::from_str(&body))
-        .await?
-        .map_err(ApiError::internal)?;
     if made.site_id.as_deref() == Some(site_id) {
         return Ok(());
     }

@@ -9,7 +9,7 @@ use axum::response::Response;
 use serde_json::Value;
 
 use super::catalogue::vehicle_definition;
-use super::jobs::{JobRoute, job_parts};
+use super::jobs::JobRoute;
 use super::{PageParams, blocking, check_seed, json_body};
 use crate::AppState;
 use crate::api::{JobAccepted, JobStatus, StudyJob, StudyList};
@@ -17,7 +17,7 @@ use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiQuery, BLOCKING_PARSE_BYTES, JsonBytes, NoQuery, Page, parse_json};
 use crate::ids::sha256_hex;
 use crate::jobs::budget::LAYOUT_WORK;
-use crate::store::{JobKind, JobRow};
+use crate::store::{Job, JobKind};
 use railwim_model::vehicle::VehicleDef;
 use railwim_wim::simulation::VehicleRef;
 use railwim_wim::study::layout::LayoutSpec;
@@ -31,11 +31,9 @@ pub(crate) const ROUTE: JobRoute = JobRoute {
     path: "/v1/studies",
 };
 
-/// A stored study as the REST resource; `with_result` false leaves the (large) report out, as
-/// lists do.
-fn study_resource(row: JobRow, with_result: bool) -> Result<StudyJob, String> {
-    let p = job_parts::<StudyRequest, StudyReport>(row, with_result)?;
-    Ok(StudyJob {
+/// A study job as the REST resource (a list's jobs come without their reports).
+fn study_resource(p: Job<StudyRequest, StudyReport>) -> StudyJob {
+    StudyJob {
         id: p.id,
         status: p.status,
         progress: p.progress,
@@ -47,7 +45,7 @@ fn study_resource(row: JobRow, with_result: bool) -> Result<StudyJob, String> {
         updated_at: p.updated_at,
         started_at: p.started_at,
         finished_at: p.finished_at,
-    })
+    }
 }
 
 /// The body as a study request: `kind` picks the study, and the other fields are that study's,
@@ -164,7 +162,7 @@ pub async fn create_study(
 }
 
 async fn fetch_study(s: &AppState, id: &str, with_result: bool) -> ApiResult<StudyJob> {
-    study_resource(ROUTE.row(s, id).await?, with_result).map_err(ApiError::internal)
+    Ok(study_resource(ROUTE.job(s, id, with_result).await?))
 }
 
 /// A study job: status, progress, the normalized request, and the report once it succeeded.

@@ -20,6 +20,7 @@ use crate::extract::{
     parse_query, read_limited, route_of,
 };
 use crate::ids::new_id;
+use crate::store::Field;
 use crate::store::{Table, TrainFilter};
 use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
@@ -188,15 +189,11 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
             if let Some(site_id) = &req.site_id {
                 check_simulation_site(s, sim, site_id).await?;
             }
-            let readings = s
-                .store
-                .simulation_readings(sim)
+            // A one-vehicle simulation is weighed as a train of one.
+            s.store
+                .simulation_train(sim)
                 .await?
-                .ok_or_else(|| ApiError::not_found("simulation", sim))?;
-            // A one-vehicle simulation's readings name no vehicles: weighed as a train of one.
-            blocking(move || TrainInput::from_stored_readings(&readings))
-                .await?
-                .map_err(ApiError::internal)?
+                .ok_or_else(|| ApiError::not_found("simulation", sim))?
         }
         (None, None, None) => {
             return Err(ApiError::invalid(
@@ -291,8 +288,8 @@ async fn catalogue(s: &AppState) -> ApiResult<(Vec<Candidate>, Vec<Vehicle>)> {
         .iter()
         .filter_map(|p| VehicleDef::preset(p))
         .collect();
-    for row in s.store.list_vehicles(0, CATALOGUE_LOOKED_AT).await? {
-        let def: VehicleDef = serde_json::from_str(&row.definition).map_err(ApiError::internal)?;
+    for stored in s.store.vehicles(0, CATALOGUE_LOOKED_AT).await? {
+        let def = stored.definition;
         // A vehicle is found, and calibrations name it, by its name: the first with a name (a
         // preset, else the oldest user vehicle) is the one that name means.
         if !defs.iter().any(|d| d.name == def.name) {
@@ -486,20 +483,23 @@ pub async fn export_trains(
     let mut more;
     loop {
         let want = EXPORT_BATCH.min(i64::from(limit - taken) + 1);
-        let rows = s.store.list_trains(&filter, before, want).await?;
+        let rows = s
+            .store
+            .train_documents::<serde_json::Value>(&filter, before, want)
+            .await?;
         let fetched = rows.len();
         let room = (limit - taken) as usize;
         more = fetched > room;
         let rows: Vec<_> = rows.into_iter().take(room).collect();
-        let Some(last) = rows.last().map(|r| r.seq) else {
+        let Some(last) = rows.last().map(|(seq, _)| *seq) else {
             break;
         };
         taken += rows.len() as u32;
         before = last;
         let part = blocking(move || {
             let mut out = String::new();
-            for r in &rows {
-                export_rows(&r.body, &mut out);
+            for (_, train) in &rows {
+                export_rows(train, &mut out);
             }
             out
         })
@@ -542,13 +542,9 @@ fn next_export_link(uri: &axum::http::Uri, cursor: &str) -> String {
     format!("{}?{q}cursor={cursor}", uri.path())
 }
 
-/// The rows of one stored train: one per vehicle. A body that does not read as a train (never
-/// written by this service) gives none.
-pub fn export_rows(body: &str, out: &mut String) {
+/// The rows of one stored train: one per vehicle.
+pub fn export_rows(train: &serde_json::Value, out: &mut String) {
     use serde_json::Value;
-    let Ok(train) = serde_json::from_str::<Value>(body) else {
-        return;
-    };
     let text = |v: &Value| v.as_str().map(str::to_string).unwrap_or_default();
     let id = text(&train["id"]);
     let at = train
@@ -630,9 +626,9 @@ pub async fn train_intervals(
     uri: axum::http::Uri,
 ) -> ApiResult<Response> {
     let q = super::pictures::plot_query(&uri)?;
-    let body = s.store.train_body(&id).await?;
+    let stored = s.store.document(Field::TrainBody, &id).await?;
     let (stored, truth) =
-        super::simulations::pictured(&s, body, "train", &id, |t: &StoredTrain| {
+        super::simulations::pictured(&s, stored, "train", &id, |t: &StoredTrain| {
             t.simulation_id.as_deref()
         })
         .await?;

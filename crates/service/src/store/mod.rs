@@ -1,18 +1,21 @@
 //! The store: every row the service keeps, behind typed methods. Handlers and workers call these
-//! and never see SQL; each engine's SQL lives in its own module ([`sqlite`], [`postgres`]).
+//! and never see SQL.
 //!
-//! The seam between engines is [`Engine`]: [`Store`] is a cheap handle that dispatches each
-//! method to the engine it was opened on, `Engine::Sqlite(SqliteStore)` or
-//! `Engine::Postgres(PgStore)`, each with the same methods over its own SQL (docs/service.md, "The
-//! store" and "PostgreSQL"). The document tables
-//! ([`Table`], [`Field`]) cross the seam as three generic methods (insert, read, list); the typed
-//! methods for vehicles, simulations and estimates are written once, here, over them. The job
-//! queue's methods are each their own statement, so each is delegated by `on_engine!`: that
-//! repetition is the price of a closed enum of engines (no boxed async trait objects).
+//! The seam between engines is [`Engine`]: [`Store`] is a cheap handle over
+//! `Engine::Sqlite(SqliteStore)` or `Engine::Postgres(PgStore)` (docs/service.md, "The store" and
+//! "PostgreSQL"). A statement on which the engines agree is written once, here: its text numbers
+//! its parameters `$1`, `$2`, … (PostgreSQL's form, which SQLite also reads as the n-th
+//! parameter), and [`on_pool!`] runs the one piece of code that binds and fetches on either
+//! engine's pool, each engine's errors classified by its own rules. What the engines do
+//! differently lives in their modules ([`sqlite`], [`postgres`]): opening and migrating, group
+//! commits, the job queue's transitions (SQLite binds this process's clock and serializes its
+//! writers; PostgreSQL reads the database's clock and claims `FOR UPDATE SKIP LOCKED`), and
+//! giving space back; those are delegated by [`on_engine!`].
 
 mod group;
 pub mod postgres;
 pub mod sqlite;
+mod typed;
 
 use std::sync::Arc;
 
@@ -20,6 +23,7 @@ pub use super::api::JobStatus;
 use postgres::PgStore;
 use sqlite::SqliteStore;
 use tokio::sync::broadcast;
+pub use typed::{Job, StoredReadings, StoredVehicle};
 
 /// A store failure, classified by the engine: a condition of the machine that may go away (the
 /// client should retry: 503) or a fault of the service (500).
@@ -168,8 +172,8 @@ pub struct TrainFilter {
 }
 
 impl TrainFilter {
-    /// The WHERE terms beyond the position and the site, with `placeholder(n)` giving the n-th
-    /// bound value's marker (`?` or `$n`), and the values to bind in that order: the time bounds
+    /// The WHERE terms beyond the position and the site, with `placeholder()` giving the next
+    /// bound value's marker (`$n`), and the values to bind in that order: the time bounds
     /// always (unbounded as the extreme integers), the mask only when there is one.
     fn extra_terms(&self, mut placeholder: impl FnMut() -> String) -> (String, Vec<i64>) {
         let mut sql = format!(
@@ -194,6 +198,16 @@ impl TrainFilter {
 pub struct BodyRow {
     pub seq: i64,
     pub body: String,
+}
+
+impl BodyRow {
+    /// The row with its old warnings as today's ([`typed::coded_warnings`]).
+    fn coded(self) -> BodyRow {
+        BodyRow {
+            seq: self.seq,
+            body: typed::coded_warnings(self.body),
+        }
+    }
 }
 
 /// The tables of stored documents: rows written once (an id, two text columns, a time), read back
@@ -304,6 +318,30 @@ macro_rules! on_engine {
     };
 }
 
+/// Runs one statement, written once, on whichever engine the store runs on: `$pool` is that
+/// engine's pool for reads (`read_pool`) or writes (`write_pool`); the body is an unawaited sqlx
+/// future, compiled once per engine, and its error is classified by that engine's rules.
+macro_rules! on_pool {
+    ($self:ident, $which:ident, |$pool:ident| $body:expr) => {
+        match &*$self.engine {
+            Engine::Sqlite(s) => {
+                let $pool = s.$which();
+                $body.await.map_err(sqlite::classify)
+            }
+            Engine::Postgres(s) => {
+                let $pool = s.$which();
+                $body.await.map_err(postgres::classify)
+            }
+        }
+    };
+}
+
+/// The columns of a [`JobRow`]; lists read `NULL` for the (large) result.
+const JOB_COLUMNS: &str = "seq, id, status, progress_done, progress_total, request, result, error, \
+     attempts, created_ms, updated_ms, started_ms, finished_ms";
+const JOB_COLUMNS_NO_RESULT: &str = "seq, id, status, progress_done, progress_total, request, \
+     CAST(NULL AS TEXT) AS result, error, attempts, created_ms, updated_ms, started_ms, finished_ms";
+
 impl Store {
     /// Opens (creating and migrating if needed) the store at a database URL: `postgres://` or
     /// `postgresql://` is PostgreSQL, anything else a sqlx SQLite URL (`sqlite://file`,
@@ -350,8 +388,11 @@ impl Store {
         }
     }
 
-    // --- stored documents: one engine method each for insert, read and list -------------------
+    // --- stored documents: insert, read, list, delete ----------------------------------------
 
+    /// Inserts a row of `table`: its id, its two text columns in [`Table::columns`] order, and
+    /// its time; group-committed with whatever other inserts are waiting (`store::group`),
+    /// returning once it is committed.
     async fn insert_document(
         &self,
         table: Table,
@@ -359,13 +400,24 @@ impl Store {
         texts: [Option<&str>; 2],
         created_ms: i64,
     ) -> StoreResult<()> {
-        on_engine!(self, s => s.insert_document(table, id, texts, created_ms).await)
+        on_engine!(self, s => s.documents().insert(table, id, texts, created_ms).await)
     }
 
+    /// The text `field` of the row `id` of its table (a row's old warnings as today's,
+    /// [`typed::coded_warnings`]).
     async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
-        on_engine!(self, s => s.text(field, id).await)
+        let (name, column) = (field.table().name(), field.column());
+        let sql = format!("SELECT {column} FROM {name} WHERE id = $1");
+        let text: Option<String> = on_pool!(self, read_pool, |pool| sqlx::query_scalar(
+            sqlx::AssertSqlSafe(sql.as_str())
+        )
+        .bind(id)
+        .fetch_optional(pool))?;
+        Ok(text.map(typed::coded_warnings))
     }
 
+    /// Up to `limit` rows of `field`'s table after position `after`, in the order they were
+    /// stored, as `seq`, `id` and `field`.
     async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
     where
         R: for<'r> sqlx::FromRow<'r, sqlx::sqlite::SqliteRow>
@@ -373,7 +425,24 @@ impl Store {
             + Send
             + Unpin,
     {
-        on_engine!(self, s => s.list_texts(field, after, limit).await)
+        let (name, column) = (field.table().name(), field.column());
+        let sql =
+            format!("SELECT seq, id, {column} FROM {name} WHERE seq > $1 ORDER BY seq LIMIT $2");
+        on_pool!(self, read_pool, |pool| sqlx::query_as(sqlx::AssertSqlSafe(
+            sql.as_str()
+        ))
+        .bind(after)
+        .bind(limit)
+        .fetch_all(pool))
+    }
+
+    /// The newest row's paging position in a document table (`None`: it is empty).
+    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
+        let sql = format!("SELECT MAX(seq) FROM {}", table.name());
+        on_pool!(self, read_pool, |pool| sqlx::query_scalar(
+            sqlx::AssertSqlSafe(sql.as_str())
+        )
+        .fetch_one(pool))
     }
 
     // --- deletion and retention ----------------------------------------------------------------
@@ -381,12 +450,28 @@ impl Store {
     /// Deletes the document `id` of `table` (a simulation, an estimate, a train); whether there
     /// was one.
     pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
-        on_engine!(self, s => s.delete_document(table, id).await)
+        let sql = format!("DELETE FROM {} WHERE id = $1", table.name());
+        let rows = on_pool!(self, write_pool, |pool| async {
+            let done = sqlx::query(sqlx::AssertSqlSafe(sql.as_str()))
+                .bind(id)
+                .execute(pool)
+                .await?;
+            Ok(done.rows_affected())
+        })?;
+        Ok(rows > 0)
     }
 
     /// Deletes the documents of `table` stored before `before_ms` (ms since the epoch); how many.
     pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
-        on_engine!(self, s => s.delete_older_than(table, before_ms).await)
+        let sql = format!("DELETE FROM {} WHERE created_ms < $1", table.name());
+        let rows = on_pool!(self, write_pool, |pool| async {
+            let done = sqlx::query(sqlx::AssertSqlSafe(sql.as_str()))
+                .bind(before_ms)
+                .execute(pool)
+                .await?;
+            Ok(done.rows_affected())
+        })?;
+        Ok(rows)
     }
 
     /// After deletions: SQLite gives the free pages back to the file system (incremental
@@ -419,12 +504,12 @@ impl Store {
     }
 
     /// The stored definition (JSON) of a user vehicle.
-    pub async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
+    async fn vehicle_definition(&self, id: &str) -> StoreResult<Option<String>> {
         self.text(Field::VehicleDefinition, id).await
     }
 
     /// Up to `limit` user vehicles after position `after`, in the order they were posted.
-    pub async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
+    async fn list_vehicles(&self, after: i64, limit: i64) -> StoreResult<Vec<VehicleRow>> {
         self.list_texts(Field::VehicleDefinition, after, limit)
             .await
     }
@@ -434,60 +519,117 @@ impl Store {
     // calibration through it).
 
     /// The job `id` if it is of `kind`.
-    pub async fn job_of(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobRow>> {
-        on_engine!(self, s => s.job(kind, id).await)
+    async fn job_of(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobRow>> {
+        let sql = format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1 AND kind = $2");
+        on_pool!(self, read_pool, |pool| sqlx::query_as(sqlx::AssertSqlSafe(
+            sql.as_str()
+        ))
+        .bind(id)
+        .bind(kind.as_str())
+        .fetch_optional(pool))
     }
 
     /// Up to `limit` jobs of `kind` after position `after`, in submission order, without their
     /// results; of one site (the request's `site_id`) when `site_id` is given.
-    pub async fn list_jobs_of(
+    async fn list_jobs_of(
         &self,
         kind: JobKind,
         site_id: Option<&str>,
         after: i64,
         limit: i64,
     ) -> StoreResult<Vec<JobRow>> {
-        on_engine!(self, s => s.list_jobs(kind, site_id, after, limit).await)
+        // The index `jobs_by_kind` (migration 0005) serves this; of one site,
+        // `jobs_by_site_vehicle` (migration 0003) by its first column.
+        let sql = match site_id {
+            None => format!(
+                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND seq > $2 ORDER BY seq LIMIT $3"
+            ),
+            Some(_) => format!(
+                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND site_id = $4 AND seq > $2 ORDER BY seq LIMIT $3"
+            ),
+        };
+        on_pool!(self, read_pool, |pool| {
+            let q = sqlx::query_as(sqlx::AssertSqlSafe(sql.as_str()))
+                .bind(kind.as_str())
+                .bind(after)
+                .bind(limit);
+            match site_id {
+                Some(site) => q.bind(site),
+                None => q,
+            }
+            .fetch_all(pool)
+        })
     }
 
     /// The newest job's paging position of `kind` (`None`: there is none): a list's cursors are
     /// checked against it.
     pub async fn last_job_position(&self, kind: JobKind) -> StoreResult<Option<i64>> {
-        on_engine!(self, s => s.last_job_position(kind).await)
-    }
-
-    /// The newest row's paging position in a document table (`None`: it is empty).
-    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
-        on_engine!(self, s => s.last_position(table).await)
+        on_pool!(self, read_pool, |pool| sqlx::query_scalar(
+            "SELECT MAX(seq) FROM jobs WHERE kind = $1"
+        )
+        .bind(kind.as_str())
+        .fetch_one(pool))
     }
 
     pub async fn job_status_of(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobStatus>> {
-        on_engine!(self, s => s.job_status(kind, id).await)
+        on_pool!(self, read_pool, |pool| sqlx::query_scalar(
+            "SELECT status FROM jobs WHERE id = $1 AND kind = $2"
+        )
+        .bind(id)
+        .bind(kind.as_str())
+        .fetch_optional(pool))
     }
 
     /// A calibration's status and result.
-    pub async fn job_outcome(&self, id: &str) -> StoreResult<Option<JobOutcome>> {
-        on_engine!(self, s => s.job_outcome(JobKind::Calibration, id).await)
+    async fn job_outcome(&self, id: &str) -> StoreResult<Option<JobOutcome>> {
+        on_pool!(self, read_pool, |pool| sqlx::query_as(
+            "SELECT status, result FROM jobs WHERE id = $1 AND kind = $2"
+        )
+        .bind(id)
+        .bind(JobKind::Calibration.as_str())
+        .fetch_optional(pool))
     }
 
     /// The live (queued, running or succeeded) job of a request hash.
     pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
-        on_engine!(self, s => s.live_job(request_hash).await)
+        on_pool!(self, read_pool, |pool| {
+            sqlx::query_as(
+            "SELECT id, status FROM jobs WHERE request_hash = $1 AND status IN ('queued', 'running', 'succeeded')",
+        )
+        .bind(request_hash)
+        .fetch_optional(pool)
+        })
     }
 
     /// Up to `limit` succeeded calibrations that named site `site_id` and train type `vehicle`
     /// (as the request gave it), newest first.
-    pub async fn site_calibrations(
+    async fn site_calibrations(
         &self,
         site_id: &str,
         vehicle: &str,
         limit: i64,
     ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        on_engine!(self, s => s.site_calibrations(site_id, vehicle, limit).await)
+        // The index `jobs_by_site_vehicle` (migration 0003) serves this.
+        on_pool!(self, read_pool, |pool| {
+            sqlx::query_as(
+            "SELECT id, request FROM jobs WHERE site_id = $1 AND vehicle = $2 AND status = 'succeeded' \
+             AND kind = 'calibration' ORDER BY seq DESC LIMIT $3",
+        )
+        .bind(site_id)
+        .bind(vehicle)
+        .bind(limit)
+        .fetch_all(pool)
+        })
     }
 
     pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
-        on_engine!(self, s => s.queue_counts().await)
+        // The index on (status, seq) makes this cheap.
+        on_pool!(self, read_pool, |pool| sqlx::query_as(
+            "SELECT COUNT(CASE WHEN status = 'queued' THEN 1 END) AS queued, \
+                    COUNT(CASE WHEN status = 'running' THEN 1 END) AS running \
+             FROM jobs WHERE status IN ('queued', 'running')",
+        )
+        .fetch_one(pool))
     }
 
     // --- jobs of either kind: the queue's transitions -------------------------------------------
@@ -567,7 +709,7 @@ impl Store {
     }
 
     /// The compact passage of a stored simulation (JSON), what an estimate needs.
-    pub async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
+    async fn simulation_readings(&self, id: &str) -> StoreResult<Option<String>> {
         self.text(Field::SimulationReadings, id).await
     }
 
@@ -593,7 +735,8 @@ impl Store {
 
     /// Up to `limit` estimate bodies after position `after`, in the order they were made.
     pub async fn list_estimates(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
-        self.list_texts(Field::EstimateBody, after, limit).await
+        let rows: Vec<BodyRow> = self.list_texts(Field::EstimateBody, after, limit).await?;
+        Ok(rows.into_iter().map(BodyRow::coded).collect())
     }
 
     // --- sites ---------------------------------------------------------------------------------
@@ -616,7 +759,8 @@ impl Store {
 
     /// Up to `limit` site bodies after position `after`, in the order they were posted.
     pub async fn list_sites(&self, after: i64, limit: i64) -> StoreResult<Vec<BodyRow>> {
-        self.list_texts(Field::SiteBody, after, limit).await
+        let rows: Vec<BodyRow> = self.list_texts(Field::SiteBody, after, limit).await?;
+        Ok(rows.into_iter().map(BodyRow::coded).collect())
     }
 
     /// Up to `limit` succeeded calibrations that named site `site_id`, of any train type, newest
@@ -626,7 +770,14 @@ impl Store {
         site_id: &str,
         limit: i64,
     ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        on_engine!(self, s => s.all_site_calibrations(site_id, limit).await)
+        // The index `jobs_by_site_vehicle` (migration 0003) serves this by its first column.
+        on_pool!(self, read_pool, |pool| sqlx::query_as(
+            "SELECT id, request FROM jobs WHERE site_id = $1 AND status = 'succeeded' \
+             AND kind = 'calibration' ORDER BY seq DESC LIMIT $2",
+        )
+        .bind(site_id)
+        .bind(limit)
+        .fetch_all(pool))
     }
 
     // --- trains --------------------------------------------------------------------------------
@@ -655,7 +806,36 @@ impl Store {
         before: i64,
         limit: i64,
     ) -> StoreResult<Vec<BodyRow>> {
-        on_engine!(self, s => s.list_trains(filter, before, limit).await)
+        // `trains_by_site` (migration 0004) serves the per-site list; the primary key the rest.
+        // The other filters are checked on the rows these walk, newest first.
+        let mut n = 0;
+        let mut next = || {
+            n += 1;
+            format!("${n}")
+        };
+        let site = if filter.site_id.is_some() {
+            format!("site_id = {} AND ", next())
+        } else {
+            String::new()
+        };
+        let seq = next();
+        let (extra, values) = filter.extra_terms(&mut next);
+        let lim = next();
+        let sql = format!(
+            "SELECT seq, body FROM trains WHERE {site}seq < {seq}{extra} ORDER BY seq DESC LIMIT {lim}"
+        );
+        on_pool!(self, read_pool, |pool| {
+            let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql.as_str()));
+            if let Some(site) = &filter.site_id {
+                q = q.bind(site);
+            }
+            q = q.bind(before);
+            for v in &values {
+                q = q.bind(*v);
+            }
+            q.bind(limit).fetch_all(pool)
+        })
+        .map(|rows: Vec<BodyRow>| rows.into_iter().map(BodyRow::coded).collect())
     }
 }
 

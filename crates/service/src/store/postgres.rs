@@ -18,17 +18,14 @@
 use std::str::FromStr;
 use std::time::Duration;
 
-use sqlx::postgres::{PgArguments, PgConnectOptions, PgListener, PgPoolOptions, PgRow};
+use sqlx::postgres::{PgArguments, PgConnectOptions, PgListener, PgPoolOptions};
 use sqlx::query::Query;
 use sqlx::{PgPool, Postgres};
 use tokio::sync::broadcast;
 use tokio::task::JoinHandle;
 
 use super::group::{GroupCommit, GroupWriter, PendingInsert};
-use super::{
-    BodyRow, ClaimedJob, Field, JobKind, JobOutcome, JobRef, JobRow, JobStatus, NewJob,
-    QueueCounts, SiteCalibrationRow, StoreError, StoreEvent, StoreResult, Table, TrainFilter,
-};
+use super::{ClaimedJob, JobKind, JobStatus, NewJob, StoreError, StoreEvent, StoreResult, Table};
 
 /// The channel the `jobs` trigger notifies (migrations/postgres/0001_init.sql).
 pub const CHANNEL: &str = "railwim_jobs";
@@ -39,12 +36,6 @@ pub const POOL_SIZE: u32 = 16;
 
 /// The database's clock, in Unix milliseconds: every replica compares leases against one clock.
 const NOW_MS: &str = "(floor(extract(epoch from clock_timestamp()) * 1000))::bigint";
-
-/// The columns of a [`JobRow`]; lists read `NULL` for the (large) result.
-const JOB_COLUMNS: &str = "seq, id, status, progress_done, progress_total, request, result, error, \
-     attempts, created_ms, updated_ms, started_ms, finished_ms";
-const JOB_COLUMNS_NO_RESULT: &str = "seq, id, status, progress_done, progress_total, request, \
-     CAST(NULL AS TEXT) AS result, error, attempts, created_ms, updated_ms, started_ms, finished_ms";
 
 /// What a PostgreSQL error means for the client: `Some(cause)` when it is a condition of the
 /// machine or the server that may go away (SQLSTATE classes 08 connection, 53 insufficient
@@ -239,6 +230,21 @@ impl PgStore {
         self.events.subscribe()
     }
 
+    /// The pool reads go to: the one pool.
+    pub(super) fn read_pool(&self) -> &PgPool {
+        &self.pool
+    }
+
+    /// The pool writes go to: the same pool.
+    pub(super) fn write_pool(&self) -> &PgPool {
+        &self.pool
+    }
+
+    /// Document inserts, group-committed by the writer task.
+    pub(super) fn documents(&self) -> &GroupWriter {
+        &self.writer
+    }
+
     /// Runs a write and says how many rows it changed.
     async fn affected(&self, q: Query<'_, Postgres, PgArguments>) -> StoreResult<u64> {
         Ok(q.execute(&self.pool)
@@ -247,57 +253,7 @@ impl PgStore {
             .rows_affected())
     }
 
-    // --- stored documents ----------------------------------------------------------------------
-
-    /// Inserts a row of `table` through the writer task, which commits it with whatever other
-    /// inserts are waiting (group commit); returns once it is committed.
-    pub async fn insert_document(
-        &self,
-        table: Table,
-        id: &str,
-        texts: [Option<&str>; 2],
-        created_ms: i64,
-    ) -> StoreResult<()> {
-        self.writer.insert(table, id, texts, created_ms).await
-    }
-
-    /// The text `field` of the row `id` of its table.
-    pub async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
-        let (name, column) = (field.table().name(), field.column());
-        sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
-            "SELECT {column} FROM {name} WHERE id = $1"
-        )))
-        .bind(id)
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    /// Deletes the row `id` of `table`; whether there was one.
-    pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
-        let name = table.name();
-        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "DELETE FROM {name} WHERE id = $1"
-        )))
-        .bind(id)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?;
-        Ok(done.rows_affected() > 0)
-    }
-
-    /// Deletes the rows of `table` stored before `before_ms`; how many.
-    pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
-        let name = table.name();
-        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "DELETE FROM {name} WHERE created_ms < $1"
-        )))
-        .bind(before_ms)
-        .execute(&self.pool)
-        .await
-        .map_err(classify)?;
-        Ok(done.rows_affected())
-    }
+    // --- space ---------------------------------------------------------------------------------
 
     /// Makes the space of deleted rows reusable now: a plain VACUUM of the retained tables, what
     /// autovacuum does later (it does not shrink the files; new rows reuse the space).
@@ -315,189 +271,6 @@ impl PgStore {
             .fetch_one(&self.pool)
             .await
             .map_err(classify)
-    }
-
-    /// Up to `limit` rows of `field`'s table after position `after`, in `seq` order.
-    pub async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
-    where
-        R: for<'r> sqlx::FromRow<'r, PgRow> + Send + Unpin,
-    {
-        let (name, column) = (field.table().name(), field.column());
-        sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "SELECT seq, id, {column} FROM {name} WHERE seq > $1 ORDER BY seq LIMIT $2"
-        )))
-        .bind(after)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    // --- jobs: the resources ------------------------------------------------------------------
-    // Every look-up names the kind: a calibration's id is no study, and the other way round.
-
-    pub async fn job(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobRow>> {
-        sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1 AND kind = $2"
-        )))
-        .bind(id)
-        .bind(kind.as_str())
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn list_jobs(
-        &self,
-        kind: JobKind,
-        site_id: Option<&str>,
-        after: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<JobRow>> {
-        // The index `jobs_by_kind` (migration 0005) serves this; of one site,
-        // `jobs_by_site_vehicle` (migration 0003) by its first column.
-        let q = match site_id {
-            None => sqlx::query_as(sqlx::AssertSqlSafe(format!(
-                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND seq > $2 ORDER BY seq LIMIT $3"
-            )))
-            .bind(kind.as_str()),
-            Some(site) => sqlx::query_as(sqlx::AssertSqlSafe(format!(
-                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = $1 AND site_id = $2 AND seq > $3 ORDER BY seq LIMIT $4"
-            )))
-            .bind(kind.as_str())
-            .bind(site),
-        };
-        q.bind(after)
-            .bind(limit)
-            .fetch_all(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    /// The newest job's position of `kind` (`None`: there is none).
-    pub async fn last_job_position(&self, kind: JobKind) -> StoreResult<Option<i64>> {
-        sqlx::query_scalar("SELECT MAX(seq) FROM jobs WHERE kind = $1")
-            .bind(kind.as_str())
-            .fetch_one(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    /// The newest row's position in `table` (`None`: it is empty).
-    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
-        let name = table.name();
-        sqlx::query_scalar(sqlx::AssertSqlSafe(format!("SELECT MAX(seq) FROM {name}")))
-            .fetch_one(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn job_status(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobStatus>> {
-        sqlx::query_scalar("SELECT status FROM jobs WHERE id = $1 AND kind = $2")
-            .bind(id)
-            .bind(kind.as_str())
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn job_outcome(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobOutcome>> {
-        sqlx::query_as("SELECT status, result FROM jobs WHERE id = $1 AND kind = $2")
-            .bind(id)
-            .bind(kind.as_str())
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
-        sqlx::query_as(
-            "SELECT id, status FROM jobs WHERE request_hash = $1 AND status IN ('queued', 'running', 'succeeded')",
-        )
-        .bind(request_hash)
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn site_calibrations(
-        &self,
-        site_id: &str,
-        vehicle: &str,
-        limit: i64,
-    ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        // The index `jobs_by_site_vehicle` (migration 0003) serves this.
-        sqlx::query_as(
-            "SELECT id, request FROM jobs WHERE site_id = $1 AND vehicle = $2 AND status = 'succeeded' \
-             AND kind = 'calibration' ORDER BY seq DESC LIMIT $3",
-        )
-        .bind(site_id)
-        .bind(vehicle)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn all_site_calibrations(
-        &self,
-        site_id: &str,
-        limit: i64,
-    ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        sqlx::query_as(
-            "SELECT id, request FROM jobs WHERE site_id = $1 AND status = 'succeeded' \
-             AND kind = 'calibration' ORDER BY seq DESC LIMIT $2",
-        )
-        .bind(site_id)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn list_trains(
-        &self,
-        filter: &TrainFilter,
-        before: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<BodyRow>> {
-        // As the SQLite engine's: the site's index or the primary key, the rest checked on the way.
-        let mut n = 0;
-        let mut next = || {
-            n += 1;
-            format!("${n}")
-        };
-        let site = if filter.site_id.is_some() {
-            format!("site_id = {} AND ", next())
-        } else {
-            String::new()
-        };
-        let seq = next();
-        let (extra, values) = filter.extra_terms(&mut next);
-        let lim = next();
-        let sql = format!(
-            "SELECT seq, body FROM trains WHERE {site}seq < {seq}{extra} ORDER BY seq DESC LIMIT {lim}"
-        );
-        let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql));
-        if let Some(site) = &filter.site_id {
-            q = q.bind(site);
-        }
-        q = q.bind(before);
-        for v in values {
-            q = q.bind(v);
-        }
-        q.bind(limit).fetch_all(&self.pool).await.map_err(classify)
-    }
-
-    pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
-        sqlx::query_as(
-            "SELECT COUNT(*) FILTER (WHERE status = 'queued') AS queued, \
-                    COUNT(*) FILTER (WHERE status = 'running') AS running \
-             FROM jobs WHERE status IN ('queued', 'running')",
-        )
-        .fetch_one(&self.pool)
-        .await
-        .map_err(classify)
     }
 
     // --- jobs of either kind: the queue's transitions -------------------------------------------

@@ -10,16 +10,13 @@ use std::time::Duration;
 use sqlx::query::Query;
 use sqlx::sqlite::{
     SqliteArguments, SqliteAutoVacuum, SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions,
-    SqliteRow, SqliteSynchronous,
+    SqliteSynchronous,
 };
 use sqlx::{Sqlite, SqlitePool};
 use tokio::task::JoinHandle;
 
 use super::group::{GroupCommit, GroupWriter, PendingInsert};
-use super::{
-    BodyRow, ClaimedJob, Field, JobKind, JobOutcome, JobRef, JobRow, JobStatus, NewJob,
-    QueueCounts, SiteCalibrationRow, StoreError, StoreResult, Table, TrainFilter,
-};
+use super::{ClaimedJob, JobKind, JobStatus, NewJob, StoreError, StoreResult};
 use crate::clock::now_ms;
 
 /// How long a connection waits for another writer before giving up. Writes are short (one row),
@@ -42,12 +39,6 @@ pub const TRUNCATE_BEYOND_FRAMES: i64 = 8_192;
 
 /// Connections of the read pool (GETs, look-ups inside POSTs).
 pub const READERS: u32 = 8;
-
-/// The columns of a [`JobRow`]; lists read `NULL` for the (large) result.
-const JOB_COLUMNS: &str = "seq, id, status, progress_done, progress_total, request, result, error, \
-     attempts, created_ms, updated_ms, started_ms, finished_ms";
-const JOB_COLUMNS_NO_RESULT: &str = "seq, id, status, progress_done, progress_total, request, \
-     CAST(NULL AS TEXT) AS result, error, attempts, created_ms, updated_ms, started_ms, finished_ms";
 
 /// What a SQLite error means for the client: `Some(cause)` when it is a condition of the machine
 /// (disk full, read-only, I/O, busy, pool exhausted) that may go away; `None` for a fault of the
@@ -239,6 +230,21 @@ impl SqliteStore {
         [&self.pool, &self.writer]
     }
 
+    /// The pool reads go to.
+    pub(super) fn read_pool(&self) -> &SqlitePool {
+        &self.pool
+    }
+
+    /// The one writer connection every write goes through.
+    pub(super) fn write_pool(&self) -> &SqlitePool {
+        &self.writer
+    }
+
+    /// Document inserts, group-committed on the writer.
+    pub(super) fn documents(&self) -> &GroupWriter {
+        &self.documents
+    }
+
     /// Runs a write on the writer connection and says how many rows it changed.
     async fn affected(&self, q: Query<'_, Sqlite, SqliteArguments>) -> StoreResult<u64> {
         Ok(q.execute(&self.writer)
@@ -247,69 +253,7 @@ impl SqliteStore {
             .rows_affected())
     }
 
-    // --- stored documents ----------------------------------------------------------------------
-
-    /// Inserts a row of `table`: its id, its two text columns in [`Table::columns`] order, and
-    /// its time; group-committed with whatever other inserts are waiting, returning once it is
-    /// committed.
-    pub async fn insert_document(
-        &self,
-        table: Table,
-        id: &str,
-        texts: [Option<&str>; 2],
-        created_ms: i64,
-    ) -> StoreResult<()> {
-        self.documents.insert(table, id, texts, created_ms).await
-    }
-
-    /// The text `field` of the row `id` of its table.
-    pub async fn text(&self, field: Field, id: &str) -> StoreResult<Option<String>> {
-        let (name, column) = (field.table().name(), field.column());
-        sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
-            "SELECT {column} FROM {name} WHERE id = ?"
-        )))
-        .bind(id)
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    /// Up to `limit` rows of `field`'s table after position `after`, in the order they were
-    /// stored, as `seq`, `id` and `field`.
-    pub async fn list_texts<R>(&self, field: Field, after: i64, limit: i64) -> StoreResult<Vec<R>>
-    where
-        R: for<'r> sqlx::FromRow<'r, SqliteRow> + Send + Unpin,
-    {
-        let (name, column) = (field.table().name(), field.column());
-        sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "SELECT seq, id, {column} FROM {name} WHERE seq > ? ORDER BY seq LIMIT ?"
-        )))
-        .bind(after)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    /// Deletes the row `id` of `table`; whether there was one.
-    pub async fn delete_document(&self, table: Table, id: &str) -> StoreResult<bool> {
-        let name = table.name();
-        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "DELETE FROM {name} WHERE id = ?"
-        )))
-        .bind(id);
-        Ok(self.affected(q).await? > 0)
-    }
-
-    /// Deletes the rows of `table` stored before `before_ms`; how many.
-    pub async fn delete_older_than(&self, table: Table, before_ms: i64) -> StoreResult<u64> {
-        let name = table.name();
-        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "DELETE FROM {name} WHERE created_ms < ?"
-        )))
-        .bind(before_ms);
-        self.affected(q).await
-    }
+    // --- space ---------------------------------------------------------------------------------
 
     /// Gives the pages of deleted rows back to the file system: the database is in incremental
     /// auto-vacuum mode ([`SqliteStore::open`]), so this moves the free pages to the end and
@@ -337,168 +281,6 @@ impl SqliteStore {
             .await
             .map_err(classify)?;
         Ok(pages * size)
-    }
-
-    // --- jobs: the resources ------------------------------------------------------------------
-    // Every look-up names the kind: a calibration's id is no study, and the other way round.
-
-    pub async fn job(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobRow>> {
-        sqlx::query_as(sqlx::AssertSqlSafe(format!(
-            "SELECT {JOB_COLUMNS} FROM jobs WHERE id = ? AND kind = ?"
-        )))
-        .bind(id)
-        .bind(kind.as_str())
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn list_jobs(
-        &self,
-        kind: JobKind,
-        site_id: Option<&str>,
-        after: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<JobRow>> {
-        // The index `jobs_by_kind` (migration 0005) serves this; of one site,
-        // `jobs_by_site_vehicle` (migration 0003) by its first column.
-        let q = match site_id {
-            None => sqlx::query_as(sqlx::AssertSqlSafe(format!(
-                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = ? AND seq > ? ORDER BY seq LIMIT ?"
-            )))
-            .bind(kind.as_str()),
-            Some(site) => sqlx::query_as(sqlx::AssertSqlSafe(format!(
-                "SELECT {JOB_COLUMNS_NO_RESULT} FROM jobs WHERE kind = ? AND site_id = ? AND seq > ? ORDER BY seq LIMIT ?"
-            )))
-            .bind(kind.as_str())
-            .bind(site),
-        };
-        q.bind(after)
-            .bind(limit)
-            .fetch_all(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    /// The newest job's position of `kind` (`None`: there is none).
-    pub async fn last_job_position(&self, kind: JobKind) -> StoreResult<Option<i64>> {
-        sqlx::query_scalar("SELECT MAX(seq) FROM jobs WHERE kind = ?")
-            .bind(kind.as_str())
-            .fetch_one(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    /// The newest row's position in `table` (`None`: it is empty).
-    pub async fn last_position(&self, table: Table) -> StoreResult<Option<i64>> {
-        let name = table.name();
-        sqlx::query_scalar(sqlx::AssertSqlSafe(format!("SELECT MAX(seq) FROM {name}")))
-            .fetch_one(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn job_status(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobStatus>> {
-        sqlx::query_scalar("SELECT status FROM jobs WHERE id = ? AND kind = ?")
-            .bind(id)
-            .bind(kind.as_str())
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn job_outcome(&self, kind: JobKind, id: &str) -> StoreResult<Option<JobOutcome>> {
-        sqlx::query_as("SELECT status, result FROM jobs WHERE id = ? AND kind = ?")
-            .bind(id)
-            .bind(kind.as_str())
-            .fetch_optional(&self.pool)
-            .await
-            .map_err(classify)
-    }
-
-    pub async fn live_job(&self, request_hash: &str) -> StoreResult<Option<JobRef>> {
-        sqlx::query_as(
-            "SELECT id, status FROM jobs WHERE request_hash = ? AND status IN ('queued', 'running', 'succeeded')",
-        )
-        .bind(request_hash)
-        .fetch_optional(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn site_calibrations(
-        &self,
-        site_id: &str,
-        vehicle: &str,
-        limit: i64,
-    ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        // The index `jobs_by_site_vehicle` (migration 0003) serves this.
-        sqlx::query_as(
-            "SELECT id, request FROM jobs WHERE site_id = ? AND vehicle = ? AND status = 'succeeded' \
-             AND kind = 'calibration' ORDER BY seq DESC LIMIT ?",
-        )
-        .bind(site_id)
-        .bind(vehicle)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn all_site_calibrations(
-        &self,
-        site_id: &str,
-        limit: i64,
-    ) -> StoreResult<Vec<SiteCalibrationRow>> {
-        // The index `jobs_by_site_vehicle` (migration 0003) serves this by its first column.
-        sqlx::query_as(
-            "SELECT id, request FROM jobs WHERE site_id = ? AND status = 'succeeded' \
-             AND kind = 'calibration' ORDER BY seq DESC LIMIT ?",
-        )
-        .bind(site_id)
-        .bind(limit)
-        .fetch_all(&self.pool)
-        .await
-        .map_err(classify)
-    }
-
-    pub async fn list_trains(
-        &self,
-        filter: &TrainFilter,
-        before: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<BodyRow>> {
-        // `trains_by_site` (migration 0004) serves the per-site list; the primary key the rest.
-        // The other filters are checked on the rows these walk, newest first.
-        let site = if filter.site_id.is_some() {
-            "site_id = ? AND "
-        } else {
-            ""
-        };
-        let (extra, values) = filter.extra_terms(|| "?".to_string());
-        let sql = format!(
-            "SELECT seq, body FROM trains WHERE {site}seq < ?{extra} ORDER BY seq DESC LIMIT ?"
-        );
-        let mut q = sqlx::query_as(sqlx::AssertSqlSafe(sql));
-        if let Some(site) = &filter.site_id {
-            q = q.bind(site);
-        }
-        q = q.bind(before);
-        for v in values {
-            q = q.bind(v);
-        }
-        q.bind(limit).fetch_all(&self.pool).await.map_err(classify)
-    }
-
-    pub async fn queue_counts(&self) -> StoreResult<QueueCounts> {
-        // The index on (status, seq) makes this cheap.
-        sqlx::query_as(
-            "SELECT COALESCE(SUM(status = 'queued'), 0) AS queued, COALESCE(SUM(status = 'running'), 0) AS running \
-             FROM jobs WHERE status IN ('queued', 'running')",
-        )
-        .fetch_one(&self.pool)
-        .await
-        .map_err(classify)
     }
 
     // --- jobs of either kind: the queue's transitions -------------------------------------------
@@ -699,6 +481,7 @@ async fn checkpoint(pool: &SqlitePool, mode: &str) -> Option<i64> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Table;
     use super::*;
 
     fn len(path: &std::path::Path) -> u64 {
@@ -723,7 +506,8 @@ mod tests {
         let mut peak = 0;
         for i in 0..rows {
             store
-                .insert_document(
+                .documents()
+                .insert(
                     Table::Simulations,
                     &format!("sim_{i:05}"),
                     [Some(&body), Some("r")],
@@ -758,7 +542,12 @@ mod tests {
         );
         for i in [0, rows / 2, rows - 1] {
             let id = format!("sim_{i:05}");
-            let text = store.text(Field::SimulationBody, &id).await.unwrap();
+            let text: Option<String> =
+                sqlx::query_scalar("SELECT body FROM simulations WHERE id = $1")
+                    .bind(&id)
+                    .fetch_optional(store.read_pool())
+                    .await
+                    .unwrap();
             assert_eq!(text.as_deref(), Some(body.as_str()), "{id}");
         }
         eprintln!("WAL peak {} KiB over {rows} commits", peak / 1024);
