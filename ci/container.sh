@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The container image built and run for real, without a registry (docs/deploy.md, "The container,
 # built and run"): docker/Dockerfile's runtime stage is built with podman on a Debian trixie base
-# made here with debootstrap, around the release binary built on this host, then run as
-# docker/compose.yaml runs it (read-only root with a tmpfs /tmp, no capabilities, a named volume for
-# /data, the API keys from a mounted file, published on 127.0.0.1 only) and checked through its API.
+# made here with debootstrap, around a server binary built on this host (RAILWIM_BIN, else the
+# release binary), then run as docker/compose.yaml runs it (read-only root with a tmpfs /tmp, no
+# capabilities, a named volume for /data, the API keys from a mounted file, published on
+# 127.0.0.1 only) and checked through its API.
 #
 #   ci/container.sh        # as root (debootstrap, rootful podman); .ci/run calls it
 #

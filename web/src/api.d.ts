@@ -6497,7 +6497,7 @@ export interface operations {
                     "image/svg+xml": string;
                 };
             };
-            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            /** @description A query parameter is not acceptable (`width`, `height`) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6505,8 +6505,8 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "is not a parameter of this route: it takes none",
-                     *       "field": "verbose",
+                     *       "detail": "must be an integer from 200 to 4000 pixels (got \"100\")",
+                     *       "field": "width",
                      *       "status": 400,
                      *       "title": "Invalid parameter",
                      *       "type": "urn:railwim:problem:invalid-parameter"
@@ -6624,7 +6624,7 @@ export interface operations {
                     "application/json": components["schemas"]["TrackClassList"];
                 };
             };
-            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -6632,8 +6632,8 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
-                     *       "field": "limit",
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
                      *       "status": 400,
                      *       "title": "Invalid parameter",
                      *       "type": "urn:railwim:problem:invalid-parameter"
@@ -7108,7 +7108,7 @@ export interface operations {
                     "text/csv": string;
                 };
             };
-            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
             400: {
                 headers: {
                     [name: string]: unknown;
@@ -7116,8 +7116,8 @@ export interface operations {
                 content: {
                     /**
                      * @example {
-                     *       "detail": "is not a parameter of this route: it takes none",
-                     *       "field": "verbose",
+                     *       "detail": "must be an integer from 1 to 5000 (got \"0\")",
+                     *       "field": "limit",
                      *       "status": 400,
                      *       "title": "Invalid parameter",
                      *       "type": "urn:railwim:problem:invalid-parameter"

@@ -165,12 +165,21 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
             "must be an integer from 200 to 4000 pixels (got \"100\")",
             Some("width"),
         ),
-        InvalidParameter if op.ends_with("_intervals") || op.ends_with("_signals") => (
-            "A query parameter is not acceptable (`width`, `height`)",
-            "must be an integer from 200 to 4000 pixels (got \"100\")",
-            Some("width"),
+        InvalidParameter
+            if op.ends_with("_intervals") || op.ends_with("_signals") || op == "get_study_plot" =>
+        {
+            (
+                "A query parameter is not acceptable (`width`, `height`)",
+                "must be an integer from 200 to 4000 pixels (got \"100\")",
+                Some("width"),
+            )
+        }
+        InvalidParameter if op == "export_trains" => (
+            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
+            "must be an integer from 1 to 5000 (got \"0\")",
+            Some("limit"),
         ),
-        InvalidParameter if op.starts_with("list_") => (
+        InvalidParameter if op.starts_with("list_") && op != "list_track_classes" => (
             "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
             "must be an integer from 1 to 500 (got \"0\")",
             Some("limit"),
