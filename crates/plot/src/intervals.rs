@@ -492,31 +492,7 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
     } = axis;
     let area = panel.inner();
     let n = bars.len().max(1);
-    let kn = |v: f64| quantity.scale(v);
-    let unit = quantity.attr();
-    let (attr_min, attr_max, attr_value) = (
-        format!("data-min-{unit}"),
-        format!("data-max-{unit}"),
-        format!("data-value-{unit}"),
-    );
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for b in bars.iter().flatten() {
-        for v in [Some(b.min_n), Some(b.max_n), Some(b.estimate_n), b.truth_n]
-            .into_iter()
-            .flatten()
-        {
-            lo = lo.min(kn(v));
-            hi = hi.max(kn(v));
-        }
-    }
-    for l in limits {
-        lo = lo.min(kn(l.value));
-        hi = hi.max(kn(l.value));
-    }
-    if !lo.is_finite() {
-        (lo, hi) = (0.0, 1.0);
-    }
+    let (lo, hi) = value_range(bars, limits, quantity);
     // Headroom above the bars for the names and the marks.
     let head = 0.3 * (hi - lo).max(hi.abs() * 1e-3);
     let (y_domain, y_ticks) = ticks(lo, hi + head, tick_target(area.h).min(6));
@@ -530,15 +506,83 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
         .collect();
     svg.panel_title(area, title);
     svg.axes(area, &x, &x_ticks, x_title, &y, &y_ticks, y_title);
+    let unit = quantity.attr();
+    let drawn = Drawn {
+        quantity,
+        kind,
+        area,
+        y,
+        slot,
+        bar_w: (0.45 * slot).clamp(2.0, 40.0),
+        attr_min: format!("data-min-{unit}"),
+        attr_max: format!("data-max-{unit}"),
+        attr_value: format!("data-value-{unit}"),
+    };
     for l in limits {
-        let yl = y.map(kn(l.value));
+        drawn.limit_line(svg, l);
+    }
+    for (i, b) in bars.iter().enumerate() {
+        if let Some(b) = b {
+            drawn.bar(svg, i, x.map(i as f64 + 1.0), b);
+        }
+    }
+}
+
+/// The lowest and highest value a panel shows, as drawn: its bars' ends, estimates and truths,
+/// and its limits ((0, 1) for none).
+fn value_range(bars: &[Option<Bar>], limits: &[Limit], quantity: Quantity) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for b in bars.iter().flatten() {
+        for v in [Some(b.min_n), Some(b.max_n), Some(b.estimate_n), b.truth_n]
+            .into_iter()
+            .flatten()
+        {
+            lo = lo.min(quantity.scale(v));
+            hi = hi.max(quantity.scale(v));
+        }
+    }
+    for l in limits {
+        lo = lo.min(quantity.scale(l.value));
+        hi = hi.max(quantity.scale(l.value));
+    }
+    if !lo.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    (lo, hi)
+}
+
+/// What a panel's marks are drawn with: its quantity and kind, its area and y scale, the width
+/// of a bar's slot and of the bar, and the `data-…` attributes of its unit.
+struct Drawn<'a> {
+    quantity: Quantity,
+    kind: &'a str,
+    area: Area,
+    y: Scale,
+    slot: f64,
+    bar_w: f64,
+    attr_min: String,
+    attr_max: String,
+    attr_value: String,
+}
+
+impl Drawn<'_> {
+    /// A value as drawn.
+    fn kn(&self, v: f64) -> f64 {
+        self.quantity.scale(v)
+    }
+
+    /// A limit: a dashed line across the panel, its label at the right end.
+    fn limit_line(&self, svg: &mut Svg, l: &Limit) {
+        let area = self.area;
+        let yl = self.y.map(self.kn(l.value));
         svg.line(
             (area.x, yl),
             (area.x + area.w, yl),
             &[
                 ("class", "limit".into()),
-                ("data-kind", kind.into()),
-                (attr_value.as_str(), kn(l.value).to_string()),
+                ("data-kind", self.kind.into()),
+                (self.attr_value.as_str(), self.kn(l.value).to_string()),
                 ("stroke", "#c2281d".into()),
                 ("stroke-width", "1.2".into()),
                 ("stroke-dasharray", "6 3".into()),
@@ -552,24 +596,26 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
             &[("class", "limit-label".into()), ("fill", "#c2281d".into())],
         );
     }
-    let bar_w = (0.45 * slot).clamp(2.0, 40.0);
-    for (i, b) in bars.iter().enumerate() {
-        let Some(b) = b else { continue };
-        let cx = x.map(i as f64 + 1.0);
-        let (y_top, y_bottom) = (y.map(kn(b.max_n)), y.map(kn(b.min_n)));
+
+    /// The attributes every mark of bar `i` starts with.
+    fn common(&self, class: &str, i: usize) -> Vec<(&str, String)> {
+        vec![
+            ("class", class.to_string()),
+            ("data-kind", self.kind.to_string()),
+            ("data-index", i.to_string()),
+        ]
+    }
+
+    /// Bar `i`, centred at `cx`: its interval, estimate tick and truth ring, then its words.
+    fn bar(&self, svg: &mut Svg, i: usize, cx: f64, b: &Bar) {
+        let (y, bar_w) = (&self.y, self.bar_w);
+        let (y_top, y_bottom) = (y.map(self.kn(b.max_n)), y.map(self.kn(b.min_n)));
         let (y_top, y_bottom) = (y_top.min(y_bottom), y_top.max(y_bottom));
         let colour = b.mark.colour();
-        let common = |class: &str| {
-            vec![
-                ("class", class.to_string()),
-                ("data-kind", kind.to_string()),
-                ("data-index", i.to_string()),
-            ]
-        };
-        let mut rect = common("interval");
+        let mut rect = self.common("interval", i);
         rect.extend([
-            (attr_min.as_str(), kn(b.min_n).to_string()),
-            (attr_max.as_str(), kn(b.max_n).to_string()),
+            (self.attr_min.as_str(), self.kn(b.min_n).to_string()),
+            (self.attr_max.as_str(), self.kn(b.max_n).to_string()),
             ("data-status", b.mark.as_str().to_string()),
             ("x", px(cx - 0.5 * bar_w)),
             ("y", px(y_top)),
@@ -580,20 +626,20 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
             ("stroke", colour.to_string()),
         ]);
         svg.element("rect", &rect);
-        let mut est = common("estimate");
+        let mut est = self.common("estimate", i);
         est.extend([
-            (attr_value.as_str(), kn(b.estimate_n).to_string()),
+            (self.attr_value.as_str(), self.kn(b.estimate_n).to_string()),
             ("stroke", "#111".to_string()),
             ("stroke-width", "2".to_string()),
         ]);
-        let ye = y.map(kn(b.estimate_n));
+        let ye = y.map(self.kn(b.estimate_n));
         svg.line((cx - 0.6 * bar_w, ye), (cx + 0.6 * bar_w, ye), &est);
         if let Some(t) = b.truth_n {
-            let mut ring = common("truth");
+            let mut ring = self.common("truth", i);
             ring.extend([
-                (attr_value.as_str(), kn(t).to_string()),
+                (self.attr_value.as_str(), self.kn(t).to_string()),
                 ("cx", px(cx)),
-                ("cy", px(y.map(kn(t)))),
+                ("cy", px(y.map(self.kn(t)))),
                 ("r", px((0.3 * bar_w).clamp(2.5, 6.0))),
                 ("fill", "none".to_string()),
                 ("stroke", "#1a9641".to_string()),
@@ -601,16 +647,22 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
             ]);
             svg.element("circle", &ring);
         }
+        self.bar_words(svg, i, (cx, y_top), b);
+    }
+
+    /// Bar `i`'s words: its mark over its top (`y_top`), its name at the panel's top.
+    fn bar_words(&self, svg: &mut Svg, i: usize, (cx, y_top): (f64, f64), b: &Bar) {
+        let slot = self.slot;
         let label = if slot >= 90.0 {
-            b.mark.label_in(quantity)
+            b.mark.label_in(self.quantity)
         } else {
             b.mark.short()
         };
         if let Some(text) = label {
-            let mut attrs = common("mark");
+            let mut attrs = self.common("mark", i);
             attrs.extend([
                 ("data-status", b.mark.as_str().to_string()),
-                ("fill", colour.to_string()),
+                ("fill", b.mark.colour().to_string()),
                 ("font-weight", "bold".to_string()),
             ]);
             svg.text(cx, y_top - 5.0, "middle", text, &attrs);
@@ -624,9 +676,9 @@ fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &
             } else {
                 name.clone()
             };
-            let mut attrs = common("name");
+            let mut attrs = self.common("name", i);
             attrs.push(("data-name", name.clone()));
-            svg.text(cx, area.y + FONT_PX + 2.0, "middle", &shown, &attrs);
+            svg.text(cx, self.area.y + FONT_PX + 2.0, "middle", &shown, &attrs);
         }
     }
 }

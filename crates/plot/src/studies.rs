@@ -101,7 +101,63 @@ pub fn speed_points(report: &SensitivityReport) -> Vec<SpeedPoint> {
 }
 
 /// The room the legend's two lines take at the foot (px).
+/// The room the legend's two lines take at the foot (px).
 const LEGEND_PX: f64 = 2.0 * FONT_PX + 16.0;
+
+/// The picture's width and height, and the area under its heading and above its legend.
+fn picture_area(size: Size) -> (f64, f64, Area) {
+    let (w, h) = (f64::from(size.width), f64::from(size.height));
+    let whole = Area {
+        x: 0.0,
+        y: FONT_PX + 12.0,
+        w,
+        h: h - FONT_PX - 12.0 - LEGEND_PX,
+    };
+    (w, h, whole)
+}
+
+/// A panel's two scales and their ticks, over the values from `x` and `y` (lo, hi).
+fn panel_scales(area: Area, x: (f64, f64), y: (f64, f64)) -> (Scale, Ticks, Scale, Ticks) {
+    let (x_domain, x_ticks) = ticks(x.0, x.1, tick_target(area.w));
+    let (y_domain, y_ticks) = ticks(y.0, y.1, tick_target(area.h));
+    (
+        Scale::new(x_domain, (area.x, area.x + area.w)),
+        x_ticks,
+        Scale::new(y_domain, (area.y + area.h, area.y)),
+        y_ticks,
+    )
+}
+
+/// An axis' ticks: value and label.
+type Ticks = Vec<(f64, String)>;
+
+/// The smallest and largest of `values` (∞, −∞ for none).
+fn extent(values: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |a, (lo, hi)| {
+        (a.0.min(lo), a.1.max(hi))
+    })
+}
+
+/// A legend's colour swatch at `lx` on the line `ly`, its `data-class` if it stands for a track
+/// class, then its name.
+fn legend_swatch(svg: &mut Svg, (lx, ly): (f64, f64), colour: &str, class: Option<u8>, name: &str) {
+    let mut attrs = vec![("class", "legend-swatch".to_string())];
+    attrs.extend(class.map(|c| ("data-class", c.to_string())));
+    attrs.extend([
+        ("x", px(lx)),
+        ("y", px(ly - 9.0)),
+        ("width", "10".into()),
+        ("height", "10".into()),
+        ("fill", colour.into()),
+    ]);
+    svg.element("rect", &attrs);
+    svg.text(lx + 13.0, ly, "start", name, &[("class", "legend".into())]);
+}
+
+/// The legend's second line: what the marks are.
+fn legend_note(svg: &mut Svg, h: f64, text: &str) {
+    svg.text(8.0, h - 6.0, "start", text, &[("class", "legend".into())]);
+}
 
 /// Dynamic load against speed per class, one panel per train (kN).
 pub fn sensitivity_speed(report: &SensitivityReport, size: Size) -> Result<String, InvalidInput> {
@@ -126,13 +182,7 @@ pub fn sensitivity_speed(report: &SensitivityReport, size: Size) -> Result<Strin
             if report.profiles == 1 { "" } else { "s" }
         ),
     );
-    let (w, h) = (f64::from(size.width), f64::from(size.height));
-    let whole = Area {
-        x: 0.0,
-        y: FONT_PX + 12.0,
-        w,
-        h: h - FONT_PX - 12.0 - LEGEND_PX,
-    };
+    let (w, h, whole) = picture_area(size);
     let cols = ((w / 420.0).floor() as usize).clamp(1, trains.len());
     for (t, area) in whole.grid(trains.len(), cols).into_iter().enumerate() {
         let train = trains[t];
@@ -142,102 +192,122 @@ pub fn sensitivity_speed(report: &SensitivityReport, size: Size) -> Result<Strin
             .iter()
             .find(|r| r.train_name == train)
             .map(|r| r.static_load_n);
-        let area = area.inner();
-        let (v_lo, v_hi) = here
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-                (a.0.min(p.speed_mps), a.1.max(p.speed_mps))
-            });
-        let (mut lo, mut hi) = here
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
-                (a.0.min(p.min_n / 1000.0), a.1.max(p.max_n / 1000.0))
-            });
-        if let Some(q) = static_n {
-            lo = lo.min(q / 1000.0);
-            hi = hi.max(q / 1000.0);
-        }
-        let (x_domain, x_ticks) = ticks(v_lo, v_hi, tick_target(area.w));
-        let (y_domain, y_ticks) = ticks(lo, hi, tick_target(area.h));
-        let x = Scale::new(x_domain, (area.x, area.x + area.w));
-        let y = Scale::new(y_domain, (area.y + area.h, area.y));
-        svg.panel_title(area, train);
-        svg.axes(
-            area,
-            &x,
-            &x_ticks,
-            "speed (m/s)",
-            &y,
-            &y_ticks,
-            "dynamic load per axle (kN)",
+        train_panel(
+            &mut svg,
+            (t, area.inner()),
+            train,
+            &here,
+            static_n,
+            &classes,
         );
-        if let Some(q) = static_n {
-            svg.line(
-                (area.x, y.map(q / 1000.0)),
-                (area.x + area.w, y.map(q / 1000.0)),
-                &[
-                    ("class", "static".into()),
-                    ("data-panel", t.to_string()),
-                    ("data-value-kn", (q / 1000.0).to_string()),
-                    ("stroke", "#333".into()),
-                    ("stroke-dasharray", "5 3".into()),
-                ],
-            );
-        }
-        for &c in &classes {
-            let line: Vec<&&SpeedPoint> = here.iter().filter(|p| p.track_class == c).collect();
-            if line.is_empty() {
-                continue;
-            }
-            let colour = class_colour(c);
-            svg.polyline(
-                &line
-                    .iter()
-                    .map(|p| (x.map(p.speed_mps), y.map(p.mean_n / 1000.0)))
-                    .collect::<Vec<_>>(),
-                &[
-                    ("class", "class-line".into()),
-                    ("data-panel", t.to_string()),
-                    ("data-class", c.to_string()),
-                    ("stroke", colour.into()),
-                    ("stroke-width", "1.5".into()),
-                ],
-            );
-            for p in line {
-                let xp = x.map(p.speed_mps);
-                if p.max_n > p.min_n {
-                    svg.line(
-                        (xp, y.map(p.min_n / 1000.0)),
-                        (xp, y.map(p.max_n / 1000.0)),
-                        &[
-                            ("class", "spread".into()),
-                            ("stroke", colour.into()),
-                            ("stroke-width", "1".into()),
-                        ],
-                    );
-                }
-                svg.element(
-                    "circle",
-                    &[
-                        ("class", "point".into()),
-                        ("data-panel", t.to_string()),
-                        ("data-train", p.train.clone()),
-                        ("data-class", c.to_string()),
-                        ("data-speed-mps", p.speed_mps.to_string()),
-                        ("data-mean-kn", (p.mean_n / 1000.0).to_string()),
-                        ("data-min-kn", (p.min_n / 1000.0).to_string()),
-                        ("data-max-kn", (p.max_n / 1000.0).to_string()),
-                        ("data-rows", p.rows.to_string()),
-                        ("cx", px(xp)),
-                        ("cy", px(y.map(p.mean_n / 1000.0))),
-                        ("r", "3".into()),
-                        ("fill", colour.into()),
-                    ],
-                );
-            }
+    }
+    sensitivity_legend(&mut svg, h, &classes);
+    Ok(svg.finish())
+}
+
+/// Panel `t` of the speed plot: one train's points, a line per track class, its static load.
+fn train_panel(
+    svg: &mut Svg,
+    (t, area): (usize, Area),
+    train: &str,
+    here: &[&SpeedPoint],
+    static_n: Option<f64>,
+    classes: &[u8],
+) {
+    let speeds = extent(here.iter().map(|p| (p.speed_mps, p.speed_mps)));
+    let (mut lo, mut hi) = extent(here.iter().map(|p| (p.min_n / 1000.0, p.max_n / 1000.0)));
+    if let Some(q) = static_n {
+        lo = lo.min(q / 1000.0);
+        hi = hi.max(q / 1000.0);
+    }
+    let (x, x_ticks, y, y_ticks) = panel_scales(area, speeds, (lo, hi));
+    svg.panel_title(area, train);
+    svg.axes(
+        area,
+        &x,
+        &x_ticks,
+        "speed (m/s)",
+        &y,
+        &y_ticks,
+        "dynamic load per axle (kN)",
+    );
+    if let Some(q) = static_n {
+        svg.line(
+            (area.x, y.map(q / 1000.0)),
+            (area.x + area.w, y.map(q / 1000.0)),
+            &[
+                ("class", "static".into()),
+                ("data-panel", t.to_string()),
+                ("data-value-kn", (q / 1000.0).to_string()),
+                ("stroke", "#333".into()),
+                ("stroke-dasharray", "5 3".into()),
+            ],
+        );
+    }
+    for &c in classes {
+        let line: Vec<&SpeedPoint> = here
+            .iter()
+            .copied()
+            .filter(|p| p.track_class == c)
+            .collect();
+        if !line.is_empty() {
+            class_line(svg, t, c, &line, (&x, &y));
         }
     }
-    // The legend: a swatch per class, then what the marks are.
+}
+
+/// Track class `c`'s line of panel `t`: its points' means joined, each point with its whisker.
+fn class_line(svg: &mut Svg, t: usize, c: u8, line: &[&SpeedPoint], (x, y): (&Scale, &Scale)) {
+    let colour = class_colour(c);
+    svg.polyline(
+        &line
+            .iter()
+            .map(|p| (x.map(p.speed_mps), y.map(p.mean_n / 1000.0)))
+            .collect::<Vec<_>>(),
+        &[
+            ("class", "class-line".into()),
+            ("data-panel", t.to_string()),
+            ("data-class", c.to_string()),
+            ("stroke", colour.into()),
+            ("stroke-width", "1.5".into()),
+        ],
+    );
+    for p in line {
+        let xp = x.map(p.speed_mps);
+        if p.max_n > p.min_n {
+            svg.line(
+                (xp, y.map(p.min_n / 1000.0)),
+                (xp, y.map(p.max_n / 1000.0)),
+                &[
+                    ("class", "spread".into()),
+                    ("stroke", colour.into()),
+                    ("stroke-width", "1".into()),
+                ],
+            );
+        }
+        svg.element(
+            "circle",
+            &[
+                ("class", "point".into()),
+                ("data-panel", t.to_string()),
+                ("data-train", p.train.clone()),
+                ("data-class", c.to_string()),
+                ("data-speed-mps", p.speed_mps.to_string()),
+                ("data-mean-kn", (p.mean_n / 1000.0).to_string()),
+                ("data-min-kn", (p.min_n / 1000.0).to_string()),
+                ("data-max-kn", (p.max_n / 1000.0).to_string()),
+                ("data-rows", p.rows.to_string()),
+                ("cx", px(xp)),
+                ("cy", px(y.map(p.mean_n / 1000.0))),
+                ("r", "3".into()),
+                ("fill", colour.into()),
+            ],
+        );
+    }
+}
+
+/// The speed plot's legend: a swatch per class, then what the marks are.
+fn sensitivity_legend(svg: &mut Svg, h: f64, classes: &[u8]) {
     let ly = h - 10.0 - FONT_PX;
     let mut lx = 8.0;
     svg.text(
@@ -248,36 +318,15 @@ pub fn sensitivity_speed(report: &SensitivityReport, size: Size) -> Result<Strin
         &[("class", "legend".into())],
     );
     lx += 80.0;
-    for &c in &classes {
-        svg.element(
-            "rect",
-            &[
-                ("class", "legend-swatch".into()),
-                ("data-class", c.to_string()),
-                ("x", px(lx)),
-                ("y", px(ly - 9.0)),
-                ("width", "10".into()),
-                ("height", "10".into()),
-                ("fill", class_colour(c).into()),
-            ],
-        );
-        svg.text(
-            lx + 13.0,
-            ly,
-            "start",
-            &c.to_string(),
-            &[("class", "legend".into())],
-        );
+    for &c in classes {
+        legend_swatch(svg, (lx, ly), class_colour(c), Some(c), &c.to_string());
         lx += 30.0;
     }
-    svg.text(
-        8.0,
-        h - 6.0,
-        "start",
+    legend_note(
+        svg,
+        h,
         "dot: mean; whisker: min–max over contact, railpads, profiles; dashed: static load",
-        &[("class", "legend".into())],
     );
-    Ok(svg.finish())
 }
 
 /// The layout families grouped for colour: (name, colour).
@@ -301,6 +350,11 @@ fn family_group(family: &str) -> (&'static str, &'static str) {
     GROUPS[i]
 }
 
+/// A share as drawn: per cent.
+fn pct(v: f64) -> f64 {
+    100.0 * v
+}
+
 /// Half-width against the number of pairs (% of the static axle load).
 pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, InvalidInput> {
     if report.layouts.is_empty() {
@@ -322,15 +376,8 @@ pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, I
             report.vehicle, report.track_class
         ),
     );
-    let (w, h) = (f64::from(size.width), f64::from(size.height));
-    let area = Area {
-        x: 0.0,
-        y: FONT_PX + 12.0,
-        w,
-        h: h - FONT_PX - 12.0 - LEGEND_PX,
-    }
-    .inner();
-    let pct = |v: f64| 100.0 * v;
+    let (_, h, whole) = picture_area(size);
+    let area = whole.inner();
     let every_crib = report
         .dynamics
         .iter()
@@ -344,10 +391,7 @@ pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, I
         .chain([report.target_half_width_rel])
         .chain(every_crib.is_finite().then_some(every_crib))
         .fold(0.0f64, f64::max);
-    let (x_domain, x_ticks) = ticks(0.0, f64::from(n_max), tick_target(area.w));
-    let (y_domain, y_ticks) = ticks(0.0, pct(hi), tick_target(area.h));
-    let x = Scale::new(x_domain, (area.x, area.x + area.w));
-    let y = Scale::new(y_domain, (area.y + area.h, area.y));
+    let (x, x_ticks, y, y_ticks) = panel_scales(area, (0.0, f64::from(n_max)), (0.0, pct(hi)));
     svg.axes(
         area,
         &x,
@@ -362,52 +406,66 @@ pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, I
     );
     // The target's label at the left end, the every-crib one at the right: the two lines are
     // often close.
-    let hline = |svg: &mut Svg,
-                 (class, value): (&str, f64),
-                 (colour, dash): (&str, &str),
-                 left: bool,
-                 label: &str| {
-        let yp = y.map(pct(value));
-        svg.line(
-            (area.x, yp),
-            (area.x + area.w, yp),
-            &[
-                ("class", class.into()),
-                ("data-value-pct", pct(value).to_string()),
-                ("stroke", colour.into()),
-                ("stroke-dasharray", dash.into()),
-            ],
-        );
-        let (x, anchor) = if left {
-            (area.x + 4.0, "start")
-        } else {
-            (area.x + area.w - 4.0, "end")
-        };
-        svg.text(
-            x,
-            yp - 4.0,
-            anchor,
-            label,
-            &[("class", format!("{class}-label")), ("fill", colour.into())],
-        );
-    };
-    hline(
+    level_line(
         &mut svg,
+        (area, &y),
         ("target", report.target_half_width_rel),
         ("#d62728", "6 3"),
         true,
         &format!("target {:.2} %", pct(report.target_half_width_rel)),
     );
     if every_crib.is_finite() {
-        hline(
+        level_line(
             &mut svg,
+            (area, &y),
             ("every-crib", every_crib),
             ("#555", "2 3"),
             false,
             &format!("a pair in every crib {:.2} %", pct(every_crib)),
         );
     }
-    // The best layout of each number of pairs, joined.
+    layout_marks(&mut svg, report, (&x, &y));
+    layout_legend(&mut svg, h, report);
+    Ok(svg.finish())
+}
+
+/// A horizontal line across the area at `value` (a share), its label at the left or right end.
+fn level_line(
+    svg: &mut Svg,
+    (area, y): (Area, &Scale),
+    (class, value): (&str, f64),
+    (colour, dash): (&str, &str),
+    left: bool,
+    label: &str,
+) {
+    let yp = y.map(pct(value));
+    svg.line(
+        (area.x, yp),
+        (area.x + area.w, yp),
+        &[
+            ("class", class.into()),
+            ("data-value-pct", pct(value).to_string()),
+            ("stroke", colour.into()),
+            ("stroke-dasharray", dash.into()),
+        ],
+    );
+    let (x, anchor) = if left {
+        (area.x + 4.0, "start")
+    } else {
+        (area.x + area.w - 4.0, "end")
+    };
+    svg.text(
+        x,
+        yp - 4.0,
+        anchor,
+        label,
+        &[("class", format!("{class}-label")), ("fill", colour.into())],
+    );
+}
+
+/// The layouts: the best of each number of pairs joined, every layout a point, the cheapest
+/// ringed.
+fn layout_marks(svg: &mut Svg, report: &LayoutReport, (x, y): (&Scale, &Scale)) {
     let mut best: Vec<(u32, f64)> = Vec::new();
     for r in &report.layouts {
         match best.iter_mut().find(|(n, _)| *n == r.pairs) {
@@ -462,21 +520,14 @@ pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, I
             ],
         );
     }
+}
+
+/// The layout plot's legend: a swatch per family group, then what the line and the ring are.
+fn layout_legend(svg: &mut Svg, h: f64, report: &LayoutReport) {
     let ly = h - 10.0 - FONT_PX;
     let mut lx = 8.0;
     for (name, colour) in GROUPS {
-        svg.element(
-            "rect",
-            &[
-                ("class", "legend-swatch".into()),
-                ("x", px(lx)),
-                ("y", px(ly - 9.0)),
-                ("width", "10".into()),
-                ("height", "10".into()),
-                ("fill", colour.into()),
-            ],
-        );
-        svg.text(lx + 13.0, ly, "start", name, &[("class", "legend".into())]);
+        legend_swatch(svg, (lx, ly), colour, None, name);
         lx += 13.0 + 7.0 * name.len() as f64 + 12.0;
     }
     let cheapest = match &report.cheapest {
@@ -488,14 +539,11 @@ pub fn layout_half_widths(report: &LayoutReport, size: Size) -> Result<String, I
         ),
         None => "no layout reaches the target".into(),
     };
-    svg.text(
-        8.0,
-        h - 6.0,
-        "start",
+    legend_note(
+        svg,
+        h,
         &format!("line: the best of each number of pairs; {cheapest}"),
-        &[("class", "legend".into())],
     );
-    Ok(svg.finish())
 }
 
 #[cfg(test)]
