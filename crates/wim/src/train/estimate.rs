@@ -1238,9 +1238,31 @@ fn choose(
     let v = group_speed(train, g);
     let name = name_of(g);
     let mut notes = Vec::new();
-    // A calibration of one profile has no Std, so no interval: never chosen (noted when refused).
-    let usable: Vec<bool> = cals
-        .iter()
+    let usable = usable_calibrations(cals, &mut notes);
+    // Whether a band of the type fits the vehicle but not its speed.
+    let mut band_outside = false;
+    if let Some(name) = name {
+        // The probe's readings only carry the count; the spacings come from the group.
+        let probe = |cal: &Calibration| {
+            let (m, _) = measured(train, g, cal, lookup);
+            vehicle_fits(cal, name, &m)
+        };
+        let of_type = choose_of_type(cals, &usable, &probe, name, v, &mut notes);
+        band_outside = of_type.band_outside;
+        if let Some(c) = of_type.chosen {
+            return Ok(c);
+        }
+    }
+    if let Some(c) = choose_moving_mass(cals, &usable, v, &notes) {
+        return Ok(with_fallback_note(c, name));
+    }
+    Err(missing(cals, g, name, v, notes, band_outside))
+}
+
+/// Which calibrations may be chosen: a calibration of one profile has no Std, so no interval,
+/// and is never chosen (noted in `notes`).
+fn usable_calibrations(cals: &[CalibrationDocument], notes: &mut Vec<String>) -> Vec<bool> {
+    cals.iter()
         .enumerate()
         .map(|(i, doc)| {
             let profiles = match doc {
@@ -1254,87 +1276,127 @@ fn choose(
             }
             profiles >= 2
         })
-        .collect();
-    let covers = |speeds: &[f64]| {
-        speeds.first().is_some_and(|&a| a <= v) && speeds.last().is_some_and(|&b| v <= b)
-    };
-    let band_at = |i: usize, b: &crate::band::BandCalibration, w: Vec<Warning>| {
-        b.at(v).ok().map(|(cal, between)| Chosen {
-            index: i,
-            cal,
-            between: Some(between),
-            warnings: w,
-        })
-    };
-    // Whether a band of the type fits the vehicle but not its speed.
+        .collect()
+}
+
+/// Whether a band's speeds (ascending) cover `v`.
+fn covers(speeds: &[f64], v: f64) -> bool {
+    speeds.first().is_some_and(|&a| a <= v) && speeds.last().is_some_and(|&b| v <= b)
+}
+
+/// Band calibration `i` interpolated at `v`, with `warnings` (`None` if it cannot be).
+fn band_at(
+    i: usize,
+    b: &crate::band::BandCalibration,
+    v: f64,
+    warnings: Vec<Warning>,
+) -> Option<Chosen> {
+    b.at(v).ok().map(|(cal, between)| Chosen {
+        index: i,
+        cal,
+        between: Some(between),
+        warnings,
+    })
+}
+
+/// A calibration that is not of the group's type says nothing (`why` empty); one of its type
+/// that does not fit says why in `notes`.
+fn note_misfit(notes: &mut Vec<String>, i: usize, why: &str) {
+    if !why.is_empty() {
+        notes.push(format!("calibration {i} does not fit: {why}"));
+    }
+}
+
+/// What the search among the group's own type's calibrations found.
+struct OfType {
+    chosen: Option<Chosen>,
+    /// Whether a band of the type fits the vehicle but not its speed.
+    band_outside: bool,
+}
+
+/// A `vehicle`-method calibration of type `name` that fits the group (`probe`): a band covering
+/// `v`, else the single one nearest in speed. Why the others do not apply goes into `notes`.
+fn choose_of_type(
+    cals: &[CalibrationDocument],
+    usable: &[bool],
+    probe: &dyn Fn(&Calibration) -> Result<Option<Warning>, String>,
+    name: &str,
+    v: f64,
+    notes: &mut Vec<String>,
+) -> OfType {
     let mut band_outside = false;
-    if let Some(name) = name {
-        // The probe's readings only carry the count; the spacings come from the group.
-        let probe = |cal: &Calibration| {
-            let (m, _) = measured(train, g, cal, lookup);
-            vehicle_fits(cal, name, &m)
-        };
-        let mut nearest: Option<(usize, f64, Vec<Warning>)> = None;
-        for (i, doc) in cals.iter().enumerate().filter(|(i, _)| usable[*i]) {
-            match doc {
-                CalibrationDocument::Band(b) => {
-                    let Some(first) = b.by_speed.first() else {
-                        continue;
-                    };
-                    match probe(first) {
-                        Ok(w) if covers(&b.speeds_mps) => {
-                            if let Some(c) = band_at(i, b, w.into_iter().collect()) {
-                                return Ok(c);
-                            }
+    let mut nearest: Option<(usize, f64, Vec<Warning>)> = None;
+    for (i, doc) in cals.iter().enumerate().filter(|(i, _)| usable[*i]) {
+        match doc {
+            CalibrationDocument::Band(b) => {
+                let Some(first) = b.by_speed.first() else {
+                    continue;
+                };
+                match probe(first) {
+                    Ok(w) if covers(&b.speeds_mps, v) => {
+                        if let Some(c) = band_at(i, b, v, w.into_iter().collect()) {
+                            return OfType {
+                                chosen: Some(c),
+                                band_outside,
+                            };
                         }
-                        Ok(_) => {
-                            band_outside = true;
-                            notes.push(format!(
-                                "calibration {i} of {name} covers {}–{} m/s, not {v:.2} m/s",
-                                b.speeds_mps[0],
-                                b.speeds_mps[b.speeds_mps.len() - 1]
-                            ))
-                        }
-                        Err(why) if !why.is_empty() => {
-                            notes.push(format!("calibration {i} does not fit: {why}"))
-                        }
-                        Err(_) => {}
+                    }
+                    Ok(_) => {
+                        band_outside = true;
+                        notes.push(format!(
+                            "calibration {i} of {name} covers {}–{} m/s, not {v:.2} m/s",
+                            b.speeds_mps[0],
+                            b.speeds_mps[b.speeds_mps.len() - 1]
+                        ))
+                    }
+                    Err(why) => note_misfit(notes, i, &why),
+                }
+            }
+            CalibrationDocument::Single(c) => match probe(c) {
+                Ok(w) => {
+                    let d = (c.speed_mps - v).abs();
+                    if nearest.as_ref().is_none_or(|(_, e, _)| d < *e) {
+                        nearest = Some((i, d, w.into_iter().collect()));
                     }
                 }
-                CalibrationDocument::Single(c) => match probe(c) {
-                    Ok(w) => {
-                        let d = (c.speed_mps - v).abs();
-                        if nearest.as_ref().is_none_or(|(_, e, _)| d < *e) {
-                            nearest = Some((i, d, w.into_iter().collect()));
-                        }
-                    }
-                    Err(why) if !why.is_empty() => {
-                        notes.push(format!("calibration {i} does not fit: {why}"))
-                    }
-                    Err(_) => {}
-                },
-            }
+                Err(why) => note_misfit(notes, i, &why),
+            },
         }
-        if let Some((i, _, w)) = nearest
-            && let CalibrationDocument::Single(c) = &cals[i]
-        {
-            return Ok(Chosen {
+    }
+    let chosen = match nearest {
+        Some((i, _, w)) => match &cals[i] {
+            CalibrationDocument::Single(c) => Some(Chosen {
                 index: i,
                 cal: (**c).clone(),
                 between: None,
-                warnings: notes_as_warnings(&notes).chain(w).collect(),
-            });
-        }
+                warnings: notes_as_warnings(notes).chain(w).collect(),
+            }),
+            CalibrationDocument::Band(_) => None,
+        },
+        None => None,
+    };
+    OfType {
+        chosen,
+        band_outside,
     }
-    // A moving-mass calibration: a band covering the speed, else the single one nearest in speed.
+}
+
+/// A moving-mass calibration: a band covering `v`, else the single one nearest in speed; the
+/// `notes` so far as its warnings.
+fn choose_moving_mass(
+    cals: &[CalibrationDocument],
+    usable: &[bool],
+    v: f64,
+    notes: &[String],
+) -> Option<Chosen> {
     let mut nearest: Option<(usize, f64)> = None;
     for (i, doc) in cals.iter().enumerate().filter(|(i, _)| usable[*i]) {
         match doc {
             CalibrationDocument::Band(b)
-                if b.method == CalibrationMethod::MovingMass && covers(&b.speeds_mps) =>
+                if b.method == CalibrationMethod::MovingMass && covers(&b.speeds_mps, v) =>
             {
-                if let Some(c) = band_at(i, b, notes_as_warnings(&notes).collect()) {
-                    return Ok(with_fallback_note(c, name));
+                if let Some(c) = band_at(i, b, v, notes_as_warnings(notes).collect()) {
+                    return Some(c);
                 }
             }
             CalibrationDocument::Single(c) if c.method == CalibrationMethod::MovingMass => {
@@ -1346,19 +1408,27 @@ fn choose(
             _ => {}
         }
     }
-    if let Some((i, _)) = nearest
-        && let CalibrationDocument::Single(c) = &cals[i]
-    {
-        return Ok(with_fallback_note(
-            Chosen {
-                index: i,
-                cal: (**c).clone(),
-                between: None,
-                warnings: notes_as_warnings(&notes).collect(),
-            },
-            name,
-        ));
+    let (i, _) = nearest?;
+    match &cals[i] {
+        CalibrationDocument::Single(c) => Some(Chosen {
+            index: i,
+            cal: (**c).clone(),
+            between: None,
+            warnings: notes_as_warnings(notes).collect(),
+        }),
+        CalibrationDocument::Band(_) => None,
     }
+}
+
+/// Why no calibration applies to the group at `v`, and the calibration request that would.
+fn missing(
+    cals: &[CalibrationDocument],
+    g: &VehicleGroup,
+    name: Option<&str>,
+    v: f64,
+    notes: Vec<String>,
+    band_outside: bool,
+) -> Missing {
     let axles = format!(
         "axles {}–{}, {v:.2} m/s",
         g.first_axle,
@@ -1394,12 +1464,12 @@ fn choose(
             calibration_request(cals, MOVING_MASS, CalibrationMethod::MovingMass, v),
         ),
     };
-    Err(Missing {
+    Missing {
         reason,
         detail: what,
         request: Some(request),
         notes,
-    })
+    }
 }
 
 /// The preset a moving-mass calibration is made of.
