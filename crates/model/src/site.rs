@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::interaction::PassageSetup;
+use super::track::XiField;
 use super::unevenness::UniformStream;
 use super::{InvalidInput, require_finite, require_non_negative, require_positive};
 
@@ -493,150 +494,27 @@ pub fn pair_signals_continuing(
     noise: &mut UniformStream,
 ) -> Result<PairSignals, InvalidInput> {
     opts.validate()?;
-    let (static_field, fields) = match (
-        &setup.static_gap_inertia,
-        setup
-            .harmonics
-            .iter()
-            .map(|h| h.gap_inertia.as_deref())
-            .collect::<Option<Vec<_>>>(),
-    ) {
-        (Some(s), Some(f)) => (s, f),
-        _ => {
-            return Err(InvalidInput::new(
-                "signals",
-                "the passage was set up without signal fields",
-            ));
-        }
-    };
-    let v = setup.speed_mps;
-    let s = &setup.axle_x_m;
-    let half_gap = 0.5 * site.gap_m;
-    let s_last = s.last().copied().unwrap_or(0.0);
-    let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
-    let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
-    // 1 m either side, then whole samples more up to `margin_m`: the samples keep the times
-    // relative to the wheels that a 1 m margin gives them (a record's sample lands on a gap's
-    // edge, where rounding decides in or out, only where it did with 1 m).
-    let dt = 1.0 / opts.sample_rate_hz;
-    let extra = ((opts.margin_m - 1.0).max(0.0) / (v * dt)).ceil();
-    let t0 = (x_first - half_gap - 1.0) / v - extra * dt;
-    let t1 = (x_last + half_gap + 1.0 - s_last) / v;
-    let n = ((t1 - t0) / dt).ceil() as usize + 1 + extra as usize;
-    if n > MAX_SAMPLES_PER_PAIR {
-        return Err(InvalidInput::new(
-            "sample_rate_hz",
-            format!(
-                "the record would hold {n} samples per pair (at most {MAX_SAMPLES_PER_PAIR}): lower the rate"
-            ),
-        ));
-    }
-    let total = n.saturating_mul(record_pairs.max(site.pairs()));
-    if total > MAX_SAMPLES_PER_RECORD {
-        return Err(InvalidInput::new(
-            "sample_rate_hz",
-            format!(
-                "the record would hold {total} samples over its {} pairs (at most {MAX_SAMPLES_PER_RECORD}): lower the rate or the pairs",
-                record_pairs.max(site.pairs())
-            ),
-        ));
-    }
-
-    // The inertia term on the ξ-grid nodes within reach (ξ = x_p − v t − s_l):
-    // g(ξ_j) = Q_l I₀(ξ_j) + Re Σₙ [cₙ P̂ₙ,l e^{i kₙ (x_p − s_l)}] [Iₙ(ξ_j) e^{−i kₙ ξ_j}].
-    let dxi = static_field.dxi;
-    let reach = (INERTIA_REACH_M / dxi).ceil() as i64;
-    let nodes: Vec<i64> = (-reach..=reach).collect();
-    let basis: Vec<Vec<C>> = setup
-        .harmonics
-        .iter()
-        .zip(&fields)
-        .map(|(h, f)| {
-            // e^{−i kₙ ξ_j} by rotation from the first node.
-            let rot = C::from_polar(1.0, -h.wavenumber * dxi);
-            let mut ph = C::from_polar(1.0, h.wavenumber * reach as f64 * dxi);
-            nodes
-                .iter()
-                .map(|&j| {
-                    let v = f.at_node(j) * ph;
-                    ph *= rot;
-                    v
-                })
-                .collect()
-        })
-        .collect();
-
+    let (static_field, fields) = signal_fields(setup)?;
+    let grid = SampleGrid::new(setup, site, &opts, record_pairs)?;
+    let inertia = InertiaNodes::new(setup, static_field, &fields);
     // Each pair's record is independent of the others' (computed in parallel); the noise is
     // added afterwards, pair after pair, from the one stream of the record.
-    let last_node = (nodes.len() - 2) as f64;
     let mut load_n: Vec<Vec<f64>> = site
         .pair_x_m
         .par_iter()
         .map(|&xp| {
-            let mut sig = vec![0.0; n];
-            for (l, &s_l) in s.iter().enumerate() {
-                let mut g: Vec<f64> = nodes
-                    .iter()
-                    .map(|&j| setup.static_loads_n[l] * static_field.at_node(j).re)
-                    .collect();
-                for ((h, c), b) in setup.harmonics.iter().zip(phasors).zip(&basis) {
-                    let d = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (xp - s_l));
-                    for (gi, bi) in g.iter_mut().zip(b) {
-                        *gi += (d * bi).re;
-                    }
-                }
-                // Load in the gap: the samples at which wheel l is inside it, its force by phase
-                // rotation from sample to sample (x_l advances v dt).
-                let first = ((xp - half_gap - s_l) / v - t0) / dt;
-                let last = ((xp + half_gap - s_l) / v - t0) / dt;
-                // One sample of margin either side: the test |ξ| < g/2 below alone decides, so
-                // a sample on the edge is in or out by one rule.
-                let (i0, i1) = (
-                    (first.ceil() - 1.0).max(0.0) as usize,
-                    (last.floor().max(-1.0) + 2.0) as usize,
+            let mut sig = vec![0.0; grid.n];
+            for (l, &s_l) in setup.axle_x_m.iter().enumerate() {
+                let g = inertia.wheel_nodes(setup, phasors, l, xp - s_l);
+                add_gap_load(
+                    &mut sig,
+                    setup,
+                    phasors,
+                    &grid,
+                    (l, s_l),
+                    (xp, 0.5 * site.gap_m),
                 );
-                let i1 = i1.min(n);
-                if i0 < i1 {
-                    let x0 = v * (t0 + i0 as f64 * dt) + s_l;
-                    let mut force = vec![setup.static_loads_n[l]; i1 - i0];
-                    for (h, c) in setup.harmonics.iter().zip(phasors) {
-                        let mut z = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (x0 - s_l));
-                        let rot = C::from_polar(1.0, h.wavenumber * v * dt);
-                        for f in force.iter_mut() {
-                            *f += z.re;
-                            z *= rot;
-                        }
-                    }
-                    for (i, f) in (i0..i1).zip(force) {
-                        let xi = xp - (v * (t0 + i as f64 * dt) + s_l);
-                        if xi.abs() < half_gap {
-                            sig[i] += f;
-                        }
-                    }
-                }
-                // Rail inertia, cubic interpolation between nodes, on the samples within reach
-                // of the wheel only (ξ from (1 − reach) dξ to (reach − 1) dξ; one sample of
-                // margin either side, the test below decides).
-                let xi_max = (reach as f64 - 1.0) * dxi;
-                let lo = ((xp - s_l - xi_max) / v - t0) / dt;
-                let hi = ((xp - s_l + xi_max) / v - t0) / dt;
-                let lo = (lo.floor() - 1.0).clamp(0.0, n as f64) as usize;
-                let hi = (hi.ceil() + 2.0).clamp(0.0, n as f64) as usize;
-                for (i, out) in sig.iter_mut().enumerate().take(hi).skip(lo) {
-                    let t = t0 + i as f64 * dt;
-                    let xi = xp - (v * t + s_l);
-                    let u = xi / dxi + reach as f64;
-                    if u >= 1.0 && u < last_node {
-                        let i0 = u.floor() as usize;
-                        let t = u - i0 as f64;
-                        let (p0, p1, p2, p3) = (g[i0 - 1], g[i0], g[i0 + 1], g[i0 + 2]);
-                        let w0 = -t * (t - 1.0) * (t - 2.0) / 6.0;
-                        let w1 = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0;
-                        let w2 = -(t + 1.0) * t * (t - 2.0) / 2.0;
-                        let w3 = (t + 1.0) * t * (t - 1.0) / 6.0;
-                        *out -= p0 * w0 + p1 * w1 + p2 * w2 + p3 * w3;
-                    }
-                }
+                inertia.subtract(&mut sig, &g, &grid, (xp, s_l));
             }
             sig
         })
@@ -650,7 +528,213 @@ pub fn pair_signals_continuing(
     }
     Ok(PairSignals {
         sample_rate_hz: opts.sample_rate_hz,
-        t0_s: t0,
+        t0_s: grid.t0,
         load_n,
     })
+}
+
+/// The static and every harmonic's rail-inertia field on the ξ grid, which a passage keeps only
+/// when it was set up for signals.
+fn signal_fields(setup: &PassageSetup) -> Result<(&XiField, Vec<&XiField>), InvalidInput> {
+    match (
+        &setup.static_gap_inertia,
+        setup
+            .harmonics
+            .iter()
+            .map(|h| h.gap_inertia.as_deref())
+            .collect::<Option<Vec<_>>>(),
+    ) {
+        (Some(s), Some(f)) => Ok((s, f)),
+        _ => Err(InvalidInput::new(
+            "signals",
+            "the passage was set up without signal fields",
+        )),
+    }
+}
+
+/// A record's samples: the speed, the time of the first sample, the sampling interval and the
+/// samples per pair.
+struct SampleGrid {
+    v: f64,
+    t0: f64,
+    dt: f64,
+    n: usize,
+}
+
+impl SampleGrid {
+    /// The samples of a record of `record_pairs` pairs over the site, within the limits on
+    /// samples per pair and per record.
+    fn new(
+        setup: &PassageSetup,
+        site: &Site,
+        opts: &SignalOptions,
+        record_pairs: usize,
+    ) -> Result<Self, InvalidInput> {
+        let v = setup.speed_mps;
+        let half_gap = 0.5 * site.gap_m;
+        let s_last = setup.axle_x_m.last().copied().unwrap_or(0.0);
+        let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
+        let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
+        // 1 m either side, then whole samples more up to `margin_m`: the samples keep the times
+        // relative to the wheels that a 1 m margin gives them (a record's sample lands on a gap's
+        // edge, where rounding decides in or out, only where it did with 1 m).
+        let dt = 1.0 / opts.sample_rate_hz;
+        let extra = ((opts.margin_m - 1.0).max(0.0) / (v * dt)).ceil();
+        let t0 = (x_first - half_gap - 1.0) / v - extra * dt;
+        let t1 = (x_last + half_gap + 1.0 - s_last) / v;
+        let n = ((t1 - t0) / dt).ceil() as usize + 1 + extra as usize;
+        if n > MAX_SAMPLES_PER_PAIR {
+            return Err(InvalidInput::new(
+                "sample_rate_hz",
+                format!(
+                    "the record would hold {n} samples per pair (at most {MAX_SAMPLES_PER_PAIR}): lower the rate"
+                ),
+            ));
+        }
+        let total = n.saturating_mul(record_pairs.max(site.pairs()));
+        if total > MAX_SAMPLES_PER_RECORD {
+            return Err(InvalidInput::new(
+                "sample_rate_hz",
+                format!(
+                    "the record would hold {total} samples over its {} pairs (at most {MAX_SAMPLES_PER_RECORD}): lower the rate or the pairs",
+                    record_pairs.max(site.pairs())
+                ),
+            ));
+        }
+        Ok(Self { v, t0, dt, n })
+    }
+}
+
+/// Adds the load of wheel `l` (at `s_l` in the train) to the pair at `xp`'s samples at which it
+/// is inside the gap (half-width `half_gap`), its force by phase rotation from sample to sample
+/// (x_l advances v dt).
+fn add_gap_load(
+    sig: &mut [f64],
+    setup: &PassageSetup,
+    phasors: &[C],
+    grid: &SampleGrid,
+    (l, s_l): (usize, f64),
+    (xp, half_gap): (f64, f64),
+) {
+    let SampleGrid { v, t0, dt, n } = *grid;
+    let first = ((xp - half_gap - s_l) / v - t0) / dt;
+    let last = ((xp + half_gap - s_l) / v - t0) / dt;
+    // One sample of margin either side: the test |ξ| < g/2 below alone decides, so a sample on
+    // the edge is in or out by one rule.
+    let (i0, i1) = (
+        (first.ceil() - 1.0).max(0.0) as usize,
+        (last.floor().max(-1.0) + 2.0) as usize,
+    );
+    let i1 = i1.min(n);
+    if i0 >= i1 {
+        return;
+    }
+    let x0 = v * (t0 + i0 as f64 * dt) + s_l;
+    let mut force = vec![setup.static_loads_n[l]; i1 - i0];
+    for (h, c) in setup.harmonics.iter().zip(phasors) {
+        let mut z = c * h.force[l] * C::from_polar(1.0, h.wavenumber * (x0 - s_l));
+        let rot = C::from_polar(1.0, h.wavenumber * v * dt);
+        for f in force.iter_mut() {
+            *f += z.re;
+            z *= rot;
+        }
+    }
+    for (i, f) in (i0..i1).zip(force) {
+        let xi = xp - (v * (t0 + i as f64 * dt) + s_l);
+        if xi.abs() < half_gap {
+            sig[i] += f;
+        }
+    }
+}
+
+/// The rail-inertia fields on the ξ-grid nodes within reach of a wheel, from which each wheel's
+/// inertia term is interpolated.
+struct InertiaNodes<'a> {
+    static_field: &'a XiField,
+    dxi: f64,
+    /// Nodes −reach..=reach.
+    reach: i64,
+    nodes: Vec<i64>,
+    /// Per harmonic, Iₙ(ξ_j) e^{−i kₙ ξ_j} at the nodes.
+    basis: Vec<Vec<C>>,
+}
+
+impl<'a> InertiaNodes<'a> {
+    fn new(setup: &PassageSetup, static_field: &'a XiField, fields: &[&XiField]) -> Self {
+        let dxi = static_field.dxi;
+        let reach = (INERTIA_REACH_M / dxi).ceil() as i64;
+        let nodes: Vec<i64> = (-reach..=reach).collect();
+        let basis: Vec<Vec<C>> = setup
+            .harmonics
+            .iter()
+            .zip(fields)
+            .map(|(h, f)| {
+                // e^{−i kₙ ξ_j} by rotation from the first node.
+                let rot = C::from_polar(1.0, -h.wavenumber * dxi);
+                let mut ph = C::from_polar(1.0, h.wavenumber * reach as f64 * dxi);
+                nodes
+                    .iter()
+                    .map(|&j| {
+                        let v = f.at_node(j) * ph;
+                        ph *= rot;
+                        v
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            static_field,
+            dxi,
+            reach,
+            nodes,
+            basis,
+        }
+    }
+
+    /// Wheel `l`'s inertia term on the nodes (ξ = x_p − v t − s_l, `offset` = x_p − s_l):
+    /// g(ξ_j) = Q_l I₀(ξ_j) + Re Σₙ [cₙ P̂ₙ,l e^{i kₙ (x_p − s_l)}] [Iₙ(ξ_j) e^{−i kₙ ξ_j}].
+    fn wheel_nodes(&self, setup: &PassageSetup, phasors: &[C], l: usize, offset: f64) -> Vec<f64> {
+        let mut g: Vec<f64> = self
+            .nodes
+            .iter()
+            .map(|&j| setup.static_loads_n[l] * self.static_field.at_node(j).re)
+            .collect();
+        for ((h, c), b) in setup.harmonics.iter().zip(phasors).zip(&self.basis) {
+            let d = c * h.force[l] * C::from_polar(1.0, h.wavenumber * offset);
+            for (gi, bi) in g.iter_mut().zip(b) {
+                *gi += (d * bi).re;
+            }
+        }
+        g
+    }
+
+    /// Subtracts a wheel's rail inertia `g` (on the nodes) from the samples, by cubic
+    /// interpolation between nodes, on the samples within reach of the wheel only (ξ from
+    /// (1 − reach) dξ to (reach − 1) dξ; one sample of margin either side, the test below
+    /// decides). The pair is at `xp`, the wheel at `s_l` in the train.
+    fn subtract(&self, sig: &mut [f64], g: &[f64], grid: &SampleGrid, (xp, s_l): (f64, f64)) {
+        let SampleGrid { v, t0, dt, n } = *grid;
+        let (dxi, reach) = (self.dxi, self.reach);
+        let last_node = (self.nodes.len() - 2) as f64;
+        let xi_max = (reach as f64 - 1.0) * dxi;
+        let lo = ((xp - s_l - xi_max) / v - t0) / dt;
+        let hi = ((xp - s_l + xi_max) / v - t0) / dt;
+        let lo = (lo.floor() - 1.0).clamp(0.0, n as f64) as usize;
+        let hi = (hi.ceil() + 2.0).clamp(0.0, n as f64) as usize;
+        for (i, out) in sig.iter_mut().enumerate().take(hi).skip(lo) {
+            let t = t0 + i as f64 * dt;
+            let xi = xp - (v * t + s_l);
+            let u = xi / dxi + reach as f64;
+            if u >= 1.0 && u < last_node {
+                let i0 = u.floor() as usize;
+                let t = u - i0 as f64;
+                let (p0, p1, p2, p3) = (g[i0 - 1], g[i0], g[i0 + 1], g[i0 + 2]);
+                let w0 = -t * (t - 1.0) * (t - 2.0) / 6.0;
+                let w1 = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0;
+                let w2 = -(t + 1.0) * t * (t - 2.0) / 2.0;
+                let w3 = (t + 1.0) * t * (t - 1.0) / 6.0;
+                *out -= p0 * w0 + p1 * w1 + p2 * w2 + p3 * w3;
+            }
+        }
+    }
 }
