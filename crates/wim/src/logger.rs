@@ -260,40 +260,15 @@ fn read_header(
                 ),
             ));
         }
-        let column_unit = match split_unit(name).1 {
-            None => logger.unit.unwrap_or(CsvUnit::Newton),
-            Some(text) => CsvUnit::parse(text).ok_or_else(|| {
-                InvalidInput::new(
-                    format!("csv.header[{k}]"),
-                    format!(
-                        "column {:?} declares the unit [{}]; a pair column is in [N] or [kN] (any case), or in newtons without brackets",
-                        truncate(name),
-                        truncate(text.trim())
-                    ),
-                )
-            })?,
-        };
-        if let Some(site_unit) = logger.unit
-            && site_unit != column_unit
-        {
-            return Err(InvalidInput::new(
-                format!("csv.header[{k}]"),
-                format!(
-                    "column {:?} is in {}; the site's logger records in {} (its logger.unit): a record of another logger, or a header to correct",
-                    truncate(name),
-                    column_unit.symbol(),
-                    site_unit.symbol()
-                ),
-            ));
-        }
+        let column_unit = header_unit(name, k, logger)?;
         match unit {
             None => unit = Some((column_unit, k)),
             Some((u, first)) if u != column_unit => {
-                return Err(InvalidInput::new(
-                    format!("csv.header[{k}]"),
-                    format!(
-                        "column {:?} is in {} where column {first} is in {}: a record's pair columns share one unit",
-                        truncate(name),
+                return Err(column_error(
+                    k,
+                    name,
+                    format_args!(
+                        "is in {} where column {first} is in {}: a record's pair columns share one unit",
                         column_unit.symbol(),
                         u.symbol()
                     ),
@@ -301,75 +276,144 @@ fn read_header(
             }
             Some(_) => {}
         }
-        let tag = column_rail(name);
-        let column = match (site.rails, tag) {
-            (Rails::Lumped, None) => Column {
-                rail: None,
-                pair: i,
-                slot: i,
-            },
-            (Rails::Lumped, Some(r)) => {
-                return Err(InvalidInput::new(
-                    format!("csv.header[{k}]"),
-                    format!(
-                        "column {:?} is tagged with the {} rail; the site reads one lumped pair per position (its rails are \"lumped\"): untagged column names only",
-                        truncate(name),
+        let column = header_column(name, k, site, &mut per_rail)?;
+        check_column_position(name, k, site, &column)?;
+        columns.push(column);
+    }
+    let unit = unit.map_or(CsvUnit::Newton, |(u, _)| u);
+    check_column_count(site, columns.len(), per_rail)?;
+    Ok((columns, unit))
+}
+
+/// The error of header column `k` (1-based, after the time column) named `name`: "column
+/// "name" " then `what`.
+fn column_error(k: usize, name: &str, what: std::fmt::Arguments) -> InvalidInput {
+    InvalidInput::new(
+        format!("csv.header[{k}]"),
+        format!("column {:?} {what}", truncate(name)),
+    )
+}
+
+/// The unit of header column `k`: the one in its brackets, else the logger's, else newtons; one
+/// other than the site's logger's is refused.
+fn header_unit(name: &str, k: usize, logger: &LoggerInfo) -> Result<CsvUnit, InvalidInput> {
+    let column_unit = match split_unit(name).1 {
+        None => logger.unit.unwrap_or(CsvUnit::Newton),
+        Some(text) => CsvUnit::parse(text).ok_or_else(|| {
+            column_error(
+                k,
+                name,
+                format_args!(
+                    "declares the unit [{}]; a pair column is in [N] or [kN] (any case), or in newtons without brackets",
+                    truncate(text.trim())
+                ),
+            )
+        })?,
+    };
+    if let Some(site_unit) = logger.unit
+        && site_unit != column_unit
+    {
+        return Err(column_error(
+            k,
+            name,
+            format_args!(
+                "is in {}; the site's logger records in {} (its logger.unit): a record of another logger, or a header to correct",
+                column_unit.symbol(),
+                site_unit.symbol()
+            ),
+        ));
+    }
+    Ok(column_unit)
+}
+
+/// Header column `k`'s place: at a lumped site the next pair (untagged names only), at a
+/// two-rail site the next pair of the rail its name ends in (counted in `per_rail`).
+fn header_column(
+    name: &str,
+    k: usize,
+    site: &Site,
+    per_rail: &mut [usize; 2],
+) -> Result<Column, InvalidInput> {
+    let i = k - 1;
+    let np = site.pairs();
+    match (site.rails, column_rail(name)) {
+        (Rails::Lumped, None) => Ok(Column {
+            rail: None,
+            pair: i,
+            slot: i,
+        }),
+        (Rails::Lumped, Some(r)) => Err(column_error(
+            k,
+            name,
+            format_args!(
+                "is tagged with the {} rail; the site reads one lumped pair per position (its rails are \"lumped\"): untagged column names only",
+                r.as_str()
+            ),
+        )),
+        (Rails::Both, None) => Err(column_error(
+            k,
+            name,
+            format_args!(
+                "names no rail; the site has gauge pairs on both rails: every pair column ends in @left or @right"
+            ),
+        )),
+        (Rails::Both, Some(r)) => {
+            let pair = per_rail[r.index()];
+            if pair == np {
+                return Err(column_error(
+                    k,
+                    name,
+                    format_args!(
+                        "is one {} rail column too many; the site has {np} gauge pairs on each rail",
                         r.as_str()
                     ),
                 ));
             }
-            (Rails::Both, None) => {
-                return Err(InvalidInput::new(
-                    format!("csv.header[{k}]"),
-                    format!(
-                        "column {:?} names no rail; the site has gauge pairs on both rails: every pair column ends in @left or @right",
-                        truncate(name)
-                    ),
-                ));
-            }
-            (Rails::Both, Some(r)) => {
-                let pair = per_rail[r.index()];
-                if pair == np {
-                    return Err(InvalidInput::new(
-                        format!("csv.header[{k}]"),
-                        format!(
-                            "column {:?} is one {} rail column too many; the site has {np} gauge pairs on each rail",
-                            truncate(name),
-                            r.as_str()
-                        ),
-                    ));
-                }
-                per_rail[r.index()] += 1;
-                Column {
-                    rail: Some(r),
-                    pair,
-                    slot: r.index() * np + pair,
-                }
-            }
-        };
-        // A position in the name (`pair_0@25.3m`, as write_logger_csv writes it) must be the
-        // site's pair's: a record of another layout is refused, not read at the wrong places.
-        if let (Some(x), Some(&site_x)) = (column_position(name), site.pair_x_m.get(column.pair))
-            && (x - site_x).abs() > RAIL_POSITION_TOLERANCE_M
-        {
-            return Err(InvalidInput::new(
-                format!("csv.header[{k}]"),
-                format!(
-                    "column {:?} names x = {x} m; the site's pair {} is at {site_x} m (within {RAIL_POSITION_TOLERANCE_M} m): the record is of another layout",
-                    truncate(name),
-                    column.pair
-                ),
-            ));
+            per_rail[r.index()] += 1;
+            Ok(Column {
+                rail: Some(r),
+                pair,
+                slot: r.index() * np + pair,
+            })
         }
-        columns.push(column);
     }
-    let unit = unit.map_or(CsvUnit::Newton, |(u, _)| u);
+}
+
+/// A position in the name (`pair_0@25.3m`, as write_logger_csv writes it) must be the site's
+/// pair's: a record of another layout is refused, not read at the wrong places.
+fn check_column_position(
+    name: &str,
+    k: usize,
+    site: &Site,
+    column: &Column,
+) -> Result<(), InvalidInput> {
+    if let (Some(x), Some(&site_x)) = (column_position(name), site.pair_x_m.get(column.pair))
+        && (x - site_x).abs() > RAIL_POSITION_TOLERANCE_M
+    {
+        return Err(column_error(
+            k,
+            name,
+            format_args!(
+                "names x = {x} m; the site's pair {} is at {site_x} m (within {RAIL_POSITION_TOLERANCE_M} m): the record is of another layout",
+                column.pair
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The header has a column per pair (lumped), or per pair and rail (two-rail site).
+fn check_column_count(
+    site: &Site,
+    columns: usize,
+    per_rail: [usize; 2],
+) -> Result<(), InvalidInput> {
+    let np = site.pairs();
     match site.rails {
-        Rails::Lumped if columns.len() != np => Err(InvalidInput::new(
+        Rails::Lumped if columns != np => Err(InvalidInput::new(
             "csv.header",
             format!(
-                "has {} signal columns; the site has {np} gauge pairs (one column per pair, in the site's order)",
-                columns.len(),
+                "has {columns} signal columns; the site has {np} gauge pairs (one column per pair, in the site's order)",
             ),
         )),
         Rails::Both if per_rail != [np, np] => Err(InvalidInput::new(
@@ -379,7 +423,7 @@ fn read_header(
                 per_rail[0], per_rail[1]
             ),
         )),
-        _ => Ok((columns, unit)),
+        _ => Ok(()),
     }
 }
 
