@@ -11,7 +11,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::estimate::estimate_train;
+use super::estimate::{TrainEstimate, estimate_train};
 use super::{Direction, Identification, TrainAxles, VehicleGroup};
 use crate::band::CalibrationDocument;
 use crate::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
@@ -193,17 +193,61 @@ struct Outcome {
 
 /// Runs the study (module doc).
 pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, WimError> {
+    check_spec(spec)?;
+    // One calibration per type, all on the same profiles; one coupled set-up of the whole train.
+    let (types, cals) = type_calibrations(spec)?;
+    let truth = TrainTruth::new(spec)?;
+    let groups = given_groups(&spec.vehicles);
+    let na = groups.iter().map(|g| g.axle_count).sum();
+    let lookup = |name: &str| types.iter().find(|t| t.name == name).cloned();
+    let opts = EstimateOptions {
+        confidence: spec.confidence,
+        noise_n: Some(spec.noise_n),
+        ..EstimateOptions::default()
+    };
+    let outcomes: Result<Vec<Outcome>, InvalidInput> = (0..u64::from(spec.trials))
+        .into_par_iter()
+        .map(|t| {
+            let (loads, train) = trial_train(spec, &truth, t, (&groups, na))?;
+            let e = estimate_train(&cals, &train, &lookup, &opts)?;
+            Ok(Outcome::of(
+                &e,
+                &loads.into_iter().flatten().collect::<Vec<f64>>(),
+            ))
+        })
+        .collect();
+    Ok(report(spec, &outcomes?, na))
+}
+
+/// The spec's trials, load range and vehicles, within bounds.
+fn check_spec(spec: &TrainCoverageSpec) -> Result<(), InvalidInput> {
     if spec.trials == 0 || spec.trials > MAX_TRIALS {
-        return Err(InvalidInput::new("trials", format!("must be 1 to {MAX_TRIALS}")).into());
+        return Err(InvalidInput::new(
+            "trials",
+            format!("must be 1 to {MAX_TRIALS}"),
+        ));
     }
     let (lo, hi) = spec.load_range;
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo <= hi && hi <= 3.0) {
-        return Err(InvalidInput::new("load_range", "must satisfy 0 < lo ≤ hi ≤ 3").into());
+        return Err(InvalidInput::new(
+            "load_range",
+            "must satisfy 0 < lo ≤ hi ≤ 3",
+        ));
     }
     if spec.vehicles.is_empty() {
-        return Err(InvalidInput::new("vehicles", "must list at least one vehicle").into());
+        return Err(InvalidInput::new(
+            "vehicles",
+            "must list at least one vehicle",
+        ));
     }
-    // One calibration per type, all on the same profiles; one coupled set-up of the whole train.
+    Ok(())
+}
+
+/// The train's types in their order of first appearance, and a `vehicle`-method calibration of
+/// each, all on the spec's profiles.
+fn type_calibrations(
+    spec: &TrainCoverageSpec,
+) -> Result<(Vec<Vehicle>, Vec<CalibrationDocument>), WimError> {
     let mut types: Vec<Vehicle> = Vec::new();
     for v in &spec.vehicles {
         if !types.iter().any(|t| t.name == v.name) {
@@ -225,10 +269,14 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
         };
         cals.push(CalibrationDocument::from(calibrate(&cs, &no_progress)?));
     }
-    let truth = TrainTruth::new(spec)?;
-    let mut groups = Vec::with_capacity(spec.vehicles.len());
+    Ok((types, cals))
+}
+
+/// The vehicles as given groups of axles, in running order.
+fn given_groups(vehicles: &[Vehicle]) -> Vec<VehicleGroup> {
+    let mut groups = Vec::with_capacity(vehicles.len());
     let mut first = 0;
-    for v in &spec.vehicles {
+    for v in vehicles {
         groups.push(VehicleGroup {
             first_axle: first,
             axle_count: v.axles.len(),
@@ -237,101 +285,109 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
         });
         first += v.axles.len();
     }
-    let na = first;
-    let lookup = |name: &str| types.iter().find(|t| t.name == name).cloned();
-    let opts = EstimateOptions {
-        confidence: spec.confidence,
-        noise_n: Some(spec.noise_n),
-        ..EstimateOptions::default()
-    };
+    groups
+}
 
-    let outcomes: Result<Vec<Outcome>, InvalidInput> = (0..u64::from(spec.trials))
-        .into_par_iter()
-        .map(|t| {
-            let mut rng = UniformStream::new(spec.seed, LOAD_STREAM_OFFSET + t);
-            let loads: Vec<Vec<f64>> = spec
-                .vehicles
+/// Trial `t`: random static loads per vehicle and axle (the spec's load range of each axle's
+/// static load), and the train's axles as read from the coupled solve on the trial's profile,
+/// with gauge noise; the train of `na` axles in the given `groups`.
+fn trial_train(
+    spec: &TrainCoverageSpec,
+    truth: &TrainTruth,
+    t: u64,
+    (groups, na): (&[VehicleGroup], usize),
+) -> Result<(Vec<Vec<f64>>, TrainAxles), InvalidInput> {
+    let (lo, hi) = spec.load_range;
+    let mut rng = UniformStream::new(spec.seed, LOAD_STREAM_OFFSET + t);
+    let loads: Vec<Vec<f64>> = spec
+        .vehicles
+        .iter()
+        .map(|v| {
+            v.static_loads()
                 .iter()
-                .map(|v| {
-                    v.static_loads()
-                        .iter()
-                        .map(|q| q * (lo + (hi - lo) * rng.next_f64()))
-                        .collect()
-                })
-                .collect();
-            let mut readings = truth.readings(&loads, &truth.profile(spec.seed, t))?;
-            if spec.noise_n > 0.0 {
-                for r in readings.iter_mut().flatten() {
-                    *r += spec.noise_n * rng.next_normal();
-                }
-            }
-            let train = TrainAxles {
-                direction: spec.direction,
-                speeds_mps: vec![spec.speed_mps; na],
-                readings_n: readings,
-                axle_positions_m: None,
-                unsprung_mass_kg: None,
-                noise_from_signals: None,
-                rail_noise_from_signals: None,
-                vehicles: groups.clone(),
-                warnings: Vec::new(),
-                rails: None,
-                record: None,
-            };
-            let e = estimate_train(&cals, &train, &lookup, &opts)?;
-            let truth: Vec<f64> = loads.iter().flatten().copied().collect();
-            let inside = |q: f64, lo: f64, hi: f64| lo <= q && q <= hi;
-            let axle_hits = e
-                .axles
-                .iter()
-                .zip(&truth)
-                .filter(|(a, q)| a.as_ref().is_some_and(|a| inside(**q, a.min_n, a.max_n)))
-                .count();
-            let mut vehicle_hits = 0;
-            let (mut gear_hits, mut gears) = (0, 0);
-            let mut var_independent = 0.0;
-            for v in &e.vehicles {
-                // A vehicle left unweighed covers nothing: counted as a miss.
-                let (Some(lo), Some(hi), Some(k)) = (v.min_n, v.max_n, v.k) else {
-                    continue;
-                };
-                let q: f64 = truth[v.first_axle..v.first_axle + v.axle_count]
-                    .iter()
-                    .sum();
-                vehicle_hits += usize::from(inside(q, lo, hi));
-                for g in &v.running_gears {
-                    let q: f64 = g.axles.iter().map(|&i| truth[i]).sum();
-                    gears += 1;
-                    gear_hits += usize::from(inside(q, g.min_n, g.max_n));
-                }
-                let sd = (hi - lo) / (2.0 * k);
-                var_independent += sd * sd;
-            }
-            let total: f64 = truth.iter().sum();
-            let half_independent = e.train.k * var_independent.sqrt();
-            let est = e.train.estimate_n;
-            Ok(Outcome {
-                axle_hits,
-                axles: truth.len(),
-                vehicle_hits,
-                gear_hits,
-                gears,
-                train_hit: inside(total, e.train.min_n, e.train.max_n),
-                train_hit_independent: inside(
-                    total,
-                    est - half_independent,
-                    est + half_independent,
-                ),
-                width_pct: (e.train.max_n - e.train.min_n) / total * 100.0,
-                width_independent_pct: 2.0 * half_independent / total * 100.0,
-            })
+                .map(|q| q * (lo + (hi - lo) * rng.next_f64()))
+                .collect()
         })
         .collect();
-    let o = outcomes?;
+    let mut readings = truth.readings(&loads, &truth.profile(spec.seed, t))?;
+    if spec.noise_n > 0.0 {
+        for r in readings.iter_mut().flatten() {
+            *r += spec.noise_n * rng.next_normal();
+        }
+    }
+    let train = TrainAxles {
+        direction: spec.direction,
+        speeds_mps: vec![spec.speed_mps; na],
+        readings_n: readings,
+        axle_positions_m: None,
+        unsprung_mass_kg: None,
+        noise_from_signals: None,
+        rail_noise_from_signals: None,
+        vehicles: groups.to_vec(),
+        warnings: Vec::new(),
+        rails: None,
+        record: None,
+    };
+    Ok((loads, train))
+}
+
+/// Whether `q` lies in [lo, hi].
+fn inside(q: f64, lo: f64, hi: f64) -> bool {
+    lo <= q && q <= hi
+}
+
+impl Outcome {
+    /// What the estimate `e` of a trial covered of its static axle loads `truth`.
+    fn of(e: &TrainEstimate, truth: &[f64]) -> Self {
+        let axle_hits = e
+            .axles
+            .iter()
+            .zip(truth)
+            .filter(|(a, q)| a.as_ref().is_some_and(|a| inside(**q, a.min_n, a.max_n)))
+            .count();
+        let mut vehicle_hits = 0;
+        let (mut gear_hits, mut gears) = (0, 0);
+        let mut var_independent = 0.0;
+        for v in &e.vehicles {
+            // A vehicle left unweighed covers nothing: counted as a miss.
+            let (Some(lo), Some(hi), Some(k)) = (v.min_n, v.max_n, v.k) else {
+                continue;
+            };
+            let q: f64 = truth[v.first_axle..v.first_axle + v.axle_count]
+                .iter()
+                .sum();
+            vehicle_hits += usize::from(inside(q, lo, hi));
+            for g in &v.running_gears {
+                let q: f64 = g.axles.iter().map(|&i| truth[i]).sum();
+                gears += 1;
+                gear_hits += usize::from(inside(q, g.min_n, g.max_n));
+            }
+            let sd = (hi - lo) / (2.0 * k);
+            var_independent += sd * sd;
+        }
+        let total: f64 = truth.iter().sum();
+        let half_independent = e.train.k * var_independent.sqrt();
+        let est = e.train.estimate_n;
+        Self {
+            axle_hits,
+            axles: truth.len(),
+            vehicle_hits,
+            gear_hits,
+            gears,
+            train_hit: inside(total, e.train.min_n, e.train.max_n),
+            train_hit_independent: inside(total, est - half_independent, est + half_independent),
+            width_pct: (e.train.max_n - e.train.min_n) / total * 100.0,
+            width_independent_pct: 2.0 * half_independent / total * 100.0,
+        }
+    }
+}
+
+/// The study's report over the trials' outcomes `o`, of a train of `na` axles.
+fn report(spec: &TrainCoverageSpec, o: &[Outcome], na: usize) -> TrainCoverageReport {
     let nt = o.len() as f64;
     let sum = |f: &dyn Fn(&Outcome) -> f64| o.iter().map(f).sum::<f64>();
     let nv = spec.vehicles.len();
-    Ok(TrainCoverageReport {
+    TrainCoverageReport {
         direction: spec.direction,
         trials: spec.trials,
         vehicles: nv,
@@ -344,5 +400,5 @@ pub fn train_coverage(spec: &TrainCoverageSpec) -> Result<TrainCoverageReport, W
         train_coverage_independent: sum(&|x| f64::from(u8::from(x.train_hit_independent))) / nt,
         mean_train_width_pct: sum(&|x| x.width_pct) / nt,
         mean_train_width_independent_pct: sum(&|x| x.width_independent_pct) / nt,
-    })
+    }
 }
