@@ -13,12 +13,12 @@ use railwim_model::InvalidInput;
 use railwim_model::interaction::PassageSetup;
 use railwim_model::rails::{Rail, TwoRailSetup};
 use railwim_model::site::{
-    Rails, ReadingModel, SignalOptions, Site, SiteInput, noise_stream, pair_signals,
+    PairSignals, Rails, ReadingModel, SignalOptions, Site, SiteInput, noise_stream, pair_signals,
     pair_signals_continuing,
 };
 use railwim_model::track::{Track, TrackInput};
 use railwim_model::train::{DEFAULT_VEHICLE_GAP_M, Direction, Train};
-use railwim_model::unevenness::{GENERATOR, Harmonic, Profile, ProfileInput};
+use railwim_model::unevenness::{GENERATOR, Harmonic, Profile, ProfileInput, UniformStream};
 use railwim_model::vehicle::{LoadedVehicle, Vehicle, VehicleDef};
 
 /// The contact force is reported every 5 cm over the site and 10 m either side.
@@ -465,16 +465,7 @@ fn run_two_rails(
     opts: SignalOptions,
 ) -> Result<Passage, InvalidInput> {
     let down = train.direction == Direction::Down;
-    let (frame_site, frame_profile, frame_train) = if down {
-        let mut p = mirrored_profile(profile);
-        for h in p.cross_level.iter_mut() {
-            // −a cos(kx − φ) = a cos(kx − φ + π).
-            h.phase_rad += std::f64::consts::PI;
-        }
-        (site.mirrored(), p, swapped_wheels(train))
-    } else {
-        (site.clone(), profile.clone(), train.clone())
-    };
+    let (frame_site, frame_profile, frame_train) = running_frame(site, train, profile, down);
     let wavenumbers =
         |list: &[Harmonic]| -> Vec<f64> { list.iter().map(|h| h.wavenumber_rad_m).collect() };
     let setup = TwoRailSetup::for_train(
@@ -501,65 +492,21 @@ fn run_two_rails(
     // Each view folded for this profile: r's and c's harmonics at one wavenumber are one.
     for (frame_rail, view) in Rail::BOTH.into_iter().zip(setup.rails) {
         let (view, phasors) = view.folded(&phasors);
-        let view = &view;
-        let mut pair_readings_n = ReadingModel::new(view, &frame_site).readings(&phasors);
-        let signals = pair_signals_continuing(
-            view,
-            &frame_site,
-            &phasors,
-            opts,
-            2 * site.pairs(),
-            &mut noise,
-        )?;
+        let (passage, signals) =
+            rail_passage(&view, &phasors, (site, &frame_site), opts, down, &mut noise)?;
         t0_s = signals.t0_s;
-        let mut records = signals.load_n;
-        if down {
-            // Pair q of the mirror is pair (pairs − 1 − q) of the site.
-            for r in pair_readings_n.iter_mut() {
-                r.reverse();
-            }
-            records.reverse();
-        }
         let site_rail = if down { frame_rail.other() } else { frame_rail };
-        rails[site_rail.index()] = Some((
-            RailPassage {
-                static_wheel_loads_n: view.static_loads_n.clone(),
-                contact_force_n: contact_force_over_site(view, site, &phasors, down).force_n,
-                p_dyn_n: pair_readings_n.iter().map(|r| mean(r)).collect(),
-                pair_readings_n,
-            },
-            records,
-        ));
+        rails[site_rail.index()] = Some((passage, signals.load_n));
     }
     let [Some((left, left_records)), Some((right, right_records))] = rails else {
         unreachable!("both rails are set above");
     };
-    let sum = |a: &[Vec<f64>], b: &[Vec<f64>]| -> Vec<Vec<f64>> {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| x.iter().zip(y).map(|(u, v)| u + v).collect())
-            .collect()
-    };
-    let pair_readings_n = sum(&left.pair_readings_n, &right.pair_readings_n);
+    let pair_readings_n = sum_of_rails(&left.pair_readings_n, &right.pair_readings_n);
     let p_dyn_n = pair_readings_n.iter().map(|r| mean(r)).collect();
     let contact_force = ContactForce {
         x_m: contact_force_x(site),
-        force_n: sum(&left.contact_force_n, &right.contact_force_n),
+        force_n: sum_of_rails(&left.contact_force_n, &right.contact_force_n),
     };
-    let pairs = [(Rail::Left, left_records), (Rail::Right, right_records)]
-        .into_iter()
-        .flat_map(|(rail, records)| {
-            site.pair_x_m
-                .iter()
-                .zip(records)
-                .map(move |(&x_m, load_n)| PairSignal {
-                    x_m,
-                    gap_m: site.gap_m,
-                    load_n,
-                    rail: Some(rail),
-                })
-        })
-        .collect();
     Ok(Passage {
         speed_mps,
         vehicle: String::new(),
@@ -573,7 +520,7 @@ fn run_two_rails(
         signals: Signals {
             sample_rate_hz: opts.sample_rate_hz,
             t0_s,
-            pairs,
+            pairs: rail_pair_signals(site, [left_records, right_records]),
         },
         critical_speed_mps: track.critical_speed(),
         warnings,
@@ -582,6 +529,83 @@ fn run_two_rails(
         rails: Some(RailPassages { left, right }),
         logger: None,
     })
+}
+
+/// The frame the passage is solved in: the site, profile and train as they are for a train
+/// running up, mirrored for one running down (the cross level's sign turned and each axle's
+/// wheels swapped with the rails).
+fn running_frame(
+    site: &Site,
+    train: &Train,
+    profile: &Profile,
+    down: bool,
+) -> (Site, Profile, Train) {
+    if down {
+        let mut p = mirrored_profile(profile);
+        for h in p.cross_level.iter_mut() {
+            // −a cos(kx − φ) = a cos(kx − φ + π).
+            h.phase_rad += std::f64::consts::PI;
+        }
+        (site.mirrored(), p, swapped_wheels(train))
+    } else {
+        (site.clone(), profile.clone(), train.clone())
+    }
+}
+
+/// One rail's passage (`view`, folded, with its `phasors`) over the site, and its pairs' records
+/// in the site's pair order; the frame's site is the mirror of the site when the train runs
+/// `down`. The records' noise continues `noise`.
+fn rail_passage(
+    view: &PassageSetup,
+    phasors: &[C],
+    (site, frame_site): (&Site, &Site),
+    opts: SignalOptions,
+    down: bool,
+    noise: &mut UniformStream,
+) -> Result<(RailPassage, PairSignals), InvalidInput> {
+    let mut pair_readings_n = ReadingModel::new(view, frame_site).readings(phasors);
+    let mut signals =
+        pair_signals_continuing(view, frame_site, phasors, opts, 2 * site.pairs(), noise)?;
+    if down {
+        // Pair q of the mirror is pair (pairs − 1 − q) of the site.
+        for r in pair_readings_n.iter_mut() {
+            r.reverse();
+        }
+        signals.load_n.reverse();
+    }
+    let passage = RailPassage {
+        static_wheel_loads_n: view.static_loads_n.clone(),
+        contact_force_n: contact_force_over_site(view, site, phasors, down).force_n,
+        p_dyn_n: pair_readings_n.iter().map(|r| mean(r)).collect(),
+        pair_readings_n,
+    };
+    Ok((passage, signals))
+}
+
+/// The two rails' values summed, element by element ([axle][i]).
+fn sum_of_rails(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x.iter().zip(y).map(|(u, v)| u + v).collect())
+        .collect()
+}
+
+/// The record's pair signals: the left rail's pairs in the site's order, then the right's.
+fn rail_pair_signals(site: &Site, [left, right]: [Vec<Vec<f64>>; 2]) -> Vec<PairSignal> {
+    [(Rail::Left, left), (Rail::Right, right)]
+        .into_iter()
+        .flat_map(|(rail, records)| {
+            site.pair_x_m
+                .iter()
+                .zip(records)
+                .map(move |(&x_m, load_n)| PairSignal {
+                    x_m,
+                    gap_m: site.gap_m,
+                    load_n,
+                    rail: Some(rail),
+                })
+        })
+        .collect()
 }
 
 /// The contact force's grid: every 5 cm over the site and 10 m either side (real x).
