@@ -550,50 +550,26 @@ fn measure(
     cancelled: &AtomicBool,
 ) -> Result<Measured, WimError> {
     let spec = &plan.spec;
-    let cribs: Vec<u32> = (0..spec.max_cribs).collect();
     // The model on a one-pair site of this gap (the set-up depends on the gap, never on the
     // pairs); the candidate site holds a pair in every crib (more than a site may: read only).
     let model = CalibrationModel::new(&calibration_spec(plan, speed, gap, &[0]))?;
-    let base = Site::from_input(&layout_input(spec, gap, &[0]))?;
-    let d = spec.site.sleeper_spacing_m;
-    let all = Site {
-        pair_x_m: cribs
-            .iter()
-            .map(|&c| base.start_m + (f64::from(c) + 0.5) * d)
-            .collect(),
-        end_m: base.start_m + f64::from(spec.max_cribs) * d,
-        ..base
-    };
+    let all = every_crib_site(spec, gap)?;
     let readings = ReadingModel::new(&model.setup, &all);
     let stop = || cancelled.load(Ordering::Relaxed);
     // readings[axle][crib] of every calibration profile.
-    let cal_readings: Vec<Option<Vec<Vec<f64>>>> = (0..u64::from(spec.profiles))
-        .into_par_iter()
-        .map(|i| {
-            if stop() {
-                return None;
-            }
-            let r = readings.readings(&model.phasors(spec.seed, i));
-            tick().then_some(r)
-        })
-        .collect();
-    let trials: Vec<Option<Result<Trial, InvalidInput>>> = (0..u64::from(spec.trials))
-        .into_par_iter()
-        .map(|t| {
-            if stop() {
-                return None;
-            }
-            let r = draw_trial(
-                &model,
-                &all,
-                spec.seed,
-                t,
-                (spec.load_range[0], spec.load_range[1]),
-                spec.noise_n,
-            );
-            tick().then_some(r)
-        })
-        .collect();
+    let cal_readings = each_ticked(0..u64::from(spec.profiles), (tick, cancelled), |i| {
+        readings.readings(&model.phasors(spec.seed, i))
+    });
+    let trials = each_ticked(0..u64::from(spec.trials), (tick, cancelled), |t| {
+        draw_trial(
+            &model,
+            &all,
+            spec.seed,
+            t,
+            (spec.load_range[0], spec.load_range[1]),
+            spec.noise_n,
+        )
+    });
     if stop() {
         return Err(WimError::Cancelled);
     }
@@ -601,7 +577,7 @@ fn measure(
     let trials: Vec<Trial> = trials
         .into_iter()
         .flatten()
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect::<Result<Vec<_>, InvalidInput>>()?;
     if cal_readings.len() != spec.profiles as usize || trials.len() != spec.trials as usize {
         return Err(WimError::Cancelled);
     }
@@ -635,21 +611,57 @@ fn measure(
         static_n: &static_n,
         opts,
     };
-    let measured: Vec<Option<Result<LayoutMeasure, WimError>>> = plan
-        .layouts
-        .par_iter()
-        .map(|(_, cribs)| {
-            if stop() {
-                return None;
-            }
-            let r = at.measure_layout(cribs);
-            tick().then_some(r)
-        })
-        .collect();
+    let measured = each_ticked(plan.layouts.par_iter(), (tick, cancelled), |(_, cribs)| {
+        at.measure_layout(cribs)
+    });
     if stop() {
         return Err(WimError::Cancelled);
     }
+    gathered(measured, dynamics)
+}
 
+/// The study's site at the pair gap `gap` with a pair in every candidate crib.
+fn every_crib_site(spec: &LayoutSpec, gap: f64) -> Result<Site, InvalidInput> {
+    let base = Site::from_input(&layout_input(spec, gap, &[0]))?;
+    let d = spec.site.sleeper_spacing_m;
+    Ok(Site {
+        pair_x_m: (0..spec.max_cribs)
+            .map(|c| base.start_m + (f64::from(c) + 0.5) * d)
+            .collect(),
+        end_m: base.start_m + f64::from(spec.max_cribs) * d,
+        ..base
+    })
+}
+
+/// `f` of every item, in parallel, a tick after each; `None` for an item once the study is
+/// cancelled, or whose tick says to stop.
+fn each_ticked<I, T>(
+    items: I,
+    (tick, cancelled): (&(dyn Fn() -> bool + Sync), &AtomicBool),
+    f: impl Fn(I::Item) -> T + Sync + Send,
+) -> Vec<Option<T>>
+where
+    I: IntoParallelIterator,
+    T: Send,
+{
+    items
+        .into_par_iter()
+        .map(|item| {
+            if cancelled.load(Ordering::Relaxed) {
+                return None;
+            }
+            let r = f(item);
+            tick().then_some(r)
+        })
+        .collect()
+}
+
+/// The layouts' measures in the plan's order, with the speed's `dynamics`; a layout not reached
+/// means the study was cancelled.
+fn gathered(
+    measured: Vec<Option<Result<LayoutMeasure, WimError>>>,
+    dynamics: SpeedDynamics,
+) -> Result<Measured, WimError> {
     let mut out = Measured {
         half: Vec::new(),
         predicted: Vec::new(),
