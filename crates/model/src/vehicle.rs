@@ -197,6 +197,17 @@ impl VehicleDef {
                 "at most 32 bodies and 128 suspensions",
             ));
         }
+        self.check_axles()?;
+        self.check_length()?;
+        self.check_bodies()?;
+        for (i, s) in self.suspensions.iter().enumerate() {
+            self.check_suspension(&format!("suspensions[{i}]"), s)?;
+        }
+        self.check_wheelsets_held()
+    }
+
+    /// Each axle's numbers, the leading one at 0 and the others behind it in order.
+    fn check_axles(&self) -> Result<(), InvalidInput> {
         for (i, a) in self.axles.iter().enumerate() {
             let f = format!("axles[{i}]");
             require_finite(&format!("{f}.x_m"), a.x_m)?;
@@ -225,6 +236,11 @@ impl VehicleDef {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// The length over buffers, if given: at least the axle span.
+    fn check_length(&self) -> Result<(), InvalidInput> {
         if let Some(l) = self.length_over_buffers_m {
             let span = -self.axles[self.axles.len() - 1].x_m;
             if !l.is_finite() || l < span || l > MAX_LENGTH_OVER_BUFFERS_M {
@@ -236,6 +252,11 @@ impl VehicleDef {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Each body's numbers, and its name unique.
+    fn check_bodies(&self) -> Result<(), InvalidInput> {
         for (i, b) in self.bodies.iter().enumerate() {
             let f = format!("bodies[{i}]");
             require_positive(&format!("{f}.mass_kg"), b.mass_kg)?;
@@ -258,41 +279,48 @@ impl VehicleDef {
                 ));
             }
         }
-        for (i, s) in self.suspensions.iter().enumerate() {
-            let f = format!("suspensions[{i}]");
-            if self.body_index(&s.upper).is_none() {
-                return Err(InvalidInput::new(
-                    format!("{f}.upper"),
-                    format!("no body named '{}'", s.upper),
-                ));
-            }
-            match &s.lower {
-                Attachment::Body(name) => {
-                    if self.body_index(name).is_none() || *name == s.upper {
-                        return Err(InvalidInput::new(
-                            format!("{f}.lower.body"),
-                            format!("must name another body (got '{name}')"),
-                        ));
-                    }
-                }
-                Attachment::Axle(j) => {
-                    if *j >= self.axles.len() {
-                        return Err(InvalidInput::new(format!("{f}.lower.axle"), "no such axle"));
-                    }
+        Ok(())
+    }
+
+    /// Suspension `s` (field `f`): what it joins exists, and its numbers.
+    fn check_suspension(&self, f: &str, s: &Suspension) -> Result<(), InvalidInput> {
+        if self.body_index(&s.upper).is_none() {
+            return Err(InvalidInput::new(
+                format!("{f}.upper"),
+                format!("no body named '{}'", s.upper),
+            ));
+        }
+        match &s.lower {
+            Attachment::Body(name) => {
+                if self.body_index(name).is_none() || *name == s.upper {
+                    return Err(InvalidInput::new(
+                        format!("{f}.lower.body"),
+                        format!("must name another body (got '{name}')"),
+                    ));
                 }
             }
-            require_finite(&format!("{f}.x_m"), s.x_m)?;
-            require_positive(&format!("{f}.stiffness_n_per_m"), s.stiffness_n_per_m)?;
-            require_non_negative(&format!("{f}.damping_ns_per_m"), s.damping_ns_per_m)?;
-            if let Some(b) = s.lateral_semi_spacing_m {
-                require_at_most(
-                    &format!("{f}.lateral_semi_spacing_m"),
-                    b,
-                    MAX_LATERAL_SEMI_SPACING_M,
-                    "m",
-                )?;
+            Attachment::Axle(j) => {
+                if *j >= self.axles.len() {
+                    return Err(InvalidInput::new(format!("{f}.lower.axle"), "no such axle"));
+                }
             }
         }
+        require_finite(&format!("{f}.x_m"), s.x_m)?;
+        require_positive(&format!("{f}.stiffness_n_per_m"), s.stiffness_n_per_m)?;
+        require_non_negative(&format!("{f}.damping_ns_per_m"), s.damping_ns_per_m)?;
+        if let Some(b) = s.lateral_semi_spacing_m {
+            require_at_most(
+                &format!("{f}.lateral_semi_spacing_m"),
+                b,
+                MAX_LATERAL_SEMI_SPACING_M,
+                "m",
+            )?;
+        }
+        Ok(())
+    }
+
+    /// A vehicle with bodies holds every wheelset by a suspension (a lone moving mass has none).
+    fn check_wheelsets_held(&self) -> Result<(), InvalidInput> {
         if !self.bodies.is_empty() {
             for j in 0..self.axles.len() {
                 if !self
