@@ -148,6 +148,20 @@ fn size_n(field: &str, value: Option<f64>) -> Result<f64, InvalidInput> {
     Ok(v)
 }
 
+/// `p` (field `field`) indexes one of the record's `pairs` pairs.
+fn check_pair_index(field: &str, p: usize, pairs: usize) -> Result<(), InvalidInput> {
+    if p >= pairs {
+        return Err(InvalidInput::new(
+            field,
+            format!(
+                "must index the record's pairs, 0 to {} (got {p})",
+                pairs.saturating_sub(1)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A frequency in (0, rate/2), naming `field`.
 fn below_nyquist(field: &str, hz: f64, rate_hz: f64) -> Result<f64, InvalidInput> {
     let nyquist = 0.5 * rate_hz;
@@ -237,18 +251,36 @@ impl LoggerArtefacts {
                 ),
             ));
         }
+        let dropouts = self.checked_dropouts(pairs, n, rate)?;
+        let flip = self.checked_flips(pairs)?;
+        let (cut_start, cut_end) = self.checked_cuts(n, rate)?;
+        Ok(Checked {
+            offset_n: size_n("offset_n", self.offset_n)?,
+            drift_n: size_n("drift_n", self.drift_n)?,
+            hum_n,
+            hum_hz,
+            lowpass_hz,
+            quantum_n: size_n("quantum_n", self.quantum_n)?,
+            spikes,
+            spike_n: size_n("spike_n", Some(self.spike_n.unwrap_or(DEFAULT_SPIKE_N)))?,
+            dropouts,
+            flip,
+            cut_start,
+            cut_end,
+        })
+    }
+
+    /// The dropouts as (pair, samples held), of a record of `pairs` pairs of `n` samples at
+    /// `rate`.
+    fn checked_dropouts(
+        &self,
+        pairs: usize,
+        n: usize,
+        rate: f64,
+    ) -> Result<Vec<(usize, usize)>, InvalidInput> {
         let mut dropouts = Vec::new();
         for (k, d) in self.dropouts.iter().flatten().enumerate() {
-            if d.pair >= pairs {
-                return Err(InvalidInput::new(
-                    format!("dropouts[{k}].pair"),
-                    format!(
-                        "must index the record's pairs, 0 to {} (got {})",
-                        pairs.saturating_sub(1),
-                        d.pair
-                    ),
-                ));
-            }
+            check_pair_index(&format!("dropouts[{k}].pair"), d.pair, pairs)?;
             let field = format!("dropouts[{k}].ms");
             if !d.ms.is_finite() || d.ms <= 0.0 {
                 return Err(InvalidInput::new(
@@ -270,17 +302,14 @@ impl LoggerArtefacts {
             }
             dropouts.push((d.pair, held as usize));
         }
+        Ok(dropouts)
+    }
+
+    /// The pairs wired backwards, each of the record's `pairs` and listed once.
+    fn checked_flips(&self, pairs: usize) -> Result<Vec<usize>, InvalidInput> {
         let mut flip = Vec::new();
         for (k, &p) in self.flip_pairs.iter().flatten().enumerate() {
-            if p >= pairs {
-                return Err(InvalidInput::new(
-                    format!("flip_pairs[{k}]"),
-                    format!(
-                        "must index the record's pairs, 0 to {} (got {p})",
-                        pairs.saturating_sub(1)
-                    ),
-                ));
-            }
+            check_pair_index(&format!("flip_pairs[{k}]"), p, pairs)?;
             if flip.contains(&p) {
                 return Err(InvalidInput::new(
                     format!("flip_pairs[{k}]"),
@@ -289,6 +318,12 @@ impl LoggerArtefacts {
             }
             flip.push(p);
         }
+        Ok(flip)
+    }
+
+    /// The samples cut at the start and the end of a record of `n` samples at `rate`, which
+    /// must leave at least [`MIN_RECORD_SAMPLES`].
+    fn checked_cuts(&self, n: usize, rate: f64) -> Result<(usize, usize), InvalidInput> {
         let cut = |field: &str, s: Option<f64>| -> Result<usize, InvalidInput> {
             let s = seconds(field, s)?;
             let samples = (s * rate).round();
@@ -314,20 +349,7 @@ impl LoggerArtefacts {
                 ),
             ));
         }
-        Ok(Checked {
-            offset_n: size_n("offset_n", self.offset_n)?,
-            drift_n: size_n("drift_n", self.drift_n)?,
-            hum_n,
-            hum_hz,
-            lowpass_hz,
-            quantum_n: size_n("quantum_n", self.quantum_n)?,
-            spikes,
-            spike_n: size_n("spike_n", Some(self.spike_n.unwrap_or(DEFAULT_SPIKE_N)))?,
-            dropouts,
-            flip,
-            cut_start,
-            cut_end,
-        })
+        Ok((cut_start, cut_end))
     }
 
     /// Applies the artefacts to `signals` in the physical order (module doc), drawn from stream
