@@ -13,6 +13,7 @@ pub mod site;
 pub mod track;
 pub mod train;
 pub mod unevenness;
+pub mod variant;
 pub mod vehicle;
 pub mod warning;
 

@@ -52,12 +52,9 @@ pub enum Rail {
 impl Rail {
     pub const BOTH: [Rail; 2] = [Rail::Left, Rail::Right];
 
-    /// The rail's name as JSON, a record's column tags and a logger's CSV spell it.
+    /// The rail's name as JSON, a record's column tags and a logger's CSV spell it: serde's.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Left => "left",
-            Self::Right => "right",
-        }
+        crate::variant::variant_name(&self)
     }
 
     /// 0 for the left rail, 1 for the right: the index into a wheel pair `[left, right]`.

@@ -165,11 +165,9 @@ impl Rails {
         *self == Self::Lumped
     }
 
+    /// The name as JSON spells it: serde's.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Lumped => "lumped",
-            Self::Both => "both",
-        }
+        crate::variant::variant_name(&self)
     }
 }
 

@@ -19,6 +19,13 @@ pub enum Direction {
     Down,
 }
 
+impl Direction {
+    /// The direction as JSON spells it: serde's.
+    pub fn as_str(self) -> &'static str {
+        crate::variant::variant_name(&self)
+    }
+}
+
 /// The default distance from a vehicle's last axle to the next vehicle's first axle (m).
 pub const DEFAULT_VEHICLE_GAP_M: f64 = 5.0;
 

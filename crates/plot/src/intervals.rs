@@ -449,11 +449,9 @@ impl<'a> Axis<'a> {
     }
 }
 
+/// The estimator's name as JSON spells it: serde's.
 fn estimator_name(e: railwim_wim::estimate::Estimator) -> &'static str {
-    match e {
-        railwim_wim::estimate::Estimator::Coherent => "coherent",
-        railwim_wim::estimate::Estimator::PaperEq7 => "paper-eq7",
-    }
+    railwim_model::variant::variant_name(&e)
 }
 
 /// The legend: two lines at the foot of the picture (the space [`LEGEND_PX`] keeps).

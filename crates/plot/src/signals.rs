@@ -118,10 +118,7 @@ pub fn passage_signals(signals: &Signals, size: Size) -> Result<String, InvalidI
             signals.sample_rate_hz,
             r.crossing_times_s.len(),
             r.speed_mps,
-            match r.direction {
-                railwim_model::train::Direction::Up => "up",
-                railwim_model::train::Direction::Down => "down",
-            }
+            r.direction.as_str()
         ),
         Err(e) => format!(
             "pair signals: {} pairs at {} Hz; pulses not read ({e})",

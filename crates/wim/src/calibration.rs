@@ -23,6 +23,7 @@ use railwim_model::train::{Direction, Train};
 use railwim_model::unevenness::{
     GENERATOR, Spectrum, TrackClass, UncertainProfile, cross_level_stream,
 };
+use railwim_model::variant::variant_name;
 use railwim_model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, Vehicle};
 use railwim_model::warning::{Warning, WarningCode};
 
@@ -50,11 +51,9 @@ pub enum CalibrationMethod {
 }
 
 impl CalibrationMethod {
+    /// The name as JSON spells it: serde's.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::MovingMass => "moving-mass",
-            Self::Vehicle => "vehicle",
-        }
+        variant_name(&self)
     }
 }
 
@@ -189,11 +188,9 @@ pub enum ProfileSourceKind {
 }
 
 impl ProfileSourceKind {
+    /// The name as JSON spells it: serde's.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Class => "class",
-            Self::Measured => "measured",
-        }
+        variant_name(&self)
     }
 }
 

@@ -17,6 +17,8 @@ pub mod site;
 pub mod stats;
 pub mod study;
 pub mod train;
+#[cfg(test)]
+mod variant_names;
 
 use railwim_model::InvalidInput;
 

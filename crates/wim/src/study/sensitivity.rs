@@ -25,6 +25,7 @@ use railwim_model::site::{ReadingModel, Site, SiteInput};
 use railwim_model::track::{RailpadInput, Track, TrackInput};
 use railwim_model::train::Train;
 use railwim_model::unevenness::{GENERATOR, Spectrum, TrackClass};
+use railwim_model::variant::variant_name;
 use railwim_model::vehicle::{LoadedVehicle, Vehicle};
 use railwim_model::{InvalidInput, require_non_negative, require_positive};
 
@@ -90,11 +91,9 @@ pub enum StudyTrain {
 impl StudyTrain {
     pub const ALL: [Self; 2] = [Self::AlfaPendular, Self::FreightWagon];
 
+    /// The name as JSON spells it (serde's): the preset's name.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::AlfaPendular => "alfa-pendular",
-            Self::FreightWagon => "freight-wagon",
-        }
+        variant_name(&self)
     }
 
     /// The train named `name` (a preset name), the error naming `field`.
@@ -174,12 +173,9 @@ pub enum ContactLevel {
 impl ContactLevel {
     pub const ALL: [Self; 3] = [Self::Est, Self::DinPlus, Self::DinMinus];
 
+    /// The name as JSON spells it: serde's.
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Est => "est",
-            Self::DinPlus => "din+",
-            Self::DinMinus => "din-",
-        }
+        variant_name(&self)
     }
 
     /// The level named `name`, the error naming `field`.
