@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, value_name = "N", allow_hyphen_values = true)]
     trials: u32,
     /// Static loads drawn uniformly in [LO, HI] × the nominal ones, 0 < LO ≤ HI ≤ 3
-    #[arg(long = "load-range", value_name = "LO,HI", value_delimiter = ',', num_args = 2, default_values_t = [0.7, 1.1], allow_hyphen_values = true)]
+    #[arg(long = "load-range", value_name = "LO,HI", value_delimiter = ',', default_values_t = [0.7, 1.1], allow_hyphen_values = true)]
     load_range: Vec<f64>,
     /// Gauge noise per reading σ_m (N), added to the readings and told to the estimators
     #[arg(
@@ -49,4 +49,44 @@ pub fn run(a: Args) -> Result<(), Failure> {
         confidence: a.confidence,
     };
     print(&coverage(&spec)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::{CommandFactory, Parser};
+
+    /// The command alone, as `railwim coverage` parses it.
+    #[derive(Parser)]
+    struct Coverage {
+        #[command(flatten)]
+        args: super::Args,
+    }
+
+    const REQUIRED: [&str; 7] = [
+        "coverage",
+        "--vehicle",
+        "freight-wagon",
+        "--speed",
+        "20",
+        "--trials",
+        "1",
+    ];
+
+    #[test]
+    fn the_load_range_is_one_value_lo_comma_hi_and_its_help_says_so_once() {
+        let given = Coverage::try_parse_from(REQUIRED.into_iter().chain(["--load-range", "0.8,1"]));
+        assert_eq!(given.map(|c| c.args.load_range).ok(), Some(vec![0.8, 1.0]));
+        let default = Coverage::try_parse_from(REQUIRED);
+        assert_eq!(
+            default.map(|c| c.args.load_range).ok(),
+            Some(vec![0.7, 1.1])
+        );
+        let help = Coverage::command().render_long_help().to_string();
+        let line = help.lines().find(|l| l.contains("--load-range"));
+        assert!(
+            line.is_some_and(|l| l.trim_start().starts_with("--load-range <LO,HI>")
+                && l.matches("LO,HI").count() == 1),
+            "{help}"
+        );
+    }
 }
