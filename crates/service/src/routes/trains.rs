@@ -106,8 +106,7 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         let pool = s.interactive.clone();
         blocking(move || {
             let lookup = |name: &str| vehicles.iter().find(|v| v.name == name).cloned();
-            let docs: Vec<CalibrationDocument> = cals.iter().map(|c| (**c).clone()).collect();
-            pool.install(|| estimate_train_input(&input, &docs, &candidates, &lookup, &opts))
+            pool.install(|| estimate_train_input(&input, &cals, &candidates, &lookup, &opts))
                 .map(|mut estimate| {
                     if let (Some(site), Some(has_class)) = (&site_id, site_class) {
                         for_site(&mut estimate, site, has_class);

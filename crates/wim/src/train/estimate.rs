@@ -12,6 +12,7 @@
 //! Independence across vehicles is never assumed (it would make a train of n identical wagons
 //! about √n too narrow, docs/validation.md "Trains").
 
+use std::borrow::Borrow;
 use std::borrow::Cow;
 
 use railwim_model::warning::{Warning, WarningCode, Warnings};
@@ -286,12 +287,17 @@ pub fn calibrations_pair(a: &Calibration, b: &Calibration) -> bool {
 /// calibration that would cover it) and the totals are over the others; a train of which no
 /// vehicle can be weighed is refused, naming `calibration_ids` (or `speed_mps`, when only bands'
 /// speeds are missing) and each missing type once.
-pub fn estimate_train(
-    cals: &[CalibrationDocument],
+///
+/// The calibrations are borrowed however the caller holds them (`Vec<CalibrationDocument>`, or
+/// the service's shared `Arc`s): none is copied.
+pub fn estimate_train<C: Borrow<CalibrationDocument>>(
+    cals: &[C],
     train: &TrainAxles,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
     opts: &EstimateOptions,
 ) -> Result<TrainEstimate, InvalidInput> {
+    let cals: Vec<&CalibrationDocument> = cals.iter().map(Borrow::borrow).collect();
+    let cals = cals.as_slice();
     check_inputs(cals, train, opts)?;
     let gauge = GaugeNoise::of(
         opts.noise_n,
@@ -512,7 +518,7 @@ fn train_total<'t>(
 /// What a train estimate refuses before it weighs: options out of range, axles that are not a
 /// train's, no calibration, or one that does not hold together (named by its index).
 fn check_inputs(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     train: &TrainAxles,
     opts: &EstimateOptions,
 ) -> Result<(), InvalidInput> {
@@ -537,7 +543,7 @@ fn check_inputs(
 /// Every vehicle's calibration at its speed. A vehicle the record cuts, or that no calibration
 /// given fits, is left unweighed: its reason and the calibration that would cover it.
 fn choose_all(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     train: &TrainAxles,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
 ) -> Vec<Result<Chosen, Missing>> {
@@ -1230,7 +1236,7 @@ fn vehicle_fits(cal: &Calibration, name: &str, m: &Measured) -> Result<Option<Wa
 /// The calibration that applies to the group at its speed (module doc); `Err` says why none does
 /// and what to calibrate.
 fn choose(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     train: &TrainAxles,
     g: &VehicleGroup,
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
@@ -1261,7 +1267,7 @@ fn choose(
 
 /// Which calibrations may be chosen: a calibration of one profile has no Std, so no interval,
 /// and is never chosen (noted in `notes`).
-fn usable_calibrations(cals: &[CalibrationDocument], notes: &mut Vec<String>) -> Vec<bool> {
+fn usable_calibrations(cals: &[&CalibrationDocument], notes: &mut Vec<String>) -> Vec<bool> {
     cals.iter()
         .enumerate()
         .map(|(i, doc)| {
@@ -1317,7 +1323,7 @@ struct OfType {
 /// A `vehicle`-method calibration of type `name` that fits the group (`probe`): a band covering
 /// `v`, else the single one nearest in speed. Why the others do not apply goes into `notes`.
 fn choose_of_type(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     usable: &[bool],
     probe: &dyn Fn(&Calibration) -> Result<Option<Warning>, String>,
     name: &str,
@@ -1384,7 +1390,7 @@ fn choose_of_type(
 /// A moving-mass calibration: a band covering `v`, else the single one nearest in speed; the
 /// `notes` so far as its warnings.
 fn choose_moving_mass(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     usable: &[bool],
     v: f64,
     notes: &[String],
@@ -1422,7 +1428,7 @@ fn choose_moving_mass(
 
 /// Why no calibration applies to the group at `v`, and the calibration request that would.
 fn missing(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     g: &VehicleGroup,
     name: Option<&str>,
     v: f64,
@@ -1480,7 +1486,7 @@ const MOVING_MASS: &str = "moving-mass";
 /// calibration given (so that its samples pair with theirs, docs/model.md §8). The service puts
 /// its `site_id` in place of the site when the train names one.
 fn calibration_request(
-    cals: &[CalibrationDocument],
+    cals: &[&CalibrationDocument],
     vehicle: &str,
     method: CalibrationMethod,
     speed_mps: f64,

@@ -3,6 +3,7 @@
 //! weighed in one call: phase 1 (axles, speeds, vehicles), then [`estimate_train`].
 
 use serde::{Deserialize, Serialize};
+use std::borrow::Borrow;
 
 use super::{TrainAxles, TrainEstimate, TrainPassage, estimate_train};
 use crate::band::CalibrationDocument;
@@ -165,12 +166,12 @@ impl TrainInput {
 /// The vehicles a raw record's axles are matched against: the catalogue's, and the train type of
 /// every `vehicle`-method calibration given that the catalogue does not already hold (by name):
 /// a calibration records its vehicle's axle positions.
-pub fn candidates_with_calibrations(
+pub fn candidates_with_calibrations<C: Borrow<CalibrationDocument>>(
     catalogue: &[Candidate],
-    cals: &[CalibrationDocument],
+    cals: &[C],
 ) -> Vec<Candidate> {
     let mut out = catalogue.to_vec();
-    for doc in cals {
+    for doc in cals.iter().map(Borrow::borrow) {
         let c = match doc {
             CalibrationDocument::Single(c) => c,
             CalibrationDocument::Band(b) => match b.by_speed.first() {
@@ -205,9 +206,9 @@ pub fn train_axles(
 
 /// Weighs a train given as the CLI and the service take it: phase 1 against the catalogue and the
 /// calibrations' train types, then every axle, running gear, vehicle and the train.
-pub fn estimate_train_input(
+pub fn estimate_train_input<C: Borrow<CalibrationDocument>>(
     input: &TrainInput,
-    cals: &[CalibrationDocument],
+    cals: &[C],
     catalogue: &[Candidate],
     lookup: &dyn Fn(&str) -> Option<Vehicle>,
     opts: &EstimateOptions,
