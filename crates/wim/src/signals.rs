@@ -2,10 +2,11 @@
 //! every pair, count the axles, find the direction (which end of the site the pulses reach
 //! first), fit the speed from the pulse times and the known pair positions (least squares, a
 //! linear v(t) when the record determines it), the axle positions, and each wheel's reading (the
-//! mean over the central half of its pulse). Pairs that are dead, noisy or saturated are left out
-//! with a warning. One vehicle or a whole train, either direction. A two-rail record (every pair
-//! tagged with its rail) is read on all its pairs and gives each rail's wheel readings and, where
-//! both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
+//! mean over the central half of its pulse, or its area over the time the wheel spends in the
+//! gap where the logger's low-pass leaves no flat top). Pairs that are dead, noisy or saturated
+//! are left out with a warning. One vehicle or a whole train, either direction. A two-rail record
+//! (every pair tagged with its rail) is read on all its pairs and gives each rail's wheel
+//! readings and, where both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
 
 use super::simulation::Signals;
 use railwim_model::InvalidInput;
@@ -77,6 +78,9 @@ pub struct SignalReading {
     pub reading_noise_n: f64,
     /// A two-rail record's per-reading noise on each rail (N).
     pub rail_reading_noise_n: Option<[f64; 2]>,
+    /// How the readings were taken: from the pulses' flat tops or, where the record's low-pass
+    /// left none, from their areas (docs/signals.md "Pulses", step 7).
+    pub reading_mode: ReadingMode,
     pub warnings: Vec<Warning>,
 }
 
@@ -161,6 +165,37 @@ pub const MATCH_TOLERANCE_M: f64 = 0.4;
 /// disturbance) and its reading is left out.
 pub const WIDTH_TOLERANCE: f64 = 0.3;
 
+/// The readings are the flat-top means while the pulses' 10–90 % rise time is at most this
+/// fraction of their half-height width, and the pulses' areas beyond it (docs/signals.md
+/// "Pulses", step 7). The central half starts a quarter width after the half-height crossing,
+/// 1.25 rise times at this fraction, where a 2nd-order Butterworth's overshoot leaves the
+/// central half's mean about 1 % high (+0.03 % at 0.12; +0.75 % at 0.18, the 250 Hz filter at
+/// 30 m/s; a one-pole's lag −0.3 % at 0.17): each reading within the per-reading error of an
+/// area, up to a sample's worth of the 31 to 62 in a 0.25 m gap at 40 to 20 m/s and 5 kHz
+/// (3.2 to 1.6 %, [`EDGE_SAMPLE_SD`]), which the flat top does not have. Beyond it the flat top's
+/// error grows fast (+1.7 % at 0.24, −3.8 % at 0.47, 100 Hz at 40 m/s) and the area's does not.
+pub const FLAT_TOP_RISE_FRACTION: f64 = 0.2;
+
+/// How many of its rise times beyond either flank a pulse's area is taken over: a 2nd-order
+/// Butterworth's step is within 1e-3 of its level five rise times after its half-height crossing
+/// (its envelope is √2 e^(−1.49 t / rise time)), and the area it leaves beyond is smaller still.
+pub const AREA_TAIL_RISE_TIMES: f64 = 5.0;
+
+/// The standard deviation (samples) of the time a sampled pulse spends above its baseline
+/// against the time its wheel spends in the gap: each flank falls anywhere between two samples
+/// (±½ sample, uniform), the two independently: √(2/12).
+pub const EDGE_SAMPLE_SD: f64 = 0.408_248_290_463_863;
+
+/// How a record's readings are taken (docs/signals.md "Pulses", step 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReadingMode {
+    /// The mean over the central half of each pulse: its flat top.
+    FlatTop,
+    /// Each pulse's area over the time its wheel spends in the gap (gap / speed): the record's
+    /// low-pass has left no flat top, and a filter of unit DC gain keeps the area.
+    Area,
+}
+
 /// One wheel's candidate pulse at a pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pulse {
@@ -170,10 +205,20 @@ struct Pulse {
     width_s: f64,
     /// The pulse's own height (the median of its run) (N).
     height_n: f64,
+    /// The mean over the central half of its width (the flat-top reading) (N).
     reading_n: f64,
     samples_averaged: usize,
     /// The pulse touches a value held flat (a dropout): its reading is not the wheel's.
     dropout: bool,
+    /// The time its flanks take between 10 % and 90 % of the level where its central half begins
+    /// (ends), the mean of both flanks ([`rise_samples`]) (s).
+    rise_s: f64,
+    /// The integral of the signal over [`area_window`] around it (N s).
+    area_ns: f64,
+    /// The samples that integral spans.
+    area_samples: usize,
+    /// A value held flat lies inside that window: its area is not the wheel's.
+    area_dropout: bool,
 }
 
 /// One pair's signal made readable (docs/signals.md): polarity, baseline, spikes, noise.
@@ -185,6 +230,10 @@ struct PairAnalysis {
     baseline_std_n: f64,
     /// The spread of means over a reading's number of quiet samples (N): [`window_mean_std`].
     reading_std_n: f64,
+    /// The median of its pulses' area windows (samples), and the spread of the means over that
+    /// many quiet samples (N).
+    area_window_samples: usize,
+    area_std_n: f64,
     saturated: bool,
     /// Its pulses point down: the pair is wired the other way round (flipped).
     inverted: bool,
@@ -328,6 +377,62 @@ fn window_mean_std(c: &[f64], busy: &[bool], w: usize) -> f64 {
     let centre = median_in_place(&mut means);
     let mut dev: Vec<f64> = means.iter().map(|m| (m - centre).abs()).collect();
     1.4826 * median_in_place(&mut dev)
+}
+
+/// The time (samples) a pulse's flanks take between 10 % and 90 % of the level it has where its
+/// central half `a..=b` begins (leading flank) and ends (trailing flank), the mean of the two,
+/// each from interpolated crossings followed outward: a top that slopes with the dynamic load
+/// (16 % over the gap, the Alfa Pendular at 40 m/s) is then no slow edge.
+fn rise_samples(c: &[f64], a: usize, b: usize) -> f64 {
+    // Where the flank through `from` first lies at or below `level` going `back`ward or forward:
+    // the interpolated crossing (samples).
+    let crossing = |from: usize, level: f64, back: bool| -> f64 {
+        let mut k = from;
+        loop {
+            let next = if back { k.checked_sub(1) } else { Some(k + 1) };
+            let Some(next) = next.filter(|&i| i < c.len()) else {
+                return k as f64;
+            };
+            if c[next] <= level {
+                let frac = (c[k] - level) / (c[k] - c[next]);
+                return if back {
+                    k as f64 - frac
+                } else {
+                    k as f64 + frac
+                };
+            }
+            k = next;
+        }
+    };
+    let lead = crossing(a, 0.9 * c[a], true) - crossing(a, 0.1 * c[a], true);
+    let trail = crossing(b, 0.1 * c[b], false) - crossing(b, 0.9 * c[b], false);
+    0.5 * (lead + trail).max(0.0)
+}
+
+/// The samples (first, last) over which pulse `k`'s area is taken: its half-height width, half
+/// that width again and [`AREA_TAIL_RISE_TIMES`] of its rise times (plus two samples) beyond
+/// either flank, where a filter of that rise time has settled; never past the midpoint between
+/// its flank and a neighbouring pulse's, nor the record's ends.
+fn area_window(pulses: &[Pulse], k: usize, rate: f64, n: usize) -> (usize, usize) {
+    let flanks = |p: &Pulse| {
+        let (c, h) = (p.centre_s * rate, 0.5 * p.width_s * rate);
+        (c - h, c + h)
+    };
+    let (up, down) = flanks(&pulses[k]);
+    let reach =
+        0.5 * pulses[k].width_s * rate + AREA_TAIL_RISE_TIMES * pulses[k].rise_s * rate + 2.0;
+    let mut lo = up - reach;
+    let mut hi = down + reach;
+    if let Some(prev) = k.checked_sub(1).map(|i| flanks(&pulses[i])) {
+        lo = lo.max(0.5 * (prev.1 + up));
+    }
+    if let Some(next) = pulses.get(k + 1).map(flanks) {
+        hi = hi.min(0.5 * (down + next.0));
+    }
+    let last = n.saturating_sub(1);
+    let lo = (lo.ceil().max(0.0) as usize).min(last);
+    let hi = (hi.floor().max(0.0) as usize).clamp(lo, last);
+    (lo, hi)
 }
 
 /// Reads one pair's raw samples (docs/signals.md): the spikes taken out by the 5-sample running
@@ -479,6 +584,7 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
         let b = ((down - 0.25 * width).floor() as usize).clamp(a, end - 1);
         let central = &c[a..=b];
         let dropout = held.iter().any(|&(h0, h1)| h0 < end + 2 && start < h1 + 2);
+        let rise = rise_samples(&c, a, b);
         pulses.push(Pulse {
             centre_s: 0.5 * (up + down) * dt,
             width_s: width * dt,
@@ -486,7 +592,20 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
             reading_n: central.iter().sum::<f64>() / central.len() as f64,
             samples_averaged: central.len(),
             dropout,
+            rise_s: rise * dt,
+            area_ns: 0.0,
+            area_samples: 0,
+            area_dropout: false,
         });
+    }
+    // Each pulse's area over its window (docs/signals.md "Pulses", step 7), bounded by its
+    // neighbours': a slow filter's tail holds part of the area.
+    for k in 0..pulses.len() {
+        let (lo, hi) = area_window(&pulses, k, rate, n);
+        let pl = &mut pulses[k];
+        pl.area_ns = c[lo..=hi].iter().sum::<f64>() * dt;
+        pl.area_samples = hi - lo + 1;
+        pl.area_dropout = held.iter().any(|&(h0, h1)| h0 <= hi && lo < h1);
     }
     // The noise of one reading as readings are taken (a mean over a pulse's central half): the
     // spread of the means of as many consecutive quiet samples. For white noise it is
@@ -497,11 +616,18 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     let reading_std_n = window
         .get(window.len() / 2)
         .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
+    // The same for an area reading: the means over as many quiet samples as its window spans.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.area_samples).collect();
+    window.sort_unstable();
+    let area_window_samples = window.get(window.len() / 2).copied().unwrap_or(0);
+    let area_std_n = window_mean_std(&c, &busy, area_window_samples);
     PairAnalysis {
         pulses,
         height_n: height,
         baseline_std_n,
         reading_std_n,
+        area_window_samples,
+        area_std_n,
         saturated,
         inverted,
         held_s: held
@@ -1034,7 +1160,22 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         Direction::Down => -1.0,
     };
     let motion = axle_motion(signals, &grid, &used, sign * x_centre, sign, &mut warnings)?;
-    let r = readings_and_noise(&grid, &used, &analyses, &layout, signals.pairs.len());
+    let mode = reading_mode(&grid);
+    if mode == ReadingMode::Area {
+        area_readings(signals, &mut grid, &used, &motion, &mut warnings);
+        if let Some(j) = grid.iter().position(|row| row.iter().all(Option::is_none)) {
+            return Err(InvalidInput::new(
+                "passage.pairs",
+                format!("axle {j} has no reading left at any pair: the record cannot be read"),
+            ));
+        }
+    }
+    let noise = NoiseModel {
+        mode,
+        rate,
+        speed_mps: motion.speed_mps,
+    };
+    let r = readings_and_noise(&grid, &used, &analyses, &layout, signals, noise);
     Ok(SignalReading {
         direction,
         speed_mps: motion.speed_mps,
@@ -1047,6 +1188,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         pairs_used: used.iter().map(|&(_, p)| p).collect(),
         reading_noise_n: r.reading_noise_n,
         rail_reading_noise_n: r.rail_reading_noise_n,
+        reading_mode: mode,
         warnings: railwim_model::warning::joined(warnings),
     })
 }
@@ -1356,6 +1498,104 @@ fn axle_motion(
     })
 }
 
+/// How a record's readings are taken (docs/signals.md "Pulses", step 7): from the flat tops
+/// unless the median of the read pulses' rise time over their width exceeds
+/// [`FLAT_TOP_RISE_FRACTION`] (one logger filters every pair alike).
+fn reading_mode(grid: &[Vec<Option<Pulse>>]) -> ReadingMode {
+    let mut ratios: Vec<f64> = grid
+        .iter()
+        .flatten()
+        .flatten()
+        .filter(|pl| pl.width_s > 0.0)
+        .map(|pl| pl.rise_s / pl.width_s)
+        .collect();
+    if ratios.is_empty() || median_in_place(&mut ratios) <= FLAT_TOP_RISE_FRACTION {
+        ReadingMode::FlatTop
+    } else {
+        ReadingMode::Area
+    }
+}
+
+/// Replaces each read pulse's reading by its area over the time its wheel spends in the gap,
+/// gap / v at the pulse's time on the fitted v(t); a pulse whose area window touches a held
+/// value is left out with a warning (its area is not the wheel's).
+fn area_readings(
+    signals: &Signals,
+    grid: &mut [Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    motion: &AxleMotion,
+    warnings: &mut Vec<Warning>,
+) {
+    for &(q, p) in used {
+        let gap = signals.pairs[p].gap_m;
+        let mut held = Vec::new();
+        for (j, row) in grid.iter_mut().enumerate() {
+            let Some(pl) = row[q].as_mut() else {
+                continue;
+            };
+            let t = signals.t0_s + pl.centre_s - motion.crossing_times_s[j];
+            let v = motion.axle_speeds_mps[j] + motion.acceleration_mps2 * t;
+            if pl.area_dropout || v.is_nan() || v <= 0.0 || gap.is_nan() || gap <= 0.0 {
+                held.push(j);
+                row[q] = None;
+                continue;
+            }
+            pl.reading_n = pl.area_ns * v / gap;
+        }
+        if !held.is_empty() {
+            warnings.push(
+                Warning::new(
+                    WarningCode::PulseInDropout,
+                    "the area windows of these axles' pulses touch a dropout (the signal held flat): those readings left out",
+                )
+                .pairs([p])
+                .axles(held),
+            );
+        }
+    }
+}
+
+/// What the per-reading noise depends on beyond the pairs' own: how readings are taken, the
+/// sample rate and the record's speed.
+#[derive(Debug, Clone, Copy)]
+struct NoiseModel {
+    mode: ReadingMode,
+    rate: f64,
+    speed_mps: f64,
+}
+
+/// One used pair's variance of a reading (N²) and, of an area reading, the variance of its edge
+/// sampling, which is common to an axle's readings at every pair (N²).
+fn pair_reading_variance(
+    grid: &[Vec<Option<Pulse>>],
+    q: usize,
+    analysis: &PairAnalysis,
+    gap_m: f64,
+    noise: NoiseModel,
+) -> (f64, f64) {
+    let read: Vec<Pulse> = grid.iter().filter_map(|row| row[q]).collect();
+    match noise.mode {
+        ReadingMode::FlatTop => {
+            let sum: usize = read.iter().map(|pl| pl.samples_averaged).sum();
+            let avg = sum as f64 / read.len().max(1) as f64;
+            let white = analysis.baseline_std_n.powi(2) / avg.max(1.0);
+            (white.max(analysis.reading_std_n.powi(2)), 0.0)
+        }
+        ReadingMode::Area => {
+            // reading = (window / in-gap samples) × the mean over the window.
+            let in_gap = (gap_m / noise.speed_mps * noise.rate).max(1.0);
+            let window = (analysis.area_window_samples as f64).max(1.0);
+            let scale = window / in_gap;
+            let white = analysis.baseline_std_n.powi(2) / window * scale * scale;
+            let windowed = (analysis.area_std_n * scale).powi(2);
+            let mean_square =
+                read.iter().map(|pl| pl.reading_n.powi(2)).sum::<f64>() / read.len().max(1) as f64;
+            let edge = mean_square * (EDGE_SAMPLE_SD / in_gap).powi(2);
+            (white.max(windowed), edge)
+        }
+    }
+}
+
 /// Each axle's readings per pair (`None`: not read there), per rail on a two-rail record, and
 /// the per-reading gauge noise (N), per rail too.
 struct Readings {
@@ -1372,8 +1612,10 @@ fn readings_and_noise(
     used: &[(usize, usize)],
     analyses: &[PairAnalysis],
     layout: &Layout,
-    n_pairs: usize,
+    signals: &Signals,
+    noise: NoiseModel,
 ) -> Readings {
+    let n_pairs = signals.pairs.len();
     let axles = grid.len();
     let mut pair_readings: Vec<Vec<Option<f64>>> = vec![vec![None; n_pairs]; axles];
     for (j, row) in grid.iter().enumerate() {
@@ -1382,19 +1624,19 @@ fn readings_and_noise(
         }
     }
     // Per-reading noise from the baseline of the used pairs (of each rail's).
-    let mut var = [0.0; 2];
+    // An area reading's edge sampling is the same at every pair when the pairs lie whole
+    // samples of travel apart (0.6 m at 30 or 40 m/s and 5 kHz): an axle's mean over its n
+    // readings keeps it whole, so it counts n times in σ_m² (whose n-th part an axle takes).
     let mut count = [0usize; 2];
-    for &(q, p) in used {
-        let (sum, k) = grid
-            .iter()
-            .filter_map(|row| row[q])
-            .fold((0usize, 0usize), |(s, k), pl| {
-                (s + pl.samples_averaged, k + 1)
-            });
-        let avg = sum as f64 / k.max(1) as f64;
-        let white = analyses[p].baseline_std_n.powi(2) / avg.max(1.0);
-        var[layout.group(p)] += white.max(analyses[p].reading_std_n.powi(2));
+    for &(_, p) in used {
         count[layout.group(p)] += 1;
+    }
+    let mut var = [0.0; 2];
+    for &(q, p) in used {
+        let g = layout.group(p);
+        let (own, edge) =
+            pair_reading_variance(grid, q, &analyses[p], signals.pairs[p].gap_m, noise);
+        var[g] += own + edge * count[g] as f64;
     }
     let (readings_n, rail_readings_n, reading_noise_n, rail_reading_noise_n) = match &layout.rails {
         None => (
@@ -1643,6 +1885,93 @@ mod tests {
             let (a, b) = (a - p.intercepts_m[0], b - full.intercepts_m[0]);
             assert!((a - b).abs() < 1e-9, "{a} vs {b}");
         }
+    }
+
+    /// The readings of `vehicle` at `v` through a `fc` Hz low-pass against the simulation's:
+    /// per axle (the mean of its readings) the relative difference from the model's reading (what
+    /// the calibration reads) and from the static load.
+    fn low_passed(
+        vehicle: &str,
+        v: f64,
+        fc: Option<f64>,
+        noise: f64,
+    ) -> (ReadingMode, Vec<(f64, f64)>, f64) {
+        use crate::records::LoggerArtefacts;
+        use crate::simulation::{SimulationSpec, simulate};
+        use railwim_model::site::SiteInput;
+        use railwim_model::track::TrackInput;
+        use railwim_model::unevenness::ProfileInput;
+        use railwim_model::vehicle::Vehicle;
+        let spec = SimulationSpec {
+            vehicle: Vehicle::preset(vehicle).expect("preset"),
+            axle_loads_n: None,
+            wheel_loads_n: None,
+            speed_mps: v,
+            profile: ProfileInput::Synthetic {
+                track_class: 6,
+                seed: 3,
+            },
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: noise,
+            noise_seed: 11,
+        };
+        let mut p = simulate(&spec).expect("simulates");
+        if let Some(fc) = fc {
+            let l: LoggerArtefacts =
+                serde_json::from_value(serde_json::json!({"lowpass_hz": fc})).expect("logger");
+            p = p.with_logger(&l, 11).expect("applies");
+        }
+        let r = read_signals(&p.signals).expect("reads");
+        let out = r
+            .used_readings()
+            .iter()
+            .zip(&p.pair_readings_n)
+            .zip(&p.static_axle_loads_n)
+            .map(|((got, model), q)| {
+                let g = got.iter().sum::<f64>() / got.len() as f64;
+                let m = model.iter().sum::<f64>() / model.len() as f64;
+                (g / m - 1.0, g / q - 1.0)
+            })
+            .collect();
+        (r.reading_mode, out, r.reading_noise_n)
+    }
+
+    #[test]
+    fn a_slow_low_pass_is_read_from_the_areas_within_the_edge_sampling() {
+        // 40 m/s: 31.25 samples in the 0.25 m gap at 5 kHz. A sampled pulse spends a whole
+        // number of samples above its baseline, within one of that: its area's error.
+        let in_gap = 0.25 / 40.0 * 5000.0;
+        for vehicle in ["alfa-pendular", "freight-wagon"] {
+            let (mode, b, sigma) = low_passed(vehicle, 40.0, Some(100.0), 0.0);
+            assert_eq!(mode, ReadingMode::Area, "{vehicle}");
+            for (j, (m, _)) in b.iter().enumerate() {
+                assert!(m.abs() < 1.0 / in_gap, "{vehicle} axle {j}: {m}");
+            }
+            // Their mean is the area's against the model's reading at the centre (the
+            // calibration's): the edge sampling of different axles averages out.
+            let mean = b.iter().map(|x| x.0).sum::<f64>() / b.len() as f64;
+            assert!(mean.abs() < 5e-3, "{vehicle}: {mean}");
+            // σ_m counts the edge sampling: the noise-free record's is the edges' alone.
+            assert!(sigma > 1000.0, "{vehicle}: σ_m {sigma}");
+        }
+        // A fast filter, or none, leaves the flat tops, read as before.
+        for fc in [None, Some(1000.0), Some(500.0)] {
+            let (mode, b, _) = low_passed("alfa-pendular", 40.0, fc, 0.0);
+            assert_eq!(mode, ReadingMode::FlatTop, "{fc:?}");
+            assert!(b.iter().all(|x| x.0.abs() < 2e-3), "{fc:?}: {b:?}");
+        }
+        // The 250 Hz filter leaves a top flat enough at 30 m/s (its central half +0.72 %, under
+        // the area's edge sampling, docs/validation.md), not at 40 m/s.
+        assert_eq!(
+            low_passed("alfa-pendular", 30.0, Some(250.0), 0.0).0,
+            ReadingMode::FlatTop
+        );
+        assert_eq!(
+            low_passed("alfa-pendular", 40.0, Some(250.0), 0.0).0,
+            ReadingMode::Area
+        );
     }
 
     #[test]
