@@ -28,6 +28,7 @@ use railwim::wim::no_progress;
 use railwim::wim::records::{
     DEFAULT_SPIKE_N, LoggerArtefacts, butterworth_coefficients, butterworth_lowpass,
 };
+use railwim::wim::signals::{ReadingMode, read_signals};
 use railwim::wim::simulation::{
     PairSignal, Passage, RECORD_MARGIN_M, Signals, SimulationSpec, TrainSpec, simulate,
     simulate_train,
@@ -1325,4 +1326,256 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
     assert!(!e.train.complete, "{:?}", e.warnings);
     assert!(e.train.weighed_vehicle_count < STUDY_TRAIN.len());
     const { assert!(QUIET_M < RECORD_MARGIN_M) };
+}
+
+// ---------------------------------------------------------------------------------------------
+// A slow anti-alias low-pass (docs/signals.md "Pulses", step 7): where the filter leaves no flat
+// top, each reading is the pulse's area over the time its wheel spends in the gap.
+
+/// A `vehicle`-method calibration of `vehicle` at `speed` on class 6 at the default site.
+fn calibration_at(vehicle: &str, speed: f64, profiles: u32) -> Calibration {
+    calibrate(
+        &CalibrationSpec {
+            vehicle: Vehicle::preset(vehicle).expect("preset"),
+            axle_loads_n: None,
+            track_class: TrackClass::parse("track_class", 6).expect("class"),
+            speed_mps: speed,
+            profiles,
+            seed: 7,
+            method: CalibrationMethod::Vehicle,
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+        },
+        &no_progress,
+    )
+    .expect("calibrates")
+}
+
+/// What one low-passed record says against the simulation's truth, and the same record
+/// without the filter.
+#[derive(Debug, Default, Clone, Copy)]
+struct LowPassTrial {
+    /// Axles whose true static load lies inside the interval, of `axles`; `clean_covered` those
+    /// of the record without the filter.
+    covered: usize,
+    clean_covered: usize,
+    axles: usize,
+    /// Σ over the readings of (reading − the model's reading) / the model's reading, and their
+    /// count: the readings' bias against what the calibration reads.
+    bias_sum: f64,
+    readings: usize,
+    /// Σ over the axles of the interval's half-width over the static load; `clean_…` the
+    /// unfiltered record's.
+    half_width_sum: f64,
+    clean_half_width_sum: f64,
+    /// The largest |estimate − the unfiltered record's estimate| over the half-width.
+    shift_max: f64,
+    area: bool,
+}
+
+impl LowPassTrial {
+    fn merge(self, o: Self) -> Self {
+        Self {
+            covered: self.covered + o.covered,
+            clean_covered: self.clean_covered + o.clean_covered,
+            axles: self.axles + o.axles,
+            bias_sum: self.bias_sum + o.bias_sum,
+            readings: self.readings + o.readings,
+            half_width_sum: self.half_width_sum + o.half_width_sum,
+            clean_half_width_sum: self.clean_half_width_sum + o.clean_half_width_sum,
+            shift_max: self.shift_max.max(o.shift_max),
+            area: self.area || o.area,
+        }
+    }
+    fn bias(&self) -> f64 {
+        self.bias_sum / self.readings.max(1) as f64
+    }
+    fn half_width(&self) -> f64 {
+        self.half_width_sum / self.axles.max(1) as f64
+    }
+    fn clean_half_width(&self) -> f64 {
+        self.clean_half_width_sum / self.axles.max(1) as f64
+    }
+    fn coverage(&self) -> f64 {
+        self.covered as f64 / self.axles.max(1) as f64
+    }
+    fn clean_coverage(&self) -> f64 {
+        self.clean_covered as f64 / self.axles.max(1) as f64
+    }
+}
+
+/// `vehicle` at `speed` on a class-6 profile of `seed` with 200 N of gauge noise (noise seed
+/// `seed` + 1), weighed from its raw signals against `cal` as simulated and low-passed at
+/// `lowpass_hz` by the record generator.
+fn low_pass_trial(
+    vehicle: &str,
+    speed: f64,
+    lowpass_hz: f64,
+    seed: u64,
+    cal: &Calibration,
+) -> LowPassTrial {
+    let clean = simulate(&SimulationSpec {
+        vehicle: Vehicle::preset(vehicle).expect("preset"),
+        speed_mps: speed,
+        profile: ProfileInput::Synthetic {
+            track_class: 6,
+            seed,
+        },
+        noise_seed: seed + 1,
+        ..spec()
+    })
+    .expect("simulates");
+    let p = clean
+        .clone()
+        .with_logger(&logger(json!({"lowpass_hz": lowpass_hz})), seed + 2)
+        .expect("applies");
+    let label = format!("{vehicle} at {speed} m/s through {lowpass_hz} Hz, seed {seed}");
+    let r = read_signals(&p.signals).unwrap_or_else(|e| panic!("{label}: not read: {e}"));
+    let mut t = LowPassTrial {
+        area: r.reading_mode == ReadingMode::Area,
+        ..LowPassTrial::default()
+    };
+    assert_eq!(
+        r.readings_n.len(),
+        p.pair_readings_n.len(),
+        "{label}: axles"
+    );
+    for (got, model) in r.readings_n.iter().zip(&p.pair_readings_n) {
+        for (g, m) in got.iter().zip(model) {
+            if let Some(g) = g {
+                t.bias_sum += g / m - 1.0;
+                t.readings += 1;
+            }
+        }
+    }
+    let weigh = |signals: &Signals| {
+        estimate(
+            cal,
+            &PassageInput::Raw(RawPassage {
+                signals: signals.clone(),
+                unsprung_mass_kg: None,
+            }),
+            EstimateOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("{label}: not weighed: {e}"))
+    };
+    let (e, c) = (weigh(&p.signals), weigh(&clean.signals));
+    assert_eq!(e.axles.len(), p.static_axle_loads_n.len(), "{label}: axles");
+    assert_eq!(c.axles.len(), p.static_axle_loads_n.len(), "{label}: axles");
+    for ((a, b), q) in e.axles.iter().zip(&c.axles).zip(&p.static_axle_loads_n) {
+        t.covered += usize::from(a.min_n <= *q && *q <= a.max_n);
+        t.clean_covered += usize::from(b.min_n <= *q && *q <= b.max_n);
+        t.axles += 1;
+        let half = 0.5 * (a.max_n - a.min_n);
+        t.half_width_sum += half / q;
+        t.clean_half_width_sum += 0.5 * (b.max_n - b.min_n) / q;
+        t.shift_max = t.shift_max.max((a.estimate_n - b.estimate_n).abs() / half);
+    }
+    t
+}
+
+/// Through the slow filter the readings are taken from the areas, every true static axle load
+/// is inside its interval, each estimate stays within half its half-width of the unfiltered
+/// record's, and the readings' bias against the model's readings (what the calibration reads)
+/// is within a tenth of the half-width. The records are the first four of profile seeds 1, 2, …
+/// whose unfiltered records have every axle covered: a 95 % interval misses one axle in twenty
+/// by itself, which is the method's and not the reading's.
+fn assert_weighed_through_low_pass(vehicle: &str, speed: f64, lowpass_hz: f64) {
+    let cal = calibration_at(vehicle, speed, 50);
+    let trials: Vec<(u64, LowPassTrial)> = (1..=12u64)
+        .into_par_iter()
+        .map(|seed| (seed, low_pass_trial(vehicle, speed, lowpass_hz, seed, &cal)))
+        .collect();
+    let kept: Vec<&(u64, LowPassTrial)> = trials
+        .iter()
+        .filter(|(_, t)| t.clean_covered == t.axles)
+        .take(4)
+        .collect();
+    assert_eq!(kept.len(), 4, "{vehicle}: unfiltered records covered");
+    let mut all = LowPassTrial::default();
+    for &&(seed, t) in &kept {
+        let label = format!("{vehicle} {speed} m/s {lowpass_hz} Hz seed {seed}");
+        assert!(t.area, "{label}: read from the flat tops");
+        assert_eq!(t.covered, t.axles, "{label}: {t:?}");
+        assert!(t.shift_max < 0.5, "{label}: {t:?}");
+        all = all.merge(t);
+    }
+    eprintln!(
+        "{vehicle} {speed} m/s {lowpass_hz} Hz: bias {:+.3} %, half-width {:.2} %, largest shift {:.3} half-widths",
+        100.0 * all.bias(),
+        100.0 * all.half_width(),
+        all.shift_max
+    );
+    assert!(
+        all.bias().abs() < 0.1 * all.half_width(),
+        "{vehicle} {speed} m/s {lowpass_hz} Hz: bias {:.4} against half-width {:.4}",
+        all.bias(),
+        all.half_width()
+    );
+}
+
+#[test]
+fn a_100_hz_low_pass_at_40_mps_is_weighed_from_the_pulse_areas() {
+    for vehicle in ["alfa-pendular", "freight-wagon"] {
+        assert_weighed_through_low_pass(vehicle, 40.0, 100.0);
+    }
+}
+
+#[test]
+fn a_150_hz_low_pass_at_30_mps_is_weighed_from_the_pulse_areas() {
+    for vehicle in ["alfa-pendular", "freight-wagon"] {
+        assert_weighed_through_low_pass(vehicle, 30.0, 150.0);
+    }
+}
+
+/// docs/validation.md "A slow low-pass": per cut-off and speed, the readings' bias against the
+/// model's and the axle intervals' coverage over `TRIALS` profiles of the Alfa Pendular
+/// (200-profile calibrations at each speed), and the coverage of the same records unfiltered.
+/// Every coverage at least 0.93; where the areas are read, the bias within a tenth of the
+/// half-width and the coverage at most 0.03 under the unfiltered records'; where the flat tops
+/// are, the bias within a third of the half-width.
+/// `cargo test --release --features test-hooks --test method records::low_pass_bias_and_coverage_heavy -- --ignored --nocapture`
+#[test]
+#[ignore = "heavy: 12 cut-off × speed cells of 100 trials each"]
+fn low_pass_bias_and_coverage_heavy() {
+    const TRIALS: u64 = 100;
+    let vehicle = "alfa-pendular";
+    let mut table = String::from(
+        "| cut-off | speed | read from | bias of readings | half-width (unfiltered) | axles covered | coverage (unfiltered) | largest shift |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut failures = Vec::new();
+    for speed in [20.0, 30.0, 40.0] {
+        let cal = calibration_at(vehicle, speed, 200);
+        for fc in [100.0, 150.0, 250.0, 500.0] {
+            let t = (0..TRIALS)
+                .into_par_iter()
+                .map(|k| low_pass_trial(vehicle, speed, fc, 10_000 + 10 * k, &cal))
+                .reduce(LowPassTrial::default, LowPassTrial::merge);
+            table += &format!(
+                "| {fc} Hz | {speed} m/s | {} | {:+.3} % | {:.2} % ({:.2} %) | {} / {} | {:.3} ({:.3}) | {:.2} |\n",
+                if t.area { "areas" } else { "flat tops" },
+                100.0 * t.bias(),
+                100.0 * t.half_width(),
+                100.0 * t.clean_half_width(),
+                t.covered,
+                t.axles,
+                t.coverage(),
+                t.clean_coverage(),
+                t.shift_max
+            );
+            // The areas: unbiased, and the coverage of the unfiltered records. The flat tops
+            // a filter leaves just under `FLAT_TOP_RISE_FRACTION` keep its overshoot (+1.1 % at
+            // 150 Hz and 20 m/s): that costs coverage, bounded here.
+            let fails = if t.area {
+                t.bias().abs() >= 0.1 * t.half_width() || t.coverage() < t.clean_coverage() - 0.03
+            } else {
+                t.bias().abs() >= t.half_width() / 3.0
+            };
+            if fails || t.coverage() < 0.93 {
+                failures.push(format!("{fc} Hz at {speed} m/s: {t:?}"));
+            }
+        }
+    }
+    eprintln!("{table}");
+    assert!(failures.is_empty(), "{failures:?}\n{table}");
 }
