@@ -440,11 +440,75 @@ fn area_window(pulses: &[Pulse], k: usize, rate: f64, n: usize) -> (usize, usize
 /// values (dropouts, saturation), and the candidate pulses with their flanks at half their own
 /// height and their readings over the central half.
 fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
+    let levelled = levelled(raw, rate);
+    let Levelled {
+        y,
+        m,
+        busy,
+        inverted,
+        height,
+    } = levelled;
+    let baseline_std_n = quiet_noise(&y, &busy, height);
+    let sign = if inverted { -1.0 } else { 1.0 };
+    let (held, saturated) = held_values(raw, sign, baseline_std_n, rate);
+    let c = despiked(y, m, baseline_std_n, height);
+    let detect =
+        (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
+    let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
+    let mut pulses = candidate_pulses(&c, detect, min_width, &held, rate);
+    pulse_areas(&mut pulses, &c, &held, rate);
+    // The noise of one reading as readings are taken (a mean over a pulse's central half): the
+    // spread of the means of as many consecutive quiet samples. For white noise it is
+    // σ/√(samples); noise correlated over a reading, which first differences hardly see (mains
+    // hum, noise shaped by the amplifier's low-pass), it counts at its real size.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.samples_averaged).collect();
+    window.sort_unstable();
+    let reading_std_n = window
+        .get(window.len() / 2)
+        .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
+    // The same for an area reading: the means over as many quiet samples as its window spans.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.area_samples).collect();
+    window.sort_unstable();
+    let area_window_samples = window.get(window.len() / 2).copied().unwrap_or(0);
+    let area_std_n = window_mean_std(&c, &busy, area_window_samples);
+    PairAnalysis {
+        pulses,
+        height_n: height,
+        baseline_std_n,
+        reading_std_n,
+        area_window_samples,
+        area_std_n,
+        saturated,
+        inverted,
+        held_s: held
+            .iter()
+            .map(|&(a, b)| (a as f64 / rate, b as f64 / rate))
+            .collect(),
+    }
+}
+
+/// One pair's samples with its polarity and baseline taken out (docs/signals.md "Pulses", steps
+/// 1–3).
+struct Levelled {
+    /// The samples, baseline removed, pulses pointing up (N).
+    y: Vec<f64>,
+    /// Their 5-sample running median, the same way (N).
+    m: Vec<f64>,
+    /// The samples within or beside a pulse ([`busy_mask`]): not quiet.
+    busy: Vec<bool>,
+    /// Its pulses point down: read flipped.
+    inverted: bool,
+    /// The tallest pulse: the maximum of `m` (N).
+    height: f64,
+}
+
+/// The running median, the polarity from a rough baseline (the blocks' medians of every sample:
+/// a wheel's pulses fill far less than half of any block), then the baseline from the blocks'
+/// medians of the quiet samples only.
+fn levelled(raw: &[f64], rate: f64) -> Levelled {
     let n = raw.len();
     let med = running_median(raw);
     let block = ((BASELINE_BLOCK_S * rate).round() as usize).max(16);
-    // First baseline: the blocks' medians of every sample (a wheel's pulses fill far less than
-    // half of any block), then the polarity from the tallest excursions either way.
     let rough = block_baseline(&med, block, |_| true, &vec![0.0; n]);
     let (mut up, mut down) = (0.0f64, 0.0f64);
     for (m, b) in med.iter().zip(&rough) {
@@ -453,7 +517,6 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     }
     let inverted = down > up;
     let sign = if inverted { -1.0 } else { 1.0 };
-    // Second baseline: the blocks' medians of the quiet samples only (away from every pulse).
     let m1: Vec<f64> = med
         .iter()
         .zip(&rough)
@@ -464,74 +527,104 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     let base = block_baseline(&med, block, |i| !busy[i], &rough);
     let y: Vec<f64> = raw.iter().zip(&base).map(|(v, b)| sign * (v - b)).collect();
     let m: Vec<f64> = med.iter().zip(&base).map(|(v, b)| sign * (v - b)).collect();
-    drop(med);
     let height = m.iter().copied().fold(0.0f64, f64::max);
-    // Noise from first differences of quiet samples (the rail-inertia baseline varies slowly at
-    // these rates, white noise does not): robust to spikes (a median first), then the RMS of the
-    // differences within six of those σ (Gaussian noise loses nothing).
-    let mut diffs: Vec<f64> = (0..n.saturating_sub(1))
+    Levelled {
+        y,
+        m,
+        busy,
+        inverted,
+        height,
+    }
+}
+
+/// The noise σ from first differences of quiet samples (the rail-inertia baseline varies slowly
+/// at these rates, white noise does not): robust to spikes (a median first), then the RMS of the
+/// differences within six of those σ (Gaussian noise loses nothing); 0 with 10 or fewer.
+fn quiet_noise(y: &[f64], busy: &[bool], height: f64) -> f64 {
+    let mut diffs: Vec<f64> = (0..y.len().saturating_sub(1))
         .filter(|&j| !busy[j] && !busy[j + 1])
         .map(|j| (y[j + 1] - y[j]).abs())
         .collect();
-    let baseline_std_n = if diffs.len() > 10 {
-        let mad = median_in_place(&mut diffs) * 1.4826;
-        let clip = (6.0 * mad).max(1e-3 * height);
-        let (s, c) = diffs
-            .iter()
-            .filter(|d| **d <= clip)
-            .fold((0.0, 0usize), |(s, c), d| (s + d * d, c + 1));
-        if c > 0 {
-            (s / c as f64 / 2.0).sqrt()
-        } else {
-            0.0
-        }
+    if diffs.len() <= 10 {
+        return 0.0;
+    }
+    let mad = median_in_place(&mut diffs) * 1.4826;
+    let clip = (6.0 * mad).max(1e-3 * height);
+    let (s, c) = diffs
+        .iter()
+        .filter(|d| **d <= clip)
+        .fold((0.0, 0usize), |(s, c), d| (s + d * d, c + 1));
+    if c > 0 {
+        (s / c as f64 / 2.0).sqrt()
     } else {
         0.0
-    };
-    // The quantum: the smallest step between samples. A value held for many samples is the
-    // quantum's when the noise is below it (a quiet quantised record holds its values); else it
-    // is held by the logger (a dropout) or the amplifier (saturation).
+    }
+}
+
+/// The values held flat (from, to: samples) and whether the extreme is (saturation). The
+/// quantum is the smallest step between samples: a value held for many samples is the quantum's
+/// when the noise is below it (a quiet quantised record holds its values); else it is held by
+/// the logger (a dropout) or the amplifier (saturation).
+fn held_values(
+    raw: &[f64],
+    sign: f64,
+    baseline_std_n: f64,
+    rate: f64,
+) -> (Vec<(usize, usize)>, bool) {
+    let n = raw.len();
     let quantum = raw
         .windows(2)
         .map(|w| (w[1] - w[0]).abs())
         .filter(|d| *d > 0.0)
         .fold(f64::INFINITY, f64::min);
-    let holds_are_the_quantum = baseline_std_n < 2.0 * quantum;
-    let held_min = ((DROPOUT_MIN_S * rate).ceil() as usize).max(8);
     let mut held: Vec<(usize, usize)> = Vec::new();
     let mut saturated = false;
-    if !holds_are_the_quantum {
-        let extreme = raw
-            .iter()
-            .map(|v| sign * v)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let mut i = 0;
-        while i < n {
-            let mut j = i + 1;
-            while j < n && raw[j] == raw[i] {
-                j += 1;
-            }
-            if j - i >= 4 && sign * raw[i] == extreme {
-                saturated = true;
-            }
-            if j - i >= held_min {
-                held.push((i, j));
-            }
-            i = j;
-        }
+    if baseline_std_n < 2.0 * quantum {
+        return (held, saturated);
     }
-    // Spikes out: a sample further from the running median than noise explains is replaced by it.
-    let tol = (8.0 * baseline_std_n).max(0.01 * height);
-    let c: Vec<f64> = y
+    let held_min = ((DROPOUT_MIN_S * rate).ceil() as usize).max(8);
+    let extreme = raw
         .iter()
+        .map(|v| sign * v)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut i = 0;
+    while i < n {
+        let mut j = i + 1;
+        while j < n && raw[j] == raw[i] {
+            j += 1;
+        }
+        if j - i >= 4 && sign * raw[i] == extreme {
+            saturated = true;
+        }
+        if j - i >= held_min {
+            held.push((i, j));
+        }
+        i = j;
+    }
+    (held, saturated)
+}
+
+/// Spikes out: a sample further from the running median than noise explains is replaced by it.
+fn despiked(y: Vec<f64>, m: Vec<f64>, baseline_std_n: f64, height: f64) -> Vec<f64> {
+    let tol = (8.0 * baseline_std_n).max(0.01 * height);
+    y.iter()
         .zip(&m)
         .map(|(&v, &md)| if (v - md).abs() <= tol { v } else { md })
-        .collect();
-    drop(y);
-    drop(m);
-    let detect =
-        (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
-    let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
+        .collect()
+}
+
+/// The candidate pulses of a despiked, levelled pair (docs/signals.md "Pulses", step 6): runs of
+/// at least 3 samples above `detect`, not cut by the record's ends, their flanks at half their
+/// own height, at least `min_width` samples wide, with their flat-top readings and rise times
+/// (their areas are [`pulse_areas`]').
+fn candidate_pulses(
+    c: &[f64],
+    detect: f64,
+    min_width: f64,
+    held: &[(usize, usize)],
+    rate: f64,
+) -> Vec<Pulse> {
+    let n = c.len();
     let dt = 1.0 / rate;
     let mut pulses = Vec::new();
     let mut run: Vec<f64> = Vec::new();
@@ -584,7 +677,7 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
         let b = ((down - 0.25 * width).floor() as usize).clamp(a, end - 1);
         let central = &c[a..=b];
         let dropout = held.iter().any(|&(h0, h1)| h0 < end + 2 && start < h1 + 2);
-        let rise = rise_samples(&c, a, b);
+        let rise = rise_samples(c, a, b);
         pulses.push(Pulse {
             centre_s: 0.5 * (up + down) * dt,
             width_s: width * dt,
@@ -598,42 +691,19 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
             area_dropout: false,
         });
     }
-    // Each pulse's area over its window (docs/signals.md "Pulses", step 7), bounded by its
-    // neighbours': a slow filter's tail holds part of the area.
+    pulses
+}
+
+/// Each pulse's area over its window (docs/signals.md "Pulses", step 7), bounded by its
+/// neighbours': a slow filter's tail holds part of the area.
+fn pulse_areas(pulses: &mut [Pulse], c: &[f64], held: &[(usize, usize)], rate: f64) {
+    let dt = 1.0 / rate;
     for k in 0..pulses.len() {
-        let (lo, hi) = area_window(&pulses, k, rate, n);
+        let (lo, hi) = area_window(pulses, k, rate, c.len());
         let pl = &mut pulses[k];
         pl.area_ns = c[lo..=hi].iter().sum::<f64>() * dt;
         pl.area_samples = hi - lo + 1;
         pl.area_dropout = held.iter().any(|&(h0, h1)| h0 <= hi && lo < h1);
-    }
-    // The noise of one reading as readings are taken (a mean over a pulse's central half): the
-    // spread of the means of as many consecutive quiet samples. For white noise it is
-    // σ/√(samples); noise correlated over a reading, which first differences hardly see (mains
-    // hum, noise shaped by the amplifier's low-pass), it counts at its real size.
-    let mut window: Vec<usize> = pulses.iter().map(|p| p.samples_averaged).collect();
-    window.sort_unstable();
-    let reading_std_n = window
-        .get(window.len() / 2)
-        .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
-    // The same for an area reading: the means over as many quiet samples as its window spans.
-    let mut window: Vec<usize> = pulses.iter().map(|p| p.area_samples).collect();
-    window.sort_unstable();
-    let area_window_samples = window.get(window.len() / 2).copied().unwrap_or(0);
-    let area_std_n = window_mean_std(&c, &busy, area_window_samples);
-    PairAnalysis {
-        pulses,
-        height_n: height,
-        baseline_std_n,
-        reading_std_n,
-        area_window_samples,
-        area_std_n,
-        saturated,
-        inverted,
-        held_s: held
-            .iter()
-            .map(|&(a, b)| (a as f64 / rate, b as f64 / rate))
-            .collect(),
     }
 }
 
@@ -920,6 +990,23 @@ impl Kinematics {
 /// same positions), their sample counts and values, and the whole record's size.
 fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
     let rate = check_sample_rate("passage.sample_rate_hz", signals.sample_rate_hz)?;
+    let tagged = check_tagging(signals)?;
+    let on_rail = check_pairs(signals, tagged)?;
+    if !tagged {
+        return Ok((
+            rate,
+            Layout {
+                positions_m: signals.pairs.iter().map(|p| p.x_m).collect(),
+                rails: None,
+            },
+        ));
+    }
+    Ok((rate, rail_layout(signals, &on_rail)?))
+}
+
+/// Whether the record's pairs are all tagged with their rail (none may be: a lumped record), and
+/// that it holds 2 to 64 pairs (on each rail).
+fn check_tagging(signals: &Signals) -> Result<bool, InvalidInput> {
     let tagged = signals.pairs.first().is_some_and(|p| p.rail.is_some());
     if let Some(p) = signals
         .pairs
@@ -950,6 +1037,13 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
             },
         ));
     }
+    Ok(tagged)
+}
+
+/// Checks each pair (a finite x_m, 16 to [`MAX_SAMPLES_PER_PAIR`] finite samples within ±1e8 N,
+/// each rail's pairs by increasing x_m) and the record's size; each rail's pairs (index, x_m),
+/// the lumped record's all on the first.
+fn check_pairs(signals: &Signals, tagged: bool) -> Result<[Vec<(usize, f64)>; 2], InvalidInput> {
     let mut total = 0usize;
     // The last x_m seen on each rail (one list for a lumped record).
     let mut last: [Option<f64>; 2] = [None, None];
@@ -1000,16 +1094,16 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
         last[g] = Some(pair.x_m);
         on_rail[g].push((p, pair.x_m));
     }
-    if !tagged {
-        return Ok((
-            rate,
-            Layout {
-                positions_m: signals.pairs.iter().map(|p| p.x_m).collect(),
-                rails: None,
-            },
-        ));
-    }
-    let [left, right] = &on_rail;
+    Ok(on_rail)
+}
+
+/// A two-rail record's layout: both rails' pairs as many, 2 or more, at the same positions
+/// within [`RAIL_POSITION_TOLERANCE_M`].
+fn rail_layout(
+    signals: &Signals,
+    on_rail: &[Vec<(usize, f64)>; 2],
+) -> Result<Layout, InvalidInput> {
+    let [left, right] = on_rail;
     if left.len() != right.len() || left.len() < 2 {
         return Err(InvalidInput::new(
             "passage.pairs",
@@ -1031,18 +1125,15 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
         }
     }
     let mut rails = vec![(Rail::Left, 0); signals.pairs.len()];
-    for (r, list) in Rail::BOTH.into_iter().zip(&on_rail) {
+    for (r, list) in Rail::BOTH.into_iter().zip(on_rail) {
         for (k, &(p, _)) in list.iter().enumerate() {
             rails[p] = (r, k);
         }
     }
-    Ok((
-        rate,
-        Layout {
-            positions_m: left.iter().map(|&(_, x)| x).collect(),
-            rails: Some(rails),
-        },
-    ))
+    Ok(Layout {
+        positions_m: left.iter().map(|&(_, x)| x).collect(),
+        rails: Some(rails),
+    })
 }
 
 /// Reads axles, direction, speeds, positions and readings out of raw pair signals: one vehicle
@@ -1302,16 +1393,8 @@ fn read_pair_pulses(
     grid: &mut [Vec<Option<Pulse>>],
     warnings: &mut Vec<Warning>,
 ) -> bool {
-    let PairRead {
-        q,
-        p,
-        analysis,
-        mpairs,
-        dt,
-    } = read;
     let axles = matching.axles.len();
-    let pulses = &analysis.pulses;
-    let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[q]).collect();
+    let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[read.q]).collect();
     let seen = found.iter().flatten().count();
     if 2 * seen < axles {
         warnings.push(
@@ -1319,11 +1402,42 @@ fn read_pair_pulses(
                     WarningCode::PairUnmatched,
                     format!("left out: its pulses match only {seen} of the {axles} axles the other pairs see"),
                 )
-                .pairs([p]),
+                .pairs([read.p]),
             );
         return false;
     }
-    let (mut missing, mut held, mut wide, mut order) = (vec![], vec![], vec![], vec![]);
+    let left_out = sort_pair_pulses(read, matching, &found, grid);
+    warn_left_out(read, &left_out, warnings);
+    warn_stray_pulses(read, &found, warnings);
+    true
+}
+
+/// The axles whose pulse at one pair was left out, by why.
+#[derive(Default)]
+struct LeftOut {
+    missing: Vec<usize>,
+    held: Vec<usize>,
+    wide: Vec<usize>,
+    order: Vec<usize>,
+}
+
+/// Puts each axle's pulse `found` at the pair into `grid[axle][q]`, or says why it is left out:
+/// none where the axle's line puts it (inside a held value: a dropout), a pulse in a dropout, one
+/// of another width over its gap than the axle's median over the pairs, one out of running order.
+fn sort_pair_pulses(
+    read: PairRead<'_>,
+    matching: &Matching,
+    found: &[Option<usize>],
+    grid: &mut [Vec<Option<Pulse>>],
+) -> LeftOut {
+    let PairRead {
+        q,
+        analysis,
+        mpairs,
+        dt,
+        ..
+    } = read;
+    let mut out = LeftOut::default();
     let mut last_t = f64::NEG_INFINITY;
     for (j, f) in found.iter().enumerate() {
         let Some(k) = *f else {
@@ -1336,13 +1450,13 @@ fn read_pair_pulses(
                 .iter()
                 .any(|&(h0, h1)| h0 - half < t && t < h1 + half)
             {
-                held.push(j);
+                out.held.push(j);
             } else {
-                missing.push(j);
+                out.missing.push(j);
             }
             continue;
         };
-        let pulse = pulses[k];
+        let pulse = analysis.pulses[k];
         let mut widths: Vec<f64> = matching.axles[j]
             .iter()
             .enumerate()
@@ -1351,62 +1465,73 @@ fn read_pair_pulses(
         let typical_w = median_in_place(&mut widths);
         let w = pulse.width_s / mpairs[q].gap_m;
         if pulse.dropout {
-            held.push(j);
+            out.held.push(j);
         } else if (w - typical_w).abs() > WIDTH_TOLERANCE * typical_w {
-            wide.push(j);
+            out.wide.push(j);
         } else if pulse.centre_s <= last_t {
-            order.push(j);
+            out.order.push(j);
         } else {
             last_t = pulse.centre_s;
             grid[j][q] = Some(pulse);
         }
     }
+    out
+}
+
+/// One warning per kind of pulse left out at the pair, listing the axles.
+fn warn_left_out(read: PairRead<'_>, left_out: &LeftOut, warnings: &mut Vec<Warning>) {
     let at_pair = |code, message: String, axles: &[usize]| {
         Warning::new(code, message)
-            .pairs([p])
+            .pairs([read.p])
             .axles(axles.iter().copied())
     };
-    if !missing.is_empty() {
+    if !left_out.missing.is_empty() {
         warnings.push(at_pair(
             WarningCode::PulseMissing,
             "no pulse for these axles: those readings left out".into(),
-            &missing,
+            &left_out.missing,
         ));
     }
-    if !held.is_empty() {
+    if !left_out.held.is_empty() {
         warnings.push(at_pair(
                 WarningCode::PulseInDropout,
                 format!(
                     "the pulses of these axles fall in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
-                    1e3 * analysis
+                    1e3 * read.analysis
                         .held_s
                         .iter()
                         .map(|h| h.1 - h.0)
                         .fold(0.0, f64::max)
                 ),
-                &held,
+                &left_out.held,
             ));
     }
-    if !wide.is_empty() {
+    if !left_out.wide.is_empty() {
         warnings.push(at_pair(
                 WarningCode::PulseWidth,
                 "the pulses of these axles are not as wide as at the other pairs: those readings left out".into(),
-                &wide,
+                &left_out.wide,
             ));
     }
-    if !order.is_empty() {
+    if !left_out.order.is_empty() {
         warnings.push(at_pair(
             WarningCode::PulseOrder,
             "the pulses of these axles are out of running order: those readings left out".into(),
-            &order,
+            &left_out.order,
         ));
     }
+}
+
+/// A warning for the pair's candidates over 20 % of its height that no axle took.
+fn warn_stray_pulses(read: PairRead<'_>, found: &[Option<usize>], warnings: &mut Vec<Warning>) {
     let taken: Vec<usize> = found.iter().flatten().copied().collect();
-    let stray = pulses
+    let stray = read
+        .analysis
+        .pulses
         .iter()
         .enumerate()
         .filter(|(k, pl)| {
-            !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * analysis.height_n
+            !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * read.analysis.height_n
         })
         .count();
     if stray > 0 {
@@ -1415,10 +1540,9 @@ fn read_pair_pulses(
                 WarningCode::StrayPulses,
                 format!("{stray} pulse(s) recur at no other pair (not an axle): ignored"),
             )
-            .pairs([p]),
+            .pairs([read.p]),
         );
     }
-    true
 }
 
 /// What the used pulses say of the axles' motion: each axle's speed and crossing time from the
