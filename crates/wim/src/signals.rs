@@ -176,6 +176,14 @@ pub const WIDTH_TOLERANCE: f64 = 0.3;
 /// error grows fast (+1.7 % at 0.24, −3.8 % at 0.47, 100 Hz at 40 m/s) and the area's does not.
 pub const FLAT_TOP_RISE_FRACTION: f64 = 0.2;
 
+/// The most a record's pulses' equivalent duration (√12 × the standard deviation of time under
+/// them) may exceed the time the wheel spends in the gap, as a factor, for their areas to be
+/// read ([`ReadingMode::Area`]): a Butterworth low-pass keeps it at 1; the margin holds the
+/// gauge noise and the rail inertia's side lobes in the window (measured 0.995–1.023 through
+/// 100 Hz at 40 m/s), and a one-pole filter's time constant up to 0.24 of the time in the gap
+/// (√(1 + 12 × 0.24²) = 1.3: 100 Hz at 38 m/s).
+pub const AREA_SPREAD_TOLERANCE: f64 = 1.3;
+
 /// How many of its rise times beyond either flank a pulse's area is taken over: a 2nd-order
 /// Butterworth's step is within 1e-3 of its level five rise times after its half-height crossing
 /// (its envelope is √2 e^(−1.49 t / rise time)), and the area it leaves beyond is smaller still.
@@ -219,6 +227,9 @@ struct Pulse {
     area_samples: usize,
     /// A value held flat lies inside that window: its area is not the wheel's.
     area_dropout: bool,
+    /// √12 × the standard deviation of time under the pulse over that window (s): the duration
+    /// of the rectangle of the same second moment.
+    spread_s: f64,
 }
 
 /// One pair's signal made readable (docs/signals.md): polarity, baseline, spikes, noise.
@@ -689,6 +700,7 @@ fn candidate_pulses(
             area_ns: 0.0,
             area_samples: 0,
             area_dropout: false,
+            spread_s: 0.0,
         });
     }
     pulses
@@ -704,6 +716,23 @@ fn pulse_areas(pulses: &mut [Pulse], c: &[f64], held: &[(usize, usize)], rate: f
         pl.area_ns = c[lo..=hi].iter().sum::<f64>() * dt;
         pl.area_samples = hi - lo + 1;
         pl.area_dropout = held.iter().any(|&(h0, h1)| h0 <= hi && lo < h1);
+        let window = &c[lo..=hi];
+        let area: f64 = window.iter().sum();
+        if area > 0.0 {
+            let mean = window
+                .iter()
+                .enumerate()
+                .map(|(i, v)| i as f64 * v)
+                .sum::<f64>()
+                / area;
+            let var = window
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (i as f64 - mean).powi(2) * v)
+                .sum::<f64>()
+                / area;
+            pl.spread_s = (12.0 * var.max(0.0)).sqrt() * dt;
+        }
     }
 }
 
@@ -1251,7 +1280,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         Direction::Down => -1.0,
     };
     let motion = axle_motion(signals, &grid, &used, sign * x_centre, sign, &mut warnings)?;
-    let mode = reading_mode(&grid);
+    let mode = reading_mode(&grid, &used, signals, &motion);
     if mode == ReadingMode::Area {
         area_readings(signals, &mut grid, &used, &motion, &mut warnings);
         if let Some(j) = grid.iter().position(|row| row.iter().all(Option::is_none)) {
@@ -1625,7 +1654,20 @@ fn axle_motion(
 /// How a record's readings are taken (docs/signals.md "Pulses", step 7): from the flat tops
 /// unless the median of the read pulses' rise time over their width exceeds
 /// [`FLAT_TOP_RISE_FRACTION`] (one logger filters every pair alike).
-fn reading_mode(grid: &[Vec<Option<Pulse>>]) -> ReadingMode {
+///
+/// The areas are read only where the pulses are rectangles of the time in the gap as a low-pass
+/// leaves them: a Butterworth filter (of any order from 2) has a maximally flat gain, so its
+/// impulse response has no variance and the filtered pulse keeps the second moment of the
+/// wheel's rectangle, gap / v long (a one-pole adds its time constant in quadrature). A pulse
+/// whose equivalent duration ([`Pulse::spread_s`]) exceeds gap / v by more than
+/// [`AREA_SPREAD_TOLERANCE`] is another shape (or its gauge's effective gap is not the
+/// nominal one), and area / (gap / v) would not be its load: its flat top is kept.
+fn reading_mode(
+    grid: &[Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    signals: &Signals,
+    motion: &AxleMotion,
+) -> ReadingMode {
     let mut ratios: Vec<f64> = grid
         .iter()
         .flatten()
@@ -1634,6 +1676,20 @@ fn reading_mode(grid: &[Vec<Option<Pulse>>]) -> ReadingMode {
         .map(|pl| pl.rise_s / pl.width_s)
         .collect();
     if ratios.is_empty() || median_in_place(&mut ratios) <= FLAT_TOP_RISE_FRACTION {
+        return ReadingMode::FlatTop;
+    }
+    let mut spreads: Vec<f64> = Vec::new();
+    for (j, row) in grid.iter().enumerate() {
+        for &(q, p) in used {
+            let in_gap = signals.pairs[p].gap_m / motion.axle_speeds_mps[j];
+            if let Some(pl) = row[q]
+                && in_gap > 0.0
+            {
+                spreads.push(pl.spread_s / in_gap);
+            }
+        }
+    }
+    if spreads.is_empty() || median_in_place(&mut spreads) > AREA_SPREAD_TOLERANCE {
         ReadingMode::FlatTop
     } else {
         ReadingMode::Area
@@ -1756,11 +1812,13 @@ fn readings_and_noise(
         count[layout.group(p)] += 1;
     }
     let mut var = [0.0; 2];
+    let mut edge_var = [0.0; 2];
     for &(q, p) in used {
         let g = layout.group(p);
         let (own, edge) =
             pair_reading_variance(grid, q, &analyses[p], signals.pairs[p].gap_m, noise);
         var[g] += own + edge * count[g] as f64;
+        edge_var[g] += edge * count[g] as f64;
     }
     let (readings_n, rail_readings_n, reading_noise_n, rail_reading_noise_n) = match &layout.rails {
         None => (
@@ -1787,7 +1845,19 @@ fn readings_and_noise(
                 .collect();
             // Every rail has a used pair (checked above).
             let noise = [0, 1].map(|g| (var[g] / count[g].max(1) as f64).sqrt());
-            (sums, Some(per_rail), noise[0].hypot(noise[1]), Some(noise))
+            // The two rails' gauges are independent, but a wheelset's two wheels cross a
+            // position together: their area readings' edge sampling is the same, and adds
+            // linearly in the sum.
+            let edge = [0, 1].map(|g| (edge_var[g] / count[g].max(1) as f64).sqrt());
+            let sum_noise = if edge == [0.0, 0.0] {
+                noise[0].hypot(noise[1])
+            } else {
+                let own = [0, 1].map(|g| noise[g].powi(2) - edge[g].powi(2));
+                (own[0] + own[1] + (edge[0] + edge[1]).powi(2))
+                    .max(0.0)
+                    .sqrt()
+            };
+            (sums, Some(per_rail), sum_noise, Some(noise))
         }
     };
     Readings {
