@@ -1579,3 +1579,92 @@ fn low_pass_bias_and_coverage_heavy() {
     eprintln!("{table}");
     assert!(failures.is_empty(), "{failures:?}\n{table}");
 }
+
+/// At the two-rail site through 100 Hz at 40 m/s: the areas are read on both rails, and every
+/// axle (the two rails' sum), wheel and wheelset ΔQ interval holds its truth, on the first four
+/// profile seeds whose unfiltered records have every one of them covered.
+#[test]
+fn a_100_hz_low_pass_at_40_mps_at_a_two_rail_site_is_weighed_from_the_pulse_areas() {
+    let site = SiteInput {
+        rails: Rails::Both,
+        ..SiteInput::default()
+    };
+    let cal = calibrate(
+        &CalibrationSpec {
+            vehicle: Vehicle::preset("alfa-pendular").expect("preset"),
+            axle_loads_n: None,
+            track_class: TrackClass::parse("track_class", 6).expect("class"),
+            speed_mps: 40.0,
+            profiles: 50,
+            seed: 7,
+            method: CalibrationMethod::Vehicle,
+            site: site.clone(),
+            track: TrackInput::default(),
+        },
+        &no_progress,
+    )
+    .expect("calibrates");
+    // Per seed: (every interval of the unfiltered record covered, of the filtered one, read
+    // from the areas).
+    let trial = |seed: u64| {
+        let clean = simulate(&SimulationSpec {
+            speed_mps: 40.0,
+            profile: ProfileInput::Synthetic {
+                track_class: 6,
+                seed,
+            },
+            site: site.clone(),
+            noise_seed: seed + 1,
+            ..spec()
+        })
+        .expect("simulates");
+        let rails = clean.rails.as_ref().expect("two rails");
+        let (left, right) = (
+            rails.get(Rail::Left).static_wheel_loads_n.clone(),
+            rails.get(Rail::Right).static_wheel_loads_n.clone(),
+        );
+        let filtered = clean
+            .clone()
+            .with_logger(&logger(json!({"lowpass_hz": 100.0})), seed + 2)
+            .expect("applies");
+        let covered = |signals: &Signals| {
+            let e = estimate(
+                &cal,
+                &PassageInput::Raw(RawPassage {
+                    signals: signals.clone(),
+                    unsprung_mass_kg: None,
+                }),
+                EstimateOptions::default(),
+            )
+            .unwrap_or_else(|e| panic!("seed {seed}: not weighed: {e}"));
+            let inside = |lo: f64, q: f64, hi: f64| lo <= q && q <= hi;
+            e.axles.len() == left.len()
+                && e.axles.iter().enumerate().all(|(j, a)| {
+                    let (l, r) = (left[j], right[j]);
+                    let (Some(w), Some(d)) = (&a.wheels, &a.side_to_side) else {
+                        return false;
+                    };
+                    inside(a.min_n, l + r, a.max_n)
+                        && inside(w.left.min_n, l, w.left.max_n)
+                        && inside(w.right.min_n, r, w.right.max_n)
+                        && inside(d.min_n, l - r, d.max_n)
+                })
+        };
+        let area = read_signals(&filtered.signals)
+            .map(|r| r.reading_mode == ReadingMode::Area)
+            .unwrap_or(false);
+        (
+            seed,
+            covered(&clean.signals),
+            covered(&filtered.signals),
+            area,
+        )
+    };
+    let trials: Vec<(u64, bool, bool, bool)> = (1..=12u64).into_par_iter().map(trial).collect();
+    let kept: Vec<_> = trials.iter().filter(|t| t.1).take(4).collect();
+    assert_eq!(kept.len(), 4, "unfiltered records covered: {trials:?}");
+    for &&(seed, _, filtered, area) in &kept {
+        assert!(area, "seed {seed}: read from the flat tops");
+        assert!(filtered, "seed {seed}: an interval misses through 100 Hz");
+    }
+}
