@@ -2,10 +2,11 @@
 //! every pair, count the axles, find the direction (which end of the site the pulses reach
 //! first), fit the speed from the pulse times and the known pair positions (least squares, a
 //! linear v(t) when the record determines it), the axle positions, and each wheel's reading (the
-//! mean over the central half of its pulse). Pairs that are dead, noisy or saturated are left out
-//! with a warning. One vehicle or a whole train, either direction. A two-rail record (every pair
-//! tagged with its rail) is read on all its pairs and gives each rail's wheel readings and, where
-//! both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
+//! mean over the central half of its pulse, or its area over the time the wheel spends in the
+//! gap where the logger's low-pass leaves no flat top). Pairs that are dead, noisy or saturated
+//! are left out with a warning. One vehicle or a whole train, either direction. A two-rail record
+//! (every pair tagged with its rail) is read on all its pairs and gives each rail's wheel
+//! readings and, where both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
 
 use super::simulation::Signals;
 use railwim_model::InvalidInput;
@@ -77,6 +78,9 @@ pub struct SignalReading {
     pub reading_noise_n: f64,
     /// A two-rail record's per-reading noise on each rail (N).
     pub rail_reading_noise_n: Option<[f64; 2]>,
+    /// How the readings were taken: from the pulses' flat tops or, where the record's low-pass
+    /// left none, from their areas (docs/signals.md "Pulses", step 7).
+    pub reading_mode: ReadingMode,
     pub warnings: Vec<Warning>,
 }
 
@@ -161,6 +165,45 @@ pub const MATCH_TOLERANCE_M: f64 = 0.4;
 /// disturbance) and its reading is left out.
 pub const WIDTH_TOLERANCE: f64 = 0.3;
 
+/// The readings are the flat-top means while the pulses' 10–90 % rise time is at most this
+/// fraction of their half-height width, and the pulses' areas beyond it (docs/signals.md
+/// "Pulses", step 7). The central half starts a quarter width after the half-height crossing,
+/// 1.25 rise times at this fraction, where a 2nd-order Butterworth's overshoot leaves the
+/// central half's mean about 1 % high (+0.03 % at 0.12; +0.75 % at 0.18, the 250 Hz filter at
+/// 30 m/s; a one-pole's lag −0.3 % at 0.17): each reading within the per-reading error of an
+/// area, up to a sample's worth of the 31 to 62 in a 0.25 m gap at 40 to 20 m/s and 5 kHz
+/// (3.2 to 1.6 %, [`EDGE_SAMPLE_SD`]), which the flat top does not have. Beyond it the flat top's
+/// error grows fast (+1.7 % at 0.24, −3.8 % at 0.47, 100 Hz at 40 m/s) and the area's does not.
+pub const FLAT_TOP_RISE_FRACTION: f64 = 0.2;
+
+/// The most a record's pulses' equivalent duration (√12 × the standard deviation of time under
+/// them) may exceed the time the wheel spends in the gap, as a factor, for their areas to be
+/// read ([`ReadingMode::Area`]): a Butterworth low-pass keeps it at 1; the margin holds the
+/// gauge noise and the rail inertia's side lobes in the window (measured 0.995–1.023 through
+/// 100 Hz at 40 m/s), and a one-pole filter's time constant up to 0.24 of the time in the gap
+/// (√(1 + 12 × 0.24²) = 1.3: 100 Hz at 38 m/s).
+pub const AREA_SPREAD_TOLERANCE: f64 = 1.3;
+
+/// How many of its rise times beyond either flank a pulse's area is taken over: a 2nd-order
+/// Butterworth's step is within 1e-3 of its level five rise times after its half-height crossing
+/// (its envelope is √2 e^(−1.49 t / rise time)), and the area it leaves beyond is smaller still.
+pub const AREA_TAIL_RISE_TIMES: f64 = 5.0;
+
+/// The standard deviation (samples) of the time a sampled pulse spends above its baseline
+/// against the time its wheel spends in the gap: each flank falls anywhere between two samples
+/// (±½ sample, uniform), the two independently: √(2/12).
+pub const EDGE_SAMPLE_SD: f64 = 0.408_248_290_463_863;
+
+/// How a record's readings are taken (docs/signals.md "Pulses", step 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReadingMode {
+    /// The mean over the central half of each pulse: its flat top.
+    FlatTop,
+    /// Each pulse's area over the time its wheel spends in the gap (gap / speed): the record's
+    /// low-pass has left no flat top, and a filter of unit DC gain keeps the area.
+    Area,
+}
+
 /// One wheel's candidate pulse at a pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pulse {
@@ -170,10 +213,23 @@ struct Pulse {
     width_s: f64,
     /// The pulse's own height (the median of its run) (N).
     height_n: f64,
+    /// The mean over the central half of its width (the flat-top reading) (N).
     reading_n: f64,
     samples_averaged: usize,
     /// The pulse touches a value held flat (a dropout): its reading is not the wheel's.
     dropout: bool,
+    /// The time its flanks take between 10 % and 90 % of the level where its central half begins
+    /// (ends), the mean of both flanks ([`rise_samples`]) (s).
+    rise_s: f64,
+    /// The integral of the signal over [`area_window`] around it (N s).
+    area_ns: f64,
+    /// The samples that integral spans.
+    area_samples: usize,
+    /// A value held flat lies inside that window: its area is not the wheel's.
+    area_dropout: bool,
+    /// √12 × the standard deviation of time under the pulse over that window (s): the duration
+    /// of the rectangle of the same second moment.
+    spread_s: f64,
 }
 
 /// One pair's signal made readable (docs/signals.md): polarity, baseline, spikes, noise.
@@ -185,6 +241,10 @@ struct PairAnalysis {
     baseline_std_n: f64,
     /// The spread of means over a reading's number of quiet samples (N): [`window_mean_std`].
     reading_std_n: f64,
+    /// The median of its pulses' area windows (samples), and the spread of the means over that
+    /// many quiet samples (N).
+    area_window_samples: usize,
+    area_std_n: f64,
     saturated: bool,
     /// Its pulses point down: the pair is wired the other way round (flipped).
     inverted: bool,
@@ -330,16 +390,136 @@ fn window_mean_std(c: &[f64], busy: &[bool], w: usize) -> f64 {
     1.4826 * median_in_place(&mut dev)
 }
 
+/// The time (samples) a pulse's flanks take between 10 % and 90 % of the level it has where its
+/// central half `a..=b` begins (leading flank) and ends (trailing flank), the mean of the two,
+/// each from interpolated crossings followed outward: a top that slopes with the dynamic load
+/// (16 % over the gap, the Alfa Pendular at 40 m/s) is then no slow edge.
+fn rise_samples(c: &[f64], a: usize, b: usize) -> f64 {
+    // Where the flank through `from` first lies at or below `level` going `back`ward or forward:
+    // the interpolated crossing (samples).
+    let crossing = |from: usize, level: f64, back: bool| -> f64 {
+        let mut k = from;
+        loop {
+            let next = if back { k.checked_sub(1) } else { Some(k + 1) };
+            let Some(next) = next.filter(|&i| i < c.len()) else {
+                return k as f64;
+            };
+            if c[next] <= level {
+                let frac = (c[k] - level) / (c[k] - c[next]);
+                return if back {
+                    k as f64 - frac
+                } else {
+                    k as f64 + frac
+                };
+            }
+            k = next;
+        }
+    };
+    let lead = crossing(a, 0.9 * c[a], true) - crossing(a, 0.1 * c[a], true);
+    let trail = crossing(b, 0.1 * c[b], false) - crossing(b, 0.9 * c[b], false);
+    0.5 * (lead + trail).max(0.0)
+}
+
+/// The samples (first, last) over which pulse `k`'s area is taken: its half-height width, half
+/// that width again and [`AREA_TAIL_RISE_TIMES`] of its rise times (plus two samples) beyond
+/// either flank, where a filter of that rise time has settled; never past the midpoint between
+/// its flank and a neighbouring pulse's, nor the record's ends.
+fn area_window(pulses: &[Pulse], k: usize, rate: f64, n: usize) -> (usize, usize) {
+    let flanks = |p: &Pulse| {
+        let (c, h) = (p.centre_s * rate, 0.5 * p.width_s * rate);
+        (c - h, c + h)
+    };
+    let (up, down) = flanks(&pulses[k]);
+    let reach =
+        0.5 * pulses[k].width_s * rate + AREA_TAIL_RISE_TIMES * pulses[k].rise_s * rate + 2.0;
+    let mut lo = up - reach;
+    let mut hi = down + reach;
+    if let Some(prev) = k.checked_sub(1).map(|i| flanks(&pulses[i])) {
+        lo = lo.max(0.5 * (prev.1 + up));
+    }
+    if let Some(next) = pulses.get(k + 1).map(flanks) {
+        hi = hi.min(0.5 * (down + next.0));
+    }
+    let last = n.saturating_sub(1);
+    let lo = (lo.ceil().max(0.0) as usize).min(last);
+    let hi = (hi.floor().max(0.0) as usize).clamp(lo, last);
+    (lo, hi)
+}
+
 /// Reads one pair's raw samples (docs/signals.md): the spikes taken out by the 5-sample running
 /// median, the polarity, the baseline and its drift from the quiet samples, the noise, the held
 /// values (dropouts, saturation), and the candidate pulses with their flanks at half their own
 /// height and their readings over the central half.
 fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
+    let levelled = levelled(raw, rate);
+    let Levelled {
+        y,
+        m,
+        busy,
+        inverted,
+        height,
+    } = levelled;
+    let baseline_std_n = quiet_noise(&y, &busy, height);
+    let sign = if inverted { -1.0 } else { 1.0 };
+    let (held, saturated) = held_values(raw, sign, baseline_std_n, rate);
+    let c = despiked(y, m, baseline_std_n, height);
+    let detect =
+        (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
+    let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
+    let mut pulses = candidate_pulses(&c, detect, min_width, &held, rate);
+    pulse_areas(&mut pulses, &c, &held, rate);
+    // The noise of one reading as readings are taken (a mean over a pulse's central half): the
+    // spread of the means of as many consecutive quiet samples. For white noise it is
+    // σ/√(samples); noise correlated over a reading, which first differences hardly see (mains
+    // hum, noise shaped by the amplifier's low-pass), it counts at its real size.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.samples_averaged).collect();
+    window.sort_unstable();
+    let reading_std_n = window
+        .get(window.len() / 2)
+        .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
+    // The same for an area reading: the means over as many quiet samples as its window spans.
+    let mut window: Vec<usize> = pulses.iter().map(|p| p.area_samples).collect();
+    window.sort_unstable();
+    let area_window_samples = window.get(window.len() / 2).copied().unwrap_or(0);
+    let area_std_n = window_mean_std(&c, &busy, area_window_samples);
+    PairAnalysis {
+        pulses,
+        height_n: height,
+        baseline_std_n,
+        reading_std_n,
+        area_window_samples,
+        area_std_n,
+        saturated,
+        inverted,
+        held_s: held
+            .iter()
+            .map(|&(a, b)| (a as f64 / rate, b as f64 / rate))
+            .collect(),
+    }
+}
+
+/// One pair's samples with its polarity and baseline taken out (docs/signals.md "Pulses", steps
+/// 1–3).
+struct Levelled {
+    /// The samples, baseline removed, pulses pointing up (N).
+    y: Vec<f64>,
+    /// Their 5-sample running median, the same way (N).
+    m: Vec<f64>,
+    /// The samples within or beside a pulse ([`busy_mask`]): not quiet.
+    busy: Vec<bool>,
+    /// Its pulses point down: read flipped.
+    inverted: bool,
+    /// The tallest pulse: the maximum of `m` (N).
+    height: f64,
+}
+
+/// The running median, the polarity from a rough baseline (the blocks' medians of every sample:
+/// a wheel's pulses fill far less than half of any block), then the baseline from the blocks'
+/// medians of the quiet samples only.
+fn levelled(raw: &[f64], rate: f64) -> Levelled {
     let n = raw.len();
     let med = running_median(raw);
     let block = ((BASELINE_BLOCK_S * rate).round() as usize).max(16);
-    // First baseline: the blocks' medians of every sample (a wheel's pulses fill far less than
-    // half of any block), then the polarity from the tallest excursions either way.
     let rough = block_baseline(&med, block, |_| true, &vec![0.0; n]);
     let (mut up, mut down) = (0.0f64, 0.0f64);
     for (m, b) in med.iter().zip(&rough) {
@@ -348,7 +528,6 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     }
     let inverted = down > up;
     let sign = if inverted { -1.0 } else { 1.0 };
-    // Second baseline: the blocks' medians of the quiet samples only (away from every pulse).
     let m1: Vec<f64> = med
         .iter()
         .zip(&rough)
@@ -359,74 +538,104 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
     let base = block_baseline(&med, block, |i| !busy[i], &rough);
     let y: Vec<f64> = raw.iter().zip(&base).map(|(v, b)| sign * (v - b)).collect();
     let m: Vec<f64> = med.iter().zip(&base).map(|(v, b)| sign * (v - b)).collect();
-    drop(med);
     let height = m.iter().copied().fold(0.0f64, f64::max);
-    // Noise from first differences of quiet samples (the rail-inertia baseline varies slowly at
-    // these rates, white noise does not): robust to spikes (a median first), then the RMS of the
-    // differences within six of those σ (Gaussian noise loses nothing).
-    let mut diffs: Vec<f64> = (0..n.saturating_sub(1))
+    Levelled {
+        y,
+        m,
+        busy,
+        inverted,
+        height,
+    }
+}
+
+/// The noise σ from first differences of quiet samples (the rail-inertia baseline varies slowly
+/// at these rates, white noise does not): robust to spikes (a median first), then the RMS of the
+/// differences within six of those σ (Gaussian noise loses nothing); 0 with 10 or fewer.
+fn quiet_noise(y: &[f64], busy: &[bool], height: f64) -> f64 {
+    let mut diffs: Vec<f64> = (0..y.len().saturating_sub(1))
         .filter(|&j| !busy[j] && !busy[j + 1])
         .map(|j| (y[j + 1] - y[j]).abs())
         .collect();
-    let baseline_std_n = if diffs.len() > 10 {
-        let mad = median_in_place(&mut diffs) * 1.4826;
-        let clip = (6.0 * mad).max(1e-3 * height);
-        let (s, c) = diffs
-            .iter()
-            .filter(|d| **d <= clip)
-            .fold((0.0, 0usize), |(s, c), d| (s + d * d, c + 1));
-        if c > 0 {
-            (s / c as f64 / 2.0).sqrt()
-        } else {
-            0.0
-        }
+    if diffs.len() <= 10 {
+        return 0.0;
+    }
+    let mad = median_in_place(&mut diffs) * 1.4826;
+    let clip = (6.0 * mad).max(1e-3 * height);
+    let (s, c) = diffs
+        .iter()
+        .filter(|d| **d <= clip)
+        .fold((0.0, 0usize), |(s, c), d| (s + d * d, c + 1));
+    if c > 0 {
+        (s / c as f64 / 2.0).sqrt()
     } else {
         0.0
-    };
-    // The quantum: the smallest step between samples. A value held for many samples is the
-    // quantum's when the noise is below it (a quiet quantised record holds its values); else it
-    // is held by the logger (a dropout) or the amplifier (saturation).
+    }
+}
+
+/// The values held flat (from, to: samples) and whether the extreme is (saturation). The
+/// quantum is the smallest step between samples: a value held for many samples is the quantum's
+/// when the noise is below it (a quiet quantised record holds its values); else it is held by
+/// the logger (a dropout) or the amplifier (saturation).
+fn held_values(
+    raw: &[f64],
+    sign: f64,
+    baseline_std_n: f64,
+    rate: f64,
+) -> (Vec<(usize, usize)>, bool) {
+    let n = raw.len();
     let quantum = raw
         .windows(2)
         .map(|w| (w[1] - w[0]).abs())
         .filter(|d| *d > 0.0)
         .fold(f64::INFINITY, f64::min);
-    let holds_are_the_quantum = baseline_std_n < 2.0 * quantum;
-    let held_min = ((DROPOUT_MIN_S * rate).ceil() as usize).max(8);
     let mut held: Vec<(usize, usize)> = Vec::new();
     let mut saturated = false;
-    if !holds_are_the_quantum {
-        let extreme = raw
-            .iter()
-            .map(|v| sign * v)
-            .fold(f64::NEG_INFINITY, f64::max);
-        let mut i = 0;
-        while i < n {
-            let mut j = i + 1;
-            while j < n && raw[j] == raw[i] {
-                j += 1;
-            }
-            if j - i >= 4 && sign * raw[i] == extreme {
-                saturated = true;
-            }
-            if j - i >= held_min {
-                held.push((i, j));
-            }
-            i = j;
-        }
+    if baseline_std_n < 2.0 * quantum {
+        return (held, saturated);
     }
-    // Spikes out: a sample further from the running median than noise explains is replaced by it.
-    let tol = (8.0 * baseline_std_n).max(0.01 * height);
-    let c: Vec<f64> = y
+    let held_min = ((DROPOUT_MIN_S * rate).ceil() as usize).max(8);
+    let extreme = raw
         .iter()
+        .map(|v| sign * v)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut i = 0;
+    while i < n {
+        let mut j = i + 1;
+        while j < n && raw[j] == raw[i] {
+            j += 1;
+        }
+        if j - i >= 4 && sign * raw[i] == extreme {
+            saturated = true;
+        }
+        if j - i >= held_min {
+            held.push((i, j));
+        }
+        i = j;
+    }
+    (held, saturated)
+}
+
+/// Spikes out: a sample further from the running median than noise explains is replaced by it.
+fn despiked(y: Vec<f64>, m: Vec<f64>, baseline_std_n: f64, height: f64) -> Vec<f64> {
+    let tol = (8.0 * baseline_std_n).max(0.01 * height);
+    y.iter()
         .zip(&m)
         .map(|(&v, &md)| if (v - md).abs() <= tol { v } else { md })
-        .collect();
-    drop(y);
-    drop(m);
-    let detect =
-        (PULSE_DETECTION_FRACTION * height).max(PULSE_DETECTION_NOISE_FACTOR * baseline_std_n);
-    let min_width = 0.5 * gap_m / MAX_WHEEL_SPEED_MPS * rate;
+        .collect()
+}
+
+/// The candidate pulses of a despiked, levelled pair (docs/signals.md "Pulses", step 6): runs of
+/// at least 3 samples above `detect`, not cut by the record's ends, their flanks at half their
+/// own height, at least `min_width` samples wide, with their flat-top readings and rise times
+/// (their areas are [`pulse_areas`]').
+fn candidate_pulses(
+    c: &[f64],
+    detect: f64,
+    min_width: f64,
+    held: &[(usize, usize)],
+    rate: f64,
+) -> Vec<Pulse> {
+    let n = c.len();
     let dt = 1.0 / rate;
     let mut pulses = Vec::new();
     let mut run: Vec<f64> = Vec::new();
@@ -479,6 +688,7 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
         let b = ((down - 0.25 * width).floor() as usize).clamp(a, end - 1);
         let central = &c[a..=b];
         let dropout = held.iter().any(|&(h0, h1)| h0 < end + 2 && start < h1 + 2);
+        let rise = rise_samples(c, a, b);
         pulses.push(Pulse {
             centre_s: 0.5 * (up + down) * dt,
             width_s: width * dt,
@@ -486,28 +696,43 @@ fn analyse_pair(raw: &[f64], rate: f64, gap_m: f64) -> PairAnalysis {
             reading_n: central.iter().sum::<f64>() / central.len() as f64,
             samples_averaged: central.len(),
             dropout,
+            rise_s: rise * dt,
+            area_ns: 0.0,
+            area_samples: 0,
+            area_dropout: false,
+            spread_s: 0.0,
         });
     }
-    // The noise of one reading as readings are taken (a mean over a pulse's central half): the
-    // spread of the means of as many consecutive quiet samples. For white noise it is
-    // σ/√(samples); noise correlated over a reading, which first differences hardly see (mains
-    // hum, noise shaped by the amplifier's low-pass), it counts at its real size.
-    let mut window: Vec<usize> = pulses.iter().map(|p| p.samples_averaged).collect();
-    window.sort_unstable();
-    let reading_std_n = window
-        .get(window.len() / 2)
-        .map_or(0.0, |&w| window_mean_std(&c, &busy, w));
-    PairAnalysis {
-        pulses,
-        height_n: height,
-        baseline_std_n,
-        reading_std_n,
-        saturated,
-        inverted,
-        held_s: held
-            .iter()
-            .map(|&(a, b)| (a as f64 / rate, b as f64 / rate))
-            .collect(),
+    pulses
+}
+
+/// Each pulse's area over its window (docs/signals.md "Pulses", step 7), bounded by its
+/// neighbours': a slow filter's tail holds part of the area.
+fn pulse_areas(pulses: &mut [Pulse], c: &[f64], held: &[(usize, usize)], rate: f64) {
+    let dt = 1.0 / rate;
+    for k in 0..pulses.len() {
+        let (lo, hi) = area_window(pulses, k, rate, c.len());
+        let pl = &mut pulses[k];
+        pl.area_ns = c[lo..=hi].iter().sum::<f64>() * dt;
+        pl.area_samples = hi - lo + 1;
+        pl.area_dropout = held.iter().any(|&(h0, h1)| h0 <= hi && lo < h1);
+        let window = &c[lo..=hi];
+        let area: f64 = window.iter().sum();
+        if area > 0.0 {
+            let mean = window
+                .iter()
+                .enumerate()
+                .map(|(i, v)| i as f64 * v)
+                .sum::<f64>()
+                / area;
+            let var = window
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (i as f64 - mean).powi(2) * v)
+                .sum::<f64>()
+                / area;
+            pl.spread_s = (12.0 * var.max(0.0)).sqrt() * dt;
+        }
     }
 }
 
@@ -794,6 +1019,23 @@ impl Kinematics {
 /// same positions), their sample counts and values, and the whole record's size.
 fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
     let rate = check_sample_rate("passage.sample_rate_hz", signals.sample_rate_hz)?;
+    let tagged = check_tagging(signals)?;
+    let on_rail = check_pairs(signals, tagged)?;
+    if !tagged {
+        return Ok((
+            rate,
+            Layout {
+                positions_m: signals.pairs.iter().map(|p| p.x_m).collect(),
+                rails: None,
+            },
+        ));
+    }
+    Ok((rate, rail_layout(signals, &on_rail)?))
+}
+
+/// Whether the record's pairs are all tagged with their rail (none may be: a lumped record), and
+/// that it holds 2 to 64 pairs (on each rail).
+fn check_tagging(signals: &Signals) -> Result<bool, InvalidInput> {
     let tagged = signals.pairs.first().is_some_and(|p| p.rail.is_some());
     if let Some(p) = signals
         .pairs
@@ -824,6 +1066,13 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
             },
         ));
     }
+    Ok(tagged)
+}
+
+/// Checks each pair (a finite x_m, 16 to [`MAX_SAMPLES_PER_PAIR`] finite samples within ±1e8 N,
+/// each rail's pairs by increasing x_m) and the record's size; each rail's pairs (index, x_m),
+/// the lumped record's all on the first.
+fn check_pairs(signals: &Signals, tagged: bool) -> Result<[Vec<(usize, f64)>; 2], InvalidInput> {
     let mut total = 0usize;
     // The last x_m seen on each rail (one list for a lumped record).
     let mut last: [Option<f64>; 2] = [None, None];
@@ -874,16 +1123,16 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
         last[g] = Some(pair.x_m);
         on_rail[g].push((p, pair.x_m));
     }
-    if !tagged {
-        return Ok((
-            rate,
-            Layout {
-                positions_m: signals.pairs.iter().map(|p| p.x_m).collect(),
-                rails: None,
-            },
-        ));
-    }
-    let [left, right] = &on_rail;
+    Ok(on_rail)
+}
+
+/// A two-rail record's layout: both rails' pairs as many, 2 or more, at the same positions
+/// within [`RAIL_POSITION_TOLERANCE_M`].
+fn rail_layout(
+    signals: &Signals,
+    on_rail: &[Vec<(usize, f64)>; 2],
+) -> Result<Layout, InvalidInput> {
+    let [left, right] = on_rail;
     if left.len() != right.len() || left.len() < 2 {
         return Err(InvalidInput::new(
             "passage.pairs",
@@ -905,18 +1154,15 @@ fn check_record(signals: &Signals) -> Result<(f64, Layout), InvalidInput> {
         }
     }
     let mut rails = vec![(Rail::Left, 0); signals.pairs.len()];
-    for (r, list) in Rail::BOTH.into_iter().zip(&on_rail) {
+    for (r, list) in Rail::BOTH.into_iter().zip(on_rail) {
         for (k, &(p, _)) in list.iter().enumerate() {
             rails[p] = (r, k);
         }
     }
-    Ok((
-        rate,
-        Layout {
-            positions_m: left.iter().map(|&(_, x)| x).collect(),
-            rails: Some(rails),
-        },
-    ))
+    Ok(Layout {
+        positions_m: left.iter().map(|&(_, x)| x).collect(),
+        rails: Some(rails),
+    })
 }
 
 /// Reads axles, direction, speeds, positions and readings out of raw pair signals: one vehicle
@@ -1034,7 +1280,22 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         Direction::Down => -1.0,
     };
     let motion = axle_motion(signals, &grid, &used, sign * x_centre, sign, &mut warnings)?;
-    let r = readings_and_noise(&grid, &used, &analyses, &layout, signals.pairs.len());
+    let mode = reading_mode(&grid, &used, signals, &motion);
+    if mode == ReadingMode::Area {
+        area_readings(signals, &mut grid, &used, &motion, &mut warnings);
+        if let Some(j) = grid.iter().position(|row| row.iter().all(Option::is_none)) {
+            return Err(InvalidInput::new(
+                "passage.pairs",
+                format!("axle {j} has no reading left at any pair: the record cannot be read"),
+            ));
+        }
+    }
+    let noise = NoiseModel {
+        mode,
+        rate,
+        speed_mps: motion.speed_mps,
+    };
+    let r = readings_and_noise(&grid, &used, &analyses, &layout, signals, noise);
     Ok(SignalReading {
         direction,
         speed_mps: motion.speed_mps,
@@ -1047,6 +1308,7 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         pairs_used: used.iter().map(|&(_, p)| p).collect(),
         reading_noise_n: r.reading_noise_n,
         rail_reading_noise_n: r.rail_reading_noise_n,
+        reading_mode: mode,
         warnings: railwim_model::warning::joined(warnings),
     })
 }
@@ -1160,16 +1422,8 @@ fn read_pair_pulses(
     grid: &mut [Vec<Option<Pulse>>],
     warnings: &mut Vec<Warning>,
 ) -> bool {
-    let PairRead {
-        q,
-        p,
-        analysis,
-        mpairs,
-        dt,
-    } = read;
     let axles = matching.axles.len();
-    let pulses = &analysis.pulses;
-    let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[q]).collect();
+    let found: Vec<Option<usize>> = matching.axles.iter().map(|a| a[read.q]).collect();
     let seen = found.iter().flatten().count();
     if 2 * seen < axles {
         warnings.push(
@@ -1177,11 +1431,42 @@ fn read_pair_pulses(
                     WarningCode::PairUnmatched,
                     format!("left out: its pulses match only {seen} of the {axles} axles the other pairs see"),
                 )
-                .pairs([p]),
+                .pairs([read.p]),
             );
         return false;
     }
-    let (mut missing, mut held, mut wide, mut order) = (vec![], vec![], vec![], vec![]);
+    let left_out = sort_pair_pulses(read, matching, &found, grid);
+    warn_left_out(read, &left_out, warnings);
+    warn_stray_pulses(read, &found, warnings);
+    true
+}
+
+/// The axles whose pulse at one pair was left out, by why.
+#[derive(Default)]
+struct LeftOut {
+    missing: Vec<usize>,
+    held: Vec<usize>,
+    wide: Vec<usize>,
+    order: Vec<usize>,
+}
+
+/// Puts each axle's pulse `found` at the pair into `grid[axle][q]`, or says why it is left out:
+/// none where the axle's line puts it (inside a held value: a dropout), a pulse in a dropout, one
+/// of another width over its gap than the axle's median over the pairs, one out of running order.
+fn sort_pair_pulses(
+    read: PairRead<'_>,
+    matching: &Matching,
+    found: &[Option<usize>],
+    grid: &mut [Vec<Option<Pulse>>],
+) -> LeftOut {
+    let PairRead {
+        q,
+        analysis,
+        mpairs,
+        dt,
+        ..
+    } = read;
+    let mut out = LeftOut::default();
     let mut last_t = f64::NEG_INFINITY;
     for (j, f) in found.iter().enumerate() {
         let Some(k) = *f else {
@@ -1194,13 +1479,13 @@ fn read_pair_pulses(
                 .iter()
                 .any(|&(h0, h1)| h0 - half < t && t < h1 + half)
             {
-                held.push(j);
+                out.held.push(j);
             } else {
-                missing.push(j);
+                out.missing.push(j);
             }
             continue;
         };
-        let pulse = pulses[k];
+        let pulse = analysis.pulses[k];
         let mut widths: Vec<f64> = matching.axles[j]
             .iter()
             .enumerate()
@@ -1209,62 +1494,73 @@ fn read_pair_pulses(
         let typical_w = median_in_place(&mut widths);
         let w = pulse.width_s / mpairs[q].gap_m;
         if pulse.dropout {
-            held.push(j);
+            out.held.push(j);
         } else if (w - typical_w).abs() > WIDTH_TOLERANCE * typical_w {
-            wide.push(j);
+            out.wide.push(j);
         } else if pulse.centre_s <= last_t {
-            order.push(j);
+            out.order.push(j);
         } else {
             last_t = pulse.centre_s;
             grid[j][q] = Some(pulse);
         }
     }
+    out
+}
+
+/// One warning per kind of pulse left out at the pair, listing the axles.
+fn warn_left_out(read: PairRead<'_>, left_out: &LeftOut, warnings: &mut Vec<Warning>) {
     let at_pair = |code, message: String, axles: &[usize]| {
         Warning::new(code, message)
-            .pairs([p])
+            .pairs([read.p])
             .axles(axles.iter().copied())
     };
-    if !missing.is_empty() {
+    if !left_out.missing.is_empty() {
         warnings.push(at_pair(
             WarningCode::PulseMissing,
             "no pulse for these axles: those readings left out".into(),
-            &missing,
+            &left_out.missing,
         ));
     }
-    if !held.is_empty() {
+    if !left_out.held.is_empty() {
         warnings.push(at_pair(
                 WarningCode::PulseInDropout,
                 format!(
                     "the pulses of these axles fall in a dropout (the signal held flat, up to {:.0} ms): those readings left out",
-                    1e3 * analysis
+                    1e3 * read.analysis
                         .held_s
                         .iter()
                         .map(|h| h.1 - h.0)
                         .fold(0.0, f64::max)
                 ),
-                &held,
+                &left_out.held,
             ));
     }
-    if !wide.is_empty() {
+    if !left_out.wide.is_empty() {
         warnings.push(at_pair(
                 WarningCode::PulseWidth,
                 "the pulses of these axles are not as wide as at the other pairs: those readings left out".into(),
-                &wide,
+                &left_out.wide,
             ));
     }
-    if !order.is_empty() {
+    if !left_out.order.is_empty() {
         warnings.push(at_pair(
             WarningCode::PulseOrder,
             "the pulses of these axles are out of running order: those readings left out".into(),
-            &order,
+            &left_out.order,
         ));
     }
+}
+
+/// A warning for the pair's candidates over 20 % of its height that no axle took.
+fn warn_stray_pulses(read: PairRead<'_>, found: &[Option<usize>], warnings: &mut Vec<Warning>) {
     let taken: Vec<usize> = found.iter().flatten().copied().collect();
-    let stray = pulses
+    let stray = read
+        .analysis
+        .pulses
         .iter()
         .enumerate()
         .filter(|(k, pl)| {
-            !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * analysis.height_n
+            !taken.contains(k) && !pl.dropout && pl.height_n > 0.2 * read.analysis.height_n
         })
         .count();
     if stray > 0 {
@@ -1273,10 +1569,9 @@ fn read_pair_pulses(
                 WarningCode::StrayPulses,
                 format!("{stray} pulse(s) recur at no other pair (not an axle): ignored"),
             )
-            .pairs([p]),
+            .pairs([read.p]),
         );
     }
-    true
 }
 
 /// What the used pulses say of the axles' motion: each axle's speed and crossing time from the
@@ -1356,6 +1651,131 @@ fn axle_motion(
     })
 }
 
+/// How a record's readings are taken (docs/signals.md "Pulses", step 7): from the flat tops
+/// unless the median of the read pulses' rise time over their width exceeds
+/// [`FLAT_TOP_RISE_FRACTION`] (one logger filters every pair alike).
+///
+/// The areas are read only where the pulses are rectangles of the time in the gap as a low-pass
+/// leaves them: a Butterworth filter (of any order from 2) has a maximally flat gain, so its
+/// impulse response has no variance and the filtered pulse keeps the second moment of the
+/// wheel's rectangle, gap / v long (a one-pole adds its time constant in quadrature). A pulse
+/// whose equivalent duration ([`Pulse::spread_s`]) exceeds gap / v by more than
+/// [`AREA_SPREAD_TOLERANCE`] is another shape (or its gauge's effective gap is not the
+/// nominal one), and area / (gap / v) would not be its load: its flat top is kept.
+fn reading_mode(
+    grid: &[Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    signals: &Signals,
+    motion: &AxleMotion,
+) -> ReadingMode {
+    let mut ratios: Vec<f64> = grid
+        .iter()
+        .flatten()
+        .flatten()
+        .filter(|pl| pl.width_s > 0.0)
+        .map(|pl| pl.rise_s / pl.width_s)
+        .collect();
+    if ratios.is_empty() || median_in_place(&mut ratios) <= FLAT_TOP_RISE_FRACTION {
+        return ReadingMode::FlatTop;
+    }
+    let mut spreads: Vec<f64> = Vec::new();
+    for (j, row) in grid.iter().enumerate() {
+        for &(q, p) in used {
+            let in_gap = signals.pairs[p].gap_m / motion.axle_speeds_mps[j];
+            if let Some(pl) = row[q]
+                && in_gap > 0.0
+            {
+                spreads.push(pl.spread_s / in_gap);
+            }
+        }
+    }
+    if spreads.is_empty() || median_in_place(&mut spreads) > AREA_SPREAD_TOLERANCE {
+        ReadingMode::FlatTop
+    } else {
+        ReadingMode::Area
+    }
+}
+
+/// Replaces each read pulse's reading by its area over the time its wheel spends in the gap,
+/// gap / v at the pulse's time on the fitted v(t); a pulse whose area window touches a held
+/// value is left out with a warning (its area is not the wheel's).
+fn area_readings(
+    signals: &Signals,
+    grid: &mut [Vec<Option<Pulse>>],
+    used: &[(usize, usize)],
+    motion: &AxleMotion,
+    warnings: &mut Vec<Warning>,
+) {
+    for &(q, p) in used {
+        let gap = signals.pairs[p].gap_m;
+        let mut held = Vec::new();
+        for (j, row) in grid.iter_mut().enumerate() {
+            let Some(pl) = row[q].as_mut() else {
+                continue;
+            };
+            let t = signals.t0_s + pl.centre_s - motion.crossing_times_s[j];
+            let v = motion.axle_speeds_mps[j] + motion.acceleration_mps2 * t;
+            if pl.area_dropout || v.is_nan() || v <= 0.0 || gap.is_nan() || gap <= 0.0 {
+                held.push(j);
+                row[q] = None;
+                continue;
+            }
+            pl.reading_n = pl.area_ns * v / gap;
+        }
+        if !held.is_empty() {
+            warnings.push(
+                Warning::new(
+                    WarningCode::PulseInDropout,
+                    "the area windows of these axles' pulses touch a dropout (the signal held flat): those readings left out",
+                )
+                .pairs([p])
+                .axles(held),
+            );
+        }
+    }
+}
+
+/// What the per-reading noise depends on beyond the pairs' own: how readings are taken, the
+/// sample rate and the record's speed.
+#[derive(Debug, Clone, Copy)]
+struct NoiseModel {
+    mode: ReadingMode,
+    rate: f64,
+    speed_mps: f64,
+}
+
+/// One used pair's variance of a reading (N²) and, of an area reading, the variance of its edge
+/// sampling, which is common to an axle's readings at every pair (N²).
+fn pair_reading_variance(
+    grid: &[Vec<Option<Pulse>>],
+    q: usize,
+    analysis: &PairAnalysis,
+    gap_m: f64,
+    noise: NoiseModel,
+) -> (f64, f64) {
+    let read: Vec<Pulse> = grid.iter().filter_map(|row| row[q]).collect();
+    match noise.mode {
+        ReadingMode::FlatTop => {
+            let sum: usize = read.iter().map(|pl| pl.samples_averaged).sum();
+            let avg = sum as f64 / read.len().max(1) as f64;
+            let white = analysis.baseline_std_n.powi(2) / avg.max(1.0);
+            (white.max(analysis.reading_std_n.powi(2)), 0.0)
+        }
+        ReadingMode::Area => {
+            // reading = (window / in-gap samples) × the mean over the window.
+            let in_gap = (gap_m / noise.speed_mps * noise.rate).max(1.0);
+            let window = (analysis.area_window_samples as f64).max(1.0);
+            let scale = window / in_gap;
+            let white = analysis.baseline_std_n.powi(2) / window * scale * scale;
+            let windowed = (analysis.area_std_n * scale).powi(2);
+            let mean_square =
+                read.iter().map(|pl| pl.reading_n.powi(2)).sum::<f64>() / read.len().max(1) as f64;
+            let edge = mean_square * (EDGE_SAMPLE_SD / in_gap).powi(2);
+            (white.max(windowed), edge)
+        }
+    }
+}
+
 /// Each axle's readings per pair (`None`: not read there), per rail on a two-rail record, and
 /// the per-reading gauge noise (N), per rail too.
 struct Readings {
@@ -1372,8 +1792,10 @@ fn readings_and_noise(
     used: &[(usize, usize)],
     analyses: &[PairAnalysis],
     layout: &Layout,
-    n_pairs: usize,
+    signals: &Signals,
+    noise: NoiseModel,
 ) -> Readings {
+    let n_pairs = signals.pairs.len();
     let axles = grid.len();
     let mut pair_readings: Vec<Vec<Option<f64>>> = vec![vec![None; n_pairs]; axles];
     for (j, row) in grid.iter().enumerate() {
@@ -1382,19 +1804,21 @@ fn readings_and_noise(
         }
     }
     // Per-reading noise from the baseline of the used pairs (of each rail's).
-    let mut var = [0.0; 2];
+    // An area reading's edge sampling is the same at every pair when the pairs lie whole
+    // samples of travel apart (0.6 m at 30 or 40 m/s and 5 kHz): an axle's mean over its n
+    // readings keeps it whole, so it counts n times in σ_m² (whose n-th part an axle takes).
     let mut count = [0usize; 2];
-    for &(q, p) in used {
-        let (sum, k) = grid
-            .iter()
-            .filter_map(|row| row[q])
-            .fold((0usize, 0usize), |(s, k), pl| {
-                (s + pl.samples_averaged, k + 1)
-            });
-        let avg = sum as f64 / k.max(1) as f64;
-        let white = analyses[p].baseline_std_n.powi(2) / avg.max(1.0);
-        var[layout.group(p)] += white.max(analyses[p].reading_std_n.powi(2));
+    for &(_, p) in used {
         count[layout.group(p)] += 1;
+    }
+    let mut var = [0.0; 2];
+    let mut edge_var = [0.0; 2];
+    for &(q, p) in used {
+        let g = layout.group(p);
+        let (own, edge) =
+            pair_reading_variance(grid, q, &analyses[p], signals.pairs[p].gap_m, noise);
+        var[g] += own + edge * count[g] as f64;
+        edge_var[g] += edge * count[g] as f64;
     }
     let (readings_n, rail_readings_n, reading_noise_n, rail_reading_noise_n) = match &layout.rails {
         None => (
@@ -1421,7 +1845,19 @@ fn readings_and_noise(
                 .collect();
             // Every rail has a used pair (checked above).
             let noise = [0, 1].map(|g| (var[g] / count[g].max(1) as f64).sqrt());
-            (sums, Some(per_rail), noise[0].hypot(noise[1]), Some(noise))
+            // The two rails' gauges are independent, but a wheelset's two wheels cross a
+            // position together: their area readings' edge sampling is the same, and adds
+            // linearly in the sum.
+            let edge = [0, 1].map(|g| (edge_var[g] / count[g].max(1) as f64).sqrt());
+            let sum_noise = if edge == [0.0, 0.0] {
+                noise[0].hypot(noise[1])
+            } else {
+                let own = [0, 1].map(|g| noise[g].powi(2) - edge[g].powi(2));
+                (own[0] + own[1] + (edge[0] + edge[1]).powi(2))
+                    .max(0.0)
+                    .sqrt()
+            };
+            (sums, Some(per_rail), sum_noise, Some(noise))
         }
     };
     Readings {
@@ -1643,6 +2079,93 @@ mod tests {
             let (a, b) = (a - p.intercepts_m[0], b - full.intercepts_m[0]);
             assert!((a - b).abs() < 1e-9, "{a} vs {b}");
         }
+    }
+
+    /// The readings of `vehicle` at `v` through a `fc` Hz low-pass against the simulation's:
+    /// per axle (the mean of its readings) the relative difference from the model's reading (what
+    /// the calibration reads) and from the static load.
+    fn low_passed(
+        vehicle: &str,
+        v: f64,
+        fc: Option<f64>,
+        noise: f64,
+    ) -> (ReadingMode, Vec<(f64, f64)>, f64) {
+        use crate::records::LoggerArtefacts;
+        use crate::simulation::{SimulationSpec, simulate};
+        use railwim_model::site::SiteInput;
+        use railwim_model::track::TrackInput;
+        use railwim_model::unevenness::ProfileInput;
+        use railwim_model::vehicle::Vehicle;
+        let spec = SimulationSpec {
+            vehicle: Vehicle::preset(vehicle).expect("preset"),
+            axle_loads_n: None,
+            wheel_loads_n: None,
+            speed_mps: v,
+            profile: ProfileInput::Synthetic {
+                track_class: 6,
+                seed: 3,
+            },
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: noise,
+            noise_seed: 11,
+        };
+        let mut p = simulate(&spec).expect("simulates");
+        if let Some(fc) = fc {
+            let l: LoggerArtefacts =
+                serde_json::from_value(serde_json::json!({"lowpass_hz": fc})).expect("logger");
+            p = p.with_logger(&l, 11).expect("applies");
+        }
+        let r = read_signals(&p.signals).expect("reads");
+        let out = r
+            .used_readings()
+            .iter()
+            .zip(&p.pair_readings_n)
+            .zip(&p.static_axle_loads_n)
+            .map(|((got, model), q)| {
+                let g = got.iter().sum::<f64>() / got.len() as f64;
+                let m = model.iter().sum::<f64>() / model.len() as f64;
+                (g / m - 1.0, g / q - 1.0)
+            })
+            .collect();
+        (r.reading_mode, out, r.reading_noise_n)
+    }
+
+    #[test]
+    fn a_slow_low_pass_is_read_from_the_areas_within_the_edge_sampling() {
+        // 40 m/s: 31.25 samples in the 0.25 m gap at 5 kHz. A sampled pulse spends a whole
+        // number of samples above its baseline, within one of that: its area's error.
+        let in_gap = 0.25 / 40.0 * 5000.0;
+        for vehicle in ["alfa-pendular", "freight-wagon"] {
+            let (mode, b, sigma) = low_passed(vehicle, 40.0, Some(100.0), 0.0);
+            assert_eq!(mode, ReadingMode::Area, "{vehicle}");
+            for (j, (m, _)) in b.iter().enumerate() {
+                assert!(m.abs() < 1.0 / in_gap, "{vehicle} axle {j}: {m}");
+            }
+            // Their mean is the area's against the model's reading at the centre (the
+            // calibration's): the edge sampling of different axles averages out.
+            let mean = b.iter().map(|x| x.0).sum::<f64>() / b.len() as f64;
+            assert!(mean.abs() < 5e-3, "{vehicle}: {mean}");
+            // σ_m counts the edge sampling: the noise-free record's is the edges' alone.
+            assert!(sigma > 1000.0, "{vehicle}: σ_m {sigma}");
+        }
+        // A fast filter, or none, leaves the flat tops, read as before.
+        for fc in [None, Some(1000.0), Some(500.0)] {
+            let (mode, b, _) = low_passed("alfa-pendular", 40.0, fc, 0.0);
+            assert_eq!(mode, ReadingMode::FlatTop, "{fc:?}");
+            assert!(b.iter().all(|x| x.0.abs() < 2e-3), "{fc:?}: {b:?}");
+        }
+        // The 250 Hz filter leaves a top flat enough at 30 m/s (its central half +0.72 %, under
+        // the area's edge sampling, docs/validation.md), not at 40 m/s.
+        assert_eq!(
+            low_passed("alfa-pendular", 30.0, Some(250.0), 0.0).0,
+            ReadingMode::FlatTop
+        );
+        assert_eq!(
+            low_passed("alfa-pendular", 40.0, Some(250.0), 0.0).0,
+            ReadingMode::Area
+        );
     }
 
     #[test]
