@@ -160,35 +160,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                 Some(field),
             )
         }
-        InvalidParameter if op.ends_with("_histogram") => (
-            "A query parameter is not acceptable (`width`, `height`, or `speed_mps` not a calibrated speed)",
-            "must be an integer from 200 to 4000 pixels (got \"100\")",
-            Some("width"),
-        ),
-        InvalidParameter
-            if op.ends_with("_intervals") || op.ends_with("_signals") || op == "get_study_plot" =>
-        {
-            (
-                "A query parameter is not acceptable (`width`, `height`)",
-                "must be an integer from 200 to 4000 pixels (got \"100\")",
-                Some("width"),
-            )
-        }
-        InvalidParameter if op == "export_trains" => (
-            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
-            "must be an integer from 1 to 5000 (got \"0\")",
-            Some("limit"),
-        ),
-        InvalidParameter if op.starts_with("list_") && op != "list_track_classes" => (
-            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
-            "must be an integer from 1 to 500 (got \"0\")",
-            Some("limit"),
-        ),
-        InvalidParameter => (
-            "A query parameter the route does not take (docs/service.md \"Paging\": queries are strict)",
-            "is not a parameter of this route: it takes none",
-            Some("verbose"),
-        ),
+        InvalidParameter => describe_parameter(op),
         NotFound => {
             let detail = match op {
                 "get_vehicle" => "no vehicle with id \"veh_0000\"",
@@ -207,38 +179,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
             };
             ("No such id", detail, None)
         }
-        Conflict => match op {
-            "get_calibration_histogram" => (
-                "The calibration has not succeeded (yet): it has no samples to draw",
-                "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: its histogram needs a succeeded calibration",
-                None,
-            ),
-            "create_train" => (
-                "A calibration named in `calibration_ids` has not succeeded (yet)",
-                "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
-                Some("calibration_ids[0]"),
-            ),
-            "create_estimate" => (
-                "The calibration has not succeeded (yet); or, by `site_id` without `calibration_id`, no succeeded calibration of the site and train type covers the passage's speed: then `calibration_request` is the `POST /v1/calibrations` body that would (the example below is the first kind)",
-                "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
-                Some("calibration_id"),
-            ),
-            "get_study_plot" => (
-                "The study has not succeeded (yet): it has no report to draw",
-                "study std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6 is running: its picture needs a succeeded study",
-                None,
-            ),
-            "cancel_study" => (
-                "The job has already finished",
-                "study std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6 has already succeeded; only a queued or running job can be cancelled",
-                None,
-            ),
-            _ => (
-                "The job has already finished",
-                "calibration cal_3f2a9c0d1b7e4a5f6c80 has already succeeded; only a queued or running job can be cancelled",
-                None,
-            ),
-        },
+        Conflict => describe_conflict(op),
         BodyTooLarge => (
             "The body is over the limit (judged from Content-Length before it is read)",
             "the body is over the limit of 16777216 bytes",
@@ -287,6 +228,73 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
         // Not documented per operation: a timeout is documented with the storage 503 (the same
         // status and advice), the others answer routes and methods that do not exist.
         MethodNotAllowed | Timeout | Http(_) => ("", "", None),
+    }
+}
+
+/// [`describe`] for [`ProblemKind::Conflict`]: what each operation finds not yet (or no longer) so.
+fn describe_conflict(op: &str) -> (&'static str, &'static str, Option<&'static str>) {
+    match op {
+        "get_calibration_histogram" => (
+            "The calibration has not succeeded (yet): it has no samples to draw",
+            "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: its histogram needs a succeeded calibration",
+            None,
+        ),
+        "create_train" => (
+            "A calibration named in `calibration_ids` has not succeeded (yet)",
+            "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
+            Some("calibration_ids[0]"),
+        ),
+        "create_estimate" => (
+            "The calibration has not succeeded (yet); or, by `site_id` without `calibration_id`, no succeeded calibration of the site and train type covers the passage's speed: then `calibration_request` is the `POST /v1/calibrations` body that would (the example below is the first kind)",
+            "calibration cal_3f2a9c0d1b7e4a5f6c80 is running: an estimate needs a succeeded calibration",
+            Some("calibration_id"),
+        ),
+        "get_study_plot" => (
+            "The study has not succeeded (yet): it has no report to draw",
+            "study std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6 is running: its picture needs a succeeded study",
+            None,
+        ),
+        "cancel_study" => (
+            "The job has already finished",
+            "study std_3f2a9c0d1b7e4a5f8c80d1e2f3a4b5c6 has already succeeded; only a queued or running job can be cancelled",
+            None,
+        ),
+        _ => (
+            "The job has already finished",
+            "calibration cal_3f2a9c0d1b7e4a5f6c80 has already succeeded; only a queued or running job can be cancelled",
+            None,
+        ),
+    }
+}
+
+/// [`describe`] for [`ProblemKind::InvalidParameter`]: what each operation's query refuses.
+fn describe_parameter(op: &str) -> (&'static str, &'static str, Option<&'static str>) {
+    match op {
+        _ if op.ends_with("_histogram") => (
+            "A query parameter is not acceptable (`width`, `height`, or `speed_mps` not a calibrated speed)",
+            "must be an integer from 200 to 4000 pixels (got \"100\")",
+            Some("width"),
+        ),
+        _ if op.ends_with("_intervals") || op.ends_with("_signals") || op == "get_study_plot" => (
+            "A query parameter is not acceptable (`width`, `height`)",
+            "must be an integer from 200 to 4000 pixels (got \"100\")",
+            Some("width"),
+        ),
+        "export_trains" => (
+            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
+            "must be an integer from 1 to 5000 (got \"0\")",
+            Some("limit"),
+        ),
+        _ if op.starts_with("list_") && op != "list_track_classes" => (
+            "A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take",
+            "must be an integer from 1 to 500 (got \"0\")",
+            Some("limit"),
+        ),
+        _ => (
+            "A query parameter the route does not take (docs/service.md \"Paging\": queries are strict)",
+            "is not a parameter of this route: it takes none",
+            Some("verbose"),
+        ),
     }
 }
 

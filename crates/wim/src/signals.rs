@@ -1165,6 +1165,95 @@ fn rail_layout(
     })
 }
 
+/// The train's axles: pulses that recur at most of the usable pairs (`need` of them), shifted by
+/// the speed; the direction is the one whose matching explains more pulses. A record with none,
+/// or with more than a train has, is refused.
+fn find_axles(
+    mpairs: &[MatchPair],
+    usable: usize,
+    dt: f64,
+    x_centre: f64,
+) -> Result<(Direction, Matching), InvalidInput> {
+    let need = usable.div_ceil(2).max(2);
+    let (up, down) = rayon::join(
+        || match_axles(mpairs, 1.0, need, dt, x_centre),
+        || match_axles(mpairs, -1.0, need, dt, x_centre),
+    );
+    let (direction, matching) = if (down.matched, -down.rss) > (up.matched, -up.rss) {
+        (Direction::Down, down)
+    } else {
+        (Direction::Up, up)
+    };
+    let axles = matching.axles.len();
+    if axles == 0 {
+        return Err(InvalidInput::new(
+            "signals",
+            format!(
+                "no train in the record: no pulse recurs at {need} of the {usable} usable pairs as a wheel crossing the site would"
+            ),
+        ));
+    }
+    if axles > MAX_TRAIN_AXLES {
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            format!("the pairs see {axles} axles: a train has at most {MAX_TRAIN_AXLES}"),
+        ));
+    }
+    Ok((direction, matching))
+}
+
+/// Per axle, per usable pair, the pulse it read there.
+type PulseGrid = Vec<Vec<Option<Pulse>>>;
+
+/// Which axles' pulses each usable pair read (`grid[axle][q]`), and the pairs whose pulses were
+/// kept, as (index among the usable pairs, index in the record). Fewer than two, or none left on
+/// one rail of a two-rail record, is refused.
+fn read_grid(
+    pair_ids: &[usize],
+    analyses: &[PairAnalysis],
+    mpairs: &[MatchPair],
+    matching: &Matching,
+    layout: &Layout,
+    dt: f64,
+    warnings: &mut Vec<Warning>,
+) -> Result<(PulseGrid, Vec<(usize, usize)>), InvalidInput> {
+    let mut grid: PulseGrid = vec![vec![None; pair_ids.len()]; matching.axles.len()];
+    let mut used_pairs: Vec<usize> = Vec::new();
+    for (q, &p) in pair_ids.iter().enumerate() {
+        let read = PairRead {
+            q,
+            p,
+            analysis: &analyses[p],
+            mpairs,
+            dt,
+        };
+        if read_pair_pulses(read, matching, &mut grid, warnings) {
+            used_pairs.push(q);
+        }
+    }
+    if used_pairs.len() < 2 {
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            "fewer than two usable gauge pairs: speed cannot be found",
+        ));
+    }
+    let used: Vec<(usize, usize)> = used_pairs.iter().map(|&q| (q, pair_ids[q])).collect();
+    if let Some(rails) = &layout.rails
+        && let Some(r) = Rail::BOTH
+            .into_iter()
+            .find(|r| !used.iter().any(|&(_, p)| rails[p].0 == *r))
+    {
+        return Err(InvalidInput::new(
+            "passage.pairs",
+            format!(
+                "every {} rail pair was left out (see the warnings): its wheels cannot be read",
+                r.as_str()
+            ),
+        ));
+    }
+    Ok((grid, used))
+}
+
 /// Reads axles, direction, speeds, positions and readings out of raw pair signals: one vehicle
 /// or a whole train (up to [`MAX_TRAIN_AXLES`] axles), either direction, one lumped pair per
 /// position or both rails' pairs (docs/signals.md).
@@ -1198,8 +1287,6 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             "fewer than two usable gauge pairs: speed cannot be found",
         ));
     }
-    // Axles: pulses that recur at most of the usable pairs, shifted by the speed; the
-    // direction is the one whose matching explains more pulses.
     let (x_lo, x_hi) = (
         layout.positions_m.first().copied().unwrap_or(0.0),
         layout.positions_m.last().copied().unwrap_or(0.0),
@@ -1214,67 +1301,16 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
             pulses: &analyses[p].pulses,
         })
         .collect();
-    let need = pair_ids.len().div_ceil(2).max(2);
-    let (up, down) = rayon::join(
-        || match_axles(&mpairs, 1.0, need, dt, x_centre),
-        || match_axles(&mpairs, -1.0, need, dt, x_centre),
-    );
-    let (direction, matching) = if (down.matched, -down.rss) > (up.matched, -up.rss) {
-        (Direction::Down, down)
-    } else {
-        (Direction::Up, up)
-    };
-    let axles = matching.axles.len();
-    if axles == 0 {
-        return Err(InvalidInput::new(
-            "signals",
-            format!(
-                "no train in the record: no pulse recurs at {need} of the {} usable pairs as a wheel crossing the site would",
-                pair_ids.len()
-            ),
-        ));
-    }
-    if axles > MAX_TRAIN_AXLES {
-        return Err(InvalidInput::new(
-            "passage.pairs",
-            format!("the pairs see {axles} axles: a train has at most {MAX_TRAIN_AXLES}"),
-        ));
-    }
-    // Per used pair: which axles' pulses it read.
-    let mut grid: Vec<Vec<Option<Pulse>>> = vec![vec![None; pair_ids.len()]; axles];
-    let mut used_pairs: Vec<usize> = Vec::new();
-    for (q, &p) in pair_ids.iter().enumerate() {
-        let read = PairRead {
-            q,
-            p,
-            analysis: &analyses[p],
-            mpairs: &mpairs,
-            dt,
-        };
-        if read_pair_pulses(read, &matching, &mut grid, &mut warnings) {
-            used_pairs.push(q);
-        }
-    }
-    if used_pairs.len() < 2 {
-        return Err(InvalidInput::new(
-            "passage.pairs",
-            "fewer than two usable gauge pairs: speed cannot be found",
-        ));
-    }
-    let used: Vec<(usize, usize)> = used_pairs.iter().map(|&q| (q, pair_ids[q])).collect();
-    if let Some(rails) = &layout.rails
-        && let Some(r) = Rail::BOTH
-            .into_iter()
-            .find(|r| !used.iter().any(|&(_, p)| rails[p].0 == *r))
-    {
-        return Err(InvalidInput::new(
-            "passage.pairs",
-            format!(
-                "every {} rail pair was left out (see the warnings): its wheels cannot be read",
-                r.as_str()
-            ),
-        ));
-    }
+    let (direction, matching) = find_axles(&mpairs, pair_ids.len(), dt, x_centre)?;
+    let (mut grid, used) = read_grid(
+        &pair_ids,
+        &analyses,
+        &mpairs,
+        &matching,
+        &layout,
+        dt,
+        &mut warnings,
+    )?;
     let sign = match direction {
         Direction::Up => 1.0,
         Direction::Down => -1.0,
@@ -1286,7 +1322,10 @@ pub fn read_signals(signals: &Signals) -> Result<SignalReading, InvalidInput> {
         if let Some(j) = grid.iter().position(|row| row.iter().all(Option::is_none)) {
             return Err(InvalidInput::new(
                 "passage.pairs",
-                format!("axle {j} has no reading left at any pair: the record cannot be read"),
+                format!(
+                    "axle {} has no reading left at any pair: the record cannot be read",
+                    j + 1
+                ),
             ));
         }
     }
@@ -1605,7 +1644,10 @@ fn axle_motion(
     if let Some(j) = obs.iter().position(Vec::is_empty) {
         return Err(InvalidInput::new(
             "passage.pairs",
-            format!("axle {j} has no reading left at any pair: the record cannot be read"),
+            format!(
+                "axle {} has no reading left at any pair: the record cannot be read",
+                j + 1
+            ),
         ));
     }
     let kin = fit_kinematics(&obs)?;

@@ -47,35 +47,7 @@ pub async fn create_simulation(
     if let ProfileInput::Synthetic { seed, .. } = &req.profile {
         check_seed("profile.seed", *seed)?;
     }
-    let what = match (&req.vehicle, &req.train) {
-        (Some(v), None) => What::Vehicle(resolve_vehicle(&s, v).await?),
-        (None, Some(doc)) => {
-            for (field, given) in [
-                ("axle_loads_n", req.axle_loads_n.is_some()),
-                ("wheel_loads_n", req.wheel_loads_n.is_some()),
-            ] {
-                if given {
-                    return Err(ApiError::invalid(
-                        field,
-                        "is not taken with train: give each vehicle's axle_loads_n in the train",
-                    ));
-                }
-            }
-            What::Train(resolve_train(&s, doc).await?)
-        }
-        (Some(_), Some(_)) => {
-            return Err(ApiError::invalid(
-                "train",
-                "give vehicle (one vehicle) or train (a whole train), not both",
-            ));
-        }
-        (None, None) => {
-            return Err(ApiError::invalid(
-                "vehicle",
-                "is required (a preset name or a catalogue id), or train (a whole train)",
-            ));
-        }
-    };
+    let what = what_of(&s, &req).await?;
     let (site, track, sample_rate_hz) = match &req.site_id {
         None => (
             req.site.unwrap_or_default(),
@@ -165,6 +137,40 @@ pub async fn create_simulation(
         body,
         Some(&format!("/v1/simulations/{id}")),
     ))
+}
+
+/// What a simulation request simulates: one vehicle (a preset or a catalogue id) or a whole
+/// train, never both; a train takes its loads per vehicle.
+async fn what_of(s: &AppState, req: &SimulationRequest) -> ApiResult<What> {
+    Ok(match (&req.vehicle, &req.train) {
+        (Some(v), None) => What::Vehicle(resolve_vehicle(s, v).await?),
+        (None, Some(doc)) => {
+            for (field, given) in [
+                ("axle_loads_n", req.axle_loads_n.is_some()),
+                ("wheel_loads_n", req.wheel_loads_n.is_some()),
+            ] {
+                if given {
+                    return Err(ApiError::invalid(
+                        field,
+                        "is not taken with train: give each vehicle's axle_loads_n in the train",
+                    ));
+                }
+            }
+            What::Train(resolve_train(s, doc).await?)
+        }
+        (Some(_), Some(_)) => {
+            return Err(ApiError::invalid(
+                "train",
+                "give vehicle (one vehicle) or train (a whole train), not both",
+            ));
+        }
+        (None, None) => {
+            return Err(ApiError::invalid(
+                "vehicle",
+                "is required (a preset name or a catalogue id), or train (a whole train)",
+            ));
+        }
+    })
 }
 
 /// A stored simulation, exactly as its `POST` returned it.
