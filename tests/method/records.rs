@@ -128,23 +128,7 @@ fn clean() -> &'static Passage {
 /// CLI's default; 50 profiles take about a second), shared by the weighing tests.
 fn calibration() -> &'static Calibration {
     static C: OnceLock<Calibration> = OnceLock::new();
-    C.get_or_init(|| {
-        calibrate(
-            &CalibrationSpec {
-                vehicle: Vehicle::preset("alfa-pendular").expect("preset"),
-                axle_loads_n: None,
-                track_class: TrackClass::parse("track_class", 6).expect("class"),
-                speed_mps: SPEED_MPS,
-                profiles: 50,
-                seed: 7,
-                method: CalibrationMethod::Vehicle,
-                site: SiteInput::default(),
-                track: TrackInput::default(),
-            },
-            &no_progress,
-        )
-        .expect("calibrates")
-    })
+    C.get_or_init(|| calibration_at("alfa-pendular", SPEED_MPS, 50))
 }
 
 fn with(logger: LoggerArtefacts) -> Passage {
