@@ -270,51 +270,7 @@ impl NormalizedCalibration {
     }
 }
 
-// A job's place in the queue's state machine (crates/service/src/jobs): queued → running → succeeded |
-// failed | cancelled, running → queued again when its process stops or dies. Stored by its
-// lowercase name in a TEXT column.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
-#[serde(rename_all = "lowercase")]
-#[sqlx(type_name = "TEXT", rename_all = "lowercase")]
-pub enum JobStatus {
-    Queued,
-    Running,
-    Succeeded,
-    Failed,
-    Cancelled,
-}
-
-impl JobStatus {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Queued => "queued",
-            Self::Running => "running",
-            Self::Succeeded => "succeeded",
-            Self::Failed => "failed",
-            Self::Cancelled => "cancelled",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-#[schema(example = json!({"done": 20, "total": 50}))]
-pub struct JobProgress {
-    /// Steps computed: a calibration's profiles (over all speeds of a band), a study's steps (the
-    /// sensitivity study's cells; the layout study's passages and layouts).
-    pub done: i64,
-    /// Steps in the job: profiles (× speeds for a band) for a calibration, cells for a
-    /// sensitivity study, speeds × gaps × (profiles + trials + layouts) for a layout study.
-    pub total: i64,
-}
-
-/// Why a job failed.
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-#[schema(example = json!({"message": "the vehicle is singular at 0.000 rad/s", "field": "vehicle"}))]
-pub struct JobError {
-    pub message: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub field: Option<String>,
-}
+pub use crate::store::{JobError, JobProgress, JobStatus};
 
 /// A calibration job (`GET /v1/calibrations/{id}`). Lists leave `result` out.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]

@@ -10,7 +10,7 @@ use super::catalogue::resolve_vehicle;
 use super::sites::resolve_site;
 use super::{PageParams, blocking, json_text, stored_body};
 use crate::AppState;
-use crate::api::{EstimateList, EstimateRequest, StoredEstimate};
+use crate::api::{EstimateList, EstimateRequest, NormalizedCalibration, StoredEstimate};
 use crate::clock::{now_ms, rfc3339};
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{ApiJson, ApiQuery, NoQuery, Page};
@@ -81,7 +81,7 @@ async fn pick_calibration(
     resolve_site(s, site_id).await?;
     let parsed = s
         .store
-        .site_calibration_requests(site_id, vehicle, PICK_LOOKS_AT)
+        .site_calibration_requests::<NormalizedCalibration>(site_id, vehicle, PICK_LOOKS_AT)
         .await?;
     let covering = |method: Option<CalibrationMethod>| {
         parsed

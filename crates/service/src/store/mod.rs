@@ -19,11 +19,56 @@ mod typed;
 
 use std::sync::Arc;
 
-pub use super::api::JobStatus;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
 use postgres::PgStore;
 use sqlite::SqliteStore;
 use tokio::sync::broadcast;
 pub use typed::{Job, StoredReadings, StoredVehicle};
+
+// --- the job vocabulary the store keeps (the API's types too: `crate::api` re-exports them) ---
+
+// A job's place in the queue's state machine (crates/service/src/jobs): queued → running → succeeded |
+// failed | cancelled, running → queued again when its process stops or dies. Stored by its
+// lowercase name in a TEXT column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
+#[serde(rename_all = "lowercase")]
+#[sqlx(type_name = "TEXT", rename_all = "lowercase")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobStatus {
+    /// Its name, serde's (the stored name is sqlx's lowercase of the same words).
+    pub fn as_str(self) -> &'static str {
+        railwim_model::variant::variant_name(&self)
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"done": 20, "total": 50}))]
+pub struct JobProgress {
+    /// Steps computed: a calibration's profiles (over all speeds of a band), a study's steps (the
+    /// sensitivity study's cells; the layout study's passages and layouts).
+    pub done: i64,
+    /// Steps in the job: profiles (× speeds for a band) for a calibration, cells for a
+    /// sensitivity study, speeds × gaps × (profiles + trials + layouts) for a layout study.
+    pub total: i64,
+}
+
+/// Why a job failed.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"message": "the vehicle is singular at 0.000 rad/s", "field": "vehicle"}))]
+pub struct JobError {
+    pub message: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
 
 /// A store failure, classified by the engine: a condition of the machine that may go away (the
 /// client should retry: 503) or a fault of the service (500).

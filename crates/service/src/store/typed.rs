@@ -10,8 +10,10 @@
 
 use serde::de::DeserializeOwned;
 
-use super::{Field, JobKind, JobRow, Store, StoreError, StoreResult, TrainFilter};
-use crate::api::{JobError, JobProgress, JobStatus, NormalizedCalibration};
+use super::{
+    Field, JobError, JobKind, JobProgress, JobRow, JobStatus, Store, StoreError, StoreResult,
+    TrainFilter,
+};
 use crate::clock::rfc3339;
 use railwim_model::vehicle::VehicleDef;
 use railwim_wim::band::CalibrationDocument;
@@ -276,12 +278,12 @@ impl Store {
     /// Up to `limit` succeeded calibrations of site `site_id` and train type `vehicle` (as the
     /// request gave it), newest first, each with its normalized request: what an estimate at the
     /// site picks from.
-    pub async fn site_calibration_requests(
+    pub async fn site_calibration_requests<Req: DeserializeOwned>(
         &self,
         site_id: &str,
         vehicle: &str,
         limit: i64,
-    ) -> StoreResult<Vec<(String, NormalizedCalibration)>> {
+    ) -> StoreResult<Vec<(String, Req)>> {
         self.site_calibrations(site_id, vehicle, limit)
             .await?
             .into_iter()
