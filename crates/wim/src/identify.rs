@@ -3,8 +3,8 @@
 
 use super::estimate::AXLE_SPACING_TOLERANCE_M;
 use super::signals::read_signals;
-use super::simulation::Signals;
 use super::train::{Identification, RecordEdges, TrainAxles, VehicleGroup};
+use crate::railway::Signals;
 use railwim_model::InvalidInput;
 use railwim_model::vehicle::VehicleDef;
 use railwim_model::warning::{Warning, WarningCode};

@@ -10,6 +10,7 @@ pub mod coverage;
 pub mod estimate;
 pub mod identify;
 pub mod logger;
+pub mod railway;
 pub mod records;
 pub mod signals;
 pub mod simulation;

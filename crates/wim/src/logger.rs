@@ -7,7 +7,7 @@
 //! refused (docs/signals.md "Records with a logger's artefacts").
 
 use super::signals::{MAX_RECORD_SAMPLES, MAX_SAMPLES_PER_PAIR, RAIL_POSITION_TOLERANCE_M};
-use super::simulation::{PairSignal, Signals};
+use crate::railway::{PairSignal, Signals};
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
 use railwim_model::site::{Rails, Site, check_sample_rate};
@@ -152,7 +152,7 @@ impl LoggerInfo {
             let rate = self
                 .sample_rate_hz
                 .or(site_rate_hz)
-                .unwrap_or(super::simulation::DEFAULT_SAMPLE_RATE_HZ);
+                .unwrap_or(crate::railway::DEFAULT_SAMPLE_RATE_HZ);
             if !f.is_finite() || f <= 0.0 || f >= rate / 2.0 {
                 return Err(InvalidInput::new(
                     "logger.lowpass_hz",

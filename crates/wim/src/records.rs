@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::simulation::Signals;
+use crate::railway::Signals;
 use railwim_model::InvalidInput;
 use railwim_model::unevenness::UniformStream;
 

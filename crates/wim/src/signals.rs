@@ -8,7 +8,7 @@
 //! (every pair tagged with its rail) is read on all its pairs and gives each rail's wheel
 //! readings and, where both rails' pairs read, their sum (docs/signals.md "Two-rail sites").
 
-use super::simulation::Signals;
+use crate::railway::Signals;
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
 use railwim_model::site::check_sample_rate;
@@ -1913,7 +1913,7 @@ fn readings_and_noise(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulation::PairSignal;
+    use crate::railway::PairSignal;
 
     /// A deterministic standard normal stream (Box–Muller on a 64-bit LCG).
     struct Noise(u64);

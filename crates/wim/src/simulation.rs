@@ -7,8 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::mean;
 use super::unrecorded_generator;
+pub use crate::railway::{DEFAULT_SAMPLE_RATE_HZ, PairSignal, Signals};
+use crate::railway::{PassageVehicle, QUIET_M};
 use crate::records::LoggerArtefacts;
-use crate::train::{PassageVehicle, QUIET_M};
 use railwim_model::InvalidInput;
 use railwim_model::interaction::PassageSetup;
 use railwim_model::rails::{Rail, TwoRailSetup};
@@ -24,7 +25,6 @@ use railwim_model::vehicle::{LoadedVehicle, Vehicle, VehicleDef};
 /// The contact force is reported every 5 cm over the site and 10 m either side.
 pub const CONTACT_FORCE_STEP_M: f64 = 0.05;
 pub const CONTACT_FORCE_MARGIN_M: f64 = 10.0;
-pub const DEFAULT_SAMPLE_RATE_HZ: f64 = 5000.0;
 
 /// The travel a simulated record runs before the leading wheel reaches the first pair and after
 /// the last wheel has left the last pair (m): the reader's quiet margin [`QUIET_M`] and 1 m more,
@@ -139,42 +139,6 @@ pub struct ContactForce {
     pub x_m: Vec<f64>,
     /// force_n[axle][i] (N).
     pub force_n: Vec<Vec<f64>>,
-}
-
-/// One gauge pair's record.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct PairSignal {
-    /// Centre of the pair along the line (m).
-    #[cfg_attr(feature = "schema", schema(example = 25.3))]
-    pub x_m: f64,
-    /// Distance between its two shear sections (m).
-    #[serde(default = "default_gap")]
-    #[cfg_attr(feature = "schema", schema(example = 0.25))]
-    pub gap_m: f64,
-    /// The pair signal V(x_a) − V(x_b) + ∫q dx, sample by sample (N).
-    pub load_n: Vec<f64>,
-    /// The rail the pair is on, at a two-rail site (docs/model.md §9); absent: a lumped pair
-    /// reading both rails.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rail: Option<Rail>,
-}
-
-fn default_gap() -> f64 {
-    SiteInput::default().gap_m
-}
-
-/// Raw pair signals: what a site's logger records.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
-pub struct Signals {
-    #[cfg_attr(feature = "schema", schema(example = 5000.0))]
-    pub sample_rate_hz: f64,
-    /// Time of the first sample (s); informative only.
-    #[serde(default)]
-    pub t0_s: f64,
-    pub pairs: Vec<PairSignal>,
 }
 
 /// A passage (docs/interface.md `simulate`).
@@ -652,7 +616,7 @@ fn contact_force_over_site(
 /// A simulation's axle loads outside what rail vehicles carry are simulated, with a warning: the
 /// record is then no railway record, and an estimate of it is flagged the same way.
 fn implausible_loads(loads_n: &[f64]) -> Option<Warning> {
-    use crate::train::estimate::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T, plausible_axle};
+    use crate::railway::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T, plausible_axle};
     let axles: Vec<usize> = (0..loads_n.len())
         .filter(|&j| !plausible_axle(loads_n[j]))
         .collect();

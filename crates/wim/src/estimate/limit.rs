@@ -2,8 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Standard gravity, for the EN 15528 limits in tonnes.
-pub const GRAVITY_MPS2: f64 = 9.80665;
+pub use crate::railway::GRAVITY_MPS2;
 
 /// EN 15528 line categories by maximum axle load.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{MAX_READING_N, MAX_SPEED_MPS, MAX_UNSPRUNG_MASS_KG};
 use crate::calibration::{Calibration, CalibrationMethod};
+use crate::railway::Signals;
 use crate::signals::read_signals;
-use crate::simulation::Signals;
 use crate::stats::{mean, sample_std};
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;

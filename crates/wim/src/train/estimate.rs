@@ -32,6 +32,8 @@ use crate::estimate::{
     MAX_READING_N, MAX_SPEED_MPS, Measured, SideToSide, VehicleEstimate, axle_estimates,
     axle_readings, check_unsprung_masses, judge_wheels, match_vehicle, paired_sds, side_to_side,
 };
+use crate::railway::plausible_axle;
+pub use crate::railway::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T};
 use railwim_model::InvalidInput;
 use railwim_model::train::{Direction, MAX_TRAIN_AXLES, MAX_TRAIN_VEHICLES};
 use railwim_model::vehicle::Vehicle;
@@ -865,18 +867,6 @@ fn summarize(
         }
     }
     s
-}
-
-/// The smallest and largest axle load a railway axle can plausibly weigh (t): an empty two-axle
-/// wagon's axle is about 6 t, a trolley's about 1 t; EN 15528's heaviest category is 25 t and no
-/// railway carries 40 t axles.
-pub const PLAUSIBLE_AXLE_MIN_T: f64 = 1.0;
-/// See [`PLAUSIBLE_AXLE_MIN_T`].
-pub const PLAUSIBLE_AXLE_MAX_T: f64 = 40.0;
-
-pub(crate) fn plausible_axle(estimate_n: f64) -> bool {
-    let t = estimate_n / GRAVITY_MPS2 / 1000.0;
-    (PLAUSIBLE_AXLE_MIN_T..=PLAUSIBLE_AXLE_MAX_T).contains(&t)
 }
 
 /// Why a vehicle was left unweighed, as the weighing found it.

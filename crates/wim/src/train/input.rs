@@ -10,7 +10,7 @@ use crate::band::CalibrationDocument;
 use crate::calibration::CalibrationMethod;
 use crate::estimate::EstimateOptions;
 use crate::identify::{Candidate, read_train};
-use crate::simulation::Signals;
+use crate::railway::Signals;
 use railwim_model::InvalidInput;
 use railwim_model::vehicle::Vehicle;
 

@@ -4,19 +4,8 @@
 use railwim_model::warning::Warning;
 use serde::{Deserialize, Serialize};
 
+pub use crate::railway::{PassageVehicle, QUIET_M};
 pub use railwim_model::train::Direction;
-
-/// One vehicle of a train passage (docs/interface.md "Train file"): its name and its axles in the
-/// passage's running order.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
-pub struct PassageVehicle {
-    #[cfg_attr(feature = "schema", schema(example = "freight-wagon"))]
-    pub vehicle: String,
-    pub first_axle: usize,
-    pub axle_count: usize,
-}
 
 /// How a group of axles was named.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,13 +59,6 @@ pub struct TrainAxles {
     /// readings (it has no record ends).
     pub record: Option<RecordEdges>,
 }
-
-/// The travel that must lie between a record's edge and its first or last pulse for the train to
-/// be taken as wholly inside it (m; docs/signals.md "Incomplete trains"): a coupling gap is at
-/// most 100 m in a train file but 1–10 m in a real train, and no vehicle overhangs its end axle by
-/// more than a few metres, so 20 m of quiet record says that no axle of the same train was
-/// running just outside it. The default of the weighing's `quiet_m` option.
-pub const QUIET_M: f64 = 20.0;
 
 /// The largest `quiet_m` a weighing takes (m): a record that must be quiet for a kilometre is
 /// asking for another train's gap.
