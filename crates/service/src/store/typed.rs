@@ -148,13 +148,18 @@ impl Store {
         let Some(body) = self.site_body(id).await? else {
             return Ok(None);
         };
-        let mut v: serde_json::Value = parse(&body, "site", id)?;
-        if let Some(o) = v.as_object_mut() {
-            o.remove("id");
-        }
-        serde_json::from_value(v)
-            .map(Some)
-            .map_err(|e| unreadable("site", id, e))
+        // On the blocking pool: a site's measured profile may hold 1,000,000 samples.
+        let doc = tokio::task::spawn_blocking(move || {
+            let mut v: serde_json::Value = serde_json::from_str(&body)?;
+            if let Some(o) = v.as_object_mut() {
+                o.remove("id");
+            }
+            serde_json::from_value::<SiteDocument>(v)
+        })
+        .await
+        .map_err(|e| unreadable("site", id, format!("blocking task: {e}")))?
+        .map_err(|e| unreadable("site", id, e))?;
+        Ok(Some(doc))
     }
 
     /// A stored document read as `T`: the response it was, or the part of it a caller needs (a
