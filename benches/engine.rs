@@ -24,6 +24,7 @@ use railwim::wim::train::{TrainInput, estimate_train_input};
 
 fn alfa_spec(speed: f64) -> SimulationSpec {
     SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
@@ -49,6 +50,7 @@ fn two_rail_site() -> SiteInput {
 
 fn calibration_spec(vehicle: &str, method: CalibrationMethod) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         track_class: TrackClass::parse("track_class", 7).unwrap(),
@@ -275,6 +277,7 @@ fn engine(c: &mut Criterion) {
         )
         .unwrap();
         let spec = TrainSpec {
+            engine: Default::default(),
             train,
             speed_mps: 40.0,
             profile: ProfileInput::Synthetic {

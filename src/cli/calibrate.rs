@@ -10,7 +10,7 @@ use railwim::wim::calibration::{
 use railwim::wim::no_progress;
 use railwim::wim::site::SiteDocument;
 
-use super::{Failure, SetupArgs, print, track_class, vehicle};
+use super::{EngineArgs, Failure, SetupArgs, print, track_class, vehicle};
 
 /// What a calibration needs, shared by `calibrate` and `coverage`.
 #[derive(clap::Args)]
@@ -33,6 +33,8 @@ pub struct CalibrationArgs {
     pub seed: u64,
     #[command(flatten)]
     setup: SetupArgs,
+    #[command(flatten)]
+    engine: EngineArgs,
 }
 
 impl CalibrationArgs {
@@ -53,6 +55,7 @@ impl CalibrationArgs {
     ) -> Result<(CalibrationSpec, Option<SiteDocument>), Failure> {
         let setup = self.setup.resolve()?;
         let spec = CalibrationSpec {
+            engine: self.engine.choice()?,
             vehicle: vehicle(&self.vehicle)?,
             track_class: setup.track_class(self.class)?,
             site: setup.site,

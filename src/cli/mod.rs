@@ -21,6 +21,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use railwim::model::InvalidInput;
+use railwim::model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim::model::site::SiteInput;
 use railwim::model::track::TrackInput;
 use railwim::model::unevenness::TrackClass;
@@ -110,6 +111,26 @@ pub struct SetupArgs {
     /// Track JSON file (docs/interface.md "Track") [default: the site's, else the paper's]
     #[arg(long, value_name = "FILE")]
     pub track: Option<String>,
+}
+
+/// The engine a passage or a calibration runs on (docs/interface.md "Discrete support").
+#[derive(clap::Args)]
+pub struct EngineArgs {
+    /// What the rail stands on: continuous (the frequency–wavenumber engine of docs/model.md §1)
+    /// or discrete (sleepers every d: the time-domain engine of docs/model.md §11)
+    #[arg(long, value_enum, default_value_t = Support::Continuous)]
+    pub support: Support,
+    /// Wheel–rail contact on discrete support: hertz (nonlinear, may lose contact; the default
+    /// there) or linear; continuous support is linear
+    #[arg(long, value_enum)]
+    pub contact: Option<ContactLaw>,
+}
+
+impl EngineArgs {
+    /// The choice checked (hertz contact needs discrete support).
+    pub fn choice(&self) -> Result<EngineChoice, Failure> {
+        Ok(EngineChoice::checked(self.support, self.contact)?)
+    }
 }
 
 /// The set-up options read and checked once: the layout, the track, the site document if

@@ -13,7 +13,7 @@ use railwim::wim::simulation::{
     simulate_train,
 };
 
-use super::{Failure, SetupArgs, print, read_json, track_class, vehicle};
+use super::{EngineArgs, Failure, SetupArgs, print, read_json, track_class, vehicle};
 
 /// A passage of a vehicle or a train over the site: contact forces, pair signals and readings.
 #[derive(clap::Args)]
@@ -48,6 +48,8 @@ pub struct Args {
     wheel_loads_n: Option<Vec<f64>>,
     #[command(flatten)]
     setup: SetupArgs,
+    #[command(flatten)]
+    engine: EngineArgs,
     /// Sample rate of the pair signals (Hz), 100 to 100,000 [default: the site's, else 5000]
     #[arg(long = "sample-rate-hz", value_name = "HZ", allow_hyphen_values = true)]
     sample_rate_hz: Option<f64>,
@@ -94,6 +96,7 @@ struct Outputs {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let setup = a.setup.resolve()?;
+    let engine = a.engine.choice()?;
     let out = Outputs {
         svg: a.svg,
         csv: a.csv.map(|f| (f, a.csv_unit.unwrap_or_default())),
@@ -155,6 +158,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
             let train = doc.resolve(|n| train_vehicle(&dir, n))?;
             return print_with_svg(
                 simulate_train(&TrainSpec {
+                    engine,
                     train,
                     speed_mps: a.speed,
                     profile,
@@ -179,6 +183,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
     };
     let spec = SimulationSpec {
+        engine,
         vehicle: vehicle(&name)?,
         site: setup.site,
         track: setup.track,

@@ -24,6 +24,7 @@ use railwim::wim::{WimError, no_progress};
 
 fn spec(vehicle: &str, profiles: u32, seed: u64) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         track_class: TrackClass::parse("track_class", 7).unwrap(),
@@ -288,6 +289,7 @@ fn outside_the_band_an_estimate_is_refused_naming_speed_mps() {
 
 fn simulated(vehicle: Vehicle, speed: f64, seed: u64) -> railwim::wim::simulation::Passage {
     simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle,
         axle_loads_n: None,
         wheel_loads_n: None,

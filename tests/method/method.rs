@@ -18,6 +18,7 @@ use railwim::wim::{WimError, no_progress};
 
 fn spec(vehicle: &str, class: u8, speed: f64, method: CalibrationMethod) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         track_class: TrackClass::parse("track_class", class.into()).unwrap(),
@@ -59,6 +60,8 @@ fn paper_calibration() -> Calibration {
         axle_positions_m: None,
         profile_source: Default::default(),
         wheels: None,
+        support: Default::default(),
+        contact: None,
     }
 }
 
@@ -137,6 +140,7 @@ fn coherent_half_width_is_the_prediction_factor_times_std() {
     // half-width is k Std, k = t_{N−1,0.975} √(1 + 1/N): 2.009575 × 1.009950 = 2.0296 for N = 50,
     // 2.262157 × 1.048809 = 2.3725 for N = 10; the vehicle (one axle) has the same.
     let p = simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset("moving-mass").unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,
@@ -378,6 +382,7 @@ fn calibration_reports_progress_and_can_be_cancelled() {
 
 fn noisy_passage(vehicle: &str, speed: f64, noise: f64) -> railwim::wim::simulation::Passage {
     simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         wheel_loads_n: None,

@@ -30,6 +30,7 @@ fn site(rails: Rails) -> SiteInput {
 
 fn spec(vehicle: &str, class: u8, speed: f64, profiles: u32, rails: Rails) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         track_class: TrackClass::parse("track_class", class.into()).unwrap(),

@@ -60,6 +60,7 @@ fn spec(
     wheels: Option<Vec<f64>>,
 ) -> SimulationSpec {
     SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         wheel_loads_n: wheels,
@@ -214,6 +215,7 @@ fn wagon_train(direction: Direction, w: &[f64]) -> Train {
 
 fn train_spec(train: Train, site: SiteInput, profile: ProfileInput) -> TrainSpec {
     TrainSpec {
+        engine: Default::default(),
         train,
         speed_mps: SPEED,
         profile,

@@ -30,6 +30,7 @@ fn loaded(name: &str, axle_loads_n: Option<&[f64]>) -> LoadedVehicle {
 
 fn spec(vehicles: Vec<LoadedVehicle>, speed_mps: f64, class: u8, noise_n: f64) -> TrainSpec {
     TrainSpec {
+        engine: Default::default(),
         train: Train::new(
             vehicles
                 .into_iter()
@@ -80,6 +81,7 @@ fn cals() -> &'static [CalibrationDocument] {
                 CalibrationDocument::Single(Box::new(
                     calibrate(
                         &CalibrationSpec {
+                            engine: Default::default(),
                             vehicle: Vehicle::preset(name).unwrap(),
                             axle_loads_n: None,
                             track_class: TrackClass::parse("track_class", i64::from(CLASS))

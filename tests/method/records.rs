@@ -102,6 +102,7 @@ const NOISE_SEED: u64 = 11;
 
 fn spec() -> SimulationSpec {
     SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset("alfa-pendular").expect("preset"),
         axle_loads_n: None,
         wheel_loads_n: None,
@@ -850,6 +851,7 @@ fn combined_artefacts(pairs: usize, seed: u64, pick: &mut UniformStream) -> Logg
 fn study_calibration(vehicle: &str, rails: Rails, profiles: u32) -> Calibration {
     calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset(vehicle).expect("preset"),
             axle_loads_n: None,
             track_class: TrackClass::parse("track_class", STUDY_CLASS.into()).expect("class"),
@@ -1007,6 +1009,7 @@ impl StudySetup {
             })
             .collect();
         let spec = TrainSpec {
+            engine: Default::default(),
             train: Train::new(vehicles, Direction::Up).expect("train"),
             speed_mps: SPEED_MPS,
             profile: ProfileInput::Synthetic {
@@ -1096,6 +1099,7 @@ impl StudySetup {
             })
             .collect();
         let spec = SimulationSpec {
+            engine: Default::default(),
             vehicle: v,
             axle_loads_n: None,
             wheel_loads_n: Some(wheels),
@@ -1238,6 +1242,7 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
     )
     .expect("train");
     let p = simulate_train(&TrainSpec {
+        engine: Default::default(),
         train,
         speed_mps: SPEED_MPS,
         profile: ProfileInput::Synthetic {
@@ -1320,6 +1325,7 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
 fn calibration_at(vehicle: &str, speed: f64, profiles: u32) -> Calibration {
     calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset(vehicle).expect("preset"),
             axle_loads_n: None,
             track_class: TrackClass::parse("track_class", 6).expect("class"),
@@ -1399,6 +1405,7 @@ fn low_pass_trial(
     cal: &Calibration,
 ) -> LowPassTrial {
     let clean = simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).expect("preset"),
         speed_mps: speed,
         profile: ProfileInput::Synthetic {
@@ -1575,6 +1582,7 @@ fn a_100_hz_low_pass_at_40_mps_at_a_two_rail_site_is_weighed_from_the_pulse_area
     };
     let cal = calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset("alfa-pendular").expect("preset"),
             axle_loads_n: None,
             track_class: TrackClass::parse("track_class", 6).expect("class"),
@@ -1592,6 +1600,7 @@ fn a_100_hz_low_pass_at_40_mps_at_a_two_rail_site_is_weighed_from_the_pulse_area
     // from the areas).
     let trial = |seed: u64| {
         let clean = simulate(&SimulationSpec {
+            engine: Default::default(),
             speed_mps: 40.0,
             profile: ProfileInput::Synthetic {
                 track_class: 6,

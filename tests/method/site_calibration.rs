@@ -33,6 +33,7 @@ fn class(c: i64) -> TrackClass {
 
 fn spec(class_: i64, speed: f64, profiles: u32, seed: u64) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset("freight-wagon").unwrap(),
         axle_loads_n: Some(vec![WAGON_AXLE_N; 2]),
         track_class: class(class_),
@@ -83,6 +84,7 @@ fn an_exact_record_resolved_to_1_m_is_one_profile_and_its_direct_passage() {
     let cal = site_cal(&s, &m);
     // The passage a user simulates over that measured profile, with its own set-up.
     let direct = simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle: s.vehicle.clone(),
         axle_loads_n: s.axle_loads_n.clone(),
         wheel_loads_n: None,

@@ -128,6 +128,7 @@ fn a_layouts_half_width_is_the_calibration_at_that_spread_site() {
     let s = spec();
     let cal = calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset("freight-wagon").unwrap(),
             axle_loads_n: None,
             track_class: TrackClass::parse("track_class", 6).unwrap(),

@@ -261,6 +261,7 @@ fn a_cell_is_the_passage_the_calibration_and_a_fresh_set_up_give() {
     ));
     let cal = calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset("freight-wagon").unwrap(),
             axle_loads_n: None,
             track_class: TrackClass::parse("c", 4).unwrap(),

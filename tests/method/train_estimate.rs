@@ -30,6 +30,7 @@ const PAIRS: usize = 6;
 
 fn spec(vehicle: &str, speed: f64, seed: u64, method: CalibrationMethod) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         track_class: TrackClass::parse("track_class", 7).unwrap(),
@@ -629,6 +630,7 @@ fn the_study_truth_is_the_simulated_coupled_train_both_ways() {
             })
             .collect();
         let sim = simulate_train(&TrainSpec {
+            engine: Default::default(),
             train: truth.train(&loads).unwrap(),
             speed_mps: spec.speed_mps,
             profile: ProfileInput::Harmonics {
@@ -707,6 +709,7 @@ fn the_neighbours_coupling_moves_the_readings_by_little() {
 
 fn spec_of(v: &Vehicle, s: &TrainCoverageSpec) -> CalibrationSpec {
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: v.clone(),
         axle_loads_n: None,
         track_class: s.track_class,

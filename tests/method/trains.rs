@@ -143,6 +143,7 @@ fn harmonics_profile(mirror: bool) -> ProfileInput {
 
 fn train_spec(train: Train, speed: f64, profile: ProfileInput, site: SiteInput) -> TrainSpec {
     TrainSpec {
+        engine: Default::default(),
         train,
         speed_mps: speed,
         profile,
@@ -241,6 +242,7 @@ fn a_train_running_down_meets_the_forces_of_one_running_up_over_the_mirrored_pro
 fn a_one_vehicle_train_is_todays_simulate() {
     for name in ["alfa-pendular", "freight-wagon"] {
         let spec = SimulationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset(name).unwrap(),
             axle_loads_n: None,
             wheel_loads_n: None,
@@ -273,6 +275,7 @@ fn a_one_vehicle_train_is_todays_simulate() {
             })
             .unwrap();
         let t = simulate_train(&TrainSpec {
+            engine: Default::default(),
             train,
             speed_mps: spec.speed_mps,
             profile: spec.profile.clone(),

@@ -384,6 +384,7 @@ async fn profile_source_is_checked_against_the_site() {
     ))
     .unwrap();
     let spec = railwim::wim::calibration::CalibrationSpec {
+        engine: Default::default(),
         vehicle: railwim::model::vehicle::Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,
         track_class: doc.track_class.unwrap(),

@@ -43,6 +43,7 @@ fn long() -> SiteInput {
 
 fn sim(site: SiteInput, speed: f64, seed: u64, noise_n: f64) -> Passage {
     simulate(&SimulationSpec {
+        engine: Default::default(),
         vehicle: Vehicle::preset("freight-wagon").unwrap(),
         axle_loads_n: Some(vec![180e3, 170e3]),
         wheel_loads_n: None,
@@ -63,6 +64,7 @@ fn sim(site: SiteInput, speed: f64, seed: u64, noise_n: f64) -> Passage {
 fn cal(site: SiteInput, speed: f64, profiles: u32) -> Calibration {
     calibrate(
         &CalibrationSpec {
+            engine: Default::default(),
             vehicle: Vehicle::preset("freight-wagon").unwrap(),
             axle_loads_n: None,
             track_class: TrackClass::parse("track_class", 6).unwrap(),
@@ -155,6 +157,7 @@ fn a_spread_site_reads_what_the_same_cribs_of_a_long_consecutive_site_read() {
     let up_train = |site: SiteInput, direction| {
         let v = LoadedVehicle::new(Vehicle::preset("freight-wagon").unwrap());
         simulate_train(&TrainSpec {
+            engine: Default::default(),
             train: Train::new(vec![(v.clone(), 0.0), (v, 5.0)], direction).unwrap(),
             speed_mps: 18.0,
             profile: ProfileInput::Synthetic {

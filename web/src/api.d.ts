@@ -687,6 +687,13 @@ export interface components {
              */
             profile_source?: components["schemas"]["ProfileSourceKind"];
             wheels?: components["schemas"]["WheelCalibration"] | null;
+            /**
+             * @description The support its profiles ran on: `continuous` (docs/model.md §1, the frequency–wavenumber
+             *     engine) or `discrete` (sleepers, the time-domain engine of docs/model.md §11).
+             *     `continuous` in calibrations stored before it was recorded.
+             */
+            support?: components["schemas"]["Support"];
+            contact?: components["schemas"]["ContactLaw"] | null;
         };
         /**
          * @description A stored calibration: a single speed or a band. Reads either document (a document with
@@ -832,6 +839,8 @@ export interface components {
              */
             site_id?: string | null;
             profile_source?: components["schemas"]["ProfileSourceKind"] | null;
+            support?: components["schemas"]["Support"] | null;
+            contact?: components["schemas"]["ContactLaw"] | null;
         };
         /** @description Each axle's wheel–rail force P_j when that axle stands at x_m. */
         ContactForce: {
@@ -839,6 +848,11 @@ export interface components {
             /** @description force_n[axle][i] (N). */
             force_n: number[][];
         };
+        /**
+         * @description How a wheel touches the rail.
+         * @enum {string}
+         */
+        ContactLaw: "hertz" | "linear";
         /**
          * @description The contact stiffness of a cell (paper §4): Eq. 3 at the static wheel load, or Table 4's value
          *     of the class at the largest or smallest dynamic load of 40 m/s. Encoded 0, +1, −1.
@@ -1498,6 +1512,9 @@ export interface components {
             site_id?: string | null;
             /** @description `class` in jobs stored before sites existed. */
             profile_source?: components["schemas"]["ProfileSourceKind"];
+            /** @description `continuous` (absent) or `discrete`: the engine the profiles run through. */
+            support?: components["schemas"]["Support"];
+            contact?: components["schemas"]["ContactLaw"] | null;
         };
         /** @description The vehicles over the line's category, and those possibly over, by position in the train. */
         OverloadSummary: {
@@ -1558,6 +1575,12 @@ export interface components {
             vehicles?: components["schemas"]["PassageVehicle"][] | null;
             rails?: components["schemas"]["RailPassages"] | null;
             logger?: components["schemas"]["LoggerArtefacts"] | null;
+            /**
+             * @description `discrete` when the passage ran on the time-domain engine over sleepers (docs/model.md
+             *     §11); absent: the continuous support of docs/model.md §1.
+             */
+            support?: components["schemas"]["Support"];
+            contact?: components["schemas"]["ContactLaw"] | null;
         };
         /** @description A passage: its readings, or raw signals from which axles, speed and readings are found. */
         PassageInput: components["schemas"]["ReadingsPassage"] | components["schemas"]["RawPassage"];
@@ -2109,6 +2132,8 @@ export interface components {
              */
             noise_seed?: number | null;
             logger?: components["schemas"]["LoggerArtefacts"] | null;
+            support?: components["schemas"]["Support"] | null;
+            contact?: components["schemas"]["ContactLaw"] | null;
         };
         /** @description A weighing site (docs/interface.md "Sites"). */
         SiteDocument: {
@@ -2602,6 +2627,11 @@ export interface components {
          * @enum {string}
          */
         StudyTrain: "alfa-pendular" | "freight-wagon";
+        /**
+         * @description What the rail stands on in a run (docs/interface.md "Discrete support").
+         * @enum {string}
+         */
+        Support: "continuous" | "discrete";
         /** @description A vertical spring–dashpot between a body and a body or wheelset. */
         Suspension: {
             /**

@@ -6,6 +6,7 @@
 //! track in the direction of travel.
 
 pub mod contact;
+pub mod discrete;
 pub mod interaction;
 pub mod linalg;
 pub mod rails;

@@ -559,6 +559,20 @@ struct SampleGrid {
     n: usize,
 }
 
+/// The samples of a synthetic record of a train (axles at `axle_x_m`, running up at `speed_mps`)
+/// over `site`, as [`pair_signals`] lays them out: the time of the first sample, the sampling
+/// interval and the samples per pair. The one grid of both engines' records.
+pub fn record_grid(
+    speed_mps: f64,
+    axle_x_m: &[f64],
+    site: &Site,
+    opts: &SignalOptions,
+    record_pairs: usize,
+) -> Result<(f64, f64, usize), InvalidInput> {
+    let g = SampleGrid::of(speed_mps, axle_x_m, site, opts, record_pairs)?;
+    Ok((g.t0, g.dt, g.n))
+}
+
 impl SampleGrid {
     /// The samples of a record of `record_pairs` pairs over the site, within the limits on
     /// samples per pair and per record.
@@ -568,9 +582,18 @@ impl SampleGrid {
         opts: &SignalOptions,
         record_pairs: usize,
     ) -> Result<Self, InvalidInput> {
-        let v = setup.speed_mps;
+        Self::of(setup.speed_mps, &setup.axle_x_m, site, opts, record_pairs)
+    }
+
+    fn of(
+        v: f64,
+        axle_x_m: &[f64],
+        site: &Site,
+        opts: &SignalOptions,
+        record_pairs: usize,
+    ) -> Result<Self, InvalidInput> {
         let half_gap = 0.5 * site.gap_m;
-        let s_last = setup.axle_x_m.last().copied().unwrap_or(0.0);
+        let s_last = axle_x_m.last().copied().unwrap_or(0.0);
         let x_first = site.pair_x_m.first().copied().unwrap_or(site.start_m);
         let x_last = site.pair_x_m.last().copied().unwrap_or(site.end_m);
         // 1 m either side, then whole samples more up to `margin_m`: the samples keep the times

@@ -16,6 +16,7 @@ use railwim_wim::band::CalibrationDocument;
 use railwim_wim::calibration::{
     CalibrationMethod, CalibrationSpec, ProfileSource as WimProfileSource,
 };
+use railwim_wim::calibration::{ContactLaw, EngineChoice, Support};
 use railwim_wim::estimate::warnings::SPEED_MISMATCH;
 use railwim_wim::estimate::{
     Estimate, EstimateOptions, Estimator, LineClass, PassageDocument, PassageInput, WeighingOptions,
@@ -164,6 +165,15 @@ pub struct CalibrationRequest {
     /// with a measured profile, else `class`.
     #[serde(default)]
     pub profile_source: Option<ProfileSource>,
+    /// What the rail stands on (docs/interface.md "Discrete support"): `continuous` (default,
+    /// the frequency–wavenumber engine) or `discrete` (sleepers: the time-domain engine of
+    /// docs/model.md §11; a lumped site whose sleeper spacing is the track's).
+    #[serde(default)]
+    pub support: Option<Support>,
+    /// The wheel–rail contact on discrete support: `hertz` (default there; may lose contact) or
+    /// `linear`. Continuous support is linear: `hertz` there is a 422 naming `contact`.
+    #[serde(default)]
+    pub contact: Option<ContactLaw>,
 }
 
 /// Where a calibration's profiles come from (docs/interface.md "Sites"): the
@@ -201,6 +211,12 @@ pub struct NormalizedCalibration {
     /// `class` in jobs stored before sites existed.
     #[serde(default)]
     pub profile_source: ProfileSource,
+    /// `continuous` (absent) or `discrete`: the engine the profiles run through.
+    #[serde(default, skip_serializing_if = "Support::is_continuous")]
+    pub support: Support,
+    /// The contact law on discrete support (absent on continuous support).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactLaw>,
 }
 
 impl NormalizedCalibration {
@@ -241,6 +257,7 @@ impl NormalizedCalibration {
     /// a job's spec is built, for the submission's checks and for the worker.
     pub fn spec(&self, vehicle: Vehicle) -> Result<CalibrationSpec, InvalidInput> {
         Ok(CalibrationSpec {
+            engine: EngineChoice::checked(self.support, self.contact)?,
             vehicle,
             axle_loads_n: self.axle_loads_n.clone(),
             track_class: self.track_class,
@@ -403,6 +420,15 @@ pub struct SimulationRequest {
     /// truth, its `signals` carry the artefacts and `logger` echoes them with their seed.
     #[serde(default)]
     pub logger: Option<LoggerArtefacts>,
+    /// What the rail stands on (docs/interface.md "Discrete support"): `continuous` (default,
+    /// the frequency–wavenumber engine) or `discrete` (sleepers: the time-domain engine of
+    /// docs/model.md §11; a lumped site whose sleeper spacing is the track's).
+    #[serde(default)]
+    pub support: Option<Support>,
+    /// The wheel–rail contact on discrete support: `hertz` (default there; may lose contact) or
+    /// `linear`. Continuous support is linear: `hertz` there is a 422 naming `contact`.
+    #[serde(default)]
+    pub contact: Option<ContactLaw>,
 }
 
 /// A stored synthetic passage: the `simulate` output plus `id`.

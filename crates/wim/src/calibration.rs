@@ -13,15 +13,18 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Progress, WimError, unrecorded_generator};
+use crate::discrete::{discrete_p_dyn, discrete_track};
 use num_complex::Complex64 as C;
 use railwim_model::InvalidInput;
+use railwim_model::discrete::DiscreteTrack;
+pub use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim_model::interaction::PassageSetup;
 use railwim_model::rails::{Rail, TwoRailSetup};
 use railwim_model::site::{Rails, ReadingModel, Site, SiteInput};
 use railwim_model::track::{Track, TrackInput};
 use railwim_model::train::{Direction, Train};
 use railwim_model::unevenness::{
-    GENERATOR, Spectrum, TrackClass, UncertainProfile, cross_level_stream,
+    GENERATOR, Harmonic, Profile, Spectrum, TrackClass, UncertainProfile, cross_level_stream,
 };
 use railwim_model::variant::variant_name;
 use railwim_model::vehicle::{LoadedVehicle, MOVING_MASS_KG, MOVING_MASS_LOAD_N, Vehicle};
@@ -70,6 +73,9 @@ pub struct CalibrationSpec {
     pub method: CalibrationMethod,
     pub site: SiteInput,
     pub track: TrackInput,
+    /// The engine the profiles run through: continuous support (the frequency–wavenumber
+    /// engine) or discrete (the time-domain engine over sleepers, docs/model.md §11).
+    pub engine: EngineChoice,
 }
 
 /// A calibration (docs/interface.md `calibrate`).
@@ -130,6 +136,14 @@ pub struct Calibration {
     /// profile (exactly a lumped calibration's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wheels: Option<WheelCalibration>,
+    /// The support its profiles ran on: `continuous` (docs/model.md §1, the frequency–wavenumber
+    /// engine) or `discrete` (sleepers, the time-domain engine of docs/model.md §11).
+    /// `continuous` in calibrations stored before it was recorded.
+    #[serde(default)]
+    pub support: Support,
+    /// The contact law of a discrete-support calibration; absent on continuous support (linear).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactLaw>,
 }
 
 /// One rail's wheels in a calibration: the per-axle fields of a calibration, wheel by wheel.
@@ -277,6 +291,8 @@ pub struct CalibrationModel {
     fixed: Option<Vec<C>>,
     stream_offset: u64,
     warnings: Vec<Warning>,
+    /// On discrete support: the track over sleepers each profile runs through.
+    discrete: Option<(DiscreteTrack, EngineChoice)>,
 }
 
 impl CalibrationModel {
@@ -363,6 +379,13 @@ impl CalibrationModel {
                 (left, lumped, Some(model))
             }
         };
+        let discrete = match spec.engine.support {
+            Support::Continuous => None,
+            Support::Discrete => Some((
+                discrete_track(&spec.track, &track, &site, spec.speed_mps)?,
+                spec.engine,
+            )),
+        };
         Ok(Self {
             spectrum,
             setup,
@@ -374,6 +397,7 @@ impl CalibrationModel {
             fixed,
             stream_offset,
             warnings,
+            discrete,
         })
     }
 
@@ -393,8 +417,8 @@ impl CalibrationModel {
 
     /// P_dyn per axle of the calibration vehicle on profile `index` of `seed` (at a two-rail
     /// site, the sums of the two wheels').
-    pub fn p_dyn(&self, seed: u64, index: u64) -> Vec<f64> {
-        self.sample(seed, index).axles
+    pub fn p_dyn(&self, seed: u64, index: u64) -> Result<Vec<f64>, InvalidInput> {
+        Ok(self.sample(seed, index)?.axles)
     }
 
     /// Q per axle of the calibration vehicle: the set-up's (at a two-rail site, the sum of its
@@ -422,9 +446,40 @@ impl CalibrationModel {
 
     /// P_dyn per axle and, at a two-rail site, per wheel on profile `index` of `seed`: r and c
     /// of the same index through the two-rail set-up, each rail read by its own reading model.
-    pub fn sample(&self, seed: u64, index: u64) -> ProfileSample {
+    /// On discrete support, the profile runs through the time-domain engine (its harmonics
+    /// rebuilt from the phasors on the set-up's wavenumbers).
+    pub fn sample(&self, seed: u64, index: u64) -> Result<ProfileSample, InvalidInput> {
         let r = self.phasors(seed, index);
-        match &self.rails {
+        if let Some((discrete, engine)) = &self.discrete {
+            let profile = Profile {
+                harmonics: self
+                    .spectrum
+                    .wavenumbers
+                    .iter()
+                    .zip(&r)
+                    .map(|(&k, c)| Harmonic {
+                        wavenumber_rad_m: k,
+                        amplitude_m: c.norm(),
+                        phase_rad: c.arg(),
+                    })
+                    .collect(),
+                cross_level: Vec::new(),
+            };
+            let train = Train::single(self.vehicle.clone());
+            let axles = discrete_p_dyn(
+                discrete,
+                &self.site,
+                &train,
+                self.setup.speed_mps,
+                &profile,
+                *engine,
+            )?;
+            return Ok(ProfileSample {
+                axles,
+                wheels: None,
+            });
+        }
+        Ok(match &self.rails {
             None => ProfileSample {
                 axles: self.readings.p_dyn(&r),
                 wheels: None,
@@ -442,7 +497,7 @@ impl CalibrationModel {
                     wheels: Some(wheels),
                 }
             }
-        }
+        })
     }
 }
 
@@ -531,7 +586,7 @@ pub fn calibrate_with_profiles(
     if !progress(0, n) {
         return Err(WimError::Cancelled);
     }
-    let per_profile: Vec<Option<ProfileSample>> = (0..n as u64)
+    let per_profile: Vec<Option<Result<ProfileSample, InvalidInput>>> = (0..n as u64)
         .into_par_iter()
         .map(|i| {
             if cancelled.load(Ordering::Relaxed) {
@@ -548,7 +603,10 @@ pub fn calibrate_with_profiles(
     if cancelled.load(Ordering::Relaxed) || per_profile.iter().any(Option::is_none) {
         return Err(WimError::Cancelled);
     }
-    let per_profile: Vec<ProfileSample> = per_profile.into_iter().flatten().collect();
+    let per_profile: Vec<ProfileSample> = per_profile
+        .into_iter()
+        .flatten()
+        .collect::<Result<_, InvalidInput>>()?;
     Ok(model.calibration(spec, source.kind(), &per_profile))
 }
 
@@ -624,6 +682,8 @@ impl CalibrationModel {
             },
             axle_positions_m: Some(spec.vehicle.def().axle_positions()),
             profile_source: source,
+            support: spec.engine.support,
+            contact: model.discrete.as_ref().map(|(_, e)| e.contact_law()),
         }
     }
 }

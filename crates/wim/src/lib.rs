@@ -7,6 +7,7 @@
 pub mod band;
 pub mod calibration;
 pub mod coverage;
+pub mod discrete;
 pub mod estimate;
 pub mod identify;
 pub mod logger;

@@ -7,10 +7,12 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::mean;
 use super::unrecorded_generator;
+use crate::discrete::{discrete_track, run_discrete};
 pub use crate::railway::{DEFAULT_SAMPLE_RATE_HZ, PairSignal, Signals};
 use crate::railway::{PassageVehicle, QUIET_M};
 use crate::records::LoggerArtefacts;
 use railwim_model::InvalidInput;
+pub use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim_model::interaction::PassageSetup;
 use railwim_model::rails::{Rail, TwoRailSetup};
 use railwim_model::site::{
@@ -45,6 +47,9 @@ pub struct SimulationSpec {
     pub sample_rate_hz: f64,
     pub noise_n: f64,
     pub noise_seed: u64,
+    /// The engine: continuous support (the frequency–wavenumber engine) or discrete (the
+    /// time-domain one, docs/model.md §11).
+    pub engine: EngineChoice,
 }
 
 /// A vehicle of a train file: a name the caller resolves (a preset, a catalogue id, a path) or
@@ -130,6 +135,7 @@ pub struct TrainSpec {
     pub sample_rate_hz: f64,
     pub noise_n: f64,
     pub noise_seed: u64,
+    pub engine: EngineChoice,
 }
 
 /// Each axle's wheel–rail force P_j when that axle stands at x_m.
@@ -184,6 +190,13 @@ pub struct Passage {
     /// the gauge noise only. The readings, contact forces and loads stay the clean truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub logger: Option<LoggerArtefacts>,
+    /// `discrete` when the passage ran on the time-domain engine over sleepers (docs/model.md
+    /// §11); absent: the continuous support of docs/model.md §1.
+    #[serde(default, skip_serializing_if = "Support::is_continuous")]
+    pub support: Support,
+    /// The contact law of a discrete-support passage; absent on continuous support (linear).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactLaw>,
 }
 
 impl Passage {
@@ -253,14 +266,23 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
     };
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
-    let mut p = run(
-        &track,
-        &site,
-        &Train::single(vehicle),
-        spec.speed_mps,
-        &profile,
-        opts,
-    )?;
+    let train = Train::single(vehicle);
+    let mut p = match spec.engine.support {
+        Support::Continuous => run(&track, &site, &train, spec.speed_mps, &profile, opts)?,
+        Support::Discrete => {
+            let dt = discrete_track(&spec.track, &track, &site, spec.speed_mps)?;
+            run_discrete(
+                &dt,
+                &track,
+                &site,
+                &train,
+                spec.speed_mps,
+                &profile,
+                opts,
+                spec.engine,
+            )?
+        }
+    };
     p.vehicle = spec.vehicle.name.clone();
     Ok(p)
 }
@@ -280,7 +302,14 @@ pub fn simulate_train(spec: &TrainSpec) -> Result<Passage, InvalidInput> {
     };
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
-    let mut p = run(&track, &site, &spec.train, spec.speed_mps, &profile, opts)?;
+    let (train, v) = (&spec.train, spec.speed_mps);
+    let mut p = match spec.engine.support {
+        Support::Continuous => run(&track, &site, train, v, &profile, opts)?,
+        Support::Discrete => {
+            let dt = discrete_track(&spec.track, &track, &site, v)?;
+            run_discrete(&dt, &track, &site, train, v, &profile, opts, spec.engine)?
+        }
+    };
     p.vehicle = "train".into();
     p.direction = Some(spec.train.direction);
     p.vehicles = Some(
@@ -398,6 +427,8 @@ fn run(
         vehicles: None,
         rails: None,
         logger: None,
+        support: Support::Continuous,
+        contact: None,
     })
 }
 
@@ -492,6 +523,8 @@ fn run_two_rails(
         vehicles: None,
         rails: Some(RailPassages { left, right }),
         logger: None,
+        support: Support::Continuous,
+        contact: None,
     })
 }
 
@@ -573,7 +606,7 @@ fn rail_pair_signals(site: &Site, [left, right]: [Vec<Vec<f64>>; 2]) -> Vec<Pair
 }
 
 /// The contact force's grid: every 5 cm over the site and 10 m either side (real x).
-fn contact_force_x(site: &Site) -> Vec<f64> {
+pub(crate) fn contact_force_x(site: &Site) -> Vec<f64> {
     let x0 = site.start_m - CONTACT_FORCE_MARGIN_M;
     let n = ((site.end_m - site.start_m + 2.0 * CONTACT_FORCE_MARGIN_M) / CONTACT_FORCE_STEP_M)
         .round() as usize
@@ -615,7 +648,7 @@ fn contact_force_over_site(
 
 /// A simulation's axle loads outside what rail vehicles carry are simulated, with a warning: the
 /// record is then no railway record, and an estimate of it is flagged the same way.
-fn implausible_loads(loads_n: &[f64]) -> Option<Warning> {
+pub(crate) fn implausible_loads(loads_n: &[f64]) -> Option<Warning> {
     use crate::railway::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T, plausible_axle};
     let axles: Vec<usize> = (0..loads_n.len())
         .filter(|&j| !plausible_axle(loads_n[j]))

@@ -1,6 +1,7 @@
 //! `/v1/calibrations`: Monte Carlo calibrations, queued as background jobs. This module also
 //! maps the store's job rows to the REST resource.
 
+use railwim_wim::calibration::EngineChoice;
 use std::sync::Arc;
 
 use axum::extract::{Path, State};
@@ -256,7 +257,10 @@ async fn normalize(
         track,
         site_id: req.site_id,
         profile_source,
+        support: req.support.unwrap_or_default(),
+        contact: req.contact,
     };
+    EngineChoice::checked(norm.support, norm.contact)?;
     Ok((norm, document))
 }
 

@@ -1,5 +1,6 @@
 //! `/v1/simulations`: synthetic passages, computed in the request and stored as returned.
 
+use railwim_wim::calibration::EngineChoice;
 use std::collections::HashMap;
 
 use axum::extract::{Path, State};
@@ -70,8 +71,10 @@ pub async fn create_simulation(
     let (noise_n, noise_seed) = (req.noise_n.unwrap_or(0.0), req.noise_seed.unwrap_or(0));
     let (axle_loads_n, wheel_loads_n) = (req.axle_loads_n, req.wheel_loads_n);
     let logger = req.logger;
+    let engine = EngineChoice::checked(req.support.unwrap_or_default(), req.contact)?;
     let simulated = move || match what {
         What::Vehicle(vehicle) => simulate(&SimulationSpec {
+            engine,
             vehicle,
             axle_loads_n,
             wheel_loads_n,
@@ -84,6 +87,7 @@ pub async fn create_simulation(
             noise_seed,
         }),
         What::Train(train) => simulate_train(&TrainSpec {
+            engine,
             train,
             speed_mps,
             profile,

@@ -694,6 +694,7 @@ fn layout_input(spec: &LayoutSpec, gap: f64, cribs: &[u32]) -> SiteInput {
 fn calibration_spec(plan: &LayoutPlan, speed: f64, gap: f64, cribs: &[u32]) -> CalibrationSpec {
     let spec = &plan.spec;
     CalibrationSpec {
+        engine: Default::default(),
         vehicle: plan.vehicle.clone(),
         axle_loads_n: spec.axle_loads_n.clone(),
         track_class: plan.track_class,

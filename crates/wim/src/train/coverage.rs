@@ -257,6 +257,7 @@ fn type_calibrations(
     let mut cals = Vec::with_capacity(types.len());
     for t in &types {
         let cs = CalibrationSpec {
+            engine: Default::default(),
             vehicle: t.clone(),
             axle_loads_n: None,
             track_class: spec.track_class,

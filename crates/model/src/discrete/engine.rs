@@ -1,0 +1,1033 @@
+//! The time-domain engine (docs/model.md §11 "Numerics"): a train of multibody vehicles over the
+//! discretely supported track, stepped with Newmark's average acceleration.
+//!
+//! The track is a window of bays that moves with the train a whole bay at a time (its matrices
+//! are the same at every position, so they are factorised once). Each step:
+//! 1. the track's and every vehicle's predicted state without contact forces (one banded solve,
+//!    one small dense product per vehicle);
+//! 2. the contact forces from the compatibility at every wheel, the wheels' rail displacement
+//!    through the contact points' receptance: the track's Newmark matrix's inverse columns, which
+//!    are those of one reference bay shifted (the window is periodic); Newton on the Hertz law,
+//!    vehicle after vehicle (Gauss–Seidel between vehicles, which the rail couples only weakly);
+//! 3. the final state: the predicted one plus the contact forces' responses.
+//!
+//! The vehicles' equations are written about their static equilibrium, M ẍ + C ẋ + K x =
+//! B (Q − P); the rail's about the unloaded track, M ü + C u̇ + K u = Σ N(x_j)ᵀ P_j; the compression
+//! of wheel j is δ_j = Z_j + x_j − w(x_j) − r(x_j), Z_j fixed by the static start.
+
+use num_complex::Complex64 as C;
+
+use super::banded::{Banded, Cholesky};
+use super::contact::{ContactLaw, Spring, solve_block};
+use super::dense;
+use super::track::{DiscreteTrack, Mesh, shape};
+use crate::InvalidInput;
+use crate::linalg::CMatrix;
+use crate::site::Site;
+use crate::train::Train;
+use crate::unevenness::Profile;
+use crate::vehicle::VehicleModel;
+
+/// The beam the window holds ahead of the leading axle and behind the last (m): the static
+/// deflection decays as e^{−βx} with β⁻¹ ≈ 1 m on the default track, so the truncated beam's ends
+/// are at rest to about 1e-5 of the deflection under a wheel.
+pub const WINDOW_MARGIN_M: f64 = 12.0;
+/// The travel before the first output during which the start's transient decays (m); at least
+/// [`RUN_IN_S`] of time.
+pub const RUN_IN_M: f64 = 6.0;
+pub const RUN_IN_S: f64 = 0.15;
+/// The default beam elements per sleeper bay: 0.1 m at the usual 0.6 m.
+pub const ELEMENTS_PER_BAY: usize = 6;
+/// The default longest time step (s).
+pub const MAX_STEP_S: f64 = 2.5e-4;
+
+/// How the engine steps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineOptions {
+    pub contact: ContactLaw,
+    pub elements_per_bay: usize,
+    pub max_step_s: f64,
+    /// Newmark's γ (β = (γ + ½)²/4): ½ is the average acceleration; the default
+    /// [`NEWMARK_GAMMA`] damps the mesh's highest modes, which a contact moving over the
+    /// elements would otherwise pump.
+    pub gamma: f64,
+}
+
+/// The default Newmark γ (docs/model.md §11 "Numerics").
+pub const NEWMARK_GAMMA: f64 = 0.55;
+
+impl Default for EngineOptions {
+    fn default() -> Self {
+        Self {
+            contact: ContactLaw::Hertz,
+            elements_per_bay: ELEMENTS_PER_BAY,
+            max_step_s: MAX_STEP_S,
+            gamma: NEWMARK_GAMMA,
+        }
+    }
+}
+
+/// A record's samples: sample i is at t0 + i·dt (t = 0 when the leading axle is at x = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Record {
+    pub t0_s: f64,
+    pub dt_s: f64,
+    pub samples: usize,
+}
+
+/// A run: the train (its own frame, running up), the site (in that frame), what to output.
+#[derive(Debug, Clone)]
+pub struct Run<'a> {
+    pub track: &'a DiscreteTrack,
+    pub train: &'a Train,
+    pub speed_mps: f64,
+    pub profile: &'a Profile,
+    pub site: &'a Site,
+    /// The pair signals' samples, if wanted.
+    pub record: Option<Record>,
+    /// Where each axle's contact force is wanted (m, in the frame, ascending).
+    pub force_x_m: &'a [f64],
+    /// Keep every step's contact forces (for checks of the engine).
+    pub history: bool,
+    pub options: EngineOptions,
+}
+
+/// What a run gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutput {
+    /// reading[axle][pair] (N): the pair signal when the wheel stands at the pair's centre.
+    pub readings_n: Vec<Vec<f64>>,
+    /// signal[pair][sample] (N), empty without a record.
+    pub signals_n: Vec<Vec<f64>>,
+    /// force[axle][i] at `force_x_m[i]` (N).
+    pub contact_force_n: Vec<Vec<f64>>,
+    /// The smallest and largest contact force of each axle over the run (N).
+    pub force_range_n: Vec<(f64, f64)>,
+    pub step_s: f64,
+    pub steps: usize,
+    /// Every step's time and contact forces, when asked for.
+    pub history: Option<(Vec<f64>, Vec<Vec<f64>>)>,
+}
+
+impl Run<'_> {
+    /// Runs the passage. Errors name the field a caller can change.
+    pub fn run(&self) -> Result<RunOutput, InvalidInput> {
+        let plan = Plan::new(self)?;
+        let mut state = State::new(self, &plan)?;
+        let mut out = Outputs::new(self, &plan);
+        out.record_step(self, &plan, &state, 0);
+        for n in 1..=plan.steps {
+            state.step(self, &plan)?;
+            out.record_step(self, &plan, &state, n);
+        }
+        Ok(out.finish(&plan))
+    }
+}
+
+/// The time grid and the window's size.
+struct Plan {
+    dt: f64,
+    scheme: Newmark,
+    t_start: f64,
+    steps: usize,
+    /// Steps per record sample, and the step of sample 0.
+    sample_every: usize,
+    sample_first: usize,
+    axle_x: Vec<f64>,
+    bays: usize,
+}
+
+impl Plan {
+    fn new(run: &Run) -> Result<Self, InvalidInput> {
+        let v = run.speed_mps;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(InvalidInput::new(
+                "speed_mps",
+                "must be above 0 for the time-domain engine",
+            ));
+        }
+        let o = run.options;
+        if o.elements_per_bay == 0 || o.elements_per_bay > 40 {
+            return Err(InvalidInput::new("elements_per_bay", "must be 1 to 40"));
+        }
+        if !(0.5..=0.75).contains(&o.gamma) {
+            return Err(InvalidInput::new("gamma", "must be 0.5 to 0.75"));
+        }
+        if !(o.max_step_s > 0.0 && o.max_step_s <= 0.01) {
+            return Err(InvalidInput::new(
+                "max_step_s",
+                "must be above 0 and at most 0.01 s",
+            ));
+        }
+        let axle_x = run.train.axle_positions();
+        let s_last = axle_x.last().copied().unwrap_or(0.0);
+        // The times every output needs: readings, the contact force's grid, the record.
+        let (mut t_lo, mut t_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut cover = |x: f64| {
+            t_lo = t_lo.min((x - 0.0) / v);
+            t_hi = t_hi.max((x - s_last) / v);
+        };
+        for &x in run.site.pair_x_m.iter().chain(run.force_x_m) {
+            cover(x);
+        }
+        if let Some(r) = run.record {
+            t_lo = t_lo.min(r.t0_s);
+            t_hi = t_hi.max(r.t0_s + r.dt_s * r.samples.saturating_sub(1) as f64);
+        }
+        let h = run.track.spacing_m / o.elements_per_bay as f64;
+        let mut dt = o.max_step_s.min(h / (4.0 * v));
+        let run_in = (RUN_IN_M / v).max(RUN_IN_S);
+        let (sample_every, t_start, sample_first) = match run.record {
+            Some(r) => {
+                let m = (r.dt_s / dt).ceil().max(1.0);
+                dt = r.dt_s / m;
+                let k = ((r.t0_s - (t_lo - run_in)) / dt).ceil().max(0.0);
+                (m as usize, r.t0_s - k * dt, k as usize)
+            }
+            None => (usize::MAX, t_lo - run_in, 0),
+        };
+        let steps = ((t_hi - t_start) / dt).ceil() as usize + 1;
+        if steps > 20_000_000 {
+            return Err(InvalidInput::new(
+                "speed_mps",
+                format!("the run would take {steps} time steps: too slow for this engine"),
+            ));
+        }
+        let span = -s_last;
+        let bays = ((span + 2.0 * WINDOW_MARGIN_M) / run.track.spacing_m).ceil() as usize + 2;
+        Ok(Self {
+            dt,
+            scheme: Newmark::new(dt, o.gamma),
+            t_start,
+            steps,
+            sample_every,
+            sample_first,
+            axle_x,
+            bays,
+        })
+    }
+
+    fn time(&self, n: usize) -> f64 {
+        self.t_start + n as f64 * self.dt
+    }
+}
+
+/// Newmark's coefficients for γ and β = (γ + ½)²/4 (average acceleration at γ = ½; above it,
+/// the scheme damps the highest frequencies, docs/model.md §11 "Numerics"):
+/// K_eff = K + a0 M + a1 C; R = M (a0 u + a2 u̇ + a3 ü) + C (a1 u + a4 u̇ + a5 ü).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Newmark {
+    dt: f64,
+    gamma: f64,
+    beta: f64,
+    a0: f64,
+    a1: f64,
+    a2: f64,
+    a3: f64,
+    a4: f64,
+    a5: f64,
+}
+
+impl Newmark {
+    fn new(dt: f64, gamma: f64) -> Self {
+        let beta = 0.25 * (gamma + 0.5).powi(2);
+        Self {
+            dt,
+            gamma,
+            beta,
+            a0: 1.0 / (beta * dt * dt),
+            a1: gamma / (beta * dt),
+            a2: 1.0 / (beta * dt),
+            a3: 0.5 / beta - 1.0,
+            a4: gamma / beta - 1.0,
+            a5: dt * (0.5 * gamma / beta - 1.0),
+        }
+    }
+
+    /// The new acceleration and velocity from the new displacement.
+    fn update(&self, u_new: f64, u: &mut f64, v: &mut f64, a: &mut f64) {
+        let acc = self.a0 * (u_new - *u) - self.a2 * *v - self.a3 * *a;
+        *v += self.dt * ((1.0 - self.gamma) * *a + self.gamma * acc);
+        *a = acc;
+        *u = u_new;
+    }
+}
+
+/// The contact point of a wheel in the window: its element's unknowns and shape values.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    /// The two nodes' first unknowns (w; θ follows).
+    nodes: [usize; 2],
+    /// Window node index of the first node.
+    node: usize,
+    shape: [f64; 4],
+}
+
+/// The track window: its mesh, matrices, factor, state and the reference bay's inverse columns.
+struct Window {
+    mesh: Mesh,
+    mass: Sparse,
+    damping: Sparse,
+    factor: Cholesky,
+    /// The first sleeper's index (sleeper b is at site.start_m + b d).
+    first_sleeper: i64,
+    origin_m: f64,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    influence: Influence,
+}
+
+/// Columns of the Newmark matrix's inverse for the unknowns of one reference bay's nodes, kept
+/// over the unknowns where they are not negligible.
+struct Influence {
+    ref_bay: usize,
+    /// First and one-past-last unknown kept (for the reference bay's nodes).
+    lo: usize,
+    hi: usize,
+    /// columns[2 o + t][i − lo]: node o of the bay, unknown t (0 w, 1 θ).
+    columns: Vec<Vec<f64>>,
+}
+
+impl Window {
+    fn new(run: &Run, plan: &Plan, x_last: f64) -> Result<Self, InvalidInput> {
+        let mesh = Mesh::new(run.track.clone(), plan.bays, run.options.elements_per_bay);
+        let m = mesh.matrices();
+        let nm = plan.scheme;
+        let keff = m
+            .stiffness
+            .combined(1.0, &m.mass, nm.a0)
+            .combined(1.0, &m.damping, nm.a1);
+        let factor = keff.cholesky().ok_or_else(|| {
+            InvalidInput::new(
+                "track",
+                "the discrete track's matrix is not positive definite",
+            )
+        })?;
+        let d = run.track.spacing_m;
+        let first_sleeper = ((x_last - WINDOW_MARGIN_M - run.site.start_m) / d).floor() as i64;
+        let influence = Influence::new(&mesh, &factor);
+        let n = mesh.dofs;
+        let mut w = Self {
+            origin_m: run.site.start_m + first_sleeper as f64 * d,
+            mass: Sparse::from(&m.mass),
+            damping: Sparse::from(&m.damping),
+            factor,
+            first_sleeper,
+            u: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            influence,
+            mesh,
+        };
+        w.static_start(run, plan, &m.stiffness)?;
+        Ok(w)
+    }
+
+    /// The rail's static deflection under the train's static loads at the start.
+    fn static_start(&mut self, run: &Run, plan: &Plan, k: &Banded) -> Result<(), InvalidInput> {
+        let f = k.cholesky().ok_or_else(|| {
+            InvalidInput::new("track", "the discrete track has no static stiffness")
+        })?;
+        let t = plan.time(0);
+        let loads = run.train.axle_loads();
+        let mut rhs = vec![0.0; self.mesh.dofs];
+        for (j, &s) in plan.axle_x.iter().enumerate() {
+            let p = self.point(run.speed_mps * t + s);
+            add_point(&mut rhs, &p, loads[j]);
+        }
+        f.solve(&mut rhs);
+        self.u = rhs;
+        Ok(())
+    }
+
+    /// The contact point at x (frame, m), which must lie in the window.
+    fn point(&self, x: f64) -> Point {
+        let mesh = &self.mesh;
+        let h = mesh.h;
+        let last = mesh.nodes() - 2;
+        let e = (((x - self.origin_m) / h).floor().max(0.0) as usize).min(last);
+        let xi = ((x - self.origin_m - e as f64 * h) / h).clamp(0.0, 1.0);
+        Point {
+            nodes: [mesh.node_dof(e), mesh.node_dof(e + 1)],
+            node: e,
+            shape: shape(xi, h),
+        }
+    }
+
+    /// w at a point.
+    fn displacement(&self, p: &Point, u: &[f64]) -> f64 {
+        let [a, b] = p.nodes;
+        p.shape[0] * u[a] + p.shape[1] * u[a + 1] + p.shape[2] * u[b] + p.shape[3] * u[b + 1]
+    }
+
+    /// Shifts the window one bay forward: the rear bay leaves, a bay at rest joins at the front.
+    fn shift(&mut self) {
+        let bd = self.mesh.bay_dofs;
+        for x in [&mut self.u, &mut self.v, &mut self.a] {
+            x.copy_within(bd.., 0);
+            let n = x.len();
+            x[n - bd..].fill(0.0);
+        }
+        self.first_sleeper += 1;
+        self.origin_m += self.mesh.track.spacing_m;
+    }
+
+    /// The predicted displacement without contact forces: K_eff⁻¹ (M y + C z).
+    fn predict(&self, nm: &Newmark) -> Vec<f64> {
+        let n = self.u.len();
+        let y: Vec<f64> = (0..n)
+            .map(|i| nm.a0 * self.u[i] + nm.a2 * self.v[i] + nm.a3 * self.a[i])
+            .collect();
+        let z: Vec<f64> = (0..n)
+            .map(|i| nm.a1 * self.u[i] + nm.a4 * self.v[i] + nm.a5 * self.a[i])
+            .collect();
+        let mut r = vec![0.0; n];
+        self.mass.mul_add(&y, &mut r);
+        self.damping.mul_add(&z, &mut r);
+        self.factor.solve(&mut r);
+        r
+    }
+
+    /// The window's response to a unit load at a point: (first unknown, values).
+    fn unit_response(&self, p: &Point) -> (usize, Vec<f64>) {
+        let inf = &self.influence;
+        let mesh = &self.mesh;
+        let per_bay = mesh.per_bay;
+        let parts: Vec<(isize, usize, f64)> = (0..4)
+            .map(|a| {
+                let g = p.node + a / 2;
+                let (bay, o) = (g / per_bay, g % per_bay);
+                let shift = (bay as isize - inf.ref_bay as isize) * mesh.bay_dofs as isize;
+                (shift, 2 * o + a % 2, p.shape[a])
+            })
+            .collect();
+        let lo = parts
+            .iter()
+            .map(|q| inf.lo as isize + q.0)
+            .min()
+            .unwrap_or(0)
+            .max(0) as usize;
+        let hi = (parts
+            .iter()
+            .map(|q| inf.hi as isize + q.0)
+            .max()
+            .unwrap_or(0) as usize)
+            .min(mesh.dofs);
+        let mut out = vec![0.0; hi.saturating_sub(lo)];
+        for &(shift, col, s) in &parts {
+            let column = &inf.columns[col];
+            for (k, &c) in column.iter().enumerate() {
+                let i = inf.lo as isize + k as isize + shift;
+                if i >= lo as isize && (i as usize) < hi {
+                    out[i as usize - lo] += s * c;
+                }
+            }
+        }
+        (lo, out)
+    }
+}
+
+impl Influence {
+    fn new(mesh: &Mesh, factor: &Cholesky) -> Self {
+        let ref_bay = mesh.bays / 2;
+        let n = mesh.dofs;
+        let mut full = Vec::with_capacity(2 * mesh.per_bay);
+        for o in 0..mesh.per_bay {
+            for t in 0..2 {
+                let mut e = vec![0.0; n];
+                e[mesh.node_dof(ref_bay * mesh.per_bay + o) + t] = 1.0;
+                factor.solve(&mut e);
+                full.push(e);
+            }
+        }
+        // Keep whole bays where any column exceeds 1e-12 of its largest value.
+        let keep = |i: usize| {
+            full.iter().any(|c| {
+                let big = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                c[i].abs() > 1e-12 * big
+            })
+        };
+        let bd = mesh.bay_dofs;
+        let first = (0..n).find(|&i| keep(i)).unwrap_or(0);
+        let last = (0..n).rev().find(|&i| keep(i)).unwrap_or(n - 1);
+        let lo = (first / bd) * bd;
+        let hi = ((last / bd + 1) * bd).min(n);
+        Self {
+            ref_bay,
+            lo,
+            hi,
+            columns: full.iter().map(|c| c[lo..hi].to_vec()).collect(),
+        }
+    }
+}
+
+/// Adds P·N(x)ᵀ at a point to a load vector.
+fn add_point(f: &mut [f64], p: &Point, load: f64) {
+    let [a, b] = p.nodes;
+    f[a] += p.shape[0] * load;
+    f[a + 1] += p.shape[1] * load;
+    f[b] += p.shape[2] * load;
+    f[b + 1] += p.shape[3] * load;
+}
+
+/// A symmetric sparse matrix in rows of (column, value), from a banded one's non-zero entries.
+struct Sparse {
+    rows: Vec<Vec<(usize, f64)>>,
+}
+
+impl Sparse {
+    fn from(b: &Banded) -> Self {
+        let n = b.size();
+        let p = b.half_bandwidth();
+        let rows = (0..n)
+            .map(|i| {
+                let lo = i.saturating_sub(p);
+                let hi = (i + p + 1).min(n);
+                (lo..hi)
+                    .filter_map(|j| {
+                        let v = b.get(i, j);
+                        (v != 0.0).then_some((j, v))
+                    })
+                    .collect()
+            })
+            .collect();
+        Self { rows }
+    }
+
+    fn mul_add(&self, x: &[f64], y: &mut [f64]) {
+        for (row, out) in self.rows.iter().zip(y.iter_mut()) {
+            *out += row.iter().map(|&(j, v)| v * x[j]).sum::<f64>();
+        }
+    }
+}
+
+/// One vehicle in time: its Newmark matrices and state (deviations from static equilibrium).
+struct VehicleState {
+    model: VehicleModel,
+    keff_inv: Vec<f64>,
+    /// The train's axles this vehicle holds.
+    axles: std::ops::Range<usize>,
+    x: Vec<f64>,
+    xd: Vec<f64>,
+    xdd: Vec<f64>,
+}
+
+impl VehicleState {
+    fn new(model: VehicleModel, axles: std::ops::Range<usize>, nm: &Newmark) -> Option<Self> {
+        let n = model.dofs();
+        let mut keff = model.stiffness.clone();
+        for i in 0..n {
+            for j in 0..n {
+                keff[i * n + j] += nm.a1 * model.damping[i * n + j];
+            }
+            keff[i * n + i] += nm.a0 * model.mass[i];
+        }
+        let keff_inv = dense::inverse(&keff, n)?;
+        Some(Self {
+            model,
+            keff_inv,
+            axles,
+            x: vec![0.0; n],
+            xd: vec![0.0; n],
+            xdd: vec![0.0; n],
+        })
+    }
+
+    /// The steady state of the vehicle on a rigid rail over the profile, its wheels at `x0`
+    /// (frame, per axle of this vehicle) at speed v: each harmonic's body response to its wheels
+    /// following r, summed; the wheels themselves at r and v r'. The start of a run, so that the
+    /// bodies' slow modes need no run-in.
+    fn steady_start(&mut self, profile: &Profile, x0: &[f64], v: f64) {
+        let n = self.model.dofs();
+        let wheel: Vec<usize> = self.model.axle_dof.clone();
+        let body: Vec<usize> = (0..n).filter(|i| !wheel.contains(i)).collect();
+        for (j, &d) in wheel.iter().enumerate() {
+            self.x[d] = profile.at(x0[j]);
+            self.xd[d] = v * slope(profile, x0[j]);
+        }
+        if !body.is_empty() {
+            for h in &profile.harmonics {
+                let omega = h.wavenumber_rad_m * v;
+                let kv = self.model.dynamic_stiffness(omega);
+                let nb = body.len();
+                let mut kbb = CMatrix::zeros(nb);
+                let mut rhs = vec![C::new(0.0, 0.0); nb];
+                for (bi, &i) in body.iter().enumerate() {
+                    for (bj, &j) in body.iter().enumerate() {
+                        kbb.set(bi, bj, kv.get(i, j));
+                    }
+                    for (wj, &j) in wheel.iter().enumerate() {
+                        let z =
+                            C::from_polar(h.amplitude_m, h.wavenumber_rad_m * x0[wj] + h.phase_rad);
+                        rhs[bi] -= kv.get(i, j) * z;
+                    }
+                }
+                let mut cols = vec![rhs];
+                if kbb.solve_columns(&mut cols).is_some() {
+                    for (bi, &i) in body.iter().enumerate() {
+                        let xb = cols[0][bi];
+                        self.x[i] += xb.re;
+                        self.xd[i] += (C::new(0.0, omega) * xb).re;
+                    }
+                }
+            }
+        }
+        // ẍ from the equation of motion with the contact forces at their static values.
+        for i in 0..n {
+            let mut f = 0.0;
+            for j in 0..n {
+                f -= self.model.stiffness[i * n + j] * self.x[j]
+                    + self.model.damping[i * n + j] * self.xd[j];
+            }
+            self.xdd[i] = f / self.model.mass[i];
+        }
+    }
+
+    /// The predicted state without the contact forces' change from static.
+    fn predict(&self, nm: &Newmark) -> Vec<f64> {
+        let n = self.model.dofs();
+        let mut r = vec![0.0; n];
+        for i in 0..n {
+            r[i] +=
+                self.model.mass[i] * (nm.a0 * self.x[i] + nm.a2 * self.xd[i] + nm.a3 * self.xdd[i]);
+            for j in 0..n {
+                r[i] += self.model.damping[i * n + j]
+                    * (nm.a1 * self.x[j] + nm.a4 * self.xd[j] + nm.a5 * self.xdd[j]);
+            }
+        }
+        let mut out = vec![0.0; n];
+        dense::mul(&self.keff_inv, &r, &mut out);
+        out
+    }
+
+    /// H[j][l]: wheel j's displacement per unit downward force on wheel l in one step.
+    fn wheel_flexibility(&self, j: usize, l: usize) -> f64 {
+        let n = self.model.dofs();
+        self.keff_inv[self.model.axle_dof[j] * n + self.model.axle_dof[l]]
+    }
+
+    /// The new state from the prediction and the wheels' forces (Q − P, downward).
+    fn advance(&mut self, pred: Vec<f64>, down_force: &[f64], nm: &Newmark) {
+        let n = self.model.dofs();
+        let mut x = pred;
+        for (l, &f) in down_force.iter().enumerate() {
+            let c = self.model.axle_dof[l];
+            for (i, xi) in x.iter_mut().enumerate() {
+                *xi += self.keff_inv[i * n + c] * f;
+            }
+        }
+        for i in 0..n {
+            nm.update(x[i], &mut self.x[i], &mut self.xd[i], &mut self.xdd[i]);
+        }
+    }
+}
+
+/// r'(x) from the profile's harmonics.
+fn slope(profile: &Profile, x: f64) -> f64 {
+    profile
+        .harmonics
+        .iter()
+        .map(|h| -h.amplitude_m * h.wavenumber_rad_m * (h.wavenumber_rad_m * x + h.phase_rad).sin())
+        .sum()
+}
+
+/// The profile on a fine grid, for the wheels' r(x) by cubic interpolation.
+struct ProfileGrid {
+    x0: f64,
+    dx: f64,
+    r: Vec<f64>,
+}
+
+impl ProfileGrid {
+    const STEP_M: f64 = 0.01;
+
+    fn new(profile: &Profile, lo: f64, hi: f64) -> Self {
+        let dx = Self::STEP_M;
+        let x0 = lo - 2.0 * dx;
+        let n = ((hi - lo) / dx).ceil() as usize + 5;
+        let mut r = vec![0.0; n];
+        for h in &profile.harmonics {
+            let mut z = C::from_polar(h.amplitude_m, h.wavenumber_rad_m * x0 + h.phase_rad);
+            let rot = C::from_polar(1.0, h.wavenumber_rad_m * dx);
+            for out in r.iter_mut() {
+                *out += z.re;
+                z *= rot;
+            }
+        }
+        Self { x0, dx, r }
+    }
+
+    fn at(&self, x: f64) -> f64 {
+        let u = (x - self.x0) / self.dx;
+        let i = (u.floor() as usize).clamp(1, self.r.len() - 3);
+        let t = u - i as f64;
+        let (p0, p1, p2, p3) = (self.r[i - 1], self.r[i], self.r[i + 1], self.r[i + 2]);
+        let w0 = -t * (t - 1.0) * (t - 2.0) / 6.0;
+        let w1 = (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0;
+        let w2 = -(t + 1.0) * t * (t - 2.0) / 2.0;
+        let w3 = (t + 1.0) * t * (t - 1.0) / 6.0;
+        p0 * w0 + p1 * w1 + p2 * w2 + p3 * w3
+    }
+}
+
+/// The whole state of a run.
+struct State {
+    n: usize,
+    window: Window,
+    vehicles: Vec<VehicleState>,
+    springs: Vec<Spring>,
+    loads: Vec<f64>,
+    /// Z_j: the wheel's static position less its deviation's origin (m).
+    offset: Vec<f64>,
+    forces: Vec<f64>,
+    profile: ProfileGrid,
+}
+
+impl State {
+    fn new(run: &Run, plan: &Plan) -> Result<Self, InvalidInput> {
+        let v = run.speed_mps;
+        let t0 = plan.time(0);
+        let x_last = v * t0 + plan.axle_x.last().copied().unwrap_or(0.0);
+        let window = Window::new(run, plan, x_last)?;
+        let loads = run.train.axle_loads();
+        let stiff = run.train.contact_stiffness();
+        let springs: Vec<Spring> = loads
+            .iter()
+            .zip(&stiff)
+            .map(|(&q, &k)| Spring::new(run.options.contact, q, k))
+            .collect();
+        let x_end = v * plan.time(plan.steps) + 1.0;
+        let profile = ProfileGrid::new(run.profile, x_last - 1.0, x_end);
+        let mut vehicles = Vec::with_capacity(run.train.vehicles.len());
+        for (veh, axles) in run.train.vehicles.iter().zip(run.train.vehicle_axles()) {
+            let mut s = VehicleState::new(veh.def.model(), axles.clone(), &plan.scheme)
+                .ok_or_else(|| {
+                    InvalidInput::new("vehicle", "the vehicle's Newmark matrix is singular")
+                })?;
+            let x0: Vec<f64> = axles.clone().map(|j| v * t0 + plan.axle_x[j]).collect();
+            s.steady_start(run.profile, &x0, v);
+            vehicles.push(s);
+        }
+        let mut offset = Vec::with_capacity(loads.len());
+        for (j, &s) in plan.axle_x.iter().enumerate() {
+            let p = window.point(v * t0 + s);
+            offset.push(window.displacement(&p, &window.u) + springs[j].static_compression_m);
+        }
+        Ok(Self {
+            n: 0,
+            window,
+            vehicles,
+            springs,
+            forces: loads.clone(),
+            loads,
+            offset,
+            profile,
+        })
+    }
+
+    fn step(&mut self, run: &Run, plan: &Plan) -> Result<(), InvalidInput> {
+        self.n += 1;
+        let v = run.speed_mps;
+        let t = plan.time(self.n);
+        let lead = v * t;
+        let front = lead + WINDOW_MARGIN_M;
+        while self.window.origin_m + plan.bays as f64 * run.track.spacing_m < front {
+            self.window.shift();
+        }
+        let u_pred = self.window.predict(&plan.scheme);
+        let preds: Vec<Vec<f64>> = self
+            .vehicles
+            .iter()
+            .map(|s| s.predict(&plan.scheme))
+            .collect();
+        let points: Vec<Point> = plan
+            .axle_x
+            .iter()
+            .map(|&s| self.window.point(lead + s))
+            .collect();
+        let responses: Vec<(usize, Vec<f64>)> = points
+            .iter()
+            .map(|p| self.window.unit_response(p))
+            .collect();
+        // δ*_j: the compression with every contact force at zero and the vehicles' static Q.
+        let na = points.len();
+        let mut free = vec![0.0; na];
+        for (veh, pred) in self.vehicles.iter().zip(&preds) {
+            for (jl, j) in veh.axles.clone().enumerate() {
+                let mut xw = pred[veh.model.axle_dof[jl]];
+                for (ll, l) in veh.axles.clone().enumerate() {
+                    xw += veh.wheel_flexibility(jl, ll) * self.loads[l];
+                }
+                let w = self.window.displacement(&points[j], &u_pred);
+                free[j] = self.offset[j] + xw - w - self.profile.at(lead + plan.axle_x[j]);
+            }
+        }
+        self.solve_contacts(&points, &responses, &free)?;
+        // The final state.
+        let mut u = u_pred;
+        for (l, (lo, resp)) in responses.iter().enumerate() {
+            let p = self.forces[l];
+            for (k, r) in resp.iter().enumerate() {
+                u[lo + k] += p * r;
+            }
+        }
+        self.window.advance(u, &plan.scheme);
+        for (veh, pred) in self.vehicles.iter_mut().zip(preds) {
+            let down: Vec<f64> = veh
+                .axles
+                .clone()
+                .map(|l| self.loads[l] - self.forces[l])
+                .collect();
+            veh.advance(pred, &down, &plan.scheme);
+        }
+        Ok(())
+    }
+
+    /// G[j][l]: rail displacement at wheel j per unit force at wheel l (within one step).
+    fn rail_flexibility(p: &Point, response: &(usize, Vec<f64>)) -> f64 {
+        let (lo, r) = response;
+        let at = |i: usize| {
+            if i >= *lo && i - lo < r.len() {
+                r[i - lo]
+            } else {
+                0.0
+            }
+        };
+        let [a, b] = p.nodes;
+        p.shape[0] * at(a) + p.shape[1] * at(a + 1) + p.shape[2] * at(b) + p.shape[3] * at(b + 1)
+    }
+
+    /// The contact forces of every wheel: Newton per vehicle, Gauss–Seidel between vehicles.
+    fn solve_contacts(
+        &mut self,
+        points: &[Point],
+        responses: &[(usize, Vec<f64>)],
+        free: &[f64],
+    ) -> Result<(), InvalidInput> {
+        let na = points.len();
+        let single = self.vehicles.len() == 1;
+        for sweep in 0..50 {
+            let mut change: f64 = 0.0;
+            for veh in &self.vehicles {
+                let axles = veh.axles.clone();
+                let nv = axles.len();
+                let mut flex = vec![0.0; nv * nv];
+                let mut cross = vec![0.0; nv];
+                for (jl, j) in axles.clone().enumerate() {
+                    for (ll, l) in axles.clone().enumerate() {
+                        flex[jl * nv + ll] = veh.wheel_flexibility(jl, ll)
+                            + Self::rail_flexibility(&points[j], &responses[l]);
+                    }
+                    // The other vehicles' wheels near enough to load this one's rail.
+                    for l in (0..na).filter(|l| !axles.contains(l)) {
+                        let g = Self::rail_flexibility(&points[j], &responses[l]);
+                        if g != 0.0 {
+                            cross[jl] += g * self.forces[l];
+                        }
+                    }
+                }
+                let mut p: Vec<f64> = self.forces[axles.clone()].to_vec();
+                let before = p.clone();
+                solve_block(
+                    &self.springs[axles.clone()],
+                    &free[axles.clone()],
+                    &flex,
+                    &cross,
+                    &mut p,
+                )
+                .ok_or_else(|| {
+                    InvalidInput::new("contact", "the contact forces did not converge")
+                })?;
+                for (k, j) in axles.enumerate() {
+                    change = change.max((p[k] - before[k]).abs());
+                    self.forces[j] = p[k];
+                }
+            }
+            if single || (sweep > 0 && change <= 1e-6) {
+                return Ok(());
+            }
+        }
+        Err(InvalidInput::new(
+            "contact",
+            "the contact forces of neighbouring vehicles did not converge",
+        ))
+    }
+}
+
+impl Window {
+    fn advance(&mut self, u: Vec<f64>, nm: &Newmark) {
+        for (i, &x) in u.iter().enumerate() {
+            nm.update(x, &mut self.u[i], &mut self.v[i], &mut self.a[i]);
+        }
+    }
+
+    /// A pair's signal: the load between its sections less the rail's inertia there and any
+    /// support force there (docs/model.md §6 on the real track: no support is added back).
+    fn pair_signal(&self, xp: f64, half_gap: f64, wheels: &[(f64, f64)]) -> f64 {
+        let (xa, xb) = (xp - half_gap, xp + half_gap);
+        let mut s: f64 = wheels
+            .iter()
+            .filter(|(x, _)| (x - xp).abs() < half_gap)
+            .map(|(_, p)| p)
+            .sum();
+        let mesh = &self.mesh;
+        let h = mesh.h;
+        let end = self.origin_m + mesh.bays as f64 * mesh.track.spacing_m;
+        let (lo, hi) = (xa.max(self.origin_m), xb.min(end));
+        if lo >= hi {
+            return s;
+        }
+        // ∫ m_r ü dx, three Gauss points per element piece (exact for the cubic field).
+        let gauss = [
+            (-0.774_596_669_241_483_4, 5.0 / 9.0),
+            (0.0, 8.0 / 9.0),
+            (0.774_596_669_241_483_4, 5.0 / 9.0),
+        ];
+        let mut x = lo;
+        let mut inertia = 0.0;
+        while x < hi - 1e-12 {
+            let e = ((x - self.origin_m) / h + 1e-9).floor();
+            let e_end = (self.origin_m + (e + 1.0) * h).min(hi);
+            let (mid, half) = (0.5 * (x + e_end), 0.5 * (e_end - x));
+            for (g, wgt) in gauss {
+                let p = self.point(mid + g * half);
+                inertia += wgt * half * self.displacement(&p, &self.a);
+            }
+            x = e_end;
+        }
+        s -= mesh.track.rail_mass * inertia;
+        // Supports inside the gap (none in a crib): the pad's (or first link's) force.
+        let d = mesh.track.spacing_m;
+        let first = ((lo - self.origin_m) / d).ceil() as usize;
+        let mut b = first;
+        while self.origin_m + b as f64 * d < hi && b <= mesh.bays {
+            s -= self.support_force(b);
+            b += 1;
+        }
+        s
+    }
+
+    /// The force the rail puts into support b's first link (N, downward).
+    fn support_force(&self, b: usize) -> f64 {
+        let mesh = &self.mesh;
+        let rail = mesh.node_dof(b * mesh.per_bay);
+        let link = mesh.track.links[0];
+        let (w, wd) = (self.u[rail], self.v[rail]);
+        let (l, ld) = if mesh.track.support_dofs() > 0 {
+            let i = mesh.support_dof(b, 0);
+            (self.u[i], self.v[i])
+        } else {
+            (0.0, 0.0)
+        };
+        let seat = mesh.track.rail_seat_mass_kg * self.a[rail];
+        link.stiffness_n_per_m * (w - l) + link.damping_ns_per_m * (wd - ld) + seat
+    }
+}
+
+/// What a run collects as it steps.
+struct Outputs {
+    readings: Vec<Vec<f64>>,
+    signals: Vec<Vec<f64>>,
+    forces: Vec<Vec<f64>>,
+    range: Vec<(f64, f64)>,
+    /// The previous step's time, pair signals and contact forces (for interpolation).
+    prev: Option<(f64, Vec<f64>, Vec<f64>)>,
+    next_pair: Vec<usize>,
+    next_force: Vec<usize>,
+    history: Option<(Vec<f64>, Vec<Vec<f64>>)>,
+}
+
+impl Outputs {
+    fn new(run: &Run, plan: &Plan) -> Self {
+        let na = plan.axle_x.len();
+        let np = run.site.pairs();
+        Self {
+            readings: vec![vec![f64::NAN; np]; na],
+            signals: match run.record {
+                Some(r) => vec![vec![0.0; r.samples]; np],
+                None => Vec::new(),
+            },
+            forces: vec![vec![f64::NAN; run.force_x_m.len()]; na],
+            range: vec![(f64::INFINITY, f64::NEG_INFINITY); na],
+            prev: None,
+            next_pair: vec![0; na],
+            next_force: vec![0; na],
+            history: run.history.then(|| (Vec::new(), vec![Vec::new(); na])),
+        }
+    }
+
+    fn record_step(&mut self, run: &Run, plan: &Plan, state: &State, n: usize) {
+        let t = plan.time(n);
+        let v = run.speed_mps;
+        let half = 0.5 * run.site.gap_m;
+        let wheels: Vec<(f64, f64)> = plan
+            .axle_x
+            .iter()
+            .zip(&state.forces)
+            .map(|(&s, &p)| (v * t + s, p))
+            .collect();
+        let sig: Vec<f64> = run
+            .site
+            .pair_x_m
+            .iter()
+            .map(|&xp| state.window.pair_signal(xp, half, &wheels))
+            .collect();
+        if n >= plan.sample_first && (n - plan.sample_first).is_multiple_of(plan.sample_every.max(1)) {
+            let i = (n - plan.sample_first) / plan.sample_every.max(1);
+            for (p, s) in sig.iter().enumerate() {
+                if let Some(out) = self.signals.get_mut(p).and_then(|o| o.get_mut(i)) {
+                    *out = *s;
+                }
+            }
+        }
+        for (j, &(_, p)) in wheels.iter().enumerate() {
+            let r = &mut self.range[j];
+            *r = (r.0.min(p), r.1.max(p));
+        }
+        if let Some((times, hist)) = self.history.as_mut() {
+            times.push(t);
+            for (h, &(_, p)) in hist.iter_mut().zip(&wheels) {
+                h.push(p);
+            }
+        }
+        if let Some((t_prev, sig_prev, f_prev)) = &self.prev {
+            for (j, &s) in plan.axle_x.iter().enumerate() {
+                // Readings: the instant the wheel stands at each pair's centre.
+                while let Some(&xp) = run.site.pair_x_m.get(self.next_pair[j]) {
+                    let tc = (xp - s) / v;
+                    if tc > t {
+                        break;
+                    }
+                    let q = self.next_pair[j];
+                    let f = ((tc - t_prev) / (t - t_prev)).clamp(0.0, 1.0);
+                    self.readings[j][q] = sig_prev[q] + f * (sig[q] - sig_prev[q]);
+                    self.next_pair[j] += 1;
+                }
+                while let Some(&x) = run.force_x_m.get(self.next_force[j]) {
+                    let tc = (x - s) / v;
+                    if tc > t {
+                        break;
+                    }
+                    let i = self.next_force[j];
+                    let f = ((tc - t_prev) / (t - t_prev)).clamp(0.0, 1.0);
+                    self.forces[j][i] = f_prev[j] + f * (state.forces[j] - f_prev[j]);
+                    self.next_force[j] += 1;
+                }
+            }
+        }
+        self.prev = Some((t, sig, state.forces.clone()));
+    }
+
+    fn finish(self, plan: &Plan) -> RunOutput {
+        RunOutput {
+            readings_n: self.readings,
+            signals_n: self.signals,
+            contact_force_n: self.forces,
+            force_range_n: self.range,
+            step_s: plan.dt,
+            steps: plan.steps,
+            history: self.history,
+        }
+    }
+}

@@ -1,0 +1,378 @@
+//! The second engine (docs/model.md §11): a finite rail beam on discrete supports, stepped in
+//! time with every wheel of a train in nonlinear Hertz (or linear) contact.
+//!
+//! One concept per file:
+//!
+//! - [`track`]: the supports' chain (pads, sleeper, ballast rod over a bay, foundation) and the
+//!   beam's finite-element mesh over a window of bays;
+//! - [`banded`]: the symmetric banded matrices and their Cholesky factor (each step linear in the
+//!   unknowns);
+//! - [`dense`]: the small dense matrices of the vehicles and of one vehicle's contacts;
+//! - [`contact`]: the contact law and its Newton solve;
+//! - [`engine`]: the time stepping of a train over the moving window, and its outputs (contact
+//!   forces, pair signals and readings as docs/model.md §6 defines them on the real track);
+//! - [`springs`]: the static deflection of a beam on discrete springs by transfer matrices, the
+//!   independent check of the mesh.
+
+// Matrix code indexes rows and columns together; iterators would hide the algebra.
+#![allow(clippy::needless_range_loop)]
+
+pub mod banded;
+pub mod contact;
+pub mod dense;
+pub mod engine;
+pub mod springs;
+pub mod track;
+
+pub use contact::ContactLaw;
+
+use serde::{Deserialize, Serialize};
+
+/// What the rail stands on in a run (docs/interface.md "Discrete support").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum Support {
+    /// The infinite, invariant track of docs/model.md §1: the frequency–wavenumber engine.
+    #[default]
+    Continuous,
+    /// Sleepers every d: the time-domain engine of docs/model.md §11.
+    Discrete,
+}
+
+impl Support {
+    pub fn as_str(self) -> &'static str {
+        crate::variant::variant_name(&self)
+    }
+
+    pub fn is_continuous(&self) -> bool {
+        *self == Self::Continuous
+    }
+}
+
+/// The engine of a simulation or a calibration: the support and, on discrete support, the
+/// contact law (default Hertz there; continuous support is linear by construction).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EngineChoice {
+    pub support: Support,
+    pub contact: Option<ContactLaw>,
+}
+
+impl EngineChoice {
+    /// The choice checked: continuous support takes linear contact only (errors name `contact`).
+    pub fn checked(
+        support: Support,
+        contact: Option<ContactLaw>,
+    ) -> Result<Self, crate::InvalidInput> {
+        if support == Support::Continuous && contact == Some(ContactLaw::Hertz) {
+            return Err(crate::InvalidInput::new(
+                "contact",
+                "hertz contact needs discrete support (support: discrete): the frequency-wavenumber engine is linear",
+            ));
+        }
+        Ok(Self { support, contact })
+    }
+
+    /// The contact law a discrete run uses.
+    pub fn contact_law(&self) -> ContactLaw {
+        self.contact.unwrap_or(ContactLaw::Hertz)
+    }
+}
+pub use engine::{EngineOptions, Record, Run, RunOutput};
+pub use track::{DiscreteTrack, Mesh};
+
+impl Mesh {
+    /// The rail's static deflection at `at_m` (m from the window's first sleeper) under a load
+    /// `load_n` at `load_m`: the stiffness matrix alone, the engine's static start.
+    pub fn static_deflection(&self, load_m: f64, load_n: f64, at_m: &[f64]) -> Option<Vec<f64>> {
+        let k = self.matrices().stiffness;
+        let f = k.cholesky()?;
+        let locate = |x: f64| {
+            let e = ((x / self.h).floor().max(0.0) as usize).min(self.nodes() - 2);
+            let xi = ((x - e as f64 * self.h) / self.h).clamp(0.0, 1.0);
+            (
+                self.node_dof(e),
+                self.node_dof(e + 1),
+                track::shape(xi, self.h),
+            )
+        };
+        let mut rhs = vec![0.0; self.dofs];
+        let (a, b, n) = locate(load_m);
+        for (i, s) in [a, a + 1, b, b + 1].into_iter().zip(n) {
+            rhs[i] += s * load_n;
+        }
+        f.solve(&mut rhs);
+        Some(
+            at_m.iter()
+                .map(|&x| {
+                    let (a, b, n) = locate(x);
+                    n[0] * rhs[a] + n[1] * rhs[a + 1] + n[2] * rhs[b] + n[3] * rhs[b + 1]
+                })
+                .collect(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interaction::PassageSetup;
+    use crate::site::{Site, SiteInput};
+    use crate::track::{Track, TrackInput};
+    use crate::train::Train;
+    use crate::unevenness::{Harmonic, Profile};
+    use crate::vehicle::{LoadedVehicle, Vehicle};
+
+    /// The mesh's static deflection under a load at a support and mid-span against the
+    /// transfer-matrix solution of an infinite beam on discrete springs.
+    #[test]
+    fn a_static_load_deflects_the_rail_as_a_beam_on_discrete_springs() {
+        let t = DiscreteTrack::from_input(&TrackInput::default(), 50.0).unwrap();
+        let k = t.support_stiffness();
+        let d = t.spacing_m;
+        let mesh = Mesh::new(t.clone(), 80, ELEMENTS);
+        let centre = 40.0 * d;
+        for offset in [0.0, 0.5 * d, 0.2 * d] {
+            let at: Vec<f64> = [-2.0, -0.9, -0.3, 0.0, 0.1, 0.45, 1.3, 3.0]
+                .iter()
+                .map(|x| centre + offset + x)
+                .collect();
+            let fe = mesh.static_deflection(centre + offset, 1e5, &at).unwrap();
+            let rel: Vec<f64> = at.iter().map(|x| x - centre).collect();
+            let exact =
+                springs::discrete_springs_deflection(t.bending_stiffness, k, d, 1e5, offset, &rel);
+            let w0 = exact[3].abs().max(exact[4].abs());
+            for (i, (a, b)) in fe.iter().zip(&exact).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-4 * w0,
+                    "offset {offset} x {}: mesh {a} vs transfer matrices {b}",
+                    rel[i]
+                );
+            }
+        }
+    }
+
+    const ELEMENTS: usize = 6;
+
+    fn site(d: f64) -> Site {
+        Site::from_input(&SiteInput {
+            start_m: 0.0,
+            sleeper_spacing_m: d,
+            gap_m: 0.4 * d,
+            ..SiteInput::default()
+        })
+        .unwrap()
+    }
+
+    /// The peer STEM's case (docs/model.md §11): rails on pads of 3e7 N/m and 3e4 N s/m per rail
+    /// seat on fixed sleepers at 0.6 m, the moving mass of 2003 kg under 195 kN at 40 m/s, smooth
+    /// rail, linear contact: its contact force swings by 980 N at the sleeper period.
+    #[test]
+    fn the_moving_mass_swings_at_the_sleeper_period_as_stem_records() {
+        let track = Track::paper();
+        let t = DiscreteTrack::fixed_sleepers(
+            track.bending_stiffness,
+            track.rail_mass,
+            0.6,
+            2.0 * 3e7,
+            2.0 * 3e4,
+        );
+        let amp = sleeper_swing(&t, 40.0);
+        eprintln!("STEM case: sleeper-period amplitude {amp:.1} N");
+        assert!((amp - 980.0).abs() < 98.0, "{amp} N against STEM's 980 N");
+    }
+
+    /// The amplitude of the sinusoid at the sleeper period fitted to the moving mass's contact
+    /// force over the steady part of a run on smooth rail (N).
+    fn sleeper_swing(t: &DiscreteTrack, v: f64) -> f64 {
+        let train = Train::single(LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap()));
+        let profile = Profile {
+            harmonics: vec![],
+            cross_level: vec![],
+        };
+        let s = site(t.spacing_m);
+        let run = Run {
+            track: t,
+            train: &train,
+            speed_mps: v,
+            profile: &profile,
+            site: &s,
+            record: None,
+            force_x_m: &[],
+            history: true,
+            options: EngineOptions {
+                contact: ContactLaw::Linear,
+                ..EngineOptions::default()
+            },
+        };
+        let out = run.run().unwrap();
+        let (times, forces) = out.history.unwrap();
+        let w = 2.0 * std::f64::consts::PI * v / t.spacing_m;
+        // Least squares of f − mean against cos and sin of the sleeper period, after the run-in.
+        let steady: Vec<(f64, f64)> = times
+            .iter()
+            .zip(&forces[0])
+            .filter(|(t, _)| **t > times[0] + 0.2)
+            .map(|(&t, &f)| (t, f))
+            .collect();
+        let mean = steady.iter().map(|p| p.1).sum::<f64>() / steady.len() as f64;
+        let (mut sc, mut ss, mut cc, mut s2) = (0.0, 0.0, 0.0, 0.0);
+        for &(ti, f) in &steady {
+            let (c, s) = ((w * ti).cos(), (w * ti).sin());
+            sc += (f - mean) * c;
+            ss += (f - mean) * s;
+            cc += c * c;
+            s2 += s * s;
+        }
+        let (a, b) = (sc / cc, ss / s2);
+        a.hypot(b)
+    }
+
+    /// As the sleepers close up (d → 0, per-metre values kept), the moving mass over one harmonic
+    /// of unevenness meets the contact force of the frequency–wavenumber engine.
+    #[test]
+    fn close_sleepers_meet_the_continuous_engine_on_one_harmonic() {
+        let d = 0.1;
+        let scale = d / 0.6;
+        let mut input = TrackInput {
+            sleeper_spacing_m: d,
+            ..TrackInput::default()
+        };
+        if let Some(p) = input.railpad.as_mut() {
+            p.stiffness_n_per_m *= scale;
+            p.damping_ns_per_m *= scale;
+        }
+        if let Some(s) = input.sleeper.as_mut() {
+            s.mass_kg *= scale;
+        }
+        if let Some(b) = input.ballast.as_mut() {
+            b.loss_factor = 0.0;
+        }
+        let track = Track::from_input(&input).unwrap();
+        let discrete = DiscreteTrack::from_track(&track, d, 50.0);
+        let vehicle = LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap());
+        let train = Train::single(vehicle.clone());
+        let (v, k) = (20.0, 2.0 * std::f64::consts::PI / 3.0);
+        let profile = Profile {
+            harmonics: vec![Harmonic {
+                wavenumber_rad_m: k,
+                amplitude_m: 1e-3,
+                phase_rad: 0.3,
+            }],
+            cross_level: vec![],
+        };
+        let setup = PassageSetup::new(&track, &vehicle, v, &[k], 0.25, false).unwrap();
+        let phasors = setup.phasors(&profile).unwrap();
+        let s = site(d);
+        let xs: Vec<f64> = (0..300).map(|i| -3.0 + 0.02 * i as f64).collect();
+        let run = Run {
+            track: &discrete,
+            train: &train,
+            speed_mps: v,
+            profile: &profile,
+            site: &s,
+            record: None,
+            force_x_m: &xs,
+            history: false,
+            options: EngineOptions {
+                contact: ContactLaw::Linear,
+                elements_per_bay: 2,
+                ..EngineOptions::default()
+            },
+        };
+        let out = run.run().unwrap();
+        let q = setup.static_loads_n[0];
+        let mut amp: f64 = 0.0;
+        let mut err: f64 = 0.0;
+        for (i, &x) in xs.iter().enumerate() {
+            let c = setup.contact_force(&phasors, 0, x) - q;
+            let t = out.contact_force_n[0][i] - q;
+            amp = amp.max(c.abs());
+            err = err.max((t - c).abs());
+        }
+        eprintln!("continuous limit: amplitude {amp:.1} N, largest difference {err:.2} N");
+        assert!(err < 0.01 * amp, "{err} N against an amplitude of {amp} N");
+    }
+
+    /// A passage of the Alfa Pendular at 40 m/s over a class-7 profile: halving the time step
+    /// changes every reading by less than 5e-5 of the axle load, and the changes shrink.
+    #[test]
+    fn the_time_step_is_converged() {
+        let t = DiscreteTrack::from_input(&TrackInput::default(), 66.7).unwrap();
+        let train = Train::single(LoadedVehicle::new(Vehicle::preset("alfa-pendular").unwrap()));
+        let class = crate::unevenness::TrackClass::parse("class", 7).unwrap();
+        let profile = Profile::synthetic(class, 3, 0);
+        let s = site(0.6);
+        let readings = |step: f64| {
+            Run {
+                track: &t,
+                train: &train,
+                speed_mps: 40.0,
+                profile: &profile,
+                site: &s,
+                record: None,
+                force_x_m: &[],
+                history: false,
+                options: EngineOptions {
+                    max_step_s: step,
+                    ..EngineOptions::default()
+                },
+            }
+            .run()
+            .unwrap()
+            .readings_n
+        };
+        let (a, b, c) = (readings(5e-4), readings(2.5e-4), readings(1.25e-4));
+        let diff = |x: &[Vec<f64>], y: &[Vec<f64>]| {
+            x.iter()
+                .flatten()
+                .zip(y.iter().flatten())
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max)
+        };
+        let (coarse, fine) = (diff(&a, &b), diff(&b, &c));
+        eprintln!("time step: 5e-4 → 2.5e-4 moves a reading by {coarse:.2} N, 2.5e-4 → 1.25e-4 by {fine:.2} N");
+        assert!(fine < 5e-5 * 130_000.0, "{fine} N");
+        assert!(fine < coarse, "{fine} N after {coarse} N");
+    }
+
+    /// Finer beam elements: the moving mass's mean reading at the cribs at 40 m/s with 6 and 12
+    /// elements per bay is within 1e-4 of the axle load of that with 24; 3 are not enough.
+    #[test]
+    fn the_mesh_is_converged() {
+        let t = DiscreteTrack::from_input(&TrackInput::default(), 66.7).unwrap();
+        let train = Train::single(LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap()));
+        let profile = Profile {
+            harmonics: vec![],
+            cross_level: vec![],
+        };
+        let s = site(0.6);
+        let mean_reading = |per_bay: usize| {
+            let r = Run {
+                track: &t,
+                train: &train,
+                speed_mps: 40.0,
+                profile: &profile,
+                site: &s,
+                record: None,
+                force_x_m: &[],
+                history: false,
+                options: EngineOptions {
+                    elements_per_bay: per_bay,
+                    ..EngineOptions::default()
+                },
+            }
+            .run()
+            .unwrap()
+            .readings_n;
+            r[0].iter().sum::<f64>() / r[0].len() as f64
+        };
+        let (a, b, c, d) = (mean_reading(3), mean_reading(6), mean_reading(12), mean_reading(24));
+        eprintln!("mesh: 3 {a:.1} N, 6 {b:.1} N, 12 {c:.1} N, 24 {d:.1} N");
+        for (n, x) in [(6, b), (12, c)] {
+            assert!((x - d).abs() < 1e-4 * 195_000.0, "{n} per bay: {} N off", x - d);
+        }
+        assert!((a - d).abs() > 5e-4 * 195_000.0, "3 per bay: {} N off", a - d);
+    }
+}
