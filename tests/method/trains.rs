@@ -2,6 +2,7 @@
 //! against the full one, direction by symmetry, a one-vehicle train against `simulate`, the
 //! translation invariance of the track, and a 240-axle record against a conservation law.
 
+use railwim::model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim::model::interaction::{PassageSetup, Solve};
 use railwim::model::site::{Site, SiteInput};
 use railwim::model::track::{Track, TrackInput};
@@ -143,7 +144,7 @@ fn harmonics_profile(mirror: bool) -> ProfileInput {
 
 fn train_spec(train: Train, speed: f64, profile: ProfileInput, site: SiteInput) -> TrainSpec {
     TrainSpec {
-        engine: Default::default(),
+        engine: EngineChoice::default(),
         train,
         speed_mps: speed,
         profile,
@@ -157,6 +158,19 @@ fn train_spec(train: Train, speed: f64, profile: ProfileInput, site: SiteInput) 
 
 #[test]
 fn a_train_running_down_meets_the_forces_of_one_running_up_over_the_mirrored_profile() {
+    running_down_is_running_up_mirrored(EngineChoice::default());
+}
+
+/// The same on sleepers (docs/model.md §11): the site's sleepers are their own mirror.
+#[test]
+fn on_sleepers_a_train_running_down_meets_the_forces_of_one_running_up_mirrored() {
+    running_down_is_running_up_mirrored(EngineChoice {
+        support: Support::Discrete,
+        contact: Some(ContactLaw::Hertz),
+    });
+}
+
+fn running_down_is_running_up_mirrored(engine: EngineChoice) {
     // Three wagons of different loads (so that running order matters), r(x) given as harmonics,
     // r(−x) as the same harmonics with the phases negated; the site symmetric about x = 0, so that
     // the real x grid of one is the mirror of the other's.
@@ -177,20 +191,12 @@ fn a_train_running_down_meets_the_forces_of_one_running_up_over_the_mirrored_pro
     };
     // 29.3 m/s at 5 kHz: 5.86 mm a sample, no sample on a gap's edge (where the rounding of the
     // mirrored pair positions could flip a sample in or out).
-    let down = simulate_train(&train_spec(
-        train(Direction::Down),
-        29.3,
-        harmonics_profile(false),
-        site.clone(),
-    ))
-    .unwrap();
-    let up = simulate_train(&train_spec(
-        train(Direction::Up),
-        29.3,
-        harmonics_profile(true),
-        site,
-    ))
-    .unwrap();
+    let spec = |direction, mirror, site| TrainSpec {
+        engine,
+        ..train_spec(train(direction), 29.3, harmonics_profile(mirror), site)
+    };
+    let down = simulate_train(&spec(Direction::Down, false, site.clone())).unwrap();
+    let up = simulate_train(&spec(Direction::Up, true, site)).unwrap();
     assert_eq!(down.direction, Some(Direction::Down));
     let n = down.contact_force.x_m.len();
     let mut worst: f64 = 0.0;
@@ -240,9 +246,21 @@ fn a_train_running_down_meets_the_forces_of_one_running_up_over_the_mirrored_pro
 
 #[test]
 fn a_one_vehicle_train_is_todays_simulate() {
+    one_vehicle_train_is_simulate(EngineChoice::default());
+}
+
+#[test]
+fn on_sleepers_a_one_vehicle_train_is_todays_simulate() {
+    one_vehicle_train_is_simulate(EngineChoice {
+        support: Support::Discrete,
+        contact: None,
+    });
+}
+
+fn one_vehicle_train_is_simulate(engine: EngineChoice) {
     for name in ["alfa-pendular", "freight-wagon"] {
         let spec = SimulationSpec {
-            engine: Default::default(),
+            engine,
             vehicle: Vehicle::preset(name).unwrap(),
             axle_loads_n: None,
             wheel_loads_n: None,
@@ -275,7 +293,7 @@ fn a_one_vehicle_train_is_todays_simulate() {
             })
             .unwrap();
         let t = simulate_train(&TrainSpec {
-            engine: Default::default(),
+            engine,
             train,
             speed_mps: spec.speed_mps,
             profile: spec.profile.clone(),
@@ -498,4 +516,38 @@ fn a_train_file_names_the_field_at_fault() {
         vec![0.0, -6.0, -9.5, -15.5, -20.5, -26.5]
     );
     assert_eq!(t.direction, Direction::Up);
+}
+
+/// On sleepers (docs/model.md §11): wagons 3 and 8 of twelve, whose neighbours are alike and whose
+/// pitch (6 m + 5.4 m) is 19 sleeper bays, meet the same sleepers and the same profile at the site
+/// and read alike there; the leading wagon, with no neighbour ahead, differs by the coupling.
+#[test]
+fn on_sleepers_identical_wagons_far_apart_read_alike_at_the_site() {
+    let profile = ProfileInput::Synthetic {
+        track_class: 6,
+        seed: 2,
+    };
+    let spec = TrainSpec {
+        engine: EngineChoice {
+            support: Support::Discrete,
+            contact: Some(ContactLaw::Hertz),
+        },
+        ..train_spec(wagons(12, 5.4), 40.0, profile, SiteInput::default())
+    };
+    let p = simulate_train(&spec).unwrap();
+    let q = p.static_axle_loads_n[0];
+    for a in 0..2 {
+        let (x, y) = (&p.pair_readings_n[6 + a], &p.pair_readings_n[16 + a]);
+        let d = max_abs(&x.iter().zip(y).map(|(u, v)| u - v).collect::<Vec<_>>());
+        let lead = max_abs(
+            &p.pair_readings_n[a]
+                .iter()
+                .zip(y)
+                .map(|(u, v)| u - v)
+                .collect::<Vec<_>>(),
+        );
+        eprintln!("axle {a}: wagon 3 − wagon 8 {d:.3} N, leading − wagon 8 {lead:.1} N");
+        assert!(d < 1e-4 * q, "{d} N");
+        assert!(lead > d, "{lead} N against {d} N");
+    }
 }

@@ -18,11 +18,12 @@ use railwim::model::vehicle::{LoadedVehicle, Vehicle};
 fn winkler_track() -> (Track, Winkler) {
     let input = TrackInput::winkler(FoundationInput::default());
     let t = Track::from_input(&input).unwrap();
+    let (kf, cf) = t.foundation.unwrap();
     let w = Winkler {
         ei: t.bending_stiffness,
         m: t.rail_mass,
-        kf: t.foundation.0,
-        cf: t.foundation.1,
+        kf,
+        cf,
     };
     (t, w)
 }

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Progress, WimError, unrecorded_generator};
-use crate::discrete::{discrete_p_dyn, discrete_track};
+use crate::discrete::{discrete_p_dyn, discrete_track, start_forces};
 use num_complex::Complex64 as C;
 use railwim_model::InvalidInput;
 use railwim_model::discrete::DiscreteTrack;
@@ -136,10 +136,10 @@ pub struct Calibration {
     /// profile (exactly a lumped calibration's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wheels: Option<WheelCalibration>,
-    /// The support its profiles ran on: `continuous` (docs/model.md §1, the frequency–wavenumber
-    /// engine) or `discrete` (sleepers, the time-domain engine of docs/model.md §11).
-    /// `continuous` in calibrations stored before it was recorded.
-    #[serde(default)]
+    /// The support its profiles ran on: `discrete` (sleepers, the time-domain engine of
+    /// docs/model.md §11); absent: `continuous` (docs/model.md §1, the frequency–wavenumber
+    /// engine), as every calibration stored before discrete support existed reads.
+    #[serde(default, skip_serializing_if = "Support::is_continuous")]
     pub support: Support,
     /// The contact law of a discrete-support calibration; absent on continuous support (linear).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -466,12 +466,13 @@ impl CalibrationModel {
                 cross_level: Vec::new(),
             };
             let train = Train::single(self.vehicle.clone());
+            let start = start_forces(&self.setup, &r);
             let axles = discrete_p_dyn(
                 discrete,
-                &self.site,
-                &train,
+                (&self.site, &train),
                 self.setup.speed_mps,
                 &profile,
+                &start,
                 *engine,
             )?;
             return Ok(ProfileSample {

@@ -1,11 +1,12 @@
 //! Passages and calibration draws on the time-domain engine over sleepers (docs/model.md §11):
 //! the glue between the method's records and `model::discrete`.
 
+use num_complex::Complex64 as C;
 use railwim_model::InvalidInput;
 use railwim_model::discrete::engine::Record;
 use railwim_model::discrete::track::sleeper_passing_hz;
 use railwim_model::discrete::{DiscreteTrack, EngineChoice, EngineOptions, Run, Support};
-use railwim_model::interaction::check_speed;
+use railwim_model::interaction::{PassageSetup, check_speed};
 use railwim_model::site::{Rails, SignalOptions, Site, noise_stream, record_grid};
 use railwim_model::track::{Track, TrackInput};
 use railwim_model::train::{Direction, Train};
@@ -95,12 +96,27 @@ pub fn run_discrete(
     if down {
         x_frame.reverse();
     }
+    let wavenumbers: Vec<f64> = frame_profile
+        .harmonics
+        .iter()
+        .map(|h| h.wavenumber_rad_m)
+        .collect();
+    let setup = PassageSetup::for_train(
+        track,
+        train,
+        speed_mps,
+        &wavenumbers,
+        frame_site.gap_m,
+        false,
+    )?;
+    let start = start_forces(&setup, &setup.phasors(&frame_profile)?);
     let out = Run {
         track: discrete,
         train,
         speed_mps,
         profile: &frame_profile,
         site: &frame_site,
+        start_forces: Some(&start),
         record: Some(Record {
             t0_s,
             dt_s,
@@ -172,14 +188,27 @@ pub fn run_discrete(
     })
 }
 
+/// Each harmonic's dynamic contact force per axle at t = 0 from a continuous set-up and a
+/// profile's phasors on its wavenumbers: where the time-domain engine starts its vehicles
+/// (docs/model.md §11 "Numerics", the start).
+pub fn start_forces(setup: &PassageSetup, phasors: &[C]) -> Vec<Vec<C>> {
+    setup
+        .harmonics
+        .iter()
+        .zip(phasors)
+        .map(|(h, c)| h.force.iter().map(|f| c * f).collect())
+        .collect()
+}
+
 /// P_dyn per axle of `train` (running up) over `site` on `profile`: the mean of each wheel's
-/// readings at the pairs, on the discrete track. One draw of a discrete calibration.
+/// readings at the pairs, on the discrete track, the vehicles started from `start`
+/// ([`start_forces`] on the profile's harmonics). One draw of a discrete calibration.
 pub fn discrete_p_dyn(
     discrete: &DiscreteTrack,
-    site: &Site,
-    train: &Train,
+    (site, train): (&Site, &Train),
     speed_mps: f64,
     profile: &Profile,
+    start: &[Vec<C>],
     engine: EngineChoice,
 ) -> Result<Vec<f64>, InvalidInput> {
     let out = Run {
@@ -191,6 +220,7 @@ pub fn discrete_p_dyn(
         record: None,
         force_x_m: &[],
         history: false,
+        start_forces: Some(start),
         options: options(engine),
     }
     .run()?;

@@ -89,6 +89,10 @@ pub struct Run<'a> {
     pub force_x_m: &'a [f64],
     /// Keep every step's contact forces (for checks of the engine).
     pub history: bool,
+    /// The vehicles' steady state to start from: per harmonic of `profile`, every axle's dynamic
+    /// contact force as a complex amplitude at t = 0 (c_n P̂_n,j of the frequency–wavenumber
+    /// engine, docs/model.md §5). `None`: the quasi-static track's steady state.
+    pub start_forces: Option<&'a [Vec<C>]>,
     pub options: EngineOptions,
 }
 
@@ -276,6 +280,8 @@ struct Window {
     v: Vec<f64>,
     a: Vec<f64>,
     influence: Influence,
+    /// The static stiffness's factor, for the start.
+    static_factor: Option<Cholesky>,
 }
 
 /// Columns of the Newmark matrix's inverse for the unknowns of one reference bay's nodes, kept
@@ -319,6 +325,7 @@ impl Window {
             a: vec![0.0; n],
             influence,
             mesh,
+            static_factor: None,
         };
         w.static_start(run, plan, &m.stiffness)?;
         Ok(w)
@@ -338,7 +345,41 @@ impl Window {
         }
         f.solve(&mut rhs);
         self.u = rhs;
+        self.static_factor = Some(f);
         Ok(())
+    }
+
+    /// The rail in its static deflection under `forces` at `xs` (frame, m).
+    fn deflect(&mut self, xs: &[f64], forces: &[f64]) {
+        let Some(factor) = &self.static_factor else {
+            return;
+        };
+        let mut rhs = vec![0.0; self.mesh.dofs];
+        for (&x, &f) in xs.iter().zip(forces) {
+            add_point(&mut rhs, &self.point(x), f);
+        }
+        factor.solve(&mut rhs);
+        self.u = rhs;
+    }
+
+    /// The rail's static flexibility between the wheels at `xs` (frame, m): F[j][l], the static
+    /// deflection at x_j per unit load at x_l (row-major).
+    fn static_flexibility(&self, xs: &[f64]) -> Vec<f64> {
+        let na = xs.len();
+        let mut f = vec![0.0; na * na];
+        let Some(factor) = &self.static_factor else {
+            return f;
+        };
+        let points: Vec<Point> = xs.iter().map(|&x| self.point(x)).collect();
+        for (l, p) in points.iter().enumerate() {
+            let mut g = vec![0.0; self.mesh.dofs];
+            add_point(&mut g, p, 1.0);
+            factor.solve(&mut g);
+            for (j, q) in points.iter().enumerate() {
+                f[j * na + l] = self.displacement(q, &g);
+            }
+        }
+        f
     }
 
     /// The contact point at x (frame, m), which must lie in the window.
@@ -534,54 +575,76 @@ impl VehicleState {
         })
     }
 
-    /// The steady state of the vehicle on a rigid rail over the profile, its wheels at `x0`
-    /// (frame, per axle of this vehicle) at speed v: each harmonic's body response to its wheels
-    /// following r, summed; the wheels themselves at r and v r'. The start of a run, so that the
-    /// bodies' slow modes need no run-in.
-    fn steady_start(&mut self, profile: &Profile, x0: &[f64], v: f64) {
+    /// The vehicle's steady state over the profile on a quasi-static track: per harmonic the
+    /// §5 compatibility (A_v(Ω) + F + 1/K_h) P̂ = −r̂ with the rail's static flexibility F between
+    /// this vehicle's wheels in place of the moving receptance, then every unknown's response
+    /// X = −K_v(Ω)⁻¹ B P̂, summed over the harmonics at the start. The start of a run: the
+    /// bodies' slow, lightly damped modes (a two-axle wagon's bounce at 1.5 Hz has 4 % of
+    /// critical damping) would otherwise need many seconds of run-in, and at those frequencies the
+    /// track is quasi-static; what the start leaves out (the track's own dynamics) is a fast
+    /// transient that decays in the run-in. `flex` is F + diag(1/K_h) (n_a × n_a, row-major),
+    /// `x0` the wheels' positions (frame), `time` the run's start.
+    /// Returns the wheels' dynamic contact forces P − Q at the start.
+    fn steady_start(&mut self, start: Start, x0: &[f64], v: f64, flex: &[f64]) -> Vec<f64> {
         let n = self.model.dofs();
-        let wheel: Vec<usize> = self.model.axle_dof.clone();
-        let body: Vec<usize> = (0..n).filter(|i| !wheel.contains(i)).collect();
-        for (j, &d) in wheel.iter().enumerate() {
-            self.x[d] = profile.at(x0[j]);
-            self.xd[d] = v * slope(profile, x0[j]);
-        }
-        if !body.is_empty() {
-            for h in &profile.harmonics {
-                let omega = h.wavenumber_rad_m * v;
-                let kv = self.model.dynamic_stiffness(omega);
-                let nb = body.len();
-                let mut kbb = CMatrix::zeros(nb);
-                let mut rhs = vec![C::new(0.0, 0.0); nb];
-                for (bi, &i) in body.iter().enumerate() {
-                    for (bj, &j) in body.iter().enumerate() {
-                        kbb.set(bi, bj, kv.get(i, j));
-                    }
-                    for (wj, &j) in wheel.iter().enumerate() {
-                        let z =
-                            C::from_polar(h.amplitude_m, h.wavenumber_rad_m * x0[wj] + h.phase_rad);
-                        rhs[bi] -= kv.get(i, j) * z;
-                    }
+        let na = self.model.axle_dof.len();
+        let mut dynamic = vec![0.0; na];
+        for (k, h) in start.profile.harmonics.iter().enumerate() {
+            let omega = h.wavenumber_rad_m * v;
+            let kv = self.model.dynamic_stiffness(omega);
+            let Some(cols) = kv.inverse_columns(&self.model.axle_dof) else {
+                continue;
+            };
+            let p = match start.forces {
+                // The engine's forces at t = 0, turned to the run's start.
+                Some(f) => {
+                    let turn = C::from_polar(1.0, omega * start.time);
+                    self.axles.clone().map(|j| f[k][j] * turn).collect()
                 }
-                let mut cols = vec![rhs];
-                if kbb.solve_columns(&mut cols).is_some() {
-                    for (bi, &i) in body.iter().enumerate() {
-                        let xb = cols[0][bi];
-                        self.x[i] += xb.re;
-                        self.xd[i] += (C::new(0.0, omega) * xb).re;
+                None => {
+                    let mut m = CMatrix::zeros(na);
+                    for j in 0..na {
+                        for l in 0..na {
+                            m.set(j, l, cols[l][self.model.axle_dof[j]] + flex[j * na + l]);
+                        }
                     }
+                    // r̂_j at the start: the wheel's r(x0 + v t') = Re r̂ e^{iΩ t'}.
+                    let rhs: Vec<C> = x0
+                        .iter()
+                        .map(|&x| {
+                            -C::from_polar(h.amplitude_m, h.wavenumber_rad_m * x + h.phase_rad)
+                        })
+                        .collect();
+                    let mut sol = vec![rhs];
+                    if m.solve_columns(&mut sol).is_none() {
+                        continue;
+                    }
+                    sol.swap_remove(0)
                 }
+            };
+            for (d, q) in dynamic.iter_mut().zip(&p) {
+                *d += q.re;
+            }
+            for i in 0..n {
+                // X = K_v⁻¹ B (−P̂): downward force −P̂ on each wheelset.
+                let x: C = (0..na).map(|l| -cols[l][i] * p[l]).sum();
+                self.x[i] += x.re;
+                self.xd[i] += (C::new(0.0, omega) * x).re;
             }
         }
-        // ẍ from the equation of motion with the contact forces at their static values.
+        // ẍ from the equation of motion with the contact forces at their start values.
         for i in 0..n {
             let mut f = 0.0;
+            if let Some(l) = self.model.axle_dof.iter().position(|&d| d == i) {
+                f -= dynamic[l];
+            }
             for j in 0..n {
                 f -= self.model.stiffness[i * n + j] * self.x[j]
                     + self.model.damping[i * n + j] * self.xd[j];
             }
             self.xdd[i] = f / self.model.mass[i];
         }
+        dynamic
     }
 
     /// The predicted state without the contact forces' change from static.
@@ -623,13 +686,13 @@ impl VehicleState {
     }
 }
 
-/// r'(x) from the profile's harmonics.
-fn slope(profile: &Profile, x: f64) -> f64 {
-    profile
-        .harmonics
-        .iter()
-        .map(|h| -h.amplitude_m * h.wavenumber_rad_m * (h.wavenumber_rad_m * x + h.phase_rad).sin())
-        .sum()
+/// Where a vehicle's steady start comes from: the profile and, if given, the frequency–wavenumber
+/// engine's contact forces at t = 0; `time` is the run's start.
+#[derive(Clone, Copy)]
+struct Start<'a> {
+    profile: &'a Profile,
+    forces: Option<&'a [Vec<C>]>,
+    time: f64,
 }
 
 /// The profile on a fine grid, for the wheels' r(x) by cubic interpolation.
@@ -689,7 +752,7 @@ impl State {
         let v = run.speed_mps;
         let t0 = plan.time(0);
         let x_last = v * t0 + plan.axle_x.last().copied().unwrap_or(0.0);
-        let window = Window::new(run, plan, x_last)?;
+        let mut window = Window::new(run, plan, x_last)?;
         let loads = run.train.axle_loads();
         let stiff = run.train.contact_stiffness();
         let springs: Vec<Spring> = loads
@@ -700,26 +763,42 @@ impl State {
         let x_end = v * plan.time(plan.steps) + 1.0;
         let profile = ProfileGrid::new(run.profile, x_last - 1.0, x_end);
         let mut vehicles = Vec::with_capacity(run.train.vehicles.len());
+        let mut dynamic = Vec::with_capacity(loads.len());
         for (veh, axles) in run.train.vehicles.iter().zip(run.train.vehicle_axles()) {
             let mut s = VehicleState::new(veh.def.model(), axles.clone(), &plan.scheme)
                 .ok_or_else(|| {
                     InvalidInput::new("vehicle", "the vehicle's Newmark matrix is singular")
                 })?;
             let x0: Vec<f64> = axles.clone().map(|j| v * t0 + plan.axle_x[j]).collect();
-            s.steady_start(run.profile, &x0, v);
+            let mut flex = window.static_flexibility(&x0);
+            let na = x0.len();
+            for (k, j) in axles.clone().enumerate() {
+                flex[k * na + k] += 1.0 / stiff[j];
+            }
+            let start = Start {
+                profile: run.profile,
+                forces: run.start_forces,
+                time: t0,
+            };
+            dynamic.extend(s.steady_start(start, &x0, v, &flex));
             vehicles.push(s);
         }
+        // Z_j from the rail's static deflection under the static loads; the rail then starts in
+        // its quasi-static deflection under the start's forces.
         let mut offset = Vec::with_capacity(loads.len());
         for (j, &s) in plan.axle_x.iter().enumerate() {
             let p = window.point(v * t0 + s);
             offset.push(window.displacement(&p, &window.u) + springs[j].static_compression_m);
         }
+        let forces: Vec<f64> = loads.iter().zip(&dynamic).map(|(q, d)| q + d).collect();
+        let xs: Vec<f64> = plan.axle_x.iter().map(|&s| v * t0 + s).collect();
+        window.deflect(&xs, &forces);
         Ok(Self {
             n: 0,
             window,
             vehicles,
             springs,
-            forces: loads.clone(),
+            forces,
             loads,
             offset,
             profile,
@@ -973,7 +1052,9 @@ impl Outputs {
             .iter()
             .map(|&xp| state.window.pair_signal(xp, half, &wheels))
             .collect();
-        if n >= plan.sample_first && (n - plan.sample_first).is_multiple_of(plan.sample_every.max(1)) {
+        if n >= plan.sample_first
+            && (n - plan.sample_first).is_multiple_of(plan.sample_every.max(1))
+        {
             let i = (n - plan.sample_first) / plan.sample_every.max(1);
             for (p, s) in sig.iter().enumerate() {
                 if let Some(out) = self.signals.get_mut(p).and_then(|o| o.get_mut(i)) {

@@ -170,17 +170,45 @@ mod tests {
     /// rail, linear contact: its contact force swings by 980 N at the sleeper period.
     #[test]
     fn the_moving_mass_swings_at_the_sleeper_period_as_stem_records() {
-        let track = Track::paper();
-        let t = DiscreteTrack::fixed_sleepers(
-            track.bending_stiffness,
-            track.rail_mass,
-            0.6,
-            2.0 * 3e7,
-            2.0 * 3e4,
-        );
+        let t = DiscreteTrack::from_input(&stem_track(), 66.7).unwrap();
+        assert_eq!(t.links.len(), 1);
+        assert_eq!(t.links[0].stiffness_n_per_m, 2.0 * 3e7);
         let amp = sleeper_swing(&t, 40.0);
         eprintln!("STEM case: sleeper-period amplitude {amp:.1} N");
         assert!((amp - 980.0).abs() < 98.0, "{amp} N against STEM's 980 N");
+    }
+
+    /// STEM's track as a track document: the default rails on pads of 3e7 N/m and 3e4 N s/m per
+    /// rail seat, sleeper, ballast and foundation null (fixed sleepers).
+    fn stem_track() -> TrackInput {
+        TrackInput {
+            railpad: Some(crate::track::RailpadInput {
+                stiffness_n_per_m: 3e7,
+                damping_ns_per_m: 3e4,
+            }),
+            sleeper: None,
+            ballast: None,
+            foundation: None,
+            ..TrackInput::default()
+        }
+    }
+
+    /// Pads on rigid ground in the continuous engine: the bed is the pads per metre, and the
+    /// static deflection under a load is Zimmermann's with k = rails · k_p / d; a rail on nothing
+    /// at all is refused, naming `foundation`.
+    #[test]
+    fn pads_on_rigid_ground_are_a_bed_of_pads() {
+        let t = Track::from_input(&stem_track()).unwrap();
+        let k = 2.0 * 3e7 / 0.6;
+        assert!((t.quasi_static_stiffness() - k).abs() < 1e-6 * k);
+        let z = t.support_stiffness(2.0 * std::f64::consts::PI * 30.0);
+        assert!((z.re - k).abs() < 1e-6 * k, "{z}");
+        assert!((z.im - 2.0 * 3e4 / 0.6 * 2.0 * std::f64::consts::PI * 30.0).abs() < 1e-3 * z.im);
+        let none = TrackInput {
+            railpad: None,
+            ..stem_track()
+        };
+        assert_eq!(Track::from_input(&none).unwrap_err().field, "foundation");
     }
 
     /// The amplitude of the sinusoid at the sleeper period fitted to the moving mass's contact
@@ -201,6 +229,7 @@ mod tests {
             record: None,
             force_x_m: &[],
             history: true,
+            start_forces: None,
             options: EngineOptions {
                 contact: ContactLaw::Linear,
                 ..EngineOptions::default()
@@ -275,6 +304,7 @@ mod tests {
             record: None,
             force_x_m: &xs,
             history: false,
+            start_forces: None,
             options: EngineOptions {
                 contact: ContactLaw::Linear,
                 elements_per_bay: 2,
@@ -300,7 +330,9 @@ mod tests {
     #[test]
     fn the_time_step_is_converged() {
         let t = DiscreteTrack::from_input(&TrackInput::default(), 66.7).unwrap();
-        let train = Train::single(LoadedVehicle::new(Vehicle::preset("alfa-pendular").unwrap()));
+        let train = Train::single(LoadedVehicle::new(
+            Vehicle::preset("alfa-pendular").unwrap(),
+        ));
         let class = crate::unevenness::TrackClass::parse("class", 7).unwrap();
         let profile = Profile::synthetic(class, 3, 0);
         let s = site(0.6);
@@ -314,6 +346,7 @@ mod tests {
                 record: None,
                 force_x_m: &[],
                 history: false,
+                start_forces: None,
                 options: EngineOptions {
                     max_step_s: step,
                     ..EngineOptions::default()
@@ -332,7 +365,9 @@ mod tests {
                 .fold(0.0, f64::max)
         };
         let (coarse, fine) = (diff(&a, &b), diff(&b, &c));
-        eprintln!("time step: 5e-4 → 2.5e-4 moves a reading by {coarse:.2} N, 2.5e-4 → 1.25e-4 by {fine:.2} N");
+        eprintln!(
+            "time step: 5e-4 → 2.5e-4 moves a reading by {coarse:.2} N, 2.5e-4 → 1.25e-4 by {fine:.2} N"
+        );
         assert!(fine < 5e-5 * 130_000.0, "{fine} N");
         assert!(fine < coarse, "{fine} N after {coarse} N");
     }
@@ -358,6 +393,7 @@ mod tests {
                 record: None,
                 force_x_m: &[],
                 history: false,
+                start_forces: None,
                 options: EngineOptions {
                     elements_per_bay: per_bay,
                     ..EngineOptions::default()
@@ -368,11 +404,101 @@ mod tests {
             .readings_n;
             r[0].iter().sum::<f64>() / r[0].len() as f64
         };
-        let (a, b, c, d) = (mean_reading(3), mean_reading(6), mean_reading(12), mean_reading(24));
+        let (a, b, c, d) = (
+            mean_reading(3),
+            mean_reading(6),
+            mean_reading(12),
+            mean_reading(24),
+        );
         eprintln!("mesh: 3 {a:.1} N, 6 {b:.1} N, 12 {c:.1} N, 24 {d:.1} N");
         for (n, x) in [(6, b), (12, c)] {
-            assert!((x - d).abs() < 1e-4 * 195_000.0, "{n} per bay: {} N off", x - d);
+            assert!(
+                (x - d).abs() < 1e-4 * 195_000.0,
+                "{n} per bay: {} N off",
+                x - d
+            );
         }
-        assert!((a - d).abs() > 5e-4 * 195_000.0, "3 per bay: {} N off", a - d);
+        assert!(
+            (a - d).abs() > 5e-4 * 195_000.0,
+            "3 per bay: {} N off",
+            a - d
+        );
+    }
+
+    /// A broadband class-6 profile with close sleepers (d = 0.1 m, the per-metre values kept,
+    /// the ballast's loss factor 0), linear contact, 40 m/s, each vehicle started in the
+    /// frequency–wavenumber engine's steady state: the contact force over 40 m against that
+    /// engine's, within 0.5 % of its amplitude for the Alfa Pendular and the freight wagon (whose
+    /// 1.5 Hz bounce, at 4 % of critical damping, shows any mismatch of the start for seconds).
+    #[test]
+    fn close_sleepers_meet_the_continuous_engine_on_a_class_6_profile() {
+        let d = 0.1;
+        let scale = d / 0.6;
+        let mut input = TrackInput {
+            sleeper_spacing_m: d,
+            ..TrackInput::default()
+        };
+        if let Some(p) = input.railpad.as_mut() {
+            p.stiffness_n_per_m *= scale;
+            p.damping_ns_per_m *= scale;
+        }
+        if let Some(s) = input.sleeper.as_mut() {
+            s.mass_kg *= scale;
+        }
+        if let Some(b) = input.ballast.as_mut() {
+            b.loss_factor = 0.0;
+        }
+        let track = Track::from_input(&input).unwrap();
+        let discrete = DiscreteTrack::from_track(&track, d, 50.0);
+        let class = crate::unevenness::TrackClass::parse("class", 6).unwrap();
+        let profile = Profile::synthetic(class, 2, 0);
+        let k: Vec<f64> = profile
+            .harmonics
+            .iter()
+            .map(|h| h.wavenumber_rad_m)
+            .collect();
+        let s = site(d);
+        let xs: Vec<f64> = (0..400).map(|i| -10.0 + 0.1 * i as f64).collect();
+        for name in ["freight-wagon", "alfa-pendular"] {
+            let vehicle = LoadedVehicle::new(Vehicle::preset(name).unwrap());
+            let train = Train::single(vehicle.clone());
+            let setup = PassageSetup::new(&track, &vehicle, 40.0, &k, 0.25, false).unwrap();
+            let phasors = setup.phasors(&profile).unwrap();
+            let start: Vec<Vec<num_complex::Complex64>> = setup
+                .harmonics
+                .iter()
+                .zip(&phasors)
+                .map(|(h, c)| h.force.iter().map(|f| c * f).collect())
+                .collect();
+            let out = Run {
+                track: &discrete,
+                train: &train,
+                speed_mps: 40.0,
+                profile: &profile,
+                site: &s,
+                record: None,
+                force_x_m: &xs,
+                history: false,
+                start_forces: Some(&start),
+                options: EngineOptions {
+                    contact: ContactLaw::Linear,
+                    elements_per_bay: 2,
+                    ..EngineOptions::default()
+                },
+            }
+            .run()
+            .unwrap();
+            for j in 0..setup.axles() {
+                let q = setup.static_loads_n[j];
+                let (mut amp, mut err): (f64, f64) = (0.0, 0.0);
+                for (i, &x) in xs.iter().enumerate() {
+                    let c = setup.contact_force(&phasors, j, x) - q;
+                    amp = amp.max(c.abs());
+                    err = err.max((out.contact_force_n[j][i] - q - c).abs());
+                }
+                eprintln!("{name} axle {j}: amplitude {amp:.0} N, largest difference {err:.0} N");
+                assert!(err < 5e-3 * amp, "{name} axle {j}: {err} N of {amp} N");
+            }
+        }
     }
 }

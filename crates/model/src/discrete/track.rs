@@ -80,12 +80,17 @@ impl DiscreteTrack {
             });
             node_mass_kg.push(0.0);
         }
-        let (kf, cf) = track.foundation;
-        links.push(Link {
-            stiffness_n_per_m: kf * d,
-            damping_ns_per_m: cf * d,
-            mass_kg: 0.0,
-        });
+        if let Some((kf, cf)) = track.foundation {
+            links.push(Link {
+                stiffness_n_per_m: kf * d,
+                damping_ns_per_m: cf * d,
+                mass_kg: 0.0,
+            });
+        }
+        // The last link stands on the ground: no unknown below it.
+        if !node_mass_kg.is_empty() && node_mass_kg.len() == links.len() {
+            node_mass_kg.pop();
+        }
         Self {
             bending_stiffness: track.bending_stiffness,
             rail_mass: track.rail_mass,
@@ -93,22 +98,6 @@ impl DiscreteTrack {
             links,
             node_mass_kg,
             rail_seat_mass_kg,
-        }
-    }
-
-    /// Rails on pads on rigid ground (fixed sleepers): the peer STEM's track of docs/model.md §11.
-    pub fn fixed_sleepers(ei: f64, rail_mass: f64, d: f64, pad_k: f64, pad_c: f64) -> Self {
-        Self {
-            bending_stiffness: ei,
-            rail_mass,
-            spacing_m: d,
-            links: vec![Link {
-                stiffness_n_per_m: pad_k,
-                damping_ns_per_m: pad_c,
-                mass_kg: 0.0,
-            }],
-            node_mass_kg: Vec::new(),
-            rail_seat_mass_kg: 0.0,
         }
     }
 

@@ -50,7 +50,7 @@ impl Track {
                 loss_factor: 0.0,
                 ..b
             }),
-            foundation: (self.foundation.0, 0.0),
+            foundation: self.foundation.map(|(k, _)| (k, 0.0)),
             critical_speed: OnceLock::new(),
             ..self.clone()
         }
@@ -84,7 +84,7 @@ impl Track {
         let mut k = vec![
             self.bending_stiffness.to_bits(),
             self.rail_mass.to_bits(),
-            self.foundation.0.to_bits(),
+            self.foundation.map_or(u64::MAX, |(k, _)| k.to_bits()),
         ];
         k.push(self.railpad.map_or(u64::MAX, |(s, _)| s.to_bits()));
         k.push(self.sleeper_mass.map_or(u64::MAX, f64::to_bits));

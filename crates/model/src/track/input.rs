@@ -176,9 +176,11 @@ pub struct TrackInput {
     #[serde(default = "default_ballast")]
     #[cfg_attr(feature = "schema", schema(nullable))]
     pub ballast: Option<BallastInput>,
-    /// Foundation; default Vesić's k_f and ρ c_s B for the paper's ground.
-    #[serde(default)]
-    pub foundation: FoundationInput,
+    /// Foundation; omitted: Vesić's k_f and ρ c_s B for the paper's ground; null: rigid ground under
+    /// the lowest layer present (with `sleeper` and `ballast` null too: pads on fixed sleepers).
+    #[serde(default = "default_foundation")]
+    #[cfg_attr(feature = "schema", schema(nullable))]
+    pub foundation: Option<FoundationInput>,
 }
 
 fn default_rails() -> u32 {
@@ -201,6 +203,10 @@ fn default_ballast() -> Option<BallastInput> {
     Some(BallastInput::default())
 }
 
+fn default_foundation() -> Option<FoundationInput> {
+    Some(FoundationInput::default())
+}
+
 impl Default for TrackInput {
     fn default() -> Self {
         Self {
@@ -210,7 +216,7 @@ impl Default for TrackInput {
             railpad: default_railpad(),
             sleeper: default_sleeper(),
             ballast: default_ballast(),
-            foundation: FoundationInput::default(),
+            foundation: default_foundation(),
         }
     }
 }
@@ -222,7 +228,7 @@ impl TrackInput {
             railpad: None,
             sleeper: None,
             ballast: None,
-            foundation,
+            foundation: Some(foundation),
             ..Self::default()
         }
     }
@@ -275,21 +281,26 @@ impl Track {
                 })
             }
         };
-        let kf = require_positive(
-            "foundation.stiffness_n_per_m2",
-            input.foundation.stiffness_n_per_m2,
-        )?;
-        let cf = require_non_negative(
-            "foundation.damping_ns_per_m2",
-            input.foundation.damping_ns_per_m2,
-        )?;
+        let foundation = match &input.foundation {
+            None => None,
+            Some(f) => Some((
+                require_positive("foundation.stiffness_n_per_m2", f.stiffness_n_per_m2)?,
+                require_non_negative("foundation.damping_ns_per_m2", f.damping_ns_per_m2)?,
+            )),
+        };
+        if railpad.is_none() && ballast.is_none() && foundation.is_none() {
+            return Err(InvalidInput::new(
+                "foundation",
+                "the rail needs something to stand on: give a railpad, a ballast or a foundation",
+            ));
+        }
         let track = Self {
             bending_stiffness: rails * e * i,
             rail_mass: rails * rho * a,
             railpad,
             sleeper_mass,
             ballast,
-            foundation: (kf, cf),
+            foundation,
             critical_speed: OnceLock::new(),
         };
         if !track.is_damped() {
@@ -305,7 +316,7 @@ impl Track {
     fn is_damped(&self) -> bool {
         self.railpad.is_some_and(|(_, c)| c > 0.0)
             || self.ballast.is_some_and(|b| b.loss_factor > 0.0)
-            || self.foundation.1 > 0.0
+            || self.foundation.is_some_and(|(_, c)| c > 0.0)
     }
 }
 
@@ -324,15 +335,8 @@ mod tests {
         assert!((k - 6.667e8).abs() / 6.667e8 < 1e-3);
         assert!((c - 1.0e5).abs() < 1.0);
         assert!((t.sleeper_mass.unwrap() - 525.0).abs() < 1e-9);
-        assert!(
-            (t.foundation.0 - 6.1445e7).abs() / 6.1445e7 < 2e-4,
-            "{}",
-            t.foundation.0
-        );
-        assert!(
-            (t.foundation.1 - 4.873e5).abs() / 4.873e5 < 2e-4,
-            "{}",
-            t.foundation.1
-        );
+        let (kf, cf) = t.foundation.unwrap();
+        assert!((kf - 6.1445e7).abs() / 6.1445e7 < 2e-4, "{kf}");
+        assert!((cf - 4.873e5).abs() / 4.873e5 < 2e-4, "{cf}");
     }
 }

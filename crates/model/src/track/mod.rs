@@ -45,8 +45,8 @@ pub struct Track {
     /// Sleeper mass m_s (kg/m), if present.
     pub sleeper_mass: Option<f64>,
     pub ballast: Option<Ballast>,
-    /// Foundation k_f (N/m²) and c_f (N s/m²).
-    pub foundation: (f64, f64),
+    /// Foundation k_f (N/m²) and c_f (N s/m²); `None`: rigid ground under the lowest layer.
+    pub foundation: Option<(f64, f64)>,
     critical_speed: OnceLock<f64>,
 }
 

@@ -51,22 +51,28 @@ impl Track {
     /// the ballast's hysteresis taken with sign `sign` ∈ {−1, 0, 1} (docs/model.md §1, the 3×3 system
     /// condensed onto the rail). Absent layers are skipped.
     pub fn support_stiffness_signed(&self, omega: f64, sign: f64) -> C {
-        let (kf, cf) = self.foundation;
-        let kf_star = C::new(kf, omega * cf);
-        let below_sleeper = match &self.ballast {
-            Some(b) => {
+        let kf_star = self.foundation.map(|(kf, cf)| C::new(kf, omega * cf));
+        // What the sleeper stands on; `None`: rigid ground (no ballast and no foundation), where
+        // the sleeper is fixed.
+        let below_sleeper = match (&self.ballast, kf_star) {
+            (Some(b), Some(kf)) => {
                 let (k11, k12) = b.end_stiffness(omega, sign);
-                k11 - k12 * k12 / (k11 + kf_star)
+                Some(k11 - k12 * k12 / (k11 + kf))
             }
-            None => kf_star,
+            // The rod's base on rigid ground.
+            (Some(b), None) => Some(b.end_stiffness(omega, sign).0),
+            (None, kf) => kf,
         };
-        let zs = below_sleeper - self.sleeper_mass.unwrap_or(0.0) * omega * omega;
-        match self.railpad {
-            Some((k, c)) => {
-                let kp = C::new(k, omega * c);
+        let kp = self.railpad.map(|(k, c)| C::new(k, omega * c));
+        match (below_sleeper, kp) {
+            (Some(bs), Some(kp)) => {
+                let zs = bs - self.sleeper_mass.unwrap_or(0.0) * omega * omega;
                 kp * zs / (kp + zs)
             }
-            None => zs,
+            (Some(bs), None) => bs - self.sleeper_mass.unwrap_or(0.0) * omega * omega,
+            (None, Some(kp)) => kp,
+            // Refused by `Track::from_input`: the rail on nothing.
+            (None, None) => C::new(f64::INFINITY, 0.0),
         }
     }
 
@@ -92,7 +98,7 @@ impl Track {
         let (kp, cp) = self.railpad?;
         let ms = self.sleeper_mass?;
         let b = self.ballast?;
-        let (kf, cf) = self.foundation;
+        let (kf, cf) = self.foundation?;
         let kp = C::new(kp, omega * cp);
         let (k11, k12) = b.end_stiffness(omega, sign(omega));
         let mut m = CMatrix::zeros(3);
@@ -113,7 +119,7 @@ impl Track {
     /// The static support stiffness: the layers as springs in series,
     /// k_eq = (1/k + h_b/(E_b w_b) + 1/k_f)⁻¹ (docs/model.md §1, quasi-static limit).
     pub fn quasi_static_stiffness(&self) -> f64 {
-        let mut flexibility = 1.0 / self.foundation.0;
+        let mut flexibility = self.foundation.map_or(0.0, |(kf, _)| 1.0 / kf);
         if let Some((k, _)) = self.railpad {
             flexibility += 1.0 / k;
         }
