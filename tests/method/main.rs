@@ -12,6 +12,7 @@ mod rails_signals;
 mod reading;
 mod records;
 mod site_calibration;
+mod sleepers;
 mod study_layout;
 mod study_sensitivity;
 mod train_estimate;

@@ -688,9 +688,9 @@ export interface components {
             profile_source?: components["schemas"]["ProfileSourceKind"];
             wheels?: components["schemas"]["WheelCalibration"] | null;
             /**
-             * @description The support its profiles ran on: `continuous` (docs/model.md §1, the frequency–wavenumber
-             *     engine) or `discrete` (sleepers, the time-domain engine of docs/model.md §11).
-             *     `continuous` in calibrations stored before it was recorded.
+             * @description The support its profiles ran on: `discrete` (sleepers, the time-domain engine of
+             *     docs/model.md §11); absent: `continuous` (docs/model.md §1, the frequency–wavenumber
+             *     engine), as every calibration stored before discrete support existed reads.
              */
             support?: components["schemas"]["Support"];
             contact?: components["schemas"]["ContactLaw"] | null;
@@ -2717,8 +2717,7 @@ export interface components {
             railpad?: components["schemas"]["RailpadInput"] | null;
             sleeper?: components["schemas"]["SleeperInput"] | null;
             ballast?: components["schemas"]["BallastInput"] | null;
-            /** @description Foundation; default Vesić's k_f and ρ c_s B for the paper's ground. */
-            foundation?: components["schemas"]["FoundationInput"];
+            foundation?: components["schemas"]["FoundationInput"] | null;
         };
         /** @description A train file (docs/interface.md "Train file"): vehicles in running order and the direction. */
         TrainDocument: {

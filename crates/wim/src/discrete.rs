@@ -200,17 +200,17 @@ pub fn start_forces(setup: &PassageSetup, phasors: &[C]) -> Vec<Vec<C>> {
         .collect()
 }
 
-/// P_dyn per axle of `train` (running up) over `site` on `profile`: the mean of each wheel's
-/// readings at the pairs, on the discrete track, the vehicles started from `start`
-/// ([`start_forces`] on the profile's harmonics). One draw of a discrete calibration.
-pub fn discrete_p_dyn(
+/// Every wheel's readings (reading[axle][pair]) of `train` (running up) over `site` on
+/// `profile`, on the discrete track, the vehicles started from `start` ([`start_forces`] on the
+/// profile's harmonics): no record, no contact-force grid.
+pub fn discrete_readings(
     discrete: &DiscreteTrack,
     (site, train): (&Site, &Train),
     speed_mps: f64,
     profile: &Profile,
     start: &[Vec<C>],
     engine: EngineChoice,
-) -> Result<Vec<f64>, InvalidInput> {
+) -> Result<Vec<Vec<f64>>, InvalidInput> {
     let out = Run {
         track: discrete,
         train,
@@ -224,5 +224,19 @@ pub fn discrete_p_dyn(
         options: options(engine),
     }
     .run()?;
-    Ok(out.readings_n.iter().map(|r| mean(r)).collect())
+    Ok(out.readings_n)
+}
+
+/// P_dyn per axle: the mean of each wheel's [`discrete_readings`]. One draw of a discrete
+/// calibration.
+pub fn discrete_p_dyn(
+    discrete: &DiscreteTrack,
+    at: (&Site, &Train),
+    speed_mps: f64,
+    profile: &Profile,
+    start: &[Vec<C>],
+    engine: EngineChoice,
+) -> Result<Vec<f64>, InvalidInput> {
+    let readings = discrete_readings(discrete, at, speed_mps, profile, start, engine)?;
+    Ok(readings.iter().map(|r| mean(r)).collect())
 }

@@ -9,6 +9,7 @@
 
 pub mod layout;
 pub mod sensitivity;
+pub mod sleepers;
 
 use serde::{Deserialize, Serialize};
 
