@@ -3,6 +3,9 @@
 //! gives the space back (SQLite: incremental vacuum, the file shrinks; PostgreSQL: VACUUM, the
 //! space is reused). Calibrations, studies, sites and vehicles are kept: they are what the
 //! site's weighing stands on. Several replicas may all run it: a deletion is idempotent.
+//!
+//! Events and their webhook deliveries are kept [`EVENT_RETAIN_DAYS`] days whatever
+//! `--retain-days` says ([`run_events`], always on, hourly).
 
 use std::time::Duration;
 
@@ -16,6 +19,9 @@ pub const RETENTION_PERIOD: Duration = Duration::from_secs(3600);
 pub const MAX_RETAIN_DAYS: u32 = 36_500;
 
 const DAY_MS: i64 = 86_400_000;
+
+/// How long events and their deliveries are kept (docs/service.md "Events and webhooks").
+pub const EVENT_RETAIN_DAYS: i64 = 30;
 
 /// The tables retention deletes from.
 pub const RETAINED: [Table; 3] = [Table::Trains, Table::Simulations, Table::Estimates];
@@ -61,6 +67,28 @@ pub async fn run(store: Store, days: u32) {
             }
             Ok(_) => {}
             Err(e) => tracing::warn!(error = %e, "retention pass failed; trying again in an hour"),
+        }
+        tokio::time::sleep(RETENTION_PERIOD).await;
+    }
+}
+
+/// Deletes the events (and so their deliveries) written before `before_ms`; how many.
+pub async fn retain_events_before(store: &Store, before_ms: i64) -> StoreResult<u64> {
+    store.delete_events_before(before_ms).await
+}
+
+/// The events' retention loop, run by every `serve`: a pass now, then every
+/// [`RETENTION_PERIOD`], deleting what is older than [`EVENT_RETAIN_DAYS`].
+pub async fn run_events(store: Store) {
+    loop {
+        match retain_events_before(&store, now_ms() - EVENT_RETAIN_DAYS * DAY_MS).await {
+            Ok(0) => {}
+            Ok(events) => tracing::info!(
+                events,
+                retain_days = EVENT_RETAIN_DAYS,
+                "retention: deleted events (and their deliveries) past their 30 days"
+            ),
+            Err(e) => tracing::warn!(error = %e, "event retention failed; trying again in an hour"),
         }
         tokio::time::sleep(RETENTION_PERIOD).await;
     }

@@ -21,7 +21,7 @@ use crate::extract::{
 };
 use crate::ids::new_id;
 use crate::store::Field;
-use crate::store::{Table, TrainFilter};
+use crate::store::{EventType, NewEvent, Table, TrainFilter};
 use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim_wim::band::CalibrationDocument;
@@ -117,14 +117,52 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         .await??
     };
     let body = serde_json::to_string(&stored).map_err(ApiError::internal)?;
+    let events = train_events(&stored, now);
     s.store
-        .insert_train(&id, site_id.as_deref(), &body, now)
+        .insert_train(&id, site_id.as_deref(), &body, now, events)
         .await?;
     Ok(json_text(
         StatusCode::CREATED,
         body,
         Some(&format!("/v1/trains/{id}")),
     ))
+}
+
+/// The events a stored train causes (docs/service.md "Events and webhooks"), written with its row:
+/// `train.overloaded` when a vehicle is judged `over` the line category (its `overloads.over`,
+/// the vehicle's or one of its axles' check; "possibly over" is not enough), `train.badly_loaded`
+/// when a vehicle is `over` the side-to-side limit (`imbalances.over`). Each event's data names
+/// the train, its site and the vehicles concerned (position and type).
+fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
+    let e = &train.estimate;
+    [
+        (EventType::TrainOverloaded, e.overloads.as_ref()),
+        (EventType::TrainBadlyLoaded, e.imbalances.as_ref()),
+    ]
+    .into_iter()
+    .filter_map(|(kind, summary)| {
+        let over = &summary?.over;
+        if over.is_empty() {
+            return None;
+        }
+        let vehicles: Vec<serde_json::Value> = over
+            .iter()
+            .map(|v| serde_json::json!({"position": v.position, "vehicle": v.vehicle}))
+            .collect();
+        let data = serde_json::json!({
+            "train_id": train.id,
+            "site_id": train.site_id,
+            "line_category": e.line_category,
+            "vehicles": vehicles,
+        });
+        Some(NewEvent::new(
+            kind,
+            train.site_id.as_deref(),
+            &data,
+            created_ms,
+        ))
+    })
+    .collect()
 }
 
 /// Each unweighed vehicle's calibration request made for the site `site_id`: the site in place

@@ -1,7 +1,8 @@
 //! Group commit of document inserts, for both engines (docs/service.md "Group commit, both engines"): one writer task
 //! per store takes every insert waiting (up to [`MAX_GROUP`]), commits them in one transaction and
 //! answers each request once its row is committed. A group that fails is retried insert by insert,
-//! so one bad row fails only its own request. On SQLite, whose one writer connection serializes
+//! so one bad row fails only its own request. An insert may carry events (a train's, `store::events`):
+//! they are written in the same transaction as its row. On SQLite, whose one writer connection serializes
 //! every commit, a burst of estimates costs one commit per group instead of one per estimate; on
 //! PostgreSQL, the table's insert lock is held through one WAL flush per group.
 
@@ -10,7 +11,7 @@ use std::future::Future;
 use tokio::sync::{mpsc, oneshot};
 use tokio::task::JoinHandle;
 
-use super::{StoreError, StoreResult, Table};
+use super::{NewEvent, StoreError, StoreResult, Table};
 
 /// The most inserts one group commit takes; more wait for the next.
 pub(super) const MAX_GROUP: usize = 128;
@@ -21,6 +22,8 @@ pub(super) struct PendingInsert {
     pub id: String,
     pub texts: [Option<String>; 2],
     pub created_ms: i64,
+    /// Events caused by this row, committed with it.
+    pub events: Vec<NewEvent>,
     done: oneshot::Sender<StoreResult<()>>,
 }
 
@@ -75,6 +78,19 @@ impl GroupWriter {
         texts: [Option<&str>; 2],
         created_ms: i64,
     ) -> StoreResult<()> {
+        self.insert_with_events(table, id, texts, created_ms, Vec::new())
+            .await
+    }
+
+    /// [`GroupWriter::insert`] with the events the row causes, committed in its transaction.
+    pub async fn insert_with_events(
+        &self,
+        table: Table,
+        id: &str,
+        texts: [Option<&str>; 2],
+        created_ms: i64,
+        events: Vec<NewEvent>,
+    ) -> StoreResult<()> {
         let engine = self.engine;
         let stopped = || StoreError {
             transient: Some("shutting down"),
@@ -86,6 +102,7 @@ impl GroupWriter {
             id: id.to_string(),
             texts: texts.map(|t| t.map(str::to_string)),
             created_ms,
+            events,
             done,
         };
         self.inserts.send(pending).await.map_err(|_| stopped())?;

@@ -24,7 +24,7 @@ use utoipa::ToSchema;
 
 use postgres::PgStore;
 use sqlite::SqliteStore;
-use tokio::sync::broadcast;
+use tokio::sync::{Notify, broadcast};
 pub use typed::{Job, StoredReadings, StoredVehicle};
 
 // --- the job vocabulary the store keeps (the API's types too: `crate::api` re-exports them) ---
@@ -351,6 +351,8 @@ enum Engine {
 #[derive(Clone)]
 pub struct Store {
     engine: Arc<Engine>,
+    /// Notified when this process commits events (`events::Store::wait_for_events`).
+    outbox: Arc<Notify>,
 }
 
 /// Calls the same method on whichever engine the store runs on.
@@ -381,6 +383,12 @@ macro_rules! on_pool {
     };
 }
 
+// Events and webhooks: after the macros, which it uses.
+mod events;
+pub use events::{
+    DeliveryOutcome, DeliveryRow, DeliveryWork, EventType, NewEvent, NewWebhook, WebhookRow,
+};
+
 /// The columns of a [`JobRow`]; lists read `NULL` for the (large) result.
 const JOB_COLUMNS: &str = "seq, id, status, progress_done, progress_total, request, result, error, \
      attempts, created_ms, updated_ms, started_ms, finished_ms";
@@ -399,6 +407,7 @@ impl Store {
         };
         Ok(Store {
             engine: Arc::new(engine),
+            outbox: Arc::new(Notify::new()),
         })
     }
 
@@ -717,7 +726,12 @@ impl Store {
         result: Option<&str>,
         error: Option<&str>,
     ) -> StoreResult<bool> {
-        on_engine!(self, s => s.finish_job(id, lease, status, result, error).await)
+        // A job that ends failed writes its `job.failed` event in the same transaction.
+        let finished = on_engine!(self, s => s.finish_job(id, lease, status, result, error).await)?;
+        if finished && status == JobStatus::Failed {
+            self.events_written();
+        }
+        Ok(finished)
     }
 
     /// running → queued, if still under `lease` (a graceful shutdown hands the job on).
@@ -727,8 +741,14 @@ impl Store {
 
     /// running jobs whose lease expired → queued, or → failed with `error` once taken up
     /// `max_attempts` times. Returns how many changed.
+    /// A job failed this way writes its `job.failed` event in the same transaction.
     pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
-        on_engine!(self, s => s.requeue_expired(max_attempts, error).await)
+        let (changed, failed) =
+            on_engine!(self, s => s.requeue_expired(max_attempts, error).await)?;
+        if failed > 0 {
+            self.events_written();
+        }
+        Ok(changed)
     }
 
     // --- simulations and estimates -------------------------------------------------------------
@@ -827,15 +847,21 @@ impl Store {
 
     // --- trains --------------------------------------------------------------------------------
 
+    /// Inserts a train with the events it causes (`events::NewEvent`), in one transaction.
     pub async fn insert_train(
         &self,
         id: &str,
         site_id: Option<&str>,
         body: &str,
         created_ms: i64,
+        events: Vec<NewEvent>,
     ) -> StoreResult<()> {
-        self.insert_document(Table::Trains, id, [site_id, Some(body)], created_ms)
-            .await
+        let any = !events.is_empty();
+        on_engine!(self, s => s.documents().insert_with_events(Table::Trains, id, [site_id, Some(body)], created_ms, events).await)?;
+        if any {
+            self.events_written();
+        }
+        Ok(())
     }
 
     /// A stored train estimate's body.

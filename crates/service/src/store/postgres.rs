@@ -35,7 +35,7 @@ pub const CHANNEL: &str = "railwim_jobs";
 pub const POOL_SIZE: u32 = 16;
 
 /// The database's clock, in Unix milliseconds: every replica compares leases against one clock.
-const NOW_MS: &str = "(floor(extract(epoch from clock_timestamp()) * 1000))::bigint";
+pub(super) const NOW_MS: &str = "(floor(extract(epoch from clock_timestamp()) * 1000))::bigint";
 
 /// What a PostgreSQL error means for the client: `Some(cause)` when it is a condition of the
 /// machine or the server that may go away (SQLSTATE classes 08 connection, 53 insufficient
@@ -124,8 +124,8 @@ async fn insert_rows(
     Ok(())
 }
 
-/// One transaction for `group`: a group of one table (the common case: a run of estimates) is
-/// one statement, its own transaction; rows of several tables are inserted table by table in a
+/// One transaction for `group`: a group of one table without events (the common case: a run of
+/// estimates) is one statement, its own transaction; rows of several tables are inserted table by table in a
 /// fixed order (so two replicas' groups never wait on each other in a cycle) in one transaction.
 async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx::Error> {
     let mut tables: Vec<Table> = group.iter().map(|p| p.table).collect();
@@ -134,14 +134,17 @@ async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx
     let rows_of = |table: Table| -> Vec<&PendingInsert> {
         group.iter().filter(|p| p.table == table).collect()
     };
-    if let [table] = tables[..] {
+    let events: Vec<super::NewEvent> = group.iter().flat_map(|p| p.events.clone()).collect();
+    if let ([table], true) = (&tables[..], events.is_empty()) {
         let mut conn = pool.acquire().await?;
-        return insert_rows(&mut conn, table, &rows_of(table)).await;
+        return insert_rows(&mut conn, *table, &rows_of(*table)).await;
     }
     let mut tx = pool.begin().await?;
     for table in tables {
         insert_rows(&mut tx, table, &rows_of(table)).await?;
     }
+    // The events the rows cause, and their deliveries, in the same transaction.
+    super::events::write_events_pg(&mut tx, &events).await?;
     tx.commit().await
 }
 
@@ -349,18 +352,34 @@ impl PgStore {
         result: Option<&str>,
         error: Option<&str>,
     ) -> StoreResult<bool> {
-        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
+        // With a failed job's `job.failed` event, in one transaction (store::events).
+        let mut tx = self.pool.begin().await.map_err(classify)?;
+        let done: Option<(String, JobKind, Option<String>, i64)> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
             "UPDATE jobs SET status = $1, result = $2, error = $3, \
                progress_done = CASE WHEN $1 = 'succeeded' THEN progress_total ELSE progress_done END, \
                lease_owner = NULL, lease_expires_ms = NULL, finished_ms = {NOW_MS}, updated_ms = {NOW_MS} \
-             WHERE id = $4 AND status = 'running' AND lease_owner = $5"
+             WHERE id = $4 AND status = 'running' AND lease_owner = $5 \
+             RETURNING id, kind, site_id, finished_ms"
         )))
         .bind(status.as_str())
         .bind(result)
         .bind(error)
         .bind(id)
-        .bind(lease);
-        Ok(self.affected(q).await? == 1)
+        .bind(lease)
+        .fetch_optional(&mut *tx)
+        .await
+        .map_err(classify)?;
+        let Some((id, kind, site, at)) = done else {
+            return Ok(false);
+        };
+        if status == JobStatus::Failed {
+            let event = super::events::job_failed(&id, kind, site.as_deref(), error, at);
+            super::events::write_events_pg(&mut tx, &[event])
+                .await
+                .map_err(classify)?;
+        }
+        tx.commit().await.map_err(classify)?;
+        Ok(true)
     }
 
     pub async fn requeue_job(&self, id: &str, lease: &str) -> StoreResult<bool> {
@@ -373,21 +392,39 @@ impl PgStore {
         Ok(self.affected(q).await? == 1)
     }
 
-    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
+    /// Returns how many jobs changed, and how many of them failed (each with its `job.failed`
+    /// event, in the same transaction).
+    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<(u64, u64)> {
         // Every replica sweeps; a row is changed by one of them (the others find it no longer
         // running, or skip it while it is locked).
-        let q = sqlx::query(sqlx::AssertSqlSafe(format!(
+        let mut tx = self.pool.begin().await.map_err(classify)?;
+        let changed: Vec<(String, JobKind, Option<String>, String, i64)> = sqlx::query_as(sqlx::AssertSqlSafe(format!(
             "UPDATE jobs SET \
                status = CASE WHEN attempts >= $1 THEN 'failed' ELSE 'queued' END, \
                error = CASE WHEN attempts >= $1 THEN $2 ELSE error END, \
                finished_ms = CASE WHEN attempts >= $1 THEN {NOW_MS} ELSE NULL END, \
                lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, updated_ms = {NOW_MS} \
              WHERE seq IN (SELECT seq FROM jobs WHERE status = 'running' AND lease_expires_ms < {NOW_MS} \
-                           FOR UPDATE SKIP LOCKED)"
+                           FOR UPDATE SKIP LOCKED) \
+             RETURNING id, kind, site_id, status, updated_ms"
         )))
         .bind(max_attempts)
-        .bind(error);
-        self.affected(q).await
+        .bind(error)
+        .fetch_all(&mut *tx)
+        .await
+        .map_err(classify)?;
+        let events: Vec<_> = changed
+            .iter()
+            .filter(|c| c.3 == JobStatus::Failed.as_str())
+            .map(|(id, kind, site, _, at)| {
+                super::events::job_failed(id, *kind, site.as_deref(), Some(error), *at)
+            })
+            .collect();
+        super::events::write_events_pg(&mut tx, &events)
+            .await
+            .map_err(classify)?;
+        tx.commit().await.map_err(classify)?;
+        Ok((changed.len() as u64, events.len() as u64))
     }
 }
 

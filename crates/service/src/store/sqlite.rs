@@ -109,6 +109,7 @@ impl GroupCommit for SqliteGroup {
             .bind(r.created_ms)
             .execute(&mut *tx)
             .await?;
+            super::events::write_events_sqlite(&mut tx, &r.events).await?;
         }
         tx.commit().await
     }
@@ -358,19 +359,36 @@ impl SqliteStore {
         result: Option<&str>,
         error: Option<&str>,
     ) -> StoreResult<bool> {
-        let q = sqlx::query(
+        let now = now_ms();
+        // With a failed job's `job.failed` event, in one transaction (store::events).
+        let mut tx = self.writer.begin().await.map_err(classify)?;
+        let done: Option<(String, JobKind, Option<String>)> = sqlx::query_as(
             "UPDATE jobs SET status = ?1, result = ?2, error = ?3, \
                progress_done = CASE WHEN ?1 = 'succeeded' THEN progress_total ELSE progress_done END, \
                lease_owner = NULL, lease_expires_ms = NULL, finished_ms = ?4, updated_ms = ?4 \
-             WHERE id = ?5 AND status = 'running' AND lease_owner = ?6",
+             WHERE id = ?5 AND status = 'running' AND lease_owner = ?6 \
+             RETURNING id, kind, site_id",
         )
         .bind(status)
         .bind(result)
         .bind(error)
-        .bind(now_ms())
+        .bind(now)
         .bind(id)
-        .bind(lease);
-        Ok(self.affected(q).await? == 1)
+        .bind(lease)
+        .fetch_optional(&mut *tx)
+        .await
+        .map_err(classify)?;
+        let Some((id, kind, site)) = done else {
+            return Ok(false);
+        };
+        if status == JobStatus::Failed {
+            let event = super::events::job_failed(&id, kind, site.as_deref(), error, now);
+            super::events::write_events_sqlite(&mut tx, &[event])
+                .await
+                .map_err(classify)?;
+        }
+        tx.commit().await.map_err(classify)?;
+        Ok(true)
     }
 
     pub async fn requeue_job(&self, id: &str, lease: &str) -> StoreResult<bool> {
@@ -384,19 +402,38 @@ impl SqliteStore {
         Ok(self.affected(q).await? == 1)
     }
 
-    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<u64> {
-        let q = sqlx::query(
+    /// Returns how many jobs changed, and how many of them failed (each with its `job.failed`
+    /// event, in the same transaction).
+    pub async fn requeue_expired(&self, max_attempts: i64, error: &str) -> StoreResult<(u64, u64)> {
+        let now = now_ms();
+        let mut tx = self.writer.begin().await.map_err(classify)?;
+        let changed: Vec<(String, JobKind, Option<String>, JobStatus)> = sqlx::query_as(
             "UPDATE jobs SET \
                status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END, \
                error = CASE WHEN attempts >= ?1 THEN ?2 ELSE error END, \
                finished_ms = CASE WHEN attempts >= ?1 THEN ?3 ELSE NULL END, \
                lease_owner = NULL, lease_expires_ms = NULL, progress_done = 0, updated_ms = ?3 \
-             WHERE status = 'running' AND lease_expires_ms < ?3",
+             WHERE status = 'running' AND lease_expires_ms < ?3 \
+             RETURNING id, kind, site_id, status",
         )
         .bind(max_attempts)
         .bind(error)
-        .bind(now_ms());
-        self.affected(q).await
+        .bind(now)
+        .fetch_all(&mut *tx)
+        .await
+        .map_err(classify)?;
+        let events: Vec<_> = changed
+            .iter()
+            .filter(|c| c.3 == JobStatus::Failed)
+            .map(|(id, kind, site, _)| {
+                super::events::job_failed(id, *kind, site.as_deref(), Some(error), now)
+            })
+            .collect();
+        super::events::write_events_sqlite(&mut tx, &events)
+            .await
+            .map_err(classify)?;
+        tx.commit().await.map_err(classify)?;
+        Ok((changed.len() as u64, events.len() as u64))
     }
 }
 
