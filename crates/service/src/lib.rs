@@ -18,6 +18,7 @@ pub mod openapi;
 pub mod retention;
 pub mod routes;
 pub mod store;
+pub mod webhooks;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -75,6 +76,8 @@ pub struct AppState {
     pub passages: Arc<DocumentCache<PassageDocument>>,
     /// Beyond this many queued jobs (calibrations and studies), a new submission is a 429.
     pub max_queued: usize,
+    /// The webhooks' allow-list and timings (`webhooks`).
+    pub webhooks: Arc<webhooks::WebhookConfig>,
 }
 
 /// Default cap on queued jobs, calibrations and studies together (`RAILWIM_MAX_QUEUED`).
@@ -88,6 +91,8 @@ pub struct Options {
     pub auth: Auth,
     /// Cap on queued calibrations.
     pub max_queued: usize,
+    /// The webhooks' allow-list and timings.
+    pub webhooks: webhooks::WebhookConfig,
 }
 
 impl Options {
@@ -99,6 +104,11 @@ impl Options {
             max_queued: env_usize("RAILWIM_MAX_QUEUED")
                 .filter(|n| *n >= 1)
                 .unwrap_or(DEFAULT_MAX_QUEUED),
+            // `run` refuses to start on a bad value; here (tests, embedders) it allows no host.
+            webhooks: webhooks::WebhookConfig::from_env().unwrap_or_else(|e| {
+                tracing::warn!(error = %e, "webhooks: no host allowed");
+                webhooks::WebhookConfig::default()
+            }),
         }
     }
 }
@@ -108,6 +118,8 @@ pub struct ServiceHandle {
     pub store: Store,
     pub queue: Arc<Queue>,
     workers: Workers,
+    /// The webhook delivery worker and the events' retention.
+    background: Vec<tokio::task::JoinHandle<()>>,
 }
 
 impl ServiceHandle {
@@ -119,6 +131,11 @@ impl ServiceHandle {
     /// Stops the workers (running calibrations finish within the grace period or go back to the
     /// queue) and closes the store.
     pub async fn shutdown(self) {
+        // A try in flight ends on the blocking pool; its lease expires and the next start (or
+        // another replica) tries it again.
+        for task in &self.background {
+            task.abort();
+        }
         self.workers.shutdown().await;
         self.store.close().await;
     }
@@ -157,6 +174,7 @@ pub async fn app_with_options(
         queue: cfg,
         auth,
         max_queued,
+        webhooks: hooks,
     } = opts;
     let workers = workers.max(1);
     let store = Store::open(db_url).await?;
@@ -181,13 +199,19 @@ pub async fn app_with_options(
         calibrations: Arc::default(),
         passages: Arc::default(),
         max_queued: max_queued.max(1),
+        webhooks: Arc::new(hooks.clone()),
     };
+    let background = vec![
+        webhooks::start(store.clone(), hooks),
+        tokio::spawn(retention::run_events(store.clone())),
+    ];
     Ok((
         router(state, Arc::new(auth)),
         ServiceHandle {
             store,
             queue,
             workers: running,
+            background,
         },
     ))
 }
@@ -207,7 +231,9 @@ async fn timeout(req: Request, next: Next) -> Response {
 
 fn router(state: AppState, auth: Arc<Auth>) -> Router {
     use axum::routing::{get as g, post};
-    use routes::{calibrations, catalogue, estimates, health, simulations, sites, studies, trains};
+    use routes::{
+        calibrations, catalogue, estimates, health, simulations, sites, studies, trains, webhooks,
+    };
     let api = Router::new()
         .route("/health", g(health::health))
         .route("/v1/track-classes", g(catalogue::track_classes))
@@ -270,6 +296,15 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
             g(studies::get_study).delete(studies::cancel_study),
         )
         .route("/v1/studies/{id}/plot.svg", g(studies::study_plot))
+        .route(
+            "/v1/webhooks",
+            g(webhooks::list_webhooks).post(webhooks::create_webhook),
+        )
+        .route(
+            "/v1/webhooks/{id}",
+            axum::routing::delete(webhooks::delete_webhook),
+        )
+        .route("/v1/webhooks/{id}/deliveries", g(webhooks::list_deliveries))
         .route("/openapi.json", get(openapi_handler))
         .fallback(|req: Request| async move { ApiError::route_not_found(req.uri().path()) })
         .method_not_allowed_fallback(|| async { ApiError::method_not_allowed() })
@@ -361,6 +396,7 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
         .map_err(|e| format!("tokio runtime: {e}"))?;
     let auth = Auth::from_env()?;
     let timeouts = http::Timeouts::from_env()?;
+    let hooks = webhooks::WebhookConfig::from_env()?;
     rt.block_on(async move {
         // Refuse an open server on a network before touching the store.
         let addrs: Vec<std::net::SocketAddr> = tokio::net::lookup_host(&config.addr)
@@ -374,10 +410,15 @@ pub fn run(config: ServeConfig) -> Result<(), String> {
             ));
         }
         let keys = auth.len();
+        let allowed = !hooks.allow.is_empty();
         let opts = Options {
             auth,
+            webhooks: hooks,
             ..Options::from_env_without_keys()
         };
+        if !allowed {
+            tracing::info!("RAILWIM_WEBHOOK_ALLOW lists no host: no webhook can be made");
+        }
         let (router, handle) = app_with_options(&config.db_url, config.workers, opts).await?;
         let listener = tokio::net::TcpListener::bind(&addrs[..])
             .await

@@ -15,6 +15,10 @@ use utoipa::openapi::{ContentBuilder, HttpMethod, Ref, RefOr, ResponseBuilder};
 use super::api::*;
 use super::error::{ApiError, Problem, ProblemKind};
 use super::routes;
+use super::routes::webhooks::{
+    Delivery, DeliveryAttempt, DeliveryList, DeliveryState, Webhook, WebhookList, WebhookRequest,
+};
+use super::store::EventType;
 use railwim_model::site::SiteInput;
 use railwim_model::track::{
     BallastInput, FoundationInput, RailInput, RailpadInput, SleeperInput, TrackInput,
@@ -85,6 +89,10 @@ use railwim_wim::train::{
         routes::studies::get_study,
         routes::studies::cancel_study,
         routes::studies::study_plot,
+        routes::webhooks::create_webhook,
+        routes::webhooks::list_webhooks,
+        routes::webhooks::delete_webhook,
+        routes::webhooks::list_deliveries,
     ),
     components(schemas(
         Problem, Health, QueueDepth, TrackClass, TrackClassList, VehicleEntry, VehicleList, VehicleDef, Body,
@@ -102,6 +110,7 @@ use railwim_wim::train::{
         StudyList, SensitivitySpec, SensitivityReport, SensitivityRow, FactorEncoding, StudyTrain, ContactLevel,
         LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint, LoggerArtefacts, Dropout,
         Unweighed, UnweighedReason, Warning, WarningCode, LoggerInfo, CsvUnit,
+        EventType, WebhookRequest, Webhook, WebhookList, Delivery, DeliveryState, DeliveryAttempt, DeliveryList,
     )),
     tags(
         (name = "service", description = "Liveness"),
@@ -112,6 +121,7 @@ use railwim_wim::train::{
         (name = "sites", description = "Weighing sites: track, class, gauge layout, logger rate, measured profile"),
         (name = "trains", description = "Whole trains weighed axle by axle up to the train's total"),
         (name = "studies", description = "Engineering studies (sensitivity, gauge layout), run as background jobs"),
+        (name = "webhooks", description = "Events (a train overloaded or badly loaded, a job failed) posted, signed, to subscribed urls on the allow-list"),
     )
 )]
 struct ApiDoc;
@@ -147,6 +157,10 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                 ),
                 "create_estimate" => ("must lie strictly between 0 and 1 (got 1.5)", "confidence"),
                 "create_site" => ("must be 1 to 100 characters", "name"),
+                "create_webhook" => (
+                    "host \"hooks.example.org\" (port 80) is not in RAILWIM_WEBHOOK_ALLOW",
+                    "url",
+                ),
                 "create_study" => ("must be greater than 0 (got -5)", "speeds_mps[2]"),
                 "create_train" => (
                     "no vehicle can be weighed; no calibration given covers freight-wagon at 30.01 m/s ×3: calibrate each type (method vehicle, a band covering its speed), or give a moving-mass calibration",
@@ -175,6 +189,7 @@ fn describe(kind: ProblemKind, op: &str) -> (&'static str, &'static str, Option<
                     "no train with id \"trn_0000\""
                 }
                 "get_study" | "cancel_study" | "get_study_plot" => "no study with id \"std_0000\"",
+                "delete_webhook" | "list_webhook_deliveries" => "no webhook with id \"whk_0000\"",
                 _ => "no calibration with id \"cal_0000\"",
             };
             ("No such id", detail, None)
@@ -337,11 +352,14 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
         "health" => &[&[Unavailable]],
         "list_track_classes" => &[READ],
         "list_vehicles" | "list_calibrations" | "list_estimates" | "list_sites" | "list_trains"
-        | "list_studies" | "export_trains" => &[&[InvalidParameter], READ],
+        | "list_studies" | "export_trains" | "list_webhooks" => &[&[InvalidParameter], READ],
+        "list_webhook_deliveries" => &[&[InvalidParameter, NotFound], READ],
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" | "get_site"
         | "get_train" | "get_study" => &[&[NotFound], READ],
         "cancel_calibration" | "cancel_study" => &[&[NotFound, Conflict], WRITE],
-        "delete_simulation" | "delete_estimate" | "delete_train" => &[&[NotFound], WRITE],
+        "delete_simulation" | "delete_estimate" | "delete_train" | "delete_webhook" => {
+            &[&[NotFound], WRITE]
+        }
         // The pictures (docs/plots.md): `?width=&height=`, the id, and a calibration that has not
         // succeeded.
         "get_calibration_histogram" | "get_study_plot" => {

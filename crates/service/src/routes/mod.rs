@@ -13,6 +13,7 @@ pub mod simulations;
 pub mod sites;
 pub mod studies;
 pub mod trains;
+pub mod webhooks;
 
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
