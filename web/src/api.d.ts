@@ -453,6 +453,65 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/v1/webhooks": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** The webhooks, in the order they were made (without their secrets). */
+        get: operations["list_webhooks"];
+        put?: never;
+        /**
+         * Subscribes a url to event types. The url's host must be listed in `RAILWIM_WEBHOOK_ALLOW`
+         *     (docs/service.md "Events and webhooks"); every delivery is signed with the secret, which is
+         *     never returned.
+         */
+        post: operations["create_webhook"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/v1/webhooks/{id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /** Deletes a webhook and its deliveries: no further try is made. */
+        delete: operations["delete_webhook"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/v1/webhooks/{id}/deliveries": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * A webhook's deliveries, one per event it was subscribed to when the event was written, oldest
+         *     first, each with its tries.
+         */
+        get: operations["list_webhook_deliveries"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -872,6 +931,65 @@ export interface components {
          */
         CsvUnit: "N" | "kN";
         /**
+         * @description One event's delivery to one webhook.
+         * @example {
+         *       "attempts": [
+         *         {
+         *           "at": "2026-12-24T10:00:00.020Z",
+         *           "next_attempt_at": "2026-12-24T10:00:01.020Z",
+         *           "status_code": 503
+         *         }
+         *       ],
+         *       "created_at": "2026-12-24T10:00:00.000Z",
+         *       "event_id": "evt_0190f3a2b4c67d8e9fa0b1c2d3e4f5a6",
+         *       "next_attempt_at": "2026-12-24T10:00:01.020Z",
+         *       "state": "pending",
+         *       "tries": 1,
+         *       "type": "train.overloaded"
+         *     }
+         */
+        Delivery: {
+            event_id: string;
+            type: components["schemas"]["EventType"];
+            state: components["schemas"]["DeliveryState"];
+            /** @description When the event was written. */
+            created_at: string;
+            /**
+             * Format: int64
+             * @description Tries taken up so far, a try cut short by a crash included (it has no entry in `attempts`).
+             */
+            tries: number;
+            /** @description When the next try is due (pending only). */
+            next_attempt_at?: string | null;
+            /** @description The tries' outcomes, oldest first (the newest 100). */
+            attempts: components["schemas"]["DeliveryAttempt"][];
+        };
+        /** @description One try of a delivery. */
+        DeliveryAttempt: {
+            /** @description When the try ended. */
+            at: string;
+            /**
+             * Format: int32
+             * @description The receiver's status code, when it answered.
+             */
+            status_code?: number | null;
+            /** @description Why there is no answer (a refused connection, a time-out, a host no longer allowed). */
+            error?: string | null;
+            /** @description When the next try was scheduled, if one was. */
+            next_attempt_at?: string | null;
+        };
+        /** @description A page of deliveries. */
+        DeliveryList: {
+            items: components["schemas"]["Delivery"][];
+            next_cursor?: string | null;
+        };
+        /**
+         * @description A delivery's state: `pending` (to be tried, or being tried), `delivered` (a 2xx answered),
+         *     `failed` (given up 24 h after the event).
+         * @enum {string}
+         */
+        DeliveryState: "pending" | "delivered" | "failed";
+        /**
          * @description Which way a train runs along the line (docs/model.md §8 "Direction"): `up` toward increasing
          *     x, `down` toward decreasing x. Axles are always numbered in running order, leading axle first.
          * @enum {string}
@@ -1027,6 +1145,12 @@ export interface components {
          * @enum {string}
          */
         Estimator: "coherent" | "paper-eq7";
+        /**
+         * @description What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
+         *     emits them yet (docs/service.md "Events and webhooks").
+         * @enum {string}
+         */
+        EventType: "train.overloaded" | "train.badly_loaded" | "wheel.flat" | "site.drifting" | "job.failed";
         /** @description One factor's encoding. */
         FactorEncoding: {
             factor: string;
@@ -3072,6 +3196,51 @@ export interface components {
          * @enum {string}
          */
         WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "unclassified";
+        /**
+         * @description A stored webhook (its secret is never returned).
+         * @example {
+         *       "created_at": "2026-12-24T10:00:00.000Z",
+         *       "events": [
+         *         "train.overloaded",
+         *         "job.failed"
+         *       ],
+         *       "id": "whk_0190f3a2b4c67d8e9fa0b1c2d3e4f5a6",
+         *       "url": "http://hooks.example.org/railwim"
+         *     }
+         */
+        Webhook: {
+            id: string;
+            url: string;
+            events: components["schemas"]["EventType"][];
+            site_id?: string | null;
+            created_at: string;
+        };
+        /** @description A page of webhooks. */
+        WebhookList: {
+            items: components["schemas"]["Webhook"][];
+            next_cursor?: string | null;
+        };
+        /**
+         * @description `POST /v1/webhooks`.
+         * @example {
+         *       "events": [
+         *         "train.overloaded",
+         *         "job.failed"
+         *       ],
+         *       "secret": "a long random string only the receiver knows",
+         *       "url": "http://hooks.example.org/railwim"
+         *     }
+         */
+        WebhookRequest: {
+            /** @description Where deliveries are posted: `http://` to a host listed in `RAILWIM_WEBHOOK_ALLOW`. */
+            url: string;
+            /** @description The event types delivered (1 to 5, each once). */
+            events: components["schemas"]["EventType"][];
+            /** @description The HMAC-SHA256 key of `X-Railwim-Signature`, 16 to 1024 bytes; never returned. */
+            secret: string;
+            /** @description Only the events of this site (a stored site's id); absent: every site's, and those of none. */
+            site_id?: string | null;
+        };
         /** @description The wheels of a two-rail calibration. */
         WheelCalibration: {
             left: components["schemas"]["WheelStats"];
@@ -7912,6 +8081,538 @@ export interface operations {
                     /**
                      * @example {
                      *       "detail": "no vehicle with id \"veh_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    list_webhooks: {
+        parameters: {
+            query?: {
+                /**
+                 * @description Items per page, 1 to 500 (default 50).
+                 * @example 50
+                 */
+                limit?: number;
+                /**
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
+                 * @example c12
+                 */
+                cursor?: string;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description A page of webhooks */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["WebhookList"];
+                };
+            };
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
+                     *       "field": "limit",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    create_webhook: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** @description The subscription */
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["WebhookRequest"];
+            };
+        };
+        responses: {
+            /** @description Stored; deliveries start with the next event */
+            201: {
+                headers: {
+                    /** @description /v1/webhooks/{id} */
+                    Location?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Webhook"];
+                };
+            };
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "EOF while parsing an object at line 1 column 42",
+                     *       "status": 400,
+                     *       "title": "Malformed JSON",
+                     *       "type": "urn:railwim:problem:malformed-json"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The body is over the limit (judged from Content-Length before it is read) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the body is over the limit of 16777216 bytes",
+                     *       "status": 413,
+                     *       "title": "Request body too large",
+                     *       "type": "urn:railwim:problem:body-too-large"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The body is not application/json */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
+                     *       "status": 415,
+                     *       "title": "Unsupported media type",
+                     *       "type": "urn:railwim:problem:unsupported-media-type"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A value is missing, of the wrong type, unknown or out of range; `field` names it */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "host \"hooks.example.org\" (port 80) is not in RAILWIM_WEBHOOK_ALLOW",
+                     *       "field": "url",
+                     *       "status": 422,
+                     *       "title": "Invalid value",
+                     *       "type": "urn:railwim:problem:invalid-value"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    delete_webhook: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The webhook id
+                 * @example whk_0190f3a2b4c67d8e9fa0b1c2d3e4f5a6
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Deleted */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no webhook with id \"whk_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    list_webhook_deliveries: {
+        parameters: {
+            query?: {
+                /**
+                 * @description Items per page, 1 to 500 (default 50).
+                 * @example 50
+                 */
+                limit?: number;
+                /**
+                 * @description `next_cursor` of the previous page; omitted (or empty) for the first page. Anything else
+                 *     (a position the list never reached, text) is a `400` naming `cursor`.
+                 * @example c12
+                 */
+                cursor?: string;
+            };
+            header?: never;
+            path: {
+                /**
+                 * @description The webhook id
+                 * @example whk_0190f3a2b4c67d8e9fa0b1c2d3e4f5a6
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description A page of deliveries */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["DeliveryList"];
+                };
+            };
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
+                     *       "field": "limit",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no webhook with id \"whk_0000\"",
                      *       "status": 404,
                      *       "title": "Not found",
                      *       "type": "urn:railwim:problem:not-found"
