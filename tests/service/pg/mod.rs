@@ -1,4 +1,4 @@
-//! The tests of `api`, `queries`, `restart`, `retention` and `studies_api` again, every service on
+//! The tests of `api`, `queries`, `restart`, `retention`, `studies_api` and `webhooks` again, every service on
 //! PostgreSQL: a test whose path starts with `pg::` runs on it (`common::pg::on_postgres`).
 
 #[path = "../api.rs"]
@@ -12,6 +12,8 @@ mod restart;
 mod retention;
 #[path = "../studies_api.rs"]
 mod studies_api;
+#[path = "../webhooks.rs"]
+mod webhooks;
 
 /// The engine is chosen by the test's path: a guard that the choice works.
 #[test]
