@@ -3236,7 +3236,10 @@ export interface components {
             url: string;
             /** @description The event types delivered (1 to 5, each once). */
             events: components["schemas"]["EventType"][];
-            /** @description The HMAC-SHA256 key of `X-Railwim-Signature`, 16 to 1024 bytes; never returned. */
+            /**
+             * @description The HMAC-SHA256 key of `X-Railwim-Signature` (its UTF-8 bytes), 16 to 1024 characters;
+             *     never returned.
+             */
             secret: string;
             /** @description Only the events of this site (a stored site's id); absent: every site's, and those of none. */
             site_id?: string | null;

@@ -16,11 +16,12 @@ use crate::extract::{ApiJson, ApiQuery, NoQuery, Page, encode_cursor};
 use crate::ids::new_id;
 use crate::store::{DeliveryRow, EventType, NewWebhook, WebhookRow};
 
-/// The longest url a webhook takes, in bytes.
-pub const MAX_URL_BYTES: usize = 2048;
-/// A secret's length, in bytes: at least 16 (an HMAC key a receiver cannot guess), at most 1024.
-pub const MIN_SECRET_BYTES: usize = 16;
-pub const MAX_SECRET_BYTES: usize = 1024;
+/// The longest url a webhook takes, in characters.
+pub const MAX_URL_CHARS: usize = 2048;
+/// A secret's length, in characters: at least 16 (an HMAC key a receiver cannot guess), at most
+/// 1024.
+pub const MIN_SECRET_CHARS: usize = 16;
+pub const MAX_SECRET_CHARS: usize = 1024;
 
 /// `POST /v1/webhooks`.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
@@ -34,7 +35,8 @@ pub struct WebhookRequest {
     /// The event types delivered (1 to 5, each once).
     #[schema(min_items = 1, max_items = 5)]
     pub events: Vec<EventType>,
-    /// The HMAC-SHA256 key of `X-Railwim-Signature`, 16 to 1024 bytes; never returned.
+    /// The HMAC-SHA256 key of `X-Railwim-Signature` (its UTF-8 bytes), 16 to 1024 characters;
+    /// never returned.
     #[schema(min_length = 16, max_length = 1024)]
     pub secret: String,
     /// Only the events of this site (a stored site's id); absent: every site's, and those of none.
@@ -172,10 +174,10 @@ pub async fn create_webhook(
     _: ApiQuery<NoQuery>,
     ApiJson(req): ApiJson<WebhookRequest>,
 ) -> ApiResult<Response> {
-    if req.url.len() > MAX_URL_BYTES {
+    if req.url.chars().count() > MAX_URL_CHARS {
         return Err(ApiError::invalid(
             "url",
-            format!("must be at most {MAX_URL_BYTES} bytes"),
+            format!("must be at most {MAX_URL_CHARS} characters"),
         ));
     }
     s.webhooks
@@ -196,12 +198,12 @@ pub async fn create_webhook(
             ));
         }
     }
-    if !(MIN_SECRET_BYTES..=MAX_SECRET_BYTES).contains(&req.secret.len()) {
+    let secret_chars = req.secret.chars().count();
+    if !(MIN_SECRET_CHARS..=MAX_SECRET_CHARS).contains(&secret_chars) {
         return Err(ApiError::invalid(
             "secret",
             format!(
-                "must be {MIN_SECRET_BYTES} to {MAX_SECRET_BYTES} bytes (got {})",
-                req.secret.len()
+                "must be {MIN_SECRET_CHARS} to {MAX_SECRET_CHARS} characters (got {secret_chars})"
             ),
         ));
     }
