@@ -107,6 +107,12 @@ Environment:
                              [default: {lease}]
   RAILWIM_SHUTDOWN_GRACE_MS  after SIGTERM, how long running jobs may finish before they are
                              re-queued [default: {grace}]
+  RAILWIM_WEBHOOK_ALLOW      comma-separated `host` or `host:port` a webhook's url may name
+                             [default: none, so no webhook can be made]
+  RAILWIM_WEBHOOK_BACKOFF_MS, RAILWIM_WEBHOOK_GIVE_UP_MS, RAILWIM_WEBHOOK_LEASE_MS
+                             the webhook deliveries' retry waits (comma-separated, the last
+                             repeating), give-up age and lease; for tests [defaults: 1 s, 5 s,
+                             30 s, 2 min, 10 min, then 30 min; 24 h; 30 s]
   RUST_LOG                   log filter, to stderr [default: info,sqlx=warn,tower_http=warn]
   RAILWIM_TEST_PROFILE_DELAY_MS, RAILWIM_TEST_PANIC_SEED
                              tests only, read only by a build with --features test-hooks",
