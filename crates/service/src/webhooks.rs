@@ -111,7 +111,16 @@ impl AllowList {
         if host.is_empty() {
             return Err(format!("{url:?} has no host"));
         }
-        let port = authority.port_u16().unwrap_or(80);
+        // What follows the host: nothing (port 80) or `:` and a port, read strictly (the URI
+        // parser takes any digits, and its `port()` would read `:99999` as no port).
+        let port = match authority.as_str().strip_prefix(host) {
+            Some("") => 80,
+            Some(p) => p
+                .strip_prefix(':')
+                .and_then(|p| p.parse::<u16>().ok())
+                .ok_or_else(|| format!("{url:?} has no valid port"))?,
+            None => return Err(format!("{url:?} has no valid host")),
+        };
         if !self.allows(host, port) {
             return Err(if self.is_empty() {
                 format!(
@@ -428,7 +437,7 @@ async fn deliver(
             }
         }
         Ok(false) => {
-            tracing::warn!(event = %work.event_id, "webhooks: a try outlived its lease; its outcome is dropped")
+            tracing::warn!(event = %work.event_id, "webhooks: the delivery is no longer this try's (its lease lapsed, or its webhook was deleted); the outcome is dropped")
         }
         Err(e) => {
             tracing::warn!(event = %work.event_id, error = %e, "webhooks: could not store a try's outcome; its lease will expire and it is tried again")
@@ -455,6 +464,9 @@ mod tests {
         assert!(a.check_url("https://hooks.example.org/").is_err());
         assert!(a.check_url("hooks.example.org").is_err());
         assert!(a.check_url("").is_err());
+        assert!(a.check_url("http://hooks.example.org:99999/").is_err());
+        assert!(a.check_url("http://hooks.example.org:/").is_err());
+        assert!(a.check_url("http://[::1]/").is_err());
         let none = AllowList::parse("").unwrap();
         assert!(none.check_url("http://127.0.0.1:8080/").is_err());
         for bad in ["http://x", "x:port", "a/b", "[::1", ":80"] {
