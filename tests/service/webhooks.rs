@@ -439,6 +439,143 @@ fn a_receiver_that_fails_then_recovers_gets_every_event_signed_under_one_id() {
 }
 
 #[test]
+fn a_badly_loaded_train_is_delivered_to_its_sites_webhooks_only() {
+    if common::pg::skipped() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = common::pg::test_db(dir.path(), "hooks-sides.db");
+    let receiver = Receiver::start(Box::new(|_, _, _| Answer::Status(202)));
+    let server = start(&db, &hook_env(&receiver), &dir.path().join("server.log"));
+    let site = post(
+        &server,
+        "/v1/sites",
+        json!({"name": "two rails", "track_class": 7,
+            "layout": {"start_m": 25.0, "sleeper_spacing_m": 0.6, "pairs": 6, "gap_m": 0.25, "rails": "both"}}),
+    )["id"]
+        .as_str()
+        .expect("site id")
+        .to_string();
+    let other = post(
+        &server,
+        "/v1/sites",
+        json!({"name": "elsewhere", "track_class": 7}),
+    )["id"]
+        .as_str()
+        .expect("site id")
+        .to_string();
+    let subscribe = |site_id: &str| {
+        let reply = request(
+            server.addr,
+            "POST",
+            "/v1/webhooks",
+            &[],
+            Some(
+                &json!({"url": receiver.url(), "events": ["train.badly_loaded"],
+                "secret": SECRET, "site_id": site_id}),
+            ),
+        )
+        .expect("POST /v1/webhooks");
+        assert_eq!(reply.status, 201, "{}", reply.body);
+        assert_eq!(reply.body["site_id"], site_id);
+        reply.body["id"].as_str().expect("id").to_string()
+    };
+    let here = subscribe(&site);
+    let there = subscribe(&other);
+    let cal = post(
+        &server,
+        "/v1/calibrations",
+        json!({"site_id": site, "vehicle": "freight-wagon", "speed_mps": 20.0, "profiles": 12, "seed": 1}),
+    )["id"]
+        .as_str()
+        .expect("calibration id")
+        .to_string();
+    let job = server.wait_status(&cal, &["succeeded", "failed", "cancelled"]);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    // Two wagons of 160 kN an axle: the first loaded evenly, the second 60/40 side to side (a
+    // wheel-load ratio of 1.5 against the default limit of 1.25).
+    let wheels = |left: f64| {
+        json!([
+            left * 160e3,
+            (1.0 - left) * 160e3,
+            left * 160e3,
+            (1.0 - left) * 160e3
+        ])
+    };
+    let sim = post(
+        &server,
+        "/v1/simulations",
+        json!({"site_id": site, "speed_mps": 20.0, "profile": {"track_class": 7, "seed": 4},
+            "train": {"vehicles": [
+                {"vehicle": "freight-wagon", "wheel_loads_n": wheels(0.5)},
+                {"vehicle": "freight-wagon", "wheel_loads_n": wheels(0.6)}]}}),
+    )["id"]
+        .as_str()
+        .expect("simulation id")
+        .to_string();
+    let t = train(&server, &site, &sim, None);
+    assert_eq!(
+        t["imbalances"]["over"][0]["position"], 1,
+        "{}",
+        t["imbalances"]
+    );
+    let done = wait_delivered(&server, &here, 1);
+    let events = events_of(&done);
+    assert!(events.values().all(|t| t == "train.badly_loaded"));
+    let got = receiver.got();
+    check_requests(&got, &events);
+    assert_eq!(got.len(), 1);
+    let data = got[0].json()["data"].clone();
+    assert_eq!(data["train_id"], t["id"]);
+    assert_eq!(
+        data["vehicles"],
+        json!([{"position": 1, "vehicle": "freight-wagon"}]),
+        "{data}"
+    );
+    assert!(
+        deliveries(&server, &there).is_empty(),
+        "another site's webhook"
+    );
+    server.kill();
+}
+
+/// A calibration that fails in its worker (the `test-hooks` panic seed) is delivered as
+/// `job.failed`, end to end.
+#[cfg(feature = "test-hooks")]
+#[test]
+fn a_failed_calibration_is_delivered_as_job_failed() {
+    if common::pg::skipped() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = common::pg::test_db(dir.path(), "hooks-failed.db");
+    let receiver = Receiver::start(Box::new(|_, _, _| Answer::Status(200)));
+    let mut env = hook_env(&receiver);
+    env.push(("RAILWIM_TEST_PANIC_SEED", "666".into()));
+    let server = start(&db, &env, &dir.path().join("server.log"));
+    let hook = webhook(&server, &receiver.url(), &["job.failed"]);
+    let id = post(
+        &server,
+        "/v1/calibrations",
+        json!({"vehicle": "freight-wagon", "track_class": 6, "speed_mps": 25.0, "profiles": 5, "seed": 666}),
+    )["id"]
+        .as_str()
+        .expect("id")
+        .to_string();
+    let job = server.wait_status(&id, &["failed", "succeeded"]);
+    assert_eq!(job["status"], "failed", "{job}");
+    let done = wait_delivered(&server, &hook, 1);
+    let events = events_of(&done);
+    let got = receiver.got();
+    check_requests(&got, &events);
+    let data = got[0].json()["data"].clone();
+    assert_eq!(data["job_id"], id.as_str(), "{data}");
+    assert_eq!(data["kind"], "calibration");
+    assert_eq!(data["error"], job["error"], "{data}");
+    server.kill();
+}
+
+#[test]
 fn deliveries_pending_at_a_sigkill_are_delivered_after_the_restart() {
     if common::pg::skipped() {
         return;
