@@ -984,3 +984,47 @@ fn two_replicas_deliver_each_event_once_per_try() {
     a.kill();
     b.kill();
 }
+
+#[test]
+fn webhooks_take_keys_as_every_route_does() {
+    if common::pg::skipped() {
+        return;
+    }
+    const READ: &str = "read-key-of-the-webhook-test";
+    const WRITE: &str = "write-key-of-the-webhook-test";
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = common::pg::test_db(dir.path(), "hooks-keys.db");
+    let env = [
+        ("RAILWIM_WEBHOOK_ALLOW", "hooks.example.org".to_string()),
+        ("RAILWIM_API_KEYS", format!("read:{READ},write:{WRITE}")),
+    ];
+    let server = start(&db, &env, &dir.path().join("server.log"));
+    let body =
+        json!({"url": "http://hooks.example.org/x", "events": ["job.failed"], "secret": SECRET});
+    let call = |method: &str, path: &str, key: Option<&str>, body: Option<&Value>| {
+        let auth = key.map(|k| format!("Bearer {k}"));
+        let headers: Vec<(&str, &str)> = auth
+            .as_deref()
+            .map(|a| vec![("authorization", a)])
+            .unwrap_or_default();
+        let reply = request(server.addr, method, path, &headers, body).expect("request");
+        assert!(!text_of(&reply).contains(SECRET), "{}", reply.body);
+        reply
+    };
+    assert_eq!(call("POST", "/v1/webhooks", None, Some(&body)).status, 401);
+    assert_eq!(
+        call("POST", "/v1/webhooks", Some(READ), Some(&body)).status,
+        403
+    );
+    let made = call("POST", "/v1/webhooks", Some(WRITE), Some(&body));
+    assert_eq!(made.status, 201, "{}", made.body);
+    let id = made.body["id"].as_str().expect("id").to_string();
+    assert_eq!(call("GET", "/v1/webhooks", None, None).status, 401);
+    assert_eq!(call("GET", "/v1/webhooks", Some(READ), None).status, 200);
+    let deliveries = format!("/v1/webhooks/{id}/deliveries");
+    assert_eq!(call("GET", &deliveries, Some(READ), None).status, 200);
+    let one = format!("/v1/webhooks/{id}");
+    assert_eq!(call("DELETE", &one, Some(READ), None).status, 403);
+    assert_eq!(call("DELETE", &one, Some(WRITE), None).status, 204);
+    server.kill();
+}
