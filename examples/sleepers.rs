@@ -13,7 +13,9 @@
 //! the passages on the discrete track (profiles of seeds 1000 + i), each weighed with both. Prints
 //! one markdown row per case: the crib bias (discrete calibration's mean over continuous's), and
 //! each calibration's coverage of the true axle loads, mean bias and mean half-width.
-//! Exits non-zero if a discrete calibration covers less than 0.93 of its axles in any case.
+//! Exits non-zero if, in any case, a discrete-support calibration covers less than 0.93 of its
+//! axles and less than the continuous one of the same profiles by more than 0.05: the sleepers
+//! must never make railwim's default less honest than the continuous model it replaces.
 
 use railwim::model::unevenness::TrackClass;
 use railwim::model::vehicle::Vehicle;
@@ -91,12 +93,14 @@ fn main() {
                     100.0 * d.bias_rel,
                     100.0 * d.half_width_rel,
                 );
-                honest &= d.coverage() >= 0.93;
+                honest &= d.coverage() >= 0.93 || d.coverage() >= c.coverage() - 0.05;
             }
         }
     }
     if !honest {
-        eprintln!("sleepers: a discrete-support calibration covered less than 0.93");
+        eprintln!(
+            "sleepers: a discrete-support calibration covered less than 0.93 and than the continuous one"
+        );
         std::process::exit(1)
     }
 }

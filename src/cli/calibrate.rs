@@ -3,6 +3,7 @@
 use railwim::model::unevenness::TrackClass;
 use railwim::plot::{Size, calibration_histogram, write_svg};
 use railwim::wim::band::{CalibrationDocument, calibrate_band_with};
+use railwim::wim::calibration::default_support;
 use railwim::wim::calibration::{
     CalibrationMethod, CalibrationSpec, DEFAULT_PROFILES, ProfileSource, ProfileSourceKind,
     calibrate_with_profiles,
@@ -54,8 +55,10 @@ impl CalibrationArgs {
         speed_mps: f64,
     ) -> Result<(CalibrationSpec, Option<SiteDocument>), Failure> {
         let setup = self.setup.resolve()?;
+        // At a site, the support the sleepers study shows honest (docs/validation.md "Sleepers").
+        let default = default_support(setup.document.as_ref(), &setup.site, &setup.track);
         let spec = CalibrationSpec {
-            engine: self.engine.choice()?,
+            engine: self.engine.choice(default)?,
             vehicle: vehicle(&self.vehicle)?,
             track_class: setup.track_class(self.class)?,
             site: setup.site,

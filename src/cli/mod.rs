@@ -117,9 +117,10 @@ pub struct SetupArgs {
 #[derive(clap::Args)]
 pub struct EngineArgs {
     /// What the rail stands on: continuous (the frequency–wavenumber engine of docs/model.md §1)
-    /// or discrete (sleepers every d: the time-domain engine of docs/model.md §11)
-    #[arg(long, value_enum, default_value_t = Support::Continuous)]
-    pub support: Support,
+    /// or discrete (sleepers every d: the time-domain engine of docs/model.md §11) [default:
+    /// continuous; for calibrate with a lumped --site document, discrete]
+    #[arg(long, value_enum)]
+    pub support: Option<Support>,
     /// Wheel–rail contact on discrete support: hertz (nonlinear, may lose contact; the default
     /// there) or linear; continuous support is linear
     #[arg(long, value_enum)]
@@ -127,9 +128,13 @@ pub struct EngineArgs {
 }
 
 impl EngineArgs {
-    /// The choice checked (hertz contact needs discrete support).
-    pub fn choice(&self) -> Result<EngineChoice, Failure> {
-        Ok(EngineChoice::checked(self.support, self.contact)?)
+    /// The choice checked (hertz contact needs discrete support), `default` where `--support` is
+    /// not given.
+    pub fn choice(&self, default: Support) -> Result<EngineChoice, Failure> {
+        Ok(EngineChoice::checked(
+            self.support.unwrap_or(default),
+            self.contact,
+        )?)
     }
 }
 

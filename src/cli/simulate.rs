@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use railwim::model::InvalidInput;
+use railwim::model::discrete::Support;
 use railwim::model::unevenness::{ProfileInput, TrackClass};
 use railwim::model::vehicle::{Vehicle, VehicleDef};
 use railwim::plot::{Size, passage_signals, write_svg};
@@ -96,7 +97,7 @@ struct Outputs {
 
 pub fn run(a: Args) -> Result<(), Failure> {
     let setup = a.setup.resolve()?;
-    let engine = a.engine.choice()?;
+    let engine = a.engine.choice(Support::Continuous)?;
     let out = Outputs {
         svg: a.svg,
         csv: a.csv.map(|f| (f, a.csv_unit.unwrap_or_default())),

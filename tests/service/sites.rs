@@ -227,11 +227,13 @@ async fn a_calibration_by_site_id_is_the_calibration_with_the_fields_spelled_out
     let base = json!({"vehicle": "alfa-pendular", "speed_mps": 40.0, "profiles": 6, "seed": 5});
 
     let by_site = calibrate(&svc, merge(base.clone(), &json!({"site_id": site}))).await;
+    // At a site the default support is discrete (docs/interface.md "Discrete support"): spelled
+    // out, the request says so.
     let spelled = calibrate(
         &svc,
         merge(
             merge(base.clone(), &spelled_out()),
-            &json!({"track_class": 6}),
+            &json!({"track_class": 6, "support": "discrete"}),
         ),
     )
     .await;
@@ -255,6 +257,9 @@ async fn a_calibration_by_site_id_is_the_calibration_with_the_fields_spelled_out
     assert_eq!(req["site"]["pairs"], 4);
     assert_eq!(req["track"]["railpad"]["stiffness_n_per_m"], 3.0e8);
     assert_eq!(req["profile_source"], "class");
+    assert_eq!(req["support"], "discrete");
+    assert_eq!(a["support"], "discrete");
+    assert_eq!(a["contact"], "hertz");
     assert_eq!(spelled["request"]["profile_source"], "class");
     assert!(spelled["request"].get("site_id").is_none());
 
@@ -383,8 +388,15 @@ async fn profile_source_is_checked_against_the_site() {
         &json!({"measured_profile": measured_profile()}),
     ))
     .unwrap();
+    // At a site the default support is the discrete one.
+    let support =
+        railwim::wim::calibration::default_support(Some(&doc), &doc.layout(), &doc.track());
+    assert_eq!(support, railwim::wim::calibration::Support::Discrete);
     let spec = railwim::wim::calibration::CalibrationSpec {
-        engine: Default::default(),
+        engine: railwim::wim::calibration::EngineChoice {
+            support,
+            contact: None,
+        },
         vehicle: railwim::model::vehicle::Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,
         track_class: doc.track_class.unwrap(),
@@ -464,11 +476,13 @@ async fn an_estimate_at_a_site_needs_a_calibration_for_that_site() {
     let site = create_site(&svc, site_doc("km 12")).await;
     let base = json!({"vehicle": "alfa-pendular", "speed_mps": 40.0, "profiles": 4, "seed": 1});
     let for_site = calibrate(&svc, merge(base.clone(), &json!({"site_id": site}))).await;
+    // At a site the default support is discrete (docs/interface.md "Discrete support"): spelled
+    // out, the request says so.
     let spelled = calibrate(
         &svc,
         merge(
             merge(base.clone(), &spelled_out()),
-            &json!({"track_class": 6}),
+            &json!({"track_class": 6, "support": "discrete"}),
         ),
     )
     .await;

@@ -567,6 +567,24 @@ pub fn check_profiles(field: &str, profiles: u32) -> Result<(), InvalidInput> {
     }
 }
 
+/// The support a calibration takes when its request names none (docs/validation.md "Sleepers"):
+/// at a site (a site document), `discrete`, since a continuous-support calibration's interval
+/// fails to cover passages over sleepers from about 35 m/s on class 7 and at every measured site
+/// tried at 40 m/s; without a site, or at a two-rail site (which the discrete engine does not
+/// run) or one whose layout's sleeper spacing is not its track's, `continuous`.
+pub fn default_support(
+    document: Option<&SiteDocument>,
+    layout: &SiteInput,
+    track: &TrackInput,
+) -> Support {
+    let same_sleepers = (layout.sleeper_spacing_m - track.sleeper_spacing_m).abs()
+        <= 1e-9 * track.sleeper_spacing_m;
+    match (document, layout.rails) {
+        (Some(_), Rails::Lumped) if same_sleepers => Support::Discrete,
+        _ => Support::Continuous,
+    }
+}
+
 /// Runs a calibration on profiles of the spec's class. `progress(done, total)` is called as
 /// profiles finish (total = profiles); returning `false` cancels at the next profile.
 pub fn calibrate(spec: &CalibrationSpec, progress: Progress<'_>) -> Result<Calibration, WimError> {

@@ -1,7 +1,7 @@
 //! `/v1/calibrations`: Monte Carlo calibrations, queued as background jobs. This module also
 //! maps the store's job rows to the REST resource.
 
-use railwim_wim::calibration::EngineChoice;
+use railwim_wim::calibration::{EngineChoice, default_support};
 use std::sync::Arc;
 
 use axum::extract::{Path, State};
@@ -244,6 +244,9 @@ async fn normalize(
             resolved
         }
     };
+    let support = req
+        .support
+        .unwrap_or_else(|| default_support(document.as_ref(), &site, &track));
     let norm = NormalizedCalibration {
         vehicle: req.vehicle,
         track_class,
@@ -257,7 +260,7 @@ async fn normalize(
         track,
         site_id: req.site_id,
         profile_source,
-        support: req.support.unwrap_or_default(),
+        support,
         contact: req.contact,
     };
     EngineChoice::checked(norm.support, norm.contact)?;

@@ -71,10 +71,10 @@ pub struct SleepersRow {
 /// The passages' profiles are seeds 1000 + i of the class; the calibrations use seed 0.
 pub const PASSAGE_SEED: u64 = 1000;
 
-/// A site calibration's record in the site case: every 0.25 m, 200 m either side of the site,
+/// A site calibration's record in the site case: every 0.25 m, 500 m either side of the site
 /// with a measurement error of 0.1 mm per sample (the recording car's, docs/validation.md "Site
 /// calibration").
-pub const SITE_RECORD_MARGIN_M: f64 = 200.0;
+pub const SITE_RECORD_MARGIN_M: f64 = 500.0;
 pub const SITE_RECORD_ERROR_M: f64 = 1e-4;
 
 /// The site case: `passages` sites, each with its own rail (profile `PASSAGE_SEED + i` of the
