@@ -129,6 +129,60 @@ pub struct Cholesky {
 impl Cholesky {
     /// Solves A x = b in place.
     pub fn solve(&self, b: &mut [f64]) {
+        // The track's bandwidths, with the loops unrolled; any other in general.
+        match self.p {
+            3 => self.solve_fixed::<3>(b),
+            4 => self.solve_fixed::<4>(b),
+            5 => self.solve_fixed::<5>(b),
+            6 => self.solve_fixed::<6>(b),
+            _ => self.solve_any(b),
+        }
+    }
+
+    fn solve_fixed<const P: usize>(&self, b: &mut [f64]) {
+        let n = self.n;
+        let w = P + 1;
+        if n <= P {
+            return self.solve_any(b);
+        }
+        let (l, inv) = (&self.l, &self.inv_diag);
+        // Forward: L y = b.
+        for i in 0..P {
+            let mut s = b[i];
+            for k in 1..=i {
+                s -= l[i * w + k] * b[i - k];
+            }
+            b[i] = s * inv[i];
+        }
+        for i in P..n {
+            let row = &l[i * w..i * w + w];
+            let prev = &b[i - P..i];
+            let mut s = b[i];
+            for k in 1..=P {
+                s -= row[k] * prev[P - k];
+            }
+            b[i] = s * inv[i];
+        }
+        // Backward: Lᵀ x = y, column by column.
+        for i in (P..n).rev() {
+            let x = b[i] * inv[i];
+            b[i] = x;
+            let row = &l[i * w..i * w + w];
+            let prev = &mut b[i - P..i];
+            for k in 1..=P {
+                prev[P - k] -= row[k] * x;
+            }
+        }
+        for i in (0..P).rev() {
+            let x = b[i] * inv[i];
+            b[i] = x;
+            for k in 1..=i {
+                b[i - k] -= l[i * w + k] * x;
+            }
+        }
+    }
+
+    fn solve_any(&self, b: &mut [f64]) {
         let (n, p) = (self.n, self.p);
         let w = p + 1;
         for i in 0..n {
@@ -182,6 +236,30 @@ mod tests {
         f.solve(&mut y);
         for i in 0..n {
             assert!((y[i] - x[i]).abs() < 1e-12, "x[{i}] {} vs {}", y[i], x[i]);
+        }
+    }
+
+    /// Every unrolled bandwidth solves as the general loop does.
+    #[test]
+    fn every_bandwidth_solves() {
+        for p in 1..=8 {
+            let n = 31;
+            let mut a = Banded::zeros(n, p);
+            for i in 0..n {
+                a.add(i, i, 20.0 + i as f64 * 0.1);
+                for k in 1..=p {
+                    if i + k < n {
+                        a.add(i, i + k, 1.0 / (1.0 + k as f64 + i as f64 * 0.05));
+                    }
+                }
+            }
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
+            let mut b = vec![0.0; n];
+            a.mul_add(&x, &mut b);
+            a.cholesky().expect("positive definite").solve(&mut b);
+            for i in 0..n {
+                assert!((b[i] - x[i]).abs() < 1e-12, "p {p} x[{i}]");
+            }
         }
     }
 

@@ -415,57 +415,80 @@ impl Window {
     }
 
     /// The predicted displacement without contact forces: K_eff⁻¹ (M y + C z).
-    fn predict(&self, nm: &Newmark) -> Vec<f64> {
+    /// Into `r` (reused from step to step; `y` and `z` are scratch).
+    fn predict(&self, nm: &Newmark, [r, y, z]: &mut [Vec<f64>; 3]) {
         let n = self.u.len();
-        let y: Vec<f64> = (0..n)
-            .map(|i| nm.a0 * self.u[i] + nm.a2 * self.v[i] + nm.a3 * self.a[i])
-            .collect();
-        let z: Vec<f64> = (0..n)
-            .map(|i| nm.a1 * self.u[i] + nm.a4 * self.v[i] + nm.a5 * self.a[i])
-            .collect();
-        let mut r = vec![0.0; n];
-        self.mass.mul_add(&y, &mut r);
-        self.damping.mul_add(&z, &mut r);
-        self.factor.solve(&mut r);
-        r
+        for x in [&mut *r, &mut *y, &mut *z] {
+            x.resize(n, 0.0);
+        }
+        for i in 0..n {
+            let (u, v, a) = (self.u[i], self.v[i], self.a[i]);
+            y[i] = nm.a0 * u + nm.a2 * v + nm.a3 * a;
+            z[i] = nm.a1 * u + nm.a4 * v + nm.a5 * a;
+            r[i] = 0.0;
+        }
+        self.mass.mul_add(y, r);
+        self.damping.mul_add(z, r);
+        self.factor.solve(r);
     }
 
-    /// The window's response to a unit load at a point: (first unknown, values).
-    fn unit_response(&self, p: &Point) -> (usize, Vec<f64>) {
+    /// The four columns a unit load at `p` combines: each shape function's weight, the column
+    /// (node offset in its bay and unknown) and the shift of the reference bay's unknowns to the
+    /// node's bay.
+    fn parts(&self, p: &Point) -> [(f64, usize, isize); 4] {
+        let (per_bay, bd) = (self.mesh.per_bay, self.mesh.bay_dofs as isize);
+        let ref_bay = self.influence.ref_bay as isize;
+        std::array::from_fn(|a| {
+            let g = p.node + a / 2;
+            let (bay, o) = (g / per_bay, g % per_bay);
+            (p.shape[a], 2 * o + a % 2, (bay as isize - ref_bay) * bd)
+        })
+    }
+
+    /// G: the rail displacement at `at` per unit load at `load` within one step.
+    fn flexibility(&self, at: &Point, load: &Point) -> f64 {
         let inf = &self.influence;
-        let mesh = &self.mesh;
-        let per_bay = mesh.per_bay;
-        let parts: Vec<(isize, usize, f64)> = (0..4)
-            .map(|a| {
-                let g = p.node + a / 2;
-                let (bay, o) = (g / per_bay, g % per_bay);
-                let shift = (bay as isize - inf.ref_bay as isize) * mesh.bay_dofs as isize;
-                (shift, 2 * o + a % 2, p.shape[a])
-            })
-            .collect();
-        let lo = parts
-            .iter()
-            .map(|q| inf.lo as isize + q.0)
-            .min()
-            .unwrap_or(0)
-            .max(0) as usize;
-        let hi = (parts
-            .iter()
-            .map(|q| inf.hi as isize + q.0)
-            .max()
-            .unwrap_or(0) as usize)
-            .min(mesh.dofs);
-        let mut out = vec![0.0; hi.saturating_sub(lo)];
-        for &(shift, col, s) in &parts {
+        let [a, b] = at.nodes;
+        let dofs = [a, a + 1, b, b + 1];
+        let mut g = 0.0;
+        for (w, col, shift) in self.parts(load) {
             let column = &inf.columns[col];
-            for (k, &c) in column.iter().enumerate() {
-                let i = inf.lo as isize + k as isize + shift;
-                if i >= lo as isize && (i as usize) < hi {
-                    out[i as usize - lo] += s * c;
+            for (s, &d) in at.shape.iter().zip(&dofs) {
+                let k = d as isize - shift - inf.lo as isize;
+                if k >= 0 && (k as usize) < column.len() {
+                    g += w * s * column[k as usize];
                 }
             }
         }
-        (lo, out)
+        g
+    }
+
+    /// u += force × the window's response to a unit load at `p`.
+    fn add_response(&self, u: &mut [f64], p: &Point, force: f64) {
+        let inf = &self.influence;
+        for (w, col, shift) in self.parts(p) {
+            let column = &inf.columns[col];
+            let first = inf.lo as isize + shift;
+            let (skip, start) = if first < 0 {
+                ((-first) as usize, 0)
+            } else {
+                (0, first as usize)
+            };
+            if skip >= column.len() || start >= u.len() {
+                continue;
+            }
+            let c = w * force;
+            for (x, &v) in u[start..].iter_mut().zip(&column[skip..]) {
+                *x += c * v;
+            }
+        }
+    }
+
+    /// How far a unit load's response reaches along the track (m).
+    fn reach_m(&self) -> f64 {
+        let inf = &self.influence;
+        let bays = (inf.hi - inf.lo) as f64 / self.mesh.bay_dofs as f64;
+        (0.5 * bays + 1.0) * self.mesh.track.spacing_m
     }
 }
 
@@ -482,13 +505,12 @@ impl Influence {
                 full.push(e);
             }
         }
-        // Keep whole bays where any column exceeds 1e-12 of its largest value.
-        let keep = |i: usize| {
-            full.iter().any(|c| {
-                let big = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                c[i].abs() > 1e-12 * big
-            })
-        };
+        // Keep whole bays where any column exceeds 1e-10 of its largest value.
+        let big: Vec<f64> = full
+            .iter()
+            .map(|c| c.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+            .collect();
+        let keep = |i: usize| full.iter().zip(&big).any(|(c, b)| c[i].abs() > 1e-10 * b);
         let bd = mesh.bay_dofs;
         let first = (0..n).find(|&i| keep(i)).unwrap_or(0);
         let last = (0..n).rev().find(|&i| keep(i)).unwrap_or(n - 1);
@@ -512,33 +534,40 @@ fn add_point(f: &mut [f64], p: &Point, load: f64) {
     f[b + 1] += p.shape[3] * load;
 }
 
-/// A symmetric sparse matrix in rows of (column, value), from a banded one's non-zero entries.
+/// A symmetric sparse matrix in compressed rows, from a banded one's non-zero entries.
 struct Sparse {
-    rows: Vec<Vec<(usize, f64)>>,
+    start: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f64>,
 }
 
 impl Sparse {
     fn from(b: &Banded) -> Self {
         let n = b.size();
         let p = b.half_bandwidth();
-        let rows = (0..n)
-            .map(|i| {
-                let lo = i.saturating_sub(p);
-                let hi = (i + p + 1).min(n);
-                (lo..hi)
-                    .filter_map(|j| {
-                        let v = b.get(i, j);
-                        (v != 0.0).then_some((j, v))
-                    })
-                    .collect()
-            })
-            .collect();
-        Self { rows }
+        let (mut start, mut cols, mut vals) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
+        for i in 0..n {
+            start.push(cols.len());
+            for j in i.saturating_sub(p)..(i + p + 1).min(n) {
+                let v = b.get(i, j);
+                if v != 0.0 {
+                    cols.push(j);
+                    vals.push(v);
+                }
+            }
+        }
+        start.push(cols.len());
+        Self { start, cols, vals }
     }
 
     fn mul_add(&self, x: &[f64], y: &mut [f64]) {
-        for (row, out) in self.rows.iter().zip(y.iter_mut()) {
-            *out += row.iter().map(|&(j, v)| v * x[j]).sum::<f64>();
+        for (i, out) in y.iter_mut().enumerate() {
+            let (a, b) = (self.start[i], self.start[i + 1]);
+            *out += self.cols[a..b]
+                .iter()
+                .zip(&self.vals[a..b])
+                .map(|(&j, &v)| v * x[j])
+                .sum::<f64>();
         }
     }
 }
@@ -745,6 +774,8 @@ struct State {
     offset: Vec<f64>,
     forces: Vec<f64>,
     profile: ProfileGrid,
+    /// The track's predicted displacement and two scratch vectors, kept from step to step.
+    buffers: [Vec<f64>; 3],
 }
 
 impl State {
@@ -802,6 +833,7 @@ impl State {
             loads,
             offset,
             profile,
+            buffers: Default::default(),
         })
     }
 
@@ -814,7 +846,8 @@ impl State {
         while self.window.origin_m + plan.bays as f64 * run.track.spacing_m < front {
             self.window.shift();
         }
-        let u_pred = self.window.predict(&plan.scheme);
+        let mut buffers = std::mem::take(&mut self.buffers);
+        self.window.predict(&plan.scheme, &mut buffers);
         let preds: Vec<Vec<f64>> = self
             .vehicles
             .iter()
@@ -825,10 +858,7 @@ impl State {
             .iter()
             .map(|&s| self.window.point(lead + s))
             .collect();
-        let responses: Vec<(usize, Vec<f64>)> = points
-            .iter()
-            .map(|p| self.window.unit_response(p))
-            .collect();
+
         // δ*_j: the compression with every contact force at zero and the vehicles' static Q.
         let na = points.len();
         let mut free = vec![0.0; na];
@@ -838,20 +868,17 @@ impl State {
                 for (ll, l) in veh.axles.clone().enumerate() {
                     xw += veh.wheel_flexibility(jl, ll) * self.loads[l];
                 }
-                let w = self.window.displacement(&points[j], &u_pred);
+                let w = self.window.displacement(&points[j], &buffers[0]);
                 free[j] = self.offset[j] + xw - w - self.profile.at(lead + plan.axle_x[j]);
             }
         }
-        self.solve_contacts(&points, &responses, &free)?;
+        self.solve_contacts(&points, &free)?;
         // The final state.
-        let mut u = u_pred;
-        for (l, (lo, resp)) in responses.iter().enumerate() {
-            let p = self.forces[l];
-            for (k, r) in resp.iter().enumerate() {
-                u[lo + k] += p * r;
-            }
+        for (p, &f) in points.iter().zip(&self.forces) {
+            self.window.add_response(&mut buffers[0], p, f);
         }
-        self.window.advance(u, &plan.scheme);
+        self.window.advance(&buffers[0], &plan.scheme);
+        self.buffers = buffers;
         for (veh, pred) in self.vehicles.iter_mut().zip(preds) {
             let down: Vec<f64> = veh
                 .axles
@@ -863,67 +890,70 @@ impl State {
         Ok(())
     }
 
-    /// G[j][l]: rail displacement at wheel j per unit force at wheel l (within one step).
-    fn rail_flexibility(p: &Point, response: &(usize, Vec<f64>)) -> f64 {
-        let (lo, r) = response;
-        let at = |i: usize| {
-            if i >= *lo && i - lo < r.len() {
-                r[i - lo]
-            } else {
-                0.0
-            }
-        };
-        let [a, b] = p.nodes;
-        p.shape[0] * at(a) + p.shape[1] * at(a + 1) + p.shape[2] * at(b) + p.shape[3] * at(b + 1)
-    }
-
     /// The contact forces of every wheel: Newton per vehicle, Gauss–Seidel between vehicles.
-    fn solve_contacts(
-        &mut self,
-        points: &[Point],
-        responses: &[(usize, Vec<f64>)],
-        free: &[f64],
-    ) -> Result<(), InvalidInput> {
+    /// Each vehicle's flexibility (its own one-step flexibility plus the rail's between its
+    /// wheels) and its wheels' coupling to other vehicles' wheels through the rail are computed
+    /// once per step; a wheel couples only to the wheels whose unit responses reach its element
+    /// (wheels are in running order, so those are its neighbours in the list).
+    fn solve_contacts(&mut self, points: &[Point], free: &[f64]) -> Result<(), InvalidInput> {
         let na = points.len();
-        let single = self.vehicles.len() == 1;
-        for sweep in 0..50 {
-            let mut change: f64 = 0.0;
-            for veh in &self.vehicles {
+        let reach = self.window.reach_m();
+        let h = self.window.mesh.h;
+        // Wheels are in running order: node indices fall along the list.
+        let reaches =
+            |l: usize, j: usize| (points[l].node as f64 - points[j].node as f64).abs() * h <= reach;
+        let window = &self.window;
+        let blocks: Vec<ContactBlock> = self
+            .vehicles
+            .iter()
+            .map(|veh| {
                 let axles = veh.axles.clone();
                 let nv = axles.len();
                 let mut flex = vec![0.0; nv * nv];
-                let mut cross = vec![0.0; nv];
+                let mut cross = vec![Vec::new(); nv];
                 for (jl, j) in axles.clone().enumerate() {
                     for (ll, l) in axles.clone().enumerate() {
                         flex[jl * nv + ll] = veh.wheel_flexibility(jl, ll)
-                            + Self::rail_flexibility(&points[j], &responses[l]);
+                            + window.flexibility(&points[j], &points[l]);
                     }
-                    // The other vehicles' wheels near enough to load this one's rail.
-                    for l in (0..na).filter(|l| !axles.contains(l)) {
-                        let g = Self::rail_flexibility(&points[j], &responses[l]);
+                    let ahead = (0..axles.start).rev().take_while(|&l| reaches(l, j));
+                    let behind = (axles.end..na).take_while(|&l| reaches(l, j));
+                    for l in ahead.chain(behind) {
+                        let g = window.flexibility(&points[j], &points[l]);
                         if g != 0.0 {
-                            cross[jl] += g * self.forces[l];
+                            cross[jl].push((l, g));
                         }
                     }
                 }
+                (flex, cross)
+            })
+            .collect();
+        let coupled = blocks.iter().any(|(_, c)| c.iter().any(|w| !w.is_empty()));
+        for sweep in 0..50 {
+            let mut change: f64 = 0.0;
+            for (veh, (flex, cross)) in self.vehicles.iter().zip(&blocks) {
+                let axles = veh.axles.clone();
+                let c: Vec<f64> = cross
+                    .iter()
+                    .map(|w| w.iter().map(|&(l, g)| g * self.forces[l]).sum())
+                    .collect();
                 let mut p: Vec<f64> = self.forces[axles.clone()].to_vec();
-                let before = p.clone();
                 solve_block(
                     &self.springs[axles.clone()],
                     &free[axles.clone()],
-                    &flex,
-                    &cross,
+                    flex,
+                    &c,
                     &mut p,
                 )
                 .ok_or_else(|| {
                     InvalidInput::new("contact", "the contact forces did not converge")
                 })?;
                 for (k, j) in axles.enumerate() {
-                    change = change.max((p[k] - before[k]).abs());
+                    change = change.max((p[k] - self.forces[j]).abs());
                     self.forces[j] = p[k];
                 }
             }
-            if single || (sweep > 0 && change <= 1e-6) {
+            if !coupled || (sweep > 0 && change <= 1e-6) {
                 return Ok(());
             }
         }
@@ -935,7 +965,7 @@ impl State {
 }
 
 impl Window {
-    fn advance(&mut self, u: Vec<f64>, nm: &Newmark) {
+    fn advance(&mut self, u: &[f64], nm: &Newmark) {
         for (i, &x) in u.iter().enumerate() {
             nm.update(x, &mut self.u[i], &mut self.v[i], &mut self.a[i]);
         }
@@ -1003,6 +1033,10 @@ impl Window {
         link.stiffness_n_per_m * (w - l) + link.damping_ns_per_m * (wd - ld) + seat
     }
 }
+
+/// One vehicle's contact system in a step: its n×n flexibility (row-major) and, per wheel, the
+/// other vehicles' wheels that load its rail, with their flexibility.
+type ContactBlock = (Vec<f64>, Vec<Vec<(usize, f64)>>);
 
 /// What a run collects as it steps.
 struct Outputs {
