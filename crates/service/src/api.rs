@@ -165,9 +165,10 @@ pub struct CalibrationRequest {
     /// with a measured profile, else `class`.
     #[serde(default)]
     pub profile_source: Option<ProfileSource>,
-    /// What the rail stands on (docs/interface.md "Discrete support"): `continuous` (default,
-    /// the frequency–wavenumber engine) or `discrete` (sleepers: the time-domain engine of
-    /// docs/model.md §11; a lumped site whose sleeper spacing is the track's).
+    /// What the rail stands on (docs/interface.md "Discrete support"): `continuous` (the
+    /// frequency–wavenumber engine) or `discrete` (sleepers: the time-domain engine of
+    /// docs/model.md §11; a lumped site whose sleeper spacing is the track's). Default: `discrete`
+    /// with a `site_id` (docs/validation.md "Sleepers"), else `continuous`.
     #[serde(default)]
     pub support: Option<Support>,
     /// The wheel–rail contact on discrete support: `hertz` (default there; may lose contact) or

@@ -68,6 +68,47 @@ impl Banded {
 
     /// y += A x.
     pub fn mul_add(&self, x: &[f64], y: &mut [f64]) {
+        // The track's bandwidths unrolled (no index arrays, the band's zeros multiplied too);
+        // any other in general.
+        match self.p {
+            3 => self.mul_add_fixed::<3>(x, y),
+            4 => self.mul_add_fixed::<4>(x, y),
+            5 => self.mul_add_fixed::<5>(x, y),
+            6 => self.mul_add_fixed::<6>(x, y),
+            _ => self.mul_add_any(x, y),
+        }
+    }
+
+    fn mul_add_fixed<const P: usize>(&self, x: &[f64], y: &mut [f64]) {
+        let n = self.n;
+        if n <= P {
+            return self.mul_add_any(x, y);
+        }
+        let w = P + 1;
+        for i in 0..P {
+            let row = &self.band[i * w..(i + 1) * w];
+            let mut acc = row[0] * x[i];
+            for k in 1..=i {
+                acc += row[k] * x[i - k];
+                y[i - k] += row[k] * x[i];
+            }
+            y[i] += acc;
+        }
+        for i in P..n {
+            let row = &self.band[i * w..i * w + w];
+            let xs = &x[i - P..=i];
+            let xi = xs[P];
+            let mut acc = row[0] * xi;
+            let ys = &mut y[i - P..=i];
+            for k in 1..=P {
+                acc += row[k] * xs[P - k];
+                ys[P - k] += row[k] * xi;
+            }
+            ys[P] += acc;
+        }
+    }
+
+    fn mul_add_any(&self, x: &[f64], y: &mut [f64]) {
         let (n, p) = (self.n, self.p);
         let w = p + 1;
         for i in 0..n {
@@ -154,24 +195,40 @@ impl Cholesky {
             }
             b[i] = s * inv[i];
         }
+        // The last P values ride in registers (`win[k]` is b[i − 1 − k]), so each row waits on
+        // one product and one difference, not on a store and a load.
+        let mut win = [0.0; P];
+        for (k, v) in win.iter_mut().enumerate() {
+            *v = b[P - 1 - k];
+        }
         for i in P..n {
             let row = &l[i * w..i * w + w];
-            let prev = &b[i - P..i];
             let mut s = b[i];
-            for k in 1..=P {
-                s -= row[k] * prev[P - k];
+            for k in (2..=P).rev() {
+                s -= row[k] * win[k - 1];
             }
-            b[i] = s * inv[i];
+            let x = (s - row[1] * win[0]) * inv[i];
+            b[i] = x;
+            for k in (1..P).rev() {
+                win[k] = win[k - 1];
+            }
+            win[0] = x;
         }
-        // Backward: Lᵀ x = y, column by column.
+        // Backward: Lᵀ x = y, column by column; `win[k]` holds b[i − k] as updated so far.
+        for (k, v) in win.iter_mut().enumerate() {
+            *v = b[n - 1 - k];
+        }
         for i in (P..n).rev() {
-            let x = b[i] * inv[i];
+            let x = win[0] * inv[i];
             b[i] = x;
             let row = &l[i * w..i * w + w];
-            let prev = &mut b[i - P..i];
-            for k in 1..=P {
-                prev[P - k] -= row[k] * x;
+            for k in 0..P - 1 {
+                win[k] = win[k + 1] - row[k + 1] * x;
             }
+            win[P - 1] = b[i - P] - row[P] * x;
+        }
+        for (k, v) in win.iter().enumerate() {
+            b[P - 1 - k] = *v;
         }
         for i in (0..P).rev() {
             let x = b[i] * inv[i];
@@ -256,6 +313,10 @@ mod tests {
             let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).cos()).collect();
             let mut b = vec![0.0; n];
             a.mul_add(&x, &mut b);
+            for i in 0..n {
+                let dense: f64 = (0..n).map(|j| a.get(i, j) * x[j]).sum();
+                assert!((dense - b[i]).abs() < 1e-12, "p {p} row {i}");
+            }
             a.cholesky().expect("positive definite").solve(&mut b);
             for i in 0..n {
                 assert!((b[i] - x[i]).abs() < 1e-12, "p {p} x[{i}]");

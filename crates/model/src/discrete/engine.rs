@@ -28,9 +28,12 @@ use crate::train::Train;
 use crate::unevenness::Profile;
 use crate::vehicle::VehicleModel;
 
-/// The beam the window holds ahead of the leading axle and behind the last (m): the static
-/// deflection decays as e^{−βx} with β⁻¹ ≈ 1 m on the default track, so the truncated beam's ends
-/// are at rest to about 1e-5 of the deflection under a wheel.
+/// The beam the window holds ahead of the leading axle and behind the last (m). The static
+/// deflection decays as e^{−βx} with β⁻¹ ≈ 1 m on the default track, so the window's ends are at
+/// rest to about 1e-5 of the deflection under a wheel. What matters is the bay that joins the
+/// window at rest beside a deflected free end as it shifts: with 8 m, that kink (0.3 µm over one
+/// element) rang through the rail and put 300 N into a pair's signal as it entered the window
+/// (readings moved by 0.6 N only); with 12 m it is below 5 N.
 pub const WINDOW_MARGIN_M: f64 = 12.0;
 /// The travel before the first output during which the start's transient decays (m); at least
 /// [`RUN_IN_S`] of time.
@@ -270,7 +273,7 @@ struct Point {
 /// The track window: its mesh, matrices, factor, state and the reference bay's inverse columns.
 struct Window {
     mesh: Mesh,
-    mass: Sparse,
+    mass: Banded,
     damping: Sparse,
     factor: Cholesky,
     /// The first sleeper's index (sleeper b is at site.start_m + b d).
@@ -316,7 +319,7 @@ impl Window {
         let n = mesh.dofs;
         let mut w = Self {
             origin_m: run.site.start_m + first_sleeper as f64 * d,
-            mass: Sparse::from(&m.mass),
+            mass: m.mass.clone(),
             damping: Sparse::from(&m.damping),
             factor,
             first_sleeper,
