@@ -7,14 +7,18 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::mean;
 use super::unrecorded_generator;
-use crate::discrete::{discrete_track, run_discrete};
+use crate::discrete::{discrete_track, options, start_forces};
 pub use crate::railway::{DEFAULT_SAMPLE_RATE_HZ, PairSignal, Signals};
 use crate::railway::{PassageVehicle, QUIET_M};
 use crate::records::LoggerArtefacts;
 use railwim_model::InvalidInput;
+use railwim_model::discrete::DiscreteTrack;
+use railwim_model::discrete::engine::{Record, Run};
 pub use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim_model::interaction::PassageSetup;
+use railwim_model::interaction::check_speed;
 use railwim_model::rails::{Rail, TwoRailSetup};
+use railwim_model::site::record_grid;
 use railwim_model::site::{
     PairSignals, Rails, ReadingModel, SignalOptions, Site, SiteInput, noise_stream, pair_signals,
     pair_signals_continuing,
@@ -429,6 +433,126 @@ fn run(
         logger: None,
         support: Support::Continuous,
         contact: None,
+    })
+}
+
+/// A passage of `train` over a lumped `site` on the discrete track (docs/model.md §11), laid out
+/// as the continuous engine's: the readings and signals per site pair, the contact force on the
+/// real grid. A down train is run in the mirrored frame, as the continuous engine does.
+#[allow(clippy::too_many_arguments)]
+pub fn run_discrete(
+    discrete: &DiscreteTrack,
+    track: &Track,
+    site: &Site,
+    train: &Train,
+    speed_mps: f64,
+    profile: &Profile,
+    opts: SignalOptions,
+    engine: EngineChoice,
+) -> Result<Passage, InvalidInput> {
+    let mut warnings = check_speed(track, speed_mps)?;
+    let down = train.direction == Direction::Down;
+    let (frame_site, frame_profile) = if down {
+        (site.mirrored(), mirrored_profile(profile))
+    } else {
+        (site.clone(), profile.clone())
+    };
+    let axle_x = train.axle_positions();
+    let (t0_s, dt_s, samples) = record_grid(speed_mps, &axle_x, &frame_site, &opts, site.pairs())?;
+    let x_real = contact_force_x(site);
+    let mut x_frame: Vec<f64> = x_real.iter().map(|&x| if down { -x } else { x }).collect();
+    if down {
+        x_frame.reverse();
+    }
+    let wavenumbers: Vec<f64> = frame_profile
+        .harmonics
+        .iter()
+        .map(|h| h.wavenumber_rad_m)
+        .collect();
+    let setup = PassageSetup::for_train(
+        track,
+        train,
+        speed_mps,
+        &wavenumbers,
+        frame_site.gap_m,
+        false,
+    )?;
+    let start = start_forces(&setup, &setup.phasors(&frame_profile)?);
+    let out = Run {
+        track: discrete,
+        train,
+        speed_mps,
+        profile: &frame_profile,
+        site: &frame_site,
+        start_forces: Some(&start),
+        record: Some(Record {
+            t0_s,
+            dt_s,
+            samples,
+        }),
+        force_x_m: &x_frame,
+        history: false,
+        options: options(engine),
+    }
+    .run()?;
+    let mut readings = out.readings_n;
+    let mut records = out.signals_n;
+    if opts.noise_n > 0.0 {
+        let mut noise = noise_stream(opts.noise_seed);
+        for sig in records.iter_mut() {
+            for s in sig.iter_mut() {
+                *s += opts.noise_n * noise.next_normal();
+            }
+        }
+    }
+    let mut force_n = out.contact_force_n;
+    if down {
+        // Pair q of the mirror is pair (pairs − 1 − q) of the site; the grid ran backwards.
+        for r in readings.iter_mut() {
+            r.reverse();
+        }
+        records.reverse();
+        for f in force_n.iter_mut() {
+            f.reverse();
+        }
+    }
+    warnings.extend(implausible_loads(&train.axle_loads()));
+    Ok(Passage {
+        speed_mps,
+        vehicle: String::new(),
+        generator: GENERATOR.into(),
+        unsprung_mass_kg: train.unsprung_masses(),
+        static_axle_loads_n: train.axle_loads(),
+        axle_positions_m: axle_x,
+        contact_force: ContactForce {
+            x_m: x_real,
+            force_n,
+        },
+        p_dyn_n: readings.iter().map(|r| mean(r)).collect(),
+        pair_readings_n: readings,
+        signals: Signals {
+            sample_rate_hz: opts.sample_rate_hz,
+            t0_s,
+            pairs: site
+                .pair_x_m
+                .iter()
+                .zip(records)
+                .map(|(&x_m, load_n)| PairSignal {
+                    x_m,
+                    gap_m: site.gap_m,
+                    load_n,
+                    rail: None,
+                })
+                .collect(),
+        },
+        critical_speed_mps: track.critical_speed(),
+        warnings,
+        direction: None,
+        vehicles: None,
+        rails: None,
+        logger: None,
+        support: Support::Discrete,
+        contact: Some(engine.contact_law()),
     })
 }
 

@@ -11,7 +11,7 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::{Engine, JobKind, Store, StoreResult, postgres, sqlite};
+use super::{Engine, JobKind, Store, StoreResult};
 use crate::ids::new_id;
 
 /// What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
@@ -363,102 +363,5 @@ impl Store {
                 .await?;
             Ok(done.rows_affected())
         })
-    }
-}
-
-// The engines' halves.
-
-impl sqlite::SqliteStore {
-    pub(super) async fn claim_deliveries(
-        &self,
-        lease: &str,
-        lease_ms: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<i64>> {
-        // One statement: SQLite serializes writers, so two claims never take the same row.
-        let now = crate::clock::now_ms();
-        sqlx::query_scalar(
-            "UPDATE webhook_deliveries SET lease_owner = $1, lease_expires_ms = $2 + $3, tries = tries + 1 \
-             WHERE seq IN (SELECT seq FROM webhook_deliveries WHERE state = 'pending' AND next_ms <= $2 \
-               AND (lease_expires_ms IS NULL OR lease_expires_ms < $2) ORDER BY next_ms, seq LIMIT $4) \
-             RETURNING seq",
-        )
-        .bind(lease)
-        .bind(now)
-        .bind(lease_ms)
-        .bind(limit)
-        .fetch_all(self.write_pool())
-        .await
-        .map_err(sqlite::classify)
-    }
-
-    pub(super) async fn finish_delivery(
-        &self,
-        seq: i64,
-        lease: &str,
-        o: &DeliveryOutcome<'_>,
-    ) -> StoreResult<bool> {
-        let next = o
-            .retry_in_ms
-            .map(|d| crate::clock::now_ms().saturating_add(d));
-        let done = sqlx::query(
-            "UPDATE webhook_deliveries SET state = $1, next_ms = $2, log = $3, lease_owner = NULL, \
-               lease_expires_ms = NULL WHERE seq = $4 AND lease_owner = $5",
-        )
-        .bind(o.state)
-        .bind(next)
-        .bind(o.log)
-        .bind(seq)
-        .bind(lease)
-        .execute(self.write_pool())
-        .await
-        .map_err(sqlite::classify)?;
-        Ok(done.rows_affected() == 1)
-    }
-}
-
-impl postgres::PgStore {
-    pub(super) async fn claim_deliveries(
-        &self,
-        lease: &str,
-        lease_ms: i64,
-        limit: i64,
-    ) -> StoreResult<Vec<i64>> {
-        let now = postgres::NOW_MS;
-        sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
-            "UPDATE webhook_deliveries SET lease_owner = $1, lease_expires_ms = {now} + $2, tries = tries + 1 \
-             WHERE seq IN (SELECT seq FROM webhook_deliveries WHERE state = 'pending' AND next_ms <= {now} \
-               AND (lease_expires_ms IS NULL OR lease_expires_ms < {now}) ORDER BY next_ms, seq LIMIT $3 \
-               FOR UPDATE SKIP LOCKED) \
-             RETURNING seq"
-        )))
-        .bind(lease)
-        .bind(lease_ms)
-        .bind(limit)
-        .fetch_all(self.write_pool())
-        .await
-        .map_err(postgres::classify)
-    }
-
-    pub(super) async fn finish_delivery(
-        &self,
-        seq: i64,
-        lease: &str,
-        o: &DeliveryOutcome<'_>,
-    ) -> StoreResult<bool> {
-        let now = postgres::NOW_MS;
-        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
-            "UPDATE webhook_deliveries SET state = $1, next_ms = {now} + $2, log = $3, lease_owner = NULL, \
-               lease_expires_ms = NULL WHERE seq = $4 AND lease_owner = $5"
-        )))
-        .bind(o.state)
-        .bind(o.retry_in_ms)
-        .bind(o.log)
-        .bind(seq)
-        .bind(lease)
-        .execute(self.write_pool())
-        .await
-        .map_err(postgres::classify)?;
-        Ok(done.rows_affected() == 1)
     }
 }

@@ -373,11 +373,11 @@ macro_rules! on_pool {
         match &*$self.engine {
             Engine::Sqlite(s) => {
                 let $pool = s.$which();
-                $body.await.map_err(sqlite::classify)
+                $body.await.map_err($crate::store::sqlite::classify)
             }
             Engine::Postgres(s) => {
                 let $pool = s.$which();
-                $body.await.map_err(postgres::classify)
+                $body.await.map_err($crate::store::postgres::classify)
             }
         }
     };

@@ -455,3 +455,51 @@ async fn listen_loop(mut listener: PgListener, events: broadcast::Sender<StoreEv
         }
     }
 }
+
+/// The webhook deliveries' claim and finish on PostgreSQL: `FOR UPDATE SKIP LOCKED` and the
+/// database's clock, so that replicas claiming at once take different rows.
+impl PgStore {
+    pub(super) async fn claim_deliveries(
+        &self,
+        lease: &str,
+        lease_ms: i64,
+        limit: i64,
+    ) -> StoreResult<Vec<i64>> {
+        let now = NOW_MS;
+        sqlx::query_scalar(sqlx::AssertSqlSafe(format!(
+            "UPDATE webhook_deliveries SET lease_owner = $1, lease_expires_ms = {now} + $2, tries = tries + 1 \
+             WHERE seq IN (SELECT seq FROM webhook_deliveries WHERE state = 'pending' AND next_ms <= {now} \
+               AND (lease_expires_ms IS NULL OR lease_expires_ms < {now}) ORDER BY next_ms, seq LIMIT $3 \
+               FOR UPDATE SKIP LOCKED) \
+             RETURNING seq"
+        )))
+        .bind(lease)
+        .bind(lease_ms)
+        .bind(limit)
+        .fetch_all(self.write_pool())
+        .await
+        .map_err(classify)
+    }
+
+    pub(super) async fn finish_delivery(
+        &self,
+        seq: i64,
+        lease: &str,
+        o: &super::events::DeliveryOutcome<'_>,
+    ) -> StoreResult<bool> {
+        let now = NOW_MS;
+        let done = sqlx::query(sqlx::AssertSqlSafe(format!(
+            "UPDATE webhook_deliveries SET state = $1, next_ms = {now} + $2, log = $3, lease_owner = NULL, \
+               lease_expires_ms = NULL WHERE seq = $4 AND lease_owner = $5"
+        )))
+        .bind(o.state)
+        .bind(o.retry_in_ms)
+        .bind(o.log)
+        .bind(seq)
+        .bind(lease)
+        .execute(self.write_pool())
+        .await
+        .map_err(classify)?;
+        Ok(done.rows_affected() == 1)
+    }
+}

@@ -516,6 +516,56 @@ async fn checkpoint(pool: &SqlitePool, mode: &str) -> Option<i64> {
     }
 }
 
+/// The webhook deliveries' claim and finish on SQLite (docs/service.md "Events and webhooks").
+impl SqliteStore {
+    pub(super) async fn claim_deliveries(
+        &self,
+        lease: &str,
+        lease_ms: i64,
+        limit: i64,
+    ) -> StoreResult<Vec<i64>> {
+        // One statement: SQLite serializes writers, so two claims never take the same row.
+        let now = crate::clock::now_ms();
+        sqlx::query_scalar(
+            "UPDATE webhook_deliveries SET lease_owner = $1, lease_expires_ms = $2 + $3, tries = tries + 1 \
+             WHERE seq IN (SELECT seq FROM webhook_deliveries WHERE state = 'pending' AND next_ms <= $2 \
+               AND (lease_expires_ms IS NULL OR lease_expires_ms < $2) ORDER BY next_ms, seq LIMIT $4) \
+             RETURNING seq",
+        )
+        .bind(lease)
+        .bind(now)
+        .bind(lease_ms)
+        .bind(limit)
+        .fetch_all(self.write_pool())
+        .await
+        .map_err(classify)
+    }
+
+    pub(super) async fn finish_delivery(
+        &self,
+        seq: i64,
+        lease: &str,
+        o: &super::events::DeliveryOutcome<'_>,
+    ) -> StoreResult<bool> {
+        let next = o
+            .retry_in_ms
+            .map(|d| crate::clock::now_ms().saturating_add(d));
+        let done = sqlx::query(
+            "UPDATE webhook_deliveries SET state = $1, next_ms = $2, log = $3, lease_owner = NULL, \
+               lease_expires_ms = NULL WHERE seq = $4 AND lease_owner = $5",
+        )
+        .bind(o.state)
+        .bind(next)
+        .bind(o.log)
+        .bind(seq)
+        .bind(lease)
+        .execute(self.write_pool())
+        .await
+        .map_err(classify)?;
+        Ok(done.rows_affected() == 1)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::Table;
