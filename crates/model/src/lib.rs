@@ -7,6 +7,7 @@
 
 pub mod contact;
 pub mod discrete;
+pub mod flat;
 pub mod interaction;
 pub mod linalg;
 pub mod rails;

@@ -96,6 +96,7 @@ pub fn discrete_readings(
         force_x_m: &[],
         history: false,
         start_forces: Some(start),
+        flats: &[],
         options: options(engine),
     }
     .run()?;

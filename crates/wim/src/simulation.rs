@@ -485,6 +485,7 @@ pub fn run_discrete(
         profile: &frame_profile,
         site: &frame_site,
         start_forces: Some(&start),
+        flats: &[],
         record: Some(Record {
             t0_s,
             dt_s,

@@ -22,6 +22,7 @@ use super::contact::{ContactLaw, Spring, solve_block};
 use super::dense;
 use super::track::{DiscreteTrack, Mesh, shape};
 use crate::InvalidInput;
+use crate::flat::Flat;
 use crate::linalg::CMatrix;
 use crate::site::Site;
 use crate::train::Train;
@@ -43,6 +44,11 @@ pub const RUN_IN_S: f64 = 0.15;
 pub const ELEMENTS_PER_BAY: usize = 6;
 /// The default longest time step (s).
 pub const MAX_STEP_S: f64 = 2.5e-4;
+/// Time steps across the shortest flat of a run, at least (docs/model.md §12).
+pub const STEPS_PER_FLAT: f64 = 16.0;
+/// How far past a flat's centre its strike is looked for (m): the wheel leaves the flat at L/2
+/// and, at speed, flies before it lands.
+pub const STRIKE_REACH_M: f64 = 0.25;
 
 /// How the engine steps.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,7 +102,23 @@ pub struct Run<'a> {
     /// contact force as a complex amplitude at t = 0 (c_n P̂_n,j of the frequency–wavenumber
     /// engine, docs/model.md §5). `None`: the quasi-static track's steady state.
     pub start_forces: Option<&'a [Vec<C>]>,
+    /// Wheel flats: (axle, flat); the flat's relief adds to that wheel's separation.
+    pub flats: &'a [(usize, Flat)],
     pub options: EngineOptions,
+}
+
+/// One strike of a flat: the largest contact force from the flat's leading edge to
+/// [`STRIKE_REACH_M`] past its centre, and where the contact point was then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Strike {
+    /// Index into [`Run::flats`].
+    pub flat: usize,
+    pub axle: usize,
+    /// The contact point at which the flat's centre touched the rail (frame, m).
+    pub centre_x_m: f64,
+    /// The contact point at the force's peak (frame, m).
+    pub x_m: f64,
+    pub peak_n: f64,
 }
 
 /// What a run gives.
@@ -114,6 +136,8 @@ pub struct RunOutput {
     pub steps: usize,
     /// Every step's time and contact forces, when asked for.
     pub history: Option<(Vec<f64>, Vec<Vec<f64>>)>,
+    /// Every flat's strikes after the run-in, in time order.
+    pub strikes: Vec<Strike>,
 }
 
 impl Run<'_> {
@@ -142,6 +166,8 @@ struct Plan {
     sample_first: usize,
     axle_x: Vec<f64>,
     bays: usize,
+    /// The end of the run-in (s): strikes are collected after it.
+    t_settled: f64,
 }
 
 impl Plan {
@@ -183,6 +209,19 @@ impl Plan {
         }
         let h = run.track.spacing_m / o.elements_per_bay as f64;
         let mut dt = o.max_step_s.min(h / (4.0 * v));
+        for (j, f) in run.flats {
+            if *j >= axle_x.len() {
+                return Err(InvalidInput::new(
+                    "flats",
+                    format!(
+                        "axle {} is not one of the train's {} axles",
+                        j + 1,
+                        axle_x.len()
+                    ),
+                ));
+            }
+            dt = dt.min(f.length_m / (STEPS_PER_FLAT * v));
+        }
         let run_in = (RUN_IN_M / v).max(RUN_IN_S);
         let (sample_every, t_start, sample_first) = match run.record {
             Some(r) => {
@@ -211,6 +250,7 @@ impl Plan {
             sample_first,
             axle_x,
             bays,
+            t_settled: t_start + run_in,
         })
     }
 
@@ -777,6 +817,8 @@ struct State {
     offset: Vec<f64>,
     forces: Vec<f64>,
     profile: ProfileGrid,
+    /// Each axle's flats.
+    flats: Vec<Vec<Flat>>,
     /// The track's predicted displacement and two scratch vectors, kept from step to step.
     buffers: [Vec<f64>; 3],
 }
@@ -827,7 +869,12 @@ impl State {
         let forces: Vec<f64> = loads.iter().zip(&dynamic).map(|(q, d)| q + d).collect();
         let xs: Vec<f64> = plan.axle_x.iter().map(|&s| v * t0 + s).collect();
         window.deflect(&xs, &forces);
+        let mut flats = vec![Vec::new(); loads.len()];
+        for &(j, f) in run.flats {
+            flats[j].push(f);
+        }
         Ok(Self {
+            flats,
             n: 0,
             window,
             vehicles,
@@ -872,7 +919,8 @@ impl State {
                     xw += veh.wheel_flexibility(jl, ll) * self.loads[l];
                 }
                 let w = self.window.displacement(&points[j], &buffers[0]);
-                free[j] = self.offset[j] + xw - w - self.profile.at(lead + plan.axle_x[j]);
+                let x = lead + plan.axle_x[j];
+                free[j] = self.offset[j] + xw - w - self.profile.at(x) - self.relief(j, x);
             }
         }
         self.solve_contacts(&points, &free)?;
@@ -891,6 +939,11 @@ impl State {
             veh.advance(pred, &down, &plan.scheme);
         }
         Ok(())
+    }
+
+    /// Wheel j's tread relief at contact point x: its deepest flat there.
+    fn relief(&self, j: usize, x: f64) -> f64 {
+        self.flats[j].iter().fold(0.0, |r, f| r.max(f.relief_m(x)))
     }
 
     /// The contact forces of every wheel: Newton per vehicle, Gauss–Seidel between vehicles.
@@ -1052,6 +1105,7 @@ struct Outputs {
     next_pair: Vec<usize>,
     next_force: Vec<usize>,
     history: Option<(Vec<f64>, Vec<Vec<f64>>)>,
+    strikes: Vec<Strike>,
 }
 
 impl Outputs {
@@ -1070,12 +1124,55 @@ impl Outputs {
             next_pair: vec![0; na],
             next_force: vec![0; na],
             history: run.history.then(|| (Vec::new(), vec![Vec::new(); na])),
+            strikes: Vec::new(),
+        }
+    }
+
+    /// Follows each flat's strike: from its leading edge to [`STRIKE_REACH_M`] past its centre,
+    /// the largest force; a strike whose leading edge passed before the run-in's end is left out.
+    fn record_strikes(&mut self, run: &Run, plan: &Plan, state: &State, t: f64) {
+        if t < plan.t_settled {
+            return;
+        }
+        let v = run.speed_mps;
+        for (i, &(j, f)) in run.flats.iter().enumerate() {
+            let x = v * t + plan.axle_x[j];
+            let xi = f.offset_m(x);
+            if xi < -0.5 * f.length_m || xi > STRIKE_REACH_M {
+                continue;
+            }
+            let centre = x - xi;
+            let edge_t = (centre - 0.5 * f.length_m - plan.axle_x[j]) / v;
+            if edge_t < plan.t_settled {
+                continue;
+            }
+            let p = state.forces[j];
+            let open = self
+                .strikes
+                .iter_mut()
+                .rev()
+                .find(|s| s.flat == i && (s.centre_x_m - centre).abs() < 1e-6);
+            match open {
+                Some(s) if p > s.peak_n => {
+                    s.peak_n = p;
+                    s.x_m = x;
+                }
+                Some(_) => {}
+                None => self.strikes.push(Strike {
+                    flat: i,
+                    axle: j,
+                    centre_x_m: centre,
+                    x_m: x,
+                    peak_n: p,
+                }),
+            }
         }
     }
 
     fn record_step(&mut self, run: &Run, plan: &Plan, state: &State, n: usize) {
         let t = plan.time(n);
         let v = run.speed_mps;
+        self.record_strikes(run, plan, state, t);
         let half = 0.5 * run.site.gap_m;
         let wheels: Vec<(f64, f64)> = plan
             .axle_x
@@ -1146,6 +1243,7 @@ impl Outputs {
             step_s: plan.dt,
             steps: plan.steps,
             history: self.history,
+            strikes: self.strikes,
         }
     }
 }

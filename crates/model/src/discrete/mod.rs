@@ -79,7 +79,7 @@ impl EngineChoice {
         self.contact.unwrap_or(ContactLaw::Hertz)
     }
 }
-pub use engine::{EngineOptions, Record, Run, RunOutput};
+pub use engine::{EngineOptions, Record, Run, RunOutput, Strike};
 pub use track::{DiscreteTrack, Mesh};
 
 impl Mesh {
@@ -178,6 +178,119 @@ mod tests {
         assert!((amp - 980.0).abs() < 98.0, "{amp} N against STEM's 980 N");
     }
 
+    /// A run of the moving mass over smooth rail with `flats` on its wheel, its contact force
+    /// wanted at `xs`.
+    fn flat_run(
+        t: &DiscreteTrack,
+        v: f64,
+        flats: &[(usize, crate::flat::Flat)],
+        xs: &[f64],
+        max_step_s: f64,
+    ) -> RunOutput {
+        let train = Train::single(LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap()));
+        let profile = Profile {
+            harmonics: vec![],
+            cross_level: vec![],
+        };
+        let s = site(t.spacing_m);
+        Run {
+            track: t,
+            train: &train,
+            speed_mps: v,
+            profile: &profile,
+            site: &s,
+            record: None,
+            force_x_m: xs,
+            history: false,
+            start_forces: None,
+            flats,
+            options: EngineOptions {
+                max_step_s,
+                ..EngineOptions::default()
+            },
+        }
+        .run()
+        .unwrap()
+    }
+
+    /// The quasi-static limit of a rounded flat (docs/model.md §12): a slow wheel follows the
+    /// haversine dip of depth D and length L, so at its centre the contact force exceeds the
+    /// flat-free one by M v² D 2π²/L². Stiff pads on fixed sleepers put the wheel's natural
+    /// frequency on the rail far above the dip's (v/L = 5 Hz), and their damping (half of
+    /// critical for the wheel on them) stills the ring that the dip's curvature, which jumps at
+    /// its edges, starts.
+    #[test]
+    fn a_slow_wheel_follows_a_rounded_flat() {
+        let input = TrackInput {
+            railpad: Some(crate::track::RailpadInput {
+                stiffness_n_per_m: 1e9,
+                damping_ns_per_m: 7e5,
+            }),
+            ..stem_track()
+        };
+        let t = DiscreteTrack::from_input(&input, 50.0).unwrap();
+        let (v, l) = (0.5, 0.1);
+        let centre = 1.0;
+        let flat =
+            crate::flat::Flat::new(l, 0.46, crate::flat::FlatShape::Rounded, centre).unwrap();
+        let xs = [centre];
+        let with = flat_run(&t, v, &[(0, flat)], &xs, 2.5e-4);
+        let without = flat_run(&t, v, &[], &xs, 2.5e-4);
+        let rise = with.contact_force_n[0][0] - without.contact_force_n[0][0];
+        let m = crate::vehicle::MOVING_MASS_KG;
+        let expected = m * v * v * flat.depth_m() * 2.0 * std::f64::consts::PI.powi(2) / (l * l);
+        eprintln!("quasi-static flat: rise {rise:.1} N, M v² D 2π²/L² {expected:.1} N");
+        assert!(
+            (rise - expected).abs() < 0.01 * expected,
+            "{rise} N against {expected} N"
+        );
+        // The strike: once, its peak at the centre.
+        assert_eq!(with.strikes.len(), 1, "{:?}", with.strikes);
+        let s = with.strikes[0];
+        assert!((s.centre_x_m - centre).abs() < 1e-9, "{s:?}");
+        assert!((s.x_m - centre).abs() < 0.01, "{s:?}");
+        assert!(
+            (s.peak_n - with.contact_force_n[0][0]).abs() < 0.01 * expected,
+            "{s:?}"
+        );
+        assert!(without.strikes.is_empty());
+    }
+
+    /// At speed the wheel leaves the rail in the flat and strikes it: on the default track a
+    /// 60 mm rounded flat at 40 m/s unloads the moving mass's wheel to 0 and strikes with more
+    /// than twice its load; the strike recurs every 2πR, and halving the time step (from
+    /// [`engine::STEPS_PER_FLAT`] steps across the flat) moves its peak by less than 1 %.
+    #[test]
+    fn a_fast_wheel_leaves_the_rail_in_a_flat_and_strikes_it() {
+        let t = DiscreteTrack::from_input(&TrackInput::default(), 66.7).unwrap();
+        let flat =
+            crate::flat::Flat::new(0.06, 0.46, crate::flat::FlatShape::Rounded, 0.3).unwrap();
+        let xs: Vec<f64> = (0..600).map(|i| -2.0 + 0.01 * i as f64).collect();
+        let v = 40.0;
+        let step = flat.length_m / (engine::STEPS_PER_FLAT * v);
+        let a = flat_run(&t, v, &[(0, flat)], &xs, 2.5e-4);
+        let b = flat_run(&t, v, &[(0, flat)], &xs, 0.5 * step);
+        assert!((a.step_s - step).abs() < 1e-12 * step, "{}", a.step_s);
+        let q = crate::vehicle::MOVING_MASS_LOAD_N;
+        assert_eq!(a.force_range_n[0].0, 0.0, "the wheel never left the rail");
+        assert!(a.strikes.len() >= 2, "{:?}", a.strikes);
+        for w in a.strikes.windows(2) {
+            assert!((w[1].centre_x_m - w[0].centre_x_m - flat.circumference_m()).abs() < 1e-9);
+        }
+        for (s, r) in a.strikes.iter().zip(&b.strikes) {
+            eprintln!(
+                "strike at {:.3} m: peak {:.1} kN at {:.3} m; half the step {:.1} kN",
+                s.centre_x_m,
+                s.peak_n / 1e3,
+                s.x_m,
+                r.peak_n / 1e3
+            );
+            assert!(s.peak_n > 2.0 * q, "{s:?}");
+            assert!(s.x_m > s.centre_x_m && s.x_m < s.centre_x_m + 0.25, "{s:?}");
+            assert!((s.peak_n - r.peak_n).abs() < 0.01 * r.peak_n, "{s:?} {r:?}");
+        }
+    }
+
     /// STEM's track as a track document: the default rails on pads of 3e7 N/m and 3e4 N s/m per
     /// rail seat, sleeper, ballast and foundation null (fixed sleepers).
     fn stem_track() -> TrackInput {
@@ -230,6 +343,7 @@ mod tests {
             force_x_m: &[],
             history: true,
             start_forces: None,
+            flats: &[],
             options: EngineOptions {
                 contact: ContactLaw::Linear,
                 ..EngineOptions::default()
@@ -258,11 +372,10 @@ mod tests {
         a.hypot(b)
     }
 
-    /// As the sleepers close up (d → 0, per-metre values kept), the moving mass over one harmonic
-    /// of unevenness meets the contact force of the frequency–wavenumber engine.
-    #[test]
-    fn close_sleepers_meet_the_continuous_engine_on_one_harmonic() {
-        let d = 0.1;
+    /// The default track with sleepers every d (the per-metre values kept, the ballast's loss
+    /// factor 0, which the continuous engine takes at every frequency and the discrete at one):
+    /// the continuous track and its discrete twin.
+    fn close_sleepers(d: f64) -> (Track, DiscreteTrack) {
         let scale = d / 0.6;
         let mut input = TrackInput {
             sleeper_spacing_m: d,
@@ -280,6 +393,15 @@ mod tests {
         }
         let track = Track::from_input(&input).unwrap();
         let discrete = DiscreteTrack::from_track(&track, d, 50.0);
+        (track, discrete)
+    }
+
+    /// As the sleepers close up (d → 0, per-metre values kept), the moving mass over one harmonic
+    /// of unevenness meets the contact force of the frequency–wavenumber engine.
+    #[test]
+    fn close_sleepers_meet_the_continuous_engine_on_one_harmonic() {
+        let d = 0.1;
+        let (track, discrete) = close_sleepers(d);
         let vehicle = LoadedVehicle::new(Vehicle::preset("moving-mass").unwrap());
         let train = Train::single(vehicle.clone());
         let (v, k) = (20.0, 2.0 * std::f64::consts::PI / 3.0);
@@ -305,6 +427,7 @@ mod tests {
             force_x_m: &xs,
             history: false,
             start_forces: None,
+            flats: &[],
             options: EngineOptions {
                 contact: ContactLaw::Linear,
                 elements_per_bay: 2,
@@ -347,6 +470,7 @@ mod tests {
                 force_x_m: &[],
                 history: false,
                 start_forces: None,
+                flats: &[],
                 options: EngineOptions {
                     max_step_s: step,
                     ..EngineOptions::default()
@@ -394,6 +518,7 @@ mod tests {
                 force_x_m: &[],
                 history: false,
                 start_forces: None,
+                flats: &[],
                 options: EngineOptions {
                     elements_per_bay: per_bay,
                     ..EngineOptions::default()
@@ -433,23 +558,7 @@ mod tests {
     #[test]
     fn close_sleepers_meet_the_continuous_engine_on_a_class_6_profile() {
         let d = 0.1;
-        let scale = d / 0.6;
-        let mut input = TrackInput {
-            sleeper_spacing_m: d,
-            ..TrackInput::default()
-        };
-        if let Some(p) = input.railpad.as_mut() {
-            p.stiffness_n_per_m *= scale;
-            p.damping_ns_per_m *= scale;
-        }
-        if let Some(s) = input.sleeper.as_mut() {
-            s.mass_kg *= scale;
-        }
-        if let Some(b) = input.ballast.as_mut() {
-            b.loss_factor = 0.0;
-        }
-        let track = Track::from_input(&input).unwrap();
-        let discrete = DiscreteTrack::from_track(&track, d, 50.0);
+        let (track, discrete) = close_sleepers(d);
         let class = crate::unevenness::TrackClass::parse("class", 6).unwrap();
         let profile = Profile::synthetic(class, 2, 0);
         let k: Vec<f64> = profile
@@ -480,6 +589,7 @@ mod tests {
                 force_x_m: &xs,
                 history: false,
                 start_forces: Some(&start),
+                flats: &[],
                 options: EngineOptions {
                     contact: ContactLaw::Linear,
                     elements_per_bay: 2,
