@@ -2,6 +2,7 @@
 //! estimate per wheel", docs/validation.md "Two rails"): the symmetric half, ΔQ recovered, the
 //! mirror, the imbalance verdict, refusals, and the measured coverage.
 
+use railwim::model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim::model::rails::Rail;
 use railwim::model::site::{Rails, SiteInput};
 use railwim::model::track::TrackInput;
@@ -83,9 +84,40 @@ fn opts() -> EstimateOptions {
 
 #[test]
 fn a_two_rail_calibration_with_equal_wheel_loads_sums_to_the_lumped_one() {
-    for (vehicle, speed) in [("freight-wagon", 20.0), ("alfa-pendular", 40.0)] {
-        let lumped = calibrate(&spec(vehicle, 6, speed, 20, Rails::Lumped), &no_progress).unwrap();
-        let two = calibrate(&spec(vehicle, 6, speed, 20, Rails::Both), &no_progress).unwrap();
+    equal_wheel_calibrations_sum_to_the_lumped_one(
+        EngineChoice::default(),
+        &[("freight-wagon", 20.0), ("alfa-pendular", 40.0)],
+        20,
+    );
+}
+
+/// The same on sleepers (docs/model.md §11): each profile through the half-tracks, bounce and
+/// roll in time. Linear contact, where the modes decouple exactly; Hertz's springs couple the
+/// cross level's roll into the sum at second order (1.4e-6 of the spread here).
+#[test]
+fn on_sleepers_a_two_rail_calibration_with_equal_wheel_loads_sums_to_the_lumped_one() {
+    equal_wheel_calibrations_sum_to_the_lumped_one(
+        EngineChoice {
+            support: Support::Discrete,
+            contact: Some(ContactLaw::Linear),
+        },
+        &[("freight-wagon", 20.0)],
+        6,
+    );
+}
+
+fn equal_wheel_calibrations_sum_to_the_lumped_one(
+    engine: EngineChoice,
+    cases: &[(&str, f64)],
+    profiles: u32,
+) {
+    for &(vehicle, speed) in cases {
+        let on = |rails| CalibrationSpec {
+            engine,
+            ..spec(vehicle, 6, speed, profiles, rails)
+        };
+        let lumped = calibrate(&on(Rails::Lumped), &no_progress).unwrap();
+        let two = calibrate(&on(Rails::Both), &no_progress).unwrap();
         let w = two
             .wheels
             .as_ref()

@@ -2,6 +2,7 @@
 //! their signals per rail, reading both rails' raw signals back, the logger CSV with rail-tagged
 //! columns, and the refusals.
 
+use railwim::model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim::model::rails::Rail;
 use railwim::model::site::{Rails, Site, SiteInput};
 use railwim::model::track::TrackInput;
@@ -59,8 +60,24 @@ fn spec(
     profile: ProfileInput,
     wheels: Option<Vec<f64>>,
 ) -> SimulationSpec {
+    spec_on(EngineChoice::default(), vehicle, rails, profile, wheels)
+}
+
+/// On sleepers, Hertz contact (docs/model.md §11).
+const SLEEPERS: EngineChoice = EngineChoice {
+    support: Support::Discrete,
+    contact: Some(ContactLaw::Hertz),
+};
+
+fn spec_on(
+    engine: EngineChoice,
+    vehicle: &str,
+    rails: Rails,
+    profile: ProfileInput,
+    wheels: Option<Vec<f64>>,
+) -> SimulationSpec {
     SimulationSpec {
-        engine: Default::default(),
+        engine,
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
         wheel_loads_n: wheels,
@@ -90,8 +107,20 @@ fn rails_of(p: &Passage) -> [&railwim::wim::simulation::RailPassage; 2] {
 /// reading and sample by sample; the sums are the lumped passage.
 #[test]
 fn equal_wheels_without_cross_level_are_each_half_the_lumped_passage() {
-    let lumped = simulate(&spec("freight-wagon", Rails::Lumped, vertical_only(), None)).unwrap();
-    let both = simulate(&spec("freight-wagon", Rails::Both, vertical_only(), None)).unwrap();
+    equal_wheels_are_half_the_lumped_passage(EngineChoice::default());
+}
+
+/// The same on sleepers: each rail's half-track under its wheels is half the lumped track under
+/// the axles, and bounce without roll is the lumped vehicle.
+#[test]
+fn on_sleepers_equal_wheels_without_cross_level_are_each_half_the_lumped_passage() {
+    equal_wheels_are_half_the_lumped_passage(SLEEPERS);
+}
+
+fn equal_wheels_are_half_the_lumped_passage(engine: EngineChoice) {
+    let on = |rails| spec_on(engine, "freight-wagon", rails, vertical_only(), None);
+    let lumped = simulate(&on(Rails::Lumped)).unwrap();
+    let both = simulate(&on(Rails::Both)).unwrap();
     assert!(lumped.rails.is_none());
     assert!(lumped.signals.pairs.iter().all(|p| p.rail.is_none()));
     let np = lumped.signals.pairs.len();
@@ -213,9 +242,14 @@ fn wagon_train(direction: Direction, w: &[f64]) -> Train {
     Train::new(vec![(v, 0.0)], direction).unwrap()
 }
 
-fn train_spec(train: Train, site: SiteInput, profile: ProfileInput) -> TrainSpec {
+fn train_spec_on(
+    engine: EngineChoice,
+    train: Train,
+    site: SiteInput,
+    profile: ProfileInput,
+) -> TrainSpec {
     TrainSpec {
-        engine: Default::default(),
+        engine,
         train,
         speed_mps: SPEED,
         profile,
@@ -232,7 +266,19 @@ fn train_spec(train: Train, site: SiteInput, profile: ProfileInput) -> TrainSpec
 /// gauge noise included.
 #[test]
 fn a_down_train_over_the_mirror_is_the_up_train_with_rails_swapped() {
+    down_over_the_mirror_is_up_with_rails_swapped(EngineChoice::default());
+}
+
+/// The same on sleepers, Hertz contact, bounce and roll in time: the mirrored site's sleepers are
+/// the site's own.
+#[test]
+fn on_sleepers_a_down_train_over_the_mirror_is_the_up_train_with_rails_swapped() {
+    down_over_the_mirror_is_up_with_rails_swapped(SLEEPERS);
+}
+
+fn down_over_the_mirror_is_up_with_rails_swapped(engine: EngineChoice) {
     let w = split_60_40();
+    let train_spec = |t, s, p| train_spec_on(engine, t, s, p);
     let up = simulate_train(&train_spec(
         wagon_train(Direction::Up, &w),
         site(Rails::Both),
@@ -317,7 +363,18 @@ fn a_down_train_over_the_mirror_is_the_up_train_with_rails_swapped() {
 /// lumped readings their sums.
 #[test]
 fn both_rails_raw_signals_read_back_each_wheel() {
-    let both = simulate(&spec(
+    raw_signals_read_back_each_wheel(EngineChoice::default());
+}
+
+/// The same on sleepers: the raw record of the discrete engine's half-tracks, read back.
+#[test]
+fn on_sleepers_both_rails_raw_signals_read_back_each_wheel() {
+    raw_signals_read_back_each_wheel(SLEEPERS);
+}
+
+fn raw_signals_read_back_each_wheel(engine: EngineChoice) {
+    let both = simulate(&spec_on(
+        engine,
         "freight-wagon",
         Rails::Both,
         with_cross_level(),

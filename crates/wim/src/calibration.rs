@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Progress, WimError, unrecorded_generator};
-use crate::discrete::{discrete_p_dyn, discrete_track, start_forces};
+use crate::discrete::{discrete_p_dyn, discrete_track, start_forces, two_rail_start_forces};
 use num_complex::Complex64 as C;
 use railwim_model::InvalidInput;
 use railwim_model::discrete::DiscreteTrack;
@@ -451,23 +451,34 @@ impl CalibrationModel {
     pub fn sample(&self, seed: u64, index: u64) -> Result<ProfileSample, InvalidInput> {
         let r = self.phasors(seed, index);
         if let Some((discrete, engine)) = &self.discrete {
-            let profile = Profile {
-                harmonics: self
-                    .spectrum
-                    .wavenumbers
-                    .iter()
-                    .zip(&r)
+            let harmonics = |ks: &[f64], cs: &[C]| -> Vec<Harmonic> {
+                ks.iter()
+                    .zip(cs)
                     .map(|(&k, c)| Harmonic {
                         wavenumber_rad_m: k,
                         amplitude_m: c.norm(),
                         phase_rad: c.arg(),
                     })
-                    .collect(),
-                cross_level: Vec::new(),
+                    .collect()
+            };
+            let c = self.cross_level_phasors(seed, index);
+            let profile = Profile {
+                harmonics: harmonics(&self.spectrum.wavenumbers, &r),
+                cross_level: self
+                    .rails
+                    .as_ref()
+                    .map_or_else(Vec::new, |m| harmonics(&m.cross_level.wavenumbers, &c)),
             };
             let train = Train::single(self.vehicle.clone());
-            let start = start_forces(&self.setup, &r);
-            let axles = discrete_p_dyn(
+            let start = match &self.rails {
+                None => start_forces(&self.setup, &r),
+                Some(m) => {
+                    let mut phasors = r;
+                    phasors.extend(c);
+                    two_rail_start_forces(&m.setup, &phasors)
+                }
+            };
+            let contacts = discrete_p_dyn(
                 discrete,
                 (&self.site, &train),
                 self.setup.speed_mps,
@@ -475,9 +486,17 @@ impl CalibrationModel {
                 &start,
                 *engine,
             )?;
+            if self.rails.is_none() {
+                return Ok(ProfileSample {
+                    axles: contacts,
+                    wheels: None,
+                });
+            }
+            // Contact 2j + r: axle j's wheel on rail r.
+            let wheels = [0, 1].map(|r| contacts.iter().skip(r).step_by(2).copied().collect());
             return Ok(ProfileSample {
-                axles,
-                wheels: None,
+                axles: contacts.chunks(2).map(|w| w.iter().sum()).collect(),
+                wheels: Some(wheels),
             });
         }
         Ok(match &self.rails {
@@ -570,8 +589,8 @@ pub fn check_profiles(field: &str, profiles: u32) -> Result<(), InvalidInput> {
 /// The support a calibration takes when its request names none (docs/validation.md "Sleepers"):
 /// at a site (a site document), `discrete`, since a continuous-support calibration's interval
 /// fails to cover passages over sleepers from about 35 m/s on class 7 and at every measured site
-/// tried at 40 m/s; without a site, or at a two-rail site (which the discrete engine does not
-/// run) or one whose layout's sleeper spacing is not its track's, `continuous`.
+/// tried at 40 m/s (at a two-rail site too: the engine runs a half-track per rail); without a
+/// site, or at one whose layout's sleeper spacing is not its track's, `continuous`.
 pub fn default_support(
     document: Option<&SiteDocument>,
     layout: &SiteInput,
@@ -579,8 +598,8 @@ pub fn default_support(
 ) -> Support {
     let same_sleepers = (layout.sleeper_spacing_m - track.sleeper_spacing_m).abs()
         <= 1e-9 * track.sleeper_spacing_m;
-    match (document, layout.rails) {
-        (Some(_), Rails::Lumped) if same_sleepers => Support::Discrete,
+    match document {
+        Some(_) if same_sleepers => Support::Discrete,
         _ => Support::Continuous,
     }
 }

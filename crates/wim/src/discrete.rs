@@ -6,7 +6,8 @@ use railwim_model::InvalidInput;
 use railwim_model::discrete::track::sleeper_passing_hz;
 use railwim_model::discrete::{DiscreteTrack, EngineChoice, EngineOptions, Run};
 use railwim_model::interaction::PassageSetup;
-use railwim_model::site::{Rails, Site};
+use railwim_model::rails::{Rail, TwoRailSetup};
+use railwim_model::site::Site;
 use railwim_model::track::{Track, TrackInput};
 use railwim_model::train::Train;
 use railwim_model::unevenness::Profile;
@@ -14,8 +15,8 @@ use railwim_model::unevenness::Profile;
 use crate::stats::mean;
 
 /// The discrete form of a user's track for a run at `speed_mps` over `site`: the site's sleepers
-/// must be the track's (errors name `site.sleeper_spacing_m`), and a two-rail site is refused
-/// (the engine runs the lumped beam of both rails; errors name `support`).
+/// must be the track's (errors name `site.sleeper_spacing_m`). At a two-rail site the engine runs
+/// one half-track per rail (docs/model.md §11).
 pub fn discrete_track(
     input: &TrackInput,
     track: &Track,
@@ -32,12 +33,6 @@ pub fn discrete_track(
             format!(
                 "is {sd} m but the track's sleeper_spacing_m is {d} m: on discrete support the gauge pairs lie in the track's own cribs"
             ),
-        ));
-    }
-    if site.rails == Rails::Both {
-        return Err(InvalidInput::new(
-            "support",
-            "discrete support runs the lumped beam of both rails: a two-rail site (site.rails = both) needs continuous support",
         ));
     }
     Ok(DiscreteTrack::from_track(
@@ -75,7 +70,19 @@ pub fn start_forces(setup: &PassageSetup, phasors: &[C]) -> Vec<Vec<C>> {
         .collect()
 }
 
-/// Every wheel's readings (reading[axle][pair]) of `train` (running up) over `site` on
+/// [`start_forces`] at a two-rail site: per harmonic of the set-up (r's, then c's), every
+/// contact's force (contact 2j + r: axle j's wheel on rail r, docs/model.md §11), from each
+/// rail's view.
+pub fn two_rail_start_forces(setup: &TwoRailSetup, phasors: &[C]) -> Vec<Vec<C>> {
+    let [left, right] = Rail::BOTH.map(|r| start_forces(setup.rail(r), phasors));
+    left.iter()
+        .zip(&right)
+        .map(|(l, r)| l.iter().zip(r).flat_map(|(a, b)| [*a, *b]).collect())
+        .collect()
+}
+
+/// Every contact's readings (reading[contact][pair]: an axle's at a lumped site, a wheel's at a
+/// two-rail one, contact 2j + r) of `train` (running up) over `site` on
 /// `profile`, on the discrete track, the vehicles started from `start` ([`start_forces`] on the
 /// profile's harmonics): no record, no contact-force grid.
 pub fn discrete_readings(
@@ -103,7 +110,7 @@ pub fn discrete_readings(
     Ok(out.readings_n)
 }
 
-/// P_dyn per axle: the mean of each wheel's [`discrete_readings`]. One draw of a discrete
+/// P_dyn per contact: the mean of each contact's [`discrete_readings`]. One draw of a discrete
 /// calibration.
 pub fn discrete_p_dyn(
     discrete: &DiscreteTrack,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::stats::mean;
 use super::unrecorded_generator;
-use crate::discrete::{discrete_track, options, start_forces};
+use crate::discrete::{discrete_track, options, start_forces, two_rail_start_forces};
 pub use crate::railway::{DEFAULT_SAMPLE_RATE_HZ, PairSignal, Signals};
 use crate::railway::{PassageVehicle, QUIET_M};
 use crate::records::LoggerArtefacts;
@@ -408,17 +408,7 @@ fn run(
         signals: Signals {
             sample_rate_hz: signals.sample_rate_hz,
             t0_s: signals.t0_s,
-            pairs: site
-                .pair_x_m
-                .iter()
-                .zip(records)
-                .map(|(&x_m, load_n)| PairSignal {
-                    x_m,
-                    gap_m: site.gap_m,
-                    load_n,
-                    rail: None,
-                })
-                .collect(),
+            pairs: lumped_pair_signals(site, records),
         },
         critical_speed_mps: track.critical_speed(),
         warnings: setup
@@ -436,9 +426,12 @@ fn run(
     })
 }
 
-/// A passage of `train` over a lumped `site` on the discrete track (docs/model.md §11), laid out
-/// as the continuous engine's: the readings and signals per site pair, the contact force on the
-/// real grid. A down train is run in the mirrored frame, as the continuous engine does.
+/// A passage of `train` over `site` on the discrete track (docs/model.md §11), laid out as the
+/// continuous engine's: the readings and signals per site pair, the contact force on the real
+/// grid; at a two-rail site each rail's part as [`run_two_rails`] gives it (the engine's
+/// half-track per rail). A down train is run in the mirrored frame, as the continuous engine
+/// does (the wheels swapped with the rails, c turned). The gauge noise is the record's one stream
+/// over the frame's pairs (at a two-rail site its left rail's, then its right's).
 #[allow(clippy::too_many_arguments)]
 pub fn run_discrete(
     discrete: &DiscreteTrack,
@@ -452,35 +445,44 @@ pub fn run_discrete(
 ) -> Result<Passage, InvalidInput> {
     let mut warnings = check_speed(track, speed_mps)?;
     let down = train.direction == Direction::Down;
-    let (frame_site, frame_profile) = if down {
-        (site.mirrored(), mirrored_profile(profile))
-    } else {
-        (site.clone(), profile.clone())
-    };
+    let (frame_site, frame_profile, frame_train) = running_frame(site, train, profile, down);
+    let two = site.rails == Rails::Both;
+    let rails = if two { 2 } else { 1 };
+    let np = site.pairs();
     let axle_x = train.axle_positions();
-    let (t0_s, dt_s, samples) = record_grid(speed_mps, &axle_x, &frame_site, &opts, site.pairs())?;
+    let (t0_s, dt_s, samples) = record_grid(speed_mps, &axle_x, &frame_site, &opts, rails * np)?;
     let x_real = contact_force_x(site);
     let mut x_frame: Vec<f64> = x_real.iter().map(|&x| if down { -x } else { x }).collect();
     if down {
         x_frame.reverse();
     }
-    let wavenumbers: Vec<f64> = frame_profile
-        .harmonics
-        .iter()
-        .map(|h| h.wavenumber_rad_m)
-        .collect();
-    let setup = PassageSetup::for_train(
-        track,
-        train,
-        speed_mps,
-        &wavenumbers,
-        frame_site.gap_m,
-        false,
-    )?;
-    let start = start_forces(&setup, &setup.phasors(&frame_profile)?);
+    let wavenumbers =
+        |list: &[Harmonic]| -> Vec<f64> { list.iter().map(|h| h.wavenumber_rad_m).collect() };
+    let start = if two {
+        let setup = TwoRailSetup::for_train(
+            track,
+            &frame_train,
+            speed_mps,
+            &wavenumbers(&frame_profile.harmonics),
+            &wavenumbers(&frame_profile.cross_level),
+            frame_site.gap_m,
+            false,
+        )?;
+        two_rail_start_forces(&setup, &setup.phasors(&frame_profile)?)
+    } else {
+        let setup = PassageSetup::for_train(
+            track,
+            &frame_train,
+            speed_mps,
+            &wavenumbers(&frame_profile.harmonics),
+            frame_site.gap_m,
+            false,
+        )?;
+        start_forces(&setup, &setup.phasors(&frame_profile)?)
+    };
     let out = Run {
         track: discrete,
-        train,
+        train: &frame_train,
         speed_mps,
         profile: &frame_profile,
         site: &frame_site,
@@ -496,7 +498,6 @@ pub fn run_discrete(
         options: options(engine),
     }
     .run()?;
-    let mut readings = out.readings_n;
     let mut records = out.signals_n;
     if opts.noise_n > 0.0 {
         let mut noise = noise_stream(opts.noise_seed);
@@ -506,18 +507,82 @@ pub fn run_discrete(
             }
         }
     }
-    let mut force_n = out.contact_force_n;
-    if down {
-        // Pair q of the mirror is pair (pairs − 1 − q) of the site; the grid ran backwards.
-        for r in readings.iter_mut() {
+    // Per frame rail: each axle's readings and contact force, and the pairs' records, in the
+    // site's pair order and on the real grid.
+    let mut readings = out.readings_n.into_iter();
+    let mut forces = out.contact_force_n.into_iter();
+    let mut per_axle: Vec<[(Vec<f64>, Vec<f64>); 2]> = Vec::with_capacity(axle_x.len());
+    for _ in 0..axle_x.len() {
+        let mut wheel = || {
+            let (mut r, mut f) = (
+                readings.next().unwrap_or_default(),
+                forces.next().unwrap_or_default(),
+            );
+            if down {
+                // Pair q of the mirror is pair (pairs − 1 − q) of the site; the grid ran
+                // backwards.
+                r.reverse();
+                f.reverse();
+            }
+            (r, f)
+        };
+        let first = wheel();
+        let second = if two { wheel() } else { Default::default() };
+        per_axle.push([first, second]);
+    }
+    let mut rail_records: Vec<Vec<Vec<f64>>> = Vec::with_capacity(rails);
+    let mut rest = records.into_iter();
+    for _ in 0..rails {
+        let mut r: Vec<Vec<f64>> = rest.by_ref().take(np).collect();
+        if down {
             r.reverse();
         }
-        records.reverse();
-        for f in force_n.iter_mut() {
-            f.reverse();
-        }
+        rail_records.push(r);
     }
     warnings.extend(implausible_loads(&train.axle_loads()));
+    let rail_part = |frame_rail: usize| {
+        let (pair_readings_n, contact_force_n): (Vec<Vec<f64>>, Vec<Vec<f64>>) =
+            per_axle.iter().map(|w| w[frame_rail].clone()).unzip();
+        (pair_readings_n, contact_force_n)
+    };
+    let (pair_readings_n, force_n, pairs, rails_out) = if two {
+        // The frame's rail r is the site's rail r running up, the other running down.
+        let site_rail = |frame: usize| if down { 1 - frame } else { frame };
+        let mut parts: [Option<(RailPassage, Vec<Vec<f64>>)>; 2] = [None, None];
+        for (frame, recs) in rail_records.into_iter().enumerate() {
+            let s = site_rail(frame);
+            let (pair_readings_n, contact_force_n) = rail_part(frame);
+            let passage = RailPassage {
+                static_wheel_loads_n: train
+                    .vehicles
+                    .iter()
+                    .flat_map(|v| v.wheel_loads_n.iter().map(move |w| w[s]))
+                    .collect(),
+                contact_force_n,
+                p_dyn_n: pair_readings_n.iter().map(|r| mean(r)).collect(),
+                pair_readings_n,
+            };
+            parts[s] = Some((passage, recs));
+        }
+        let [Some((left, left_records)), Some((right, right_records))] = parts else {
+            unreachable!("both rails are set above");
+        };
+        (
+            sum_of_rails(&left.pair_readings_n, &right.pair_readings_n),
+            sum_of_rails(&left.contact_force_n, &right.contact_force_n),
+            rail_pair_signals(site, [left_records, right_records]),
+            Some(RailPassages { left, right }),
+        )
+    } else {
+        let (pair_readings_n, force_n) = rail_part(0);
+        let recs = rail_records.into_iter().next().unwrap_or_default();
+        (
+            pair_readings_n,
+            force_n,
+            lumped_pair_signals(site, recs),
+            None,
+        )
+    };
     Ok(Passage {
         speed_mps,
         vehicle: String::new(),
@@ -529,32 +594,36 @@ pub fn run_discrete(
             x_m: x_real,
             force_n,
         },
-        p_dyn_n: readings.iter().map(|r| mean(r)).collect(),
-        pair_readings_n: readings,
+        p_dyn_n: pair_readings_n.iter().map(|r| mean(r)).collect(),
+        pair_readings_n,
         signals: Signals {
             sample_rate_hz: opts.sample_rate_hz,
             t0_s,
-            pairs: site
-                .pair_x_m
-                .iter()
-                .zip(records)
-                .map(|(&x_m, load_n)| PairSignal {
-                    x_m,
-                    gap_m: site.gap_m,
-                    load_n,
-                    rail: None,
-                })
-                .collect(),
+            pairs,
         },
         critical_speed_mps: track.critical_speed(),
         warnings,
         direction: None,
         vehicles: None,
-        rails: None,
+        rails: rails_out,
         logger: None,
         support: Support::Discrete,
         contact: Some(engine.contact_law()),
     })
+}
+
+/// A lumped site's record: its pairs' signals in the site's order.
+fn lumped_pair_signals(site: &Site, records: Vec<Vec<f64>>) -> Vec<PairSignal> {
+    site.pair_x_m
+        .iter()
+        .zip(records)
+        .map(|(&x_m, load_n)| PairSignal {
+            x_m,
+            gap_m: site.gap_m,
+            load_n,
+            rail: None,
+        })
+        .collect()
 }
 
 /// The train with each axle's wheel loads swapped, left for right: the same train in the mirrored

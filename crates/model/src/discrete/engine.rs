@@ -14,6 +14,16 @@
 //! The vehicles' equations are written about their static equilibrium, M ẍ + C ẋ + K x =
 //! B (Q − P); the rail's about the unloaded track, M ü + C u̇ + K u = Σ N(x_j)ᵀ P_j; the compression
 //! of wheel j is δ_j = Z_j + x_j − w(x_j) − r(x_j), Z_j fixed by the static start.
+//!
+//! **Contacts.** At a lumped site (both rails on one beam) each axle is one contact. At a two-rail
+//! site (docs/model.md §9) each wheel is one: contact 2j + r is axle j's wheel on rail r (0 left,
+//! 1 right, in the run's frame), each rail a half-track of its own. A half-track's matrices are
+//! half the lumped track's, so a rail's state solves the lumped equations under twice its wheels'
+//! forces, and its pair signal is half the lumped signal of that state (half the rail's inertia,
+//! half the support force). The two rails share one factorisation and one set of influence
+//! columns; a wheel's rail displacement does not feel the other rail (the half-tracks are
+//! independent). Each vehicle then moves in bounce and in roll (its §9 roll model in per-axle
+//! form): wheel r of axle j is at z_j ± y_j, and it sees r(x) ± c(x)/2.
 
 use num_complex::Complex64 as C;
 
@@ -24,9 +34,9 @@ use super::track::{DiscreteTrack, Mesh, shape};
 use crate::InvalidInput;
 use crate::flat::Flat;
 use crate::linalg::CMatrix;
-use crate::site::Site;
+use crate::site::{Rails, Site};
 use crate::train::Train;
-use crate::unevenness::Profile;
+use crate::unevenness::{Harmonic, Profile};
 use crate::vehicle::VehicleModel;
 
 /// The beam the window holds ahead of the leading axle and behind the last (m). The static
@@ -98,11 +108,12 @@ pub struct Run<'a> {
     pub force_x_m: &'a [f64],
     /// Keep every step's contact forces (for checks of the engine).
     pub history: bool,
-    /// The vehicles' steady state to start from: per harmonic of `profile`, every axle's dynamic
-    /// contact force as a complex amplitude at t = 0 (c_n P̂_n,j of the frequency–wavenumber
-    /// engine, docs/model.md §5). `None`: the quasi-static track's steady state.
+    /// The vehicles' steady state to start from: per harmonic of `profile` (at a two-rail site
+    /// its vertical harmonics, then its cross-level ones), every contact's dynamic force as a
+    /// complex amplitude at t = 0 (c_n P̂_n,j of the frequency–wavenumber engine, docs/model.md
+    /// §5). `None`: the quasi-static track's steady state (lumped sites only).
     pub start_forces: Option<&'a [Vec<C>]>,
-    /// Wheel flats: (axle, flat); the flat's relief adds to that wheel's separation.
+    /// Wheel flats: (contact, flat); the flat's relief adds to that wheel's separation.
     pub flats: &'a [(usize, Flat)],
     pub options: EngineOptions,
 }
@@ -113,7 +124,7 @@ pub struct Run<'a> {
 pub struct Strike {
     /// Index into [`Run::flats`].
     pub flat: usize,
-    pub axle: usize,
+    pub contact: usize,
     /// The contact point at which the flat's centre touched the rail (frame, m).
     pub centre_x_m: f64,
     /// The contact point at the force's peak (frame, m).
@@ -121,16 +132,18 @@ pub struct Strike {
     pub peak_n: f64,
 }
 
-/// What a run gives.
+/// What a run gives, per contact (module docs: an axle at a lumped site, a wheel at a two-rail
+/// one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOutput {
-    /// reading[axle][pair] (N): the pair signal when the wheel stands at the pair's centre.
+    /// reading[contact][pair] (N): its rail's pair signal when the wheel stands at the pair's
+    /// centre.
     pub readings_n: Vec<Vec<f64>>,
-    /// signal[pair][sample] (N), empty without a record.
+    /// signal[rail · pairs + pair][sample] (N), empty without a record.
     pub signals_n: Vec<Vec<f64>>,
-    /// force[axle][i] at `force_x_m[i]` (N).
+    /// force[contact][i] when its axle stands at `force_x_m[i]` (N).
     pub contact_force_n: Vec<Vec<f64>>,
-    /// The smallest and largest contact force of each axle over the run (N).
+    /// The smallest and largest force of each contact over the run (N).
     pub force_range_n: Vec<(f64, f64)>,
     pub step_s: f64,
     pub steps: usize,
@@ -164,7 +177,10 @@ struct Plan {
     /// Steps per record sample, and the step of sample 0.
     sample_every: usize,
     sample_first: usize,
-    axle_x: Vec<f64>,
+    /// Each contact's axle position in the train (m, ≤ 0).
+    wheel_x: Vec<f64>,
+    /// Rails: 1 at a lumped site (contact = axle), 2 at a two-rail one (contact 2j + r).
+    rails: usize,
     bays: usize,
     /// The end of the run-in (s): strikes are collected after it.
     t_settled: f64,
@@ -194,6 +210,17 @@ impl Plan {
         }
         let axle_x = run.train.axle_positions();
         let s_last = axle_x.last().copied().unwrap_or(0.0);
+        let rails = if run.site.rails == Rails::Both { 2 } else { 1 };
+        let wheel_x: Vec<f64> = axle_x
+            .iter()
+            .flat_map(|&s| std::iter::repeat_n(s, rails))
+            .collect();
+        if rails == 2 && run.start_forces.is_none() {
+            return Err(InvalidInput::new(
+                "start_forces",
+                "a two-rail run starts from the frequency–wavenumber engine's forces",
+            ));
+        }
         // The times every output needs: readings, the contact force's grid, the record.
         let (mut t_lo, mut t_hi) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut cover = |x: f64| {
@@ -210,13 +237,13 @@ impl Plan {
         let h = run.track.spacing_m / o.elements_per_bay as f64;
         let mut dt = o.max_step_s.min(h / (4.0 * v));
         for (j, f) in run.flats {
-            if *j >= axle_x.len() {
+            if *j >= wheel_x.len() {
                 return Err(InvalidInput::new(
                     "flats",
                     format!(
-                        "axle {} is not one of the train's {} axles",
+                        "contact {} is not one of the run's {} contacts",
                         j + 1,
-                        axle_x.len()
+                        wheel_x.len()
                     ),
                 ));
             }
@@ -248,7 +275,8 @@ impl Plan {
             steps,
             sample_every,
             sample_first,
-            axle_x,
+            wheel_x,
+            rails,
             bays,
             t_settled: t_start + run_in,
         })
@@ -303,14 +331,18 @@ impl Newmark {
 /// The contact point of a wheel in the window: its element's unknowns and shape values.
 #[derive(Debug, Clone, Copy)]
 struct Point {
-    /// The two nodes' first unknowns (w; θ follows).
+    /// The two nodes' first unknowns (w; θ follows) in the whole state (its rail's block).
     nodes: [usize; 2],
     /// Window node index of the first node.
     node: usize,
+    /// The rail (0 at a lumped site) and the first unknown of its block.
+    rail: usize,
+    base: usize,
     shape: [f64; 4],
 }
 
 /// The track window: its mesh, matrices, factor, state and the reference bay's inverse columns.
+/// The state holds one block of unknowns per rail (module docs, "Contacts").
 struct Window {
     mesh: Mesh,
     mass: Banded,
@@ -319,6 +351,9 @@ struct Window {
     /// The first sleeper's index (sleeper b is at site.start_m + b d).
     first_sleeper: i64,
     origin_m: f64,
+    /// Rails, and the lumped load per unit wheel force on a rail (1 lumped, 2 a half-track).
+    rails: usize,
+    scale: f64,
     u: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -356,13 +391,15 @@ impl Window {
         let d = run.track.spacing_m;
         let first_sleeper = ((x_last - WINDOW_MARGIN_M - run.site.start_m) / d).floor() as i64;
         let influence = Influence::new(&mesh, &factor);
-        let n = mesh.dofs;
+        let n = mesh.dofs * plan.rails;
         let mut w = Self {
             origin_m: run.site.start_m + first_sleeper as f64 * d,
             mass: m.mass.clone(),
             damping: Sparse::from(&m.damping),
             factor,
             first_sleeper,
+            rails: plan.rails,
+            scale: plan.rails as f64,
             u: vec![0.0; n],
             v: vec![0.0; n],
             a: vec![0.0; n],
@@ -370,50 +407,37 @@ impl Window {
             mesh,
             static_factor: None,
         };
-        w.static_start(run, plan, &m.stiffness)?;
+        w.static_factor = Some(m.stiffness.cholesky().ok_or_else(|| {
+            InvalidInput::new("track", "the discrete track has no static stiffness")
+        })?);
         Ok(w)
     }
 
-    /// The rail's static deflection under the train's static loads at the start.
-    fn static_start(&mut self, run: &Run, plan: &Plan, k: &Banded) -> Result<(), InvalidInput> {
-        let f = k.cholesky().ok_or_else(|| {
-            InvalidInput::new("track", "the discrete track has no static stiffness")
-        })?;
-        let t = plan.time(0);
-        let loads = run.train.axle_loads();
-        let mut rhs = vec![0.0; self.mesh.dofs];
-        for (j, &s) in plan.axle_x.iter().enumerate() {
-            let p = self.point(run.speed_mps * t + s);
-            add_point(&mut rhs, &p, loads[j]);
-        }
-        f.solve(&mut rhs);
-        self.u = rhs;
-        self.static_factor = Some(f);
-        Ok(())
-    }
-
-    /// The rail in its static deflection under `forces` at `xs` (frame, m).
+    /// The rail in its static deflection under `forces` at the contacts' positions `xs` (frame,
+    /// m; contact c on rail c mod rails).
     fn deflect(&mut self, xs: &[f64], forces: &[f64]) {
         let Some(factor) = &self.static_factor else {
             return;
         };
-        let mut rhs = vec![0.0; self.mesh.dofs];
-        for (&x, &f) in xs.iter().zip(forces) {
-            add_point(&mut rhs, &self.point(x), f);
+        let mut rhs = vec![0.0; self.u.len()];
+        for (c, (&x, &f)) in xs.iter().zip(forces).enumerate() {
+            add_point(&mut rhs, &self.point(x, c % self.rails), self.scale * f);
         }
-        factor.solve(&mut rhs);
+        for block in rhs.chunks_mut(self.mesh.dofs) {
+            factor.solve(block);
+        }
         self.u = rhs;
     }
 
-    /// The rail's static flexibility between the wheels at `xs` (frame, m): F[j][l], the static
-    /// deflection at x_j per unit load at x_l (row-major).
+    /// The rail's static flexibility between the wheels at `xs` (frame, m; all on one rail of
+    /// a lumped track): F[j][l], the static deflection at x_j per unit load at x_l (row-major).
     fn static_flexibility(&self, xs: &[f64]) -> Vec<f64> {
         let na = xs.len();
         let mut f = vec![0.0; na * na];
         let Some(factor) = &self.static_factor else {
             return f;
         };
-        let points: Vec<Point> = xs.iter().map(|&x| self.point(x)).collect();
+        let points: Vec<Point> = xs.iter().map(|&x| self.point(x, 0)).collect();
         for (l, p) in points.iter().enumerate() {
             let mut g = vec![0.0; self.mesh.dofs];
             add_point(&mut g, p, 1.0);
@@ -425,16 +449,19 @@ impl Window {
         f
     }
 
-    /// The contact point at x (frame, m), which must lie in the window.
-    fn point(&self, x: f64) -> Point {
+    /// The contact point at x (frame, m) on `rail`, which must lie in the window.
+    fn point(&self, x: f64, rail: usize) -> Point {
         let mesh = &self.mesh;
         let h = mesh.h;
         let last = mesh.nodes() - 2;
         let e = (((x - self.origin_m) / h).floor().max(0.0) as usize).min(last);
         let xi = ((x - self.origin_m - e as f64 * h) / h).clamp(0.0, 1.0);
+        let base = rail * mesh.dofs;
         Point {
-            nodes: [mesh.node_dof(e), mesh.node_dof(e + 1)],
+            nodes: [base + mesh.node_dof(e), base + mesh.node_dof(e + 1)],
             node: e,
+            rail,
+            base,
             shape: shape(xi, h),
         }
     }
@@ -448,16 +475,18 @@ impl Window {
     /// Shifts the window one bay forward: the rear bay leaves, a bay at rest joins at the front.
     fn shift(&mut self) {
         let bd = self.mesh.bay_dofs;
+        let n = self.mesh.dofs;
         for x in [&mut self.u, &mut self.v, &mut self.a] {
-            x.copy_within(bd.., 0);
-            let n = x.len();
-            x[n - bd..].fill(0.0);
+            for block in x.chunks_mut(n) {
+                block.copy_within(bd.., 0);
+                block[n - bd..].fill(0.0);
+            }
         }
         self.first_sleeper += 1;
         self.origin_m += self.mesh.track.spacing_m;
     }
 
-    /// The predicted displacement without contact forces: K_eff⁻¹ (M y + C z).
+    /// The predicted displacement without contact forces: K_eff⁻¹ (M y + C z), rail by rail.
     /// Into `r` (reused from step to step; `y` and `z` are scratch).
     fn predict(&self, nm: &Newmark, [r, y, z]: &mut [Vec<f64>; 3]) {
         let n = self.u.len();
@@ -470,9 +499,12 @@ impl Window {
             z[i] = nm.a1 * u + nm.a4 * v + nm.a5 * a;
             r[i] = 0.0;
         }
-        self.mass.mul_add(y, r);
-        self.damping.mul_add(z, r);
-        self.factor.solve(r);
+        let m = self.mesh.dofs;
+        for ((r, y), z) in r.chunks_mut(m).zip(y.chunks(m)).zip(z.chunks(m)) {
+            self.mass.mul_add(y, r);
+            self.damping.mul_add(z, r);
+            self.factor.solve(r);
+        }
     }
 
     /// The four columns a unit load at `p` combines: each shape function's weight, the column
@@ -488,8 +520,12 @@ impl Window {
         })
     }
 
-    /// G: the rail displacement at `at` per unit load at `load` within one step.
+    /// G: the rail displacement at `at` per unit wheel force at `load` within one step (0 on
+    /// the other rail).
     fn flexibility(&self, at: &Point, load: &Point) -> f64 {
+        if at.rail != load.rail {
+            return 0.0;
+        }
         let inf = &self.influence;
         let [a, b] = at.nodes;
         let dofs = [a, a + 1, b, b + 1];
@@ -497,18 +533,19 @@ impl Window {
         for (w, col, shift) in self.parts(load) {
             let column = &inf.columns[col];
             for (s, &d) in at.shape.iter().zip(&dofs) {
-                let k = d as isize - shift - inf.lo as isize;
+                let k = (d - at.base) as isize - shift - inf.lo as isize;
                 if k >= 0 && (k as usize) < column.len() {
                     g += w * s * column[k as usize];
                 }
             }
         }
-        g
+        self.scale * g
     }
 
-    /// u += force × the window's response to a unit load at `p`.
+    /// u += the window's response to a wheel force at `p`.
     fn add_response(&self, u: &mut [f64], p: &Point, force: f64) {
         let inf = &self.influence;
+        let u = &mut u[p.base..p.base + self.mesh.dofs];
         for (w, col, shift) in self.parts(p) {
             let column = &inf.columns[col];
             let first = inf.lo as isize + shift;
@@ -520,7 +557,7 @@ impl Window {
             if skip >= column.len() || start >= u.len() {
                 continue;
             }
-            let c = w * force;
+            let c = w * self.scale * force;
             for (x, &v) in u[start..].iter_mut().zip(&column[skip..]) {
                 *x += c * v;
             }
@@ -619,15 +656,42 @@ impl Sparse {
 struct VehicleState {
     model: VehicleModel,
     keff_inv: Vec<f64>,
-    /// The train's axles this vehicle holds.
-    axles: std::ops::Range<usize>,
+    /// The run's contacts this vehicle holds.
+    contacts: std::ops::Range<usize>,
+    /// Per contact of the vehicle, the unknowns its wheel moves with and their weights: the
+    /// wheelset's (lumped), or its bounce ± its roll (two rails).
+    map: Vec<Vec<(usize, f64)>>,
     x: Vec<f64>,
     xd: Vec<f64>,
     xdd: Vec<f64>,
 }
 
 impl VehicleState {
-    fn new(model: VehicleModel, axles: std::ops::Range<usize>, nm: &Newmark) -> Option<Self> {
+    /// `model` in bounce, and at a two-rail site (`roll`) its roll model in per-axle form.
+    fn new(
+        model: VehicleModel,
+        roll: Option<VehicleModel>,
+        contacts: std::ops::Range<usize>,
+        nm: &Newmark,
+    ) -> Option<Self> {
+        let (model, map) = match roll {
+            None => {
+                let map = model.axle_dof.iter().map(|&d| vec![(d, 1.0)]).collect();
+                (model, map)
+            }
+            Some(roll) => {
+                let map = model
+                    .axle_dof
+                    .iter()
+                    .zip(&roll.axle_dof)
+                    .flat_map(|(&b, &r)| {
+                        let r = r + model.dofs();
+                        [vec![(b, 1.0), (r, 1.0)], vec![(b, 1.0), (r, -1.0)]]
+                    })
+                    .collect();
+                (combined(&model, &roll), map)
+            }
+        };
         let n = model.dofs();
         let mut keff = model.stiffness.clone();
         for i in 0..n {
@@ -640,11 +704,23 @@ impl VehicleState {
         Some(Self {
             model,
             keff_inv,
-            axles,
+            contacts,
+            map,
             x: vec![0.0; n],
             xd: vec![0.0; n],
             xdd: vec![0.0; n],
         })
+    }
+
+    /// The generalised downward force of wheel forces `down` (per contact of the vehicle).
+    fn generalised(&self, down: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; self.model.dofs()];
+        for (m, &f) in self.map.iter().zip(down) {
+            for &(d, c) in m {
+                g[d] += c * f;
+            }
+        }
+        g
     }
 
     /// The vehicle's steady state over the profile on a quasi-static track: per harmonic the
@@ -655,29 +731,30 @@ impl VehicleState {
     /// critical damping) would otherwise need many seconds of run-in, and at those frequencies the
     /// track is quasi-static; what the start leaves out (the track's own dynamics) is a fast
     /// transient that decays in the run-in. `flex` is F + diag(1/K_h) (n_a × n_a, row-major),
-    /// `x0` the wheels' positions (frame), `time` the run's start.
+    /// `x0` the wheels' positions (frame), `time` the run's start; with the frequency–wavenumber
+    /// engine's forces given, those are the P̂ (and F, `x0` are not used).
     /// Returns the wheels' dynamic contact forces P − Q at the start.
     fn steady_start(&mut self, start: Start, x0: &[f64], v: f64, flex: &[f64]) -> Vec<f64> {
         let n = self.model.dofs();
-        let na = self.model.axle_dof.len();
-        let mut dynamic = vec![0.0; na];
-        for (k, h) in start.profile.harmonics.iter().enumerate() {
+        let nc = self.map.len();
+        let mut dynamic = vec![0.0; nc];
+        for (k, h) in start.harmonics.iter().enumerate() {
             let omega = h.wavenumber_rad_m * v;
             let kv = self.model.dynamic_stiffness(omega);
             let Some(cols) = kv.inverse_columns(&self.model.axle_dof) else {
                 continue;
             };
-            let p = match start.forces {
+            let p: Vec<C> = match start.forces {
                 // The engine's forces at t = 0, turned to the run's start.
                 Some(f) => {
                     let turn = C::from_polar(1.0, omega * start.time);
-                    self.axles.clone().map(|j| f[k][j] * turn).collect()
+                    self.contacts.clone().map(|j| f[k][j] * turn).collect()
                 }
                 None => {
-                    let mut m = CMatrix::zeros(na);
-                    for j in 0..na {
-                        for l in 0..na {
-                            m.set(j, l, cols[l][self.model.axle_dof[j]] + flex[j * na + l]);
+                    let mut m = CMatrix::zeros(nc);
+                    for j in 0..nc {
+                        for l in 0..nc {
+                            m.set(j, l, cols[l][self.model.axle_dof[j]] + flex[j * nc + l]);
                         }
                     }
                     // r̂_j at the start: the wheel's r(x0 + v t') = Re r̂ e^{iΩ t'}.
@@ -697,19 +774,26 @@ impl VehicleState {
             for (d, q) in dynamic.iter_mut().zip(&p) {
                 *d += q.re;
             }
+            // X = K_v⁻¹ B (−P̂): downward force −P̂ on each wheel, through its unknowns.
+            let mut g = vec![C::new(0.0, 0.0); self.model.axle_dof.len()];
+            for (m, q) in self.map.iter().zip(&p) {
+                for &(d, c) in m {
+                    if let Some(i) = self.model.axle_dof.iter().position(|&a| a == d) {
+                        g[i] -= c * q;
+                    }
+                }
+            }
             for i in 0..n {
-                // X = K_v⁻¹ B (−P̂): downward force −P̂ on each wheelset.
-                let x: C = (0..na).map(|l| -cols[l][i] * p[l]).sum();
+                let x: C = cols.iter().zip(&g).map(|(col, gi)| col[i] * gi).sum();
                 self.x[i] += x.re;
                 self.xd[i] += (C::new(0.0, omega) * x).re;
             }
         }
         // ẍ from the equation of motion with the contact forces at their start values.
+        let minus: Vec<f64> = dynamic.iter().map(|d| -d).collect();
+        let g = self.generalised(&minus);
         for i in 0..n {
-            let mut f = 0.0;
-            if let Some(l) = self.model.axle_dof.iter().position(|&d| d == i) {
-                f -= dynamic[l];
-            }
+            let mut f = g[i];
             for j in 0..n {
                 f -= self.model.stiffness[i * n + j] * self.x[j]
                     + self.model.damping[i * n + j] * self.xd[j];
@@ -719,50 +803,90 @@ impl VehicleState {
         dynamic
     }
 
-    /// The predicted state without the contact forces' change from static.
-    fn predict(&self, nm: &Newmark) -> Vec<f64> {
+    /// The predicted state without the contact forces' change from static, into `out`.
+    fn predict(&self, nm: &Newmark, scratch: &mut Vec<f64>, out: &mut Vec<f64>) {
         let n = self.model.dofs();
-        let mut r = vec![0.0; n];
-        for i in 0..n {
-            r[i] +=
+        scratch.clear();
+        scratch.resize(n, 0.0);
+        for (i, r) in scratch.iter_mut().enumerate() {
+            *r +=
                 self.model.mass[i] * (nm.a0 * self.x[i] + nm.a2 * self.xd[i] + nm.a3 * self.xdd[i]);
             for j in 0..n {
-                r[i] += self.model.damping[i * n + j]
+                *r += self.model.damping[i * n + j]
                     * (nm.a1 * self.x[j] + nm.a4 * self.xd[j] + nm.a5 * self.xdd[j]);
             }
         }
-        let mut out = vec![0.0; n];
-        dense::mul(&self.keff_inv, &r, &mut out);
-        out
+        out.clear();
+        out.resize(n, 0.0);
+        dense::mul(&self.keff_inv, scratch, out);
+    }
+
+    /// Wheel j's displacement in the state `x`.
+    fn wheel(&self, j: usize, x: &[f64]) -> f64 {
+        self.map[j].iter().map(|&(d, c)| c * x[d]).sum()
     }
 
     /// H[j][l]: wheel j's displacement per unit downward force on wheel l in one step.
     fn wheel_flexibility(&self, j: usize, l: usize) -> f64 {
         let n = self.model.dofs();
-        self.keff_inv[self.model.axle_dof[j] * n + self.model.axle_dof[l]]
+        let mut h = 0.0;
+        for &(a, ca) in &self.map[j] {
+            for &(b, cb) in &self.map[l] {
+                h += ca * cb * self.keff_inv[a * n + b];
+            }
+        }
+        h
     }
 
     /// The new state from the prediction and the wheels' forces (Q − P, downward).
-    fn advance(&mut self, pred: Vec<f64>, down_force: &[f64], nm: &Newmark) {
+    fn advance(&mut self, pred: &[f64], down_force: &[f64], nm: &Newmark) {
         let n = self.model.dofs();
-        let mut x = pred;
-        for (l, &f) in down_force.iter().enumerate() {
-            let c = self.model.axle_dof[l];
-            for (i, xi) in x.iter_mut().enumerate() {
-                *xi += self.keff_inv[i * n + c] * f;
-            }
-        }
+        let g = self.generalised(down_force);
         for i in 0..n {
-            nm.update(x[i], &mut self.x[i], &mut self.xd[i], &mut self.xdd[i]);
+            let mut x = pred[i];
+            for (j, &gj) in g.iter().enumerate() {
+                if gj != 0.0 {
+                    x += self.keff_inv[i * n + j] * gj;
+                }
+            }
+            nm.update(x, &mut self.x[i], &mut self.xd[i], &mut self.xdd[i]);
         }
     }
 }
 
-/// Where a vehicle's steady start comes from: the profile and, if given, the frequency–wavenumber
-/// engine's contact forces at t = 0; `time` is the run's start.
+/// Bounce and roll as one model: the two block-diagonal, roll's unknowns after bounce's.
+fn combined(bounce: &VehicleModel, roll: &VehicleModel) -> VehicleModel {
+    let (nb, nr) = (bounce.dofs(), roll.dofs());
+    let n = nb + nr;
+    let block = |a: &[f64], b: &[f64]| {
+        let mut m = vec![0.0; n * n];
+        for i in 0..nb {
+            m[i * n..i * n + nb].copy_from_slice(&a[i * nb..(i + 1) * nb]);
+        }
+        for i in 0..nr {
+            m[(nb + i) * n + nb..(nb + i) * n + n].copy_from_slice(&b[i * nr..(i + 1) * nr]);
+        }
+        m
+    };
+    VehicleModel {
+        mass: bounce.mass.iter().chain(&roll.mass).copied().collect(),
+        stiffness: block(&bounce.stiffness, &roll.stiffness),
+        damping: block(&bounce.damping, &roll.damping),
+        axle_dof: bounce
+            .axle_dof
+            .iter()
+            .copied()
+            .chain(roll.axle_dof.iter().map(|d| d + nb))
+            .collect(),
+    }
+}
+
+/// Where a vehicle's steady start comes from: the harmonics (the profile's vertical ones, then at
+/// a two-rail site its cross-level ones) and, if given, the frequency–wavenumber engine's contact
+/// forces at t = 0; `time` is the run's start.
 #[derive(Clone, Copy)]
 struct Start<'a> {
-    profile: &'a Profile,
+    harmonics: &'a [Harmonic],
     forces: Option<&'a [Vec<C>]>,
     time: f64,
 }
@@ -777,12 +901,12 @@ struct ProfileGrid {
 impl ProfileGrid {
     const STEP_M: f64 = 0.01;
 
-    fn new(profile: &Profile, lo: f64, hi: f64) -> Self {
+    fn new(harmonics: &[Harmonic], lo: f64, hi: f64) -> Self {
         let dx = Self::STEP_M;
         let x0 = lo - 2.0 * dx;
         let n = ((hi - lo) / dx).ceil() as usize + 5;
         let mut r = vec![0.0; n];
-        for h in &profile.harmonics {
+        for h in harmonics {
             let mut z = C::from_polar(h.amplitude_m, h.wavenumber_rad_m * x0 + h.phase_rad);
             let rot = C::from_polar(1.0, h.wavenumber_rad_m * dx);
             for out in r.iter_mut() {
@@ -817,64 +941,110 @@ struct State {
     offset: Vec<f64>,
     forces: Vec<f64>,
     profile: ProfileGrid,
-    /// Each axle's flats.
+    /// The cross level c(x) at a two-rail site: rail 0 sees r + c/2, rail 1 r − c/2.
+    cross_level: Option<ProfileGrid>,
+    /// Each contact's flats.
     flats: Vec<Vec<Flat>>,
     /// The track's predicted displacement and two scratch vectors, kept from step to step.
     buffers: [Vec<f64>; 3],
+    /// Per step, reused: each vehicle's prediction, the contact points, the free compressions.
+    preds: Vec<Vec<f64>>,
+    scratch: Vec<f64>,
+    points: Vec<Point>,
+    free: Vec<f64>,
 }
 
 impl State {
     fn new(run: &Run, plan: &Plan) -> Result<Self, InvalidInput> {
         let v = run.speed_mps;
         let t0 = plan.time(0);
-        let x_last = v * t0 + plan.axle_x.last().copied().unwrap_or(0.0);
+        let x_last = v * t0 + plan.wheel_x.last().copied().unwrap_or(0.0);
         let mut window = Window::new(run, plan, x_last)?;
-        let loads = run.train.axle_loads();
-        let stiff = run.train.contact_stiffness();
+        let two = plan.rails == 2;
+        // Per contact: the static load and the tangent contact stiffness there.
+        let (loads, stiff): (Vec<f64>, Vec<f64>) = if two {
+            run.train
+                .vehicles
+                .iter()
+                .flat_map(|veh| {
+                    veh.wheel_loads_n
+                        .iter()
+                        .zip(veh.wheel_contact_stiffness())
+                        .flat_map(|(q, k)| [(q[0], k[0]), (q[1], k[1])])
+                })
+                .unzip()
+        } else {
+            (run.train.axle_loads(), run.train.contact_stiffness())
+        };
         let springs: Vec<Spring> = loads
             .iter()
             .zip(&stiff)
             .map(|(&q, &k)| Spring::new(run.options.contact, q, k))
             .collect();
         let x_end = v * plan.time(plan.steps) + 1.0;
-        let profile = ProfileGrid::new(run.profile, x_last - 1.0, x_end);
+        let profile = ProfileGrid::new(&run.profile.harmonics, x_last - 1.0, x_end);
+        let cross_level =
+            two.then(|| ProfileGrid::new(&run.profile.cross_level, x_last - 1.0, x_end));
+        let harmonics: Vec<Harmonic> = if two {
+            run.profile
+                .harmonics
+                .iter()
+                .chain(&run.profile.cross_level)
+                .copied()
+                .collect()
+        } else {
+            run.profile.harmonics.clone()
+        };
+        let xs: Vec<f64> = plan.wheel_x.iter().map(|&s| v * t0 + s).collect();
+        // Z_j from the rail's static deflection under the static loads; the rail then starts in
+        // its quasi-static deflection under the start's forces.
+        window.deflect(&xs, &loads);
         let mut vehicles = Vec::with_capacity(run.train.vehicles.len());
         let mut dynamic = Vec::with_capacity(loads.len());
         for (veh, axles) in run.train.vehicles.iter().zip(run.train.vehicle_axles()) {
-            let mut s = VehicleState::new(veh.def.model(), axles.clone(), &plan.scheme)
+            let roll = if two {
+                Some(veh.def.roll_model()?)
+            } else {
+                None
+            };
+            let contacts = axles.start * plan.rails..axles.end * plan.rails;
+            let mut s = VehicleState::new(veh.def.model(), roll, contacts.clone(), &plan.scheme)
                 .ok_or_else(|| {
                     InvalidInput::new("vehicle", "the vehicle's Newmark matrix is singular")
                 })?;
-            let x0: Vec<f64> = axles.clone().map(|j| v * t0 + plan.axle_x[j]).collect();
-            let mut flex = window.static_flexibility(&x0);
+            let x0: Vec<f64> = contacts.clone().map(|c| xs[c]).collect();
+            let mut flex = if run.start_forces.is_none() {
+                window.static_flexibility(&x0)
+            } else {
+                Vec::new()
+            };
             let na = x0.len();
-            for (k, j) in axles.clone().enumerate() {
-                flex[k * na + k] += 1.0 / stiff[j];
+            if !flex.is_empty() {
+                for (k, j) in contacts.clone().enumerate() {
+                    flex[k * na + k] += 1.0 / stiff[j];
+                }
             }
             let start = Start {
-                profile: run.profile,
+                harmonics: &harmonics,
                 forces: run.start_forces,
                 time: t0,
             };
             dynamic.extend(s.steady_start(start, &x0, v, &flex));
             vehicles.push(s);
         }
-        // Z_j from the rail's static deflection under the static loads; the rail then starts in
-        // its quasi-static deflection under the start's forces.
         let mut offset = Vec::with_capacity(loads.len());
-        for (j, &s) in plan.axle_x.iter().enumerate() {
-            let p = window.point(v * t0 + s);
-            offset.push(window.displacement(&p, &window.u) + springs[j].static_compression_m);
+        for (c, &x) in xs.iter().enumerate() {
+            let p = window.point(x, c % plan.rails);
+            offset.push(window.displacement(&p, &window.u) + springs[c].static_compression_m);
         }
         let forces: Vec<f64> = loads.iter().zip(&dynamic).map(|(q, d)| q + d).collect();
-        let xs: Vec<f64> = plan.axle_x.iter().map(|&s| v * t0 + s).collect();
         window.deflect(&xs, &forces);
         let mut flats = vec![Vec::new(); loads.len()];
         for &(j, f) in run.flats {
             flats[j].push(f);
         }
+        let preds = vehicles.iter().map(|s| vec![0.0; s.model.dofs()]).collect();
         Ok(Self {
-            flats,
             n: 0,
             window,
             vehicles,
@@ -883,8 +1053,24 @@ impl State {
             loads,
             offset,
             profile,
+            cross_level,
+            flats,
             buffers: Default::default(),
+            preds,
+            scratch: Vec::new(),
+            points: Vec::new(),
+            free: Vec::new(),
         })
+    }
+
+    /// The unevenness wheel c meets at x: r(x), ± c(x)/2 at a two-rail site.
+    fn unevenness(&self, c: usize, x: f64) -> f64 {
+        let r = self.profile.at(x);
+        match &self.cross_level {
+            Some(cl) if c.is_multiple_of(2) => r + 0.5 * cl.at(x),
+            Some(cl) => r - 0.5 * cl.at(x),
+            None => r,
+        }
     }
 
     fn step(&mut self, run: &Run, plan: &Plan) -> Result<(), InvalidInput> {
@@ -898,29 +1084,31 @@ impl State {
         }
         let mut buffers = std::mem::take(&mut self.buffers);
         self.window.predict(&plan.scheme, &mut buffers);
-        let preds: Vec<Vec<f64>> = self
-            .vehicles
-            .iter()
-            .map(|s| s.predict(&plan.scheme))
-            .collect();
-        let points: Vec<Point> = plan
-            .axle_x
-            .iter()
-            .map(|&s| self.window.point(lead + s))
-            .collect();
+        for (s, pred) in self.vehicles.iter().zip(self.preds.iter_mut()) {
+            s.predict(&plan.scheme, &mut self.scratch, pred);
+        }
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.extend(
+            plan.wheel_x
+                .iter()
+                .enumerate()
+                .map(|(c, &s)| self.window.point(lead + s, c % plan.rails)),
+        );
 
         // δ*_j: the compression with every contact force at zero and the vehicles' static Q.
-        let na = points.len();
-        let mut free = vec![0.0; na];
-        for (veh, pred) in self.vehicles.iter().zip(&preds) {
-            for (jl, j) in veh.axles.clone().enumerate() {
-                let mut xw = pred[veh.model.axle_dof[jl]];
-                for (ll, l) in veh.axles.clone().enumerate() {
+        let mut free = std::mem::take(&mut self.free);
+        free.clear();
+        free.resize(points.len(), 0.0);
+        for (veh, pred) in self.vehicles.iter().zip(&self.preds) {
+            for (jl, j) in veh.contacts.clone().enumerate() {
+                let mut xw = veh.wheel(jl, pred);
+                for (ll, l) in veh.contacts.clone().enumerate() {
                     xw += veh.wheel_flexibility(jl, ll) * self.loads[l];
                 }
                 let w = self.window.displacement(&points[j], &buffers[0]);
-                let x = lead + plan.axle_x[j];
-                free[j] = self.offset[j] + xw - w - self.profile.at(x) - self.relief(j, x);
+                let x = lead + plan.wheel_x[j];
+                free[j] = self.offset[j] + xw - w - self.unevenness(j, x) - self.relief(j, x);
             }
         }
         self.solve_contacts(&points, &free)?;
@@ -930,14 +1118,15 @@ impl State {
         }
         self.window.advance(&buffers[0], &plan.scheme);
         self.buffers = buffers;
-        for (veh, pred) in self.vehicles.iter_mut().zip(preds) {
-            let down: Vec<f64> = veh
-                .axles
-                .clone()
-                .map(|l| self.loads[l] - self.forces[l])
-                .collect();
+        self.points = points;
+        self.free = free;
+        let mut down = std::mem::take(&mut self.scratch);
+        for (veh, pred) in self.vehicles.iter_mut().zip(&self.preds) {
+            down.clear();
+            down.extend(veh.contacts.clone().map(|l| self.loads[l] - self.forces[l]));
             veh.advance(pred, &down, &plan.scheme);
         }
+        self.scratch = down;
         Ok(())
     }
 
@@ -963,7 +1152,7 @@ impl State {
             .vehicles
             .iter()
             .map(|veh| {
-                let axles = veh.axles.clone();
+                let axles = veh.contacts.clone();
                 let nv = axles.len();
                 let mut flex = vec![0.0; nv * nv];
                 let mut cross = vec![Vec::new(); nv];
@@ -988,7 +1177,7 @@ impl State {
         for sweep in 0..50 {
             let mut change: f64 = 0.0;
             for (veh, (flex, cross)) in self.vehicles.iter().zip(&blocks) {
-                let axles = veh.axles.clone();
+                let axles = veh.contacts.clone();
                 let c: Vec<f64> = cross
                     .iter()
                     .map(|w| w.iter().map(|&(l, g)| g * self.forces[l]).sum())
@@ -1027,21 +1216,27 @@ impl Window {
         }
     }
 
-    /// A pair's signal: the load between its sections less the rail's inertia there and any
-    /// support force there (docs/model.md §6 on the real track: no support is added back).
-    fn pair_signal(&self, xp: f64, half_gap: f64, wheels: &[(f64, f64)]) -> f64 {
+    /// A pair's signal on `rail`: the load between its sections less the rail's inertia there
+    /// and any support force there (docs/model.md §6 on the real track: no support is added
+    /// back). `wheels` are every contact's (x, force); contact c is on rail c mod rails. A
+    /// half-track's signal is half the lumped signal of its state under twice its wheels' forces
+    /// (module docs, "Contacts").
+    fn pair_signal(&self, rail: usize, xp: f64, half_gap: f64, wheels: &[(f64, f64)]) -> f64 {
         let (xa, xb) = (xp - half_gap, xp + half_gap);
         let mut s: f64 = wheels
             .iter()
+            .skip(rail)
+            .step_by(self.rails)
             .filter(|(x, _)| (x - xp).abs() < half_gap)
-            .map(|(_, p)| p)
+            .map(|(_, p)| self.scale * p)
             .sum();
+        let base = rail * self.mesh.dofs;
         let mesh = &self.mesh;
         let h = mesh.h;
         let end = self.origin_m + mesh.bays as f64 * mesh.track.spacing_m;
         let (lo, hi) = (xa.max(self.origin_m), xb.min(end));
         if lo >= hi {
-            return s;
+            return s / self.scale;
         }
         // ∫ m_r ü dx, three Gauss points per element piece (exact for the cubic field).
         let gauss = [
@@ -1056,7 +1251,7 @@ impl Window {
             let e_end = (self.origin_m + (e + 1.0) * h).min(hi);
             let (mid, half) = (0.5 * (x + e_end), 0.5 * (e_end - x));
             for (g, wgt) in gauss {
-                let p = self.point(mid + g * half);
+                let p = self.point(mid + g * half, rail);
                 inertia += wgt * half * self.displacement(&p, &self.a);
             }
             x = e_end;
@@ -1067,20 +1262,21 @@ impl Window {
         let first = ((lo - self.origin_m) / d).ceil() as usize;
         let mut b = first;
         while self.origin_m + b as f64 * d < hi && b <= mesh.bays {
-            s -= self.support_force(b);
+            s -= self.support_force(base, b);
             b += 1;
         }
-        s
+        s / self.scale
     }
 
-    /// The force the rail puts into support b's first link (N, downward).
-    fn support_force(&self, b: usize) -> f64 {
+    /// The force the rail puts into support b's first link (N, downward), in the lumped state
+    /// whose block starts at `base`.
+    fn support_force(&self, base: usize, b: usize) -> f64 {
         let mesh = &self.mesh;
-        let rail = mesh.node_dof(b * mesh.per_bay);
+        let rail = base + mesh.node_dof(b * mesh.per_bay);
         let link = mesh.track.links[0];
         let (w, wd) = (self.u[rail], self.v[rail]);
         let (l, ld) = if mesh.track.support_dofs() > 0 {
-            let i = mesh.support_dof(b, 0);
+            let i = base + mesh.support_dof(b, 0);
             (self.u[i], self.v[i])
         } else {
             (0.0, 0.0)
@@ -1106,25 +1302,30 @@ struct Outputs {
     next_force: Vec<usize>,
     history: Option<(Vec<f64>, Vec<Vec<f64>>)>,
     strikes: Vec<Strike>,
+    /// Per step, reused: every contact's (x, force), and the signals' spare buffer.
+    wheels: Vec<(f64, f64)>,
+    spare: Vec<f64>,
 }
 
 impl Outputs {
     fn new(run: &Run, plan: &Plan) -> Self {
-        let na = plan.axle_x.len();
+        let nc = plan.wheel_x.len();
         let np = run.site.pairs();
         Self {
-            readings: vec![vec![f64::NAN; np]; na],
+            readings: vec![vec![f64::NAN; np]; nc],
             signals: match run.record {
-                Some(r) => vec![vec![0.0; r.samples]; np],
+                Some(r) => vec![vec![0.0; r.samples]; np * plan.rails],
                 None => Vec::new(),
             },
-            forces: vec![vec![f64::NAN; run.force_x_m.len()]; na],
-            range: vec![(f64::INFINITY, f64::NEG_INFINITY); na],
+            forces: vec![vec![f64::NAN; run.force_x_m.len()]; nc],
+            range: vec![(f64::INFINITY, f64::NEG_INFINITY); nc],
             prev: None,
-            next_pair: vec![0; na],
-            next_force: vec![0; na],
-            history: run.history.then(|| (Vec::new(), vec![Vec::new(); na])),
+            next_pair: vec![0; nc],
+            next_force: vec![0; nc],
+            history: run.history.then(|| (Vec::new(), vec![Vec::new(); nc])),
             strikes: Vec::new(),
+            wheels: Vec::with_capacity(nc),
+            spare: Vec::new(),
         }
     }
 
@@ -1136,13 +1337,13 @@ impl Outputs {
         }
         let v = run.speed_mps;
         for (i, &(j, f)) in run.flats.iter().enumerate() {
-            let x = v * t + plan.axle_x[j];
+            let x = v * t + plan.wheel_x[j];
             let xi = f.offset_m(x);
             if xi < -0.5 * f.length_m || xi > STRIKE_REACH_M {
                 continue;
             }
             let centre = x - xi;
-            let edge_t = (centre - 0.5 * f.length_m - plan.axle_x[j]) / v;
+            let edge_t = (centre - 0.5 * f.length_m - plan.wheel_x[j]) / v;
             if edge_t < plan.t_settled {
                 continue;
             }
@@ -1160,7 +1361,7 @@ impl Outputs {
                 Some(_) => {}
                 None => self.strikes.push(Strike {
                     flat: i,
-                    axle: j,
+                    contact: j,
                     centre_x_m: centre,
                     x_m: x,
                     peak_n: p,
@@ -1174,23 +1375,28 @@ impl Outputs {
         let v = run.speed_mps;
         self.record_strikes(run, plan, state, t);
         let half = 0.5 * run.site.gap_m;
-        let wheels: Vec<(f64, f64)> = plan
-            .axle_x
-            .iter()
-            .zip(&state.forces)
-            .map(|(&s, &p)| (v * t + s, p))
-            .collect();
-        let sig: Vec<f64> = run
-            .site
-            .pair_x_m
-            .iter()
-            .map(|&xp| state.window.pair_signal(xp, half, &wheels))
-            .collect();
+        let np = run.site.pairs();
+        let mut wheels = std::mem::take(&mut self.wheels);
+        wheels.clear();
+        wheels.extend(
+            plan.wheel_x
+                .iter()
+                .zip(&state.forces)
+                .map(|(&s, &p)| (v * t + s, p)),
+        );
+        // Signal rail·pairs + q: rail's pair q.
+        let mut sig_now = std::mem::take(&mut self.spare);
+        sig_now.clear();
+        for rail in 0..plan.rails {
+            for &xp in &run.site.pair_x_m {
+                sig_now.push(state.window.pair_signal(rail, xp, half, &wheels));
+            }
+        }
         if n >= plan.sample_first
             && (n - plan.sample_first).is_multiple_of(plan.sample_every.max(1))
         {
             let i = (n - plan.sample_first) / plan.sample_every.max(1);
-            for (p, s) in sig.iter().enumerate() {
+            for (p, s) in sig_now.iter().enumerate() {
                 if let Some(out) = self.signals.get_mut(p).and_then(|o| o.get_mut(i)) {
                     *out = *s;
                 }
@@ -1206,8 +1412,10 @@ impl Outputs {
                 h.push(p);
             }
         }
-        if let Some((t_prev, sig_prev, f_prev)) = &self.prev {
-            for (j, &s) in plan.axle_x.iter().enumerate() {
+        if let Some((t_prev, sig, forces)) = &self.prev {
+            let t_prev = *t_prev;
+            for (j, &s) in plan.wheel_x.iter().enumerate() {
+                let rail = j % plan.rails;
                 // Readings: the instant the wheel stands at each pair's centre.
                 while let Some(&xp) = run.site.pair_x_m.get(self.next_pair[j]) {
                     let tc = (xp - s) / v;
@@ -1215,8 +1423,9 @@ impl Outputs {
                         break;
                     }
                     let q = self.next_pair[j];
+                    let k = rail * np + q;
                     let f = ((tc - t_prev) / (t - t_prev)).clamp(0.0, 1.0);
-                    self.readings[j][q] = sig_prev[q] + f * (sig[q] - sig_prev[q]);
+                    self.readings[j][q] = sig[k] + f * (sig_now[k] - sig[k]);
                     self.next_pair[j] += 1;
                 }
                 while let Some(&x) = run.force_x_m.get(self.next_force[j]) {
@@ -1226,12 +1435,21 @@ impl Outputs {
                     }
                     let i = self.next_force[j];
                     let f = ((tc - t_prev) / (t - t_prev)).clamp(0.0, 1.0);
-                    self.forces[j][i] = f_prev[j] + f * (state.forces[j] - f_prev[j]);
+                    self.forces[j][i] = forces[j] + f * (state.forces[j] - forces[j]);
                     self.next_force[j] += 1;
                 }
             }
         }
-        self.prev = Some((t, sig, state.forces.clone()));
+        self.prev = match self.prev.take() {
+            Some((_, old, mut forces)) => {
+                self.spare = old;
+                forces.clear();
+                forces.extend_from_slice(&state.forces);
+                Some((t, sig_now, forces))
+            }
+            None => Some((t, sig_now, state.forces.clone())),
+        };
+        self.wheels = wheels;
     }
 
     fn finish(self, plan: &Plan) -> RunOutput {

@@ -448,6 +448,94 @@ mod tests {
         assert!(err < 0.01 * amp, "{err} N against an amplitude of {amp} N");
     }
 
+    /// At a two-rail site, as the sleepers close up, each wheel's force over one harmonic of r
+    /// and one of cross level, the wheel loads unequal (60/40), meets the frequency–wavenumber
+    /// engine's two-rail solution: bounce and roll, each rail its half-track.
+    #[test]
+    fn close_sleepers_meet_the_two_rail_engine_in_bounce_and_roll() {
+        let d = 0.1;
+        let (track, discrete) = close_sleepers(d);
+        let base = Vehicle::preset("moving-mass").unwrap();
+        let q = base.axles[0].static_load_n;
+        let vehicle = LoadedVehicle::with_loads(base, None, Some(&[0.6 * q, 0.4 * q])).unwrap();
+        let train = Train::single(vehicle);
+        let v = 20.0;
+        let (kr, kc) = (
+            2.0 * std::f64::consts::PI / 3.0,
+            2.0 * std::f64::consts::PI / 2.2,
+        );
+        let profile = Profile {
+            harmonics: vec![Harmonic {
+                wavenumber_rad_m: kr,
+                amplitude_m: 1e-3,
+                phase_rad: 0.3,
+            }],
+            cross_level: vec![Harmonic {
+                wavenumber_rad_m: kc,
+                amplitude_m: 1e-3,
+                phase_rad: -1.1,
+            }],
+        };
+        let s = Site::from_input(&SiteInput {
+            start_m: 0.0,
+            sleeper_spacing_m: d,
+            gap_m: 0.4 * d,
+            rails: crate::site::Rails::Both,
+            ..SiteInput::default()
+        })
+        .unwrap();
+        let setup =
+            crate::rails::TwoRailSetup::for_train(&track, &train, v, &[kr], &[kc], s.gap_m, false)
+                .unwrap();
+        let phasors = setup.phasors(&profile).unwrap();
+        // Per harmonic (r's, then c's), contact 2j + r.
+        let start: Vec<Vec<num_complex::Complex64>> = (0..phasors.len())
+            .map(|k| {
+                (0..setup.axles())
+                    .flat_map(|j| {
+                        crate::rails::Rail::BOTH
+                            .map(|r| setup.rail(r).harmonics[k].force[j] * phasors[k])
+                    })
+                    .collect()
+            })
+            .collect();
+        let xs: Vec<f64> = (0..300).map(|i| -3.0 + 0.02 * i as f64).collect();
+        let out = Run {
+            track: &discrete,
+            train: &train,
+            speed_mps: v,
+            profile: &profile,
+            site: &s,
+            record: None,
+            force_x_m: &xs,
+            history: false,
+            start_forces: Some(&start),
+            flats: &[],
+            options: EngineOptions {
+                contact: ContactLaw::Linear,
+                elements_per_bay: 2,
+                ..EngineOptions::default()
+            },
+        }
+        .run()
+        .unwrap();
+        assert_eq!(out.contact_force_n.len(), 2);
+        for rail in crate::rails::Rail::BOTH {
+            let (mut amp, mut err): (f64, f64) = (0.0, 0.0);
+            let q = setup.rail(rail).static_loads_n[0];
+            for (i, &x) in xs.iter().enumerate() {
+                let c = setup.contact_force(&phasors, rail, 0, x) - q;
+                amp = amp.max(c.abs());
+                err = err.max((out.contact_force_n[rail.index()][i] - q - c).abs());
+            }
+            eprintln!("two rails, {rail:?}: amplitude {amp:.1} N, largest difference {err:.2} N");
+            assert!(
+                err < 0.01 * amp,
+                "{rail:?}: {err} N against an amplitude of {amp} N"
+            );
+        }
+    }
+
     /// A passage of the Alfa Pendular at 40 m/s over a class-7 profile: halving the time step
     /// changes every reading by less than 5e-5 of the axle load, and the changes shrink.
     #[test]
