@@ -55,6 +55,15 @@ impl Spring {
         }
     }
 
+    /// The compression at which the spring carries `force_n` (0 for no force under Hertz).
+    pub fn compression(&self, force_n: f64) -> f64 {
+        match self.law {
+            ContactLaw::Linear => force_n / self.coefficient,
+            ContactLaw::Hertz if force_n > 0.0 => (force_n / self.coefficient).powf(2.0 / 3.0),
+            ContactLaw::Hertz => 0.0,
+        }
+    }
+
     /// The force and its derivative at compression δ.
     pub fn force(&self, delta: f64) -> (f64, f64) {
         match self.law {

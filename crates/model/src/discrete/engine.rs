@@ -52,6 +52,9 @@ pub const RUN_IN_M: f64 = 6.0;
 pub const RUN_IN_S: f64 = 0.15;
 /// The default beam elements per sleeper bay: 0.1 m at the usual 0.6 m.
 pub const ELEMENTS_PER_BAY: usize = 6;
+/// How long the rail rolls in alone under the wheels' steady forces before the vehicles start
+/// (s): its moving deflection settles within it (docs/model.md §11 "The start").
+pub const PRE_ROLL_S: f64 = 0.05;
 /// The default longest time step (s).
 pub const MAX_STEP_S: f64 = 2.5e-4;
 /// Time steps across the shortest flat of a run, at least (docs/model.md §12).
@@ -70,6 +73,8 @@ pub struct EngineOptions {
     /// [`NEWMARK_GAMMA`] damps the mesh's highest modes, which a contact moving over the
     /// elements would otherwise pump.
     pub gamma: f64,
+    /// Run a long train as overlapping chunks of vehicles ([`super::chunks`]; on by default).
+    pub chunks: bool,
 }
 
 /// The default Newmark γ (docs/model.md §11 "Numerics").
@@ -82,6 +87,7 @@ impl Default for EngineOptions {
             elements_per_bay: ELEMENTS_PER_BAY,
             max_step_s: MAX_STEP_S,
             gamma: NEWMARK_GAMMA,
+            chunks: true,
         }
     }
 }
@@ -154,9 +160,23 @@ pub struct RunOutput {
 }
 
 impl Run<'_> {
-    /// Runs the passage. Errors name the field a caller can change.
+    /// Runs the passage. Errors name the field a caller can change. A long train runs as
+    /// overlapping chunks of vehicles ([`super::chunks`]), unless `options.chunks` is off or the
+    /// history is kept.
     pub fn run(&self) -> Result<RunOutput, InvalidInput> {
-        let plan = Plan::new(self)?;
+        if self.options.chunks
+            && !self.history
+            && let Some(out) = super::chunks::run_in_chunks(self)?
+        {
+            return Ok(out);
+        }
+        self.run_span(None)
+    }
+
+    /// Runs the passage whole; `span` (s), if given, is the time its outputs need in place of
+    /// what the site, the force grid and the record ask (the record is covered either way).
+    pub(super) fn run_span(&self, span: Option<(f64, f64)>) -> Result<RunOutput, InvalidInput> {
+        let plan = Plan::new(self, span)?;
         let mut state = State::new(self, &plan)?;
         let mut out = Outputs::new(self, &plan);
         out.record_step(self, &plan, &state, 0);
@@ -187,7 +207,7 @@ struct Plan {
 }
 
 impl Plan {
-    fn new(run: &Run) -> Result<Self, InvalidInput> {
+    fn new(run: &Run, span: Option<(f64, f64)>) -> Result<Self, InvalidInput> {
         let v = run.speed_mps;
         if !(v.is_finite() && v > 0.0) {
             return Err(InvalidInput::new(
@@ -227,8 +247,13 @@ impl Plan {
             t_lo = t_lo.min((x - 0.0) / v);
             t_hi = t_hi.max((x - s_last) / v);
         };
-        for &x in run.site.pair_x_m.iter().chain(run.force_x_m) {
-            cover(x);
+        match span {
+            Some((lo, hi)) => (t_lo, t_hi) = (lo, hi),
+            None => {
+                for &x in run.site.pair_x_m.iter().chain(run.force_x_m) {
+                    cover(x);
+                }
+            }
         }
         if let Some(r) = run.record {
             t_lo = t_lo.min(r.t0_s);
@@ -958,7 +983,10 @@ impl State {
     fn new(run: &Run, plan: &Plan) -> Result<Self, InvalidInput> {
         let v = run.speed_mps;
         let t0 = plan.time(0);
-        let x_last = v * t0 + plan.wheel_x.last().copied().unwrap_or(0.0);
+        // The rail rolls in alone first, under the wheels' steady forces (the pre-roll).
+        let pre = (PRE_ROLL_S / plan.dt).ceil() as usize;
+        let t_pre = t0 - pre as f64 * plan.dt;
+        let x_last = v * t_pre + plan.wheel_x.last().copied().unwrap_or(0.0);
         let mut window = Window::new(run, plan, x_last)?;
         let two = plan.rails == 2;
         // Per contact: the static load and the tangent contact stiffness there.
@@ -996,8 +1024,7 @@ impl State {
             run.profile.harmonics.clone()
         };
         let xs: Vec<f64> = plan.wheel_x.iter().map(|&s| v * t0 + s).collect();
-        // Z_j from the rail's static deflection under the static loads; the rail then starts in
-        // its quasi-static deflection under the start's forces.
+        // The static deflection under the static loads, for the start's flexibility.
         window.deflect(&xs, &loads);
         let mut vehicles = Vec::with_capacity(run.train.vehicles.len());
         let mut dynamic = Vec::with_capacity(loads.len());
@@ -1032,35 +1059,83 @@ impl State {
             dynamic.extend(s.steady_start(start, &x0, v, &flex));
             vehicles.push(s);
         }
-        let mut offset = Vec::with_capacity(loads.len());
-        for (c, &x) in xs.iter().enumerate() {
-            let p = window.point(x, c % plan.rails);
-            offset.push(window.displacement(&p, &window.u) + springs[c].static_compression_m);
-        }
         let forces: Vec<f64> = loads.iter().zip(&dynamic).map(|(q, d)| q + d).collect();
-        window.deflect(&xs, &forces);
+        // The wheels' steady forces in time: the frequency–wavenumber engine's, or the start's.
+        let steady = |t: f64| -> Vec<f64> {
+            match run.start_forces {
+                Some(f) => {
+                    let mut p = loads.clone();
+                    for (row, h) in f.iter().zip(&harmonics) {
+                        let turn = C::from_polar(1.0, h.wavenumber_rad_m * v * t);
+                        for (pc, z) in p.iter_mut().zip(row) {
+                            *pc += (z * turn).re;
+                        }
+                    }
+                    p
+                }
+                None => forces.clone(),
+            }
+        };
+        let at = |t: f64| -> Vec<f64> { plan.wheel_x.iter().map(|&s| v * t + s).collect() };
+        window.deflect(&at(t_pre), &steady(t_pre));
+        let mut buffers: [Vec<f64>; 3] = Default::default();
+        for n in 1..=pre {
+            let t = t_pre + n as f64 * plan.dt;
+            while window.origin_m + plan.bays as f64 * run.track.spacing_m < v * t + WINDOW_MARGIN_M
+            {
+                window.shift();
+            }
+            window.predict(&plan.scheme, &mut buffers);
+            for (c, (x, p)) in at(t).into_iter().zip(steady(t)).enumerate() {
+                let point = window.point(x, c % plan.rails);
+                window.add_response(&mut buffers[0], &point, p);
+            }
+            window.advance(&buffers[0], &plan.scheme);
+        }
         let mut flats = vec![Vec::new(); loads.len()];
         for &(j, f) in run.flats {
             flats[j].push(f);
         }
         let preds = vehicles.iter().map(|s| vec![0.0; s.model.dofs()]).collect();
-        Ok(Self {
+        let mut state = Self {
             n: 0,
             window,
             vehicles,
             springs,
             forces,
             loads,
-            offset,
+            offset: Vec::new(),
             profile,
             cross_level,
             flats,
-            buffers: Default::default(),
+            buffers,
             preds,
             scratch: Vec::new(),
             points: Vec::new(),
             free: Vec::new(),
-        })
+        };
+        // Z_j such that each wheel's compression at the start is that of its start force, with
+        // the rail as it rolled in and the vehicle in its steady state: the wheel then stands at
+        // the rail's moving mean deflection (deeper than the static one at speed), not at the
+        // static one, from which the bodies' slow bounce would carry the difference through the
+        // run.
+        let mut offset = Vec::with_capacity(xs.len());
+        for veh in &state.vehicles {
+            for (jl, c) in veh.contacts.clone().enumerate() {
+                let x = xs[c];
+                let w = state
+                    .window
+                    .displacement(&state.window.point(x, c % plan.rails), &state.window.u);
+                offset.push(
+                    state.springs[c].compression(state.forces[c]) - veh.wheel(jl, &veh.x)
+                        + w
+                        + state.unevenness(c, x)
+                        + state.relief(c, x),
+                );
+            }
+        }
+        state.offset = offset;
+        Ok(state)
     }
 
     /// The unevenness wheel c meets at x: r(x), ± c(x)/2 at a two-rail site.

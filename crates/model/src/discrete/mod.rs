@@ -18,6 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod banded;
+pub mod chunks;
 pub mod contact;
 pub mod dense;
 pub mod engine;
