@@ -11,6 +11,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::OnceLock;
 
+use railwim::model::discrete::{ContactLaw, EngineChoice, Support};
 use railwim::model::rails::Rail;
 use railwim::model::site::{Rails, Site, SiteInput};
 use railwim::model::track::TrackInput;
@@ -141,9 +142,13 @@ fn with(logger: LoggerArtefacts) -> Passage {
 
 /// Weighs `signals` and asserts every true axle load inside its interval.
 fn assert_weighed(label: &str, signals: &Signals) {
-    let truth = &clean().static_axle_loads_n;
+    assert_weighed_by(calibration(), &clean().static_axle_loads_n, label, signals);
+}
+
+/// Weighs `signals` with `calibration` and asserts every load of `truth` inside its interval.
+fn assert_weighed_by(calibration: &Calibration, truth: &[f64], label: &str, signals: &Signals) {
     let e = estimate(
-        calibration(),
+        calibration,
         &PassageInput::Raw(RawPassage {
             signals: signals.clone(),
             unsprung_mass_kg: None,
@@ -255,6 +260,51 @@ fn a_40_ms_dropout_on_one_pair_is_weighed() {
             &format!("40 ms dropout on pair 3 over a pulse, logger seed {seed}"),
             &p.signals,
         );
+    }
+}
+
+/// The same reading paths on a record of the track on sleepers (docs/model.md §11): the Alfa
+/// Pendular's passage from the time-domain engine with Hertz contact, through each artefact above
+/// (three logger seeds each), weighed with a calibration on discrete support: every axle's true
+/// load inside its interval.
+#[test]
+fn on_sleepers_every_artefact_is_weighed() {
+    let engine = EngineChoice {
+        support: Support::Discrete,
+        contact: Some(ContactLaw::Hertz),
+    };
+    let clean = simulate(&SimulationSpec { engine, ..spec() }).expect("simulates");
+    let cal = calibrate(
+        &CalibrationSpec {
+            engine,
+            ..calibration_spec("alfa-pendular", SPEED_MPS, 50)
+        },
+        &no_progress,
+    )
+    .expect("calibrates");
+    let truth = &clean.static_axle_loads_n;
+    assert_weighed_by(&cal, truth, "sleepers, clean", &clean.signals);
+    for (label, artefacts) in [
+        ("offset ±8 kN", json!({"offset_n": 8000.0})),
+        ("drift ±5 kN", json!({"drift_n": 5000.0})),
+        ("low-pass 250 Hz", json!({"lowpass_hz": 250.0})),
+        ("hum 1 kN, quantum 50 N", json!({"hum_n": 1000.0, "quantum_n": 50.0})),
+        ("pair 2 flipped", json!({"flip_pairs": [2]})),
+    ] {
+        for seed in 1..=3u64 {
+            let mut l = artefacts.clone();
+            l["seed"] = json!(seed);
+            let p = clean
+                .clone()
+                .with_logger(&logger(l), NOISE_SEED)
+                .expect("artefacts apply");
+            assert_weighed_by(
+                &cal,
+                truth,
+                &format!("sleepers, {label}, logger seed {seed}"),
+                &p.signals,
+            );
+        }
     }
 }
 
@@ -1323,22 +1373,22 @@ fn a_simulated_train_reads_complete_and_one_cut_inside_it_does_not() {
 
 /// A `vehicle`-method calibration of `vehicle` at `speed` on class 6 at the default site.
 fn calibration_at(vehicle: &str, speed: f64, profiles: u32) -> Calibration {
-    calibrate(
-        &CalibrationSpec {
-            engine: Default::default(),
-            vehicle: Vehicle::preset(vehicle).expect("preset"),
-            axle_loads_n: None,
-            track_class: TrackClass::parse("track_class", 6).expect("class"),
-            speed_mps: speed,
-            profiles,
-            seed: 7,
-            method: CalibrationMethod::Vehicle,
-            site: SiteInput::default(),
-            track: TrackInput::default(),
-        },
-        &no_progress,
-    )
-    .expect("calibrates")
+    calibrate(&calibration_spec(vehicle, speed, profiles), &no_progress).expect("calibrates")
+}
+
+fn calibration_spec(vehicle: &str, speed: f64, profiles: u32) -> CalibrationSpec {
+    CalibrationSpec {
+        engine: Default::default(),
+        vehicle: Vehicle::preset(vehicle).expect("preset"),
+        axle_loads_n: None,
+        track_class: TrackClass::parse("track_class", 6).expect("class"),
+        speed_mps: speed,
+        profiles,
+        seed: 7,
+        method: CalibrationMethod::Vehicle,
+        site: SiteInput::default(),
+        track: TrackInput::default(),
+    }
 }
 
 /// What one low-passed record says against the simulation's truth, and the same record

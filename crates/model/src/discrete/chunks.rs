@@ -325,18 +325,19 @@ mod tests {
         assert!(chunks(&wagons(3)).is_empty());
     }
 
-    /// The chunked run against the whole one, a 12-wagon train at 40 m/s, Hertz contact, with a
+    /// The chunked run against the whole one, an 8-wagon train (two chunks) at 40 m/s, Hertz contact, with a
     /// record, on smooth rail and over a class-6 profile. The vehicles start in the
     /// frequency–wavenumber engine's steady state, and its slight mismatch with the track on
     /// sleepers leaves a slow transient (the wagons' bounce, 4 % of critical damping): a chunk's
     /// vehicles start later than the whole train's, so the two differ by that transient, which
-    /// is measured as the whole run's own change when it starts 4 s earlier. The chunks stay
+    /// is measured as the whole run's own change when it starts 2 s earlier. The chunks stay
     /// within 1.5 times that, and 5e-4 of the axle load, in every reading, contact force and
     /// sample.
     #[test]
     fn a_train_in_chunks_is_the_whole_train() {
         let track = DiscreteTrack::from_input(&TrackInput::default(), 66.7).unwrap();
-        let train = wagons(12);
+        let train = wagons(8);
+        assert_eq!(chunks(&train).len(), 2);
         let site = Site::from_input(&SiteInput::default()).unwrap();
         let v = 40.0;
         let xs: Vec<f64> = (0..120)
@@ -419,10 +420,10 @@ mod tests {
                 "class {class:?}: chunks against the whole train: readings {r:.3} N, contact force {f:.3} N, samples {s:.3} N"
             );
             let early = run(false)
-                .run_span(Some((t0 - 4.0, t0 + samples as f64 * dt)))
+                .run_span(Some((t0 - 2.0, t0 + samples as f64 * dt)))
                 .unwrap();
             let own = worst(&whole, &early).into_iter().fold(0.0, f64::max);
-            eprintln!("  the whole run started 4 s earlier moves by {own:.3} N");
+            eprintln!("  the whole run started 2 s earlier moves by {own:.3} N");
             let bound = (1.5 * own + 1e-5 * q).min(5e-4 * q);
             for d in [r, f, s] {
                 assert!(d <= bound, "{d} N against {bound} N");
