@@ -288,7 +288,10 @@ fn on_sleepers_every_artefact_is_weighed() {
         ("offset ±8 kN", json!({"offset_n": 8000.0})),
         ("drift ±5 kN", json!({"drift_n": 5000.0})),
         ("low-pass 250 Hz", json!({"lowpass_hz": 250.0})),
-        ("hum 1 kN, quantum 50 N", json!({"hum_n": 1000.0, "quantum_n": 50.0})),
+        (
+            "hum 1 kN, quantum 50 N",
+            json!({"hum_n": 1000.0, "quantum_n": 50.0}),
+        ),
         ("pair 2 flipped", json!({"flip_pairs": [2]})),
     ] {
         for seed in 1..=3u64 {

@@ -20,6 +20,7 @@ use crate::estimate::{EstimateOptions, PassageInput, ReadingsPassage, estimate};
 use crate::site::MeasuredProfile;
 use crate::{WimError, no_progress};
 use railwim_model::InvalidInput;
+use railwim_model::discrete::DiscreteTrack;
 use railwim_model::interaction::PassageSetup;
 use railwim_model::site::{Site, SiteInput};
 use railwim_model::track::{Track, TrackInput};
@@ -82,27 +83,10 @@ pub const SITE_RECORD_ERROR_M: f64 = 1e-4;
 /// (`profiles` draws), and the one passage over the real rail on the discrete track, weighed with
 /// both. The crib bias is the two site calibrations' mean difference.
 pub fn run_site_case(case: &SleepersCase) -> Result<SleepersRow, WimError> {
-    let input = TrackInput::default();
-    let track = Track::from_input(&input)?;
+    let passages = DiscretePassages::new(case)?;
     let site_input = SiteInput::default();
-    let site = Site::from_input(&site_input)?;
-    let dt = discrete_track(&input, &track, &site, case.speed_mps)?;
-    let vehicle = LoadedVehicle::new(case.vehicle.clone());
-    let train = Train::single(vehicle.clone());
-    let truth = vehicle.axle_loads();
-    let spectrum = Spectrum::of_class(case.track_class);
-    let setup = PassageSetup::new(
-        &track,
-        &vehicle,
-        case.speed_mps,
-        &spectrum.wavenumbers,
-        site.gap_m,
-        false,
-    )?;
-    let engine = EngineChoice {
-        support: Support::Discrete,
-        contact: Some(ContactLaw::Hertz),
-    };
+    let truth = passages.vehicle.axle_loads();
+    let spectrum = &passages.spectrum;
     let per_site: Result<Vec<_>, WimError> = (0..u64::from(case.passages))
         .into_par_iter()
         .map(|i| {
@@ -123,10 +107,7 @@ pub fn run_site_case(case: &SleepersCase) -> Result<SleepersRow, WimError> {
                 calibrate_with_profiles(&spec, &source, &no_progress)
             };
             let (c, d) = (cal(Support::Continuous)?, cal(Support::Discrete)?);
-            let start = start_forces(&setup, &rail.phasors());
-            let readings =
-                discrete_readings(&dt, (&site, &train), case.speed_mps, &rail, &start, engine)?;
-            Ok((c, d, readings))
+            Ok((c, d, passages.readings(&rail)?))
         })
         .collect();
     let per_site = per_site?;
@@ -247,41 +228,69 @@ pub fn run_case(case: &SleepersCase) -> Result<SleepersRow, WimError> {
     })
 }
 
+/// The case's passages on the discrete track (the default track and site, Hertz contact): what
+/// every passage of the case shares.
+struct DiscretePassages {
+    speed_mps: f64,
+    site: Site,
+    track: DiscreteTrack,
+    vehicle: LoadedVehicle,
+    train: Train,
+    spectrum: Spectrum,
+    /// The continuous set-up the vehicles start from.
+    setup: PassageSetup,
+}
+
+impl DiscretePassages {
+    fn new(case: &SleepersCase) -> Result<Self, InvalidInput> {
+        let input = TrackInput::default();
+        let continuous = Track::from_input(&input)?;
+        let site = Site::from_input(&SiteInput::default())?;
+        let track = discrete_track(&input, &continuous, &site, case.speed_mps)?;
+        let vehicle = LoadedVehicle::new(case.vehicle.clone());
+        let spectrum = Spectrum::of_class(case.track_class);
+        let setup = PassageSetup::new(
+            &continuous,
+            &vehicle,
+            case.speed_mps,
+            &spectrum.wavenumbers,
+            site.gap_m,
+            false,
+        )?;
+        Ok(Self {
+            speed_mps: case.speed_mps,
+            site,
+            track,
+            train: Train::single(vehicle.clone()),
+            vehicle,
+            spectrum,
+            setup,
+        })
+    }
+
+    /// The pair readings per axle of the passage over `profile` (on the class's wavenumbers).
+    fn readings(&self, profile: &Profile) -> Result<Vec<Vec<f64>>, InvalidInput> {
+        let start = start_forces(&self.setup, &profile.phasors());
+        discrete_readings(
+            &self.track,
+            (&self.site, &self.train),
+            self.speed_mps,
+            profile,
+            &start,
+            EngineChoice {
+                support: Support::Discrete,
+                contact: Some(ContactLaw::Hertz),
+            },
+        )
+    }
+}
+
 /// The case's passages on the discrete track: each one's pair readings per axle.
 fn discrete_passages(case: &SleepersCase) -> Result<Vec<Vec<Vec<f64>>>, InvalidInput> {
-    let input = TrackInput::default();
-    let track = Track::from_input(&input)?;
-    let site = Site::from_input(&SiteInput::default())?;
-    let dt = discrete_track(&input, &track, &site, case.speed_mps)?;
-    let vehicle = LoadedVehicle::new(case.vehicle.clone());
-    let train = Train::single(vehicle.clone());
-    let spectrum = Spectrum::of_class(case.track_class);
-    let setup = PassageSetup::new(
-        &track,
-        &vehicle,
-        case.speed_mps,
-        &spectrum.wavenumbers,
-        site.gap_m,
-        false,
-    )?;
-    let engine = EngineChoice {
-        support: Support::Discrete,
-        contact: Some(ContactLaw::Hertz),
-    };
+    let passages = DiscretePassages::new(case)?;
     (0..u64::from(case.passages))
         .into_par_iter()
-        .map(|i| {
-            let profile = spectrum.profile(PASSAGE_SEED + i, 0);
-            let start = start_forces(&setup, &profile.phasors());
-            discrete_readings(
-                &dt,
-                (&site, &train),
-                case.speed_mps,
-                &profile,
-                &start,
-                engine,
-            )
-        })
+        .map(|i| passages.readings(&passages.spectrum.profile(PASSAGE_SEED + i, 0)))
         .collect()
 }
 
