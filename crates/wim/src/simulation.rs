@@ -456,15 +456,12 @@ pub fn run_discrete(
     if down {
         x_frame.reverse();
     }
-    let wavenumbers =
-        |list: &[Harmonic]| -> Vec<f64> { list.iter().map(|h| h.wavenumber_rad_m).collect() };
     let start = if two {
-        let setup = TwoRailSetup::for_train(
+        let setup = two_rail_setup(
             track,
             &frame_train,
             speed_mps,
-            &wavenumbers(&frame_profile.harmonics),
-            &wavenumbers(&frame_profile.cross_level),
+            &frame_profile,
             frame_site.gap_m,
             false,
         )?;
@@ -655,14 +652,11 @@ fn run_two_rails(
 ) -> Result<Passage, InvalidInput> {
     let down = train.direction == Direction::Down;
     let (frame_site, frame_profile, frame_train) = running_frame(site, train, profile, down);
-    let wavenumbers =
-        |list: &[Harmonic]| -> Vec<f64> { list.iter().map(|h| h.wavenumber_rad_m).collect() };
-    let setup = TwoRailSetup::for_train(
+    let setup = two_rail_setup(
         track,
         &frame_train,
         speed_mps,
-        &wavenumbers(&frame_profile.harmonics),
-        &wavenumbers(&frame_profile.cross_level),
+        &frame_profile,
         frame_site.gap_m,
         true,
     )?;
@@ -720,6 +714,31 @@ fn run_two_rails(
         support: Support::Continuous,
         contact: None,
     })
+}
+
+/// A list of harmonics' wavenumbers.
+fn wavenumbers(list: &[Harmonic]) -> Vec<f64> {
+    list.iter().map(|h| h.wavenumber_rad_m).collect()
+}
+
+/// The two-rail set-up of `train` on `profile`'s vertical and cross-level wavenumbers.
+fn two_rail_setup(
+    track: &Track,
+    train: &Train,
+    speed_mps: f64,
+    profile: &Profile,
+    gap_m: f64,
+    keep_fields: bool,
+) -> Result<TwoRailSetup, InvalidInput> {
+    TwoRailSetup::for_train(
+        track,
+        train,
+        speed_mps,
+        &wavenumbers(&profile.harmonics),
+        &wavenumbers(&profile.cross_level),
+        gap_m,
+        keep_fields,
+    )
 }
 
 /// The frame the passage is solved in: the site, profile and train as they are for a train

@@ -373,6 +373,37 @@ mod tests {
         a.hypot(b)
     }
 
+    /// A run against the frequency–wavenumber engine: linear contact, 2 elements a bay (the close
+    /// sleepers' 5 cm), the vehicles started from `start`, the contact force at `xs`.
+    fn linear_coarse_run(
+        track: &DiscreteTrack,
+        (train, v): (&Train, f64),
+        profile: &Profile,
+        site: &Site,
+        xs: &[f64],
+        start: &[Vec<num_complex::Complex64>],
+    ) -> RunOutput {
+        Run {
+            track,
+            train,
+            speed_mps: v,
+            profile,
+            site,
+            record: None,
+            force_x_m: xs,
+            history: false,
+            start_forces: Some(start),
+            flats: &[],
+            options: EngineOptions {
+                contact: ContactLaw::Linear,
+                elements_per_bay: 2,
+                ..EngineOptions::default()
+            },
+        }
+        .run()
+        .unwrap()
+    }
+
     /// The default track with sleepers every d (the per-metre values kept, the ballast's loss
     /// factor 0, which the continuous engine takes at every frequency and the discrete at one):
     /// the continuous track and its discrete twin.
@@ -501,25 +532,7 @@ mod tests {
             })
             .collect();
         let xs: Vec<f64> = (0..300).map(|i| -3.0 + 0.02 * i as f64).collect();
-        let out = Run {
-            track: &discrete,
-            train: &train,
-            speed_mps: v,
-            profile: &profile,
-            site: &s,
-            record: None,
-            force_x_m: &xs,
-            history: false,
-            start_forces: Some(&start),
-            flats: &[],
-            options: EngineOptions {
-                contact: ContactLaw::Linear,
-                elements_per_bay: 2,
-                ..EngineOptions::default()
-            },
-        }
-        .run()
-        .unwrap();
+        let out = linear_coarse_run(&discrete, (&train, v), &profile, &s, &xs, &start);
         assert_eq!(out.contact_force_n.len(), 2);
         for rail in crate::rails::Rail::BOTH {
             let (mut amp, mut err): (f64, f64) = (0.0, 0.0);
@@ -668,25 +681,7 @@ mod tests {
                 .zip(&phasors)
                 .map(|(h, c)| h.force.iter().map(|f| c * f).collect())
                 .collect();
-            let out = Run {
-                track: &discrete,
-                train: &train,
-                speed_mps: 40.0,
-                profile: &profile,
-                site: &s,
-                record: None,
-                force_x_m: &xs,
-                history: false,
-                start_forces: Some(&start),
-                flats: &[],
-                options: EngineOptions {
-                    contact: ContactLaw::Linear,
-                    elements_per_bay: 2,
-                    ..EngineOptions::default()
-                },
-            }
-            .run()
-            .unwrap();
+            let out = linear_coarse_run(&discrete, (&train, 40.0), &profile, &s, &xs, &start);
             for j in 0..setup.axles() {
                 let q = setup.static_loads_n[j];
                 let (mut amp, mut err): (f64, f64) = (0.0, 0.0);
