@@ -8,6 +8,7 @@ pub mod band;
 pub mod calibration;
 pub mod coverage;
 pub mod discrete;
+pub mod drift;
 pub mod estimate;
 pub mod identify;
 pub mod logger;
