@@ -1,7 +1,7 @@
 //! The two faces' integration tests, one binary: the REST service in process and as the real
 //! binary (restarts, replicas), the command line, the pictures and the dashboard's routes.
 //!
-//! The tests of [`api`], [`queries`], [`restart`], [`retention`], [`studies_api`] and [`webhooks`] run twice: here on SQLite,
+//! The tests of [`api`], [`drift`], [`queries`], [`restart`], [`retention`], [`studies_api`] and [`webhooks`] run twice: here on SQLite,
 //! and again in [`pg`] on a fresh database of a throw-away PostgreSQL cluster
 //! (tests/common/pg.rs). Where PostgreSQL is not installed, each test of [`pg`] says SKIPPED and
 //! passes, unless `RAILWIM_REQUIRE_POSTGRES=1` (CI sets it), which makes that a failure.
@@ -19,6 +19,7 @@ mod auth;
 mod bands_api;
 mod cli;
 mod dashboard;
+mod drift;
 mod faults;
 mod hardening;
 mod plots;

@@ -608,6 +608,17 @@ pub struct TrainRequest {
     #[serde(default)]
     #[schema(example = 20.0, minimum = 0.0, maximum = 1000.0)]
     pub quiet_m: Option<f64>,
+    /// The vehicles' tags in running order, as a tag reader gives them (null: a vehicle without
+    /// one); one per vehicle of the train. A reference vehicle with a tag matches only the vehicle
+    /// of that tag (docs/service.md "Reference vehicles and drift").
+    #[serde(default)]
+    #[schema(example = json!(["RW-TEST-1", null, null]), max_items = 1000)]
+    pub vehicle_tags: Option<Vec<Option<String>>>,
+    /// When the train passed the site (RFC 3339); default the time it is stored. The drift
+    /// monitor orders reference passages by it.
+    #[serde(default)]
+    #[schema(example = "2026-12-23T08:15:00Z")]
+    pub recorded_at: Option<String>,
 }
 
 /// A logger's CSV file as a `text/csv` body (docs/signals.md "Logger CSV"): `t_s`, then
@@ -651,6 +662,13 @@ pub struct TrainQuery {
     /// default 20).
     #[param(value_type = Option<f64>)]
     pub quiet_m: Option<String>,
+    /// With a CSV body: the vehicles' tags in running order, comma-separated, empty for a vehicle
+    /// without one (`RW-TEST-1,,`).
+    #[param(example = "RW-TEST-1,,")]
+    pub vehicle_tags: Option<String>,
+    /// With a CSV body: when the train passed the site (RFC 3339); default the time it is stored.
+    #[param(example = "2026-12-23T08:15:00Z")]
+    pub recorded_at: Option<String>,
 }
 
 impl EstimateRequest {
@@ -697,9 +715,20 @@ impl TrainQuery {
                 self.wheel_load_ratio_limit.is_some(),
             ),
             ("quiet_m", self.quiet_m.is_some()),
+            ("vehicle_tags", self.vehicle_tags.is_some()),
+            ("recorded_at", self.recorded_at.is_some()),
         ]
         .into_iter()
         .find_map(|(name, given)| given.then_some(name))
+    }
+
+    /// `?vehicle_tags=a,,b` as the JSON body's list: an empty item is a vehicle without a tag.
+    pub fn vehicle_tags(&self) -> Option<Vec<Option<String>>> {
+        self.vehicle_tags.as_ref().map(|s| {
+            s.split(',')
+                .map(|t| Some(t.trim().to_string()).filter(|t| !t.is_empty()))
+                .collect()
+        })
     }
 
     pub fn calibration_ids(&self) -> Option<Vec<String>> {
@@ -753,6 +782,12 @@ pub struct StoredTrain {
     /// The calibrations the train chose from, in the order its vehicles' `calibration` indexes.
     pub calibration_ids: Vec<String>,
     pub created_at: String,
+    /// When the train passed the site, as given (RFC 3339, UTC); absent when not given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_at: Option<String>,
+    /// The vehicles' tags in running order, as given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle_tags: Option<Vec<Option<String>>>,
     #[serde(flatten)]
     pub estimate: TrainEstimate,
 }
@@ -772,9 +807,111 @@ impl StoredTrain {
             simulation_id,
             calibration_ids,
             created_at,
+            recorded_at: None,
+            vehicle_tags: None,
             estimate,
         }
     }
+}
+
+// --- reference vehicles and drift ------------------------------------------------------------------
+
+/// `POST /v1/sites/{id}/references`: a vehicle of known axle loads that passes the site again
+/// and again (docs/service.md "Reference vehicles and drift").
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"name": "test wagon 1", "vehicle": "freight-wagon",
+    "axle_loads_n": [180000.0, 180500.0, 179800.0, 180200.0], "uncertainty_rel": 0.005, "tag": "RW-TEST-1"}))]
+pub struct ReferenceRequest {
+    /// 1 to 100 characters.
+    #[schema(min_length = 1, max_length = 100)]
+    pub name: String,
+    /// Its vehicle type's name, as trains are identified by (a preset or a vehicle of the
+    /// catalogue): a known type's axle count must be `axle_loads_n`'s.
+    #[schema(example = "freight-wagon")]
+    pub vehicle: String,
+    /// Its static axle loads (N), running order, each above 0 and at most 1e7: measured on a
+    /// static weighbridge. Their sum is the known total the passages are compared with.
+    #[schema(min_items = 1, max_items = 64)]
+    pub axle_loads_n: Vec<f64>,
+    /// One standard uncertainty of the known loads, relative, 0 to 0.1 (default 0.005).
+    #[serde(default)]
+    #[schema(example = 0.005, minimum = 0.0, maximum = 0.1)]
+    pub uncertainty_rel: Option<f64>,
+    /// The tag a reader gives it (1 to 64 characters): it then matches only the vehicle of that
+    /// tag; without one it matches every identified vehicle of its type.
+    #[serde(default)]
+    #[schema(example = "RW-TEST-1", min_length = 1, max_length = 64)]
+    pub tag: Option<String>,
+}
+
+/// A stored reference vehicle.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct StoredReference {
+    #[schema(example = "ref_0193f0c2a1b27c3d8e4f5a6b7c8d9e0f")]
+    pub id: String,
+    pub site_id: String,
+    pub name: String,
+    pub vehicle: String,
+    pub axle_loads_n: Vec<f64>,
+    /// The sum of its axle loads (N).
+    pub known_n: f64,
+    pub uncertainty_rel: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag: Option<String>,
+    pub created_at: String,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ReferenceList {
+    /// In the order they were made.
+    pub items: Vec<StoredReference>,
+}
+
+/// One reference passage of a site's drift monitor.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct DriftPoint {
+    /// The train it was weighed in (it may since have been deleted).
+    pub train_id: String,
+    /// The train's `recorded_at`, else the time it was stored (RFC 3339).
+    pub at: String,
+    pub reference_id: String,
+    /// The vehicle's place in the train (0 = leading).
+    pub position: i64,
+    /// (estimate − known) / known, of the vehicle total.
+    pub residual_rel: f64,
+    /// (estimate − known) / σ, σ the estimate's (half-width / k) and the reference's
+    /// (uncertainty_rel × known) combined.
+    pub z: f64,
+    /// The CUSUMs after this passage, in baseline standard deviations; null for a passage of a
+    /// reference's baseline.
+    pub cusum_high: Option<f64>,
+    pub cusum_low: Option<f64>,
+}
+
+/// `GET /v1/sites/{id}/drift`: the site's drift monitor (docs/model.md §13).
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[schema(example = json!({"status": "ok", "passages": 31, "baseline_passages": 20,
+    "bias_rel": 0.0061, "bias_min_rel": -0.0045, "bias_max_rel": 0.0167,
+    "cusum_k": 0.5, "cusum_h": 5.25, "series": []}))]
+pub struct SiteDrift {
+    pub status: railwim_wim::drift::DriftStatus,
+    /// `drifting`: when the passage that tripped it passed (RFC 3339).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub since: Option<String>,
+    /// Reference passages since the calibrations that cover them.
+    pub passages: usize,
+    /// Of them, those that made the references' baselines (20 each).
+    pub baseline_passages: usize,
+    /// The mean residual_rel of the passages, with its 95 % interval; null below two passages.
+    pub bias_rel: Option<f64>,
+    pub bias_min_rel: Option<f64>,
+    pub bias_max_rel: Option<f64>,
+    /// The CUSUM's reference value and decision interval (baseline standard deviations).
+    pub cusum_k: f64,
+    pub cusum_h: f64,
+    /// The passages in the order they were recorded.
+    pub series: Vec<DriftPoint>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]

@@ -9,6 +9,7 @@ pub mod api;
 pub mod auth;
 pub mod cache;
 pub mod clock;
+pub mod drift;
 pub mod error;
 pub mod extract;
 pub mod http;
@@ -232,7 +233,8 @@ async fn timeout(req: Request, next: Next) -> Response {
 fn router(state: AppState, auth: Arc<Auth>) -> Router {
     use axum::routing::{get as g, post};
     use routes::{
-        calibrations, catalogue, estimates, health, simulations, sites, studies, trains, webhooks,
+        calibrations, catalogue, estimates, health, references, simulations, sites, studies,
+        trains, webhooks,
     };
     let api = Router::new()
         .route("/health", g(health::health))
@@ -277,6 +279,15 @@ fn router(state: AppState, auth: Arc<Auth>) -> Router {
         )
         .route("/v1/sites", g(sites::list_sites).post(sites::create_site))
         .route("/v1/sites/{id}", g(sites::get_site))
+        .route(
+            "/v1/sites/{id}/references",
+            g(references::list_references).post(references::create_reference),
+        )
+        .route(
+            "/v1/sites/{id}/references/{ref_id}",
+            axum::routing::delete(references::delete_reference),
+        )
+        .route("/v1/sites/{id}/drift", g(references::get_drift))
         .route(
             "/v1/trains",
             g(trains::list_trains).post(trains::create_train),

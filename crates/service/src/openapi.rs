@@ -28,6 +28,7 @@ use railwim_model::vehicle::{Attachment, Axle, Body, Suspension, VehicleDef};
 use railwim_model::warning::{Warning, WarningCode};
 use railwim_wim::band::{BandCalibration, CalibrationDocument};
 use railwim_wim::calibration::{Calibration, CalibrationMethod};
+use railwim_wim::drift::DriftStatus;
 use railwim_wim::estimate::LineClass;
 use railwim_wim::estimate::{
     AxleEstimate, Estimate, Estimator, LimitCheck, LimitStatus, LineCategory, PassageInput,
@@ -78,6 +79,10 @@ use railwim_wim::train::{
         routes::sites::create_site,
         routes::sites::list_sites,
         routes::sites::get_site,
+        routes::references::create_reference,
+        routes::references::list_references,
+        routes::references::delete_reference,
+        routes::references::get_drift,
         routes::trains::create_train,
         routes::trains::list_trains,
         routes::trains::export_trains,
@@ -110,6 +115,7 @@ use railwim_wim::train::{
         StudyList, SensitivitySpec, SensitivityReport, SensitivityRow, FactorEncoding, StudyTrain, ContactLevel,
         LayoutSpec, LayoutReport, LayoutRow, SpeedDynamics, CorrelationPoint, LoggerArtefacts, Dropout,
         Unweighed, UnweighedReason, Warning, WarningCode, LoggerInfo, CsvUnit,
+        ReferenceRequest, StoredReference, ReferenceList, SiteDrift, DriftPoint, DriftStatus,
         EventType, WebhookRequest, Webhook, WebhookList, Delivery, DeliveryState, DeliveryAttempt, DeliveryList,
     )),
     tags(
@@ -121,7 +127,7 @@ use railwim_wim::train::{
         (name = "sites", description = "Weighing sites: track, class, gauge layout, logger rate, measured profile"),
         (name = "trains", description = "Whole trains weighed axle by axle up to the train's total"),
         (name = "studies", description = "Engineering studies (sensitivity, gauge layout), run as background jobs"),
-        (name = "webhooks", description = "Events (a train overloaded or badly loaded, a job failed) posted, signed, to subscribed urls on the allow-list"),
+        (name = "webhooks", description = "Events (a train overloaded or badly loaded, a site drifting, a job failed) posted, signed, to subscribed urls on the allow-list"),
     )
 )]
 struct ApiDoc;
@@ -353,6 +359,9 @@ fn errors_of(op: &str) -> Vec<ProblemKind> {
         "list_track_classes" => &[READ],
         "list_vehicles" | "list_calibrations" | "list_estimates" | "list_sites" | "list_trains"
         | "list_studies" | "export_trains" | "list_webhooks" => &[&[InvalidParameter], READ],
+        "list_references" | "get_site_drift" => &[&[NotFound], READ],
+        "delete_reference" => &[&[NotFound], WRITE],
+        "create_reference" => &[BODY, &[NotFound], WRITE],
         "list_webhook_deliveries" => &[&[InvalidParameter, NotFound], READ],
         "get_vehicle" | "get_calibration" | "get_simulation" | "get_estimate" | "get_site"
         | "get_train" | "get_study" => &[&[NotFound], READ],

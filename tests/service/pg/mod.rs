@@ -1,8 +1,10 @@
-//! The tests of `api`, `queries`, `restart`, `retention`, `studies_api` and `webhooks` again, every service on
+//! The tests of `api`, `drift`, `queries`, `restart`, `retention`, `studies_api` and `webhooks` again, every service on
 //! PostgreSQL: a test whose path starts with `pg::` runs on it (`common::pg::on_postgres`).
 
 #[path = "../api.rs"]
 mod api;
+#[path = "../drift.rs"]
+mod drift;
 #[path = "../queries.rs"]
 mod queries;
 #[cfg(feature = "test-hooks")]

@@ -9,6 +9,7 @@ pub mod estimates;
 pub mod health;
 pub mod jobs;
 pub mod pictures;
+pub mod references;
 pub mod simulations;
 pub mod sites;
 pub mod studies;

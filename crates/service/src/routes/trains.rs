@@ -14,6 +14,7 @@ use super::{blocking, json_text, stored_body};
 use crate::AppState;
 use crate::api::{LoggerCsv, StoredTrain, TrainList, TrainQuery, TrainRequest};
 use crate::clock::{now_ms, parse_rfc3339_ms, rfc3339};
+use crate::drift::SiteReferences;
 use crate::error::{ApiError, ApiResult};
 use crate::extract::{
     ApiJson, ApiQuery, NoQuery, Page, content_type, encode_cursor, is_json, limit_param,
@@ -21,10 +22,11 @@ use crate::extract::{
 };
 use crate::ids::new_id;
 use crate::store::Field;
-use crate::store::{EventType, NewEvent, Table, TrainFilter};
+use crate::store::{EventType, NewDriftPassage, NewEvent, Table, TrainFilter};
 use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim_wim::band::CalibrationDocument;
+use railwim_wim::drift::DriftStatus;
 use railwim_wim::estimate::EstimateOptions;
 use railwim_wim::identify::Candidate;
 use railwim_wim::logger::parse_site_logger_csv;
@@ -43,6 +45,58 @@ struct Resolved {
     simulation_id: Option<String>,
     calibration_ids: Option<Vec<String>>,
     opts: EstimateOptions,
+    vehicle_tags: Option<Vec<Option<String>>>,
+    /// `recorded_at`, read: its text (RFC 3339, UTC) and its time.
+    recorded_at: Option<(String, i64)>,
+}
+
+/// The most tags a train's `vehicle_tags` lists.
+pub const MAX_VEHICLE_TAGS: usize = 1000;
+
+/// `recorded_at` read as an RFC 3339 instant (`field` names it in a refusal, `query` says whether
+/// it came as a query parameter: a 400, else a 422).
+fn recorded_at(text: Option<&str>, query: bool) -> ApiResult<Option<(String, i64)>> {
+    let Some(t) = text else {
+        return Ok(None);
+    };
+    match parse_rfc3339_ms(t) {
+        Some(ms) if ms >= 0 => Ok(Some((rfc3339(ms), ms))),
+        _ => {
+            let detail = format!(
+                "must be an RFC 3339 date and time such as 2026-12-23T08:15:00Z, after 1970 (got {t:?})"
+            );
+            Err(if query {
+                ApiError::bad_parameter("recorded_at", detail)
+            } else {
+                ApiError::invalid("recorded_at", detail)
+            })
+        }
+    }
+}
+
+/// `vehicle_tags` checked: at most [`MAX_VEHICLE_TAGS`], each at most 64 characters.
+fn checked_tags(tags: Option<Vec<Option<String>>>) -> ApiResult<Option<Vec<Option<String>>>> {
+    let Some(tags) = tags else {
+        return Ok(None);
+    };
+    if tags.len() > MAX_VEHICLE_TAGS {
+        return Err(ApiError::invalid(
+            "vehicle_tags",
+            format!("must list at most {MAX_VEHICLE_TAGS} tags, one per vehicle"),
+        ));
+    }
+    let mut out = Vec::with_capacity(tags.len());
+    for (i, t) in tags.into_iter().enumerate() {
+        let t = t.map(|t| t.trim().to_string()).filter(|t| !t.is_empty());
+        if t.as_ref().is_some_and(|t| t.chars().count() > 64) {
+            return Err(ApiError::invalid(
+                &format!("vehicle_tags[{i}]"),
+                "must be at most 64 characters (null for a vehicle without a tag)",
+            ));
+        }
+        out.push(t);
+    }
+    Ok(Some(out))
 }
 
 /// Whether a `Content-Type` is `text/csv` (parameters, a charset, allowed).
@@ -90,6 +144,8 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         simulation_id,
         calibration_ids,
         opts,
+        vehicle_tags,
+        recorded_at,
     } = resolved;
     let (cal_ids, cals) = calibrations(&s, calibration_ids, site_id.as_deref()).await?;
     // A vehicle left unweighed carries the calibration that would weigh it; at a named site
@@ -101,7 +157,7 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
     let (candidates, vehicles) = catalogue(&s).await?;
     let id = new_id("trn");
     let now = now_ms();
-    let stored = {
+    let mut stored = {
         let (id, site_id) = (id.clone(), site_id.clone());
         let pool = s.interactive.clone();
         blocking(move || {
@@ -116,10 +172,33 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         })
         .await??
     };
+    if let Some(tags) = &vehicle_tags
+        && tags.len() != stored.estimate.vehicles.len()
+    {
+        return Err(ApiError::invalid(
+            "vehicle_tags",
+            format!(
+                "lists {} tags; the train has {} vehicles: give one per vehicle, in running order (null for one without a tag)",
+                tags.len(),
+                stored.estimate.vehicles.len()
+            ),
+        ));
+    }
+    stored.vehicle_tags = vehicle_tags;
+    let at_ms = recorded_at.as_ref().map_or(now, |(_, ms)| *ms);
+    stored.recorded_at = recorded_at.map(|(text, _)| text);
     let body = serde_json::to_string(&stored).map_err(ApiError::internal)?;
-    let events = train_events(&stored, now);
+    let mut events = train_events(&stored, now);
+    let passages = match &site_id {
+        Some(site) => {
+            let (passages, drifting) = reference_passages(&s, &stored, site, at_ms, now).await?;
+            events.extend(drifting);
+            passages
+        }
+        None => Vec::new(),
+    };
     s.store
-        .insert_train(&id, site_id.as_deref(), &body, now, events)
+        .insert_train(&id, site_id.as_deref(), &body, now, events, passages)
         .await?;
     Ok(json_text(
         StatusCode::CREATED,
@@ -163,6 +242,46 @@ fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
         ))
     })
     .collect()
+}
+
+/// The passages of the site's reference vehicles in a train weighed there (`crate::drift`), and
+/// the `site.drifting` event when they take its monitor to `drifting`: written with the train, in
+/// its transaction. The event's data names the site, the train, the passage that tripped the
+/// monitor (its reference, time, z) and the CUSUMs.
+async fn reference_passages(
+    s: &AppState,
+    train: &StoredTrain,
+    site_id: &str,
+    at_ms: i64,
+    now: i64,
+) -> ApiResult<(Vec<NewDriftPassage>, Option<NewEvent>)> {
+    let refs = SiteReferences::load(&s.store, site_id).await?;
+    if refs.is_empty() {
+        return Ok((Vec::new(), None));
+    }
+    let new = refs.passages_of(train, site_id, at_ms, now);
+    if new.is_empty() {
+        return Ok((new, None));
+    }
+    let stored = s.store.drift_passages(site_id).await?;
+    let (before, _) = refs.evaluate(&stored);
+    let (after, tripped) = refs.evaluate(&crate::drift::with_new(&stored, &new));
+    let event = (before.status != DriftStatus::Drifting && after.status == DriftStatus::Drifting)
+        .then(|| {
+            let last = after.series.last();
+            let data = serde_json::json!({
+                "site_id": site_id,
+                "train_id": train.id,
+                "since": after.since,
+                "reference_id": tripped.as_ref().map(|p| p.reference_id.clone()),
+                "z": tripped.as_ref().map(|p| p.z),
+                "cusum_high": last.and_then(|p| p.cusum_high),
+                "cusum_low": last.and_then(|p| p.cusum_low),
+                "bias_rel": after.bias_rel,
+            });
+            NewEvent::new(EventType::SiteDrifting, Some(site_id), &data, now)
+        });
+    Ok((new, event))
 }
 
 /// Each unweighed vehicle's calibration request made for the site `site_id`: the site in place
@@ -210,11 +329,16 @@ async fn from_csv(s: &AppState, query: TrainQuery, req: Request) -> ApiResult<Re
         simulation_id: None,
         calibration_ids: query.calibration_ids(),
         opts: query.options()?,
+        vehicle_tags: checked_tags(query.vehicle_tags())
+            .map_err(|e| ApiError::bad_parameter("vehicle_tags", e.problem().detail))?,
+        recorded_at: recorded_at(query.recorded_at.as_deref(), true)?,
     })
 }
 
 async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
     let opts = req.options()?;
+    let vehicle_tags = checked_tags(req.vehicle_tags.clone())?;
+    let recorded_at = recorded_at(req.recorded_at.as_deref(), false)?;
     let site = match &req.site_id {
         Some(site_id) => Some(resolve_site(s, site_id).await?),
         None => None,
@@ -258,6 +382,8 @@ async fn from_json(s: &AppState, req: TrainRequest) -> ApiResult<Resolved> {
         simulation_id: req.simulation_id,
         calibration_ids: req.calibration_ids,
         opts,
+        vehicle_tags,
+        recorded_at,
     })
 }
 
@@ -320,7 +446,7 @@ async fn calibrations(
 
 /// The vehicles a train's axles are identified against: the presets and the user vehicles of
 /// the catalogue.
-async fn catalogue(s: &AppState) -> ApiResult<(Vec<Candidate>, Vec<Vehicle>)> {
+pub(crate) async fn catalogue(s: &AppState) -> ApiResult<(Vec<Candidate>, Vec<Vehicle>)> {
     let mut defs: Vec<VehicleDef> = PRESETS
         .iter()
         .filter_map(|p| VehicleDef::preset(p))

@@ -14,8 +14,8 @@ use utoipa::ToSchema;
 use super::{Engine, JobKind, Store, StoreResult};
 use crate::ids::new_id;
 
-/// What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
-/// emits them yet (docs/service.md "Events and webhooks").
+/// What an event says happened. `wheel.flat` may be subscribed to; nothing emits it yet
+/// (docs/service.md "Events and webhooks").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 pub enum EventType {
     /// A vehicle (or one of its axles) of a stored train judged `over` the line category.
@@ -27,7 +27,7 @@ pub enum EventType {
     /// A wheel flat at an alarm level (not emitted yet).
     #[serde(rename = "wheel.flat")]
     WheelFlat,
-    /// A site's drift monitor turned `drifting` (not emitted yet).
+    /// A site's drift monitor turned `drifting` (a train's reference passage tripped it).
     #[serde(rename = "site.drifting")]
     SiteDrifting,
     /// A job (a calibration or a study) ended failed.

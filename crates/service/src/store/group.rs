@@ -11,7 +11,7 @@ use std::future::Future;
 use tokio::sync::{mpsc, oneshot};
 use tokio::task::JoinHandle;
 
-use super::{NewEvent, StoreError, StoreResult, Table};
+use super::{NewDriftPassage, NewEvent, StoreError, StoreResult, Table};
 
 /// The most inserts one group commit takes; more wait for the next.
 pub(super) const MAX_GROUP: usize = 128;
@@ -24,6 +24,8 @@ pub(super) struct PendingInsert {
     pub created_ms: i64,
     /// Events caused by this row, committed with it.
     pub events: Vec<NewEvent>,
+    /// Reference passages weighed in this row (a train's, `store::drift`), committed with it.
+    pub passages: Vec<NewDriftPassage>,
     done: oneshot::Sender<StoreResult<()>>,
 }
 
@@ -78,11 +80,12 @@ impl GroupWriter {
         texts: [Option<&str>; 2],
         created_ms: i64,
     ) -> StoreResult<()> {
-        self.insert_with_events(table, id, texts, created_ms, Vec::new())
+        self.insert_with_events(table, id, texts, created_ms, Vec::new(), Vec::new())
             .await
     }
 
-    /// [`GroupWriter::insert`] with the events the row causes, committed in its transaction.
+    /// [`GroupWriter::insert`] with the events the row causes and the reference passages it
+    /// holds, committed in its transaction.
     pub async fn insert_with_events(
         &self,
         table: Table,
@@ -90,6 +93,7 @@ impl GroupWriter {
         texts: [Option<&str>; 2],
         created_ms: i64,
         events: Vec<NewEvent>,
+        passages: Vec<NewDriftPassage>,
     ) -> StoreResult<()> {
         let engine = self.engine;
         let stopped = || StoreError {
@@ -103,6 +107,7 @@ impl GroupWriter {
             texts: texts.map(|t| t.map(str::to_string)),
             created_ms,
             events,
+            passages,
             done,
         };
         self.inserts.send(pending).await.map_err(|_| stopped())?;

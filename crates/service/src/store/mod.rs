@@ -383,8 +383,12 @@ macro_rules! on_pool {
     };
 }
 
-// Events and webhooks: after the macros, which it uses.
+// Events and webhooks, reference vehicles and their passages: after the macros, which they use.
+mod drift;
 mod events;
+pub use drift::{
+    DriftPassageRow, MAX_REFERENCES_PER_SITE, NewDriftPassage, NewReference, ReferenceRow,
+};
 pub use events::{
     DeliveryOutcome, DeliveryRow, DeliveryWork, EventType, NewEvent, NewWebhook, WebhookRow,
 };
@@ -847,7 +851,8 @@ impl Store {
 
     // --- trains --------------------------------------------------------------------------------
 
-    /// Inserts a train with the events it causes (`events::NewEvent`), in one transaction.
+    /// Inserts a train with the events it causes (`events::NewEvent`) and the reference passages
+    /// it holds (`drift::NewDriftPassage`), in one transaction.
     pub async fn insert_train(
         &self,
         id: &str,
@@ -855,9 +860,10 @@ impl Store {
         body: &str,
         created_ms: i64,
         events: Vec<NewEvent>,
+        passages: Vec<NewDriftPassage>,
     ) -> StoreResult<()> {
         let any = !events.is_empty();
-        on_engine!(self, s => s.documents().insert_with_events(Table::Trains, id, [site_id, Some(body)], created_ms, events).await)?;
+        on_engine!(self, s => s.documents().insert_with_events(Table::Trains, id, [site_id, Some(body)], created_ms, events, passages).await)?;
         if any {
             self.events_written();
         }

@@ -124,7 +124,7 @@ async fn insert_rows(
     Ok(())
 }
 
-/// One transaction for `group`: a group of one table without events (the common case: a run of
+/// One transaction for `group`: a group of one table without events or passages (the common case: a run of
 /// estimates) is one statement, its own transaction; rows of several tables are inserted table by table in a
 /// fixed order (so two replicas' groups never wait on each other in a cycle) in one transaction.
 async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx::Error> {
@@ -135,7 +135,9 @@ async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx
         group.iter().filter(|p| p.table == table).collect()
     };
     let events: Vec<super::NewEvent> = group.iter().flat_map(|p| p.events.clone()).collect();
-    if let ([table], true) = (&tables[..], events.is_empty()) {
+    let passages: Vec<super::NewDriftPassage> =
+        group.iter().flat_map(|p| p.passages.clone()).collect();
+    if let ([table], true) = (&tables[..], events.is_empty() && passages.is_empty()) {
         let mut conn = pool.acquire().await?;
         return insert_rows(&mut conn, *table, &rows_of(*table)).await;
     }
@@ -145,6 +147,8 @@ async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx
     }
     // The events the rows cause, and their deliveries, in the same transaction.
     super::events::write_events_pg(&mut tx, &events).await?;
+    // The reference passages the trains hold (`store::drift`), after their trains.
+    super::drift::write_passages_pg(&mut tx, &passages).await?;
     tx.commit().await
 }
 

@@ -110,6 +110,7 @@ impl GroupCommit for SqliteGroup {
             .execute(&mut *tx)
             .await?;
             super::events::write_events_sqlite(&mut tx, &r.events).await?;
+            super::drift::write_passages_sqlite(&mut tx, &r.passages).await?;
         }
         tx.commit().await
     }

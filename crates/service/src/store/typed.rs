@@ -206,6 +206,18 @@ impl Store {
         Ok(Some(input))
     }
 
+    /// A site's reference vehicles (`store::drift`), in the order they were made, read as `T`.
+    pub async fn reference_documents<T: DeserializeOwned>(
+        &self,
+        site_id: &str,
+    ) -> StoreResult<Vec<T>> {
+        self.references(site_id)
+            .await?
+            .iter()
+            .map(|r| parse(&r.body, "reference", &r.id))
+            .collect()
+    }
+
     /// Up to `limit` stored trains before position `before`, newest first, that pass `filter`,
     /// each with its position and read as `T` (the batch parsed at once on the blocking pool).
     pub async fn train_documents<T: DeserializeOwned + Send + 'static>(
