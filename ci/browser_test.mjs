@@ -16,7 +16,10 @@
 //      and 1024 px, the chart's labels apart, vehicles numbered from 1 and named in full, one
 //      warning item per code, the wide-intervals note with its half-width, and the
 //      details in view when opened by a click or by their link (#train-<id>);
-//   8. the key travelled only in the Authorization header; no CSP violation or page error.
+//   8. a site's drift monitor: a reference wagon weighed 20 times, then 4 times reading 3 % high
+//      (through the API); the site's details (#site-<id>) say drifting since the API's time, and
+//      its chart has every passage, the 20 of the baseline, both CUSUMs and the trip;
+//   9. the key travelled only in the Authorization header; no CSP violation or page error.
 // Screenshots (PNG) of each step go to the directory printed as `screenshots: DIR`.
 // Each step prints ok or FAILED with the reason; the last line is "browser: N passed, N failed".
 // Run by ci/browser_test.sh (which starts the server); environment:
@@ -164,6 +167,62 @@ async function chartLabelsApart() {
 // buffers is not known, so every wagon is warned of it, the same message ten times).
 const NEAR = Array.from({ length: 10 }, (_, i) => 214000 + 1000 * i);
 const CATEGORY = "D4";
+
+// Step 8: a site's drift monitor. A reference wagon of 2 × 160 kN weighed 20 times with its
+// readings scattered by about 0.3 % (the baseline), then 4 times reading 3 % high: the API must say
+// drifting, and the site's details in the page must show it with the passages and the CUSUM.
+const DRIFT_Q = 160000;
+const DRIFT_BASELINE = 20;
+const DRIFT_HIGH = 4;
+
+async function driftView() {
+  const site = await apiCall("POST", "/v1/sites", { name: "drift km 3.2", track_class: 7 });
+  const acc = await apiCall("POST", "/v1/calibrations", { site_id: site.id, vehicle: "freight-wagon", speed_mps: 25, profiles: PROFILES, seed: 2 });
+  const deadline = Date.now() + TIMEOUT_MS;
+  for (;;) {
+    const job = await apiCall("GET", `/v1/calibrations/${acc.id}`);
+    if (job.status === "succeeded") break;
+    check(job.status === "queued" || job.status === "running", `the drift site's calibration ended ${job.status}`);
+    check(Date.now() < deadline, `the drift site's calibration is still ${job.status}`);
+    await new Promise((r) => setTimeout(r, 200));
+  }
+  await apiCall("POST", `/v1/sites/${site.id}/references`, { name: "test wagon", vehicle: "freight-wagon", axle_loads_n: [DRIFT_Q, DRIFT_Q] });
+  const sim = await apiCall("POST", "/v1/simulations", {
+    site_id: site.id,
+    speed_mps: 25,
+    profile: { track_class: 7, seed: 21 },
+    train: { vehicles: [{ vehicle: "freight-wagon", axle_loads_n: [DRIFT_Q, DRIFT_Q] }] },
+  });
+  for (let i = 0; i < DRIFT_BASELINE + DRIFT_HIGH; i++) {
+    const gain = (i < DRIFT_BASELINE ? 1 : 1.03) * (1 + 0.004 * Math.sin(2.3 * i + 0.4));
+    const passage = { ...sim, pair_readings_n: sim.pair_readings_n.map((pair) => pair.map((r) => r * gain)) };
+    const minute = String(i).padStart(2, "0");
+    await apiCall("POST", "/v1/trains", { site_id: site.id, passage, recorded_at: `2026-12-01T08:${minute}:00Z` });
+  }
+  const d = await apiCall("GET", `/v1/sites/${site.id}/drift`);
+  console.log(`  ${site.id}: ${d.status} since ${d.since}, ${d.passages} passages, bias ${(100 * d.bias_rel).toFixed(2)} %`);
+  check(d.status === "drifting", `the API says ${d.status} after a 3 % gain change`);
+  check(d.passages === DRIFT_BASELINE + DRIFT_HIGH, `the API counts ${d.passages} passages`);
+
+  await page.goto(`${BASE_URL}/#site-${site.id}`);
+  const status = page.locator('#drift-status[data-status="drifting"]');
+  await status.waitFor({ timeout: 30000 });
+  const text = (await status.textContent()) ?? "";
+  check(text.includes(d.since.replace("T", " ").replace(/\.\d+Z$/, "Z")), `the page's state "${text}" does not give the API's since ${d.since}`);
+  const chart = await page.locator("#drift-chart").evaluate((svg) => ({
+    points: svg.querySelectorAll("circle.point").length,
+    baseline: svg.querySelectorAll("circle.baseline").length,
+    cusum: svg.querySelectorAll("polyline.cusum-high, polyline.cusum-low").length,
+    tripped: svg.querySelectorAll("line.tripped").length,
+    width: svg.getBoundingClientRect().width,
+  }));
+  check(chart.points === d.passages, `the chart has ${chart.points} passages, the API ${d.passages}`);
+  check(chart.baseline === DRIFT_BASELINE, `the chart has ${chart.baseline} baseline passages`);
+  check(chart.cusum === 2 && chart.tripped === 1, `the chart has ${chart.cusum} CUSUM lines and ${chart.tripped} trip marks`);
+  check(chart.width > 300, `the chart is ${chart.width} px wide`);
+  await page.locator("#details-section").scrollIntoViewIfNeeded();
+  await shot("8-drift");
+}
 
 /** A warning's group key: its code (the dashboard shows one item per code). */
 const warningKey = (w) => w.code;
@@ -582,7 +641,11 @@ try {
       await assetManagerView();
     });
 
-    await step(8, "the key travelled only in the header", async () => {
+    await step(8, "a site's drift monitor: a reference wagon reading 3 % high after its baseline", async () => {
+      await driftView();
+    });
+
+    await step(9, "the key travelled only in the header", async () => {
       const api = requests.filter((r) => new URL(r.url).pathname.startsWith("/v1/"));
       check(api.length > 0, "the page made no API request");
       if (KEY) {

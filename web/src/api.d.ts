@@ -252,6 +252,65 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/v1/sites/{id}/drift": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * The site's drift monitor: its state, the absolute bias against the references' known masses,
+         *     and every reference passage since the calibrations that cover them with its residual and the
+         *     CUSUMs (docs/model.md §13).
+         */
+        get: operations["get_site_drift"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/v1/sites/{id}/references": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** A site's reference vehicles, in the order they were made. */
+        get: operations["list_references"];
+        put?: never;
+        /**
+         * Adds a reference vehicle to a site: its identified passages from now on feed the site's drift
+         *     monitor.
+         */
+        post: operations["create_reference"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/v1/sites/{id}/references/{ref_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /** Deletes a site's reference vehicle and its passages: the monitor forgets them. */
+        delete: operations["delete_reference"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/v1/studies": {
         parameters: {
             query?: never;
@@ -1009,6 +1068,43 @@ export interface components {
          * @enum {string}
          */
         Direction: "up" | "down";
+        /** @description One reference passage of a site's drift monitor. */
+        DriftPoint: {
+            /** @description The train it was weighed in (it may since have been deleted). */
+            train_id: string;
+            /** @description The train's `recorded_at`, else the time it was stored (RFC 3339). */
+            at: string;
+            reference_id: string;
+            /**
+             * Format: int64
+             * @description The vehicle's place in the train (0 = leading).
+             */
+            position: number;
+            /**
+             * Format: double
+             * @description (estimate − known) / known, of the vehicle total.
+             */
+            residual_rel: number;
+            /**
+             * Format: double
+             * @description (estimate − known) / σ, σ the estimate's (half-width / k) and the reference's
+             *     (uncertainty_rel × known) combined.
+             */
+            z: number;
+            /**
+             * Format: double
+             * @description The CUSUMs after this passage, in baseline standard deviations; null for a passage of a
+             *     reference's baseline.
+             */
+            cusum_high?: number | null;
+            /** Format: double */
+            cusum_low?: number | null;
+        };
+        /**
+         * @description What the monitor says of a site.
+         * @enum {string}
+         */
+        DriftStatus: "insufficient" | "ok" | "drifting";
         /** @description One dropout: pair `pair` holds the value of its first sample for `ms` milliseconds. */
         Dropout: {
             /**
@@ -1160,8 +1256,8 @@ export interface components {
          */
         Estimator: "coherent" | "paper-eq7";
         /**
-         * @description What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
-         *     emits them yet (docs/service.md "Events and webhooks").
+         * @description What an event says happened. `wheel.flat` may be subscribed to; nothing emits it yet
+         *     (docs/service.md "Events and webhooks").
          * @enum {string}
          */
         EventType: "train.overloaded" | "train.badly_loaded" | "wheel.flat" | "site.drifting" | "job.failed";
@@ -1893,6 +1989,53 @@ export interface components {
             unsprung_mass_kg?: number[] | null;
             rails?: components["schemas"]["RailReadings"] | null;
         };
+        ReferenceList: {
+            /** @description In the order they were made. */
+            items: components["schemas"]["StoredReference"][];
+        };
+        /**
+         * @description `POST /v1/sites/{id}/references`: a vehicle of known axle loads that passes the site again
+         *     and again (docs/service.md "Reference vehicles and drift").
+         * @example {
+         *       "axle_loads_n": [
+         *         180000,
+         *         180500,
+         *         179800,
+         *         180200
+         *       ],
+         *       "name": "test wagon 1",
+         *       "tag": "RW-TEST-1",
+         *       "uncertainty_rel": 0.005,
+         *       "vehicle": "freight-wagon"
+         *     }
+         */
+        ReferenceRequest: {
+            /** @description 1 to 100 characters. */
+            name: string;
+            /**
+             * @description Its vehicle type's name, as trains are identified by (a preset or a vehicle of the
+             *     catalogue): a known type's axle count must be `axle_loads_n`'s.
+             * @example freight-wagon
+             */
+            vehicle: string;
+            /**
+             * @description Its static axle loads (N), running order, each above 0 and at most 1e7: measured on a
+             *     static weighbridge. Their sum is the known total the passages are compared with.
+             */
+            axle_loads_n: number[];
+            /**
+             * Format: double
+             * @description One standard uncertainty of the known loads, relative, 0 to 0.1 (default 0.005).
+             * @example 0.005
+             */
+            uncertainty_rel?: number | null;
+            /**
+             * @description The tag a reader gives it (1 to 64 characters): it then matches only the vehicle of that
+             *     tag; without one it matches every identified vehicle of its type.
+             * @example RW-TEST-1
+             */
+            tag?: string | null;
+        };
         /** @description A running gear's (or any sum's) estimate and interval. */
         RunningGearEstimate: {
             /** @description The gear's axles, as indices into the train's `axles`. */
@@ -2283,6 +2426,47 @@ export interface components {
             measured_profile?: components["schemas"]["MeasuredProfile"] | null;
             logger?: components["schemas"]["LoggerInfo"] | null;
         };
+        /**
+         * @description `GET /v1/sites/{id}/drift`: the site's drift monitor (docs/model.md §13).
+         * @example {
+         *       "baseline_passages": 20,
+         *       "bias_max_rel": 0.0167,
+         *       "bias_min_rel": -0.0045,
+         *       "bias_rel": 0.0061,
+         *       "cusum_h": 5.25,
+         *       "cusum_k": 0.5,
+         *       "passages": 31,
+         *       "series": [],
+         *       "status": "ok"
+         *     }
+         */
+        SiteDrift: {
+            status: components["schemas"]["DriftStatus"];
+            /** @description `drifting`: when the passage that tripped it passed (RFC 3339). */
+            since?: string | null;
+            /** @description Reference passages since the calibrations that cover them. */
+            passages: number;
+            /** @description Of them, those that made the references' baselines (20 each). */
+            baseline_passages: number;
+            /**
+             * Format: double
+             * @description The mean residual_rel of the passages, with its 95 % interval; null below two passages.
+             */
+            bias_rel?: number | null;
+            /** Format: double */
+            bias_min_rel?: number | null;
+            /** Format: double */
+            bias_max_rel?: number | null;
+            /**
+             * Format: double
+             * @description The CUSUM's reference value and decision interval (baseline standard deviations).
+             */
+            cusum_k: number;
+            /** Format: double */
+            cusum_h: number;
+            /** @description The passages in the order they were recorded. */
+            series: components["schemas"]["DriftPoint"][];
+        };
         /** @description The site layout (docs/interface.md "Site"; defaults as shown there). */
         SiteInput: {
             /**
@@ -2393,6 +2577,24 @@ export interface components {
             site_id?: string | null;
             created_at: string;
         };
+        /** @description A stored reference vehicle. */
+        StoredReference: {
+            /** @example ref_0193f0c2a1b27c3d8e4f5a6b7c8d9e0f */
+            id: string;
+            site_id: string;
+            name: string;
+            vehicle: string;
+            axle_loads_n: number[];
+            /**
+             * Format: double
+             * @description The sum of its axle loads (N).
+             */
+            known_n: number;
+            /** Format: double */
+            uncertainty_rel: number;
+            tag?: string | null;
+            created_at: string;
+        };
         /** @description A stored synthetic passage: the `simulate` output plus `id`. */
         StoredSimulation: components["schemas"]["Passage"] & {
             /** @example sim_0c1d2e3f4a5b6c7d8e9f */
@@ -2452,6 +2654,10 @@ export interface components {
             /** @description The calibrations the train chose from, in the order its vehicles' `calibration` indexes. */
             calibration_ids: string[];
             created_at: string;
+            /** @description When the train passed the site, as given (RFC 3339, UTC); absent when not given. */
+            recorded_at?: string | null;
+            /** @description The vehicles' tags in running order, as given. */
+            vehicle_tags?: (string | null)[] | null;
         };
         /** @description A study job (`GET /v1/studies/{id}`, docs/service.md "Studies"). Lists leave `result` out. */
         StudyJob: {
@@ -2970,6 +3176,23 @@ export interface components {
              * @example 20
              */
             quiet_m?: number | null;
+            /**
+             * @description The vehicles' tags in running order, as a tag reader gives them (null: a vehicle without
+             *     one); one per vehicle of the train. A reference vehicle with a tag matches only the vehicle
+             *     of that tag (docs/service.md "Reference vehicles and drift").
+             * @example [
+             *       "RW-TEST-1",
+             *       null,
+             *       null
+             *     ]
+             */
+            vehicle_tags?: (string | null)[] | null;
+            /**
+             * @description When the train passed the site (RFC 3339); default the time it is stored. The drift
+             *     monitor orders reference passages by it.
+             * @example 2026-12-23T08:15:00Z
+             */
+            recorded_at?: string | null;
         };
         /**
          * @description The whole train: its totals are over its weighed vehicles (a train of which none can be
@@ -6083,6 +6306,565 @@ export interface operations {
             };
         };
     };
+    get_site_drift: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The site id
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description The drift monitor */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SiteDrift"];
+                };
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no calibration with id \"cal_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    list_references: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The site id
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description The site's references */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ReferenceList"];
+                };
+            };
+            /** @description A query parameter is not acceptable (`limit`, `cursor`, a filter), or one the route does not take */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be an integer from 1 to 500 (got \"0\")",
+                     *       "field": "limit",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no calibration with id \"cal_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    create_reference: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The site id
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                id: string;
+            };
+            cookie?: never;
+        };
+        /** @description The reference vehicle */
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReferenceRequest"];
+            };
+        };
+        responses: {
+            /** @description Stored */
+            201: {
+                headers: {
+                    /** @description /v1/sites/{id}/references */
+                    Location?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["StoredReference"];
+                };
+            };
+            /** @description The body is not well-formed JSON; or a query parameter the route does not take (queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "EOF while parsing an object at line 1 column 42",
+                     *       "status": 400,
+                     *       "title": "Malformed JSON",
+                     *       "type": "urn:railwim:problem:malformed-json"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no calibration with id \"cal_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The body is over the limit (judged from Content-Length before it is read) */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the body is over the limit of 16777216 bytes",
+                     *       "status": 413,
+                     *       "title": "Request body too large",
+                     *       "type": "urn:railwim:problem:body-too-large"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The body is not application/json */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "POST /v1/calibrations takes application/json, not \"text/plain\"",
+                     *       "status": 415,
+                     *       "title": "Unsupported media type",
+                     *       "type": "urn:railwim:problem:unsupported-media-type"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A value is missing, of the wrong type, unknown or out of range; `field` names it */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "must be 1 to 8 (got 9)",
+                     *       "field": "track_class",
+                     *       "status": 422,
+                     *       "title": "Invalid value",
+                     *       "type": "urn:railwim:problem:invalid-value"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
+    delete_reference: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /**
+                 * @description The site id
+                 * @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9
+                 */
+                id: string;
+                /**
+                 * @description The reference id
+                 * @example ref_0193f0c2a1b27c3d8e4f5a6b7c8d9e0f
+                 */
+                ref_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Deleted */
+            204: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content?: never;
+            };
+            /** @description A query parameter the route does not take (docs/service.md "Paging": queries are strict) */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "is not a parameter of this route: it takes none",
+                     *       "field": "verbose",
+                     *       "status": 400,
+                     *       "title": "Invalid parameter",
+                     *       "type": "urn:railwim:problem:invalid-parameter"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No API key, or one that is not configured (only when the server has keys) */
+            401: {
+                headers: {
+                    /** @description `Bearer realm="railwim"`: send the key as `Authorization: Bearer <key>` (or `X-API-Key`) */
+                    "WWW-Authenticate"?: string;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "an API key is required: send `Authorization: Bearer <key>` or `X-API-Key: <key>`",
+                     *       "status": 401,
+                     *       "title": "Unauthorized",
+                     *       "type": "urn:railwim:problem:unauthorized"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The API key has the `read` scope; this operation needs `write` */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "this API key has the read scope; POST needs write",
+                     *       "status": 403,
+                     *       "title": "Forbidden",
+                     *       "type": "urn:railwim:problem:forbidden"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description No such id */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "no calibration with id \"cal_0000\"",
+                     *       "status": 404,
+                     *       "title": "Not found",
+                     *       "type": "urn:railwim:problem:not-found"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description A fault of the service (its store failed); never the answer to bad input */
+            500: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service failed to handle the request; it has been logged",
+                     *       "status": 500,
+                     *       "title": "Internal error",
+                     *       "type": "urn:railwim:problem:internal"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+            /** @description The store cannot be used for now (disk full, read-only, I/O error, locked), or the request took over 120 s; retry later */
+            503: {
+                headers: {
+                    /** @description Seconds to wait before trying again */
+                    "Retry-After"?: number;
+                    [name: string]: unknown;
+                };
+                content: {
+                    /**
+                     * @example {
+                     *       "detail": "the service's store cannot be written (disk full); retry later",
+                     *       "status": 503,
+                     *       "title": "Storage unavailable",
+                     *       "type": "urn:railwim:problem:storage-unavailable"
+                     *     }
+                     */
+                    "application/problem+json": components["schemas"]["Problem"];
+                };
+            };
+        };
+    };
     list_studies: {
         parameters: {
             query?: {
@@ -7056,6 +7838,17 @@ export interface operations {
                  *     default 20).
                  */
                 quiet_m?: number;
+                /**
+                 * @description With a CSV body: the vehicles' tags in running order, comma-separated, empty for a vehicle
+                 *     without one (`RW-TEST-1,,`).
+                 * @example RW-TEST-1,,
+                 */
+                vehicle_tags?: string;
+                /**
+                 * @description With a CSV body: when the train passed the site (RFC 3339); default the time it is stored.
+                 * @example 2026-12-23T08:15:00Z
+                 */
+                recorded_at?: string;
             };
             header?: never;
             path?: never;

@@ -228,7 +228,7 @@ function say(text: string, error = false): void {
 let jobs: Job[] = [];
 let studies: Study[] = [];
 let sites: Site[] = [];
-type Kind = "calibration" | "estimate" | "train" | "study";
+type Kind = "calibration" | "estimate" | "train" | "study" | "site";
 let selected: { kind: Kind; id: string } | null = null;
 let pollTimer: number | undefined;
 let plotUrl: string | null = null;
@@ -269,16 +269,16 @@ async function loadSites(): Promise<void> {
   else
     body.replaceChildren(
       ...sites.map((s) =>
-        el(
+        clickable(el(
           "tr",
           { "data-id": s.id },
-          td(shortId(s.id), "id"),
+          idCell("site", s.id),
           td(s.name),
           td(s.track_class != null ? String(s.track_class) : "—", "num"),
           td(s.layout?.rails === "both" ? `${s.layout.pairs} × 2 rails` : String(s.layout?.pairs ?? 6), "num"),
           td(String(s.sample_rate_hz ?? 5000), "num"),
           td(s.measured_profile ? "yes" : "no"),
-        ),
+        ), "site", s.id),
       ),
     );
   const filter = $("filter-site") as HTMLSelectElement;
@@ -744,7 +744,7 @@ async function loadEstimates(): Promise<void> {
 function markSelected(): void {
   for (const tr of document.querySelectorAll("tbody tr.selected")) tr.classList.remove("selected");
   if (!selected) return;
-  const table = { calibration: "calibrations", estimate: "estimates", train: "trains", study: "studies" }[selected.kind];
+  const table = { calibration: "calibrations", estimate: "estimates", train: "trains", study: "studies", site: "sites" }[selected.kind];
   tbody(table).querySelector(`tr[data-id="${selected.id}"]`)?.classList.add("selected");
 }
 
@@ -1369,6 +1369,121 @@ async function showTrain(id: string): Promise<void> {
   redrawChart = chart.draw;
 }
 
+type Drift = S["SiteDrift"];
+
+const pctOf = (r: number | null | undefined, digits = 2): string => (r == null ? "—" : `${(100 * r).toFixed(digits)} %`);
+
+/** The drift monitor's state in words (docs/model.md §13). */
+function driftText(d: Drift): string {
+  if (d.status === "drifting") return `drifting since ${when(d.since)}: the site has changed since its baseline; recalibrate`;
+  if (d.status === "ok") return "ok: no change since the baseline";
+  return `insufficient: ${d.baseline_passages} of the 20 reference passages a baseline needs`;
+}
+
+/**
+ * A site's drift chart: per reference passage (in recorded order) its residual (estimate − known)
+ * / known in %, the baseline's passages grey; below, the two CUSUMs against the decision interval
+ * h, the passage that tripped the monitor marked.
+ */
+function driftChart(d: Drift): { figure: HTMLElement; draw: () => void } {
+  const host = svg("svg", { id: "drift-chart", role: "img", "aria-label": "the reference passages' residuals and the drift monitor's CUSUMs" });
+  const draw = (): void => {
+    const width = Math.max(320, Math.floor(host.parentElement?.clientWidth ?? 800));
+    const left = 56;
+    const right = 8;
+    const panelH = 150;
+    const gap = 36;
+    const top = LINE_PX + 4;
+    const height = top + 2 * panelH + gap + LINE_PX + 8;
+    host.replaceChildren();
+    host.setAttribute("width", String(width));
+    host.setAttribute("height", String(height));
+    host.setAttribute("viewBox", `0 0 ${width} ${height}`);
+    const n = d.series.length;
+    const x = (i: number): number => left + ((i + 0.5) / Math.max(n, 1)) * (width - left - right);
+    const panel = (y0: number, title: string, values: number[], lines: { value: number; label: string; dash: string }[], tick: (v: number) => string) => {
+      let lo = Math.min(0, ...values, ...lines.map((l) => l.value));
+      let hi = Math.max(0, ...values, ...lines.map((l) => l.value));
+      const pad = 0.08 * Math.max(hi - lo, 1e-9);
+      lo -= pad;
+      hi += pad;
+      const y = (v: number): number => y0 + panelH - ((v - lo) / (hi - lo)) * panelH;
+      host.append(svg("text", { x: left, y: y0 - 5, class: "label title" }, title));
+      host.append(svg("rect", { x: left, y: y0, width: width - left - right, height: panelH, fill: "#f7f9fa", stroke: "#d5dbe1" }));
+      for (const v of niceTicks(lo, hi, 4)) {
+        host.append(svg("line", { x1: left - 4, x2: left, y1: y(v), y2: y(v), stroke: "#5f6b76" }));
+        host.append(svg("text", { x: left - 6, y: y(v) + 4, "text-anchor": "end", class: "label tick" }, tick(v)));
+      }
+      for (const l of lines) {
+        host.append(svg("line", { x1: left, x2: width - right, y1: y(l.value), y2: y(l.value), stroke: "#c2281d", "stroke-dasharray": l.dash, class: "limit" }));
+        host.append(svg("text", { x: width - right - 4, y: y(l.value) - 3, "text-anchor": "end", class: "label limit-label", fill: "#c2281d" }, l.label));
+      }
+      return y;
+    };
+    const residuals = d.series.map((p) => 100 * p.residual_rel);
+    const yr = panel(top, "residual (estimate − known) / known, %", residuals, [{ value: 0, label: "0", dash: "2 3" }], (v) => v.toFixed(2));
+    d.series.forEach((p, i) => {
+      const base = p.cusum_high == null;
+      host.append(
+        svg("circle", { cx: x(i), cy: yr(100 * p.residual_rel), r: 3, fill: base ? "#9aa5b1" : "#2c7bb6", class: base ? "point baseline" : "point" }, undefined),
+      );
+    });
+    const y1 = top + panelH + gap;
+    const hi = d.series.map((p) => p.cusum_high ?? 0);
+    const lo = d.series.map((p) => -(p.cusum_low ?? 0));
+    const yc = panel(y1, "CUSUM: S⁺ up, −S⁻ down (baseline standard deviations)", [...hi, ...lo], [
+      { value: d.cusum_h, label: `h = ${d.cusum_h}`, dash: "6 3" },
+      { value: -d.cusum_h, label: `−h`, dash: "6 3" },
+    ], (v) => v.toFixed(0));
+    const line = (vals: number[], colour: string, cls: string): void => {
+      const pts = d.series.flatMap((p, i) => (p.cusum_high == null ? [] : [`${x(i).toFixed(1)},${yc(vals[i] ?? 0).toFixed(1)}`]));
+      if (pts.length > 0) host.append(svg("polyline", { points: pts.join(" "), fill: "none", stroke: colour, "stroke-width": 2, class: cls }));
+    };
+    line(hi, "#2c7bb6", "cusum-high");
+    line(lo, "#7b3294", "cusum-low");
+    const tripped = d.series.findIndex((p) => (p.cusum_high ?? 0) > d.cusum_h || (p.cusum_low ?? 0) > d.cusum_h);
+    if (d.status === "drifting" && tripped >= 0) {
+      host.append(svg("line", { x1: x(tripped), x2: x(tripped), y1: top, y2: y1 + panelH, stroke: "#c2281d", class: "tripped" }));
+    }
+    host.append(svg("text", { x: left, y: height - 4, class: "label tick" }, `${n} reference passage${n === 1 ? "" : "s"}, in recorded order`));
+  };
+  const figure = el(
+    "figure",
+    { class: "chart" },
+    host,
+    el("figcaption", { class: "muted" }, "grey: a reference's baseline (its first 20 passages since its calibration); blue: monitored; red line: the passage that tripped the monitor"),
+  );
+  return { figure, draw };
+}
+
+async function showSite(id: string): Promise<void> {
+  const site = ok(await api.GET("/v1/sites/{id}", { params: { path: { id } } }));
+  const d = ok(await api.GET("/v1/sites/{id}/drift", { params: { path: { id } } }));
+  const refs = ok(await api.GET("/v1/sites/{id}/references", { params: { path: { id } } }));
+  const parts: Node[] = [
+    kvTable([
+      ["id", site.id],
+      ["name", site.name],
+      ["drift", el("span", { id: "drift-status", "data-status": d.status, class: d.status === "drifting" ? "over" : "" }, driftText(d))],
+      ["reference passages", `${d.passages} (${d.baseline_passages} in baselines)`],
+      ["bias against the known masses", d.bias_rel == null ? "— (fewer than two passages)" : `${pctOf(d.bias_rel)} (95 %: ${pctOf(d.bias_min_rel)} to ${pctOf(d.bias_max_rel)})`],
+      ["CUSUM", `k = ${d.cusum_k}, h = ${d.cusum_h}`],
+      [
+        "references",
+        refs.items.length === 0
+          ? "none: POST /v1/sites/{id}/references"
+          : refs.items.map((r) => `${r.name} (${r.vehicle}${r.tag ? `, tag ${r.tag}` : ""}, ${tonnes(r.known_n)} t ± ${pctOf(r.uncertainty_rel, 1)})`).join("; "),
+      ],
+    ]),
+  ];
+  const chart = driftChart(d);
+  parts.push(chart.figure);
+  clearPlot();
+  showDetails(`Site ${site.name}`, ...parts);
+  chart.draw();
+  redrawChart = chart.draw;
+}
+
 async function choose(kind: Kind, id: string, scroll = true): Promise<void> {
   selected = { kind, id };
   scrollPending = scroll;
@@ -1379,6 +1494,7 @@ async function choose(kind: Kind, id: string, scroll = true): Promise<void> {
     if (kind === "calibration") await showCalibration(id, true);
     else if (kind === "study") await showStudy(id, true);
     else if (kind === "estimate") await showEstimate(id);
+    else if (kind === "site") await showSite(id);
     else await showTrain(id);
   } catch (e) {
     // Not opened: a later attempt (after the key is entered) may open it again.
@@ -1388,11 +1504,11 @@ async function choose(kind: Kind, id: string, scroll = true): Promise<void> {
   }
 }
 
-const KINDS: Kind[] = ["calibration", "estimate", "train", "study"];
+const KINDS: Kind[] = ["calibration", "estimate", "train", "study", "site"];
 
 /** Opens the details the URL's fragment names (`#train-trn_…`, `#calibration-cal_…`, …). */
 function openFromHash(): void {
-  const m = /^#(calibration|estimate|train|study)-(.+)$/.exec(window.location.hash);
+  const m = /^#(calibration|estimate|train|study|site)-(.+)$/.exec(window.location.hash);
   const kind = KINDS.find((k) => k === m?.[1]);
   const id = m?.[2] ? decodeURIComponent(m[2]) : "";
   if (kind && id && !(selected?.kind === kind && selected.id === id)) void choose(kind, id, true);
