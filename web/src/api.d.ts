@@ -2433,7 +2433,7 @@ export interface components {
          *       "bias_max_rel": 0.0167,
          *       "bias_min_rel": -0.0045,
          *       "bias_rel": 0.0061,
-         *       "cusum_h": 5.25,
+         *       "cusum_h": 7.25,
          *       "cusum_k": 0.5,
          *       "passages": 31,
          *       "series": [],

@@ -893,7 +893,7 @@ pub struct DriftPoint {
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[schema(example = json!({"status": "ok", "passages": 31, "baseline_passages": 20,
     "bias_rel": 0.0061, "bias_min_rel": -0.0045, "bias_max_rel": 0.0167,
-    "cusum_k": 0.5, "cusum_h": 5.25, "series": []}))]
+    "cusum_k": 0.5, "cusum_h": 7.25, "series": []}))]
 pub struct SiteDrift {
     pub status: railwim_wim::drift::DriftStatus,
     /// `drifting`: when the passage that tripped it passed (RFC 3339).

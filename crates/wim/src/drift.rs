@@ -26,10 +26,11 @@ pub const BASELINE_PASSAGES: usize = 20;
 pub const CUSUM_K: f64 = 0.5;
 
 /// The CUSUM's decision interval h, in baseline standard deviations: the smallest on a grid of
-/// 0.25 for which the simulated passages per false alarm are at least [`STUDY_TARGET`] (the
-/// target of 500 with a fifth to spare, so that other draws of sites meet it too), with the
-/// baseline estimated from 20 passages as the service does (docs/validation.md "Drift").
-pub const CUSUM_H: f64 = 5.5;
+/// 0.25 for which simulated sites, each watched for the 500 passages after its calibration, give
+/// at least [`STUDY_TARGET`] passages per false alarm (the target of 500 with a fifth to spare, so
+/// that other draws of sites meet it too), with the baseline estimated from 20 passages as the
+/// service does (docs/validation.md "Drift").
+pub const CUSUM_H: f64 = 7.25;
 
 /// The passages per false alarm the study that chose [`CUSUM_H`] asked for.
 pub const STUDY_TARGET: f64 = 600.0;
@@ -528,7 +529,7 @@ mod tests {
     #[test]
     fn the_chosen_cusum_meets_its_false_alarm_and_detection_targets() {
         let site = SimulatedSite::site_calibration(0.005);
-        let fa = false_alarm_study(site, MonitorParams::default(), 200, 2000, 11);
+        let fa = false_alarm_study(site, MonitorParams::default(), 2000, 500, 11);
         assert!(
             fa.alarms > 0,
             "{fa:?}: the study must be able to see alarms"
@@ -543,16 +544,17 @@ mod tests {
             h: 2.0,
             ..MonitorParams::default()
         };
-        let fa = false_alarm_study(site, eager, 50, 2000, 11);
+        let fa = false_alarm_study(site, eager, 200, 500, 11);
         assert!(fa.passages_per_alarm() < 100.0, "{fa:?}");
     }
 
     /// The study behind [`CUSUM_K`] and [`CUSUM_H`] (docs/validation.md "Drift"): for each k, the
-    /// smallest h on a grid of 0.25 with at least 500 passages per false alarm (2,000 sites × 5,000
-    /// passages), and its detection delays of a 1 % gain change at σ 0.3, 0.4 and 0.5 %.
+    /// smallest h on a grid of 0.25 with at least [`STUDY_TARGET`] passages per false alarm
+    /// (20,000 sites × the 500 passages after each calibration), and its detection delays of a 1 %
+    /// gain change at σ 0.3, 0.4, 0.5 and 1 %; then what the baseline's 20 passages cost.
     /// `cargo test -p railwim-wim --release drift::tests::drift_study -- --ignored --nocapture`
     #[test]
-    #[ignore = "the study: a minute in release"]
+    #[ignore = "the study: two minutes in release"]
     fn drift_study() {
         let site = SimulatedSite::site_calibration(0.005);
         println!(
@@ -568,7 +570,7 @@ mod tests {
                     k,
                     h,
                 };
-                let fa = false_alarm_study(site, p, 2000, 5000, 1);
+                let fa = false_alarm_study(site, p, 20_000, 500, 1);
                 if fa.passages_per_alarm() >= STUDY_TARGET {
                     break fa;
                 }
@@ -629,7 +631,7 @@ mod tests {
                 k: CUSUM_K,
                 h,
             };
-            let fa = false_alarm_study(site, p, 500, 5000, 3);
+            let fa = false_alarm_study(site, p, 20_000, 500, 3);
             println!(
                 "k {CUSUM_K}, h {h}, baseline {baseline}: {:.0} passages per false alarm ({} alarms)",
                 fa.passages_per_alarm(),
