@@ -7,11 +7,14 @@
 
 use crate::common;
 
-use axum::http::StatusCode;
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
 use common::svc::Svc;
 use railwim::model::unevenness::UniformStream;
 use railwim::model::vehicle::Vehicle;
 use railwim::service::store::{EventType, NewWebhook};
+use railwim::wim::logger::write_logger_csv;
+use railwim::wim::simulation::Signals;
 use serde_json::{Value, json};
 
 /// A site, and a site calibration of the freight wagon at 30 m/s (6 profiles of seed `seed`).
@@ -455,5 +458,32 @@ async fn a_tagged_reference_matches_only_its_tag_and_passages_follow_recorded_at
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{p}");
     assert_eq!(p["field"], "recorded_at");
     assert_eq!(drift(&svc, &site).await["passages"], 4);
+
+    // A logger's CSV file takes its tags and time as query parameters: the wagon is identified
+    // from the record, and with tag T1 is a passage of the tagged reference.
+    let signals: Signals = serde_json::from_value(sim["signals"].clone()).expect("signals");
+    let csv = write_logger_csv(&signals);
+    let post_csv = async |query: &str| {
+        let req = Request::builder()
+            .method("POST")
+            .uri(format!("/v1/trains?site_id={site}&{query}"))
+            .header(header::CONTENT_TYPE, "text/csv")
+            .body(Body::from(csv.clone()))
+            .expect("request");
+        let (s, _, bytes) = svc.raw(req).await;
+        (s, common::svc::json_body("/v1/trains", &bytes))
+    };
+    let (s, t) = post_csv("vehicle_tags=T1&recorded_at=2026-12-01T00:20:00Z").await;
+    assert_eq!(s, StatusCode::CREATED, "{t}");
+    assert_eq!(t["vehicles"][0]["identification"], "identified", "{t}");
+    assert_eq!(t["vehicle_tags"], json!(["T1"]));
+    assert_eq!(t["recorded_at"], "2026-12-01T00:20:00.000Z");
+    let d = drift(&svc, &site).await;
+    assert_eq!(d["passages"], 5);
+    assert_eq!(d["series"][4]["reference_id"], tagged.as_str());
+    assert_eq!(d["series"][4]["train_id"], t["id"]);
+    let (s, p) = post_csv("vehicle_tags=T1&recorded_at=noon").await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{p}");
+    assert_eq!(p["field"], "recorded_at");
     svc.stop().await;
 }
