@@ -12,7 +12,7 @@ use axum::http::{Request, StatusCode, header};
 use common::svc::Svc;
 use railwim::model::unevenness::UniformStream;
 use railwim::model::vehicle::Vehicle;
-use railwim::service::store::{EventType, NewWebhook};
+use railwim::service::store::{DriftCheck, EventType, NewDriftPassage, NewEvent, NewWebhook};
 use railwim::wim::logger::write_logger_csv;
 use railwim::wim::simulation::Signals;
 use serde_json::{Value, json};
@@ -206,6 +206,93 @@ fn cusum_of(zs: &[f64], k: f64) -> Vec<Option<(f64, f64)>> {
             Some((hi, lo))
         })
         .collect()
+}
+
+/// The `site.drifting` decision is taken inside each train's transaction, on the passages stored
+/// by then: two trains of one site stored at once, each with one passage, where only both
+/// together trip the monitor, give exactly one event. (Decided before the transactions, each
+/// would have missed the other's passage and neither written it.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn trains_stored_at_once_decide_on_each_others_passages() {
+    if common::pg::skipped() {
+        return;
+    }
+    let svc = Svc::start(1, 0).await;
+    let store = svc.store();
+    store
+        .insert_webhook(&NewWebhook {
+            id: "whk_once",
+            url: "http://127.0.0.1:9/",
+            events: "[\"site.drifting\"]",
+            event_mask: EventType::SiteDrifting.bit(),
+            secret: "a secret of thirty-two bytes or more....",
+            site_id: Some("site_x"),
+            created_ms: 1,
+        })
+        .await
+        .expect("webhook");
+    let passage = |train: &str| NewDriftPassage {
+        site_id: "site_x".into(),
+        reference_id: "ref_x".into(),
+        train_id: train.into(),
+        position: 0,
+        at_ms: 1,
+        estimate_n: 1e5,
+        known_n: 1e5,
+        uncertainty_rel: 0.005,
+        residual_rel: 0.0,
+        z: 0.0,
+        created_ms: 1,
+    };
+    // The monitor trips on the second passage of the site, whichever train brings it.
+    let check = |train: &'static str| DriftCheck {
+        site_id: "site_x".into(),
+        decide: Box::new(move |stored| {
+            (stored.len() == 1).then(|| {
+                NewEvent::new(
+                    EventType::SiteDrifting,
+                    Some("site_x"),
+                    &json!({"train_id": train}),
+                    1,
+                )
+            })
+        }),
+    };
+    let (a, b) = tokio::join!(
+        store.insert_train(
+            "trn_x1",
+            Some("site_x"),
+            "{}",
+            1,
+            Vec::new(),
+            vec![passage("trn_x1")],
+            Some(check("trn_x1"))
+        ),
+        store.insert_train(
+            "trn_x2",
+            Some("site_x"),
+            "{}",
+            1,
+            Vec::new(),
+            vec![passage("trn_x2")],
+            Some(check("trn_x2"))
+        ),
+    );
+    a.expect("first train");
+    b.expect("second train");
+    let deliveries = store
+        .list_deliveries("whk_once", 0, 10)
+        .await
+        .expect("deliveries");
+    assert_eq!(deliveries.len(), 1, "{deliveries:?}");
+    assert_eq!(
+        store
+            .drift_passages("site_x")
+            .await
+            .expect("passages")
+            .len(),
+        2
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

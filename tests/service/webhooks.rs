@@ -876,7 +876,15 @@ async fn a_failed_job_writes_its_event_with_its_final_state() {
         3,
     );
     store
-        .insert_train("trn_a", Some("site_there"), "{}", 3, vec![ev], Vec::new())
+        .insert_train(
+            "trn_a",
+            Some("site_there"),
+            "{}",
+            3,
+            vec![ev],
+            Vec::new(),
+            None,
+        )
         .await
         .expect("train");
     assert_eq!([count("whk_trains").await, count("whk_all").await], [1, 2]);

@@ -22,7 +22,9 @@ use crate::extract::{
 };
 use crate::ids::new_id;
 use crate::store::Field;
-use crate::store::{EventType, NewDriftPassage, NewEvent, Table, TrainFilter};
+use crate::store::{
+    DriftCheck, DriftPassageRow, EventType, NewDriftPassage, NewEvent, Table, TrainFilter,
+};
 use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim_wim::band::CalibrationDocument;
@@ -188,17 +190,13 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
     let at_ms = recorded_at.as_ref().map_or(now, |(_, ms)| *ms);
     stored.recorded_at = recorded_at.map(|(text, _)| text);
     let body = serde_json::to_string(&stored).map_err(ApiError::internal)?;
-    let mut events = train_events(&stored, now);
-    let passages = match &site_id {
-        Some(site) => {
-            let (passages, drifting) = reference_passages(&s, &stored, site, at_ms, now).await?;
-            events.extend(drifting);
-            passages
-        }
-        None => Vec::new(),
+    let events = train_events(&stored, now);
+    let (passages, drift) = match &site_id {
+        Some(site) => reference_passages(&s, &stored, site, at_ms, now).await?,
+        None => (Vec::new(), None),
     };
     s.store
-        .insert_train(&id, site_id.as_deref(), &body, now, events, passages)
+        .insert_train(&id, site_id.as_deref(), &body, now, events, passages, drift)
         .await?;
     Ok(json_text(
         StatusCode::CREATED,
@@ -245,16 +243,17 @@ fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
 }
 
 /// The passages of the site's reference vehicles in a train weighed there (`crate::drift`), and
-/// the `site.drifting` event when they take its monitor to `drifting`: written with the train, in
-/// its transaction. The event's data names the site, the train, the passage that tripped the
-/// monitor (its reference, time, z) and the CUSUMs.
+/// the check that writes the `site.drifting` event when they take its monitor to `drifting`:
+/// decided and written with the train, in its transaction ([`DriftCheck`]). The event's data
+/// names the site, the train, the passage that tripped the monitor (its reference, time, z) and
+/// the CUSUMs.
 async fn reference_passages(
     s: &AppState,
     train: &StoredTrain,
     site_id: &str,
     at_ms: i64,
     now: i64,
-) -> ApiResult<(Vec<NewDriftPassage>, Option<NewEvent>)> {
+) -> ApiResult<(Vec<NewDriftPassage>, Option<DriftCheck>)> {
     let refs = SiteReferences::load(&s.store, site_id).await?;
     if refs.is_empty() {
         return Ok((Vec::new(), None));
@@ -263,25 +262,32 @@ async fn reference_passages(
     if new.is_empty() {
         return Ok((new, None));
     }
-    let stored = s.store.drift_passages(site_id).await?;
-    let (before, _) = refs.evaluate(&stored);
-    let (after, tripped) = refs.evaluate(&crate::drift::with_new(&stored, &new));
-    let event = (before.status != DriftStatus::Drifting && after.status == DriftStatus::Drifting)
-        .then(|| {
-            let last = after.series.last();
-            let data = serde_json::json!({
-                "site_id": site_id,
-                "train_id": train.id,
-                "since": after.since,
-                "reference_id": tripped.as_ref().map(|p| p.reference_id.clone()),
-                "z": tripped.as_ref().map(|p| p.z),
-                "cusum_high": last.and_then(|p| p.cusum_high),
-                "cusum_low": last.and_then(|p| p.cusum_low),
-                "bias_rel": after.bias_rel,
-            });
-            NewEvent::new(EventType::SiteDrifting, Some(site_id), &data, now)
-        });
-    Ok((new, event))
+    let (site, train_id, passages) = (site_id.to_string(), train.id.clone(), new.clone());
+    let decide = move |stored: &[DriftPassageRow]| -> Option<NewEvent> {
+        let (before, _) = refs.evaluate(stored);
+        let (after, tripped) = refs.evaluate(&crate::drift::with_new(stored, &passages));
+        (before.status != DriftStatus::Drifting && after.status == DriftStatus::Drifting).then(
+            || {
+                let last = after.series.last();
+                let data = serde_json::json!({
+                    "site_id": site,
+                    "train_id": train_id,
+                    "since": after.since,
+                    "reference_id": tripped.as_ref().map(|p| p.reference_id.clone()),
+                    "z": tripped.as_ref().map(|p| p.z),
+                    "cusum_high": last.and_then(|p| p.cusum_high),
+                    "cusum_low": last.and_then(|p| p.cusum_low),
+                    "bias_rel": after.bias_rel,
+                });
+                NewEvent::new(EventType::SiteDrifting, Some(&site), &data, now)
+            },
+        )
+    };
+    let check = DriftCheck {
+        site_id: site_id.to_string(),
+        decide: Box::new(decide),
+    };
+    Ok((new, Some(check)))
 }
 
 /// Each unweighed vehicle's calibration request made for the site `site_id`: the site in place

@@ -117,6 +117,50 @@ macro_rules! passages_writer {
 passages_writer!(write_passages_sqlite, sqlx::SqliteConnection);
 passages_writer!(write_passages_pg, sqlx::PgConnection);
 
+const SITE_PASSAGES: &str = "SELECT seq, reference_id, train_id, position, at_ms, estimate_n, \
+     known_n, uncertainty_rel, residual_rel, z, created_ms \
+     FROM drift_passages WHERE site_id = $1 ORDER BY at_ms, seq";
+
+/// A site's stored passages read on a connection of either engine (inside a train's
+/// transaction, where [`DriftCheck`] decides on its event).
+macro_rules! passages_reader {
+    ($name:ident, $conn:ty) => {
+        pub(super) async fn $name(
+            conn: &mut $conn,
+            site_id: &str,
+        ) -> Result<Vec<DriftPassageRow>, sqlx::Error> {
+            sqlx::query_as(SITE_PASSAGES)
+                .bind(site_id)
+                .fetch_all(&mut *conn)
+                .await
+        }
+    };
+}
+
+passages_reader!(read_passages_sqlite, sqlx::SqliteConnection);
+passages_reader!(read_passages_pg, sqlx::PgConnection);
+
+/// What a train's new reference passages do to its site's monitor, decided inside the train's
+/// transaction from the passages stored by then (after the trains' insert lock on PostgreSQL;
+/// SQLite has one writer): the `site.drifting` event when they take the monitor to `drifting`.
+/// Decided before the transaction instead, two trains of one site stored at once (one group
+/// commit, or two replicas) could each miss the other's passages, and the event be lost.
+pub struct DriftCheck {
+    pub site_id: String,
+    pub decide: DriftDecision,
+}
+
+/// From the site's stored passages, the event a train's passages cause, if any.
+pub type DriftDecision = Box<dyn Fn(&[DriftPassageRow]) -> Option<super::NewEvent> + Send + Sync>;
+
+impl std::fmt::Debug for DriftCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DriftCheck")
+            .field("site_id", &self.site_id)
+            .finish_non_exhaustive()
+    }
+}
+
 /// The most references one site keeps (a site sees a handful of test vehicles).
 pub const MAX_REFERENCES_PER_SITE: i64 = 100;
 
@@ -174,13 +218,9 @@ impl Store {
     /// `recorded_at`, then the order they were stored).
     pub async fn drift_passages(&self, site_id: &str) -> StoreResult<Vec<DriftPassageRow>> {
         // `drift_passages_by_site` (migration 0008) serves this.
-        on_pool!(self, read_pool, |pool| sqlx::query_as(
-            "SELECT seq, reference_id, train_id, position, at_ms, estimate_n, known_n, \
-               uncertainty_rel, residual_rel, z, created_ms \
-             FROM drift_passages WHERE site_id = $1 ORDER BY at_ms, seq"
-        )
-        .bind(site_id)
-        .fetch_all(pool))
+        on_pool!(self, read_pool, |pool| sqlx::query_as(SITE_PASSAGES)
+            .bind(site_id)
+            .fetch_all(pool))
     }
 
     /// When the newest succeeded calibration of site `site_id` for the train type `vehicle`

@@ -11,7 +11,7 @@ use std::future::Future;
 use tokio::sync::{mpsc, oneshot};
 use tokio::task::JoinHandle;
 
-use super::{NewDriftPassage, NewEvent, StoreError, StoreResult, Table};
+use super::{DriftCheck, NewDriftPassage, NewEvent, StoreError, StoreResult, Table};
 
 /// The most inserts one group commit takes; more wait for the next.
 pub(super) const MAX_GROUP: usize = 128;
@@ -26,6 +26,8 @@ pub(super) struct PendingInsert {
     pub events: Vec<NewEvent>,
     /// Reference passages weighed in this row (a train's, `store::drift`), committed with it.
     pub passages: Vec<NewDriftPassage>,
+    /// Their monitor's event, decided in the transaction (`store::drift::DriftCheck`).
+    pub drift: Option<DriftCheck>,
     done: oneshot::Sender<StoreResult<()>>,
 }
 
@@ -80,12 +82,13 @@ impl GroupWriter {
         texts: [Option<&str>; 2],
         created_ms: i64,
     ) -> StoreResult<()> {
-        self.insert_with_events(table, id, texts, created_ms, Vec::new(), Vec::new())
+        self.insert_with_events(table, id, texts, created_ms, Vec::new(), Vec::new(), None)
             .await
     }
 
     /// [`GroupWriter::insert`] with the events the row causes and the reference passages it
-    /// holds, committed in its transaction.
+    /// holds, committed in its transaction, and their monitor's event decided there.
+    #[allow(clippy::too_many_arguments)]
     pub async fn insert_with_events(
         &self,
         table: Table,
@@ -94,6 +97,7 @@ impl GroupWriter {
         created_ms: i64,
         events: Vec<NewEvent>,
         passages: Vec<NewDriftPassage>,
+        drift: Option<DriftCheck>,
     ) -> StoreResult<()> {
         let engine = self.engine;
         let stopped = || StoreError {
@@ -108,6 +112,7 @@ impl GroupWriter {
             created_ms,
             events,
             passages,
+            drift,
             done,
         };
         self.inserts.send(pending).await.map_err(|_| stopped())?;

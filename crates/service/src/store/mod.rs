@@ -387,7 +387,8 @@ macro_rules! on_pool {
 mod drift;
 mod events;
 pub use drift::{
-    DriftPassageRow, MAX_REFERENCES_PER_SITE, NewDriftPassage, NewReference, ReferenceRow,
+    DriftCheck, DriftPassageRow, MAX_REFERENCES_PER_SITE, NewDriftPassage, NewReference,
+    ReferenceRow,
 };
 pub use events::{
     DeliveryOutcome, DeliveryRow, DeliveryWork, EventType, NewEvent, NewWebhook, WebhookRow,
@@ -853,6 +854,7 @@ impl Store {
 
     /// Inserts a train with the events it causes (`events::NewEvent`) and the reference passages
     /// it holds (`drift::NewDriftPassage`), in one transaction.
+    #[allow(clippy::too_many_arguments)]
     pub async fn insert_train(
         &self,
         id: &str,
@@ -861,9 +863,10 @@ impl Store {
         created_ms: i64,
         events: Vec<NewEvent>,
         passages: Vec<NewDriftPassage>,
+        drift: Option<DriftCheck>,
     ) -> StoreResult<()> {
-        let any = !events.is_empty();
-        on_engine!(self, s => s.documents().insert_with_events(Table::Trains, id, [site_id, Some(body)], created_ms, events, passages).await)?;
+        let any = !events.is_empty() || drift.is_some();
+        on_engine!(self, s => s.documents().insert_with_events(Table::Trains, id, [site_id, Some(body)], created_ms, events, passages, drift).await)?;
         if any {
             self.events_written();
         }

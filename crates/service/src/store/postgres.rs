@@ -134,10 +134,12 @@ async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx
     let rows_of = |table: Table| -> Vec<&PendingInsert> {
         group.iter().filter(|p| p.table == table).collect()
     };
-    let events: Vec<super::NewEvent> = group.iter().flat_map(|p| p.events.clone()).collect();
-    let passages: Vec<super::NewDriftPassage> =
-        group.iter().flat_map(|p| p.passages.clone()).collect();
-    if let ([table], true) = (&tables[..], events.is_empty() && passages.is_empty()) {
+    let mut events: Vec<super::NewEvent> = group.iter().flat_map(|p| p.events.clone()).collect();
+    let plain = events.is_empty()
+        && group
+            .iter()
+            .all(|p| p.passages.is_empty() && p.drift.is_none());
+    if let ([table], true) = (&tables[..], plain) {
         let mut conn = pool.acquire().await?;
         return insert_rows(&mut conn, *table, &rows_of(*table)).await;
     }
@@ -145,10 +147,18 @@ async fn commit_group(pool: &PgPool, group: &[PendingInsert]) -> Result<(), sqlx
     for table in tables {
         insert_rows(&mut tx, table, &rows_of(table)).await?;
     }
+    // The reference passages the trains hold (`store::drift`), after their trains, each train's
+    // monitor event decided on what is stored by then: the trains' insert lock, taken above,
+    // keeps every other train's transaction out until this one commits.
+    for p in group {
+        if let Some(check) = &p.drift {
+            let stored = super::drift::read_passages_pg(&mut tx, &check.site_id).await?;
+            events.extend((check.decide)(&stored));
+        }
+        super::drift::write_passages_pg(&mut tx, &p.passages).await?;
+    }
     // The events the rows cause, and their deliveries, in the same transaction.
     super::events::write_events_pg(&mut tx, &events).await?;
-    // The reference passages the trains hold (`store::drift`), after their trains.
-    super::drift::write_passages_pg(&mut tx, &passages).await?;
     tx.commit().await
 }
 

@@ -109,7 +109,12 @@ impl GroupCommit for SqliteGroup {
             .bind(r.created_ms)
             .execute(&mut *tx)
             .await?;
-            super::events::write_events_sqlite(&mut tx, &r.events).await?;
+            let mut events = r.events.clone();
+            if let Some(check) = &r.drift {
+                let stored = super::drift::read_passages_sqlite(&mut tx, &check.site_id).await?;
+                events.extend((check.decide)(&stored));
+            }
+            super::events::write_events_sqlite(&mut tx, &events).await?;
             super::drift::write_passages_sqlite(&mut tx, &r.passages).await?;
         }
         tx.commit().await
