@@ -33,6 +33,7 @@ fn discrete(c: &mut Criterion) {
     // One vehicle at 40 m/s: the record's 21 m margins either side of the site and the vehicle's
     // 21.7 m make a passage of about 67 m, every sample of six pairs at 5 kHz.
     let alfa = SimulationSpec {
+        flats: Vec::new(),
         engine: DISCRETE,
         vehicle: Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,

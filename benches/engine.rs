@@ -24,6 +24,7 @@ use railwim::wim::train::{TrainInput, estimate_train_input};
 
 fn alfa_spec(speed: f64) -> SimulationSpec {
     SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset("alfa-pendular").unwrap(),
         axle_loads_n: None,

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use railwim::model::InvalidInput;
 use railwim::model::discrete::Support;
+use railwim::model::flat::FlatInput;
 use railwim::model::unevenness::{ProfileInput, TrackClass};
 use railwim::model::vehicle::{Vehicle, VehicleDef};
 use railwim::plot::{Size, passage_signals, write_svg};
@@ -65,6 +66,12 @@ pub struct Args {
     /// Seed of the signal noise
     #[arg(long = "noise-seed", default_value_t = 0)]
     noise_seed: u64,
+    /// A wheel flat on the vehicle (docs/interface.md "Wheel flats"): its axle's index within
+    /// the vehicle, its length (m) and the angle (rad) of its centre ahead of the contact point
+    /// when the record's first sample is taken [default 0]; rounded; repeatable. Needs --support
+    /// discrete and hertz contact; a train's flats are in its train file
+    #[arg(long = "flat", value_name = "AXLE:LENGTH_M[:ANGLE_RAD]", value_parser = flat_arg)]
+    flats: Vec<FlatInput>,
     /// Also write the pair signals, with the pulses as read, as an SVG picture to FILE, besides
     /// printing the JSON (docs/plots.md)
     #[arg(long, value_name = "FILE")]
@@ -80,6 +87,32 @@ pub struct Args {
     /// The unit of the CSV's pair columns, declared in its header: N or kN [default: N]
     #[arg(long = "csv-unit", value_name = "N|kN", value_parser = csv_unit, requires = "csv")]
     csv_unit: Option<CsvUnit>,
+}
+
+/// `--flat AXLE:LENGTH_M[:ANGLE_RAD]`.
+fn flat_arg(text: &str) -> Result<FlatInput, String> {
+    let parts: Vec<&str> = text.split(':').collect();
+    if !(2..=3).contains(&parts.len()) {
+        return Err(format!("{text:?} is not AXLE:LENGTH_M[:ANGLE_RAD]"));
+    }
+    let axle = parts[0]
+        .trim()
+        .parse::<usize>()
+        .map_err(|_| format!("{:?} is not an axle index (0, 1, …)", parts[0]))?;
+    let number = |s: &str, what: &str| {
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("{s:?} is not a number ({what})"))
+    };
+    let length_m = number(parts[1], "LENGTH_M")?;
+    let angle_rad = parts.get(2).map(|a| number(a, "ANGLE_RAD")).transpose()?;
+    Ok(FlatInput {
+        axle,
+        wheel: None,
+        length_m,
+        angle_rad,
+        shape: None,
+    })
 }
 
 /// `--csv-unit`: N or kN (any case).
@@ -146,6 +179,11 @@ pub fn run(a: Args) -> Result<(), Failure> {
     let name = match (a.vehicle, a.train) {
         (Some(v), None) => v,
         (None, Some(t)) => {
+            if !a.flats.is_empty() {
+                return Err(Failure(
+                    "flats: give each vehicle's flats in the train file, not --flat".into(),
+                ));
+            }
             if setup.axle_loads_n.is_some() || a.wheel_loads_n.is_some() {
                 return Err(Failure(
                     "train: give each vehicle's axle_loads_n in the train file, not --axle-loads-n or --wheel-loads-n".into(),
@@ -184,6 +222,7 @@ pub fn run(a: Args) -> Result<(), Failure> {
         }
     };
     let spec = SimulationSpec {
+        flats: a.flats,
         engine,
         vehicle: vehicle(&name)?,
         site: setup.site,

@@ -289,6 +289,7 @@ fn outside_the_band_an_estimate_is_refused_naming_speed_mps() {
 
 fn simulated(vehicle: Vehicle, speed: f64, seed: u64) -> railwim::wim::simulation::Passage {
     simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle,
         axle_loads_n: None,

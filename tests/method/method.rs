@@ -140,6 +140,7 @@ fn coherent_half_width_is_the_prediction_factor_times_std() {
     // half-width is k Std, k = t_{N−1,0.975} √(1 + 1/N): 2.009575 × 1.009950 = 2.0296 for N = 50,
     // 2.262157 × 1.048809 = 2.3725 for N = 10; the vehicle (one axle) has the same.
     let p = simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset("moving-mass").unwrap(),
         axle_loads_n: None,

@@ -60,6 +60,7 @@ fn spec(
     wheels: Option<Vec<f64>>,
 ) -> SimulationSpec {
     SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,
@@ -522,6 +523,7 @@ fn a_train_file_gives_wheel_loads_or_axle_loads_not_both() {
     let w = split_60_40();
     let doc = |axles: Option<Vec<f64>>, wheels: Option<Vec<f64>>| TrainDocument {
         vehicles: vec![TrainVehicleInput {
+            flats: None,
             vehicle: VehicleRef::Name("freight-wagon".into()),
             axle_loads_n: axles,
             wheel_loads_n: wheels,

@@ -102,6 +102,7 @@ const NOISE_SEED: u64 = 11;
 
 fn spec() -> SimulationSpec {
     SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset("alfa-pendular").expect("preset"),
         axle_loads_n: None,

@@ -84,6 +84,7 @@ fn an_exact_record_resolved_to_1_m_is_one_profile_and_its_direct_passage() {
     let cal = site_cal(&s, &m);
     // The passage a user simulates over that measured profile, with its own set-up.
     let direct = simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: s.vehicle.clone(),
         axle_loads_n: s.axle_loads_n.clone(),

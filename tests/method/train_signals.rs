@@ -28,6 +28,7 @@ fn single(def: &VehicleDef, speed: f64, rate: f64) -> Passage {
 
 fn single_loaded(def: &VehicleDef, loads: Option<Vec<f64>>, speed: f64, rate: f64) -> Passage {
     simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: def.clone().check().unwrap(),
         axle_loads_n: loads,

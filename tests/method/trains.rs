@@ -260,6 +260,7 @@ fn on_sleepers_a_one_vehicle_train_is_todays_simulate() {
 fn one_vehicle_train_is_simulate(engine: EngineChoice) {
     for name in ["alfa-pendular", "freight-wagon"] {
         let spec = SimulationSpec {
+            flats: Vec::new(),
             engine,
             vehicle: Vehicle::preset(name).unwrap(),
             axle_loads_n: None,
@@ -278,6 +279,7 @@ fn one_vehicle_train_is_simulate(engine: EngineChoice) {
         let one = simulate(&spec).unwrap();
         let doc = TrainDocument {
             vehicles: vec![TrainVehicleInput {
+                flats: None,
                 vehicle: VehicleRef::Name(name.into()),
                 axle_loads_n: None,
                 wheel_loads_n: None,

@@ -110,6 +110,7 @@ fn a_simulated_record_adds_exactly_that_noise() {
     // deviates (σ large, so the noise-free signal's rounding is far below the tolerance).
     let sigma = 1e6;
     let spec = |noise_n: f64| SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset("moving-mass").unwrap(),
         axle_loads_n: None,

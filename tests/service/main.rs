@@ -20,6 +20,7 @@ mod bands_api;
 mod cli;
 mod dashboard;
 mod faults;
+mod flats_api;
 mod hardening;
 mod plots;
 mod queries;

@@ -43,6 +43,7 @@ fn long() -> SiteInput {
 
 fn sim(site: SiteInput, speed: f64, seed: u64, noise_n: f64) -> Passage {
     simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset("freight-wagon").unwrap(),
         axle_loads_n: Some(vec![180e3, 170e3]),

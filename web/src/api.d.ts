@@ -1175,6 +1175,47 @@ export interface components {
             symbol: string;
             encoding: string;
         };
+        /** @description A flat as a passage echoes it: the input and its true impacts. */
+        FlatEcho: {
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /** Format: double */
+            length_m: number;
+            /** Format: double */
+            angle_rad?: number | null;
+            shape?: components["schemas"]["FlatShape"] | null;
+            /** @description Every strike after the engine's run-in, in time order. */
+            impacts: components["schemas"]["Impact"][];
+        };
+        /**
+         * @description A flat as a vehicle carries it (docs/interface.md "Wheel flats"): on which axle (and, at a
+         *     two-rail site, which wheel), how long, its shape, and where it stands on the wheel when the
+         *     simulation starts.
+         */
+        FlatInput: {
+            /** @description The axle, by index within its vehicle (0: the vehicle's leading axle). */
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /**
+             * Format: double
+             * @description The flat's length along the tread (m), above 0 and at most 0.2.
+             * @example 0.06
+             */
+            length_m: number;
+            /**
+             * Format: double
+             * @description The flat centre's angle ahead of the contact point, in the direction of rolling, when the
+             *     record's first sample is taken (rad) [default 0: the flat is under the contact point then].
+             * @example 0
+             */
+            angle_rad?: number | null;
+            shape?: components["schemas"]["FlatShape"] | null;
+        };
+        /**
+         * @description How a flat's edges stand.
+         * @enum {string}
+         */
+        FlatShape: "rounded" | "sharp";
         /** @description Winkler foundation, distributed per metre of track (docs/model.md §1). */
         FoundationInput: {
             /**
@@ -1235,6 +1276,16 @@ export interface components {
          * @enum {string}
          */
         Identification: "given" | "identified" | "ambiguous" | "unidentified";
+        /**
+         * @description One strike of a flat as a passage echoes it: where the contact point was at the force's peak
+         *     (site coordinates, m) and the peak (N).
+         */
+        Impact: {
+            /** Format: double */
+            x_m: number;
+            /** Format: double */
+            peak_n: number;
+        };
         /**
          * @description `202`/`200` answer to `POST /v1/calibrations`.
          * @example {
@@ -1705,6 +1756,11 @@ export interface components {
              */
             support?: components["schemas"]["Support"];
             contact?: components["schemas"]["ContactLaw"] | null;
+            /**
+             * @description A one-vehicle passage's wheel flats as given, each with its true impacts (docs/interface.md
+             *     "Wheel flats"); a train's are in `vehicles[k].flats`. Absent: no flats.
+             */
+            flats?: components["schemas"]["FlatEcho"][] | null;
         };
         /** @description A passage: its readings, or raw signals from which axles, speed and readings are found. */
         PassageInput: components["schemas"]["ReadingsPassage"] | components["schemas"]["RawPassage"];
@@ -1717,6 +1773,11 @@ export interface components {
             vehicle: string;
             first_axle: number;
             axle_count: number;
+            /**
+             * @description The vehicle's wheel flats as given, each with its true impacts (docs/interface.md "Wheel
+             *     flats"; axles within the vehicle). Absent: none.
+             */
+            flats?: components["schemas"]["FlatEcho"][] | null;
         };
         /**
          * @description An RFC 9457 problem document.
@@ -2258,6 +2319,11 @@ export interface components {
             logger?: components["schemas"]["LoggerArtefacts"] | null;
             support?: components["schemas"]["Support"] | null;
             contact?: components["schemas"]["ContactLaw"] | null;
+            /**
+             * @description The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and hertz
+             *     contact only; a train's are in its vehicles (`train.vehicles[k].flats`).
+             */
+            flats?: components["schemas"]["FlatInput"][] | null;
         };
         /** @description A weighing site (docs/interface.md "Sites"). */
         SiteDocument: {
@@ -3026,6 +3092,11 @@ export interface components {
              * @example 5
              */
             gap_m?: number | null;
+            /**
+             * @description The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and Hertz
+             *     contact only.
+             */
+            flats?: components["schemas"]["FlatInput"][] | null;
         };
         /** @description A vehicle left unweighed: why, what was read of it, and the calibration that would weigh it. */
         Unweighed: {
@@ -3060,6 +3131,13 @@ export interface components {
              * @example 26.9
              */
             length_over_buffers_m?: number | null;
+            /**
+             * Format: double
+             * @description The wheels' rolling radius (m), 0.2 to 0.7: where a wheel flat strikes (every 2πR) and
+             *     how deep it is (docs/model.md §12) [default 0.46, a 0.92 m wheel].
+             * @example 0.46
+             */
+            wheel_radius_m?: number | null;
         };
         /**
          * @description A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`), with its

@@ -4,9 +4,17 @@
 use serde::{Deserialize, Serialize};
 
 use crate::InvalidInput;
+use crate::rails::Rail;
 
 /// The wheel radius a vehicle that gives none is taken to have (m): a 0.92 m wheel.
 pub const DEFAULT_WHEEL_RADIUS_M: f64 = 0.46;
+/// The wheel radii a vehicle may give (m): from a small-wheeled low-floor wagon's to a
+/// locomotive's 1.4 m wheels.
+pub const MIN_WHEEL_RADIUS_M: f64 = 0.2;
+pub const MAX_WHEEL_RADIUS_M: f64 = 0.7;
+/// The longest flat a vehicle may carry (m): beyond 0.2 m a wheel is no longer round enough for
+/// the geometry of docs/model.md §12.
+pub const MAX_FLAT_LENGTH_M: f64 = 0.2;
 
 /// How a flat's edges stand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -46,16 +54,19 @@ impl Flat {
         shape: FlatShape,
         centre_x_m: f64,
     ) -> Result<Self, InvalidInput> {
-        if !(radius_m.is_finite() && (0.2..=0.7).contains(&radius_m)) {
+        if !(radius_m.is_finite() && (MIN_WHEEL_RADIUS_M..=MAX_WHEEL_RADIUS_M).contains(&radius_m))
+        {
             return Err(InvalidInput::new(
                 "wheel_radius_m",
-                format!("must be 0.2 to 0.7 m (got {radius_m})"),
+                format!("must be {MIN_WHEEL_RADIUS_M} to {MAX_WHEEL_RADIUS_M} m (got {radius_m})"),
             ));
         }
-        if !(length_m.is_finite() && length_m > 0.0 && length_m <= 0.2) {
+        if !(length_m.is_finite() && length_m > 0.0 && length_m <= MAX_FLAT_LENGTH_M) {
             return Err(InvalidInput::new(
                 "flats",
-                format!("a flat's length_m must be above 0 and at most 0.2 m (got {length_m})"),
+                format!(
+                    "a flat's length_m must be above 0 and at most {MAX_FLAT_LENGTH_M} m (got {length_m})"
+                ),
             ));
         }
         if !centre_x_m.is_finite() {
@@ -119,6 +130,118 @@ impl Flat {
             .map(|k| self.centre_x_m + k as f64 * c)
             .take_while(|&x| x <= hi)
             .collect()
+    }
+}
+
+/// A flat as a vehicle carries it (docs/interface.md "Wheel flats"): on which axle (and, at a
+/// two-rail site, which wheel), how long, its shape, and where it stands on the wheel when the
+/// simulation starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct FlatInput {
+    /// The axle, by index within its vehicle (0: the vehicle's leading axle).
+    pub axle: usize,
+    /// The wheel at a two-rail site. Absent: at a lumped (one-beam) site the flat is on both
+    /// wheels of the wheelset at the same angle, what a wheelset sliding under braking makes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel: Option<Rail>,
+    /// The flat's length along the tread (m), above 0 and at most 0.2.
+    #[cfg_attr(
+        feature = "schema",
+        schema(example = 0.06, maximum = 0.2, exclusive_minimum = 0.0)
+    )]
+    pub length_m: f64,
+    /// The flat centre's angle ahead of the contact point, in the direction of rolling, when the
+    /// record's first sample is taken (rad) [default 0: the flat is under the contact point then].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "schema", schema(example = 0.0, nullable))]
+    pub angle_rad: Option<f64>,
+    /// `rounded` (worn, the default) or `sharp` (new).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<FlatShape>,
+}
+
+impl FlatInput {
+    /// The flat placed for a wheel of `radius_m` whose contact point is at `contact_x_m` (a run's
+    /// frame, running up) when the record starts: its centre meets the rail R·angle further on.
+    /// Errors name `flats` (the caller nests them).
+    pub fn placed(&self, radius_m: f64, contact_x_m: f64) -> Result<Flat, InvalidInput> {
+        let angle = self.angle_rad.unwrap_or(0.0);
+        if !angle.is_finite() {
+            return Err(InvalidInput::new(
+                "flats",
+                "a flat's angle_rad must be finite",
+            ));
+        }
+        // The angle modulo a turn: the flat is where it is, whatever number of turns is given.
+        let ahead = radius_m * angle.rem_euclid(std::f64::consts::TAU);
+        Flat::new(
+            self.length_m,
+            radius_m,
+            self.shape.unwrap_or_default(),
+            contact_x_m + ahead,
+        )
+    }
+
+    /// A vehicle's flats checked against its `axles` (errors name `flats[i].…`).
+    pub fn check_all(flats: &[FlatInput], axles: usize, radius_m: f64) -> Result<(), InvalidInput> {
+        for (i, f) in flats.iter().enumerate() {
+            let at = format!("flats[{i}]");
+            if f.axle >= axles {
+                return Err(InvalidInput::new(
+                    format!("{at}.axle"),
+                    format!(
+                        "is {} but the vehicle has {axles} axles (0 to {})",
+                        f.axle,
+                        axles.saturating_sub(1)
+                    ),
+                ));
+            }
+            f.placed(radius_m, 0.0).map_err(|e| InvalidInput {
+                field: at.clone(),
+                message: e.message,
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// One strike of a flat as a passage echoes it: where the contact point was at the force's peak
+/// (site coordinates, m) and the peak (N).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+pub struct Impact {
+    pub x_m: f64,
+    pub peak_n: f64,
+}
+
+/// A flat as a passage echoes it: the input and its true impacts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+pub struct FlatEcho {
+    pub axle: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel: Option<Rail>,
+    pub length_m: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_rad: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<FlatShape>,
+    /// Every strike after the engine's run-in, in time order.
+    pub impacts: Vec<Impact>,
+}
+
+impl FlatEcho {
+    pub fn new(input: &FlatInput, impacts: Vec<Impact>) -> Self {
+        Self {
+            axle: input.axle,
+            wheel: input.wheel,
+            length_m: input.length_m,
+            angle_rad: input.angle_rad,
+            shape: input.shape,
+            impacts,
+        }
     }
 }
 

@@ -17,6 +17,7 @@ use num_complex::Complex64 as C;
 use serde::{Deserialize, Serialize};
 
 use super::contact::WHEEL_CONTACT_SEMI_SPACING_M;
+use super::flat::{DEFAULT_WHEEL_RADIUS_M, FlatInput, MAX_WHEEL_RADIUS_M, MIN_WHEEL_RADIUS_M};
 use super::linalg::CMatrix;
 use super::{InvalidInput, require_finite, require_non_negative, require_positive};
 
@@ -117,6 +118,11 @@ pub struct VehicleDef {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[cfg_attr(feature = "schema", schema(example = 26.9, nullable))]
     pub length_over_buffers_m: Option<f64>,
+    /// The wheels' rolling radius (m), 0.2 to 0.7: where a wheel flat strikes (every 2πR) and
+    /// how deep it is (docs/model.md §12) [default 0.46, a 0.92 m wheel].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "schema", schema(example = 0.46, nullable))]
+    pub wheel_radius_m: Option<f64>,
 }
 
 /// The longest vehicle a definition may claim (m): the longest rail vehicles built are about
@@ -239,8 +245,21 @@ impl VehicleDef {
         Ok(())
     }
 
-    /// The length over buffers, if given: at least the axle span.
+    /// The wheel radius a flat rolls on (m): the one given, else [`DEFAULT_WHEEL_RADIUS_M`].
+    pub fn wheel_radius(&self) -> f64 {
+        self.wheel_radius_m.unwrap_or(DEFAULT_WHEEL_RADIUS_M)
+    }
+
+    /// The length over buffers, if given: at least the axle span; the wheel radius, if given.
     fn check_length(&self) -> Result<(), InvalidInput> {
+        if let Some(r) = self.wheel_radius_m
+            && !(r.is_finite() && (MIN_WHEEL_RADIUS_M..=MAX_WHEEL_RADIUS_M).contains(&r))
+        {
+            return Err(InvalidInput::new(
+                "wheel_radius_m",
+                format!("must be {MIN_WHEEL_RADIUS_M} to {MAX_WHEEL_RADIUS_M} m (got {r})"),
+            ));
+        }
         if let Some(l) = self.length_over_buffers_m {
             let span = -self.axles[self.axles.len() - 1].x_m;
             if !l.is_finite() || l < span || l > MAX_LENGTH_OVER_BUFFERS_M {
@@ -417,6 +436,7 @@ impl VehicleDef {
             suspensions,
             axles,
             length_over_buffers_m: self.length_over_buffers_m,
+            wheel_radius_m: self.wheel_radius_m,
         })
     }
 
@@ -703,6 +723,7 @@ fn alfa_pendular() -> VehicleDef {
         // Not in the paper (Table 2 gives no length) nor in docs/model.md §2: left absent rather
         // than guessed.
         length_over_buffers_m: None,
+        wheel_radius_m: None,
     }
 }
 
@@ -743,6 +764,7 @@ fn freight_wagon() -> VehicleDef {
             .collect(),
         // Not in the paper nor in docs/model.md §2: left absent rather than guessed.
         length_over_buffers_m: None,
+        wheel_radius_m: None,
     }
 }
 
@@ -755,6 +777,8 @@ pub struct LoadedVehicle {
     /// One contact stiffness for every wheel (N/m) in place of Eq. 3 at its static load: the
     /// sensitivity study's K_h,din± (docs/studies.md "Sensitivity"). `None`: Eq. 3.
     pub wheel_contact_n_per_m: Option<f64>,
+    /// Its wheel flats (docs/model.md §12): only the time-domain engine runs them.
+    pub flats: Vec<FlatInput>,
 }
 
 impl LoadedVehicle {
@@ -769,6 +793,7 @@ impl LoadedVehicle {
             def,
             wheel_loads_n,
             wheel_contact_n_per_m: None,
+            flats: Vec::new(),
         }
     }
 
@@ -804,10 +829,18 @@ impl LoadedVehicle {
                     def: def.with_axle_loads(&axle)?,
                     wheel_loads_n: w.chunks(2).map(|c| [c[0], c[1]]).collect(),
                     wheel_contact_n_per_m: None,
+                    flats: Vec::new(),
                 })
             }
             (None, None) => Ok(Self::new(def)),
         }
+    }
+
+    /// The same vehicle carrying `flats`, checked against its axles (errors name `flats[i].…`).
+    pub fn with_flats(mut self, flats: &[FlatInput]) -> Result<Self, InvalidInput> {
+        FlatInput::check_all(flats, self.def.axles.len(), self.def.wheel_radius())?;
+        self.flats = flats.to_vec();
+        Ok(self)
     }
 
     pub fn axle_loads(&self) -> Vec<f64> {
@@ -865,6 +898,7 @@ pub fn moving_mass(mass_kg: f64, load_n: f64) -> VehicleDef {
             roll_inertia_kg_m2: Some(MOVING_MASS_ROLL_INERTIA_KG_M2),
         }],
         length_over_buffers_m: None,
+        wheel_radius_m: None,
     }
 }
 

@@ -7,6 +7,7 @@ use utoipa::ToSchema;
 
 use crate::error::ApiError;
 use railwim_model::InvalidInput;
+use railwim_model::flat::FlatInput;
 use railwim_model::site::SiteInput;
 use railwim_model::track::TrackInput;
 use railwim_model::unevenness::ProfileInput;
@@ -430,6 +431,10 @@ pub struct SimulationRequest {
     /// `linear`. Continuous support is linear: `hertz` there is a 422 naming `contact`.
     #[serde(default)]
     pub contact: Option<ContactLaw>,
+    /// The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and hertz
+    /// contact only; a train's are in its vehicles (`train.vehicles[k].flats`).
+    #[serde(default)]
+    pub flats: Option<Vec<FlatInput>>,
 }
 
 /// A stored synthetic passage: the `simulate` output plus `id`.

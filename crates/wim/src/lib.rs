@@ -9,6 +9,7 @@ pub mod calibration;
 pub mod coverage;
 pub mod discrete;
 pub mod estimate;
+pub mod flats;
 pub mod identify;
 pub mod logger;
 pub mod railway;

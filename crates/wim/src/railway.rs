@@ -50,7 +50,7 @@ pub struct Signals {
 
 /// One vehicle of a train passage (docs/interface.md "Train file"): its name and its axles in the
 /// passage's running order.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
 pub struct PassageVehicle {
@@ -58,6 +58,10 @@ pub struct PassageVehicle {
     pub vehicle: String,
     pub first_axle: usize,
     pub axle_count: usize,
+    /// The vehicle's wheel flats as given, each with its true impacts (docs/interface.md "Wheel
+    /// flats"; axles within the vehicle). Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flats: Option<Vec<railwim_model::flat::FlatEcho>>,
 }
 
 /// The travel that must lie between a record's edge and its first or last pulse for the train to

@@ -2139,6 +2139,7 @@ mod tests {
         use railwim_model::unevenness::ProfileInput;
         use railwim_model::vehicle::Vehicle;
         let spec = SimulationSpec {
+            flats: Vec::new(),
             engine: Default::default(),
             vehicle: Vehicle::preset(vehicle).expect("preset"),
             axle_loads_n: None,

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::stats::mean;
 use super::unrecorded_generator;
 use crate::discrete::{discrete_track, options, start_forces};
+use crate::flats::{by_vehicle, check_flats, echoes, frame_flats};
 pub use crate::railway::{DEFAULT_SAMPLE_RATE_HZ, PairSignal, Signals};
 use crate::railway::{PassageVehicle, QUIET_M};
 use crate::records::LoggerArtefacts;
@@ -15,6 +16,7 @@ use railwim_model::InvalidInput;
 use railwim_model::discrete::DiscreteTrack;
 use railwim_model::discrete::engine::{Record, Run};
 pub use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
+use railwim_model::flat::{FlatEcho, FlatInput};
 use railwim_model::interaction::PassageSetup;
 use railwim_model::interaction::check_speed;
 use railwim_model::rails::{Rail, TwoRailSetup};
@@ -54,6 +56,8 @@ pub struct SimulationSpec {
     /// The engine: continuous support (the frequency–wavenumber engine) or discrete (the
     /// time-domain one, docs/model.md §11).
     pub engine: EngineChoice,
+    /// The vehicle's wheel flats (docs/model.md §12): discrete support and Hertz contact only.
+    pub flats: Vec<FlatInput>,
 }
 
 /// A vehicle of a train file: a name the caller resolves (a preset, a catalogue id, a path) or
@@ -85,6 +89,10 @@ pub struct TrainVehicleInput {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[cfg_attr(feature = "schema", schema(example = 5.0))]
     pub gap_m: Option<f64>,
+    /// The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and Hertz
+    /// contact only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flats: Option<Vec<FlatInput>>,
 }
 
 /// A train file (docs/interface.md "Train file"): vehicles in running order and the direction.
@@ -121,6 +129,7 @@ impl TrainDocument {
                 v.axle_loads_n.as_deref(),
                 v.wheel_loads_n.as_deref(),
             )
+            .and_then(|l| l.with_flats(v.flats.as_deref().unwrap_or_default()))
             .map_err(|e| e.within(&at))?;
             list.push((loaded, v.gap_m.unwrap_or(DEFAULT_VEHICLE_GAP_M)));
         }
@@ -201,6 +210,10 @@ pub struct Passage {
     /// The contact law of a discrete-support passage; absent on continuous support (linear).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact: Option<ContactLaw>,
+    /// A one-vehicle passage's wheel flats as given, each with its true impacts (docs/interface.md
+    /// "Wheel flats"); a train's are in `vehicles[k].flats`. Absent: no flats.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flats: Option<Vec<FlatEcho>>,
 }
 
 impl Passage {
@@ -261,7 +274,8 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
         spec.vehicle.clone(),
         spec.axle_loads_n.as_deref(),
         spec.wheel_loads_n.as_deref(),
-    )?;
+    )?
+    .with_flats(&spec.flats)?;
     let opts = SignalOptions {
         sample_rate_hz: spec.sample_rate_hz,
         noise_n: spec.noise_n,
@@ -271,6 +285,7 @@ pub fn simulate(spec: &SimulationSpec) -> Result<Passage, InvalidInput> {
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
     let train = Train::single(vehicle);
+    check_flats(&train, spec.engine, &site, true)?;
     let mut p = match spec.engine.support {
         Support::Continuous => run(&track, &site, &train, spec.speed_mps, &profile, opts)?,
         Support::Discrete => {
@@ -307,6 +322,7 @@ pub fn simulate_train(spec: &TrainSpec) -> Result<Passage, InvalidInput> {
     opts.validate()?;
     let profile = Profile::from_input(&spec.profile)?;
     let (train, v) = (&spec.train, spec.speed_mps);
+    check_flats(train, spec.engine, &site, false)?;
     let mut p = match spec.engine.support {
         Support::Continuous => run(&track, &site, train, v, &profile, opts)?,
         Support::Discrete => {
@@ -316,15 +332,18 @@ pub fn simulate_train(spec: &TrainSpec) -> Result<Passage, InvalidInput> {
     };
     p.vehicle = "train".into();
     p.direction = Some(spec.train.direction);
+    let flats = by_vehicle(train, p.flats.take().unwrap_or_default());
     p.vehicles = Some(
         spec.train
             .vehicles
             .iter()
             .zip(spec.train.vehicle_axles())
-            .map(|(v, r)| PassageVehicle {
+            .zip(flats)
+            .map(|((v, r), flats)| PassageVehicle {
                 vehicle: v.def.name.clone(),
                 first_axle: r.start,
                 axle_count: r.len(),
+                flats,
             })
             .collect(),
     );
@@ -433,6 +452,7 @@ fn run(
         logger: None,
         support: Support::Continuous,
         contact: None,
+        flats: None,
     })
 }
 
@@ -478,6 +498,7 @@ pub fn run_discrete(
         false,
     )?;
     let start = start_forces(&setup, &setup.phasors(&frame_profile)?);
+    let flats = frame_flats(train, speed_mps, t0_s)?;
     let out = Run {
         track: discrete,
         train,
@@ -485,7 +506,7 @@ pub fn run_discrete(
         profile: &frame_profile,
         site: &frame_site,
         start_forces: Some(&start),
-        flats: &[],
+        flats: &flats,
         record: Some(Record {
             t0_s,
             dt_s,
@@ -554,6 +575,7 @@ pub fn run_discrete(
         logger: None,
         support: Support::Discrete,
         contact: Some(engine.contact_law()),
+        flats: echoes(train, &out.strikes, down),
     })
 }
 
@@ -650,6 +672,7 @@ fn run_two_rails(
         logger: None,
         support: Support::Continuous,
         contact: None,
+        flats: None,
     })
 }
 

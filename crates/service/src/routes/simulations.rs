@@ -71,9 +71,11 @@ pub async fn create_simulation(
     let (noise_n, noise_seed) = (req.noise_n.unwrap_or(0.0), req.noise_seed.unwrap_or(0));
     let (axle_loads_n, wheel_loads_n) = (req.axle_loads_n, req.wheel_loads_n);
     let logger = req.logger;
+    let flats = req.flats.unwrap_or_default();
     let engine = EngineChoice::checked(req.support.unwrap_or_default(), req.contact)?;
     let simulated = move || match what {
         What::Vehicle(vehicle) => simulate(&SimulationSpec {
+            flats,
             engine,
             vehicle,
             axle_loads_n,
@@ -152,11 +154,14 @@ async fn what_of(s: &AppState, req: &SimulationRequest) -> ApiResult<What> {
             for (field, given) in [
                 ("axle_loads_n", req.axle_loads_n.is_some()),
                 ("wheel_loads_n", req.wheel_loads_n.is_some()),
+                ("flats", req.flats.is_some()),
             ] {
                 if given {
                     return Err(ApiError::invalid(
                         field,
-                        "is not taken with train: give each vehicle's axle_loads_n in the train",
+                        format!(
+                            "is not taken with train: give each vehicle's {field} in the train"
+                        ),
                     ));
                 }
             }
