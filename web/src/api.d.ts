@@ -584,6 +584,7 @@ export interface components {
             limit?: components["schemas"]["LimitCheck"] | null;
             wheels?: components["schemas"]["WheelEstimates"] | null;
             side_to_side?: components["schemas"]["SideToSide"] | null;
+            impact?: components["schemas"]["ImpactEstimate"] | null;
         };
         /** @description Ballast: a one-dimensional vertical rod with complex modulus E_b(1 + iη sgn ω) (docs/model.md §1). */
         BallastInput: {
@@ -1285,6 +1286,43 @@ export interface components {
             x_m: number;
             /** Format: double */
             peak_n: number;
+        };
+        /**
+         * @description An alarm level.
+         * @enum {string}
+         */
+        ImpactAlarm: "none" | "plan" | "stop";
+        /** @description An axle's impact as an estimate reports it (docs/interface.md "Wheel flats"). */
+        ImpactEstimate: {
+            /** @description Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`. */
+            seen: boolean;
+            /**
+             * Format: double
+             * @description The largest impact force estimated at the site (the axle's contact force, N) and its
+             *     interval.
+             */
+            peak_n?: number | null;
+            /** Format: double */
+            peak_min_n?: number | null;
+            /** Format: double */
+            peak_max_n?: number | null;
+            /**
+             * Format: double
+             * @description The flat length the peak implies through the engine's table (rounded), and its interval
+             *     (the peak's interval, either shape, the strikes' spread between sleepers) (m).
+             */
+            length_m?: number | null;
+            /** Format: double */
+            length_min_m?: number | null;
+            /** Format: double */
+            length_max_m?: number | null;
+            /**
+             * Format: double
+             * @description The fraction of the wheel's circumference (mod 2πR) whose strike would land where the site
+             *     sees it, over the pairs that read this wheel.
+             */
+            tread_covered: number;
+            alarm: components["schemas"]["ImpactAlarm"];
         };
         /**
          * @description `202`/`200` answer to `POST /v1/calibrations`.
@@ -3302,7 +3340,7 @@ export interface components {
          * @description Every warning railwim gives (docs/interface.md's table under "Warnings" says what each means).
          * @enum {string}
          */
-        WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "unclassified";
+        WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "impact_readings_excluded" | "unclassified";
         /**
          * @description A stored webhook (its secret is never returned).
          * @example {

@@ -81,6 +81,8 @@ pub enum WarningCode {
     CalibrationsUnpaired,
     /// A study's setting outside what the study covers well.
     StudySetting,
+    /// Readings an impact (a wheel flat's strike) lands in: left out of the axle's static estimate.
+    ImpactReadingsExcluded,
     /// A warning stored before warnings had codes: its message only.
     Unclassified,
 }

@@ -701,6 +701,7 @@ mod tests {
             limit: limit.map(|c| c.check(min, max)),
             wheels: None,
             side_to_side: None,
+            impact: None,
         }
     }
 

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::band::CalibrationRef;
 use super::calibration::{Calibration, CalibrationMethod};
+use crate::flats::detect::{ImpactEstimate, ImpactLimits, judge};
 use interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, axle_interval, sum_interval, sum_variances,
     vehicle_interval,
@@ -229,6 +230,10 @@ pub struct AxleEstimate {
     /// At a two-rail site with a two-rail calibration: the wheelset's side-to-side difference.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub side_to_side: Option<SideToSide>,
+    /// The axle's wheel-flat impact as the site saw it (docs/interface.md "Wheel flats"); absent
+    /// in estimates stored before impacts were looked for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact: Option<ImpactEstimate>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -359,6 +364,7 @@ pub(crate) fn axle_estimates(
                 limit: opts.line_category.map(|c| c.axle.check(min_n, max_n)),
                 wheels: None,
                 side_to_side: None,
+                impact: Some(ImpactEstimate::unseen(0.0)),
             }
         })
         .collect()
@@ -384,6 +390,17 @@ fn estimate_measured(
     let noise = gauge.axle_n;
 
     let mut axles = axle_estimates(cal, &readings, &opts, factors, noise);
+    if let Some(d) = &m.impacts {
+        for (a, d) in axles.iter_mut().zip(d) {
+            a.impact = Some(judge(
+                d,
+                m.speed_mps,
+                a.estimate_n,
+                a.unsprung_mass_kg,
+                &ImpactLimits::default(),
+            ));
+        }
+    }
     let estimates: Vec<f64> = axles.iter().map(|a| a.estimate_n).collect();
     let z = Standardized::of(Rows::axles(cal));
     let mut vehicle = vehicle_interval(

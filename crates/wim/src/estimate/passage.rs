@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{MAX_READING_N, MAX_SPEED_MPS, MAX_UNSPRUNG_MASS_KG};
 use crate::calibration::{Calibration, CalibrationMethod};
+use crate::flats::detect::{AxleDetection, detect};
 use crate::railway::Signals;
 use crate::signals::read_signals;
 use crate::stats::{mean, sample_std};
@@ -155,6 +156,9 @@ pub(crate) struct Measured<'a> {
     /// pairs left out dropped. `readings` are then the sums at the positions where both rails'
     /// pairs read.
     pub rails: Option<[Cow<'a, [Vec<f64>]>; 2]>,
+    /// Each axle's impact detection from a lumped record's signals (docs/model.md §12
+    /// "Detection"); `None` without raw signals or at a two-rail site (not looked for there yet).
+    pub impacts: Option<Vec<crate::flats::detect::AxleDetection>>,
 }
 
 impl Measured<'_> {
@@ -201,6 +205,7 @@ pub(crate) fn measure(passage: &PassageInput) -> Result<Measured<'_>, InvalidInp
                 noise_from_signals: None,
                 rail_noise_from_signals: None,
                 warnings: Vec::new(),
+                impacts: None,
                 rails: p.rails.as_ref().map(|r| {
                     [
                         Cow::Borrowed(&r.left.pair_readings_n[..]),
@@ -220,18 +225,69 @@ pub(crate) fn measure(passage: &PassageInput) -> Result<Measured<'_>, InvalidInp
                     ),
                 ));
             }
+            let mut warnings = r.warnings.clone();
+            let (readings, impacts) = match r.rail_readings_n {
+                Some(_) => (r.used_readings(), None),
+                None => {
+                    let d = detect(&raw.signals, &r);
+                    let (readings, excluded) = readings_without_impacts(&r.readings_n, &d);
+                    warnings.extend(excluded);
+                    (readings, Some(d))
+                }
+            };
             Ok(Measured {
                 speed_mps: r.speed_mps,
-                readings: Cow::Owned(r.used_readings()),
+                readings: Cow::Owned(readings),
                 rails: r.used_rail_readings().map(|rails| rails.map(Cow::Owned)),
                 unsprung_mass_kg: raw.unsprung_mass_kg.clone(),
                 axle_positions_m: Some(r.axle_positions_m),
                 noise_from_signals: Some(r.reading_noise_n),
                 rail_noise_from_signals: r.rail_reading_noise_n,
-                warnings: r.warnings,
+                warnings,
+                impacts,
             })
         }
     }
+}
+
+/// Each axle's readings (the pairs left out dropped) without those an impact contaminates, and
+/// the warning that says which were left out (docs/model.md §12 "Weighing with a flat"): an
+/// impact never becomes an overload, an overload is never hidden by an unloading. An axle keeps
+/// its readings when the impacts would leave it none.
+pub(crate) fn readings_without_impacts(
+    readings_n: &[Vec<Option<f64>>],
+    detections: &[AxleDetection],
+) -> (Vec<Vec<f64>>, Option<Warning>) {
+    let (mut axles, mut pairs) = (Vec::new(), Vec::new());
+    let out = readings_n
+        .iter()
+        .enumerate()
+        .map(|(j, row)| {
+            let all: Vec<f64> = row.iter().flatten().copied().collect();
+            let bad = detections.get(j).map_or(&[][..], |d| &d.contaminated[..]);
+            let kept: Vec<f64> = row
+                .iter()
+                .enumerate()
+                .filter(|(p, _)| !bad.contains(p))
+                .filter_map(|(_, v)| *v)
+                .collect();
+            if kept.is_empty() || kept.len() == all.len() {
+                return all;
+            }
+            axles.push(j);
+            pairs.extend(bad.iter().copied());
+            kept
+        })
+        .collect();
+    let warning = (!axles.is_empty()).then(|| {
+        Warning::new(
+            WarningCode::ImpactReadingsExcluded,
+            "readings an impact lands in are left out of these axles' static estimates",
+        )
+        .axles(axles)
+        .pairs(pairs)
+    });
+    (out, warning)
 }
 
 fn check_readings(p: &ReadingsPassage) -> Result<(), InvalidInput> {

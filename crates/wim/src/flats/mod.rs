@@ -1,6 +1,8 @@
 //! Wheel flats (docs/model.md §12): a simulation's flats placed in the time-domain engine's frame
 //! and their true impacts echoed in the passage.
 
+pub mod detect;
+pub mod table;
 
 use railwim_model::InvalidInput;
 use railwim_model::discrete::{ContactLaw, EngineChoice, Strike, Support};

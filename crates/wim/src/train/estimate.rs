@@ -1188,6 +1188,7 @@ fn measured<'a>(
             noise_from_signals: train.noise_from_signals,
             rail_noise_from_signals: train.rail_noise_from_signals,
             warnings: Vec::new(),
+            impacts: None,
             rails: train.rails.as_ref().map(|[l, r]| {
                 [
                     Cow::Borrowed(&l[g.first_axle..g.first_axle + g.axle_count]),

@@ -1,0 +1,527 @@
+//! Impact detection from a record's pair signals (docs/model.md §12 "Detection"): a flat's strike
+//! shows as a short pulse (ms) on top of the wheel's plateau at the pair whose gap it lands in.
+
+use serde::{Deserialize, Serialize};
+
+use railwim_model::flat::{DEFAULT_WHEEL_RADIUS_M, FlatShape};
+use railwim_model::train::Direction;
+
+use super::table::{FlatTable, SHAPES};
+use crate::railway::Signals;
+use crate::signals::SignalReading;
+
+/// The part of a pair's gap, either side of its centre, where a strike's peak is read (a
+/// fraction of the gap): the plateau, clear of the pulse's flanks.
+pub const SEEN_HALF_WIDTH: f64 = 0.4;
+/// An excess over the wheel's plateau is an impact above this fraction of the wheel's level …
+pub const IMPACT_FRACTION: f64 = 0.2;
+/// … and above this many of the samples' noise σ.
+pub const IMPACT_NOISE_SIGMAS: f64 = 8.0;
+/// The relative parts of a peak's interval below and above it, for what the pair signal and the
+/// contact force differ by (the rail's inertia between the sections, the pulse between samples):
+/// against the engine's true strikes the pair reads up to 10 % under the contact force's peak
+/// (docs/model.md §12 "Detection").
+pub const PEAK_RELATIVE_BELOW: f64 = 0.05;
+pub const PEAK_RELATIVE_ABOVE: f64 = 0.2;
+
+/// The alarm levels of a wheel's impact force (N): Network Rail plans action above 200 kN,
+/// Trafikverket stops a train at a 350 kN peak.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ImpactLimits {
+    #[cfg_attr(feature = "schema", schema(example = 200000.0))]
+    pub plan: f64,
+    #[cfg_attr(feature = "schema", schema(example = 350000.0))]
+    pub stop: f64,
+}
+
+impl Default for ImpactLimits {
+    fn default() -> Self {
+        Self {
+            plan: 200_000.0,
+            stop: 350_000.0,
+        }
+    }
+}
+
+/// An alarm level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum ImpactAlarm {
+    /// Nothing seen on the covered part of the tread.
+    #[default]
+    None,
+    /// Above the plan limit: plan the wheelset's repair.
+    Plan,
+    /// Above the stop limit: stop the train.
+    Stop,
+}
+
+impl ImpactLimits {
+    /// The alarm of a wheel force (N).
+    pub fn alarm(&self, wheel_force_n: f64) -> ImpactAlarm {
+        if wheel_force_n >= self.stop {
+            ImpactAlarm::Stop
+        } else if wheel_force_n >= self.plan {
+            ImpactAlarm::Plan
+        } else {
+            ImpactAlarm::None
+        }
+    }
+}
+
+/// An axle's impact as an estimate reports it (docs/interface.md "Wheel flats").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+pub struct ImpactEstimate {
+    /// Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`.
+    pub seen: bool,
+    /// The largest impact force estimated at the site (the axle's contact force, N) and its
+    /// interval.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_min_n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_max_n: Option<f64>,
+    /// The flat length the peak implies through the engine's table (rounded), and its interval
+    /// (the peak's interval, either shape, the strikes' spread between sleepers) (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_min_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_max_m: Option<f64>,
+    /// The fraction of the wheel's circumference (mod 2πR) whose strike would land where the site
+    /// sees it, over the pairs that read this wheel.
+    pub tread_covered: f64,
+    pub alarm: ImpactAlarm,
+}
+
+impl ImpactEstimate {
+    /// What a passage without raw signals says: nothing seen, nothing covered.
+    pub fn unseen(tread_covered: f64) -> Self {
+        Self {
+            seen: false,
+            peak_n: None,
+            peak_min_n: None,
+            peak_max_n: None,
+            length_m: None,
+            length_min_m: None,
+            length_max_m: None,
+            tread_covered,
+            alarm: ImpactAlarm::None,
+        }
+    }
+}
+
+/// One axle's detection from the signals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxleDetection {
+    /// The largest impact seen: its peak (N), interval (N), and the pair it landed in.
+    pub impact: Option<SeenImpact>,
+    /// Every pair whose reading of this axle an impact contaminates.
+    pub contaminated: Vec<usize>,
+    pub tread_covered: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeenImpact {
+    pub pair: usize,
+    pub peak_n: f64,
+    pub min_n: f64,
+    pub max_n: f64,
+}
+
+/// The fraction of a circumference `c` covered by the windows [lo, hi] taken modulo c.
+pub fn covered_fraction(windows: &[(f64, f64)], c: f64) -> f64 {
+    let mut pieces: Vec<(f64, f64)> = Vec::new();
+    for &(lo, hi) in windows {
+        if hi - lo >= c {
+            return 1.0;
+        }
+        let a = lo.rem_euclid(c);
+        let b = a + (hi - lo);
+        if b <= c {
+            pieces.push((a, b));
+        } else {
+            pieces.push((a, c));
+            pieces.push((0.0, b - c));
+        }
+    }
+    pieces.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let (mut total, mut end) = (0.0, f64::NEG_INFINITY);
+    for (a, b) in pieces {
+        let a = a.max(end);
+        if b > a {
+            total += b - a;
+        }
+        end = end.max(b);
+    }
+    (total / c).min(1.0)
+}
+
+/// The windows of contact-point positions (site x, m) where a strike's peak is seen at each of
+/// `pairs` (x_m, gap_m).
+pub fn seen_windows(pairs: impl IntoIterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
+    pairs
+        .into_iter()
+        .map(|(x, g)| (x - SEEN_HALF_WIDTH * g, x + SEEN_HALF_WIDTH * g))
+        .collect()
+}
+
+/// The samples' noise σ (N) of a signal: the median absolute sample-to-sample difference, as a
+/// Gaussian's σ (robust to the pulses, which move slowly against the sampling).
+fn sample_sigma(s: &[f64]) -> f64 {
+    let mut d: Vec<f64> = s.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    1.4826 * d[d.len() / 2] / std::f64::consts::SQRT_2
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Every axle's impact seen in a lumped record's signals read as `r`: at each pair that read the
+/// axle, the samples while its contact point is within [`SEEN_HALF_WIDTH`] of the gap either side
+/// of the pair's centre; an excess of the largest over their median (the plateau) beyond
+/// [`IMPACT_FRACTION`] of the axle's level (the median of its readings) and
+/// [`IMPACT_NOISE_SIGMAS`] σ is an impact, its peak the axle's level plus the excess (the largest
+/// sample refined by a parabola through it and its neighbours).
+pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
+    let rate = signals.sample_rate_hz;
+    let positions: Vec<f64> = signals.pairs.iter().map(|p| p.x_m).collect();
+    let (lo, hi) = positions
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let centre = 0.5 * (lo + hi);
+    let sign = match r.direction {
+        Direction::Up => 1.0,
+        Direction::Down => -1.0,
+    };
+    let sigma: Vec<f64> = signals
+        .pairs
+        .iter()
+        .map(|p| sample_sigma(&p.load_n))
+        .collect();
+    let record_median: Vec<f64> = signals
+        .pairs
+        .iter()
+        .map(|p| median(p.load_n.clone()))
+        .collect();
+    let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
+    r.readings_n
+        .iter()
+        .enumerate()
+        .map(|(j, row)| {
+            let read: Vec<usize> = (0..row.len())
+                .filter(|&p| row[p].is_some() && p < signals.pairs.len())
+                .collect();
+            let tread_covered = covered_fraction(
+                &seen_windows(
+                    read.iter()
+                        .map(|&p| (signals.pairs[p].x_m, signals.pairs[p].gap_m)),
+                ),
+                c,
+            );
+            let level = median(read.iter().filter_map(|&p| row[p]).collect());
+            let (Some(&t_j), Some(&v_j)) = (r.crossing_times_s.get(j), r.axle_speeds_mps.get(j))
+            else {
+                return AxleDetection {
+                    impact: None,
+                    contaminated: Vec::new(),
+                    tread_covered,
+                };
+            };
+            let mut impact: Option<SeenImpact> = None;
+            let mut contaminated = Vec::new();
+            for &p in &read {
+                let pair = &signals.pairs[p];
+                let t_p = t_j + sign * (pair.x_m - centre) / v_j;
+                let half = SEEN_HALF_WIDTH * pair.gap_m / v_j;
+                let i0 = ((t_p - half - signals.t0_s) * rate).ceil().max(0.0) as usize;
+                let i1 = (((t_p + half - signals.t0_s) * rate).floor().max(0.0) as usize)
+                    .min(pair.load_n.len().saturating_sub(1));
+                if i1 < i0 + 2 {
+                    continue;
+                }
+                let w = &pair.load_n[i0..=i1];
+                let plateau = median(w.to_vec());
+                // The pulse's sign against the record's baseline (an inverted pair points down).
+                let s = if plateau >= record_median[p] {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let (k, top) = w
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &x)| (k, s * x))
+                    .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+                let excess = top - s * plateau;
+                if !(excess > IMPACT_FRACTION * level && excess > IMPACT_NOISE_SIGMAS * sigma[p]) {
+                    continue;
+                }
+                contaminated.push(p);
+                // The peak between the samples: a parabola through the largest and its
+                // neighbours (in the whole record, so the window's edge does not cut it).
+                let i = i0 + k;
+                let refined = match (i.checked_sub(1), pair.load_n.get(i + 1)) {
+                    (Some(a), Some(&b)) => {
+                        let (y0, y1, y2) = (s * pair.load_n[a], top, s * b);
+                        let den = y0 - 2.0 * y1 + y2;
+                        if den < 0.0 {
+                            y1 - 0.125 * (y2 - y0).powi(2) / den
+                        } else {
+                            y1
+                        }
+                    }
+                    _ => top,
+                };
+                let peak = level + (refined - s * plateau);
+                let noise = 3.0 * sigma[p];
+                if impact.is_none_or(|i| peak > i.peak_n) {
+                    impact = Some(SeenImpact {
+                        pair: p,
+                        peak_n: peak,
+                        min_n: peak - PEAK_RELATIVE_BELOW * peak - noise,
+                        max_n: peak + PEAK_RELATIVE_ABOVE * peak + (refined - top) + noise,
+                    });
+                }
+            }
+            AxleDetection {
+                impact,
+                contaminated,
+                tread_covered,
+            }
+        })
+        .collect()
+}
+
+/// The `impact` object of an axle: its detection judged with the table (its length from the peak
+/// at the axle's speed, static load and unsprung mass) and the limits (a lumped site's wheel force
+/// is the axle's peak less half its static load).
+pub fn judge(
+    d: &AxleDetection,
+    speed_mps: f64,
+    static_load_n: f64,
+    unsprung_mass_kg: f64,
+    limits: &ImpactLimits,
+) -> ImpactEstimate {
+    let Some(i) = d.impact else {
+        return ImpactEstimate::unseen(d.tread_covered);
+    };
+    let table = FlatTable::stored();
+    let length_m = table.length(
+        FlatShape::Rounded,
+        i.peak_n,
+        speed_mps,
+        static_load_n,
+        unsprung_mass_kg,
+    );
+    let ranges: Vec<(f64, f64)> = SHAPES
+        .iter()
+        .filter_map(|&s| {
+            table.length_range(
+                s,
+                (i.min_n, i.max_n),
+                speed_mps,
+                static_load_n,
+                unsprung_mass_kg,
+            )
+        })
+        .collect();
+    let length_min_m = ranges.iter().map(|r| r.0).reduce(f64::min);
+    let length_max_m = ranges.iter().map(|r| r.1).reduce(f64::max);
+    ImpactEstimate {
+        seen: true,
+        peak_n: Some(i.peak_n),
+        peak_min_n: Some(i.min_n),
+        peak_max_n: Some(i.max_n),
+        length_m,
+        length_min_m,
+        length_max_m,
+        tread_covered: d.tread_covered,
+        alarm: limits.alarm(i.peak_n - 0.5 * static_load_n),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::signals::read_signals;
+    use crate::simulation::{SimulationSpec, simulate};
+    use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
+    use railwim_model::flat::FlatInput;
+    use railwim_model::site::SiteInput;
+    use railwim_model::track::TrackInput;
+    use railwim_model::unevenness::ProfileInput;
+    use railwim_model::vehicle::Vehicle;
+
+    const SPEED: f64 = 30.0;
+    const LOAD: f64 = 160_000.0;
+    const MASS: f64 = 1500.0;
+
+    fn spec(flats: Vec<FlatInput>) -> SimulationSpec {
+        SimulationSpec {
+            flats,
+            engine: EngineChoice {
+                support: Support::Discrete,
+                contact: Some(ContactLaw::Hertz),
+            },
+            vehicle: Vehicle::moving_mass(MASS, LOAD).expect("a moving mass"),
+            axle_loads_n: None,
+            wheel_loads_n: None,
+            speed_mps: SPEED,
+            profile: ProfileInput::Synthetic {
+                track_class: 7,
+                seed: 2,
+            },
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: 100.0,
+            noise_seed: 3,
+        }
+    }
+
+    #[test]
+    fn the_tread_covered_is_the_seen_windows_modulo_a_circumference() {
+        // The default site: six pairs 0.6 m apart, gap 0.25 m: windows of 0.2 m; only the first
+        // and the last pair (3.0 m apart, 0.11 m more than 2πR) overlap modulo 2πR.
+        let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
+        let pairs: Vec<(f64, f64)> = (0..6).map(|k| (25.3 + 0.6 * k as f64, 0.25)).collect();
+        let hand = (6.0 * 0.2 - (0.2 - (3.0 - c))) / c;
+        let got = covered_fraction(&seen_windows(pairs.iter().copied()), c);
+        assert!((got - hand).abs() < 1e-12, "{got} against {hand}");
+        assert!((covered_fraction(&[(0.0, 0.5), (0.2, 0.7)], 1.0) - 0.7).abs() < 1e-12);
+        assert!((covered_fraction(&[(0.9, 1.2)], 1.0) - 0.3).abs() < 1e-12);
+        assert_eq!(covered_fraction(&[], 1.0), 0.0);
+    }
+
+    #[test]
+    fn a_strike_in_a_gap_is_seen_and_its_peak_estimated_within_its_interval() {
+        // A flat-free passage: nothing seen, and where the record starts.
+        let clean = simulate(&spec(Vec::new())).unwrap();
+        let r = read_signals(&clean.signals).unwrap();
+        let d = detect(&clean.signals, &r);
+        assert!(
+            d[0].impact.is_none() && d[0].contaminated.is_empty(),
+            "{d:?}"
+        );
+        let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
+        let hand = (6.0 * 0.2 - (0.2 - (3.0 - c))) / c;
+        assert!((d[0].tread_covered - hand).abs() < 1e-12);
+
+        // A 40 mm rounded flat whose strike peaks at the centre of pair 2: the peak's offset past
+        // the flat's centre from the engine's strikes of the same wheelset.
+        let strikes =
+            super::super::table::strikes(FlatShape::Rounded, 0.04, SPEED, LOAD, MASS).unwrap();
+        let delta = strikes.iter().map(|s| s.1).sum::<f64>() / strikes.len() as f64;
+        let x2 = clean.signals.pairs[2].x_m;
+        let ahead = (x2 - delta - SPEED * clean.signals.t0_s).rem_euclid(c);
+        let flat = FlatInput {
+            axle: 0,
+            wheel: None,
+            length_m: 0.04,
+            angle_rad: Some(ahead / DEFAULT_WHEEL_RADIUS_M),
+            shape: None,
+        };
+        let p = simulate(&spec(vec![flat])).unwrap();
+        let truth = p.flats.as_ref().unwrap()[0]
+            .impacts
+            .iter()
+            .find(|i| (i.x_m - x2).abs() < 0.05)
+            .copied()
+            .expect("a strike at pair 2");
+        let r = read_signals(&p.signals).unwrap();
+        let d = detect(&p.signals, &r);
+        let seen = d[0].impact.expect("seen");
+        eprintln!(
+            "true {:.0} N at {:.3} m; seen {:.0} N [{:.0}, {:.0}] at pair {}",
+            truth.peak_n, truth.x_m, seen.peak_n, seen.min_n, seen.max_n, seen.pair
+        );
+        assert_eq!(seen.pair, 2);
+        assert!(d[0].contaminated.contains(&2));
+        assert!(
+            seen.min_n <= truth.peak_n && truth.peak_n <= seen.max_n,
+            "{seen:?}"
+        );
+        let judged = judge(&d[0], SPEED, LOAD, MASS, &ImpactLimits::default());
+        eprintln!("{judged:?}");
+        assert!(judged.seen);
+        let (lo, hi) = (judged.length_min_m.unwrap(), judged.length_max_m.unwrap());
+        assert!(lo <= 0.04 && 0.04 <= hi, "{judged:?}");
+        let wheel = seen.peak_n - 0.5 * LOAD;
+        assert_eq!(judged.alarm, ImpactLimits::default().alarm(wheel));
+
+        // Weighed: the impact's reading left out, the static load still inside its interval;
+        // the flat-free passage raises no alarm.
+        let cal = crate::calibration::calibrate(
+            &crate::calibration::CalibrationSpec {
+                vehicle: Vehicle::moving_mass(MASS, LOAD).unwrap(),
+                axle_loads_n: None,
+                track_class: railwim_model::unevenness::TrackClass::parse("track_class", 7)
+                    .unwrap(),
+                speed_mps: SPEED,
+                profiles: 8,
+                seed: 1,
+                method: crate::calibration::CalibrationMethod::Vehicle,
+                site: SiteInput::default(),
+                track: TrackInput::default(),
+                engine: spec(Vec::new()).engine,
+            },
+            &crate::no_progress,
+        )
+        .unwrap();
+        let weigh = |signals: &crate::railway::Signals| {
+            crate::estimate::estimate(
+                &cal,
+                &crate::estimate::PassageInput::Raw(crate::estimate::RawPassage {
+                    signals: signals.clone(),
+                    unsprung_mass_kg: None,
+                }),
+                crate::estimate::EstimateOptions::default(),
+            )
+            .unwrap()
+        };
+        let excluded = |e: &crate::estimate::Estimate| {
+            e.warnings
+                .iter()
+                .any(|w| w.code == railwim_model::warning::WarningCode::ImpactReadingsExcluded)
+        };
+        let flat = weigh(&p.signals);
+        let a = &flat.axles[0];
+        eprintln!("{a:?}");
+        let impact = a.impact.as_ref().unwrap();
+        assert!(impact.seen && excluded(&flat));
+        assert!(
+            impact.peak_min_n.unwrap() <= truth.peak_n
+                && truth.peak_n <= impact.peak_max_n.unwrap()
+        );
+        assert_eq!(a.readings, 5);
+        assert!(a.min_n <= LOAD && LOAD <= a.max_n, "{a:?}");
+        let clean = weigh(&clean.signals);
+        let a = &clean.axles[0];
+        let impact = a.impact.as_ref().unwrap();
+        assert!(!impact.seen && impact.alarm == ImpactAlarm::None && !excluded(&clean));
+        assert!((impact.tread_covered - hand).abs() < 1e-12);
+        assert_eq!(a.readings, 6);
+    }
+}
