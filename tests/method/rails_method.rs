@@ -550,6 +550,7 @@ fn a_trains_side_to_side_difference_carries_the_covariance_across_vehicles() {
             warnings: Vec::new(),
             rails: Some(rails),
             record: None,
+            impacts: None,
         }
     };
     let cals = [CalibrationDocument::from(cal.clone())];

@@ -111,6 +111,7 @@ fn train(names: &[&str], speed: f64, load: &dyn Fn(usize, usize) -> f64) -> Trai
         warnings: Vec::new(),
         rails: None,
         record: None,
+        impacts: None,
     }
 }
 

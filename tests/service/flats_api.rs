@@ -72,3 +72,108 @@ async fn a_simulation_refuses_flats_that_do_not_fit_and_echoes_their_impacts() {
         assert!((w[1] - w[0] - c).abs() < 0.02, "{w:?}");
     }
 }
+
+/// A wagon's simulated passage whose flat strikes at the centre of the site's third pair: run
+/// once, then again with the angle that moves the strike there (R·Δangle along the rail).
+async fn wagon_with_a_flat_in_a_gap(svc: &Svc) -> serde_json::Value {
+    let sim = |angle: f64| {
+        json!({"speed_mps": 30.0, "profile": {"track_class": 7, "seed": 1}, "support": "discrete",
+            "train": {"vehicles": [{"vehicle": "freight-wagon",
+                "flats": [{"axle": 0, "length_m": 0.06, "angle_rad": angle}]}]}})
+    };
+    let (s, _, first) = svc.post("/v1/simulations", sim(0.0)).await;
+    assert_eq!(s, StatusCode::CREATED, "{first}");
+    let x2 = first["signals"]["pairs"][2]["x_m"].as_f64().expect("x_m");
+    let impacts = first["vehicles"][0]["flats"][0]["impacts"]
+        .as_array()
+        .expect("impacts");
+    let x = impacts
+        .iter()
+        .filter_map(|i| i["x_m"].as_f64())
+        .min_by(|a, b| (a - x2).abs().total_cmp(&(b - x2).abs()))
+        .expect("an impact");
+    let r = 0.46;
+    let angle = ((x2 - x) / r).rem_euclid(std::f64::consts::TAU);
+    let (s, _, p) = svc.post("/v1/simulations", sim(angle)).await;
+    assert_eq!(s, StatusCode::CREATED, "{p}");
+    p
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_train_with_a_flat_lists_it_and_is_found_by_status_and_in_the_export() {
+    let svc = Svc::start(1, 0).await;
+    let (s, _, acc) = svc
+        .post(
+            "/v1/calibrations",
+            json!({"vehicle": "freight-wagon", "speed_mps": 30.0, "track_class": 7, "profiles": 4, "seed": 1}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::ACCEPTED, "{acc}");
+    let cal = acc["id"].as_str().expect("id").to_string();
+    let job = svc.wait_for(&cal, &["succeeded", "failed"]).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+
+    let p = wagon_with_a_flat_in_a_gap(&svc).await;
+    let (s, _, flat) = svc
+        .post(
+            "/v1/trains",
+            json!({"calibration_ids": [cal], "signals": p["signals"]}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::CREATED, "{flat}");
+    let listed = flat["flats"].as_array().expect("a flats list");
+    assert_eq!(listed.len(), 1, "{listed:?}");
+    assert_eq!(
+        (listed[0]["vehicle"].as_u64(), listed[0]["axle"].as_u64()),
+        (Some(0), Some(0))
+    );
+    let alarm = listed[0]["alarm"].as_str().expect("alarm").to_string();
+    // The 60 mm flat at 30 m/s strikes far above the plan limit once half the static load is off.
+    let truth = p["vehicles"][0]["flats"][0]["impacts"]
+        .as_array()
+        .expect("impacts")
+        .iter()
+        .filter_map(|i| i["peak_n"].as_f64())
+        .fold(0.0, f64::max);
+    assert!(truth - 0.5 * 100_000.0 > 200_000.0, "{truth}");
+    assert_ne!(alarm, "none", "{listed:?}");
+
+    // The same train given by its readings: not assessed, no flats list.
+    let (s, _, plain) = svc
+        .post(
+            "/v1/trains",
+            json!({"calibration_ids": [cal], "passage": p}),
+        )
+        .await;
+    assert_eq!(s, StatusCode::CREATED, "{plain}");
+    assert!(plain.get("flats").is_none(), "{plain}");
+
+    let (s, list) = svc.get("/v1/trains?status=flat").await;
+    assert_eq!(s, StatusCode::OK, "{list}");
+    let ids: Vec<&str> = list["items"]
+        .as_array()
+        .expect("items")
+        .iter()
+        .filter_map(|t| t["id"].as_str())
+        .collect();
+    assert_eq!(ids, [flat["id"].as_str().expect("id")]);
+
+    let req = axum::http::Request::builder()
+        .uri("/v1/trains/export.csv")
+        .body(axum::body::Body::empty())
+        .expect("request");
+    let (s, _, bytes) = svc.raw(req).await;
+    assert_eq!(s, StatusCode::OK);
+    let csv = String::from_utf8(bytes).expect("utf-8");
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    let of = |id: &str| {
+        rows.iter()
+            .find(|r| r.starts_with(id))
+            .map(|r| r.rsplit(',').next().unwrap_or_default().to_string())
+    };
+    assert_eq!(
+        of(flat["id"].as_str().unwrap()).as_deref(),
+        Some(alarm.as_str())
+    );
+    assert_eq!(of(plain["id"].as_str().unwrap()).as_deref(), Some(""));
+}

@@ -209,7 +209,18 @@ pub fn read_train(
     check_candidates(candidates)?;
     let r = read_signals(signals)?;
     let vehicles = identify(&r.axle_positions_m, candidates);
-    let (readings_n, rails) = (r.used_readings(), r.used_rail_readings());
+    let rails = r.used_rail_readings();
+    let mut excluded = None;
+    let (readings_n, impacts) = match rails {
+        Some(_) => (r.used_readings(), None),
+        None => {
+            let d = crate::flats::detect::detect(signals, &r);
+            let (readings, warning) =
+                crate::estimate::passage::readings_without_impacts(&r.readings_n, &d);
+            excluded = warning;
+            (readings, Some(d))
+        }
+    };
     let margins_m = record_margins(signals, &r.crossing_times_s, &r.axle_speeds_mps);
     let cut = [0, 1].map(|end| {
         let g = if end == 0 {
@@ -221,6 +232,7 @@ pub fn read_train(
             && g.is_some_and(|g| is_cut(&r.axle_positions_m, g, end == 0, candidates))
     });
     let mut warnings = r.warnings;
+    warnings.extend(excluded);
     for c in candidates.iter().filter(|c| c.axle_positions_m.len() < 2) {
         warnings.push(Warning::new(
             WarningCode::CandidateOneAxle,
@@ -276,6 +288,7 @@ pub fn read_train(
             cut,
             quiet_m,
         }),
+        impacts,
     })
 }
 

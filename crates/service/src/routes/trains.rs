@@ -26,6 +26,7 @@ use railwim_model::site::Site;
 use railwim_model::vehicle::{PRESETS, Vehicle, VehicleDef};
 use railwim_wim::band::CalibrationDocument;
 use railwim_wim::estimate::EstimateOptions;
+use railwim_wim::flats::detect::ImpactAlarm;
 use railwim_wim::identify::Candidate;
 use railwim_wim::logger::parse_site_logger_csv;
 use railwim_wim::simulation::Signals;
@@ -132,9 +133,39 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
 /// `train.overloaded` when a vehicle is judged `over` the line category (its `overloads.over`,
 /// the vehicle's or one of its axles' check; "possibly over" is not enough), `train.badly_loaded`
 /// when a vehicle is `over` the side-to-side limit (`imbalances.over`). Each event's data names
-/// the train, its site and the vehicles concerned (position and type).
+/// the train, its site and the vehicles concerned (position and type). `wheel.flat` when a listed
+/// flat is at an alarm level (`plan` or `stop`): its data names the train, its site and those flats.
 fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
     let e = &train.estimate;
+    let alarmed: Vec<serde_json::Value> = e
+        .flats
+        .iter()
+        .flatten()
+        .filter(|f| f.alarm != ImpactAlarm::None)
+        .map(|f| {
+            serde_json::json!({
+                "position": f.vehicle,
+                "vehicle": e.vehicles.get(f.vehicle).and_then(|v| v.vehicle.clone()),
+                "axle": f.axle,
+                "peak_n": f.peak_n,
+                "length_m": f.length_m,
+                "alarm": f.alarm,
+            })
+        })
+        .collect();
+    let flat = (!alarmed.is_empty()).then(|| {
+        let data = serde_json::json!({
+            "train_id": train.id,
+            "site_id": train.site_id,
+            "flats": alarmed,
+        });
+        NewEvent::new(
+            EventType::WheelFlat,
+            train.site_id.as_deref(),
+            &data,
+            created_ms,
+        )
+    });
     [
         (EventType::TrainOverloaded, e.overloads.as_ref()),
         (EventType::TrainBadlyLoaded, e.imbalances.as_ref()),
@@ -162,6 +193,7 @@ fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
             created_ms,
         ))
     })
+    .chain(flat)
     .collect()
 }
 

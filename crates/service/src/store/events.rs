@@ -14,8 +14,8 @@ use utoipa::ToSchema;
 use super::{Engine, JobKind, Store, StoreResult};
 use crate::ids::new_id;
 
-/// What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
-/// emits them yet (docs/service.md "Events and webhooks").
+/// What an event says happened. `site.drifting` may be subscribed to; nothing emits it yet
+/// (docs/service.md "Events and webhooks").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 pub enum EventType {
     /// A vehicle (or one of its axles) of a stored train judged `over` the line category.
@@ -24,7 +24,7 @@ pub enum EventType {
     /// A vehicle of a stored train judged badly loaded side to side (`over` the ratio limit).
     #[serde(rename = "train.badly_loaded")]
     TrainBadlyLoaded,
-    /// A wheel flat at an alarm level (not emitted yet).
+    /// A wheel flat at an alarm level (`plan` or `stop`) in a stored train.
     #[serde(rename = "wheel.flat")]
     WheelFlat,
     /// A site's drift monitor turned `drifting` (not emitted yet).

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::band::CalibrationRef;
 use super::calibration::{Calibration, CalibrationMethod};
-use crate::flats::detect::{ImpactEstimate, ImpactLimits, judge};
+use crate::flats::detect::{AxleDetection, ImpactEstimate, ImpactLimits, judge};
 use interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, axle_interval, sum_interval, sum_variances,
     vehicle_interval,
@@ -370,6 +370,27 @@ pub(crate) fn axle_estimates(
         .collect()
 }
 
+/// Each axle's `impact` from its detection (none given: a passage without raw signals, nothing
+/// seen and nothing covered), judged at `speed_mps` against the default limits.
+pub(crate) fn attach_impacts(
+    axles: &mut [AxleEstimate],
+    impacts: Option<&[AxleDetection]>,
+    speed_mps: f64,
+) {
+    let Some(d) = impacts else {
+        return;
+    };
+    for (a, d) in axles.iter_mut().zip(d) {
+        a.impact = Some(judge(
+            d,
+            speed_mps,
+            a.estimate_n,
+            a.unsprung_mass_kg,
+            &ImpactLimits::default(),
+        ));
+    }
+}
+
 fn estimate_measured(
     cal: &Calibration,
     m: Measured<'_>,
@@ -390,17 +411,7 @@ fn estimate_measured(
     let noise = gauge.axle_n;
 
     let mut axles = axle_estimates(cal, &readings, &opts, factors, noise);
-    if let Some(d) = &m.impacts {
-        for (a, d) in axles.iter_mut().zip(d) {
-            a.impact = Some(judge(
-                d,
-                m.speed_mps,
-                a.estimate_n,
-                a.unsprung_mass_kg,
-                &ImpactLimits::default(),
-            ));
-        }
-    }
+    attach_impacts(&mut axles, m.impacts.as_deref(), m.speed_mps);
     let estimates: Vec<f64> = axles.iter().map(|a| a.estimate_n).collect();
     let z = Standardized::of(Rows::axles(cal));
     let mut vehicle = vehicle_interval(

@@ -196,8 +196,8 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Every axle's impact seen in a lumped record's signals read as `r`: at each pair that read the
-/// axle, the samples while its contact point is within [`SEEN_HALF_WIDTH`] of the gap either side
+/// Every axle's impact seen in a lumped record's signals read as `r`: at each pair the record was
+/// read with, the samples while its contact point is within [`SEEN_HALF_WIDTH`] of the gap either side
 /// of the pair's centre; an excess of the largest over their median (the plateau) beyond
 /// [`IMPACT_FRACTION`] of the axle's level (the median of its readings) and
 /// [`IMPACT_NOISE_SIGMAS`] σ is an impact, its peak the axle's level plus the excess (the largest
@@ -230,8 +230,13 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
         .iter()
         .enumerate()
         .map(|(j, row)| {
-            let read: Vec<usize> = (0..row.len())
-                .filter(|&p| row[p].is_some() && p < signals.pairs.len())
+            // Every pair the record was read with sees the wheel, also where the reader left this
+            // axle's reading out (an impact can make its pulse unlike the others').
+            let read: Vec<usize> = r
+                .pairs_used
+                .iter()
+                .copied()
+                .filter(|&p| p < signals.pairs.len())
                 .collect();
             let tread_covered = covered_fraction(
                 &seen_windows(
@@ -240,7 +245,7 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
                 ),
                 c,
             );
-            let level = median(read.iter().filter_map(|&p| row[p]).collect());
+            let level = median(row.iter().flatten().copied().collect());
             let (Some(&t_j), Some(&v_j)) = (r.crossing_times_s.get(j), r.axle_speeds_mps.get(j))
             else {
                 return AxleDetection {

@@ -328,6 +328,7 @@ fn trial_train(
         warnings: Vec::new(),
         rails: None,
         record: None,
+        impacts: None,
     };
     Ok((loads, train))
 }

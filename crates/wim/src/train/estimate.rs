@@ -22,6 +22,7 @@ use super::{Identification, RecordEdges, TrainAxles, VehicleGroup};
 use crate::band::{CalibrationDocument, covering_band};
 use crate::calibration::check_calibration;
 use crate::calibration::{Calibration, CalibrationMethod, ProfileSourceKind};
+use crate::estimate::attach_impacts;
 use crate::estimate::check::options as check_options;
 use crate::estimate::interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, sum_interval, sum_variance,
@@ -220,6 +221,25 @@ pub struct OverloadSummary {
     pub possibly_over: Vec<VehiclePosition>,
 }
 
+/// A wheel flat a train estimate lists (docs/interface.md "Wheel flats"): an axle whose impact was
+/// seen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+pub struct TrainFlat {
+    /// The vehicle's position in running order (0-based).
+    pub vehicle: usize,
+    /// The axle's index within the vehicle.
+    pub axle: usize,
+    /// The wheel, at a two-rail site (absent at a lumped site: the flat is the axle's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel: Option<railwim_model::rails::Rail>,
+    pub peak_n: f64,
+    /// Absent when the peak is outside the table's flats.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_m: Option<f64>,
+    pub alarm: crate::flats::detect::ImpactAlarm,
+}
+
 /// A train estimate (docs/interface.md "Estimating a train").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
@@ -245,7 +265,39 @@ pub struct TrainEstimate {
     /// gear or the vehicle) is over the wheel-load ratio limit, or possibly over.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imbalances: Option<OverloadSummary>,
+    /// The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
+    /// lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
+    /// record, a train weighed before flats were looked for).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flats: Option<Vec<TrainFlat>>,
     pub warnings: Vec<Warning>,
+}
+
+/// The train's seen impacts, vehicle by vehicle (an unweighed vehicle's axles have no estimate and
+/// are not listed).
+fn train_flats(train: &TrainAxles, axles: &[Option<AxleEstimate>]) -> Vec<TrainFlat> {
+    let mut out = Vec::new();
+    for (pos, g) in train.vehicles.iter().enumerate() {
+        for k in 0..g.axle_count {
+            let Some(i) = axles
+                .get(g.first_axle + k)
+                .and_then(|a| a.as_ref())
+                .and_then(|a| a.impact.as_ref())
+                .filter(|i| i.seen)
+            else {
+                continue;
+            };
+            out.push(TrainFlat {
+                vehicle: pos,
+                axle: k,
+                wheel: None,
+                peak_n: i.peak_n.unwrap_or(0.0),
+                length_m: i.length_m,
+                alarm: i.alarm,
+            });
+        }
+    }
+    out
 }
 
 /// The calibration chosen for one vehicle, at its speed.
@@ -378,7 +430,9 @@ pub fn estimate_train<C: Borrow<CalibrationDocument>>(
                 v.unweighed.is_none().then(|| worst_imbalance(v, &axles))
             })
         });
+    let flats = train.impacts.as_ref().map(|_| train_flats(train, &axles));
     Ok(TrainEstimate {
+        flats,
         estimator: opts.estimator,
         confidence: opts.confidence,
         z: k_factors.z,
@@ -607,6 +661,7 @@ fn judge_all<'a>(
         let factors = Factors::new(&c.cal, opts.estimator, opts.confidence)
             .map_err(|e| e.within(&format!("calibration_ids[{}]", c.index)))?;
         let mut estimates = axle_estimates(&c.cal, &readings, opts, factors, gauge.axle_n);
+        attach_impacts(&mut estimates, m.impacts.as_deref(), m.speed_mps);
         let wheels = judge_wheels(&c.cal, &readings, m.rails(), opts, factors, gauge.rails_n)
             .map_err(|e| in_vehicle(e, pos, g))?;
         if let Some(wh) = &wheels {
@@ -1182,13 +1237,13 @@ fn measured<'a>(
     (
         Measured {
             speed_mps: group_speed(train, g),
-            readings: Cow::Borrowed(&train.readings_n[r]),
+            readings: Cow::Borrowed(&train.readings_n[r.clone()]),
             unsprung_mass_kg: masses,
             axle_positions_m: positions,
             noise_from_signals: train.noise_from_signals,
             rail_noise_from_signals: train.rail_noise_from_signals,
             warnings: Vec::new(),
-            impacts: None,
+            impacts: train.impacts.as_ref().map(|d| d[r.clone()].to_vec()),
             rails: train.rails.as_ref().map(|[l, r]| {
                 [
                     Cow::Borrowed(&l[g.first_axle..g.first_axle + g.axle_count]),

@@ -58,6 +58,9 @@ pub struct TrainAxles {
     /// Where the train lies against a raw record's ends; none for a passage given by its
     /// readings (it has no record ends).
     pub record: Option<RecordEdges>,
+    /// Each axle's impact detection from a lumped raw record (docs/model.md §12 "Detection");
+    /// `None` for a passage given by its readings and for a two-rail record.
+    pub impacts: Option<Vec<crate::flats::detect::AxleDetection>>,
 }
 
 /// The largest `quiet_m` a weighing takes (m): a record that must be quiet for a kilometre is
@@ -89,9 +92,9 @@ pub mod input;
 pub mod passage;
 
 pub use estimate::{
-    CovarianceBasis, MassPerMetre, OverloadSummary, RunningGearEstimate, TrainEstimate, TrainTotal,
-    Unweighed, UnweighedReason, VehicleLimit, VehiclePosition, VehicleWeight, calibrations_pair,
-    estimate_train,
+    CovarianceBasis, MassPerMetre, OverloadSummary, RunningGearEstimate, TrainEstimate, TrainFlat,
+    TrainTotal, Unweighed, UnweighedReason, VehicleLimit, VehiclePosition, VehicleWeight,
+    calibrations_pair, estimate_train,
 };
 pub use input::{TrainInput, estimate_train_input};
 pub use passage::TrainPassage;

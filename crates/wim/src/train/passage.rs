@@ -88,6 +88,7 @@ impl TrainPassage {
                 ]
             }),
             record: None,
+            impacts: None,
         })
     }
 }
