@@ -383,6 +383,7 @@ fn calibration_reports_progress_and_can_be_cancelled() {
 
 fn noisy_passage(vehicle: &str, speed: f64, noise: f64) -> railwim::wim::simulation::Passage {
     simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).unwrap(),
         axle_loads_n: None,

@@ -1100,6 +1100,7 @@ impl StudySetup {
             })
             .collect();
         let spec = SimulationSpec {
+            flats: Vec::new(),
             engine: Default::default(),
             vehicle: v,
             axle_loads_n: None,
@@ -1406,6 +1407,7 @@ fn low_pass_trial(
     cal: &Calibration,
 ) -> LowPassTrial {
     let clean = simulate(&SimulationSpec {
+        flats: Vec::new(),
         engine: Default::default(),
         vehicle: Vehicle::preset(vehicle).expect("preset"),
         speed_mps: speed,
@@ -1601,6 +1603,7 @@ fn a_100_hz_low_pass_at_40_mps_at_a_two_rail_site_is_weighed_from_the_pulse_area
     // from the areas).
     let trial = |seed: u64| {
         let clean = simulate(&SimulationSpec {
+            flats: Vec::new(),
             engine: Default::default(),
             speed_mps: 40.0,
             profile: ProfileInput::Synthetic {

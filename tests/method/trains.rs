@@ -495,6 +495,7 @@ fn a_train_file_names_the_field_at_fault() {
     def.axles[1].x_m = 1.0;
     let doc = TrainDocument {
         vehicles: vec![TrainVehicleInput {
+            flats: None,
             vehicle: VehicleRef::Object(Box::new(def)),
             axle_loads_n: None,
             wheel_loads_n: None,

@@ -17,6 +17,9 @@ pub const SEEN_HALF_WIDTH: f64 = 0.4;
 pub const IMPACT_FRACTION: f64 = 0.2;
 /// … and above this many of the samples' noise σ.
 pub const IMPACT_NOISE_SIGMAS: f64 = 8.0;
+/// A strike's largest sample has a neighbour at least this part of its excess over the plateau
+/// (a lone sample above the plateau is a spike).
+pub const SPIKE_NEIGHBOUR: f64 = 0.3;
 /// The relative parts of a peak's interval below and above it, for what the pair signal and the
 /// contact force differ by (the rail's inertia between the sections, the pulse between samples):
 /// against the engine's true strikes the pair reads up to 10 % under the contact force's peak
@@ -283,10 +286,21 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
                 if !(excess > IMPACT_FRACTION * level && excess > IMPACT_NOISE_SIGMAS * sigma[p]) {
                     continue;
                 }
+                // A strike lasts a millisecond or more: a neighbour of its largest sample stands
+                // well above the plateau too. A lone sample is a spike (interference), not a flat.
+                let i = i0 + k;
+                let neighbour = [i.checked_sub(1), Some(i + 1)]
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|n| pair.load_n.get(n))
+                    .map(|&x| s * x - s * plateau)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if neighbour < SPIKE_NEIGHBOUR * excess {
+                    continue;
+                }
                 contaminated.push(p);
                 // The peak between the samples: a parabola through the largest and its
                 // neighbours (in the whole record, so the window's edge does not cut it).
-                let i = i0 + k;
                 let refined = match (i.checked_sub(1), pair.load_n.get(i + 1)) {
                     (Some(a), Some(&b)) => {
                         let (y0, y1, y2) = (s * pair.load_n[a], top, s * b);
