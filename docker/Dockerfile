@@ -30,7 +30,7 @@ RUN mkdir -p src benches \
  && echo 'fn main() {}' > src/main.rs \
  && touch src/lib.rs \
  && for c in model wim plot service; do mkdir -p "crates/$c/src" && touch "crates/$c/src/lib.rs"; done \
- && for t in benches/engine benches/service benches/discrete; do echo 'fn main() {}' > "$t.rs"; done \
+ && for t in benches/engine benches/service benches/discrete benches/flats; do echo 'fn main() {}' > "$t.rs"; done \
  && cargo build --release --locked --bin railwim \
  && rm -rf src crates/*/src target/release/.fingerprint/railwim* target/release/deps/railwim* target/release/deps/librailwim*
 
