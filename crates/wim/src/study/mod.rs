@@ -7,6 +7,7 @@
 //! the service queues as a job (`POST /v1/studies`, docs/service.md "Studies"), checks before it
 //! stores it, counts progress in ([`StudyRequest::steps`]) and runs ([`StudyRequest::run`]).
 
+pub mod flats;
 pub mod layout;
 pub mod sensitivity;
 pub mod sleepers;
