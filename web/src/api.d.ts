@@ -1161,8 +1161,8 @@ export interface components {
          */
         Estimator: "coherent" | "paper-eq7";
         /**
-         * @description What an event says happened. `wheel.flat` and `site.drifting` may be subscribed to; nothing
-         *     emits them yet (docs/service.md "Events and webhooks").
+         * @description What an event says happened. `site.drifting` may be subscribed to; nothing emits it yet
+         *     (docs/service.md "Events and webhooks").
          * @enum {string}
          */
         EventType: "train.overloaded" | "train.badly_loaded" | "wheel.flat" | "site.drifting" | "job.failed";
@@ -2976,7 +2976,32 @@ export interface components {
             line_category?: components["schemas"]["LineClass"] | null;
             overloads?: components["schemas"]["OverloadSummary"] | null;
             imbalances?: components["schemas"]["OverloadSummary"] | null;
+            /**
+             * @description The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
+             *     lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
+             *     record, a train weighed before flats were looked for).
+             */
+            flats?: components["schemas"]["TrainFlat"][] | null;
             warnings: components["schemas"]["Warning"][];
+        };
+        /**
+         * @description A wheel flat a train estimate lists (docs/interface.md "Wheel flats"): an axle whose impact was
+         *     seen.
+         */
+        TrainFlat: {
+            /** @description The vehicle's position in running order (0-based). */
+            vehicle: number;
+            /** @description The axle's index within the vehicle. */
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /** Format: double */
+            peak_n: number;
+            /**
+             * Format: double
+             * @description Absent when the peak is outside the table's flats.
+             */
+            length_m?: number | null;
+            alarm: components["schemas"]["ImpactAlarm"];
         };
         /**
          * @description A train passage: raw signals `{sample_rate_hz, pairs}` (its axles and vehicles found from the
