@@ -66,11 +66,12 @@ pub struct Args {
     /// Seed of the signal noise
     #[arg(long = "noise-seed", default_value_t = 0)]
     noise_seed: u64,
-    /// A wheel flat on the vehicle (docs/interface.md "Wheel flats"): its axle's index within
-    /// the vehicle, its length (m) and the angle (rad) of its centre ahead of the contact point
-    /// when the record's first sample is taken [default 0]; rounded; repeatable. Needs --support
-    /// discrete and hertz contact; a train's flats are in its train file
-    #[arg(long = "flat", value_name = "AXLE:LENGTH_M[:ANGLE_RAD]", value_parser = flat_arg)]
+    /// A wheel flat on the vehicle, AXLE:LENGTH_M[:ANGLE_RAD] (docs/interface.md "Wheel
+    /// flats"): its axle's index within the vehicle, its length (m) and the angle (rad) of its
+    /// centre ahead of the contact point when the record's first sample is taken [default 0];
+    /// rounded; repeatable. Needs --support discrete and hertz contact; a train's flats are in
+    /// its train file
+    #[arg(long = "flat", value_name = "AXLE:LENGTH_M", value_parser = flat_arg)]
     flats: Vec<FlatInput>,
     /// Also write the pair signals, with the pulses as read, as an SVG picture to FILE, besides
     /// printing the JSON (docs/plots.md)
