@@ -21,6 +21,7 @@ mod cli;
 mod dashboard;
 mod drift;
 mod faults;
+mod flats_api;
 mod hardening;
 mod plots;
 mod queries;

@@ -643,6 +643,7 @@ export interface components {
             limit?: components["schemas"]["LimitCheck"] | null;
             wheels?: components["schemas"]["WheelEstimates"] | null;
             side_to_side?: components["schemas"]["SideToSide"] | null;
+            impact?: components["schemas"]["ImpactEstimate"] | null;
         };
         /** @description Ballast: a one-dimensional vertical rod with complex modulus E_b(1 + iη sgn ω) (docs/model.md §1). */
         BallastInput: {
@@ -1256,7 +1257,7 @@ export interface components {
          */
         Estimator: "coherent" | "paper-eq7";
         /**
-         * @description What an event says happened. `wheel.flat` may be subscribed to; nothing emits it yet
+         * @description What an event says happened
          *     (docs/service.md "Events and webhooks").
          * @enum {string}
          */
@@ -1271,6 +1272,47 @@ export interface components {
             symbol: string;
             encoding: string;
         };
+        /** @description A flat as a passage echoes it: the input and its true impacts. */
+        FlatEcho: {
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /** Format: double */
+            length_m: number;
+            /** Format: double */
+            angle_rad?: number | null;
+            shape?: components["schemas"]["FlatShape"] | null;
+            /** @description Every strike after the engine's run-in, in time order. */
+            impacts: components["schemas"]["Impact"][];
+        };
+        /**
+         * @description A flat as a vehicle carries it (docs/interface.md "Wheel flats"): on which axle (and, at a
+         *     two-rail site, which wheel), how long, its shape, and where it stands on the wheel when the
+         *     simulation starts.
+         */
+        FlatInput: {
+            /** @description The axle, by index within its vehicle (0: the vehicle's leading axle). */
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /**
+             * Format: double
+             * @description The flat's length along the tread (m), above 0 and at most 0.2.
+             * @example 0.06
+             */
+            length_m: number;
+            /**
+             * Format: double
+             * @description The flat centre's angle ahead of the contact point, in the direction of rolling, when the
+             *     record's first sample is taken (rad) [default 0: the flat is under the contact point then].
+             * @example 0
+             */
+            angle_rad?: number | null;
+            shape?: components["schemas"]["FlatShape"] | null;
+        };
+        /**
+         * @description How a flat's edges stand.
+         * @enum {string}
+         */
+        FlatShape: "rounded" | "sharp";
         /** @description Winkler foundation, distributed per metre of track (docs/model.md §1). */
         FoundationInput: {
             /**
@@ -1331,6 +1373,53 @@ export interface components {
          * @enum {string}
          */
         Identification: "given" | "identified" | "ambiguous" | "unidentified";
+        /**
+         * @description One strike of a flat as a passage echoes it: where the contact point was at the force's peak
+         *     (site coordinates, m) and the peak (N).
+         */
+        Impact: {
+            /** Format: double */
+            x_m: number;
+            /** Format: double */
+            peak_n: number;
+        };
+        /**
+         * @description An alarm level.
+         * @enum {string}
+         */
+        ImpactAlarm: "none" | "plan" | "stop";
+        /** @description An axle's impact as an estimate reports it (docs/interface.md "Wheel flats"). */
+        ImpactEstimate: {
+            /** @description Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`. */
+            seen: boolean;
+            /**
+             * Format: double
+             * @description The largest impact force estimated at the site (the axle's contact force, N) and its
+             *     interval.
+             */
+            peak_n?: number | null;
+            /** Format: double */
+            peak_min_n?: number | null;
+            /** Format: double */
+            peak_max_n?: number | null;
+            /**
+             * Format: double
+             * @description The flat length the peak implies through the engine's table (rounded), and its interval
+             *     (the peak's interval, either shape, the strikes' spread between sleepers) (m).
+             */
+            length_m?: number | null;
+            /** Format: double */
+            length_min_m?: number | null;
+            /** Format: double */
+            length_max_m?: number | null;
+            /**
+             * Format: double
+             * @description The fraction of the wheel's circumference (mod 2πR) whose strike would land where the site
+             *     sees it, over the pairs that read this wheel.
+             */
+            tread_covered: number;
+            alarm: components["schemas"]["ImpactAlarm"];
+        };
         /**
          * @description `202`/`200` answer to `POST /v1/calibrations`.
          * @example {
@@ -1801,6 +1890,11 @@ export interface components {
              */
             support?: components["schemas"]["Support"];
             contact?: components["schemas"]["ContactLaw"] | null;
+            /**
+             * @description A one-vehicle passage's wheel flats as given, each with its true impacts (docs/interface.md
+             *     "Wheel flats"); a train's are in `vehicles[k].flats`. Absent: no flats.
+             */
+            flats?: components["schemas"]["FlatEcho"][] | null;
         };
         /** @description A passage: its readings, or raw signals from which axles, speed and readings are found. */
         PassageInput: components["schemas"]["ReadingsPassage"] | components["schemas"]["RawPassage"];
@@ -1813,6 +1907,11 @@ export interface components {
             vehicle: string;
             first_axle: number;
             axle_count: number;
+            /**
+             * @description The vehicle's wheel flats as given, each with its true impacts (docs/interface.md "Wheel
+             *     flats"; axles within the vehicle). Absent: none.
+             */
+            flats?: components["schemas"]["FlatEcho"][] | null;
         };
         /**
          * @description An RFC 9457 problem document.
@@ -2401,6 +2500,11 @@ export interface components {
             logger?: components["schemas"]["LoggerArtefacts"] | null;
             support?: components["schemas"]["Support"] | null;
             contact?: components["schemas"]["ContactLaw"] | null;
+            /**
+             * @description The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and hertz
+             *     contact only; a train's are in its vehicles (`train.vehicles[k].flats`).
+             */
+            flats?: components["schemas"]["FlatInput"][] | null;
         };
         /** @description A weighing site (docs/interface.md "Sites"). */
         SiteDocument: {
@@ -3078,7 +3182,32 @@ export interface components {
             line_category?: components["schemas"]["LineClass"] | null;
             overloads?: components["schemas"]["OverloadSummary"] | null;
             imbalances?: components["schemas"]["OverloadSummary"] | null;
+            /**
+             * @description The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
+             *     lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
+             *     record, a train weighed before flats were looked for).
+             */
+            flats?: components["schemas"]["TrainFlat"][] | null;
             warnings: components["schemas"]["Warning"][];
+        };
+        /**
+         * @description A wheel flat a train estimate lists (docs/interface.md "Wheel flats"): an axle whose impact was
+         *     seen.
+         */
+        TrainFlat: {
+            /** @description The vehicle's position in running order (0-based). */
+            vehicle: number;
+            /** @description The axle's index within the vehicle. */
+            axle: number;
+            wheel?: components["schemas"]["Rail"] | null;
+            /** Format: double */
+            peak_n: number;
+            /**
+             * Format: double
+             * @description Absent when the peak is outside the table's flats.
+             */
+            length_m?: number | null;
+            alarm: components["schemas"]["ImpactAlarm"];
         };
         /**
          * @description A train passage: raw signals `{sample_rate_hz, pairs}` (its axles and vehicles found from the
@@ -3249,6 +3378,11 @@ export interface components {
              * @example 5
              */
             gap_m?: number | null;
+            /**
+             * @description The vehicle's wheel flats (docs/interface.md "Wheel flats"): discrete support and Hertz
+             *     contact only.
+             */
+            flats?: components["schemas"]["FlatInput"][] | null;
         };
         /** @description A vehicle left unweighed: why, what was read of it, and the calibration that would weigh it. */
         Unweighed: {
@@ -3283,6 +3417,13 @@ export interface components {
              * @example 26.9
              */
             length_over_buffers_m?: number | null;
+            /**
+             * Format: double
+             * @description The wheels' rolling radius (m), 0.2 to 0.7: where a wheel flat strikes (every 2πR) and
+             *     how deep it is (docs/model.md §12) [default 0.46, a 0.92 m wheel].
+             * @example 0.46
+             */
+            wheel_radius_m?: number | null;
         };
         /**
          * @description A catalogue entry: a preset (id = its name) or a user vehicle (id `veh_…`), with its
@@ -3447,7 +3588,7 @@ export interface components {
          * @description Every warning railwim gives (docs/interface.md's table under "Warnings" says what each means).
          * @enum {string}
          */
-        WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "unclassified";
+        WarningCode: "near_critical_speed" | "measured_profile_short" | "one_profile" | "pair_dead" | "pair_saturated" | "pair_noisy" | "pair_unmatched" | "record_inverted" | "pair_inverted" | "pulse_missing" | "pulse_in_dropout" | "pulse_width" | "pulse_order" | "stray_pulses" | "implausible_acceleration" | "unidentified" | "ambiguous" | "candidate_one_axle" | "speed_mismatch" | "inverted_interval" | "wheels_uncalibrated" | "unsprung_mass_assumed" | "calibration_not_applicable" | "moving_mass_fallback" | "axle_spacings_unchecked" | "implausible_axle_load" | "length_over_buffers_unknown" | "record_edge" | "vehicle_unweighed" | "train_incomplete" | "calibrations_unpaired" | "study_setting" | "impact_readings_excluded" | "unclassified";
         /**
          * @description A stored webhook (its secret is never returned).
          * @example {

@@ -10,6 +10,7 @@ pub mod coverage;
 pub mod discrete;
 pub mod drift;
 pub mod estimate;
+pub mod flats;
 pub mod identify;
 pub mod logger;
 pub mod railway;
