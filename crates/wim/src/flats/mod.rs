@@ -252,6 +252,10 @@ mod tests {
         };
         assert_eq!(field(spec(HERTZ, vec![long])), "flats[0]");
         assert_eq!(field(spec(HERTZ, vec![flat(0, f64::NAN)])), "flats[0]");
+        // A two-rail site: its impacts are not read per wheel yet.
+        let mut two = spec(HERTZ, vec![flat(0, 0.0)]);
+        two.site.rails = railwim_model::site::Rails::Both;
+        assert_eq!(field(two), "flats");
         // In a train: the vehicle's own flats.
         assert_eq!(
             train_spec(Direction::Up, vec![flat(2, 0.0)]).unwrap_err(),
