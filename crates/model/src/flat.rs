@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::InvalidInput;
-use crate::rails::Rail;
+use crate::side::Rail;
 
 /// The wheel radius a vehicle that gives none is taken to have (m): a 0.92 m wheel.
 pub const DEFAULT_WHEEL_RADIUS_M: f64 = 0.46;

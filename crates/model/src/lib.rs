@@ -11,6 +11,7 @@ pub mod flat;
 pub mod interaction;
 pub mod linalg;
 pub mod rails;
+pub mod side;
 pub mod site;
 pub mod track;
 pub mod train;

@@ -92,8 +92,23 @@ struct Part {
     flats: Vec<usize>,
 }
 
+impl Run<'_> {
+    /// Runs the passage. Errors name the field a caller can change. A long train runs as
+    /// overlapping chunks of vehicles (module docs), unless `options.chunks` is off or the
+    /// history is kept.
+    pub fn run(&self) -> Result<RunOutput, InvalidInput> {
+        if self.options.chunks
+            && !self.history
+            && let Some(out) = run_in_chunks(self)?
+        {
+            return Ok(out);
+        }
+        self.run_span(None)
+    }
+}
+
 /// Runs `run` in chunks, or `None` when its train is one chunk.
-pub(super) fn run_in_chunks(run: &Run) -> Result<Option<RunOutput>, InvalidInput> {
+fn run_in_chunks(run: &Run) -> Result<Option<RunOutput>, InvalidInput> {
     let list = chunks(run.train);
     if list.is_empty() {
         return Ok(None);

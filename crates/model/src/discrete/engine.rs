@@ -160,20 +160,8 @@ pub struct RunOutput {
 }
 
 impl Run<'_> {
-    /// Runs the passage. Errors name the field a caller can change. A long train runs as
-    /// overlapping chunks of vehicles ([`super::chunks`]), unless `options.chunks` is off or the
-    /// history is kept.
-    pub fn run(&self) -> Result<RunOutput, InvalidInput> {
-        if self.options.chunks
-            && !self.history
-            && let Some(out) = super::chunks::run_in_chunks(self)?
-        {
-            return Ok(out);
-        }
-        self.run_span(None)
-    }
-
-    /// Runs the passage whole; `span` (s), if given, is the time its outputs need in place of
+    /// Runs the passage whole (`Run::run`, in [`super::chunks`], runs a long train in chunks of
+    /// it); `span` (s), if given, is the time its outputs need in place of
     /// what the site, the force grid and the record ask (the record is covered either way).
     pub(super) fn run_span(&self, span: Option<(f64, f64)>) -> Result<RunOutput, InvalidInput> {
         let plan = Plan::new(self, span)?;
