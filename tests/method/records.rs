@@ -168,6 +168,12 @@ fn assert_weighed_by(calibration: &Calibration, truth: &[f64], label: &str, sign
             a.readings,
             e.warnings
         );
+        // The record is flat-free: no artefact may read as a wheel's impact.
+        let i = a
+            .impact
+            .as_ref()
+            .unwrap_or_else(|| panic!("{label}: axle {j} was not looked at for impacts"));
+        assert!(!i.seen, "{label}: axle {j} sees an impact: {i:?}");
     }
 }
 
@@ -294,6 +300,7 @@ fn on_sleepers_every_artefact_is_weighed() {
             json!({"hum_n": 1000.0, "quantum_n": 50.0}),
         ),
         ("pair 2 flipped", json!({"flip_pairs": [2]})),
+        ("3 spikes of 300 kN a pair", json!({"spikes": 3})),
     ] {
         for seed in 1..=3u64 {
             let mut l = artefacts.clone();

@@ -1012,8 +1012,6 @@ impl State {
             run.profile.harmonics.clone()
         };
         let xs: Vec<f64> = plan.wheel_x.iter().map(|&s| v * t0 + s).collect();
-        // The static deflection under the static loads, for the start's flexibility.
-        window.deflect(&xs, &loads);
         let mut vehicles = Vec::with_capacity(run.train.vehicles.len());
         let mut dynamic = Vec::with_capacity(loads.len());
         for (veh, axles) in run.train.vehicles.iter().zip(run.train.vehicle_axles()) {
