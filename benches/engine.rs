@@ -162,6 +162,7 @@ fn engine(c: &mut Criterion) {
         }),
         sample_rate_hz: None,
         logger: None,
+        impact_limits_n: None,
         measured_profile: Some(railwim::wim::site::MeasuredProfile {
             spacing_m: 0.25,
             unevenness_m: (0..4401).map(|i| record.at(0.25 * i as f64)).collect(),

@@ -59,7 +59,7 @@ fn is_csv(path: &str, text: &str) -> bool {
 }
 
 pub fn run(a: Args) -> Result<(), Failure> {
-    let opts = a.weighing.resolve().map_err(Failure::from)?;
+    let mut opts = a.weighing.resolve().map_err(Failure::from)?;
     let cals: Vec<CalibrationDocument> = a
         .calibration
         .iter()
@@ -97,6 +97,9 @@ pub fn run(a: Args) -> Result<(), Failure> {
             .as_ref()
             .map(SiteDocument::logger_info)
             .unwrap_or_default();
+        if let Some(doc) = &setup.document {
+            opts.impact_limits = doc.impact_limits();
+        }
         TrainInput::Signals(parse_site_logger_csv(&text, &site, &logger)?)
     } else {
         if a.site.is_some() {

@@ -189,3 +189,23 @@ pub fn gauss_legendre<F: Fn(f64) -> C>(f: F, a: f64, b: f64, panels: usize) -> C
     }
     s * 0.5 * h
 }
+
+/// The angle (rad) that moves a simulated flat's strike onto the centre of pair `pair`: from a
+/// first passage (`first`, a train simulation whose first vehicle carries one flat), the strike
+/// nearest that pair's centre moved there by R·Δangle along the rail (R the default 0.46 m).
+pub fn flat_angle_into_gap(first: &serde_json::Value, pair: usize) -> f64 {
+    let x_pair = first["signals"]["pairs"][pair]["x_m"]
+        .as_f64()
+        .expect("the pair's x_m");
+    let x = first["vehicles"][0]["flats"][0]["impacts"]
+        .as_array()
+        .expect("impacts")
+        .iter()
+        .filter_map(|i| i["x_m"].as_f64())
+        .min_by(|a, b| (a - x_pair).abs().total_cmp(&(b - x_pair).abs()))
+        .expect("an impact");
+    let angle = first["vehicles"][0]["flats"][0]["angle_rad"]
+        .as_f64()
+        .unwrap_or(0.0);
+    (angle + (x_pair - x) / 0.46).rem_euclid(std::f64::consts::TAU)
+}

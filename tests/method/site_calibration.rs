@@ -279,6 +279,7 @@ fn inputs_that_do_not_fit_together_are_refused_naming_the_field() {
         sample_rate_hz: None,
         measured_profile: None,
         logger: None,
+        impact_limits_n: None,
     };
     assert_eq!(
         ProfileSource::of_site("profile_source", None, &doc).unwrap(),

@@ -83,17 +83,7 @@ async fn wagon_with_a_flat_in_a_gap(svc: &Svc) -> serde_json::Value {
     };
     let (s, _, first) = svc.post("/v1/simulations", sim(0.0)).await;
     assert_eq!(s, StatusCode::CREATED, "{first}");
-    let x2 = first["signals"]["pairs"][2]["x_m"].as_f64().expect("x_m");
-    let impacts = first["vehicles"][0]["flats"][0]["impacts"]
-        .as_array()
-        .expect("impacts");
-    let x = impacts
-        .iter()
-        .filter_map(|i| i["x_m"].as_f64())
-        .min_by(|a, b| (a - x2).abs().total_cmp(&(b - x2).abs()))
-        .expect("an impact");
-    let r = 0.46;
-    let angle = ((x2 - x) / r).rem_euclid(std::f64::consts::TAU);
+    let angle = common::flat_angle_into_gap(&first, 2);
     let (s, _, p) = svc.post("/v1/simulations", sim(angle)).await;
     assert_eq!(s, StatusCode::CREATED, "{p}");
     p

@@ -539,6 +539,126 @@ fn a_badly_loaded_train_is_delivered_to_its_sites_webhooks_only() {
     server.kill();
 }
 
+/// A seen flat is judged against its site's own `impact_limits_n`: the same wagon's record, weighed
+/// at a site with low limits, is a `stop` flat and delivered as `wheel.flat`; weighed at a site
+/// whose limits it does not reach, it is listed with alarm `none` and causes no event.
+#[test]
+fn a_flat_over_its_sites_limits_is_delivered_as_wheel_flat() {
+    if common::pg::skipped() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let db = common::pg::test_db(dir.path(), "hooks-flats.db");
+    let receiver = Receiver::start(Box::new(|_, _, _| Answer::Status(204)));
+    let server = start(&db, &hook_env(&receiver), &dir.path().join("server.log"));
+    let site = |name: &str, plan: f64, stop: f64| {
+        post(
+            &server,
+            "/v1/sites",
+            json!({"name": name, "track_class": 7, "impact_limits_n": {"plan": plan, "stop": stop}}),
+        )["id"]
+            .as_str()
+            .expect("site id")
+            .to_string()
+    };
+    let low = site("low limits", 20_000.0, 40_000.0);
+    let high = site("high limits", 2.0e6, 3.0e6);
+    let hook = webhook(&server, &receiver.url(), &["wheel.flat"]);
+    let cal = post(
+        &server,
+        "/v1/calibrations",
+        json!({"site_id": low, "vehicle": "freight-wagon", "speed_mps": 30.0, "profiles": 4, "seed": 1}),
+    )["id"]
+        .as_str()
+        .expect("calibration id")
+        .to_string();
+    let job = server.wait_status(&cal, &["succeeded", "failed", "cancelled"]);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    // A 60 mm flat on the leading axle, its strike moved onto the centre of the third pair.
+    let sim = |angle: f64| {
+        post(
+            &server,
+            "/v1/simulations",
+            json!({"site_id": low, "speed_mps": 30.0, "profile": {"track_class": 7, "seed": 1},
+                "support": "discrete",
+                "train": {"vehicles": [{"vehicle": "freight-wagon",
+                    "flats": [{"axle": 0, "length_m": 0.06, "angle_rad": angle}]}]}}),
+        )
+    };
+    let angle = common::flat_angle_into_gap(&sim(0.0), 2);
+    let p = sim(angle);
+    let sim_id = p["id"].as_str().expect("simulation id");
+    let weigh = |site: &str| {
+        post(
+            &server,
+            "/v1/trains",
+            json!({"site_id": site, "calibration_ids": [cal], "simulation_id": sim_id}),
+        )
+    };
+    // The high-limit site first: had it caused an event, there would be two deliveries below.
+    let quiet = weigh(&high);
+    let alarmed = weigh(&low);
+    let flat_of = |t: &Value| {
+        let f = t["flats"].as_array().expect("a flats list");
+        assert_eq!(f.len(), 1, "{t}");
+        f[0].clone()
+    };
+    let (q, a) = (flat_of(&quiet), flat_of(&alarmed));
+    assert_eq!(q["alarm"], "none", "{q}");
+    assert_eq!(a["alarm"], "stop", "{a}");
+    // The same record read the same way: one peak, judged against two sites' limits; below the
+    // default stop limit of 350 kN, so the low site's limits made it a stop.
+    let peak = a["peak_n"].as_f64().expect("peak_n");
+    assert_eq!(q["peak_n"].as_f64(), Some(peak));
+    let axle = alarmed["vehicles"][0]["axles"][0]["estimate_n"]
+        .as_f64()
+        .expect("the axle's static estimate");
+    assert!(peak - 0.5 * axle > 40_000.0, "{peak} over {axle}");
+
+    let done = wait_delivered(&server, &hook, 1);
+    let events = events_of(&done);
+    assert!(events.values().all(|t| t == "wheel.flat"), "{events:?}");
+    let got = receiver.got();
+    check_requests(&got, &events);
+    assert_eq!(got.len(), 1);
+    let data = got[0].json()["data"].clone();
+    assert_eq!(data["train_id"], alarmed["id"], "{data}");
+    assert_eq!(data["site_id"], low.as_str(), "{data}");
+    assert_eq!(
+        (
+            data["flats"][0]["position"].as_u64(),
+            data["flats"][0]["axle"].as_u64(),
+            data["flats"][0]["alarm"].as_str()
+        ),
+        (Some(0), Some(0), Some("stop")),
+        "{data}"
+    );
+    assert_eq!(data["flats"][0]["peak_n"].as_f64(), Some(peak));
+    // Limits a site may not set are refused naming them.
+    for (limits, field) in [
+        (
+            json!({"plan": 300000.0, "stop": 200000.0}),
+            "impact_limits_n.stop",
+        ),
+        (
+            json!({"plan": -1.0, "stop": 200000.0}),
+            "impact_limits_n.plan",
+        ),
+        (json!({"plan": 400000.0}), "impact_limits_n.stop"),
+    ] {
+        let (s, v) = server.post(
+            "/v1/sites",
+            json!({"name": "bad limits", "impact_limits_n": limits}),
+        );
+        assert_eq!(s, 422, "{v}");
+        assert!(
+            v["field"].as_str().unwrap_or("").starts_with(field),
+            "{field}: {v}"
+        );
+    }
+    server.kill();
+}
+
 /// A calibration that fails in its worker (the `test-hooks` panic seed) is delivered as
 /// `job.failed`, end to end.
 #[cfg(feature = "test-hooks")]

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::logger::LoggerInfo;
+use crate::flats::detect::ImpactLimits;
 use railwim_model::site::{Site, SiteInput, check_sample_rate};
 use railwim_model::track::{Track, TrackInput};
 use railwim_model::unevenness::{
@@ -134,6 +135,10 @@ pub struct SiteDocument {
     /// (docs/signals.md "What a site knows of its logger").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub logger: Option<LoggerInfo>,
+    /// A wheel's impact force (N) above which a seen flat's alarm is `plan`, and `stop`
+    /// (docs/model.md §12 "Alarms"); omitted: 200 kN and 350 kN.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact_limits_n: Option<ImpactLimits>,
 }
 
 impl SiteDocument {
@@ -163,7 +168,15 @@ impl SiteDocument {
         if let Some(l) = &self.logger {
             l.validate(self.sample_rate_hz)?;
         }
+        if let Some(l) = &self.impact_limits_n {
+            l.validate().map_err(|e| e.within("impact_limits_n"))?;
+        }
         Ok(())
+    }
+
+    /// The wheel-force limits of a seen flat's alarm (the defaults unless the site sets them).
+    pub fn impact_limits(&self) -> ImpactLimits {
+        self.impact_limits_n.unwrap_or_default()
     }
 
     /// The logger's sample rate as the site gives it: `sample_rate_hz`, or its logger's.
@@ -247,7 +260,26 @@ mod tests {
                     {"spacing_m": 0.25, "unevenness_m": vec![0.0; 400], "min_wavelength_m": 40.0}}),
                 "measured_profile.min_wavelength_m",
             ),
+            (
+                serde_json::json!({"name": "a", "impact_limits_n": {"plan": 0.0}}),
+                "impact_limits_n.plan",
+            ),
+            (
+                serde_json::json!({"name": "a", "impact_limits_n": {"stop": 1.0e7}}),
+                "impact_limits_n.stop",
+            ),
+            (
+                serde_json::json!({"name": "a", "impact_limits_n": {"plan": 400000.0}}),
+                "impact_limits_n.stop",
+            ),
         ];
+        // Either limit alone keeps the other's default.
+        let d = doc(serde_json::json!({"name": "a", "impact_limits_n": {"stop": 300000.0}}));
+        d.validate().unwrap();
+        assert_eq!(
+            (d.impact_limits().plan, d.impact_limits().stop),
+            (200_000.0, 300_000.0)
+        );
         for (json, field) in cases {
             let e = doc(json.clone()).validate().unwrap_err();
             assert_eq!(e.field, field, "{json}");

@@ -128,7 +128,12 @@ pub async fn create_estimate(
     ApiJson(req): ApiJson<EstimateRequest>,
 ) -> ApiResult<Response> {
     // Checked before anything is looked up, as a train's options are.
-    let opts = req.weighing().resolve()?;
+    let mut opts = req.weighing().resolve()?;
+    if let Some(site_id) = &req.site_id {
+        opts.impact_limits = super::sites::resolve_site(&s, site_id)
+            .await?
+            .impact_limits();
+    }
     let doc: Arc<PassageDocument> = match (req.passage, &req.simulation_id) {
         (Some(p), None) => Arc::new(p),
         (None, Some(sim)) => {

@@ -146,7 +146,7 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
         site_id,
         simulation_id,
         calibration_ids,
-        opts,
+        mut opts,
         vehicle_tags,
         recorded_at,
     } = resolved;
@@ -154,7 +154,11 @@ pub async fn create_train(State(s): State<AppState>, req: Request) -> ApiResult<
     // A vehicle left unweighed carries the calibration that would weigh it; at a named site
     // that is a calibration for the site (its track, layout and class).
     let site_class = match &site_id {
-        Some(id) => Some(resolve_site(&s, id).await?.track_class.is_some()),
+        Some(id) => {
+            let doc = resolve_site(&s, id).await?;
+            opts.impact_limits = doc.impact_limits();
+            Some(doc.track_class.is_some())
+        }
         None => None,
     };
     let (candidates, vehicles) = catalogue(&s).await?;

@@ -77,6 +77,9 @@ pub struct EstimateOptions {
     /// first and last pulse for it to be complete (default [`crate::train::QUIET_M`],
     /// docs/signals.md "Incomplete trains"). One vehicle's estimate does not use it.
     pub quiet_m: f64,
+    /// The wheel-force limits of a seen flat's alarm: the site's `impact_limits_n`, or the
+    /// defaults (docs/model.md §12 "Alarms").
+    pub impact_limits: ImpactLimits,
 }
 
 /// The default imbalance limit: a wheel-load ratio of 1.25:1 within a wheelset, the common
@@ -92,6 +95,7 @@ impl Default for EstimateOptions {
             line_category: None,
             wheel_load_ratio_limit: DEFAULT_WHEEL_LOAD_RATIO_LIMIT,
             quiet_m: crate::train::QUIET_M,
+            impact_limits: ImpactLimits::default(),
         }
     }
 }
@@ -157,6 +161,7 @@ impl WeighingOptions {
                 .wheel_load_ratio_limit
                 .unwrap_or(d.wheel_load_ratio_limit),
             quiet_m: self.quiet_m.unwrap_or(d.quiet_m),
+            impact_limits: d.impact_limits,
         };
         check::options(&opts)?;
         Ok(opts)
@@ -371,11 +376,12 @@ pub(crate) fn axle_estimates(
 }
 
 /// Each axle's `impact` from its detection (none given: a passage without raw signals, nothing
-/// seen and nothing covered), judged at `speed_mps` against the default limits.
+/// seen and nothing covered), judged at `speed_mps` against `limits`.
 pub(crate) fn attach_impacts(
     axles: &mut [AxleEstimate],
     impacts: Option<&[AxleDetection]>,
     speed_mps: f64,
+    limits: &ImpactLimits,
 ) {
     let Some(d) = impacts else {
         return;
@@ -386,7 +392,7 @@ pub(crate) fn attach_impacts(
             speed_mps,
             a.estimate_n,
             a.unsprung_mass_kg,
-            &ImpactLimits::default(),
+            limits,
         ));
     }
 }
@@ -411,7 +417,12 @@ fn estimate_measured(
     let noise = gauge.axle_n;
 
     let mut axles = axle_estimates(cal, &readings, &opts, factors, noise);
-    attach_impacts(&mut axles, m.impacts.as_deref(), m.speed_mps);
+    attach_impacts(
+        &mut axles,
+        m.impacts.as_deref(),
+        m.speed_mps,
+        &opts.impact_limits,
+    );
     let estimates: Vec<f64> = axles.iter().map(|a| a.estimate_n).collect();
     let z = Standardized::of(Rows::axles(cal));
     let mut vehicle = vehicle_interval(

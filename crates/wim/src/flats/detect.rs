@@ -20,22 +20,23 @@ pub const IMPACT_NOISE_SIGMAS: f64 = 8.0;
 /// A strike's largest sample has a neighbour at least this part of its excess over the plateau
 /// (a lone sample above the plateau is a spike).
 pub const SPIKE_NEIGHBOUR: f64 = 0.3;
-/// The relative parts of a peak's interval below and above it, for what the pair signal and the
-/// contact force differ by (the rail's inertia between the sections, the pulse between samples):
-/// against the engine's true strikes the pair reads up to 10 % under the contact force's peak
-/// (docs/model.md §12 "Detection").
-pub const PEAK_RELATIVE_BELOW: f64 = 0.05;
-pub const PEAK_RELATIVE_ABOVE: f64 = 0.2;
 
 /// The alarm levels of a wheel's impact force (N): Network Rail plans action above 200 kN,
-/// Trafikverket stops a train at a 350 kN peak.
+/// Trafikverket stops a train at a 350 kN peak. A site may set either (the other keeps its
+/// default); `stop` may not be below `plan`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ImpactLimits {
-    #[cfg_attr(feature = "schema", schema(example = 200000.0))]
+    #[cfg_attr(
+        feature = "schema",
+        schema(example = 200000.0, exclusive_minimum = 0.0, maximum = 5.0e6)
+    )]
     pub plan: f64,
-    #[cfg_attr(feature = "schema", schema(example = 350000.0))]
+    #[cfg_attr(
+        feature = "schema",
+        schema(example = 350000.0, exclusive_minimum = 0.0, maximum = 5.0e6)
+    )]
     pub stop: f64,
 }
 
@@ -62,7 +63,33 @@ pub enum ImpactAlarm {
     Stop,
 }
 
+/// The largest limit a site may set (N): 5 MN, far above any wheel's impact.
+pub const MAX_IMPACT_LIMIT_N: f64 = 5.0e6;
+
 impl ImpactLimits {
+    /// Both limits finite, positive and at most [`MAX_IMPACT_LIMIT_N`], `stop` not below `plan`;
+    /// the error names `plan` or `stop`.
+    pub fn validate(&self) -> Result<(), railwim_model::InvalidInput> {
+        for (field, v) in [("plan", self.plan), ("stop", self.stop)] {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_IMPACT_LIMIT_N) {
+                return Err(railwim_model::InvalidInput::new(
+                    field,
+                    format!("must be a wheel force above 0 and at most {MAX_IMPACT_LIMIT_N} N"),
+                ));
+            }
+        }
+        if self.stop < self.plan {
+            return Err(railwim_model::InvalidInput::new(
+                "stop",
+                format!(
+                    "is {} N, below plan's {} N: the stop limit is the higher one",
+                    self.stop, self.plan
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The alarm of a wheel force (N).
     pub fn alarm(&self, wheel_force_n: f64) -> ImpactAlarm {
         if wheel_force_n >= self.stop {
@@ -136,6 +163,9 @@ pub struct SeenImpact {
     pub peak_n: f64,
     pub min_n: f64,
     pub max_n: f64,
+    /// The largest sample was the window's first or last: the strike's own peak fell beyond the
+    /// window and the pair read its flank (the interval is the table's for flanks).
+    pub flank: bool,
 }
 
 /// The fraction of a circumference `c` covered by the windows [lo, hi] taken modulo c.
@@ -314,13 +344,20 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
                     _ => top,
                 };
                 let peak = level + (refined - s * plateau);
+                // What the pair reads and the contact force's peak differ by (the rail's inertia
+                // between the sections, the pulse between samples, a flank read for a peak): the
+                // range of their ratio over the engine's strikes at this speed (the table's
+                // reading bands), widened by 3 σ.
+                let flank = k == 0 || k + 1 == w.len();
+                let (lo, hi) = FlatTable::stored().reading_ratio(v_j, flank);
                 let noise = 3.0 * sigma[p];
                 if impact.is_none_or(|i| peak > i.peak_n) {
                     impact = Some(SeenImpact {
                         pair: p,
                         peak_n: peak,
-                        min_n: peak - PEAK_RELATIVE_BELOW * peak - noise,
-                        max_n: peak + PEAK_RELATIVE_ABOVE * peak + (refined - top) + noise,
+                        min_n: lo * peak - noise,
+                        max_n: hi * peak + noise,
+                        flank,
                     });
                 }
             }

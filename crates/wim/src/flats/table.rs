@@ -45,7 +45,78 @@ pub struct FlatTable {
     pub masses_kg: Vec<f64>,
     pub lengths_m: Vec<f64>,
     pub cells: Vec<Vec<Vec<Vec<Vec<Cell>>>>>,
+    /// What a pair's reading says of a strike's peak, per speed of the grid: the range of the
+    /// true peak over the peak read, over the seen strikes of the engine's passages
+    /// (docs/model.md §12 "The peak's interval"); empty only while the table is computed.
+    #[serde(default)]
+    pub reading: Vec<ReadingBand>,
 }
+
+/// The ratios of the true contact-force peak to the peak a pair read, over a set of seen strikes:
+/// how many, and the central part of them that the peak's interval stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RatioRange {
+    /// How many seen strikes the range is over.
+    pub strikes: usize,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl RatioRange {
+    /// The range of `ratios` (`strikes` 0, min 1, max 1 when there are none).
+    pub fn of(ratios: &[f64]) -> Self {
+        Self::central(ratios, 1.0)
+    }
+
+    /// The central `coverage` of `ratios`: from their (1 − coverage)/2 to their (1 + coverage)/2
+    /// quantile (linear between order statistics); `coverage` 1 is their whole range.
+    pub fn central(ratios: &[f64], coverage: f64) -> Self {
+        if ratios.is_empty() {
+            return Self {
+                strikes: 0,
+                min: 1.0,
+                max: 1.0,
+            };
+        }
+        let mut r = ratios.to_vec();
+        r.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            let at = p.clamp(0.0, 1.0) * (r.len() - 1) as f64;
+            let (i, f) = (at.floor() as usize, at.fract());
+            r[i] + f * (r[(i + 1).min(r.len() - 1)] - r[i])
+        };
+        Self {
+            strikes: r.len(),
+            min: q(0.5 * (1.0 - coverage)),
+            max: q(0.5 * (1.0 + coverage)),
+        }
+    }
+
+    fn union(self, o: Self) -> Self {
+        match (self.strikes, o.strikes) {
+            (0, _) => o,
+            (_, 0) => self,
+            _ => Self {
+                strikes: self.strikes + o.strikes,
+                min: self.min.min(o.min),
+                max: self.max.max(o.max),
+            },
+        }
+    }
+}
+
+/// One speed's reading ratios: strikes whose largest sample lay inside a pair's window, and
+/// strikes read on their flank (the largest sample at the window's edge).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReadingBand {
+    pub speed_mps: f64,
+    pub inside: RatioRange,
+    pub flank: RatioRange,
+}
+
+/// A reading range needs this many strikes before it stands for its speed alone; fewer, and the
+/// range over every speed of the table stands for it.
+pub const MIN_BAND_STRIKES: usize = 8;
 
 /// The shapes in the table's order.
 pub const SHAPES: [FlatShape; 2] = [FlatShape::Rounded, FlatShape::Sharp];
@@ -160,7 +231,43 @@ impl FlatTable {
             masses_kg: masses_kg.to_vec(),
             lengths_m: lengths_m.to_vec(),
             cells,
+            reading: Vec::new(),
         })
+    }
+
+    /// The range (lo, hi) of true peak over read peak for a strike read at `speed_mps`, inside
+    /// its window or on its flank: the union of the two bands either side of the speed (clamped
+    /// to the grid), or, where they hold fewer than [`MIN_BAND_STRIKES`] strikes, the union over
+    /// every speed (and over both kinds if that is still too few). (1, 1) only for a table whose
+    /// reading bands are not computed yet.
+    pub fn reading_ratio(&self, speed_mps: f64, flank: bool) -> (f64, f64) {
+        let pick = |b: &ReadingBand| if flank { b.flank } else { b.inside };
+        let speeds: Vec<f64> = self.reading.iter().map(|b| b.speed_mps).collect();
+        if speeds.is_empty() {
+            return (1.0, 1.0);
+        }
+        let (i, w) = bracket(&speeds, speed_mps);
+        let mut r = pick(&self.reading[i]);
+        if w > 0.0
+            && let Some(b) = self.reading.get(i + 1)
+        {
+            r = r.union(pick(b));
+        }
+        if r.strikes < MIN_BAND_STRIKES {
+            r = self
+                .reading
+                .iter()
+                .map(pick)
+                .fold(RatioRange::of(&[]), RatioRange::union);
+        }
+        if r.strikes < MIN_BAND_STRIKES {
+            r = self
+                .reading
+                .iter()
+                .map(|b| b.inside.union(b.flank))
+                .fold(RatioRange::of(&[]), RatioRange::union);
+        }
+        (r.min, r.max)
     }
 
     /// The repository's table (`flat_table.json` beside this file).

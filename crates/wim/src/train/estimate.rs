@@ -661,7 +661,12 @@ fn judge_all<'a>(
         let factors = Factors::new(&c.cal, opts.estimator, opts.confidence)
             .map_err(|e| e.within(&format!("calibration_ids[{}]", c.index)))?;
         let mut estimates = axle_estimates(&c.cal, &readings, opts, factors, gauge.axle_n);
-        attach_impacts(&mut estimates, m.impacts.as_deref(), m.speed_mps);
+        attach_impacts(
+            &mut estimates,
+            m.impacts.as_deref(),
+            m.speed_mps,
+            &opts.impact_limits,
+        );
         let wheels = judge_wheels(&c.cal, &readings, m.rails(), opts, factors, gauge.rails_n)
             .map_err(|e| in_vehicle(e, pos, g))?;
         if let Some(wh) = &wheels {
