@@ -587,12 +587,12 @@ fn a_flat_over_its_sites_limits_is_delivered_as_wheel_flat() {
     };
     let angle = common::flat_angle_into_gap(&sim(0.0), 2);
     let p = sim(angle);
-    let sim_id = p["id"].as_str().expect("simulation id");
+    // The raw record (a simulation given by id is weighed from its readings: not assessed).
     let weigh = |site: &str| {
         post(
             &server,
             "/v1/trains",
-            json!({"site_id": site, "calibration_ids": [cal], "simulation_id": sim_id}),
+            json!({"site_id": site, "calibration_ids": [cal], "signals": p["signals"]}),
         )
     };
     // The high-limit site first: had it caused an event, there would be two deliveries below.
@@ -610,7 +610,7 @@ fn a_flat_over_its_sites_limits_is_delivered_as_wheel_flat() {
     // default stop limit of 350 kN, so the low site's limits made it a stop.
     let peak = a["peak_n"].as_f64().expect("peak_n");
     assert_eq!(q["peak_n"].as_f64(), Some(peak));
-    let axle = alarmed["vehicles"][0]["axles"][0]["estimate_n"]
+    let axle = alarmed["axles"][0]["estimate_n"]
         .as_f64()
         .expect("the axle's static estimate");
     assert!(peak - 0.5 * axle > 40_000.0, "{peak} over {axle}");
