@@ -142,8 +142,9 @@ impl Flat {
 pub struct FlatInput {
     /// The axle, by index within its vehicle (0: the vehicle's leading axle).
     pub axle: usize,
-    /// The wheel at a two-rail site. Absent: at a lumped (one-beam) site the flat is on both
-    /// wheels of the wheelset at the same angle, what a wheelset sliding under braking makes.
+    /// The wheel at a two-rail site: the one on the site's `left` or `right` rail. Absent: the
+    /// flat is on both wheels of the wheelset at the same angle, what a wheelset sliding under
+    /// braking makes (at a lumped, one-beam site always so: a `wheel` is refused there).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wheel: Option<Rail>,
     /// The flat's length along the tread (m), above 0 and at most 0.2.
@@ -208,12 +209,15 @@ impl FlatInput {
 }
 
 /// One strike of a flat as a passage echoes it: where the contact point was at the force's peak
-/// (site coordinates, m) and the peak (N).
+/// (site coordinates, m), the peak (N), and at a two-rail site the wheel that struck (the site's
+/// rail it runs on): a flat given without a wheel is on both, and strikes on each.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
 pub struct Impact {
     pub x_m: f64,
     pub peak_n: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel: Option<Rail>,
 }
 
 /// A flat as a passage echoes it: the input and its true impacts.

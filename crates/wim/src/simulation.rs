@@ -16,7 +16,7 @@ use railwim_model::InvalidInput;
 use railwim_model::discrete::DiscreteTrack;
 use railwim_model::discrete::engine::{Record, Run};
 pub use railwim_model::discrete::{ContactLaw, EngineChoice, Support};
-use railwim_model::flat::{FlatEcho, FlatInput};
+use railwim_model::flat::{Flat, FlatEcho, FlatInput};
 use railwim_model::interaction::PassageSetup;
 use railwim_model::interaction::check_speed;
 use railwim_model::rails::{Rail, TwoRailSetup};
@@ -497,7 +497,10 @@ pub fn run_discrete(
         )?;
         start_forces(&setup, &setup.phasors(&frame_profile)?)
     };
-    let flats = frame_flats(train, speed_mps, t0_s)?;
+    let (flats, flat_sources): (Vec<(usize, Flat)>, Vec<usize>) =
+        frame_flats(train, speed_mps, t0_s, two, down)?
+            .into_iter()
+            .unzip();
     let out = Run {
         track: discrete,
         train: &frame_train,
@@ -627,7 +630,7 @@ pub fn run_discrete(
         logger: None,
         support: Support::Discrete,
         contact: Some(engine.contact_law()),
-        flats: echoes(train, &out.strikes, down),
+        flats: echoes(train, &out.strikes, &flat_sources, two, down),
     })
 }
 

@@ -7,6 +7,7 @@ pub mod table;
 use railwim_model::InvalidInput;
 use railwim_model::discrete::{ContactLaw, EngineChoice, Strike, Support};
 use railwim_model::flat::{Flat, FlatEcho, Impact};
+use railwim_model::rails::Rail;
 use railwim_model::site::{Rails, Site};
 use railwim_model::train::Train;
 
@@ -23,7 +24,8 @@ fn flat_field(single: bool, vehicle: usize, flat: usize, tail: &str) -> String {
 /// Whether `train`'s flats can be run as asked: they need the time-domain engine with Hertz
 /// contact (a flat's wheel leaves the rail and strikes it), and at a lumped site a flat belongs to
 /// a wheelset, so a `wheel` is refused there. Errors name `flats`. `single`: a one-vehicle
-/// simulation (its flats are the request's top-level `flats`).
+/// simulation (its flats are the request's top-level `flats`). At a two-rail site a flat is on
+/// its `wheel`, or on both wheels of its axle when it names none.
 pub fn check_flats(
     train: &Train,
     engine: EngineChoice,
@@ -50,12 +52,6 @@ pub fn check_flats(
             "need hertz contact: a linear contact spring pulls the wheel into the flat instead of letting it leave the rail",
         ));
     }
-    if site.rails == Rails::Both {
-        return Err(InvalidInput::new(
-            field,
-            "are simulated at a lumped site only for now: a two-rail site's impacts are not yet read per wheel",
-        ));
-    }
     for (k, v) in train.vehicles.iter().enumerate() {
         for (i, f) in v.flats.iter().enumerate() {
             if f.wheel.is_some() && site.rails != Rails::Both {
@@ -69,16 +65,28 @@ pub fn check_flats(
     Ok(())
 }
 
+/// A flat on one of a run's contacts, and the index of the flat it came from in the train's list
+/// (vehicle by vehicle).
+pub type FramedFlat = ((usize, Flat), usize);
+
 /// Every flat of `train` placed in the engine's frame (the train running up, its leading axle at
-/// x = 0 at t = 0): its axle in the train, and its centre's contact point from the axle's contact
-/// point when the record's first sample is taken (t0_s) and the flat's angle.
+/// x = 0 at t = 0): on its contact, with its centre's contact point from the axle's contact point
+/// when the record's first sample is taken (t0_s) and the flat's angle. At a lumped site the
+/// contact is the axle j; at a two-rail site (`two_rails`) it is the wheel 2j + r on the frame's
+/// rail r (the site's rail of the flat's `wheel` running up, the other rail running `down`: the
+/// frame is mirrored), and a flat without a wheel is placed on both. Each entry's second part is
+/// the index of the flat it came from in the train's list (vehicle by vehicle), as [`echoes`]
+/// takes it.
 pub fn frame_flats(
     train: &Train,
     speed_mps: f64,
     t0_s: f64,
-) -> Result<Vec<(usize, Flat)>, InvalidInput> {
+    two_rails: bool,
+    down: bool,
+) -> Result<Vec<FramedFlat>, InvalidInput> {
     let axle_x = train.axle_positions();
     let mut out = Vec::new();
+    let mut n = 0;
     for (k, (v, axles)) in train.vehicles.iter().zip(train.vehicle_axles()).enumerate() {
         let radius = v.def.wheel_radius();
         for (i, f) in v.flats.iter().enumerate() {
@@ -92,16 +100,37 @@ pub fn frame_flats(
             let flat = f
                 .placed(radius, speed_mps * t0_s + s)
                 .map_err(|e| InvalidInput::new(flat_field(false, k, i, ""), e.message))?;
-            out.push((j, flat));
+            if two_rails {
+                let wheels: &[Rail] = match &f.wheel {
+                    Some(w) => std::slice::from_ref(w),
+                    None => &Rail::BOTH,
+                };
+                for &w in wheels {
+                    let frame_rail = if down { w.other() } else { w };
+                    out.push(((2 * j + frame_rail.index(), flat), n));
+                }
+            } else {
+                out.push(((j, flat), n));
+            }
+            n += 1;
         }
     }
     Ok(out)
 }
 
-/// The flats as the passage echoes them, in the order [`frame_flats`] lists them, each with its
-/// true impacts (site coordinates: the frame's x, mirrored for a `down` train). The axle is the
-/// train's (running order); [`by_vehicle`] puts a train's back into its vehicles.
-pub fn echoes(train: &Train, strikes: &[Strike], down: bool) -> Option<Vec<FlatEcho>> {
+/// The flats as the passage echoes them, one per flat of the train (vehicle by vehicle), each
+/// with its true impacts (site coordinates: the frame's x, mirrored for a `down` train): the
+/// strikes of the engine's flats that `sources` (the second parts of [`frame_flats`]'s entries,
+/// in the run's order) trace to it. At a two-rail site (`two_rails`) each impact names the wheel
+/// that struck, the site's rail of its contact 2j + r. The axle is the train's (running order);
+/// [`by_vehicle`] puts a train's back into its vehicles.
+pub fn echoes(
+    train: &Train,
+    strikes: &[Strike],
+    sources: &[usize],
+    two_rails: bool,
+    down: bool,
+) -> Option<Vec<FlatEcho>> {
     let inputs: Vec<(usize, &railwim_model::flat::FlatInput)> = train
         .vehicles
         .iter()
@@ -112,19 +141,28 @@ pub fn echoes(train: &Train, strikes: &[Strike], down: bool) -> Option<Vec<FlatE
         return None;
     }
     let sign = if down { -1.0 } else { 1.0 };
+    let wheel = |contact: usize| {
+        two_rails.then(|| {
+            let frame = Rail::BOTH[contact % 2];
+            if down { frame.other() } else { frame }
+        })
+    };
     Some(
         inputs
             .iter()
             .enumerate()
             .map(|(n, &(first, f))| {
-                let impacts = strikes
+                let mut impacts: Vec<Impact> = strikes
                     .iter()
-                    .filter(|s| s.flat == n)
+                    .filter(|s| sources.get(s.flat) == Some(&n))
                     .map(|s| Impact {
                         x_m: sign * s.x_m,
                         peak_n: s.peak_n,
+                        wheel: wheel(s.contact),
                     })
                     .collect();
+                // Both wheels' strikes of a flat on both, in time order: along the travel.
+                impacts.sort_by(|a, b| (sign * a.x_m).total_cmp(&(sign * b.x_m)));
                 let mut e = FlatEcho::new(f, impacts);
                 e.axle += first;
                 e
@@ -252,10 +290,22 @@ mod tests {
         };
         assert_eq!(field(spec(HERTZ, vec![long])), "flats[0]");
         assert_eq!(field(spec(HERTZ, vec![flat(0, f64::NAN)])), "flats[0]");
-        // A two-rail site: its impacts are not read per wheel yet.
-        let mut two = spec(HERTZ, vec![flat(0, 0.0)]);
-        two.site.rails = railwim_model::site::Rails::Both;
-        assert_eq!(field(two), "flats");
+        // A two-rail site runs a wheel's flat, and refuses the same as a lumped one otherwise.
+        let two = |engine: EngineChoice, flats: Vec<FlatInput>| {
+            let mut s = spec(engine, flats);
+            s.site.rails = railwim_model::site::Rails::Both;
+            s
+        };
+        let right = FlatInput {
+            wheel: Some(Rail::Right),
+            ..flat(1, 0.0)
+        };
+        assert_eq!(
+            field(two(HERTZ, vec![flat(0, 0.0), right])),
+            "flats[1].axle"
+        );
+        let right_0 = FlatInput { axle: 0, ..right };
+        assert_eq!(field(two(continuous, vec![right_0])), "flats");
         // In a train: the vehicle's own flats.
         assert_eq!(
             train_spec(Direction::Up, vec![flat(2, 0.0)]).unwrap_err(),
