@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use railwim_model::flat::{DEFAULT_WHEEL_RADIUS_M, FlatShape};
+use railwim_model::rails::Rail;
 use railwim_model::train::Direction;
 
 use super::table::{FlatTable, SHAPES};
@@ -206,6 +207,42 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// [`IMPACT_NOISE_SIGMAS`] σ is an impact, its peak the axle's level plus the excess (the largest
 /// sample refined by a parabola through it and its neighbours).
 pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
+    let read: Vec<usize> = r
+        .pairs_used
+        .iter()
+        .copied()
+        .filter(|&p| p < signals.pairs.len())
+        .collect();
+    detect_at(signals, r, &read, &r.readings_n)
+}
+
+/// Every wheel's impact seen in a two-rail record's signals read as `r`, per rail
+/// ([`Rail::index`]: left, right) then per axle: [`detect`]'s detector on each rail's pairs the
+/// record was read with, each wheel's level the median of its readings on its rail. An impact's
+/// `pair` and a detection's `contaminated` are record pair indices (each on its wheel's rail).
+/// `None` for a lumped record.
+pub fn detect_wheels(signals: &Signals, r: &SignalReading) -> Option<[Vec<AxleDetection>; 2]> {
+    let rails = r.rail_readings_n.as_ref()?;
+    Some(Rail::BOTH.map(|rail| {
+        let read: Vec<usize> = r
+            .pairs_used
+            .iter()
+            .copied()
+            .filter(|&p| signals.pairs.get(p).is_some_and(|q| q.rail == Some(rail)))
+            .collect();
+        detect_at(signals, r, &read, &rails[rail.index()])
+    }))
+}
+
+/// The detector of [`detect`] and [`detect_wheels`]: each axle (a row of `readings_n`, its
+/// level the median of the row) looked for at the record's pairs `read` (indices into
+/// `signals.pairs`).
+fn detect_at(
+    signals: &Signals,
+    r: &SignalReading,
+    read: &[usize],
+    readings_n: &[Vec<Option<f64>>],
+) -> Vec<AxleDetection> {
     let rate = signals.sample_rate_hz;
     let positions: Vec<f64> = signals.pairs.iter().map(|p| p.x_m).collect();
     let (lo, hi) = positions
@@ -229,18 +266,12 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
         .map(|p| median(p.load_n.clone()))
         .collect();
     let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
-    r.readings_n
+    readings_n
         .iter()
         .enumerate()
         .map(|(j, row)| {
             // Every pair the record was read with sees the wheel, also where the reader left this
             // axle's reading out (an impact can make its pulse unlike the others').
-            let read: Vec<usize> = r
-                .pairs_used
-                .iter()
-                .copied()
-                .filter(|&p| p < signals.pairs.len())
-                .collect();
             let tread_covered = covered_fraction(
                 &seen_windows(
                     read.iter()
@@ -259,7 +290,7 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
             };
             let mut impact: Option<SeenImpact> = None;
             let mut contaminated = Vec::new();
-            for &p in &read {
+            for &p in read {
                 let pair = &signals.pairs[p];
                 let t_p = t_j + sign * (pair.x_m - centre) / v_j;
                 let half = SEEN_HALF_WIDTH * pair.gap_m / v_j;
@@ -333,6 +364,14 @@ pub fn detect(signals: &Signals, r: &SignalReading) -> Vec<AxleDetection> {
         .collect()
 }
 
+/// What a detection was read from: a lumped site's axle (both wheels on one pair) or a two-rail
+/// site's wheel (its own rail's pair).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Contact {
+    Axle,
+    Wheel,
+}
+
 /// The `impact` object of an axle: its detection judged with the table (its length from the peak
 /// at the axle's speed, static load and unsprung mass) and the limits (a lumped site's wheel force
 /// is the axle's peak less half its static load).
@@ -343,13 +382,60 @@ pub fn judge(
     unsprung_mass_kg: f64,
     limits: &ImpactLimits,
 ) -> ImpactEstimate {
+    judged(
+        d,
+        Contact::Axle,
+        speed_mps,
+        static_load_n,
+        unsprung_mass_kg,
+        limits,
+    )
+}
+
+/// The `impact` object of a two-rail site's wheel: its detection (from its own rail's pairs)
+/// judged with the limits on the wheel's own peak, and with the table, which holds a wheelset's
+/// strikes (both wheels striking, docs/model.md §12 "The table"), at the wheel's peak and static
+/// load both doubled, a wheelset's whose two wheels were this one (its unsprung mass the
+/// wheelset's, `unsprung_mass_kg`).
+pub fn judge_wheel(
+    d: &AxleDetection,
+    speed_mps: f64,
+    wheel_load_n: f64,
+    unsprung_mass_kg: f64,
+    limits: &ImpactLimits,
+) -> ImpactEstimate {
+    judged(
+        d,
+        Contact::Wheel,
+        speed_mps,
+        wheel_load_n,
+        unsprung_mass_kg,
+        limits,
+    )
+}
+
+/// [`judge`] and [`judge_wheel`]'s one judgement.
+fn judged(
+    d: &AxleDetection,
+    contact: Contact,
+    speed_mps: f64,
+    static_load_n: f64,
+    unsprung_mass_kg: f64,
+    limits: &ImpactLimits,
+) -> ImpactEstimate {
     let Some(i) = d.impact else {
         return ImpactEstimate::unseen(d.tread_covered);
     };
+    // The table's wheelset, and the wheel force the limits judge.
+    let (to_wheelset, wheel_force_n) = match contact {
+        Contact::Axle => (1.0, i.peak_n - 0.5 * static_load_n),
+        Contact::Wheel => (2.0, i.peak_n),
+    };
+    let static_load_n = to_wheelset * static_load_n;
     let table = FlatTable::stored();
     let length_m = table.length(
         FlatShape::Rounded,
-        i.peak_n,
+        to_wheelset * i.peak_n,
         speed_mps,
         static_load_n,
         unsprung_mass_kg,
@@ -359,7 +445,7 @@ pub fn judge(
         .filter_map(|&s| {
             table.length_range(
                 s,
-                (i.min_n, i.max_n),
+                (to_wheelset * i.min_n, to_wheelset * i.max_n),
                 speed_mps,
                 static_load_n,
                 unsprung_mass_kg,
@@ -377,8 +463,22 @@ pub fn judge(
         length_min_m,
         length_max_m,
         tread_covered: d.tread_covered,
-        alarm: limits.alarm(i.peak_n - 0.5 * static_load_n),
+        alarm: limits.alarm(wheel_force_n),
     }
+}
+
+/// The worse of a two-rail axle's two wheels' impacts, the axle's (docs/model.md §12): a seen one
+/// before an unseen one, then the higher alarm, then the higher peak (a wheel force); of two
+/// unseen, the one with less of its tread covered (what is known of the wheelset holds for both).
+pub fn worse(a: &ImpactEstimate, b: &ImpactEstimate) -> ImpactEstimate {
+    let rank = |i: &ImpactEstimate| (i.seen, i.alarm, i.peak_n.unwrap_or(0.0), -i.tread_covered);
+    let (ra, rb) = (rank(a), rank(b));
+    let a_first = (ra.0, ra.1)
+        .cmp(&(rb.0, rb.1))
+        .then(ra.2.total_cmp(&rb.2))
+        .then(ra.3.total_cmp(&rb.3))
+        .is_ge();
+    if a_first { a.clone() } else { b.clone() }
 }
 
 #[cfg(test)]
