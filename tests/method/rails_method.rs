@@ -583,6 +583,7 @@ fn a_trains_side_to_side_difference_carries_the_covariance_across_vehicles() {
             rails: Some(rails),
             record: None,
             impacts: None,
+            wheel_impacts: None,
         }
     };
     let cals = [CalibrationDocument::from(cal.clone())];

@@ -112,6 +112,7 @@ fn train(names: &[&str], speed: f64, load: &dyn Fn(usize, usize) -> f64) -> Trai
         rails: None,
         record: None,
         impacts: None,
+        wheel_impacts: None,
     }
 }
 

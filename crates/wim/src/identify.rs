@@ -209,18 +209,9 @@ pub fn read_train(
     check_candidates(candidates)?;
     let r = read_signals(signals)?;
     let vehicles = identify(&r.axle_positions_m, candidates);
-    let rails = r.used_rail_readings();
-    let mut excluded = None;
-    let (readings_n, impacts) = match rails {
-        Some(_) => (r.used_readings(), None),
-        None => {
-            let d = crate::flats::detect::detect(signals, &r);
-            let (readings, warning) =
-                crate::estimate::passage::readings_without_impacts(&r.readings_n, &d);
-            excluded = warning;
-            (readings, Some(d))
-        }
-    };
+    let screened = crate::estimate::passage::screen_impacts(signals, &r);
+    let excluded = screened.warning;
+    let (readings_n, rails) = (screened.readings, screened.rails);
     let margins_m = record_margins(signals, &r.crossing_times_s, &r.axle_speeds_mps);
     let cut = [0, 1].map(|end| {
         let g = if end == 0 {
@@ -288,7 +279,8 @@ pub fn read_train(
             cut,
             quiet_m,
         }),
-        impacts,
+        impacts: screened.impacts,
+        wheel_impacts: screened.wheel_impacts,
     })
 }
 

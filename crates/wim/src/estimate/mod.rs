@@ -15,7 +15,9 @@ use serde::{Deserialize, Serialize};
 
 use super::band::CalibrationRef;
 use super::calibration::{Calibration, CalibrationMethod};
-use crate::flats::detect::{AxleDetection, ImpactEstimate, ImpactLimits, judge};
+use crate::flats::detect::{
+    AxleDetection, ImpactEstimate, ImpactLimits, judge, judge_wheel, worse,
+};
 use interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, axle_interval, sum_interval, sum_variances,
     vehicle_interval,
@@ -174,6 +176,10 @@ pub struct WheelEstimate {
     pub max_n: f64,
     /// n: the readings averaged.
     pub readings: usize,
+    /// The wheel's wheel-flat impact as the site saw it on its rail (docs/interface.md "Wheel
+    /// flats"); absent in estimates stored before wheels' impacts were looked for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact: Option<ImpactEstimate>,
 }
 
 /// The two wheels of an axle.
@@ -391,6 +397,49 @@ pub(crate) fn attach_impacts(
     }
 }
 
+/// At a two-rail site, each wheel's `impact` from its detection on its rail (`impacts`, per rail
+/// per axle; none given: a passage without raw signals), judged at `speed_mps` against the default
+/// limits on the wheel's own peak, its static load the wheel's estimate (half the axle's when the
+/// calibration is lumped and the wheels are not weighed); the axle's `impact` is the worse of its
+/// two wheels' ([`worse`]). Call it once the wheels are attached.
+pub(crate) fn attach_wheel_impacts(
+    axles: &mut [AxleEstimate],
+    impacts: Option<&[Vec<AxleDetection>; 2]>,
+    speed_mps: f64,
+) {
+    let Some(d) = impacts else {
+        return;
+    };
+    for (j, a) in axles.iter_mut().enumerate() {
+        let judged = Rail::BOTH.map(|rail| {
+            let load_n = a
+                .wheels
+                .as_ref()
+                .map_or(0.5 * a.estimate_n, |w| match rail {
+                    Rail::Left => w.left.estimate_n,
+                    Rail::Right => w.right.estimate_n,
+                });
+            d[rail.index()].get(j).map(|d| {
+                judge_wheel(
+                    d,
+                    speed_mps,
+                    load_n,
+                    a.unsprung_mass_kg,
+                    &ImpactLimits::default(),
+                )
+            })
+        });
+        let [Some(left), Some(right)] = judged else {
+            continue;
+        };
+        a.impact = Some(worse(&left, &right));
+        if let Some(w) = a.wheels.as_mut() {
+            w.left.impact = Some(left);
+            w.right.impact = Some(right);
+        }
+    }
+}
+
 fn estimate_measured(
     cal: &Calibration,
     m: Measured<'_>,
@@ -447,6 +496,7 @@ fn estimate_measured(
             );
         }
     }
+    attach_wheel_impacts(&mut axles, m.wheel_impacts.as_ref(), m.speed_mps);
 
     let numbers = axles
         .iter()
@@ -575,6 +625,7 @@ impl JudgedWheels<'_> {
                 min_n,
                 max_n,
                 readings: self.readings[i][j].readings,
+                impact: Some(ImpactEstimate::unseen(0.0)),
             }
         };
         WheelEstimates {

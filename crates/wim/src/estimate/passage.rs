@@ -8,9 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{MAX_READING_N, MAX_SPEED_MPS, MAX_UNSPRUNG_MASS_KG};
 use crate::calibration::{Calibration, CalibrationMethod};
-use crate::flats::detect::{AxleDetection, detect};
+use crate::flats::detect::{AxleDetection, detect, detect_wheels};
 use crate::railway::Signals;
-use crate::signals::read_signals;
+use crate::signals::{SignalReading, read_signals};
 use crate::stats::{mean, sample_std};
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
@@ -157,8 +157,11 @@ pub(crate) struct Measured<'a> {
     /// pairs read.
     pub rails: Option<[Cow<'a, [Vec<f64>]>; 2]>,
     /// Each axle's impact detection from a lumped record's signals (docs/model.md §12
-    /// "Detection"); `None` without raw signals or at a two-rail site (not looked for there yet).
+    /// "Detection"); `None` without raw signals or at a two-rail site.
     pub impacts: Option<Vec<crate::flats::detect::AxleDetection>>,
+    /// Each wheel's impact detection from a two-rail record's signals, per rail ([`Rail::index`])
+    /// per axle; `None` without raw signals or at a lumped site.
+    pub wheel_impacts: Option<[Vec<crate::flats::detect::AxleDetection>; 2]>,
 }
 
 impl Measured<'_> {
@@ -206,6 +209,7 @@ pub(crate) fn measure(passage: &PassageInput) -> Result<Measured<'_>, InvalidInp
                 rail_noise_from_signals: None,
                 warnings: Vec::new(),
                 impacts: None,
+                wheel_impacts: None,
                 rails: p.rails.as_ref().map(|r| {
                     [
                         Cow::Borrowed(&r.left.pair_readings_n[..]),
@@ -226,45 +230,126 @@ pub(crate) fn measure(passage: &PassageInput) -> Result<Measured<'_>, InvalidInp
                 ));
             }
             let mut warnings = r.warnings.clone();
-            let (readings, impacts) = match r.rail_readings_n {
-                Some(_) => (r.used_readings(), None),
-                None => {
-                    let d = detect(&raw.signals, &r);
-                    let (readings, excluded) = readings_without_impacts(&r.readings_n, &d);
-                    warnings.extend(excluded);
-                    (readings, Some(d))
-                }
-            };
+            let screened = screen_impacts(&raw.signals, &r);
+            warnings.extend(screened.warning);
             Ok(Measured {
                 speed_mps: r.speed_mps,
-                readings: Cow::Owned(readings),
-                rails: r.used_rail_readings().map(|rails| rails.map(Cow::Owned)),
+                readings: Cow::Owned(screened.readings),
+                rails: screened.rails.map(|rails| rails.map(Cow::Owned)),
                 unsprung_mass_kg: raw.unsprung_mass_kg.clone(),
                 axle_positions_m: Some(r.axle_positions_m),
                 noise_from_signals: Some(r.reading_noise_n),
                 rail_noise_from_signals: r.rail_reading_noise_n,
                 warnings,
-                impacts,
+                impacts: screened.impacts,
+                wheel_impacts: screened.wheel_impacts,
             })
         }
     }
 }
 
-/// Each axle's readings (the pairs left out dropped) without those an impact contaminates, and
-/// the warning that says which were left out (docs/model.md §12 "Weighing with a flat"): an
-/// impact never becomes an overload, an overload is never hidden by an unloading. An axle keeps
-/// its readings when the impacts would leave it none.
-pub(crate) fn readings_without_impacts(
+/// A raw record's readings with the readings its impacts contaminate left out, and the impacts
+/// detected (docs/model.md §12 "Detection", "Weighing with a flat").
+pub(crate) struct Screened {
+    /// Each axle's readings (the pairs left out dropped), without the contaminated ones.
+    pub readings: Vec<Vec<f64>>,
+    /// A two-rail record's readings per rail, per axle, likewise.
+    pub rails: Option<[Vec<Vec<f64>>; 2]>,
+    /// A lumped record's detection per axle.
+    pub impacts: Option<Vec<AxleDetection>>,
+    /// A two-rail record's detection per rail ([`Rail::index`]), per axle: each wheel's.
+    pub wheel_impacts: Option<[Vec<AxleDetection>; 2]>,
+    /// `impact_readings_excluded`, when any reading was left out.
+    pub warning: Option<Warning>,
+}
+
+/// The impacts of a raw record read as `r`, and its readings without those an impact
+/// contaminates (docs/model.md §12 "Weighing with a flat"): an impact never becomes an overload,
+/// an overload is never hidden by an unloading. At a lumped site an axle's impact leaves its
+/// readings at the pairs it contaminates out. At a two-rail site each wheel's impact (read on its
+/// own rail's pairs) leaves that wheel's readings there out, and the axle's at those positions
+/// (its readings there are the sums with that wheel's). A wheel or an axle keeps its readings
+/// when the impacts would leave it none. The warning lists the axles and the record's pairs.
+pub(crate) fn screen_impacts(signals: &Signals, r: &SignalReading) -> Screened {
+    let contaminated = |d: &[AxleDetection]| -> Vec<Vec<usize>> {
+        d.iter().map(|d| d.contaminated.clone()).collect()
+    };
+    let Some(wheels) = detect_wheels(signals, r) else {
+        let d = detect(signals, r);
+        let bad = contaminated(&d);
+        let (readings, axles) = readings_without(&r.readings_n, &bad);
+        let pairs: Vec<usize> = axles.iter().flat_map(|&j| bad[j].clone()).collect();
+        return Screened {
+            readings,
+            rails: None,
+            impacts: Some(d),
+            wheel_impacts: None,
+            warning: excluded_warning(axles, pairs),
+        };
+    };
+    // A two-rail record's pair p is the k-th of its rail's pairs: position k of that rail.
+    let position = |p: usize| {
+        let rail = signals.pairs.get(p).and_then(|q| q.rail);
+        signals.pairs[..p.min(signals.pairs.len())]
+            .iter()
+            .filter(|q| q.rail == rail)
+            .count()
+    };
+    let pairs_of = wheels.each_ref().map(|d| contaminated(d));
+    let positions = pairs_of.each_ref().map(|rail| -> Vec<Vec<usize>> {
+        rail.iter()
+            .map(|ps| ps.iter().map(|&p| position(p)).collect())
+            .collect()
+    });
+    let rail_rows = r.rail_readings_n.as_ref();
+    let mut excluded: Vec<usize> = Vec::new();
+    let rails = rail_rows.map(|rows| {
+        [0, 1].map(|i| {
+            let (kept, axles) = readings_without(&rows[i], &positions[i]);
+            excluded.extend(axles);
+            kept
+        })
+    });
+    let either: Vec<Vec<usize>> = (0..r.readings_n.len())
+        .map(|j| {
+            positions
+                .iter()
+                .flat_map(|rail| rail.get(j).into_iter().flatten().copied())
+                .collect()
+        })
+        .collect();
+    let (readings, axles) = readings_without(&r.readings_n, &either);
+    excluded.extend(axles);
+    let pairs: Vec<usize> = excluded
+        .iter()
+        .flat_map(|&j| {
+            pairs_of
+                .iter()
+                .flat_map(move |rail| rail.get(j).into_iter().flatten().copied())
+        })
+        .collect();
+    Screened {
+        readings,
+        rails,
+        impacts: None,
+        wheel_impacts: Some(wheels),
+        warning: excluded_warning(excluded, pairs),
+    }
+}
+
+/// Each row's readings (the positions left out dropped) without those at its positions `bad`,
+/// unless that leaves it none; and the rows that lost any.
+fn readings_without(
     readings_n: &[Vec<Option<f64>>],
-    detections: &[AxleDetection],
-) -> (Vec<Vec<f64>>, Option<Warning>) {
-    let (mut axles, mut pairs) = (Vec::new(), Vec::new());
+    bad: &[Vec<usize>],
+) -> (Vec<Vec<f64>>, Vec<usize>) {
+    let mut axles = Vec::new();
     let out = readings_n
         .iter()
         .enumerate()
         .map(|(j, row)| {
             let all: Vec<f64> = row.iter().flatten().copied().collect();
-            let bad = detections.get(j).map_or(&[][..], |d| &d.contaminated[..]);
+            let bad = bad.get(j).map_or(&[][..], |b| &b[..]);
             let kept: Vec<f64> = row
                 .iter()
                 .enumerate()
@@ -275,19 +360,22 @@ pub(crate) fn readings_without_impacts(
                 return all;
             }
             axles.push(j);
-            pairs.extend(bad.iter().copied());
             kept
         })
         .collect();
-    let warning = (!axles.is_empty()).then(|| {
+    (out, axles)
+}
+
+/// The warning that says which readings were left out, if any.
+fn excluded_warning(axles: Vec<usize>, pairs: Vec<usize>) -> Option<Warning> {
+    (!axles.is_empty()).then(|| {
         Warning::new(
             WarningCode::ImpactReadingsExcluded,
-            "readings an impact lands in are left out of these axles' static estimates",
+            "readings an impact lands in are left out of these axles' static estimates (at a two-rail site, of the struck wheel's and its axle's)",
         )
         .axles(axles)
         .pairs(pairs)
-    });
-    (out, warning)
+    })
 }
 
 fn check_readings(p: &ReadingsPassage) -> Result<(), InvalidInput> {

@@ -329,6 +329,7 @@ fn trial_train(
         rails: None,
         record: None,
         impacts: None,
+        wheel_impacts: None,
     };
     Ok((loads, train))
 }

@@ -22,7 +22,6 @@ use super::{Identification, RecordEdges, TrainAxles, VehicleGroup};
 use crate::band::{CalibrationDocument, covering_band};
 use crate::calibration::check_calibration;
 use crate::calibration::{Calibration, CalibrationMethod, ProfileSourceKind};
-use crate::estimate::attach_impacts;
 use crate::estimate::check::options as check_options;
 use crate::estimate::interval::{
     Factors, GaugeNoise, Rows, Standardized, Term, sum_interval, sum_variance,
@@ -33,9 +32,12 @@ use crate::estimate::{
     MAX_READING_N, MAX_SPEED_MPS, Measured, SideToSide, VehicleEstimate, axle_estimates,
     axle_readings, check_unsprung_masses, judge_wheels, match_vehicle, paired_sds, side_to_side,
 };
+use crate::estimate::{attach_impacts, attach_wheel_impacts};
+use crate::flats::detect::ImpactEstimate;
 use crate::railway::plausible_axle;
 pub use crate::railway::{PLAUSIBLE_AXLE_MAX_T, PLAUSIBLE_AXLE_MIN_T};
 use railwim_model::InvalidInput;
+use railwim_model::rails::Rail;
 use railwim_model::train::{Direction, MAX_TRAIN_AXLES, MAX_TRAIN_VEHICLES};
 use railwim_model::vehicle::Vehicle;
 
@@ -265,36 +267,44 @@ pub struct TrainEstimate {
     /// gear or the vehicle) is over the wheel-load ratio limit, or possibly over.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imbalances: Option<OverloadSummary>,
-    /// The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
-    /// lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
-    /// record, a train weighed before flats were looked for).
+    /// The axles (at a two-rail site, the wheels) whose wheel-flat impact was seen, when the
+    /// train was looked at for flats (a raw record); absent: not assessed (a passage given by its
+    /// readings, a train weighed before flats were looked for).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flats: Option<Vec<TrainFlat>>,
     pub warnings: Vec<Warning>,
 }
 
 /// The train's seen impacts, vehicle by vehicle (an unweighed vehicle's axles have no estimate and
-/// are not listed).
+/// are not listed): an axle's at a lumped site; at a two-rail site each wheel's, naming it, where
+/// the wheels were weighed (a lumped calibration's axle at a two-rail site: its `impact`, the worse
+/// of its wheels', without a wheel).
 fn train_flats(train: &TrainAxles, axles: &[Option<AxleEstimate>]) -> Vec<TrainFlat> {
     let mut out = Vec::new();
     for (pos, g) in train.vehicles.iter().enumerate() {
         for k in 0..g.axle_count {
-            let Some(i) = axles
-                .get(g.first_axle + k)
-                .and_then(|a| a.as_ref())
-                .and_then(|a| a.impact.as_ref())
-                .filter(|i| i.seen)
-            else {
+            let Some(a) = axles.get(g.first_axle + k).and_then(|a| a.as_ref()) else {
                 continue;
             };
-            out.push(TrainFlat {
-                vehicle: pos,
-                axle: k,
-                wheel: None,
-                peak_n: i.peak_n.unwrap_or(0.0),
-                length_m: i.length_m,
-                alarm: i.alarm,
-            });
+            let seen: Vec<(Option<Rail>, &ImpactEstimate)> = match &a.wheels {
+                Some(w) if train.wheel_impacts.is_some() => {
+                    [(Rail::Left, &w.left), (Rail::Right, &w.right)]
+                        .into_iter()
+                        .filter_map(|(r, w)| w.impact.as_ref().map(|i| (Some(r), i)))
+                        .collect()
+                }
+                _ => a.impact.iter().map(|i| (None, i)).collect(),
+            };
+            for (wheel, i) in seen.into_iter().filter(|(_, i)| i.seen) {
+                out.push(TrainFlat {
+                    vehicle: pos,
+                    axle: k,
+                    wheel,
+                    peak_n: i.peak_n.unwrap_or(0.0),
+                    length_m: i.length_m,
+                    alarm: i.alarm,
+                });
+            }
         }
     }
     out
@@ -430,7 +440,8 @@ pub fn estimate_train<C: Borrow<CalibrationDocument>>(
                 v.unweighed.is_none().then(|| worst_imbalance(v, &axles))
             })
         });
-    let flats = train.impacts.as_ref().map(|_| train_flats(train, &axles));
+    let flats = (train.impacts.is_some() || train.wheel_impacts.is_some())
+        .then(|| train_flats(train, &axles));
     Ok(TrainEstimate {
         flats,
         estimator: opts.estimator,
@@ -667,6 +678,7 @@ fn judge_all<'a>(
         if let Some(wh) = &wheels {
             wh.attach(pos, &mut estimates, opts, factors);
         }
+        attach_wheel_impacts(&mut estimates, m.wheel_impacts.as_ref(), m.speed_mps);
         w.extend(warnings::wheels_uncalibrated(m.rails.is_some(), &c.cal));
         axles.extend(estimates.into_iter().map(Some));
         w.extend(c.warnings.iter().cloned());
@@ -1244,6 +1256,10 @@ fn measured<'a>(
             rail_noise_from_signals: train.rail_noise_from_signals,
             warnings: Vec::new(),
             impacts: train.impacts.as_ref().map(|d| d[r.clone()].to_vec()),
+            wheel_impacts: train
+                .wheel_impacts
+                .as_ref()
+                .map(|w| w.each_ref().map(|d| d[r.clone()].to_vec())),
             rails: train.rails.as_ref().map(|[l, r]| {
                 [
                     Cow::Borrowed(&l[g.first_axle..g.first_axle + g.axle_count]),

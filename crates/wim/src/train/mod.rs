@@ -61,6 +61,9 @@ pub struct TrainAxles {
     /// Each axle's impact detection from a lumped raw record (docs/model.md §12 "Detection");
     /// `None` for a passage given by its readings and for a two-rail record.
     pub impacts: Option<Vec<crate::flats::detect::AxleDetection>>,
+    /// Each wheel's impact detection from a two-rail raw record, per rail (left, right) per axle;
+    /// `None` for a passage given by its readings and for a lumped record.
+    pub wheel_impacts: Option<[Vec<crate::flats::detect::AxleDetection>; 2]>,
 }
 
 /// The largest `quiet_m` a weighing takes (m): a record that must be quiet for a kilometre is

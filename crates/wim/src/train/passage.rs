@@ -89,6 +89,7 @@ impl TrainPassage {
             }),
             record: None,
             impacts: None,
+            wheel_impacts: None,
         })
     }
 }
