@@ -3,6 +3,8 @@
 
 pub mod detect;
 pub mod table;
+#[cfg(test)]
+mod two_rail_tests;
 
 use railwim_model::InvalidInput;
 use railwim_model::discrete::{ContactLaw, EngineChoice, Strike, Support};
