@@ -76,14 +76,15 @@ impl ImpactLimits {
     }
 }
 
-/// An axle's impact as an estimate reports it (docs/interface.md "Wheel flats").
+/// An axle's (at a two-rail site, a wheel's) impact as an estimate reports it (docs/interface.md
+/// "Wheel flats").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
 pub struct ImpactEstimate {
     /// Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`.
     pub seen: bool,
-    /// The largest impact force estimated at the site (the axle's contact force, N) and its
-    /// interval.
+    /// The largest impact force estimated at the site (the axle's contact force; at a two-rail
+    /// site the wheel's, N) and its interval.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_n: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
