@@ -1375,27 +1375,32 @@ export interface components {
         Identification: "given" | "identified" | "ambiguous" | "unidentified";
         /**
          * @description One strike of a flat as a passage echoes it: where the contact point was at the force's peak
-         *     (site coordinates, m) and the peak (N).
+         *     (site coordinates, m), the peak (N), and at a two-rail site the wheel that struck (the site's
+         *     rail it runs on): a flat given without a wheel is on both, and strikes on each.
          */
         Impact: {
             /** Format: double */
             x_m: number;
             /** Format: double */
             peak_n: number;
+            wheel?: components["schemas"]["Rail"] | null;
         };
         /**
          * @description An alarm level.
          * @enum {string}
          */
         ImpactAlarm: "none" | "plan" | "stop";
-        /** @description An axle's impact as an estimate reports it (docs/interface.md "Wheel flats"). */
+        /**
+         * @description An axle's (at a two-rail site, a wheel's) impact as an estimate reports it (docs/interface.md
+         *     "Wheel flats").
+         */
         ImpactEstimate: {
             /** @description Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`. */
             seen: boolean;
             /**
              * Format: double
-             * @description The largest impact force estimated at the site (the axle's contact force, N) and its
-             *     interval.
+             * @description The largest impact force estimated at the site (the axle's contact force; at a two-rail
+             *     site the wheel's, N) and its interval.
              */
             peak_n?: number | null;
             /** Format: double */
@@ -3183,9 +3188,9 @@ export interface components {
             overloads?: components["schemas"]["OverloadSummary"] | null;
             imbalances?: components["schemas"]["OverloadSummary"] | null;
             /**
-             * @description The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
-             *     lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
-             *     record, a train weighed before flats were looked for).
+             * @description The axles (at a two-rail site, the wheels) whose wheel-flat impact was seen, when the
+             *     train was looked at for flats (a raw record); absent: not assessed (a passage given by its
+             *     readings, a train weighed before flats were looked for).
              */
             flats?: components["schemas"]["TrainFlat"][] | null;
             warnings: components["schemas"]["Warning"][];
@@ -3662,6 +3667,7 @@ export interface components {
             max_n: number;
             /** @description n: the readings averaged. */
             readings: number;
+            impact?: components["schemas"]["ImpactEstimate"] | null;
         };
         /** @description The two wheels of an axle. */
         WheelEstimates: {
