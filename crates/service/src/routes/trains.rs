@@ -220,14 +220,19 @@ fn train_events(train: &StoredTrain, created_ms: i64) -> Vec<NewEvent> {
         .flatten()
         .filter(|f| f.alarm != ImpactAlarm::None)
         .map(|f| {
-            serde_json::json!({
+            let mut flat = serde_json::json!({
                 "position": f.vehicle,
                 "vehicle": e.vehicles.get(f.vehicle).and_then(|v| v.vehicle.clone()),
                 "axle": f.axle,
                 "peak_n": f.peak_n,
                 "length_m": f.length_m,
                 "alarm": f.alarm,
-            })
+            });
+            // At a two-rail site: which wheel of the axle.
+            if let Some(w) = f.wheel {
+                flat["wheel"] = serde_json::json!(w);
+            }
+            flat
         })
         .collect();
     let flat = (!alarmed.is_empty()).then(|| {
