@@ -69,8 +69,8 @@ pub struct Args {
     /// A wheel flat on the vehicle, AXLE:LENGTH_M[:ANGLE_RAD] (docs/interface.md "Wheel
     /// flats"): its axle's index within the vehicle, its length (m) and the angle (rad) of its
     /// centre ahead of the contact point when the record's first sample is taken [default 0];
-    /// rounded; repeatable. Needs --support discrete and hertz contact; a train's flats are in
-    /// its train file
+    /// rounded; on both wheels at a two-rail site; repeatable. Needs --support discrete and hertz
+    /// contact; a train's flats are in its train file
     #[arg(long = "flat", value_name = "AXLE:LENGTH_M", value_parser = flat_arg)]
     flats: Vec<FlatInput>,
     /// Also write the pair signals, with the pulses as read, as an SVG picture to FILE, besides

@@ -335,8 +335,9 @@ mod tests {
 
     /// Every impact lands within the strike's reach past a point where the flat's centre meets
     /// the rail, `centre + k·2πR` (the centre fixed by the angle at the record's first sample),
-    /// one revolution after the other.
-    fn check_impacts(impacts: &[(f64, f64)], centre: f64, sign: f64) {
+    /// one revolution after the other, each above 1.5 times the wheel's (or axle's) static
+    /// `load_n`.
+    fn check_impacts(impacts: &[(f64, f64)], centre: f64, sign: f64, load_n: f64) {
         let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
         assert!(impacts.len() >= 10, "{impacts:?}");
         for &(x, peak) in impacts {
@@ -345,7 +346,7 @@ mod tests {
                 past > 0.0 && past < STRIKE_REACH_M,
                 "{x} past {centre}: {past}"
             );
-            assert!(peak > 1.5 * MOVING_MASS_LOAD_N, "{peak}");
+            assert!(peak > 1.5 * load_n, "{peak}");
         }
         for w in impacts.windows(2) {
             let step = sign * (w[1].0 - w[0].0);
@@ -364,6 +365,7 @@ mod tests {
             &impacts,
             v * p.signals.t0_s + DEFAULT_WHEEL_RADIUS_M * angle,
             1.0,
+            MOVING_MASS_LOAD_N,
         );
         // The impacts cover the site: the record runs past it.
         let site_end = p.signals.pairs.last().unwrap().x_m;
@@ -379,6 +381,30 @@ mod tests {
             &impacts,
             -(v * t.signals.t0_s + DEFAULT_WHEEL_RADIUS_M * angle),
             -1.0,
+            MOVING_MASS_LOAD_N,
         );
+    }
+
+    #[test]
+    fn a_flat_naming_no_wheel_strikes_on_both_wheels_at_a_two_rail_site() {
+        // Both wheels slid together: each strikes where the angle puts the flat's centre, every
+        // revolution, above its own static load; the echo names each strike's wheel.
+        let angle = 1.0;
+        let mut s = spec(HERTZ, vec![flat(0, angle)]);
+        s.site.rails = railwim_model::site::Rails::Both;
+        let p = simulate(&s).unwrap();
+        let echo = &p.flats.as_ref().expect("echoed")[0];
+        assert_eq!(echo.wheel, None);
+        let centre = p.speed_mps * p.signals.t0_s + DEFAULT_WHEEL_RADIUS_M * angle;
+        for wheel in Rail::BOTH {
+            let on: Vec<(f64, f64)> = echo
+                .impacts
+                .iter()
+                .filter(|i| i.wheel == Some(wheel))
+                .map(|i| (i.x_m, i.peak_n))
+                .collect();
+            check_impacts(&on, centre, 1.0, 0.5 * MOVING_MASS_LOAD_N);
+        }
+        assert!(echo.impacts.iter().all(|i| i.wheel.is_some()));
     }
 }
