@@ -585,7 +585,11 @@ fn a_flat_over_its_sites_limits_is_delivered_as_wheel_flat() {
                     "flats": [{"axle": 0, "length_m": 0.06, "angle_rad": angle}]}]}}),
         )
     };
-    let angle = common::flat_angle_into_gap(&sim(0.0), 2);
+    let first = sim(0.0);
+    let x2 = first["signals"]["pairs"][2]["x_m"]
+        .as_f64()
+        .expect("the third pair's x_m");
+    let angle = common::flat_angle_onto(&first, x2);
     let p = sim(angle);
     // The raw record (a simulation given by id is weighed from its readings: not assessed).
     let weigh = |site: &str| {

@@ -1375,27 +1375,32 @@ export interface components {
         Identification: "given" | "identified" | "ambiguous" | "unidentified";
         /**
          * @description One strike of a flat as a passage echoes it: where the contact point was at the force's peak
-         *     (site coordinates, m) and the peak (N).
+         *     (site coordinates, m), the peak (N), and at a two-rail site the wheel that struck (the site's
+         *     rail it runs on): a flat given without a wheel is on both, and strikes on each.
          */
         Impact: {
             /** Format: double */
             x_m: number;
             /** Format: double */
             peak_n: number;
+            wheel?: components["schemas"]["Rail"] | null;
         };
         /**
          * @description An alarm level.
          * @enum {string}
          */
         ImpactAlarm: "none" | "plan" | "stop";
-        /** @description An axle's impact as an estimate reports it (docs/interface.md "Wheel flats"). */
+        /**
+         * @description An axle's (at a two-rail site, a wheel's) impact as an estimate reports it (docs/interface.md
+         *     "Wheel flats").
+         */
         ImpactEstimate: {
             /** @description Whether an impact was seen. `false` is "not seen", not "no flat": see `tread_covered`. */
             seen: boolean;
             /**
              * Format: double
-             * @description The largest impact force estimated at the site (the axle's contact force, N) and its
-             *     interval.
+             * @description The largest impact force estimated at the site (the axle's contact force; at a two-rail
+             *     site the wheel's, N) and its interval.
              */
             peak_n?: number | null;
             /** Format: double */
@@ -1419,6 +1424,25 @@ export interface components {
              */
             tread_covered: number;
             alarm: components["schemas"]["ImpactAlarm"];
+        };
+        /**
+         * @description The alarm levels of a wheel's impact force (N): Network Rail plans action above 200 kN,
+         *     Trafikverket stops a train at a 350 kN peak. A site may set either (the other keeps its
+         *     default); `stop` may not be below `plan`.
+         */
+        ImpactLimits: {
+            /**
+             * Format: double
+             * @default 200000
+             * @example 200000
+             */
+            plan: number;
+            /**
+             * Format: double
+             * @default 350000
+             * @example 350000
+             */
+            stop: number;
         };
         /**
          * @description `202`/`200` answer to `POST /v1/calibrations`.
@@ -2529,6 +2553,7 @@ export interface components {
             sample_rate_hz?: number | null;
             measured_profile?: components["schemas"]["MeasuredProfile"] | null;
             logger?: components["schemas"]["LoggerInfo"] | null;
+            impact_limits_n?: components["schemas"]["ImpactLimits"] | null;
         };
         /**
          * @description `GET /v1/sites/{id}/drift`: the site's drift monitor (docs/model.md §13).
@@ -2743,6 +2768,7 @@ export interface components {
             sample_rate_hz?: number | null;
             measured_profile?: components["schemas"]["MeasuredProfile"] | null;
             logger?: components["schemas"]["LoggerInfo"] | null;
+            impact_limits_n?: components["schemas"]["ImpactLimits"] | null;
             /** @example site_9a8b7c6d5e4f40a1b2c3d4e5f6a7b8c9 */
             id: string;
         };
@@ -3183,9 +3209,9 @@ export interface components {
             overloads?: components["schemas"]["OverloadSummary"] | null;
             imbalances?: components["schemas"]["OverloadSummary"] | null;
             /**
-             * @description The axles whose wheel-flat impact was seen, when the train was looked at for flats (a
-             *     lumped raw record); absent: not assessed (a passage given by its readings, a two-rail
-             *     record, a train weighed before flats were looked for).
+             * @description The axles (at a two-rail site, the wheels) whose wheel-flat impact was seen, when the
+             *     train was looked at for flats (a raw record); absent: not assessed (a passage given by its
+             *     readings, a train weighed before flats were looked for).
              */
             flats?: components["schemas"]["TrainFlat"][] | null;
             warnings: components["schemas"]["Warning"][];
@@ -3662,6 +3688,7 @@ export interface components {
             max_n: number;
             /** @description n: the readings averaged. */
             readings: number;
+            impact?: components["schemas"]["ImpactEstimate"] | null;
         };
         /** @description The two wheels of an axle. */
         WheelEstimates: {
