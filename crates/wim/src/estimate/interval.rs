@@ -138,7 +138,9 @@ pub(crate) fn axle_interval(
     let estimate = measured - r * p_s;
     let (min, max) = match estimator {
         Estimator::Coherent => {
-            let half = f.k * ((r * std).powi(2) + noise_n * noise_n / a.readings as f64).sqrt();
+            let half = f.k
+                * ((r * std).powi(2) + noise_n * noise_n / a.readings as f64 + a.impact_var_n2)
+                    .sqrt();
             (estimate - half, estimate + half)
         }
         Estimator::PaperEq7 => (
@@ -190,7 +192,7 @@ impl<'a> Term<'a> {
             z: z.row(a.row),
             std_n: cal.std_n[a.row],
             mass_ratio: a.mass_ratio,
-            noise_var: noise_n * noise_n / a.readings as f64,
+            noise_var: noise_n * noise_n / a.readings as f64 + a.impact_var_n2,
             measured_n: a.measured_n,
             shift_n: a.mass_ratio * cal.p_dyn_n[a.row],
             estimate_n,

@@ -186,6 +186,30 @@ pub(crate) struct AxleReading {
     pub mass_ratio: f64,
     /// The calibration axle it is judged by.
     pub row: usize,
+    /// An axle (or wheel) with a seen impact: the variance (N²) its readings' own scatter gives
+    /// their mean, (t_{n−1,0.975}/1.96)² s²/n, which the calibration of flat-free passages does
+    /// not hold (docs/model.md §12 "Weighing with a flat"); 0 without one.
+    pub impact_var_n2: f64,
+}
+
+/// The variance a seen impact adds to the mean of `n` readings of spread `s` (N²): their own
+/// scatter's s²/n, scaled so that at the interval's factor (about 1.96) it spans their t interval;
+/// one reading, no scatter to judge by: s is taken as the reading's whole impact-free level's 5 %.
+fn impact_variance(measured_n: f64, spread_n: f64, n: usize) -> f64 {
+    if n < 2 {
+        return (0.05 * measured_n).powi(2);
+    }
+    let t = crate::stats::t_quantile(0.975, (n - 1) as f64);
+    (t / 1.96).powi(2) * spread_n * spread_n / n as f64
+}
+
+/// Whether axle j's impact was seen: on the axle (lumped) or on either wheel (two rails).
+fn impact_seen(m: &Measured, j: usize) -> bool {
+    let seen = |d: &[AxleDetection]| d.get(j).is_some_and(|d| d.impact.is_some());
+    m.impacts.as_deref().is_some_and(seen)
+        || m.wheel_impacts
+            .as_ref()
+            .is_some_and(|w| w.iter().any(|d| seen(d)))
 }
 
 /// The readings of a passage, checked, or found from its raw signals.
@@ -513,6 +537,11 @@ pub(crate) fn axle_readings(
                     CalibrationMethod::Vehicle => 1.0,
                 },
                 row: rows[j],
+                impact_var_n2: if impact_seen(m, j) {
+                    impact_variance(measured_n, spread_n, readings)
+                } else {
+                    0.0
+                },
             })
         })
         .collect()
@@ -541,10 +570,17 @@ pub(crate) fn rail_readings(
         .enumerate()
         .map(|(j, (a, r))| {
             let (measured_n, spread_n, readings) = measured_at(j, r)?;
+            // A wheel of an axle with a seen impact: its own readings' scatter.
+            let impact_var_n2 = if a.impact_var_n2 > 0.0 {
+                impact_variance(measured_n, spread_n, readings)
+            } else {
+                0.0
+            };
             Ok(AxleReading {
                 measured_n,
                 spread_n,
                 readings,
+                impact_var_n2,
                 ..*a
             })
         })
