@@ -11,6 +11,7 @@ use railwim::model::unevenness::TrackClass;
 use railwim::model::vehicle::Vehicle;
 use railwim::wim::WimError;
 use railwim::wim::calibration::{CalibrationMethod, CalibrationSpec, calibrate};
+use railwim::wim::flats::detect::{covered_fraction, seen_windows};
 use railwim::wim::no_progress;
 use railwim::wim::simulation::VehicleRef;
 use railwim::wim::stats::prediction_factor;
@@ -325,4 +326,95 @@ fn few_held_out_profiles_still_give_finite_numbers() {
     json["cheapest"] = serde_json::json!(0);
     let text = json.to_string();
     assert!(!text.contains("null"), "{text}");
+}
+
+/// Every layout's tread coverage is the estimate's own (`covered_fraction` of `seen_windows`
+/// modulo 2πR): six consecutive pairs at 0.6 m with a 0.25 m gap see (6 · 0.2 − (0.2 − (3.0 −
+/// 2πR)))/2πR = 0.384 of the tread, and fewer than ⌈2πR / 0.2⌉ = 15 pairs never all of it.
+#[test]
+fn every_layout_reports_the_tread_its_windows_cover() {
+    let r = report();
+    assert_eq!(r.wheel_radius_m, 0.46);
+    let c = 2.0 * std::f64::consts::PI * 0.46;
+    let six = consecutive(r, 6);
+    let hand = (6.0 * 0.2 - (0.2 - (3.0 - c))) / c;
+    assert!(
+        (six.tread_covered - hand).abs() < 1e-12,
+        "{}",
+        six.tread_covered
+    );
+    assert!((hand - 0.384).abs() < 5e-4);
+    // One pair: its window alone.
+    assert!((consecutive(r, 1).tread_covered - 0.2 / c).abs() < 1e-12);
+    for row in &r.layouts {
+        let windows = seen_windows(row.positions_m.iter().map(|&x| (x, row.gap_m)));
+        assert_eq!(row.tread_covered, covered_fraction(&windows, c), "{row:?}");
+        if row.pairs < 15 {
+            assert!(row.tread_covered < 1.0, "{row:?}");
+        }
+    }
+    // At most 12 pairs here: the study says how many would see every strike, and that it did not
+    // measure that layout's half-width.
+    let e = &r.every_strike[0];
+    assert_eq!((e.gap_m, e.lower_bound_pairs), (0.25, 15));
+    assert!((e.window_m - 0.2).abs() < 1e-12 && (e.circumference_m - c).abs() < 1e-12);
+    let pairs = e
+        .pairs
+        .expect("40 cribs hold a layout that sees every strike");
+    assert!(pairs >= 15 && pairs > 12);
+    assert_eq!(e.half_width_rel, None);
+    assert!(e.limit.as_deref().is_some_and(|l| l.contains("max_pairs")));
+}
+
+/// The layout named to see every strike really does (by `covered_fraction`), with no pair spare,
+/// and, when the study may have that many pairs, it is studied like any other: its half-width and
+/// coverage are in `layouts` and beside the answer.
+#[test]
+fn the_layout_that_sees_every_strike_is_named_and_studied() {
+    let r = layout_study(
+        &LayoutSpec {
+            max_pairs: 20,
+            max_cribs: 60,
+            profiles: 8,
+            trials: 16,
+            ..spec()
+        },
+        &no_progress,
+    )
+    .unwrap();
+    let c = 2.0 * std::f64::consts::PI * 0.46;
+    let e = &r.every_strike[0];
+    let cribs = e.cribs.clone().expect("a layout of 60 cribs");
+    let positions = e.positions_m.clone().unwrap();
+    assert_eq!(cribs[0], 0);
+    assert!(cribs.iter().all(|&k| k < 60));
+    assert_eq!(positions.len(), cribs.len());
+    for (k, x) in cribs.iter().zip(&positions) {
+        assert!((x - (25.0 + (f64::from(*k) + 0.5) * 0.6)).abs() < 1e-9);
+    }
+    let seen = |xs: &[f64]| covered_fraction(&seen_windows(xs.iter().map(|&x| (x, 0.25))), c);
+    assert!(1.0 - seen(&positions) < 1e-12, "{}", seen(&positions));
+    assert_eq!(e.tread_covered, Some(seen(&positions)));
+    for skip in 0..positions.len() {
+        let mut fewer = positions.clone();
+        fewer.remove(skip);
+        assert!(seen(&fewer) < 1.0 - 1e-6, "pair {skip} is spare");
+    }
+    let row = r
+        .layouts
+        .iter()
+        .find(|l| l.cribs == cribs)
+        .expect("the layout is studied");
+    assert_eq!(row.family, "sees every strike at a 0.25 m gap");
+    assert_eq!(row.tread_covered, seen(&positions));
+    assert_eq!(e.half_width_rel, Some(row.half_width_rel));
+    assert!(row.half_width_rel.is_finite() && row.half_width_rel > 0.0);
+    assert_eq!(e.limit, None);
+    // No other studied layout of fewer pairs sees every strike.
+    assert!(
+        r.layouts
+            .iter()
+            .filter(|l| l.pairs < row.pairs)
+            .all(|l| l.tread_covered < 1.0)
+    );
 }

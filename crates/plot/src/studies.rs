@@ -337,7 +337,14 @@ const GROUPS: [(&str, &str); 4] = [
     ("spread over the extent", "#9467bd"),
 ];
 
+/// The layout that sees every strike of a wheel flat (docs/studies.md "Tread coverage"): its own
+/// colour, in the legend only when the study has it.
+const EVERY_STRIKE: (&str, &str) = ("sees every strike", "#8c564b");
+
 fn family_group(family: &str) -> (&'static str, &'static str) {
+    if family.starts_with(EVERY_STRIKE.0) {
+        return EVERY_STRIKE;
+    }
     let i = if family.starts_with("every") {
         1
     } else if family.contains("clusters") {
@@ -496,6 +503,7 @@ fn layout_marks(svg: &mut Svg, report: &LayoutReport, (x, y): (&Scale, &Scale)) 
                 ("data-gap-m", r.gap_m.to_string()),
                 ("data-half-width-pct", pct(r.half_width_rel).to_string()),
                 ("data-coverage", r.coverage.to_string()),
+                ("data-tread-covered", r.tread_covered.to_string()),
                 ("cx", px(x.map(f64::from(r.pairs)))),
                 ("cy", px(y.map(pct(r.half_width_rel)))),
                 ("r", "2.5".into()),
@@ -526,7 +534,14 @@ fn layout_marks(svg: &mut Svg, report: &LayoutReport, (x, y): (&Scale, &Scale)) 
 fn layout_legend(svg: &mut Svg, h: f64, report: &LayoutReport) {
     let ly = h - 10.0 - FONT_PX;
     let mut lx = 8.0;
-    for (name, colour) in GROUPS {
+    let every_strike = report
+        .layouts
+        .iter()
+        .any(|r| family_group(&r.family) == EVERY_STRIKE);
+    for (name, colour) in GROUPS
+        .into_iter()
+        .chain(every_strike.then_some(EVERY_STRIKE))
+    {
         legend_swatch(svg, (lx, ly), colour, None, name);
         lx += 13.0 + 7.0 * name.len() as f64 + 12.0;
     }
@@ -725,6 +740,7 @@ mod tests {
             coverage: 0.95,
             intervals: 100,
             reaches_target: half <= 0.02,
+            tread_covered: 0.1,
         }
     }
 
@@ -756,6 +772,8 @@ mod tests {
             }],
             cheapest: cheapest.then(|| layouts[3].clone()),
             layouts,
+            wheel_radius_m: 0.46,
+            every_strike: vec![],
             limit: None,
         }
     }

@@ -19,6 +19,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::tread;
 use crate::calibration::{
     CalibrationMethod, CalibrationModel, CalibrationSpec, ProfileSample, ProfileSourceKind,
     check_profiles,
@@ -138,6 +139,11 @@ pub struct LayoutPlan {
     pub track_class: TrackClass,
     /// The layouts studied, each its family and its cribs.
     pub layouts: Vec<(String, Vec<u32>)>,
+    /// Per gap studied (in `gaps_m`'s order): the cribs of the fewest pairs, then the shortest
+    /// extent, among the candidate cribs that see every strike of the vehicle's wheel
+    /// ([`tread::every_strike_cribs`]); `None` when none do. Those of at most `max_pairs` pairs
+    /// are among `layouts`.
+    pub every_strike: Vec<Option<Vec<u32>>>,
 }
 
 impl LayoutSpec {
@@ -246,11 +252,33 @@ impl LayoutSpec {
                 "must satisfy 0 < lo ≤ hi ≤ 3",
             ));
         }
+        let mut layouts = candidate_layouts(self.max_pairs, self.max_cribs);
+        let every_strike: Vec<Option<Vec<u32>>> = self
+            .gaps_m
+            .iter()
+            .map(|&g| {
+                tread::every_strike_cribs(
+                    self.site.sleeper_spacing_m,
+                    g,
+                    vehicle.wheel_radius(),
+                    self.max_cribs,
+                )
+            })
+            .collect();
+        for (g, cribs) in self.gaps_m.iter().zip(&every_strike) {
+            if let Some(cribs) = cribs
+                && cribs.len() <= self.max_pairs as usize
+                && !layouts.iter().any(|(_, c)| c == cribs)
+            {
+                layouts.push((every_strike_family(*g), cribs.clone()));
+            }
+        }
         Ok(LayoutPlan {
             spec: self.clone(),
             vehicle,
             track_class,
-            layouts: candidate_layouts(self.max_pairs, self.max_cribs),
+            layouts,
+            every_strike,
         })
     }
 }
@@ -277,6 +305,11 @@ impl LayoutPlan {
             * s.gaps_m.len()
             * (s.profiles as usize + s.trials as usize + self.layouts.len())
     }
+}
+
+/// The family of the layout that sees every strike at the gap `gap_m`.
+pub fn every_strike_family(gap_m: f64) -> String {
+    format!("sees every strike at a {gap_m} m gap")
 }
 
 /// The layouts studied with up to `max_pairs` pairs in cribs 0..max_cribs: consecutive cribs;
@@ -352,6 +385,45 @@ pub struct LayoutRow {
     /// Axle intervals per speed the coverage is counted over.
     pub intervals: usize,
     pub reaches_target: bool,
+    /// The fraction of the wheel's circumference (2πR, modulo) whose flat's strike lands in a
+    /// window where a pair sees it, at this layout and gap: what an estimate there reports as an
+    /// axle's `tread_covered` (docs/model.md §12).
+    pub tread_covered: f64,
+}
+
+/// The layout that sees every strike of a wheel flat at one gap: the fewest pairs, then the
+/// shortest extent, among the candidate cribs, whose windows cover the whole circumference
+/// (docs/studies.md "Tread coverage").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(utoipa::ToSchema))]
+pub struct EveryStrike {
+    pub gap_m: f64,
+    /// A pair's window where a strike is seen: 2 × 0.4 × the gap (m).
+    pub window_m: f64,
+    /// 2πR of the vehicle's wheel (m).
+    pub circumference_m: f64,
+    /// ⌈2πR / window⌉: no layout of fewer pairs sees every strike.
+    pub lower_bound_pairs: u32,
+    /// The layout found; absent (with `limit`) when no layout of the candidate cribs does.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pairs: Option<u32>,
+    /// Its cribs from the first sleeper, from 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cribs: Option<Vec<u32>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub positions_m: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub extent_m: Option<f64>,
+    /// Its coverage by the estimate's own computation: 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tread_covered: Option<f64>,
+    /// Its half-width as the study measured it (a layout among `layouts`); absent when it has
+    /// more than `max_pairs` pairs, and so was not studied.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_width_rel: Option<f64>,
+    /// Why no layout is given, or why its half-width is not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<String>,
 }
 
 /// The dynamic error's correlation between two pairs `separation_m` apart.
@@ -398,6 +470,10 @@ pub struct LayoutReport {
     pub sleeper_spacing_m: f64,
     pub dynamics: Vec<SpeedDynamics>,
     pub layouts: Vec<LayoutRow>,
+    /// The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
+    pub wheel_radius_m: f64,
+    /// Per gap studied: the layout that sees every strike of a wheel flat.
+    pub every_strike: Vec<EveryStrike>,
     /// The layout with the fewest pairs (tie: the shortest extent, then the narrowest) whose
     /// half-width reaches the target; `null` when none does.
     pub cheapest: Option<LayoutRow>,
@@ -432,6 +508,7 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
         }
         !cancelled.load(Ordering::Relaxed)
     };
+    let radius = plan.vehicle.wheel_radius();
     let mut rows = Vec::new();
     let mut dynamics = Vec::new();
     for (gi, &gap) in spec.gaps_m.iter().enumerate() {
@@ -445,6 +522,7 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
             };
             let half = worst(&|m| m.half[li]);
             let site = Site::from_input(&spec.site.with_cribs(cribs.clone()))?;
+            let tread_covered = tread::tread_covered(&site.pair_x_m, gap, radius);
             rows.push(LayoutRow {
                 pairs: cribs.len() as u32,
                 family: family.clone(),
@@ -461,6 +539,7 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
                     .fold(f64::INFINITY, f64::min),
                 intervals: per_speed[0].coverage[li].1,
                 reaches_target: half <= spec.target_half_width_rel,
+                tread_covered,
             });
         }
         if gi == 0 {
@@ -479,6 +558,7 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
     let limit = cheapest
         .is_none()
         .then(|| limit_reason(spec, &rows, &dynamics));
+    let every_strike = every_strike_rows(&plan, &rows);
     Ok(LayoutReport {
         vehicle: plan.vehicle.name.clone(),
         track_class: spec.track_class,
@@ -490,9 +570,73 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
         sleeper_spacing_m: spec.site.sleeper_spacing_m,
         dynamics,
         layouts: rows,
+        wheel_radius_m: radius,
+        every_strike,
         cheapest,
         limit,
     })
+}
+
+/// The plan's layout that sees every strike at each gap, with its half-width where the study
+/// measured it (its row at that gap among `rows`).
+fn every_strike_rows(plan: &LayoutPlan, rows: &[LayoutRow]) -> Vec<EveryStrike> {
+    let spec = &plan.spec;
+    let radius = plan.vehicle.wheel_radius();
+    let mut out = Vec::new();
+    for (&gap, found) in spec.gaps_m.iter().zip(&plan.every_strike) {
+        let mut e = EveryStrike {
+            gap_m: gap,
+            window_m: tread::window_m(gap),
+            circumference_m: tread::circumference_m(radius),
+            lower_bound_pairs: tread::lower_bound_pairs(gap, radius),
+            pairs: None,
+            cribs: None,
+            positions_m: None,
+            extent_m: None,
+            tread_covered: None,
+            half_width_rel: None,
+            limit: None,
+        };
+        match found {
+            None => {
+                e.limit = Some(format!(
+                    "even a pair in every one of the {} candidate cribs leaves part of the tread unseen: raise max_cribs (at most {MAX_SITE_CRIBS}) or widen the gap",
+                    spec.max_cribs
+                ));
+            }
+            Some(cribs) => {
+                let site = Site::from_input(&spec.site.with_cribs(cribs.clone()));
+                match site {
+                    Ok(site) => {
+                        let row = rows.iter().find(|r| r.gap_m == gap && r.cribs == *cribs);
+                        e.half_width_rel = row.map(|r| r.half_width_rel);
+                        if row.is_none() {
+                            e.limit = Some(format!(
+                                "{} pairs, more than max_pairs ({}): its half-width is not studied",
+                                cribs.len(),
+                                spec.max_pairs
+                            ));
+                        }
+                        e.pairs = Some(cribs.len() as u32);
+                        e.tread_covered = Some(tread::tread_covered(&site.pair_x_m, gap, radius));
+                        e.extent_m = Some(site.pair_x_m[site.pairs() - 1] - site.pair_x_m[0]);
+                        e.positions_m = Some(site.pair_x_m);
+                        e.cribs = Some(cribs.clone());
+                    }
+                    // More pairs than a site may carry.
+                    Err(err) => {
+                        e.limit = Some(format!(
+                            "{} pairs, more than a site may carry: {}",
+                            cribs.len(),
+                            err.message
+                        ));
+                    }
+                }
+            }
+        }
+        out.push(e);
+    }
+    out
 }
 
 /// Why no layout reaches the target: the extent (even a pair in every candidate crib stays above

@@ -11,6 +11,7 @@ pub mod flats;
 pub mod layout;
 pub mod sensitivity;
 pub mod sleepers;
+pub mod tread;
 
 use serde::{Deserialize, Serialize};
 
