@@ -4,11 +4,81 @@
 //! (its total), the vehicles over the limit and possibly over it marked by colour and by a text
 //! label. A two-rail estimate adds a panel of side-to-side ratios ΔQ/(Q_L + Q_R), per axle for
 //! one vehicle and per vehicle for a train, against the wheel-load ratio limit, the badly loaded
-//! marked the same way (docs/plots.md).
+//! marked the same way (docs/plots.md). An axle whose wheel-flat impact was seen carries a
+//! triangle at the top of its slot coloured by the impact's alarm, its peak and flat length with
+//! their intervals in its `<title>`.
 
 use super::{Area, FONT_PX, Scale, Size, Svg, px, tick_target, ticks};
 use railwim_wim::estimate::{AxleEstimate, Estimate, LimitStatus, SideToSide};
+use railwim_wim::flats::detect::{ImpactAlarm, ImpactEstimate};
 use railwim_wim::train::TrainEstimate;
+
+/// The colour of a seen impact's mark by its alarm: `stop` dark magenta, `plan` amber (both
+/// filled), seen below the plan limit grey and hollow; an axle not seen has no mark.
+pub fn flat_colour(alarm: ImpactAlarm) -> &'static str {
+    match alarm {
+        ImpactAlarm::Stop => "#8e0152",
+        ImpactAlarm::Plan => "#d9a400",
+        ImpactAlarm::None => "#666666",
+    }
+}
+
+/// The alarm as JSON spells it: serde's.
+fn alarm_name(alarm: ImpactAlarm) -> &'static str {
+    railwim_model::variant::variant_name(&alarm)
+}
+
+/// A seen impact as drawn: its alarm, its numbers (for the `data-…` attributes) and its hover text.
+#[derive(Debug, Clone, PartialEq)]
+struct FlatMark {
+    alarm: ImpactAlarm,
+    peak_n: f64,
+    peak_min_n: Option<f64>,
+    peak_max_n: Option<f64>,
+    length_m: Option<f64>,
+    title: String,
+}
+
+impl FlatMark {
+    /// The mark of an axle's impact, `None` when none was seen; `who` names the axle for people
+    /// ("axle 3", "vehicle 2 (freight-wagon), axle 1").
+    fn of(impact: Option<&ImpactEstimate>, who: &str) -> Option<Self> {
+        let i = impact.filter(|i| i.seen)?;
+        let peak_n = i.peak_n?;
+        let kn = |v: f64| format!("{:.1}", v / 1000.0);
+        let mm = |v: f64| format!("{:.0}", v * 1000.0);
+        let peak = match (i.peak_min_n, i.peak_max_n) {
+            (Some(lo), Some(hi)) => format!("peak {} kN ({}–{} kN)", kn(peak_n), kn(lo), kn(hi)),
+            _ => format!("peak {} kN", kn(peak_n)),
+        };
+        let length = match (i.length_m, i.length_min_m, i.length_max_m) {
+            (Some(l), Some(lo), Some(hi)) => {
+                format!("flat {} mm ({}–{} mm)", mm(l), mm(lo), mm(hi))
+            }
+            (Some(l), _, _) => format!("flat {} mm", mm(l)),
+            (None, Some(lo), Some(hi)) => {
+                format!("flat beyond the table ({}–{} mm)", mm(lo), mm(hi))
+            }
+            _ => "flat length beyond the table's flats".to_string(),
+        };
+        let alarm = match i.alarm {
+            ImpactAlarm::Stop => "alarm stop",
+            ImpactAlarm::Plan => "alarm plan",
+            ImpactAlarm::None => "below the plan limit (alarm none)",
+        };
+        Some(Self {
+            alarm: i.alarm,
+            peak_n,
+            peak_min_n: i.peak_min_n,
+            peak_max_n: i.peak_max_n,
+            length_m: i.length_m,
+            title: format!(
+                "{who}: wheel flat seen, {alarm}; {peak}; {length}; tread covered {:.0} %",
+                100.0 * i.tread_covered
+            ),
+        })
+    }
+}
 
 /// How a bar is marked against the line's limit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -154,13 +224,16 @@ struct Bar {
     mark: Mark,
     /// A name written over the bar (a vehicle's).
     name: Option<String>,
+    /// A seen wheel-flat impact of the axle.
+    flat: Option<FlatMark>,
 }
 
 /// One bar per axle; an axle not weighed (`None`: a train's vehicle left unweighed) leaves its
-/// slot empty.
+/// slot empty. `who(i)` names axle i for people in a flat's hover text.
 fn axle_bars<'a>(
     axles: impl IntoIterator<Item = Option<&'a AxleEstimate>>,
     truth_n: Option<&[f64]>,
+    who: impl Fn(usize) -> String,
 ) -> Vec<Option<Bar>> {
     axles
         .into_iter()
@@ -173,9 +246,15 @@ fn axle_bars<'a>(
                 truth_n: truth_n.and_then(|t| t.get(i).copied()),
                 mark: Mark::of(a.limit.as_ref().map(|l| l.status)),
                 name: None,
+                flat: FlatMark::of(a.impact.as_ref(), &who(i)),
             })
         })
         .collect()
+}
+
+/// Whether any bar carries a flat's mark (the legend then explains them).
+fn any_flat(bars: &[Option<Bar>]) -> bool {
+    bars.iter().flatten().any(|b| b.flat.is_some())
 }
 
 /// A side-to-side panel's slots, `None` when no slot has a difference (a lumped estimate: no
@@ -214,6 +293,7 @@ fn side_bar(d: &SideToSide, mark: Mark, truth: Option<f64>) -> Bar {
         truth_n: truth,
         mark,
         name: None,
+        flat: None,
     }
 }
 
@@ -273,9 +353,12 @@ pub fn estimate_intervals(est: &Estimate, truth: Option<&SimulatedLoads>, size: 
     let mut svg = Svg::new(size, &title);
     let (w, h) = (f64::from(size.width), f64::from(size.height));
     let sides = axle_side_bars(&est.axles, sim);
-    legend(&mut svg, h, truth.is_some(), sides.is_some());
-    let mut areas = stacked(w, h, if sides.is_some() { 2 } else { 1 }).into_iter();
-    let bars = axle_bars(est.axles.iter().map(Some), truth);
+    let bars = axle_bars(est.axles.iter().map(Some), truth, |i| {
+        format!("axle {}", i + 1)
+    });
+    let flats = any_flat(&bars);
+    legend(&mut svg, h, truth.is_some(), sides.is_some(), flats);
+    let mut areas = stacked(w, h, if sides.is_some() { 2 } else { 1 }, flats).into_iter();
     if let Some(area) = areas.next() {
         panel(
             &mut svg,
@@ -297,10 +380,12 @@ pub fn estimate_intervals(est: &Estimate, truth: Option<&SimulatedLoads>, size: 
     svg.finish()
 }
 
-/// `n` panels stacked from the title down to the legend, each of the same height.
-fn stacked(w: f64, h: f64, n: usize) -> Vec<Area> {
+/// `n` panels stacked from the title down to the legend (with its flats' line when `flats`), each
+/// of the same height.
+fn stacked(w: f64, h: f64, n: usize, flats: bool) -> Vec<Area> {
     let top = FONT_PX + 12.0;
-    let each = (h - top - LEGEND_PX) / n.max(1) as f64;
+    let legend = LEGEND_PX + if flats { FONT_PX + 6.0 } else { 0.0 };
+    let each = (h - top - legend) / n.max(1) as f64;
     (0..n)
         .map(|i| Area {
             x: 0.0,
@@ -344,13 +429,30 @@ pub fn train_intervals(t: &TrainEstimate, truth: Option<&SimulatedLoads>, size: 
                 .collect(),
         )
     });
-    legend(&mut svg, h, truth.is_some(), sides.is_some());
-    let mut areas = stacked(w, h, if sides.is_some() { 3 } else { 2 }).into_iter();
+    // Each axle named for people by its vehicle and its place there, from 1.
+    let who = |i: usize| {
+        t.vehicles
+            .iter()
+            .find(|v| (v.first_axle..v.first_axle + v.axle_count).contains(&i))
+            .map_or(format!("axle {}", i + 1), |v| {
+                format!(
+                    "vehicle {} ({}), axle {} (train axle {})",
+                    v.position + 1,
+                    v.vehicle.as_deref().unwrap_or("unidentified"),
+                    i - v.first_axle + 1,
+                    i + 1
+                )
+            })
+    };
+    let axles = axle_bars(t.axles.iter().map(Option::as_ref), truth, who);
+    let flats = any_flat(&axles);
+    legend(&mut svg, h, truth.is_some(), sides.is_some(), flats);
+    let mut areas = stacked(w, h, if sides.is_some() { 3 } else { 2 }, flats).into_iter();
     if let Some(area) = areas.next() {
         panel(
             &mut svg,
             area,
-            &axle_bars(t.axles.iter().map(Option::as_ref), truth),
+            &axles,
             Axis::loads("axle", "axle", "static axle load (kN)", "axles"),
             &axle_limit(t.axles.iter().flatten()),
         );
@@ -373,6 +475,7 @@ pub fn train_intervals(t: &TrainEstimate, truth: Option<&SimulatedLoads>, size: 
                 truth_n,
                 mark,
                 name: Some(v.vehicle.clone().unwrap_or_else(|| "unidentified".into())),
+                flat: None,
             })
         })
         .collect();
@@ -454,8 +557,12 @@ fn estimator_name(e: railwim_wim::estimate::Estimator) -> &'static str {
     railwim_model::variant::variant_name(&e)
 }
 
-/// The legend: two lines at the foot of the picture (the space [`LEGEND_PX`] keeps).
-fn legend(svg: &mut Svg, h: f64, truth: bool, sides: bool) {
+/// The legend: two lines at the foot of the picture (the space [`LEGEND_PX`] keeps), and above
+/// them, when an axle carries a flat's mark, a line of the marks' colours.
+fn legend(svg: &mut Svg, h: f64, truth: bool, sides: bool, flats: bool) {
+    if flats {
+        flat_legend(svg, h - 10.0 - 2.0 * FONT_PX);
+    }
     let first = if truth {
         "bar: interval min–max; tick: estimate; ring: simulated static load"
     } else {
@@ -478,6 +585,70 @@ fn legend(svg: &mut Svg, h: f64, truth: bool, sides: bool) {
 
 /// The height the legend takes (px).
 const LEGEND_PX: f64 = 2.0 * FONT_PX + 12.0;
+
+/// A flat's triangle, pointing down, its tip at (cx, tip_y), `size` px across.
+fn triangle(cx: f64, tip_y: f64, size: f64) -> String {
+    let half = 0.5 * size;
+    format!(
+        "{},{} {},{} {},{}",
+        px(cx - half),
+        px(tip_y - size),
+        px(cx + half),
+        px(tip_y - size),
+        px(cx),
+        px(tip_y)
+    )
+}
+
+/// The attributes that colour a flat's triangle by its alarm: filled for `plan` and `stop`,
+/// hollow for an impact below the plan limit.
+fn flat_paint(alarm: ImpactAlarm) -> [(&'static str, String); 3] {
+    let colour = flat_colour(alarm).to_string();
+    let fill = if alarm == ImpactAlarm::None {
+        "white".to_string()
+    } else {
+        colour.clone()
+    };
+    [
+        ("fill", fill),
+        ("stroke", colour),
+        ("stroke-width", "1.5".to_string()),
+    ]
+}
+
+/// The flats' line of the legend at baseline `y`: a triangle of each alarm and what it means.
+fn flat_legend(svg: &mut Svg, y: f64) {
+    svg.text(
+        8.0,
+        y,
+        "start",
+        "wheel flat seen:",
+        &[("class", "legend".into())],
+    );
+    let mut x = 8.0 + 17.0 * 0.6 * FONT_PX;
+    for (alarm, words) in [
+        (ImpactAlarm::Stop, "stop"),
+        (ImpactAlarm::Plan, "plan"),
+        (ImpactAlarm::None, "below the plan limit"),
+    ] {
+        let mut attrs = vec![
+            ("class", "legend-flat".to_string()),
+            ("data-alarm", alarm_name(alarm).to_string()),
+            ("points", triangle(x + 5.0, y, 10.0)),
+        ];
+        attrs.extend(flat_paint(alarm));
+        svg.element("polygon", &attrs);
+        svg.text(x + 14.0, y, "start", words, &[("class", "legend".into())]);
+        x += 14.0 + (words.chars().count() as f64 + 2.0) * 0.6 * FONT_PX;
+    }
+    svg.text(
+        x,
+        y,
+        "start",
+        "(no triangle: none seen on the tread covered; hover for peak and length)",
+        &[("class", "legend".into())],
+    );
+}
 
 /// One panel of bars, numbered 1… along x (an empty slot has no bar), with its limit lines.
 fn panel(svg: &mut Svg, panel: Area, bars: &[Option<Bar>], axis: Axis, limits: &[Limit]) {
@@ -646,6 +817,32 @@ impl Drawn<'_> {
             svg.element("circle", &ring);
         }
         self.bar_words(svg, i, (cx, y_top), b);
+        if let Some(f) = &b.flat {
+            self.flat(svg, i, cx, f);
+        }
+    }
+
+    /// Bar `i`'s flat: a triangle at the top of the panel over the bar, pointing down at it,
+    /// coloured by the alarm, its numbers in `data-…` and in its `<title>`.
+    fn flat(&self, svg: &mut Svg, i: usize, cx: f64, f: &FlatMark) {
+        let size = (0.8 * self.bar_w).clamp(6.0, 12.0);
+        let mut attrs = self.common("flat", i);
+        attrs.extend([
+            ("data-alarm", alarm_name(f.alarm).to_string()),
+            ("data-peak-kn", (f.peak_n / 1000.0).to_string()),
+            ("points", triangle(cx, self.area.y + 1.0 + size, size)),
+        ]);
+        for (k, v) in [
+            ("data-peak-min-kn", f.peak_min_n.map(|v| v / 1000.0)),
+            ("data-peak-max-kn", f.peak_max_n.map(|v| v / 1000.0)),
+            ("data-length-mm", f.length_m.map(|v| v * 1000.0)),
+        ] {
+            if let Some(v) = v {
+                attrs.push((k, v.to_string()));
+            }
+        }
+        attrs.extend(flat_paint(f.alarm));
+        svg.titled("polygon", &attrs, &f.title);
     }
 
     /// Bar `i`'s words: its mark over its top (`y_top`), its name at the panel's top.
@@ -889,6 +1086,124 @@ mod tests {
         let doc = parse(&svg);
         assert!(by_class(&doc, "interval").is_empty());
         assert!(!texts(&doc).iter().any(|t| t.contains("side to side")));
+    }
+
+    /// An impact seen with a peak of `peak_kn` (interval −5 %, +20 %), a flat of 62 mm (45–80 mm)
+    /// and the alarm given.
+    fn seen(peak_kn: f64, alarm: ImpactAlarm) -> ImpactEstimate {
+        let peak = 1000.0 * peak_kn;
+        ImpactEstimate {
+            seen: true,
+            peak_n: Some(peak),
+            peak_min_n: Some(0.95 * peak),
+            peak_max_n: Some(1.2 * peak),
+            length_m: Some(0.062),
+            length_min_m: Some(0.045),
+            length_max_m: Some(0.080),
+            tread_covered: 0.384,
+            alarm,
+        }
+    }
+
+    #[test]
+    fn a_seen_impact_is_marked_by_its_alarm_over_its_axle_and_none_seen_draws_no_mark() {
+        let with = |impact: Option<ImpactEstimate>| AxleEstimate {
+            impact,
+            ..axle(160_000.0, 2_000.0, None)
+        };
+        let est = estimate(vec![
+            with(Some(seen(460.0, ImpactAlarm::Stop))),
+            with(Some(ImpactEstimate::unseen(0.384))),
+            with(Some(seen(300.0, ImpactAlarm::Plan))),
+            with(Some(seen(150.0, ImpactAlarm::None))),
+            with(None),
+        ]);
+        let svg = estimate_intervals(&est, None, Size::default());
+        let doc = parse(&svg);
+        let flats = by_class(&doc, "flat");
+        let got: Vec<(&str, &str, &str)> = flats
+            .iter()
+            .map(|f| {
+                (
+                    f.attribute("data-index").unwrap(),
+                    f.attribute("data-alarm").unwrap(),
+                    f.attribute("fill").unwrap(),
+                )
+            })
+            .collect();
+        // Axles 1, 3 and 4 were seen; 2 (not seen on its covered tread) and 5 (not looked at)
+        // have no mark. Stop and plan are filled in their colours, below the plan limit hollow.
+        assert_eq!(
+            got,
+            [
+                ("0", "stop", "#8e0152"),
+                ("2", "plan", "#d9a400"),
+                ("3", "none", "white")
+            ]
+        );
+        assert_eq!(flats[2].attribute("stroke"), Some("#666666"));
+        // Three distinct looks: stop, plan and seen below plan.
+        let looks: std::collections::BTreeSet<_> = flats
+            .iter()
+            .map(|f| (f.attribute("fill"), f.attribute("stroke")))
+            .collect();
+        assert_eq!(looks.len(), 3);
+        // The stop mark carries its numbers, and its hover text says them with their intervals.
+        assert!((num(&flats[0], "data-peak-kn") - 460.0).abs() < 1e-9);
+        assert!((num(&flats[0], "data-peak-min-kn") - 437.0).abs() < 1e-9);
+        assert!((num(&flats[0], "data-peak-max-kn") - 552.0).abs() < 1e-9);
+        assert!((num(&flats[0], "data-length-mm") - 62.0).abs() < 1e-9);
+        let title = flats[0]
+            .children()
+            .find(|c| c.has_tag_name("title"))
+            .and_then(|t| t.text())
+            .unwrap();
+        assert_eq!(
+            title,
+            "axle 1: wheel flat seen, alarm stop; peak 460.0 kN (437.0–552.0 kN); flat 62 mm (45–80 mm); tread covered 38 %"
+        );
+        // Each triangle points down at its own axle's bar: its tip at the bar's centre.
+        let bars = by_class(&doc, "interval");
+        for f in &flats {
+            let i: usize = f.attribute("data-index").unwrap().parse().unwrap();
+            let tip: Vec<f64> = f
+                .attribute("points")
+                .unwrap()
+                .split(' ')
+                .next_back()
+                .unwrap()
+                .split(',')
+                .map(|v| v.parse().unwrap())
+                .collect();
+            let centre = num(&bars[i], "x") + 0.5 * num(&bars[i], "width");
+            assert!((tip[0] - centre).abs() < 0.02, "axle {i}: {tip:?} {centre}");
+            // Above the bar's top.
+            assert!(tip[1] < num(&bars[i], "y"));
+        }
+        // The legend explains the three looks.
+        let legend: Vec<_> = by_class(&doc, "legend-flat")
+            .iter()
+            .map(|l| {
+                (
+                    l.attribute("data-alarm").unwrap(),
+                    l.attribute("fill").unwrap(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            legend,
+            [("stop", "#8e0152"), ("plan", "#d9a400"), ("none", "white")]
+        );
+        assert!(texts(&doc).iter().any(|t| t == "wheel flat seen:"));
+
+        // Without a seen impact: no mark, no legend line, nowhere the stop or plan colour.
+        let quiet = estimate(vec![with(Some(ImpactEstimate::unseen(0.384))), with(None)]);
+        let svg = estimate_intervals(&quiet, None, Size::default());
+        let doc = parse(&svg);
+        assert!(by_class(&doc, "flat").is_empty());
+        assert!(by_class(&doc, "legend-flat").is_empty());
+        assert!(!svg.contains("#8e0152") && !svg.contains("#d9a400"));
+        assert!(!texts(&doc).iter().any(|t| t == "wheel flat seen:"));
     }
 
     #[test]

@@ -318,6 +318,17 @@ impl Svg {
         self.body.push_str("/>");
     }
 
+    /// An element with a `<title>` child, the text a browser shows when the pointer rests on
+    /// it; attribute values and the title are escaped.
+    pub fn titled(&mut self, name: &str, attrs: &[(&str, String)], title: &str) {
+        self.body.push('<');
+        self.body.push_str(name);
+        for (k, v) in attrs {
+            let _ = write!(self.body, " {k}=\"{}\"", escape(v));
+        }
+        let _ = write!(self.body, "><title>{}</title></{name}>", escape(title));
+    }
+
     /// A text element; `content` is escaped.
     pub fn text(&mut self, x: f64, y: f64, anchor: &str, content: &str, attrs: &[(&str, String)]) {
         let _ = write!(
