@@ -1262,6 +1262,53 @@ export interface components {
          * @enum {string}
          */
         EventType: "train.overloaded" | "train.badly_loaded" | "wheel.flat" | "site.drifting" | "job.failed";
+        /**
+         * @description The layout that sees every strike of a wheel flat at one gap: the fewest pairs, then the
+         *     shortest extent, among the candidate cribs, whose windows cover the whole circumference
+         *     (docs/studies.md "Tread coverage").
+         */
+        EveryStrike: {
+            /** Format: double */
+            gap_m: number;
+            /**
+             * Format: double
+             * @description A pair's window where a strike is seen: 2 × 0.4 × the gap (m).
+             */
+            window_m: number;
+            /**
+             * Format: double
+             * @description 2πR of the vehicle's wheel (m).
+             */
+            circumference_m: number;
+            /**
+             * Format: int32
+             * @description ⌈2πR / window⌉: no layout of fewer pairs sees every strike.
+             */
+            lower_bound_pairs: number;
+            /**
+             * Format: int32
+             * @description The layout found; absent (with `limit`) when no layout of the candidate cribs does.
+             */
+            pairs?: number | null;
+            /** @description Its cribs from the first sleeper, from 0. */
+            cribs?: number[] | null;
+            positions_m?: number[] | null;
+            /** Format: double */
+            extent_m?: number | null;
+            /**
+             * Format: double
+             * @description Its coverage by the estimate's own computation: 1.
+             */
+            tread_covered?: number | null;
+            /**
+             * Format: double
+             * @description Its half-width as the study measured it (a layout among `layouts`); absent when it has
+             *     more than `max_pairs` pairs, and so was not studied.
+             */
+            half_width_rel?: number | null;
+            /** @description Why no layout is given, or why its half-width is not. */
+            limit?: string | null;
+        };
         /** @description One factor's encoding. */
         FactorEncoding: {
             factor: string;
@@ -1482,6 +1529,13 @@ export interface components {
             sleeper_spacing_m: number;
             dynamics: components["schemas"]["SpeedDynamics"][];
             layouts: components["schemas"]["LayoutRow"][];
+            /**
+             * Format: double
+             * @description The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
+             */
+            wheel_radius_m: number;
+            /** @description Per gap studied: the layout that sees every strike of a wheel flat. */
+            every_strike: components["schemas"]["EveryStrike"][];
             cheapest?: components["schemas"]["LayoutRow"] | null;
             /** @description Why none reaches the target (absent when one does). */
             limit?: string | null;
@@ -1528,6 +1582,13 @@ export interface components {
             /** @description Axle intervals per speed the coverage is counted over. */
             intervals: number;
             reaches_target: boolean;
+            /**
+             * Format: double
+             * @description The fraction of the wheel's circumference (2πR, modulo) whose flat's strike lands in a
+             *     window where a pair sees it, at this layout and gap: what an estimate there reports as an
+             *     axle's `tread_covered` (docs/model.md §12).
+             */
+            tread_covered: number;
         };
         /** @description What a layout study runs (docs/studies.md "Layout"; defaults as there). */
         LayoutSpec: {
@@ -2845,6 +2906,13 @@ export interface components {
             sleeper_spacing_m: number;
             dynamics: components["schemas"]["SpeedDynamics"][];
             layouts: components["schemas"]["LayoutRow"][];
+            /**
+             * Format: double
+             * @description The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
+             */
+            wheel_radius_m: number;
+            /** @description Per gap studied: the layout that sees every strike of a wheel flat. */
+            every_strike: components["schemas"]["EveryStrike"][];
             cheapest?: components["schemas"]["LayoutRow"] | null;
             /** @description Why none reaches the target (absent when one does). */
             limit?: string | null;
