@@ -484,6 +484,12 @@ function vehicleChip(t: Train, v: S["VehicleWeight"]): HTMLElement {
   if (status === "possibly-over") chip.append(el("span", { class: "badge" }, "maybe"));
   if (side === "over") chip.append(el("span", { class: "badge side" }, "side"));
   if (side === "possibly-over") chip.append(el("span", { class: "badge side" }, "side?"));
+  const flat = vehicleFlat(t, v.position);
+  if (flat) {
+    chip.classList.add(`flat-${flat}`);
+    chip.setAttribute("data-flat", flat);
+    chip.append(el("span", { class: `badge flat flat-${flat}` }, flat === "none" ? "flat" : `flat ${flat}`));
+  }
   if (v.unweighed) {
     chip.classList.add("unweighed");
     chip.setAttribute("data-unweighed", v.unweighed.reason);
@@ -521,10 +527,37 @@ function calibrationOffer(u: S["Unweighed"]): HTMLElement {
 type Action = "over" | "possibly" | "unchecked" | "ok";
 const ACTION_ORDER: Action[] = ["over", "possibly", "unchecked", "ok"];
 
-/** The wheel flats a train will list (`flats`, not in every API version): their alarms. */
-function flatAlarms(t: Train): string[] {
-  const flats = (t as unknown as { flats?: { alarm?: string }[] | null }).flats;
-  return (flats ?? []).map((f) => f.alarm ?? "none");
+/** The alarms of the wheel flats a train lists (none when it was not looked at for flats). */
+function flatAlarms(t: Train): S["ImpactAlarm"][] {
+  return (t.flats ?? []).map((f) => f.alarm);
+}
+
+const ALARM_ORDER: S["ImpactAlarm"][] = ["stop", "plan", "none"];
+
+/** The worst alarm of a vehicle's listed flats (its position from 0), or undefined for none. */
+function vehicleFlat(t: Train, position: number): S["ImpactAlarm"] | undefined {
+  const alarms = (t.flats ?? []).filter((f) => f.vehicle === position).map((f) => f.alarm);
+  return ALARM_ORDER.find((a) => alarms.includes(a));
+}
+
+/** What an alarm asks, in the page's words. */
+const ALARM_TEXT: Record<S["ImpactAlarm"], string> = {
+  stop: "stop: over the stop limit",
+  plan: "plan a repair: over the plan limit",
+  none: "seen, below the plan limit",
+};
+
+/** An axle's impact for people: its peak and flat length with their intervals, and the tread covered. */
+function impactText(i: S["ImpactEstimate"]): string {
+  const range = (lo: number | null | undefined, hi: number | null | undefined, f: (v: number) => string): string =>
+    lo != null && hi != null ? ` (${f(lo)}–${f(hi)})` : "";
+  const mm = (v: number): string => (1000 * v).toFixed(0);
+  const peak = i.peak_n != null ? `${kN(i.peak_n)}${range(i.peak_min_n, i.peak_max_n, kN)} kN` : "—";
+  const length =
+    i.length_m != null
+      ? `${mm(i.length_m)}${range(i.length_min_m, i.length_max_m, mm)} mm`
+      : `beyond the table's flats${range(i.length_min_m, i.length_max_m, mm)}`;
+  return `${i.alarm}: peak ${peak}, flat ${length}; tread covered ${(100 * i.tread_covered).toFixed(0)} %`;
 }
 
 function trainAction(t: Train): { action: Action; text: string } {
@@ -605,6 +638,10 @@ function exportQuery(): { query: string; name: string } {
     q.set("status", "over,badly_loaded,flat");
     name.push("act");
   }
+  if (f.action === "flat") {
+    q.set("status", "flat");
+    name.push("flat");
+  }
   const text = q.toString();
   return { query: text ? `?${text}` : "", name: `${name.join("_")}.csv` };
 }
@@ -649,6 +686,7 @@ function drawTrains(): void {
       if (f.site === "-" ? t.site_id : f.site && t.site_id !== f.site) return false;
       if (f.from && day < f.from) return false;
       if (f.to && day > f.to) return false;
+      if (f.action === "flat") return (t.flats ?? []).length > 0;
       return !f.action || (f.action === "attention" ? a.action === "over" || a.action === "possibly" : a.action === f.action);
     })
     // Those needing action first; newest first within each (the list comes newest first).
@@ -699,17 +737,24 @@ function drawTrains(): void {
  */
 async function loadTrains(): Promise<void> {
   const f = trainFilter();
-  const query: { limit: number; site_id?: string; from?: string; to?: string } = { limit: SHOWN };
+  const query: { limit: number; site_id?: string; from?: string; to?: string; status?: string } = { limit: SHOWN };
   if (f.site && f.site !== "-") query.site_id = f.site;
+  // The trains with a wheel flat listed, by the server's filter: the newest 50 of them, not only
+  // those among the newest 50 trains.
+  if (f.action === "flat") query.status = "flat";
   if (f.from) query.from = `${f.from}T00:00:00Z`;
   if (f.to) query.to = `${f.to}T23:59:59.999Z`;
   const page = ok(await api.GET("/v1/trains", { params: { query } }));
   trains = page.items;
+  loadedAction = f.action;
   drawTrains();
 }
 
-/** What the server filters on: a change of these loads the trains again. */
+/** What the server filters on: a change of these loads the trains again (the status too, to or from "flat"). */
 const SERVER_FILTERS = new Set(["filter-site", "filter-from", "filter-to"]);
+
+/** The status filter's value the trains were last loaded with. */
+let loadedAction = "";
 
 async function loadEstimates(): Promise<void> {
   const all = await allPages(async (cursor) =>
@@ -955,8 +1000,10 @@ const wheelText = (w: S["WheelEstimate"]): string => `${kN(w.estimate_n)} (${kN(
  */
 function axleTable(axles: S["AxleEstimate"][]): HTMLTableElement {
   const wheels = axles.some((a) => a.wheels && a.side_to_side);
+  const flats = axles.some((a) => a.impact?.seen);
   const head = ["axle", "measured kN", "estimate kN", "interval kN", "limit"];
   if (wheels) head.push("left kN", "right kN", "ΔQ = L − R", "Q_max/Q_min", "side check");
+  if (flats) head.push("wheel flat");
   const table = gridTable(
     head,
     axles.map((a, i) => {
@@ -977,16 +1024,20 @@ function axleTable(axles: S["AxleEstimate"][]): HTMLTableElement {
           d ? d.imbalance : "—",
         );
       }
+      if (flats) row.push(a.impact?.seen ? impactText(a.impact) : "not seen");
       return row;
     }),
     (i) => {
       const a = axles[i];
-      return `${limitClass(a?.limit?.status)} ${imbalanceClass(a?.side_to_side?.imbalance)}`.trim();
+      const flat = a?.impact?.seen ? `flat-${a.impact.alarm}` : "";
+      return `${limitClass(a?.limit?.status)} ${imbalanceClass(a?.side_to_side?.imbalance)} ${flat}`.replace(/\s+/g, " ").trim();
     },
   );
   table.classList.add("axles");
   table.querySelectorAll("tbody tr").forEach((tr, i) => {
     tr.setAttribute("data-imbalance", axles[i]?.side_to_side?.imbalance ?? "unchecked");
+    const impact = axles[i]?.impact;
+    if (impact?.seen) tr.setAttribute("data-flat", impact.alarm);
   });
   return table;
 }
@@ -1357,16 +1408,77 @@ async function showTrain(id: string): Promise<void> {
       ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
       ["possibly badly loaded", t.imbalances ? positionsText(t.imbalances.possibly_over) : "—"],
       ["train ΔQ = L − R", t.train.side_to_side ? sideText(t.train.side_to_side) : "—"],
+      ["wheel flats", flatsText(t)],
       ["warnings", warningList(t.warnings)],
     ]),
   ];
   const hint = intervalHint(t);
   if (hint) parts.push(hint);
+  const flats = flatsTable(t);
+  if (flats) parts.push(flats);
   parts.push(chart.figure, vehicles, apiPicture);
   clearPlot();
   showDetails(`Train ${shortId(t.id)}`, ...parts);
   chart.draw();
   redrawChart = chart.draw;
+}
+
+/**
+ * A train's wheel flats (its `flats`), the most urgent first, vehicles and axles numbered from 1;
+ * each with its axle's peak and flat length and their intervals. `null` when the train was not
+ * looked at for flats.
+ */
+function flatsTable(t: Train): HTMLTableElement | null {
+  if (!t.flats || t.flats.length === 0) return null;
+  const flats = [...t.flats].sort(
+    (a, b) => ALARM_ORDER.indexOf(a.alarm) - ALARM_ORDER.indexOf(b.alarm) || a.vehicle - b.vehicle || a.axle - b.axle,
+  );
+  const wheels = flats.some((f) => f.wheel);
+  const head = ["alarm", "vehicle", "axle"];
+  if (wheels) head.push("wheel");
+  head.push("peak kN (interval)", "flat length mm (interval)", "tread covered");
+  const impactOf = (f: S["TrainFlat"]): S["ImpactEstimate"] | null | undefined => {
+    const v = t.vehicles.find((x) => x.position === f.vehicle);
+    return v ? t.axles[v.first_axle + f.axle]?.impact : undefined;
+  };
+  const mm = (v: number): string => (1000 * v).toFixed(0);
+  const table = gridTable(
+    head,
+    flats.map((f) => {
+      const v = t.vehicles.find((x) => x.position === f.vehicle);
+      const i = impactOf(f);
+      const range = (lo: number | null | undefined, hi: number | null | undefined, fmt: (x: number) => string): string =>
+        lo != null && hi != null ? ` (${fmt(lo)}–${fmt(hi)})` : "";
+      const row: string[] = [ALARM_TEXT[f.alarm], `${f.vehicle + 1} ${v?.vehicle ?? "?"}`, String(f.axle + 1)];
+      if (wheels) row.push(f.wheel ?? "—");
+      row.push(
+        `${kN(f.peak_n)}${range(i?.peak_min_n, i?.peak_max_n, kN)}`,
+        f.length_m != null ? `${mm(f.length_m)}${range(i?.length_min_m, i?.length_max_m, mm)}` : "beyond the table's flats",
+        i ? `${(100 * i.tread_covered).toFixed(0)} %` : "—",
+      );
+      return row;
+    }),
+    (k) => `flat-${flats[k]?.alarm ?? "none"}`,
+  );
+  table.id = "train-flats";
+  table.querySelectorAll("tbody tr").forEach((tr, k) => {
+    const f = flats[k];
+    if (!f) return;
+    tr.setAttribute("data-alarm", f.alarm);
+    tr.setAttribute("data-position", String(f.vehicle));
+    tr.setAttribute("data-axle", String(f.axle));
+  });
+  return table;
+}
+
+/** A train's flats in one line: how many at each alarm, or why none are listed. */
+function flatsText(t: Train): string {
+  if (!t.flats) return "not looked at (a train given by its readings, or a two-rail record)";
+  if (t.flats.length === 0) return "none seen on the tread covered";
+  const count = (a: S["ImpactAlarm"]): number => t.flats?.filter((f) => f.alarm === a).length ?? 0;
+  return ALARM_ORDER.filter((a) => count(a) > 0)
+    .map((a) => `${count(a)} ${a === "none" ? "below the plan limit" : `to ${a === "stop" ? "stop for" : "plan for"}`}`)
+    .join(", ");
 }
 
 type Drift = S["SiteDrift"];
@@ -1711,7 +1823,8 @@ function start(): void {
   const filter = $("train-filter") as HTMLFormElement;
   const refilter = (ev: Event): void => {
     const id = (ev.target as Element | null)?.id ?? "";
-    if (SERVER_FILTERS.has(id)) void loadTrains().catch(report);
+    const action = trainFilter().action;
+    if (SERVER_FILTERS.has(id) || (id === "filter-action" && (action === "flat") !== (loadedAction === "flat"))) void loadTrains().catch(report);
     else drawTrains();
   };
   filter.addEventListener("change", refilter);

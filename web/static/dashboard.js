@@ -839,6 +839,12 @@ function vehicleChip(t, v) {
   if (status === "possibly-over") chip.append(el("span", { class: "badge" }, "maybe"));
   if (side === "over") chip.append(el("span", { class: "badge side" }, "side"));
   if (side === "possibly-over") chip.append(el("span", { class: "badge side" }, "side?"));
+  const flat = vehicleFlat(t, v.position);
+  if (flat) {
+    chip.classList.add(`flat-${flat}`);
+    chip.setAttribute("data-flat", flat);
+    chip.append(el("span", { class: `badge flat flat-${flat}` }, flat === "none" ? "flat" : `flat ${flat}`));
+  }
   if (v.unweighed) {
     chip.classList.add("unweighed");
     chip.setAttribute("data-unweighed", v.unweighed.reason);
@@ -863,8 +869,24 @@ function calibrationOffer(u) {
 }
 var ACTION_ORDER = ["over", "possibly", "unchecked", "ok"];
 function flatAlarms(t) {
-  const flats = t.flats;
-  return (flats ?? []).map((f) => f.alarm ?? "none");
+  return (t.flats ?? []).map((f) => f.alarm);
+}
+var ALARM_ORDER = ["stop", "plan", "none"];
+function vehicleFlat(t, position) {
+  const alarms = (t.flats ?? []).filter((f) => f.vehicle === position).map((f) => f.alarm);
+  return ALARM_ORDER.find((a) => alarms.includes(a));
+}
+var ALARM_TEXT = {
+  stop: "stop: over the stop limit",
+  plan: "plan a repair: over the plan limit",
+  none: "seen, below the plan limit"
+};
+function impactText(i) {
+  const range = (lo, hi, f) => lo != null && hi != null ? ` (${f(lo)}–${f(hi)})` : "";
+  const mm = (v) => (1e3 * v).toFixed(0);
+  const peak = i.peak_n != null ? `${kN(i.peak_n)}${range(i.peak_min_n, i.peak_max_n, kN)} kN` : "—";
+  const length = i.length_m != null ? `${mm(i.length_m)}${range(i.length_min_m, i.length_max_m, mm)} mm` : `beyond the table's flats${range(i.length_min_m, i.length_max_m, mm)}`;
+  return `${i.alarm}: peak ${peak}, flat ${length}; tread covered ${(100 * i.tread_covered).toFixed(0)} %`;
 }
 function trainAction(t) {
   const over = t.overloads?.over.length ?? 0;
@@ -928,6 +950,10 @@ function exportQuery() {
     q.set("status", "over,badly_loaded,flat");
     name.push("act");
   }
+  if (f.action === "flat") {
+    q.set("status", "flat");
+    name.push("flat");
+  }
   const text = q.toString();
   return { query: text ? `?${text}` : "", name: `${name.join("_")}.csv` };
 }
@@ -966,6 +992,7 @@ function drawTrains() {
     if (f.site === "-" ? t.site_id : f.site && t.site_id !== f.site) return false;
     if (f.from && day < f.from) return false;
     if (f.to && day > f.to) return false;
+    if (f.action === "flat") return (t.flats ?? []).length > 0;
     return !f.action || (f.action === "attention" ? a.action === "over" || a.action === "possibly" : a.action === f.action);
   }).sort((x, y) => ACTION_ORDER.indexOf(x.a.action) - ACTION_ORDER.indexOf(y.a.action));
   $("trains-count").textContent = trains.length === 0 ? "" : `${shown.length} of the ${trains.length} newest trains of this site and these days shown`;
@@ -1010,13 +1037,16 @@ async function loadTrains() {
   const f = trainFilter();
   const query = { limit: SHOWN };
   if (f.site && f.site !== "-") query.site_id = f.site;
+  if (f.action === "flat") query.status = "flat";
   if (f.from) query.from = `${f.from}T00:00:00Z`;
   if (f.to) query.to = `${f.to}T23:59:59.999Z`;
   const page = ok(await api.GET("/v1/trains", { params: { query } }));
   trains = page.items;
+  loadedAction = f.action;
   drawTrains();
 }
 var SERVER_FILTERS = /* @__PURE__ */ new Set(["filter-site", "filter-from", "filter-to"]);
+var loadedAction = "";
 async function loadEstimates() {
   const all = await allPages(
     async (cursor) => ok(await api.GET("/v1/estimates", { params: { query: { limit: 500, cursor } } }))
@@ -1228,8 +1258,10 @@ async function showStudy(id, fresh) {
 var wheelText = (w) => `${kN(w.estimate_n)} (${kN(w.min_n)}–${kN(w.max_n)})`;
 function axleTable(axles) {
   const wheels = axles.some((a) => a.wheels && a.side_to_side);
+  const flats = axles.some((a) => a.impact?.seen);
   const head = ["axle", "measured kN", "estimate kN", "interval kN", "limit"];
   if (wheels) head.push("left kN", "right kN", "ΔQ = L − R", "Q_max/Q_min", "side check");
+  if (flats) head.push("wheel flat");
   const table = gridTable(
     head,
     axles.map((a, i) => {
@@ -1250,16 +1282,20 @@ function axleTable(axles) {
           d ? d.imbalance : "—"
         );
       }
+      if (flats) row.push(a.impact?.seen ? impactText(a.impact) : "not seen");
       return row;
     }),
     (i) => {
       const a = axles[i];
-      return `${limitClass(a?.limit?.status)} ${imbalanceClass(a?.side_to_side?.imbalance)}`.trim();
+      const flat = a?.impact?.seen ? `flat-${a.impact.alarm}` : "";
+      return `${limitClass(a?.limit?.status)} ${imbalanceClass(a?.side_to_side?.imbalance)} ${flat}`.replace(/\s+/g, " ").trim();
     }
   );
   table.classList.add("axles");
   table.querySelectorAll("tbody tr").forEach((tr, i) => {
     tr.setAttribute("data-imbalance", axles[i]?.side_to_side?.imbalance ?? "unchecked");
+    const impact = axles[i]?.impact;
+    if (impact?.seen) tr.setAttribute("data-flat", impact.alarm);
   });
   return table;
 }
@@ -1547,16 +1583,66 @@ async function showTrain(id) {
       ["badly loaded side to side", t.imbalances ? positionsText(t.imbalances.over) : `— (${sidesUnchecked(t)})`],
       ["possibly badly loaded", t.imbalances ? positionsText(t.imbalances.possibly_over) : "—"],
       ["train ΔQ = L − R", t.train.side_to_side ? sideText(t.train.side_to_side) : "—"],
+      ["wheel flats", flatsText(t)],
       ["warnings", warningList(t.warnings)]
     ])
   ];
   const hint = intervalHint(t);
   if (hint) parts.push(hint);
+  const flats = flatsTable(t);
+  if (flats) parts.push(flats);
   parts.push(chart.figure, vehicles, apiPicture);
   clearPlot();
   showDetails(`Train ${shortId(t.id)}`, ...parts);
   chart.draw();
   redrawChart = chart.draw;
+}
+function flatsTable(t) {
+  if (!t.flats || t.flats.length === 0) return null;
+  const flats = [...t.flats].sort(
+    (a, b) => ALARM_ORDER.indexOf(a.alarm) - ALARM_ORDER.indexOf(b.alarm) || a.vehicle - b.vehicle || a.axle - b.axle
+  );
+  const wheels = flats.some((f) => f.wheel);
+  const head = ["alarm", "vehicle", "axle"];
+  if (wheels) head.push("wheel");
+  head.push("peak kN (interval)", "flat length mm (interval)", "tread covered");
+  const impactOf = (f) => {
+    const v = t.vehicles.find((x) => x.position === f.vehicle);
+    return v ? t.axles[v.first_axle + f.axle]?.impact : void 0;
+  };
+  const mm = (v) => (1e3 * v).toFixed(0);
+  const table = gridTable(
+    head,
+    flats.map((f) => {
+      const v = t.vehicles.find((x) => x.position === f.vehicle);
+      const i = impactOf(f);
+      const range = (lo, hi, fmt) => lo != null && hi != null ? ` (${fmt(lo)}–${fmt(hi)})` : "";
+      const row = [ALARM_TEXT[f.alarm], `${f.vehicle + 1} ${v?.vehicle ?? "?"}`, String(f.axle + 1)];
+      if (wheels) row.push(f.wheel ?? "—");
+      row.push(
+        `${kN(f.peak_n)}${range(i?.peak_min_n, i?.peak_max_n, kN)}`,
+        f.length_m != null ? `${mm(f.length_m)}${range(i?.length_min_m, i?.length_max_m, mm)}` : "beyond the table's flats",
+        i ? `${(100 * i.tread_covered).toFixed(0)} %` : "—"
+      );
+      return row;
+    }),
+    (k) => `flat-${flats[k]?.alarm ?? "none"}`
+  );
+  table.id = "train-flats";
+  table.querySelectorAll("tbody tr").forEach((tr, k) => {
+    const f = flats[k];
+    if (!f) return;
+    tr.setAttribute("data-alarm", f.alarm);
+    tr.setAttribute("data-position", String(f.vehicle));
+    tr.setAttribute("data-axle", String(f.axle));
+  });
+  return table;
+}
+function flatsText(t) {
+  if (!t.flats) return "not looked at (a train given by its readings, or a two-rail record)";
+  if (t.flats.length === 0) return "none seen on the tread covered";
+  const count = (a) => t.flats?.filter((f) => f.alarm === a).length ?? 0;
+  return ALARM_ORDER.filter((a) => count(a) > 0).map((a) => `${count(a)} ${a === "none" ? "below the plan limit" : `to ${a === "stop" ? "stop for" : "plan for"}`}`).join(", ");
 }
 var pctOf = (r, digits = 2) => r == null ? "—" : `${(100 * r).toFixed(digits)} %`;
 function driftText(d) {
@@ -1851,7 +1937,8 @@ function start() {
   const filter = $("train-filter");
   const refilter = (ev) => {
     const id = ev.target?.id ?? "";
-    if (SERVER_FILTERS.has(id)) void loadTrains().catch(report);
+    const action = trainFilter().action;
+    if (SERVER_FILTERS.has(id) || id === "filter-action" && action === "flat" !== (loadedAction === "flat")) void loadTrains().catch(report);
     else drawTrains();
   };
   filter.addEventListener("change", refilter);
