@@ -361,7 +361,7 @@ fn every_layout_reports_the_tread_its_windows_cover() {
     let pairs = e
         .pairs
         .expect("40 cribs hold a layout that sees every strike");
-    assert!(pairs >= 15 && pairs > 12);
+    assert!(pairs >= 15, "{pairs} pairs");
     assert_eq!(e.half_width_rel, None);
     assert!(e.limit.as_deref().is_some_and(|l| l.contains("max_pairs")));
 }
