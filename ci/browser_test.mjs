@@ -19,7 +19,10 @@
 //   8. a site's drift monitor: a reference wagon weighed 20 times, then 4 times reading 3 % high
 //      (through the API); the site's details (#site-<id>) say drifting since the API's time, and
 //      its chart has every passage, the 20 of the baseline, both CUSUMs and the trip;
-//   9. the key travelled only in the Authorization header; no CSP violation or page error.
+//   9. a wagon with a wheel flat (simulated on sleepers, weighed from its raw signals through the
+//      API): the status filter "a wheel flat listed" shows the trains of the API's status=flat,
+//      the wagon's chip and the details' flats table give the API's alarm, vehicle 1, axle 1 and peak;
+//  10. the key travelled only in the Authorization header; no CSP violation or page error.
 // Screenshots (PNG) of each step go to the directory printed as `screenshots: DIR`.
 // Each step prints ok or FAILED with the reason; the last line is "browser: N passed, N failed".
 // Run by ci/browser_test.sh (which starts the server); environment:
@@ -225,6 +228,70 @@ async function driftView() {
 }
 
 /** A warning's group key: its code (the dashboard shows one item per code). */
+/**
+ * A wheel flat in the page: a wagon simulated on sleepers with a 60 mm flat whose strike is moved
+ * to the centre of the site's third pair (as tests/service/flats_api.rs does), weighed from its
+ * raw signals; the page's "a wheel flat listed" filter must list exactly the trains the API's
+ * `status=flat` does, the wagon's chip carry the flat's alarm, and the details' flats table give
+ * the API's alarm, vehicle 1 and axle 1 and the peak in kN.
+ */
+async function flatView() {
+  const acc = await apiCall("POST", "/v1/calibrations", { vehicle: "freight-wagon", speed_mps: 30, track_class: 7, profiles: PROFILES, seed: 4 });
+  const deadline = Date.now() + TIMEOUT_MS;
+  for (;;) {
+    const job = await apiCall("GET", `/v1/calibrations/${acc.id}`);
+    if (job.status === "succeeded") break;
+    check(job.status === "queued" || job.status === "running", `the flat wagon's calibration ended ${job.status}`);
+    check(Date.now() < deadline, `the flat wagon's calibration is still ${job.status}`);
+    await new Promise((r) => setTimeout(r, 200));
+  }
+  const sim = (angle) => ({
+    speed_mps: 30,
+    profile: { track_class: 7, seed: 1 },
+    support: "discrete",
+    train: { vehicles: [{ vehicle: "freight-wagon", flats: [{ axle: 0, length_m: 0.06, angle_rad: angle }] }] },
+  });
+  const first = await apiCall("POST", "/v1/simulations", sim(0));
+  const x2 = first.signals.pairs[2].x_m;
+  const strikes = first.vehicles[0].flats[0].impacts.map((i) => i.x_m);
+  const x = strikes.reduce((a, b) => (Math.abs(b - x2) < Math.abs(a - x2) ? b : a));
+  const tau = 2 * Math.PI;
+  const p = await apiCall("POST", "/v1/simulations", sim(((((x2 - x) / 0.46) % tau) + tau) % tau));
+  const t = await apiCall("POST", "/v1/trains", { calibration_ids: [acc.id], signals: p.signals });
+  check((t.flats ?? []).length === 1, `the API lists ${JSON.stringify(t.flats)}, want one flat`);
+  const f = t.flats[0];
+  check(f.vehicle === 0 && f.axle === 0, `the API's flat is at vehicle ${f.vehicle}, axle ${f.axle}`);
+  const listed = await apiCall("GET", "/v1/trains?status=flat");
+  const want = listed.items.map((x) => x.id);
+  await page.reload();
+  await page.locator(`#trains tr[data-id="${t.id}"]`).waitFor({ timeout: 30000 });
+  await page.selectOption("#filter-action", "flat");
+  // Loaded again from the server with status=flat: the rows are its trains, newest first.
+  await page.waitForFunction((n) => document.querySelectorAll("#trains tbody tr[data-id]").length === n, want.length, { timeout: 30000 });
+  const shown = await page.locator("#trains tbody tr[data-id]").evaluateAll((rs) => rs.map((r) => r.getAttribute("data-id")));
+  check(JSON.stringify(shown) === JSON.stringify(want), `the flat filter shows [${shown}], the API's status=flat [${want}]`);
+  const chip = page.locator(`#trains tr[data-id="${t.id}"] .vehicle-chip[data-position="0"]`);
+  const chipFlat = await chip.getAttribute("data-flat");
+  check(chipFlat === f.alarm, `the wagon's chip says flat ${chipFlat}, the API ${f.alarm}`);
+  await page.locator(`#trains tr[data-id="${t.id}"] td.id a`).click();
+  await detailsOf(t.id);
+  const rows = await page.locator("#train-flats tbody tr").evaluateAll((rs) =>
+    rs.map((r) => ({ alarm: r.getAttribute("data-alarm"), cells: [...r.querySelectorAll("td")].map((c) => c.textContent ?? "") })),
+  );
+  check(rows.length === 1, `${rows.length} rows in the flats table, want 1`);
+  const [row] = rows;
+  check(row.alarm === f.alarm, `the flats table says ${row.alarm}, the API ${f.alarm}`);
+  check(row.cells[1] === "1 freight-wagon" && row.cells[2] === "1", `the flat is shown at vehicle "${row.cells[1]}", axle "${row.cells[2]}"`);
+  const peak = (f.peak_n / 1000).toFixed(1);
+  check(row.cells[3].startsWith(peak), `the flats table's peak "${row.cells[3]}", the API's ${peak} kN`);
+  const summary = await page.locator("#details table.kv tr", { hasText: "wheel flats" }).textContent();
+  check(/1 to (stop|plan) for|1 below the plan limit/.test(summary ?? ""), `the details say "${summary}"`);
+  console.log(`  ${t.id}: flat ${f.alarm} at vehicle 1, axle 1, peak ${peak} kN, listed by status=flat with ${want.length - 1} other train(s)`);
+  await page.locator("#details-section").scrollIntoViewIfNeeded();
+  await shot("9-flat");
+  await page.selectOption("#filter-action", "");
+}
+
 const warningKey = (w) => w.code;
 
 async function assetManagerView() {
@@ -645,7 +712,11 @@ try {
       await driftView();
     });
 
-    await step(9, "the key travelled only in the header", async () => {
+    await step(9, "a wheel flat: listed by the status filter, on the wagon's chip and in the details", async () => {
+      await flatView();
+    });
+
+    await step(10, "the key travelled only in the header", async () => {
       const api = requests.filter((r) => new URL(r.url).pathname.startsWith("/v1/"));
       check(api.length > 0, "the page made no API request");
       if (KEY) {
