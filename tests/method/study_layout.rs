@@ -321,6 +321,8 @@ fn few_held_out_profiles_still_give_finite_numbers() {
             assert!(v.is_finite() && v >= 0.0, "{row:?}");
         }
     }
+    // Every layout's tread coverage is reported.
+    assert!(r.layouts.iter().all(|l| l.tread_covered.is_some()));
     // `cheapest` is null when no layout reaches the target; no other value may be.
     let mut json = serde_json::to_value(&r).unwrap();
     json["cheapest"] = serde_json::json!(0);
@@ -338,19 +340,20 @@ fn every_layout_reports_the_tread_its_windows_cover() {
     let c = 2.0 * std::f64::consts::PI * 0.46;
     let six = consecutive(r, 6);
     let hand = (6.0 * 0.2 - (0.2 - (3.0 - c))) / c;
-    assert!(
-        (six.tread_covered - hand).abs() < 1e-12,
-        "{}",
-        six.tread_covered
-    );
+    let six_covered = six.tread_covered.expect("a coverage");
+    assert!((six_covered - hand).abs() < 1e-12, "{six_covered}");
     assert!((hand - 0.384).abs() < 5e-4);
     // One pair: its window alone.
-    assert!((consecutive(r, 1).tread_covered - 0.2 / c).abs() < 1e-12);
+    assert!((consecutive(r, 1).tread_covered.expect("a coverage") - 0.2 / c).abs() < 1e-12);
     for row in &r.layouts {
         let windows = seen_windows(row.positions_m.iter().map(|&x| (x, row.gap_m)));
-        assert_eq!(row.tread_covered, covered_fraction(&windows, c), "{row:?}");
+        assert_eq!(
+            row.tread_covered,
+            Some(covered_fraction(&windows, c)),
+            "{row:?}"
+        );
         if row.pairs < 15 {
-            assert!(row.tread_covered < 1.0, "{row:?}");
+            assert!(row.tread_covered < Some(1.0), "{row:?}");
         }
     }
     // At most 12 pairs here: the study says how many would see every strike, and that it did not
@@ -406,7 +409,7 @@ fn the_layout_that_sees_every_strike_is_named_and_studied() {
         .find(|l| l.cribs == cribs)
         .expect("the layout is studied");
     assert_eq!(row.family, "sees every strike at a 0.25 m gap");
-    assert_eq!(row.tread_covered, seen(&positions));
+    assert_eq!(row.tread_covered, Some(seen(&positions)));
     assert_eq!(e.half_width_rel, Some(row.half_width_rel));
     assert!(row.half_width_rel.is_finite() && row.half_width_rel > 0.0);
     assert_eq!(e.limit, None);
@@ -415,6 +418,29 @@ fn the_layout_that_sees_every_strike_is_named_and_studied() {
         r.layouts
             .iter()
             .filter(|l| l.pairs < row.pairs)
-            .all(|l| l.tread_covered < 1.0)
+            .all(|l| l.tread_covered < Some(1.0))
     );
+}
+
+/// A report stored before the tread coverage was reported still reads (the service serves stored
+/// jobs by deserialising them): without `tread_covered`, `wheel_radius_m` and `every_strike` it
+/// has no coverage, the default wheel and no every-strike answer, and writes none back.
+#[test]
+fn a_report_stored_before_tread_coverage_still_reads() {
+    let mut old = serde_json::to_value(report()).unwrap();
+    let map = old.as_object_mut().unwrap();
+    map.remove("wheel_radius_m");
+    map.remove("every_strike");
+    for row in map["layouts"].as_array_mut().unwrap() {
+        row.as_object_mut().unwrap().remove("tread_covered");
+    }
+    if let Some(c) = map["cheapest"].as_object_mut() {
+        c.remove("tread_covered");
+    }
+    let back: LayoutReport = serde_json::from_value(old).unwrap();
+    assert_eq!(back.wheel_radius_m, 0.46);
+    assert!(back.every_strike.is_empty());
+    assert!(back.layouts.iter().all(|l| l.tread_covered.is_none()));
+    let text = serde_json::to_string(&back).unwrap();
+    assert!(!text.contains("tread_covered"), "{text}");
 }

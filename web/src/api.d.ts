@@ -1533,9 +1533,12 @@ export interface components {
              * Format: double
              * @description The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
              */
-            wheel_radius_m: number;
-            /** @description Per gap studied: the layout that sees every strike of a wheel flat. */
-            every_strike: components["schemas"]["EveryStrike"][];
+            wheel_radius_m?: number;
+            /**
+             * @description Per gap studied: the layout that sees every strike of a wheel flat (empty in reports
+             *     stored before it was reported).
+             */
+            every_strike?: components["schemas"]["EveryStrike"][];
             cheapest?: components["schemas"]["LayoutRow"] | null;
             /** @description Why none reaches the target (absent when one does). */
             limit?: string | null;
@@ -1586,9 +1589,10 @@ export interface components {
              * Format: double
              * @description The fraction of the wheel's circumference (2πR, modulo) whose flat's strike lands in a
              *     window where a pair sees it, at this layout and gap: what an estimate there reports as an
-             *     axle's `tread_covered` (docs/model.md §12).
+             *     axle's `tread_covered` (docs/model.md §12). Absent only in reports stored before it was
+             *     reported.
              */
-            tread_covered: number;
+            tread_covered?: number | null;
         };
         /** @description What a layout study runs (docs/studies.md "Layout"; defaults as there). */
         LayoutSpec: {
@@ -2910,9 +2914,12 @@ export interface components {
              * Format: double
              * @description The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
              */
-            wheel_radius_m: number;
-            /** @description Per gap studied: the layout that sees every strike of a wheel flat. */
-            every_strike: components["schemas"]["EveryStrike"][];
+            wheel_radius_m?: number;
+            /**
+             * @description Per gap studied: the layout that sees every strike of a wheel flat (empty in reports
+             *     stored before it was reported).
+             */
+            every_strike?: components["schemas"]["EveryStrike"][];
             cheapest?: components["schemas"]["LayoutRow"] | null;
             /** @description Why none reaches the target (absent when one does). */
             limit?: string | null;

@@ -494,23 +494,23 @@ fn layout_marks(svg: &mut Svg, report: &LayoutReport, (x, y): (&Scale, &Scale)) 
     );
     for r in &report.layouts {
         let (_, colour) = family_group(&r.family);
-        svg.element(
-            "circle",
-            &[
-                ("class", "layout".into()),
-                ("data-pairs", r.pairs.to_string()),
-                ("data-family", r.family.clone()),
-                ("data-gap-m", r.gap_m.to_string()),
-                ("data-half-width-pct", pct(r.half_width_rel).to_string()),
-                ("data-coverage", r.coverage.to_string()),
-                ("data-tread-covered", r.tread_covered.to_string()),
-                ("cx", px(x.map(f64::from(r.pairs)))),
-                ("cy", px(y.map(pct(r.half_width_rel)))),
-                ("r", "2.5".into()),
-                ("fill", colour.into()),
-                ("fill-opacity", "0.7".into()),
-            ],
-        );
+        let mut attrs = vec![
+            ("class", "layout".into()),
+            ("data-pairs", r.pairs.to_string()),
+            ("data-family", r.family.clone()),
+            ("data-gap-m", r.gap_m.to_string()),
+            ("data-half-width-pct", pct(r.half_width_rel).to_string()),
+            ("data-coverage", r.coverage.to_string()),
+            ("cx", px(x.map(f64::from(r.pairs)))),
+            ("cy", px(y.map(pct(r.half_width_rel)))),
+            ("r", "2.5".into()),
+            ("fill", colour.into()),
+            ("fill-opacity", "0.7".into()),
+        ];
+        if let Some(t) = r.tread_covered {
+            attrs.push(("data-tread-covered", t.to_string()));
+        }
+        svg.element("circle", &attrs);
     }
     if let Some(c) = &report.cheapest {
         svg.element(
@@ -740,7 +740,7 @@ mod tests {
             coverage: 0.95,
             intervals: 100,
             reaches_target: half <= 0.02,
-            tread_covered: 0.1,
+            tread_covered: Some(0.1),
         }
     }
 

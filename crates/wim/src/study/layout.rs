@@ -387,8 +387,10 @@ pub struct LayoutRow {
     pub reaches_target: bool,
     /// The fraction of the wheel's circumference (2πR, modulo) whose flat's strike lands in a
     /// window where a pair sees it, at this layout and gap: what an estimate there reports as an
-    /// axle's `tread_covered` (docs/model.md §12).
-    pub tread_covered: f64,
+    /// axle's `tread_covered` (docs/model.md §12). Absent only in reports stored before it was
+    /// reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tread_covered: Option<f64>,
 }
 
 /// The layout that sees every strike of a wheel flat at one gap: the fewest pairs, then the
@@ -471,8 +473,11 @@ pub struct LayoutReport {
     pub dynamics: Vec<SpeedDynamics>,
     pub layouts: Vec<LayoutRow>,
     /// The wheel radius the tread coverage is over (m): the vehicle's, 0.46 m unless it gives one.
+    #[serde(default = "default_wheel_radius")]
     pub wheel_radius_m: f64,
-    /// Per gap studied: the layout that sees every strike of a wheel flat.
+    /// Per gap studied: the layout that sees every strike of a wheel flat (empty in reports
+    /// stored before it was reported).
+    #[serde(default)]
     pub every_strike: Vec<EveryStrike>,
     /// The layout with the fewest pairs (tie: the shortest extent, then the narrowest) whose
     /// half-width reaches the target; `null` when none does.
@@ -480,6 +485,10 @@ pub struct LayoutReport {
     /// Why none reaches the target (absent when one does).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub limit: Option<String>,
+}
+
+fn default_wheel_radius() -> f64 {
+    railwim_model::flat::DEFAULT_WHEEL_RADIUS_M
 }
 
 /// Per speed and gap: what every layout measured.
@@ -522,7 +531,7 @@ pub fn layout_study(spec: &LayoutSpec, progress: Progress<'_>) -> Result<LayoutR
             };
             let half = worst(&|m| m.half[li]);
             let site = Site::from_input(&spec.site.with_cribs(cribs.clone()))?;
-            let tread_covered = tread::tread_covered(&site.pair_x_m, gap, radius);
+            let tread_covered = Some(tread::tread_covered(&site.pair_x_m, gap, radius));
             rows.push(LayoutRow {
                 pairs: cribs.len() as u32,
                 family: family.clone(),
