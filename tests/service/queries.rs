@@ -598,9 +598,10 @@ async fn a_job_over_its_budget_is_refused_before_it_is_queued() {
                 "profiles": 10000, "trials": 10000}),
         )
         .await;
-    // (profiles + trials) 20,000 × 736 candidate layouts is 14.7 million, under the budget; the
-    // five speeds take it to 73.6 million: the refusal names the field where the product passes.
-    assert!(detail(&b).contains("73600000"), "{b}");
+    // (profiles + trials) 20,000 × 737 candidate layouts (736 of the families and the
+    // fewest pairs among cribs 0–198 that see every strike) is 14.7 million, under the budget; the
+    // five speeds take it to 73.7 million: the refusal names the field where the product passes.
+    assert!(detail(&b).contains("73700000"), "{b}");
     assert_eq!(
         (s, &b["field"]),
         (StatusCode::UNPROCESSABLE_ENTITY, &json!("speeds_mps")),
