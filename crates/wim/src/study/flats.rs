@@ -446,12 +446,13 @@ pub fn reading_bands(
         .collect()
 }
 
-/// How many flat-free passages (of the study's wheelset, classes `classes` at `speeds`, `seeds`
-/// each) were run, raised an impact (any alarm level) and an alarm.
-pub fn false_alarms(
+/// Runs `run` (class, speed, seed) → (an impact seen, an alarm) over every class, speed and seed
+/// in parallel: how many runs, how many saw an impact, how many raised an alarm.
+fn flat_free(
     classes: &[u8],
     speeds: &[f64],
     seeds: u64,
+    run: impl Fn(u8, f64, u64) -> Result<(bool, bool), InvalidInput> + Sync,
 ) -> Result<(usize, usize, usize), InvalidInput> {
     let cases: Vec<(u8, f64, u64)> = classes
         .iter()
@@ -463,23 +464,33 @@ pub fn false_alarms(
         .collect();
     let out: Vec<(bool, bool)> = cases
         .par_iter()
-        .map(|&(class, v, seed)| {
-            let p = flat_passage(
-                &SiteInput::default(),
-                (STUDY_LOAD_N, STUDY_MASS_KG),
-                None,
-                v,
-                class,
-                100 + seed,
-            )?;
-            Ok::<_, InvalidInput>((p.judged.seen, p.judged.alarm != ImpactAlarm::None))
-        })
+        .map(|&(class, v, seed)| run(class, v, seed))
         .collect::<Result<_, _>>()?;
     Ok((
         out.len(),
         out.iter().filter(|o| o.0).count(),
         out.iter().filter(|o| o.1).count(),
     ))
+}
+
+/// How many flat-free passages (of the study's wheelset, classes `classes` at `speeds`, `seeds`
+/// each) were run, raised an impact (any alarm level) and an alarm.
+pub fn false_alarms(
+    classes: &[u8],
+    speeds: &[f64],
+    seeds: u64,
+) -> Result<(usize, usize, usize), InvalidInput> {
+    flat_free(classes, speeds, seeds, |class, v, seed| {
+        let p = flat_passage(
+            &SiteInput::default(),
+            (STUDY_LOAD_N, STUDY_MASS_KG),
+            None,
+            v,
+            class,
+            100 + seed,
+        )?;
+        Ok::<_, InvalidInput>((p.judged.seen, p.judged.alarm != ImpactAlarm::None))
+    })
 }
 
 /// Flat-free trains of `wagons` freight wagons (the preset, its default loads) on sleepers with
@@ -493,79 +504,63 @@ pub fn false_alarm_trains(
     seeds: u64,
     wagons: usize,
 ) -> Result<(usize, usize, usize), InvalidInput> {
-    let cases: Vec<(u8, f64, u64)> = classes
-        .iter()
-        .flat_map(|&c| {
-            speeds
-                .iter()
-                .flat_map(move |&v| (0..seeds).map(move |s| (c, v, s)))
-        })
-        .collect();
-    let out: Vec<(bool, bool)> = cases
-        .par_iter()
-        .map(|&(class, v, seed)| {
-            let doc = TrainDocument {
-                vehicles: (0..wagons)
-                    .map(|_| TrainVehicleInput {
-                        vehicle: VehicleRef::Name("freight-wagon".into()),
-                        axle_loads_n: None,
-                        wheel_loads_n: None,
-                        gap_m: None,
-                        flats: None,
-                    })
-                    .collect(),
-                direction: if seed % 2 == 0 {
-                    Direction::Up
-                } else {
-                    Direction::Down
-                },
-            };
-            let train = doc.resolve(|n| {
-                Vehicle::preset(n).ok_or_else(|| InvalidInput::new("vehicle", "not a preset"))
-            })?;
-            let p = simulate_train(&TrainSpec {
-                train,
-                speed_mps: v,
-                profile: ProfileInput::Synthetic {
-                    track_class: class,
-                    seed: 5000 + seed,
-                },
-                site: SiteInput::default(),
-                track: TrackInput::default(),
-                sample_rate_hz: 5000.0,
-                noise_n: 100.0,
-                noise_seed: 5000 + seed,
-                engine: EngineChoice {
-                    support: Support::Discrete,
-                    contact: Some(ContactLaw::Hertz),
-                },
-            })?;
-            let r = read_signals(&p.signals)?;
-            let judged: Vec<ImpactEstimate> = detect(&p.signals, &r)
-                .iter()
-                .enumerate()
-                .map(|(j, d)| {
-                    // Both lists are in running order, the order the axles pass the site.
-                    judge(
-                        d,
-                        v,
-                        p.static_axle_loads_n.get(j).copied().unwrap_or(0.0),
-                        p.unsprung_mass_kg.get(j).copied().unwrap_or(0.0),
-                        &ImpactLimits::default(),
-                    )
+    flat_free(classes, speeds, seeds, |class, v, seed| {
+        let doc = TrainDocument {
+            vehicles: (0..wagons)
+                .map(|_| TrainVehicleInput {
+                    vehicle: VehicleRef::Name("freight-wagon".into()),
+                    axle_loads_n: None,
+                    wheel_loads_n: None,
+                    gap_m: None,
+                    flats: None,
                 })
-                .collect();
-            Ok::<_, InvalidInput>((
-                judged.iter().any(|j| j.seen),
-                judged.iter().any(|j| j.alarm != ImpactAlarm::None),
-            ))
-        })
-        .collect::<Result<_, _>>()?;
-    Ok((
-        out.len(),
-        out.iter().filter(|o| o.0).count(),
-        out.iter().filter(|o| o.1).count(),
-    ))
+                .collect(),
+            direction: if seed % 2 == 0 {
+                Direction::Up
+            } else {
+                Direction::Down
+            },
+        };
+        let train = doc.resolve(|n| {
+            Vehicle::preset(n).ok_or_else(|| InvalidInput::new("vehicle", "not a preset"))
+        })?;
+        let p = simulate_train(&TrainSpec {
+            train,
+            speed_mps: v,
+            profile: ProfileInput::Synthetic {
+                track_class: class,
+                seed: 5000 + seed,
+            },
+            site: SiteInput::default(),
+            track: TrackInput::default(),
+            sample_rate_hz: 5000.0,
+            noise_n: 100.0,
+            noise_seed: 5000 + seed,
+            engine: EngineChoice {
+                support: Support::Discrete,
+                contact: Some(ContactLaw::Hertz),
+            },
+        })?;
+        let r = read_signals(&p.signals)?;
+        let judged: Vec<ImpactEstimate> = detect(&p.signals, &r)
+            .iter()
+            .enumerate()
+            .map(|(j, d)| {
+                // Both lists are in running order, the order the axles pass the site.
+                judge(
+                    d,
+                    v,
+                    p.static_axle_loads_n.get(j).copied().unwrap_or(0.0),
+                    p.unsprung_mass_kg.get(j).copied().unwrap_or(0.0),
+                    &ImpactLimits::default(),
+                )
+            })
+            .collect();
+        Ok::<_, InvalidInput>((
+            judged.iter().any(|j| j.seen),
+            judged.iter().any(|j| j.alarm != ImpactAlarm::None),
+        ))
+    })
 }
 
 #[cfg(test)]
