@@ -18,7 +18,7 @@ use railwim::wim::flats::table::{
 use railwim::wim::study::flats::{reading_bands, reading_samples};
 
 /// The flat's angles per case of the reading bands.
-const READING_ANGLES: usize = 8;
+const READING_ANGLES: usize = 12;
 /// The part of the reading ratios a band holds: the peak's interval is a 95 % one.
 const READING_COVERAGE: f64 = 0.95;
 

@@ -18,9 +18,11 @@ pub const SEEN_HALF_WIDTH: f64 = 0.4;
 pub const IMPACT_FRACTION: f64 = 0.2;
 /// … and above this many of the samples' noise σ.
 pub const IMPACT_NOISE_SIGMAS: f64 = 8.0;
-/// A strike's largest sample has a neighbour at least this part of its excess over the plateau
-/// (a lone sample above the plateau is a spike).
+/// A strike's largest sample has a neighbour at least this part of its excess over the plateau,
+/// or follows an unloading this deep below it (a lone sample above the plateau is a spike).
 pub const SPIKE_NEIGHBOUR: f64 = 0.3;
+/// How many samples before a strike's largest its unloading may lie.
+pub const UNLOADING_SAMPLES: usize = 3;
 
 /// The alarm levels of a wheel's impact force (N): Network Rail plans action above 200 kN,
 /// Trafikverket stops a train at a 350 kN peak. A site may set either (the other keeps its
@@ -157,6 +159,8 @@ pub struct AxleDetection {
     /// Every pair whose reading of this axle an impact contaminates.
     pub contaminated: Vec<usize>,
     pub tread_covered: f64,
+    /// The axle's (wheel's) level the impact was judged against: the median of its readings (N).
+    pub level_n: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -165,6 +169,8 @@ pub struct SeenImpact {
     pub peak_n: f64,
     pub min_n: f64,
     pub max_n: f64,
+    /// The record's clock at the strike's sample (s).
+    pub time_s: f64,
     /// The largest sample was the window's first or last: the strike's own peak fell beyond the
     /// window and the pair read its flank (the interval is the table's for flanks).
     pub flank: bool,
@@ -317,6 +323,7 @@ fn detect_at(
                     impact: None,
                     contaminated: Vec::new(),
                     tread_covered,
+                    level_n: level,
                 };
             };
             let mut impact: Option<SeenImpact> = None;
@@ -339,27 +346,42 @@ fn detect_at(
                 } else {
                     -1.0
                 };
-                let (k, top) = w
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &x)| (k, s * x))
-                    .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
-                let excess = top - s * plateau;
-                if !(excess > IMPACT_FRACTION * level && excess > IMPACT_NOISE_SIGMAS * sigma[p]) {
-                    continue;
-                }
+                // A sample's excess over the plateau, in the pulse's sense.
+                let y = |n: usize| pair.load_n.get(n).map(|&x| s * x - s * plateau);
                 // A strike lasts a millisecond or more: a neighbour of its largest sample stands
-                // well above the plateau too. A lone sample is a spike (interference), not a flat.
-                let i = i0 + k;
-                let neighbour = [i.checked_sub(1), Some(i + 1)]
+                // well above the plateau too. At speed its pulse may be one sample, but the wheel
+                // dropped into the flat just before: a dip below the plateau, a local minimum,
+                // within a few samples before it. A lone sample is a spike (interference), not a
+                // flat.
+                let struck = |i: usize, excess: f64| {
+                    let neighbour = [i.checked_sub(1), Some(i + 1)]
+                        .into_iter()
+                        .flatten()
+                        .filter_map(y)
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    let unloading = (i.saturating_sub(UNLOADING_SAMPLES).max(1)..i)
+                        .filter_map(|n| {
+                            let (before, at, after) = (y(n - 1)?, y(n)?, y(n + 1)?);
+                            (before > at && at <= after).then_some(-at)
+                        })
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    neighbour >= SPIKE_NEIGHBOUR * excess || unloading >= SPIKE_NEIGHBOUR * excess
+                };
+                // The window's largest sample that is a strike's, above the impact thresholds: a
+                // spike above it is passed over.
+                let mut order: Vec<usize> = (0..w.len()).collect();
+                order.sort_by(|&a, &b| (s * w[b]).total_cmp(&(s * w[a])));
+                let Some((k, _)) = order
                     .into_iter()
-                    .flatten()
-                    .filter_map(|n| pair.load_n.get(n))
-                    .map(|&x| s * x - s * plateau)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if neighbour < SPIKE_NEIGHBOUR * excess {
+                    .map(|k| (k, s * w[k] - s * plateau))
+                    .take_while(|&(_, e)| {
+                        e > IMPACT_FRACTION * level && e > IMPACT_NOISE_SIGMAS * sigma[p]
+                    })
+                    .find(|&(k, e)| struck(i0 + k, e))
+                else {
                     continue;
-                }
+                };
+                let (i, top) = (i0 + k, s * w[k]);
                 contaminated.push(p);
                 // The peak between the samples: a parabola through the largest and its
                 // neighbours (in the whole record, so the window's edge does not cut it).
@@ -389,6 +411,7 @@ fn detect_at(
                         peak_n: peak,
                         min_n: lo * peak - noise,
                         max_n: hi * peak + noise,
+                        time_s: signals.t0_s + i as f64 / rate,
                         flank,
                     });
                 }
@@ -397,6 +420,7 @@ fn detect_at(
                 impact,
                 contaminated,
                 tread_covered,
+                level_n: level,
             }
         })
         .collect()
@@ -558,6 +582,25 @@ mod tests {
         }
     }
 
+    /// A 40 mm rounded flat on the test's wheelset whose strike peaks at the centre of `pair` of
+    /// `clean` (the flat-free passage): the peak's offset past the flat's centre from the engine's
+    /// strikes of the same wheelset.
+    fn flat_at(clean: &crate::railway::Signals, pair: usize) -> FlatInput {
+        let c = std::f64::consts::TAU * DEFAULT_WHEEL_RADIUS_M;
+        let strikes =
+            super::super::table::strikes(FlatShape::Rounded, 0.04, SPEED, LOAD, MASS).unwrap();
+        let delta = strikes.iter().map(|s| s.1).sum::<f64>() / strikes.len() as f64;
+        let x = clean.pairs[pair].x_m;
+        let ahead = (x - delta - SPEED * clean.t0_s).rem_euclid(c);
+        FlatInput {
+            axle: 0,
+            wheel: None,
+            length_m: 0.04,
+            angle_rad: Some(ahead / DEFAULT_WHEEL_RADIUS_M),
+            shape: None,
+        }
+    }
+
     #[test]
     fn the_tread_covered_is_the_seen_windows_modulo_a_circumference() {
         // The default site: six pairs 0.6 m apart, gap 0.25 m: windows of 0.2 m; only the first
@@ -586,21 +629,9 @@ mod tests {
         let hand = (6.0 * 0.2 - (0.2 - (3.0 - c))) / c;
         assert!((d[0].tread_covered - hand).abs() < 1e-12);
 
-        // A 40 mm rounded flat whose strike peaks at the centre of pair 2: the peak's offset past
-        // the flat's centre from the engine's strikes of the same wheelset.
-        let strikes =
-            super::super::table::strikes(FlatShape::Rounded, 0.04, SPEED, LOAD, MASS).unwrap();
-        let delta = strikes.iter().map(|s| s.1).sum::<f64>() / strikes.len() as f64;
+        // A 40 mm rounded flat whose strike peaks at the centre of pair 2.
         let x2 = clean.signals.pairs[2].x_m;
-        let ahead = (x2 - delta - SPEED * clean.signals.t0_s).rem_euclid(c);
-        let flat = FlatInput {
-            axle: 0,
-            wheel: None,
-            length_m: 0.04,
-            angle_rad: Some(ahead / DEFAULT_WHEEL_RADIUS_M),
-            shape: None,
-        };
-        let p = simulate(&spec(vec![flat])).unwrap();
+        let p = simulate(&spec(vec![flat_at(&clean.signals, 2)])).unwrap();
         let truth = p.flats.as_ref().unwrap()[0]
             .impacts
             .iter()
@@ -680,5 +711,94 @@ mod tests {
         assert!(!impact.seen && impact.alarm == ImpactAlarm::None && !excluded(&clean));
         assert!((impact.tread_covered - hand).abs() < 1e-12);
         assert_eq!(a.readings, 6);
+    }
+
+    #[test]
+    fn a_flat_is_seen_through_a_loggers_artefacts_and_a_spike_never_is() {
+        use crate::logger::{CsvUnit, parse_logger_csv, write_logger_csv_in};
+        use crate::records::LoggerArtefacts;
+        let clean = simulate(&spec(Vec::new())).unwrap();
+        let p = simulate(&spec(vec![flat_at(&clean.signals, 2)])).unwrap();
+        let x2 = clean.signals.pairs[2].x_m;
+        let truth = p.flats.as_ref().unwrap()[0]
+            .impacts
+            .iter()
+            .find(|i| (i.x_m - x2).abs() < 0.05)
+            .copied()
+            .expect("a strike at pair 2");
+        let seen = |signals: &crate::railway::Signals| {
+            detect(signals, &read_signals(signals).unwrap())[0].impact
+        };
+        let plain = seen(&p.signals).expect("seen in the engine's record");
+        let artefacts = |v: serde_json::Value| -> LoggerArtefacts {
+            serde_json::from_value(v).expect("artefacts")
+        };
+        let site = railwim_model::site::Site::from_input(&SiteInput::default()).unwrap();
+
+        // A logger's record in kN: bridge offsets, drift over the train, mains hum, the
+        // converter's quantum, the struck pair wired the wrong way round, three 300 kN spikes per
+        // pair. The same pair sees the strike; its peak moves by the hum and the quantum only
+        // (the offsets and the drift are the plateau's too), and its interval holds the truth.
+        let mut field = p.signals.clone();
+        artefacts(
+            serde_json::json!({"offset_n": 8000.0, "drift_n": 5000.0, "hum_n": 1000.0,
+            "quantum_n": 50.0, "flip_pairs": [2], "spikes": 3, "seed": 9}),
+        )
+        .apply(&mut field, 3)
+        .unwrap();
+        let read = parse_logger_csv(&write_logger_csv_in(&field, CsvUnit::Kilonewton), &site)
+            .expect("the record in kN");
+        let got = seen(&read).expect("seen through the artefacts");
+        eprintln!("plain {plain:?}\nfield {got:?}\ntrue {:.0} N", truth.peak_n);
+        assert_eq!(got.pair, 2);
+        assert!(
+            (got.peak_n - plain.peak_n).abs() < 2.0 * 1000.0 + 50.0,
+            "{got:?}"
+        );
+        assert!(
+            got.min_n <= truth.peak_n && truth.peak_n <= got.max_n,
+            "{got:?}"
+        );
+
+        // The amplifier's anti-alias low-pass takes off the top of a millisecond's strike (at
+        // 30 m/s: 1 % at 2 kHz, 9 % at 1 kHz, 37 % at 500 Hz; at 250 Hz it is not seen): the
+        // peak read falls, and its interval, wide above, still holds the strike's.
+        let mut last = plain.peak_n;
+        for fc in [2000.0, 1000.0, 500.0] {
+            let mut f = p.signals.clone();
+            artefacts(serde_json::json!({"lowpass_hz": fc}))
+                .apply(&mut f, 3)
+                .unwrap();
+            let got = seen(&f).expect("seen through a low-pass");
+            assert_eq!(got.pair, 2);
+            assert!(got.peak_n < last, "{fc} Hz: {got:?}");
+            assert!(
+                got.min_n <= truth.peak_n && truth.peak_n <= got.max_n,
+                "{fc} Hz: {got:?}"
+            );
+            last = got.peak_n;
+        }
+        // A spike in the struck pair's window, 1.6 ms after the strike and above it: passed
+        // over, the strike still read.
+        let mut spiked = p.signals.clone();
+        let s2 = &mut spiked.pairs[2].load_n;
+        let i = (0..s2.len()).fold(0, |a, k| if s2[k] > s2[a] { k } else { a });
+        s2[i + 8] = 300_000.0;
+        let got = seen(&spiked).expect("seen beside a spike");
+        assert_eq!(got.pair, 2);
+        assert!(
+            (got.peak_n - plain.peak_n).abs() < 1000.0,
+            "{got:?} against {plain:?}"
+        );
+
+        // The flat-free passage with twenty spikes per pair, of 300 kN and of 60 kN (above the
+        // impact's 20 % of the axle's level): never an impact.
+        for spike_n in [300_000.0, 60_000.0] {
+            let mut s = clean.signals.clone();
+            artefacts(serde_json::json!({"spikes": 20, "spike_n": spike_n, "seed": 4}))
+                .apply(&mut s, 3)
+                .unwrap();
+            assert_eq!(seen(&s), None, "{spike_n} N spikes");
+        }
     }
 }

@@ -34,8 +34,13 @@ pub const STUDY_MASS_KG: f64 = 1500.0;
 pub const STUDY_LOAD_N: f64 = 160_000.0;
 
 /// The wheelsets the reading bands are measured on (static load N, unsprung mass kg): the flat
-/// table's lightest and heaviest corners, so that the study's own wheelset is not among them.
-pub const BAND_WHEELSETS: [(f64, f64); 2] = [(80_000.0, 1200.0), (240_000.0, 1800.0)];
+/// table's four corners, so that the study's own wheelset is not among them and lies inside them.
+pub const BAND_WHEELSETS: [(f64, f64); 4] = [
+    (80_000.0, 1200.0),
+    (80_000.0, 1800.0),
+    (240_000.0, 1200.0),
+    (240_000.0, 1800.0),
+];
 /// The flat lengths (m) the reading bands are measured on.
 pub const BAND_LENGTHS_M: [f64; 5] = [0.02, 0.04, 0.06, 0.08, 0.1];
 
@@ -354,6 +359,13 @@ impl FlatRow {
     }
 }
 
+/// The k-th flat angle of the reading bands, in turns: ½ + k φ⁻¹ modulo 1 (the golden ratio's
+/// sequence), so that any number of angles spreads the strikes evenly over the pairs' gaps and
+/// sleepers, never on the lattice of the study's k/angles.
+pub fn band_turn(k: usize) -> f64 {
+    (0.5 + k as f64 * 0.618_033_988_749_895).fract()
+}
+
 /// One seen strike of the reading bands' passages: the index of its speed, whether the pair read
 /// it on its flank, its offset from the pair's centre (in gaps) and the true peak over the peak
 /// read.
@@ -367,7 +379,7 @@ pub struct ReadingSample {
 
 /// The seen strikes the flat table's reading bands are measured on, at each speed of
 /// `speeds_mps`: passages of every wheelset of [`BAND_WHEELSETS`] with a flat of every shape and
-/// length of [`BAND_LENGTHS_M`], its angle (k + ½)/angles of a turn over class-7 rail drawn with
+/// length of [`BAND_LENGTHS_M`], its angle [`band_turn`]`(k)` of a turn over class-7 rail drawn with
 /// seed 1000 + k (so that none is a passage of the study's); of every seen impact, the true peak
 /// of the strike seen (the one nearest the pair's centre) over the peak read.
 pub fn reading_samples(
@@ -392,7 +404,7 @@ pub fn reading_samples(
             let flat = StudyFlat {
                 shape,
                 length_m,
-                angle_rad: std::f64::consts::TAU * (k as f64 + 0.5) / angles as f64,
+                angle_rad: std::f64::consts::TAU * band_turn(k),
             };
             let p = flat_passage(
                 &SiteInput::default(),
