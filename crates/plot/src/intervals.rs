@@ -24,7 +24,7 @@ pub fn flat_colour(alarm: ImpactAlarm) -> &'static str {
 }
 
 /// The alarm as JSON spells it: serde's.
-fn alarm_name(alarm: ImpactAlarm) -> &'static str {
+pub(crate) fn alarm_name(alarm: ImpactAlarm) -> &'static str {
     railwim_model::variant::variant_name(&alarm)
 }
 
@@ -587,7 +587,7 @@ fn legend(svg: &mut Svg, h: f64, truth: bool, sides: bool, flats: bool) {
 const LEGEND_PX: f64 = 2.0 * FONT_PX + 12.0;
 
 /// A flat's triangle, pointing down, its tip at (cx, tip_y), `size` px across.
-fn triangle(cx: f64, tip_y: f64, size: f64) -> String {
+pub(crate) fn triangle(cx: f64, tip_y: f64, size: f64) -> String {
     let half = 0.5 * size;
     format!(
         "{},{} {},{} {},{}",
@@ -602,7 +602,7 @@ fn triangle(cx: f64, tip_y: f64, size: f64) -> String {
 
 /// The attributes that colour a flat's triangle by its alarm: filled for `plan` and `stop`,
 /// hollow for an impact below the plan limit.
-fn flat_paint(alarm: ImpactAlarm) -> [(&'static str, String); 3] {
+pub(crate) fn flat_paint(alarm: ImpactAlarm) -> [(&'static str, String); 3] {
     let colour = flat_colour(alarm).to_string();
     let fill = if alarm == ImpactAlarm::None {
         "white".to_string()

@@ -1,11 +1,17 @@
 //! A passage's pair signals: one panel per gauge pair, its load against time, and the pulses as
 //! the signal reading finds them (`wim::signals::read_signals`, the same reading an estimate from
 //! raw signals makes): each axle's reading at the pair, drawn at the time the fitted kinematics
-//! put the axle at the pair's centre. Pairs the reading left out say so.
+//! put the axle at the pair's centre. Pairs the reading left out say so. An impact the detector
+//! sees (`wim::flats::detect`, docs/model.md §12 "Detection") is a triangle at the top of its
+//! pair's panel over the strike's sample, coloured by its alarm against the default limits.
 
+use super::intervals::{alarm_name, flat_paint, triangle};
 use super::{Area, FONT_PX, Scale, Size, Svg, px, tick_target, ticks};
 use railwim_model::InvalidInput;
 use railwim_model::rails::Rail;
+use railwim_wim::flats::detect::{
+    AxleDetection, ImpactAlarm, ImpactLimits, detect, detect_wheels, judge, judge_wheel,
+};
 use railwim_wim::signals::{SignalReading, read_signals};
 use railwim_wim::simulation::Signals;
 
@@ -17,6 +23,63 @@ pub struct PulseMark {
     pub axle: usize,
     pub time_s: f64,
     pub reading_n: f64,
+}
+
+/// A seen impact as drawn: axle `axle` at record pair `pair`, the strike's sample at `time_s`,
+/// its peak read (N) and its alarm against the default limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpactMark {
+    pub pair: usize,
+    pub axle: usize,
+    pub time_s: f64,
+    pub peak_n: f64,
+    pub alarm: ImpactAlarm,
+}
+
+/// The unsprung mass an impact is judged with here: it sets only the flat's length, which the
+/// signals picture does not show (a raw record does not say its axles' masses).
+const JUDGED_MASS_KG: f64 = 1500.0;
+
+/// Every impact the detector sees in the record read as `reading`: per axle at a lumped site, per
+/// wheel at a two-rail site, each judged against the default limits at the axle's (wheel's)
+/// level, as an estimate judges it against its static load.
+pub fn impact_marks(signals: &Signals, reading: &SignalReading) -> Vec<ImpactMark> {
+    let limits = ImpactLimits::default();
+    let speed = |j: usize| {
+        reading
+            .axle_speeds_mps
+            .get(j)
+            .copied()
+            .unwrap_or(reading.speed_mps)
+    };
+    let mark = |j: usize, d: &AxleDetection, alarm: ImpactAlarm| {
+        d.impact.map(|i| ImpactMark {
+            pair: i.pair,
+            axle: j,
+            time_s: i.time_s,
+            peak_n: i.peak_n,
+            alarm,
+        })
+    };
+    match detect_wheels(signals, reading) {
+        Some(rails) => rails
+            .iter()
+            .flat_map(|axles| {
+                axles.iter().enumerate().filter_map(|(j, d)| {
+                    let alarm = judge_wheel(d, speed(j), d.level_n, JUDGED_MASS_KG, &limits).alarm;
+                    mark(j, d, alarm)
+                })
+            })
+            .collect(),
+        None => detect(signals, reading)
+            .iter()
+            .enumerate()
+            .filter_map(|(j, d)| {
+                let alarm = judge(d, speed(j), d.level_n, JUDGED_MASS_KG, &limits).alarm;
+                mark(j, d, alarm)
+            })
+            .collect(),
+    }
 }
 
 /// Where the reading puts each axle's pulse at each pair it used. The fitted kinematics are
@@ -107,9 +170,9 @@ pub fn passage_signals(signals: &Signals, size: Size) -> Result<String, InvalidI
         ));
     }
     let reading = read_signals(signals);
-    let marks = match &reading {
-        Ok(r) => pulse_marks(signals, r),
-        Err(_) => Vec::new(),
+    let (marks, impacts) = match &reading {
+        Ok(r) => (pulse_marks(signals, r), impact_marks(signals, r)),
+        Err(_) => (Vec::new(), Vec::new()),
     };
     let title = match &reading {
         Ok(r) => format!(
@@ -132,7 +195,8 @@ pub fn passage_signals(signals: &Signals, size: Size) -> Result<String, InvalidI
         8.0,
         h - 6.0,
         "start",
-        "line: the pair's load; dots: each axle's pulse as read (its reading, at the fitted time)",
+        "line: the pair's load; dots: each axle's pulse as read (its reading, at the fitted time); \
+         triangles: an impact seen (filled: plan or stop against the default limits)",
         &[("class", "legend".into())],
     );
     let whole = Area {
@@ -205,6 +269,29 @@ pub fn passage_signals(signals: &Signals, size: Size) -> Result<String, InvalidI
                     ("r", "3".into()),
                     ("fill", "#d62728".into()),
                 ],
+            );
+        }
+        for m in impacts.iter().filter(|m| m.pair == p) {
+            let mut attrs = vec![
+                ("class", "impact".to_string()),
+                ("data-pair", p.to_string()),
+                ("data-axle", m.axle.to_string()),
+                ("data-time-s", m.time_s.to_string()),
+                ("data-peak-kn", (m.peak_n / 1000.0).to_string()),
+                ("data-alarm", alarm_name(m.alarm).to_string()),
+                ("points", triangle(x.map(m.time_s), area.y + 11.0, 10.0)),
+            ];
+            attrs.extend(flat_paint(m.alarm));
+            svg.titled(
+                "polygon",
+                &attrs,
+                &format!(
+                    "axle {}: impact seen at pair {}, peak read {:.1} kN, alarm {}",
+                    m.axle + 1,
+                    p + 1,
+                    m.peak_n / 1000.0,
+                    alarm_name(m.alarm)
+                ),
             );
         }
     }
@@ -323,6 +410,58 @@ mod tests {
         assert_eq!(by_class(&doc, "signal").len(), 4);
         let t = texts(&doc);
         assert!(t.iter().any(|s| s == "time (s)") && t.iter().any(|s| s == "load (kN)"));
+    }
+
+    #[test]
+    fn an_impact_seen_is_a_triangle_over_its_strike_coloured_by_its_alarm() {
+        use railwim_model::flat::FlatShape;
+        use railwim_model::site::SiteInput;
+        use railwim_wim::study::flats::{STUDY_LOAD_N, STUDY_MASS_KG, StudyFlat, flat_passage};
+        let (v, wheelset) = (20.0, (STUDY_LOAD_N, STUDY_MASS_KG));
+        let passage = |flat| flat_passage(&SiteInput::default(), wheelset, flat, v, 7, 1).unwrap();
+        // The first angle of a 100 mm sharp flat whose strike lands in a pair's window.
+        let p = (0..16)
+            .map(|k| {
+                passage(Some(StudyFlat {
+                    shape: FlatShape::Sharp,
+                    length_m: 0.1,
+                    angle_rad: std::f64::consts::TAU * k as f64 / 16.0,
+                }))
+            })
+            .find(|p| p.detection.impact.is_some() && p.nearest_offset().is_some_and(|o| o < 0.4))
+            .expect("a strike in a window");
+        let seen = p.detection.impact.unwrap();
+        let strike = p.seen_strike().unwrap();
+        let doc_text = passage_signals(&p.signals, Size::new(800, 600).unwrap()).unwrap();
+        let doc = parse(&doc_text);
+        let marks = by_class(&doc, "impact");
+        assert_eq!(marks.len(), 1, "one wheelset, one impact");
+        let m = &marks[0];
+        assert_eq!(num(m, "data-pair") as usize, seen.pair);
+        assert!((num(m, "data-peak-kn") - seen.peak_n / 1000.0).abs() < 1e-6);
+        assert_eq!(
+            m.attribute("data-alarm").unwrap(),
+            alarm_name(p.judged.alarm)
+        );
+        // At the strike's time: the reading's kinematics put the wheel at the strike's x then.
+        let r = read_signals(&p.signals).unwrap();
+        let (lo, hi) = p
+            .pairs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(x, _)| {
+                (a.min(x), b.max(x))
+            });
+        let t_strike =
+            r.crossing_times_s[0] + (strike.x_m - 0.5 * (lo + hi)) / r.axle_speeds_mps[0];
+        let t = num(m, "data-time-s");
+        assert!(
+            (t - t_strike).abs() < 0.4 * p.pairs[seen.pair].1 / v,
+            "{t} {t_strike}"
+        );
+        // A flat-free passage: no triangle.
+        let clean = passage(None);
+        let doc_text = passage_signals(&clean.signals, Size::new(800, 600).unwrap()).unwrap();
+        assert!(by_class(&parse(&doc_text), "impact").is_empty());
     }
 
     #[test]
