@@ -638,6 +638,18 @@ fn a_flat_over_its_sites_limits_is_delivered_as_wheel_flat() {
         "{data}"
     );
     assert_eq!(data["flats"][0]["peak_n"].as_f64(), Some(peak));
+    // A single estimate of the same record judges the axle against the site it names too (an
+    // estimate causes no event).
+    for (site, alarm) in [(&low, "stop"), (&high, "none")] {
+        let e = post(
+            &server,
+            "/v1/estimates",
+            json!({"site_id": site, "calibration_id": cal, "passage": p["signals"]}),
+        );
+        let impact = &e["axles"][0]["impact"];
+        assert_eq!(impact["alarm"], alarm, "{e}");
+        assert_eq!(impact["peak_n"].as_f64(), Some(peak), "{e}");
+    }
     // Limits a site may not set are refused naming them.
     for (limits, field) in [
         (
