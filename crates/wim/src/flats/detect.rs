@@ -601,6 +601,24 @@ mod tests {
         }
     }
 
+    /// The flat-free passage, the passage with [`flat_at`]'s flat at pair 2, and its strike there.
+    fn struck_at_pair_2() -> (
+        crate::simulation::Passage,
+        crate::simulation::Passage,
+        railwim_model::flat::Impact,
+    ) {
+        let clean = simulate(&spec(Vec::new())).unwrap();
+        let p = simulate(&spec(vec![flat_at(&clean.signals, 2)])).unwrap();
+        let x2 = clean.signals.pairs[2].x_m;
+        let truth = p.flats.as_ref().unwrap()[0]
+            .impacts
+            .iter()
+            .find(|i| (i.x_m - x2).abs() < 0.05)
+            .copied()
+            .expect("a strike at pair 2");
+        (clean, p, truth)
+    }
+
     #[test]
     fn the_tread_covered_is_the_seen_windows_modulo_a_circumference() {
         // The default site: six pairs 0.6 m apart, gap 0.25 m: windows of 0.2 m; only the first
@@ -630,14 +648,7 @@ mod tests {
         assert!((d[0].tread_covered - hand).abs() < 1e-12);
 
         // A 40 mm rounded flat whose strike peaks at the centre of pair 2.
-        let x2 = clean.signals.pairs[2].x_m;
-        let p = simulate(&spec(vec![flat_at(&clean.signals, 2)])).unwrap();
-        let truth = p.flats.as_ref().unwrap()[0]
-            .impacts
-            .iter()
-            .find(|i| (i.x_m - x2).abs() < 0.05)
-            .copied()
-            .expect("a strike at pair 2");
+        let (_, p, truth) = struck_at_pair_2();
         let r = read_signals(&p.signals).unwrap();
         let d = detect(&p.signals, &r);
         let seen = d[0].impact.expect("seen");
@@ -717,15 +728,7 @@ mod tests {
     fn a_flat_is_seen_through_a_loggers_artefacts_and_a_spike_never_is() {
         use crate::logger::{CsvUnit, parse_logger_csv, write_logger_csv_in};
         use crate::records::LoggerArtefacts;
-        let clean = simulate(&spec(Vec::new())).unwrap();
-        let p = simulate(&spec(vec![flat_at(&clean.signals, 2)])).unwrap();
-        let x2 = clean.signals.pairs[2].x_m;
-        let truth = p.flats.as_ref().unwrap()[0]
-            .impacts
-            .iter()
-            .find(|i| (i.x_m - x2).abs() < 0.05)
-            .copied()
-            .expect("a strike at pair 2");
+        let (clean, p, truth) = struck_at_pair_2();
         let seen = |signals: &crate::railway::Signals| {
             detect(signals, &read_signals(signals).unwrap())[0].impact
         };
