@@ -71,14 +71,14 @@ async fn passage_speed(passage: &PassageInput) -> ApiResult<f64> {
 /// (docs/service.md "Picking the site's calibration"): among those whose speed or band covers it
 /// ([`NormalizedCalibration::covers`]), the newest of method `vehicle` (the train type's own
 /// statistics), else the newest of any other method. None: a `409` whose `calibration_request` is
-/// the calibration that would cover it.
+/// the calibration that would cover it. The caller has resolved the site (a `404` for an unknown
+/// one) when it read its limits.
 async fn pick_calibration(
     s: &AppState,
     site_id: &str,
     vehicle: &str,
     speed_mps: f64,
 ) -> ApiResult<String> {
-    resolve_site(s, site_id).await?;
     let parsed = s
         .store
         .site_calibration_requests::<NormalizedCalibration>(site_id, vehicle, PICK_LOOKS_AT)
@@ -130,7 +130,7 @@ pub async fn create_estimate(
     // Checked before anything is looked up, as a train's options are.
     let mut opts = req.weighing().resolve()?;
     if let Some(site_id) = &req.site_id {
-        opts.impact_limits = super::sites::resolve_site(&s, site_id)
+        opts.impact_limits = resolve_site(&s, site_id)
             .await?
             .impact_limits();
     }
