@@ -367,7 +367,17 @@ fn detect_at(
                         .fold(f64::NEG_INFINITY, f64::max);
                     neighbour >= SPIKE_NEIGHBOUR * excess || unloading >= SPIKE_NEIGHBOUR * excess
                 };
-                // The window's largest sample that is a strike's, above the impact thresholds: a
+                // A peak of the record: no neighbour above it. Past the window's largest sample
+                // (which may be a flank, its strike beyond the window's edge), only a peak may
+                // be a strike: a sample beside a larger one that was refused is that one's flank.
+                let peak_at = |i: usize| {
+                    let at = y(i);
+                    [i.checked_sub(1), Some(i + 1)]
+                        .into_iter()
+                        .flatten()
+                        .all(|n| y(n).is_none_or(|v| Some(v) <= at))
+                };
+                // The window's largest peak that is a strike's, above the impact thresholds: a
                 // spike above it is passed over.
                 let mut order: Vec<usize> = (0..w.len()).collect();
                 order.sort_by(|&a, &b| (s * w[b]).total_cmp(&(s * w[a])));
@@ -377,7 +387,9 @@ fn detect_at(
                     .take_while(|&(_, e)| {
                         e > IMPACT_FRACTION * level && e > IMPACT_NOISE_SIGMAS * sigma[p]
                     })
-                    .find(|&(k, e)| struck(i0 + k, e))
+                    .enumerate()
+                    .find(|&(rank, (k, e))| (rank == 0 || peak_at(i0 + k)) && struck(i0 + k, e))
+                    .map(|(_, c)| c)
                 else {
                     continue;
                 };
@@ -386,15 +398,7 @@ fn detect_at(
                 // The peak between the samples: a parabola through the largest and its
                 // neighbours (in the whole record, so the window's edge does not cut it).
                 let refined = match (i.checked_sub(1), pair.load_n.get(i + 1)) {
-                    (Some(a), Some(&b)) => {
-                        let (y0, y1, y2) = (s * pair.load_n[a], top, s * b);
-                        let den = y0 - 2.0 * y1 + y2;
-                        if den < 0.0 {
-                            y1 - 0.125 * (y2 - y0).powi(2) / den
-                        } else {
-                            y1
-                        }
-                    }
+                    (Some(a), Some(&b)) => vertex(s * pair.load_n[a], top, s * b),
                     _ => top,
                 };
                 let peak = level + (refined - s * plateau);
@@ -424,6 +428,19 @@ fn detect_at(
             }
         })
         .collect()
+}
+
+/// The top of the parabola through three equally spaced samples when the middle one is a peak
+/// (no neighbour above it: its vertex lies within half a sample of it); else the middle sample.
+/// A flank's parabola may open anywhere: a strike read beside its peak at a window's edge once
+/// reached 38 MN through it.
+fn vertex(y0: f64, y1: f64, y2: f64) -> f64 {
+    let den = y0 - 2.0 * y1 + y2;
+    if den < 0.0 && y1 >= y0 && y1 >= y2 {
+        y1 - 0.125 * (y2 - y0).powi(2) / den
+    } else {
+        y1
+    }
 }
 
 /// What a detection was read from: a lumped site's axle (both wheels on one pair) or a two-rail
@@ -620,6 +637,18 @@ mod tests {
     }
 
     #[test]
+    fn a_peak_is_refined_by_its_parabola_and_a_flank_is_not() {
+        // Samples of 10 − (t − 0.3)² at t = −1, 0, 1: the vertex, 10, at t = 0.3.
+        let y = |t: f64| 10.0 - (t - 0.3) * (t - 0.3);
+        assert!((vertex(y(-1.0), y(0.0), y(1.0)) - 10.0).abs() < 1e-12);
+        // Beside the peak (t = 2, 3, 4 of 10 − (t − 4.9)², rising): the middle sample itself.
+        let z = |t: f64| 10.0 - (t - 4.9) * (t - 4.9);
+        assert_eq!(vertex(z(2.0), z(3.0), z(4.0)), z(3.0));
+        // A nearly straight rise, whose parabola would open far away.
+        assert_eq!(vertex(1.0, 2.0, 3.0 - 1e-9), 2.0);
+    }
+
+    #[test]
     fn the_tread_covered_is_the_seen_windows_modulo_a_circumference() {
         // The default site: six pairs 0.6 m apart, gap 0.25 m: windows of 0.2 m; only the first
         // and the last pair (3.0 m apart, 0.11 m more than 2πR) overlap modulo 2πR.
@@ -793,6 +822,19 @@ mod tests {
             (got.peak_n - plain.peak_n).abs() < 1000.0,
             "{got:?} against {plain:?}"
         );
+
+        // A spike on a shoulder at the centre of pair 2's window in the flat-free passage: the
+        // spike is refused, and the shoulder beside it (above the impact's 20 % of the level,
+        // under 30 % of the spike) is the spike's flank, not a strike.
+        let mut shoulder = clean.signals.clone();
+        let r = read_signals(&shoulder).unwrap();
+        let xs: Vec<f64> = shoulder.pairs.iter().map(|q| q.x_m).collect();
+        let centre = 0.5 * (xs[0] + xs[xs.len() - 1]);
+        let t2 = r.crossing_times_s[0] + (xs[2] - centre) / r.axle_speeds_mps[0];
+        let k = ((t2 - shoulder.t0_s) * shoulder.sample_rate_hz).round() as usize;
+        shoulder.pairs[2].load_n[k] += 0.25 * LOAD;
+        shoulder.pairs[2].load_n[k + 1] += 1.0 * LOAD;
+        assert_eq!(seen(&shoulder), None);
 
         // The flat-free passage with twenty spikes per pair, of 300 kN and of 60 kN (above the
         // impact's 20 % of the axle's level): never an impact.
