@@ -130,9 +130,7 @@ pub async fn create_estimate(
     // Checked before anything is looked up, as a train's options are.
     let mut opts = req.weighing().resolve()?;
     if let Some(site_id) = &req.site_id {
-        opts.impact_limits = resolve_site(&s, site_id)
-            .await?
-            .impact_limits();
+        opts.impact_limits = resolve_site(&s, site_id).await?.impact_limits();
     }
     let doc: Arc<PassageDocument> = match (req.passage, &req.simulation_id) {
         (Some(p), None) => Arc::new(p),
