@@ -21,7 +21,8 @@
 //      its chart has every passage, the 20 of the baseline, both CUSUMs and the trip;
 //   9. a wagon with a wheel flat (simulated on sleepers, weighed from its raw signals through the
 //      API): the status filter "a wheel flat listed" shows the trains of the API's status=flat,
-//      the wagon's chip and the details' flats table give the API's alarm, vehicle 1, axle 1 and peak;
+//      the wagon's chip and the details' flats table give the API's alarm, vehicle 1, axle 1 and peak,
+//      and the train chart marks the wagon's row, and only it, with that alarm;
 //  10. the key travelled only in the Authorization header; no CSP violation or page error.
 // Screenshots (PNG) of each step go to the directory printed as `screenshots: DIR`.
 // Each step prints ok or FAILED with the reason; the last line is "browser: N passed, N failed".
@@ -284,6 +285,10 @@ async function flatView() {
   check(row.cells[1] === "1 freight-wagon" && row.cells[2] === "1", `the flat is shown at vehicle "${row.cells[1]}", axle "${row.cells[2]}"`);
   const peak = (f.peak_n / 1000).toFixed(1);
   check(row.cells[3].startsWith(peak), `the flats table's peak "${row.cells[3]}", the API's ${peak} kN`);
+  // The train chart marks the wagon's row with the flat's alarm, and no other row.
+  await page.locator("#train-chart text.name").first().waitFor();
+  const marks = await page.locator("#train-chart polygon.flat").evaluateAll((ps) => ps.map((p) => [p.getAttribute("data-row"), p.getAttribute("data-alarm")]));
+  check(JSON.stringify(marks) === JSON.stringify([["0", f.alarm]]), `the train chart marks flats ${JSON.stringify(marks)}, want row 0 ${f.alarm}`);
   const summary = await page.locator("#details table.kv tr", { hasText: "wheel flats" }).textContent();
   check(/1 to (stop|plan) for|1 below the plan limit/.test(summary ?? ""), `the details say "${summary}"`);
   console.log(`  ${t.id}: flat ${f.alarm} at vehicle 1, axle 1, peak ${peak} kN, listed by status=flat with ${want.length - 1} other train(s)`);

@@ -1199,6 +1199,8 @@ type ChartColumn = {
 };
 
 const STATUS_FILL: Record<string, string> = { over: "#c2281d", "possibly-over": "#e08a00", within: "#2c7bb6" };
+/** A wheel flat's mark by its alarm (the colours of the badges and of the API's pictures). */
+const FLAT_STROKE: Record<S["ImpactAlarm"], string> = { stop: "#8e0152", plan: "#9a7300", none: "#666666" };
 const ROW_PX = 22;
 const LINE_PX = 16;
 
@@ -1207,9 +1209,10 @@ const LINE_PX = 16;
  * vehicle, its name in full on the left, and per column its interval as a bar and its estimate as
  * a tick. Every word has its own place: the titles and the limits' labels in lines of their own
  * above the bars (one line per limit), the names in their column, the ticks below; so no label is
- * drawn over a bar or over another label, whatever the numbers.
+ * drawn over a bar or over another label, whatever the numbers. A row with a wheel flat (`flats`,
+ * its worst alarm) has a triangle between its name and the bars, filled for `stop` and `plan`.
  */
-function drawChart(host: SVGSVGElement, names: string[], columns: ChartColumn[]): void {
+function drawChart(host: SVGSVGElement, names: string[], columns: ChartColumn[], flats: (S["ImpactAlarm"] | undefined)[] = []): void {
   const width = Math.max(320, Math.floor(host.parentElement?.clientWidth ?? 800));
   host.replaceChildren();
   host.setAttribute("width", String(width));
@@ -1235,6 +1238,21 @@ function drawChart(host: SVGSVGElement, names: string[], columns: ChartColumn[])
   names.forEach((n, i) => {
     const y = top + i * ROW_PX + ROW_PX / 2 + 4;
     host.append(svg("text", { x: 0, y, class: "label name", "data-row": i }, n));
+  });
+  flats.forEach((a, i) => {
+    if (!a) return;
+    const [cx, cy, s] = [left - gap / 2, top + i * ROW_PX + ROW_PX / 2, 5];
+    const mark = svg("polygon", {
+      points: `${cx - s},${cy - s} ${cx + s},${cy - s} ${cx},${cy + s}`,
+      class: "flat",
+      "data-row": i,
+      "data-alarm": a,
+      fill: a === "none" ? "white" : FLAT_STROKE[a],
+      stroke: FLAT_STROKE[a],
+      "stroke-width": 1.5,
+    });
+    mark.append(svg("title", {}, `wheel flat: ${ALARM_TEXT[a]}`));
+    host.append(mark);
   });
   columns.forEach((c, k) => {
     const x0 = left + k * (colW + gap);
@@ -1340,9 +1358,14 @@ function trainChart(t: Train): { figure: HTMLElement; draw: () => void } {
     "figure",
     { class: "chart" },
     host,
-    el("figcaption", { class: "muted" }, "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within"),
+    el(
+      "figcaption",
+      { class: "muted" },
+      "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within; triangle: a wheel flat seen (filled: stop or plan)",
+    ),
   );
-  return { figure, draw: () => drawChart(host, names, columns) };
+  const flats = t.vehicles.map((v) => vehicleFlat(t, v.position));
+  return { figure, draw: () => drawChart(host, names, columns, flats) };
 }
 
 async function showTrain(id: string): Promise<void> {

@@ -1396,9 +1396,10 @@ function niceTicks(lo, hi, count) {
   return out;
 }
 var STATUS_FILL = { over: "#c2281d", "possibly-over": "#e08a00", within: "#2c7bb6" };
+var FLAT_STROKE = { stop: "#8e0152", plan: "#9a7300", none: "#666666" };
 var ROW_PX = 22;
 var LINE_PX = 16;
-function drawChart(host, names, columns) {
+function drawChart(host, names, columns, flats = []) {
   const width = Math.max(320, Math.floor(host.parentElement?.clientWidth ?? 800));
   host.replaceChildren();
   host.setAttribute("width", String(width));
@@ -1423,6 +1424,21 @@ function drawChart(host, names, columns) {
   names.forEach((n, i) => {
     const y = top + i * ROW_PX + ROW_PX / 2 + 4;
     host.append(svg("text", { x: 0, y, class: "label name", "data-row": i }, n));
+  });
+  flats.forEach((a, i) => {
+    if (!a) return;
+    const [cx, cy, s] = [left - gap / 2, top + i * ROW_PX + ROW_PX / 2, 5];
+    const mark = svg("polygon", {
+      points: `${cx - s},${cy - s} ${cx + s},${cy - s} ${cx},${cy + s}`,
+      class: "flat",
+      "data-row": i,
+      "data-alarm": a,
+      fill: a === "none" ? "white" : FLAT_STROKE[a],
+      stroke: FLAT_STROKE[a],
+      "stroke-width": 1.5
+    });
+    mark.append(svg("title", {}, `wheel flat: ${ALARM_TEXT[a]}`));
+    host.append(mark);
   });
   columns.forEach((c, k) => {
     const x0 = left + k * (colW + gap);
@@ -1518,9 +1534,14 @@ function trainChart(t) {
     "figure",
     { class: "chart" },
     host,
-    el("figcaption", { class: "muted" }, "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within")
+    el(
+      "figcaption",
+      { class: "muted" },
+      "bar: interval min–max; tick: estimate; red over the limit, orange straddling it (possibly over), blue within; triangle: a wheel flat seen (filled: stop or plan)"
+    )
   );
-  return { figure, draw: () => drawChart(host, names, columns) };
+  const flats = t.vehicles.map((v) => vehicleFlat(t, v.position));
+  return { figure, draw: () => drawChart(host, names, columns, flats) };
 }
 async function showTrain(id) {
   const t = ok(await api.GET("/v1/trains/{id}", { params: { path: { id } } }));
